@@ -1,0 +1,28 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>sdf_rotation_ros</name>
+  <version>0.1.0</version>
+  <description>
+    Spacecraft attitude (rotational dynamics) simulator for hardware-in-the-loop tests of
+    flight software: wrench commands at application points in, attitude and body rate out
+    at a fixed rate. Implements the Spaceflight Dynamics Framework's rotational model.
+  </description>
+  <maintainer email="dev@sdf-rotation-ros.invalid">sdf_rotation_ros developers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

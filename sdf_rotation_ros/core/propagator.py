@@ -1,0 +1,97 @@
+"""Propagator: time, attitude and rate of one rigid body, stepped with a held torque."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+from . import quaternion as quat
+from .dynamics import RigidBody
+from .inertia import Inertia
+from .integrators import Integrator, get_integrator
+from .wrench import ZERO, as_finite_vec3
+
+
+class Propagator:
+    """Propagates ``q_NB`` (body → inertial, scalar first) and ``omega_B`` [rad/s].
+
+    Time is ``t0 + steps · dt`` (an integer count, so it never accumulates rounding).
+    The net torque ``tau_B`` [N m, body frame, about the CoM] is held until replaced.
+    """
+
+    def __init__(
+        self,
+        inertia: Inertia,
+        q0_NB: Sequence[float] = quat.IDENTITY,
+        omega0_B: Sequence[float] = ZERO,
+        dt: float = 0.01,
+        integrator: str | Integrator = "rk4",
+        t0: float = 0.0,
+    ) -> None:
+        if not (math.isfinite(dt) and dt > 0.0):
+            raise ValueError(f"dt must be a positive finite number of seconds, got {dt!r}")
+        self.body = RigidBody(inertia)
+        self.dt = float(dt)
+        self.t0 = float(t0)
+        self.integrator = get_integrator(integrator) if isinstance(integrator, str) else integrator
+        self._q0 = quat.normalize(q0_NB)
+        self._w0 = as_finite_vec3(omega0_B, "initial angular velocity")
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to the initial state at ``t0``; the held torque goes to zero."""
+        self.steps = 0
+        self._y = self.body.to_internal(self._q0, self._w0)
+        self.set_torque(ZERO)
+
+    def set_torque(self, tau_B: Sequence[float]) -> None:
+        """Hold ``tau_B`` [N m, body frame] from the next step on; refuses non-finite values."""
+        self.torque_B = as_finite_vec3(tau_B, "torque")
+        self._u = self.body.input_from_torque(self.torque_B)
+
+    def step(self, n: int = 1) -> None:
+        """Advance ``n`` steps of ``dt`` with the held torque."""
+        f = self.body.derivative
+        advance = self.integrator.step
+        u1, u2, u3 = self._u
+        dt = self.dt
+        y = self._y
+        for _ in range(n):
+            y = advance(f, y, u1, u2, u3, dt)
+        self._y = y
+        self.steps += n
+
+    @property
+    def t(self) -> float:
+        """Simulation time [s]."""
+        return self.t0 + self.steps * self.dt
+
+    @property
+    def state(self) -> tuple[quat.Quat, quat.Vec3]:
+        """``(q_NB, omega_B)``: attitude (w, x, y, z) and body rate [rad/s]."""
+        return self.body.from_internal(self._y)
+
+    @property
+    def q_NB(self) -> quat.Quat:
+        """Attitude, body → inertial, scalar first (w, x, y, z)."""
+        return self.state[0]
+
+    @property
+    def omega_B(self) -> quat.Vec3:
+        """Angular velocity of the body relative to inertial, body frame [rad/s]."""
+        return self.state[1]
+
+    def kinetic_energy(self) -> float:
+        """``½ ωᵀ I ω`` [J]."""
+        w = self.omega_B
+        h = self.body.inertia.times(w)
+        return 0.5 * (h[0] * w[0] + h[1] * w[1] + h[2] * w[2])
+
+    def angular_momentum_N(self) -> quat.Vec3:
+        """Inertial angular momentum ``q ⊗ (I ω) ⊗ q*`` [N m s]."""
+        q, w = self.state
+        return quat.rotate_body_to_inertial(q, self.body.inertia.times(w))
+
+    def norm_error(self) -> float:
+        """``‖q‖ − 1`` of the integration state, after the last step."""
+        return quat.norm(self._y[:4]) - 1.0

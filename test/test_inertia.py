@@ -1,0 +1,55 @@
+"""Inertia tensor construction and validation."""
+
+import math
+
+import numpy as np
+import pytest
+
+from sdf_rotation_ros.core.inertia import Inertia, InertiaError
+
+FULL = [[12.0, -1.5, 0.8], [-1.5, 9.0, -0.6], [0.8, -0.6, 7.0]]
+
+
+def test_three_constructors_agree_and_inverse_is_right():
+    a = Inertia.from_matrix(FULL)
+    b = Inertia.from_values([x for row in FULL for x in row])
+    c = Inertia.from_principal(12.0, 9.0, 7.0, ixy=-1.5, ixz=0.8, iyz=-0.6)
+    assert a.matrix == b.matrix == c.matrix
+    prod = np.array(a.matrix) @ np.array(a.inverse)
+    assert np.max(np.abs(prod - np.eye(3))) < 1e-15
+    assert sorted(a.principal_moments) == pytest.approx(sorted(np.linalg.eigvalsh(FULL)))
+    assert not a.is_diagonal and Inertia.from_principal(1, 2, 3).is_diagonal
+
+
+def test_flat_plate_is_allowed():
+    plate = Inertia.from_principal(1.0, 2.0, 3.0)  # 3 = 1 + 2: equality is a flat plate
+    assert plate.principal_moments[2] == pytest.approx(3.0)
+
+
+@pytest.mark.parametrize(
+    "matrix, condition",
+    [
+        ([[2, 0.1, 0], [0, 2, 0], [0, 0, 2]], "not symmetric"),
+        ([[1, 0, 0], [0, -2, 0], [0, 0, 3]], "not positive definite"),
+        ([[1, 2, 0], [2, 1, 0], [0, 0, 1]], "not positive definite"),
+        ([[1, 0, 0], [0, 1, 0], [0, 0, 2.5]], "triangle inequality"),
+        ([[1, 0, 0], [0, math.nan, 0], [0, 0, 1]], "not finite"),
+        ([[1, 0, 0], [0, 1, 0], [0, 0, math.inf]], "not finite"),
+        ([[1, 0], [0, 1]], "3x3"),
+    ],
+)
+def test_invalid_tensor_is_refused_naming_the_condition(matrix, condition):
+    with pytest.raises(InertiaError, match=condition):
+        Inertia.from_matrix(matrix)
+
+
+def test_messages_carry_the_numbers():
+    with pytest.raises(InertiaError, match=r"2\.5.*> 1\.0.*\+ 1\.0"):
+        Inertia.from_principal(1.0, 1.0, 2.5)
+    with pytest.raises(InertiaError, match="9 values"):
+        Inertia.from_values([1.0] * 8)
+
+
+def test_tiny_asymmetry_within_tolerance_is_accepted():
+    m = [[2.0, 1e-12, 0], [0, 2.0, 0], [0, 0, 2.0]]
+    assert Inertia.from_matrix(m).matrix[0][1] == pytest.approx(5e-13)
