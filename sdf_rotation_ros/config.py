@@ -1,0 +1,314 @@
+"""Parameters of the attitude simulator: one table, validated into a :class:`SimConfig`.
+
+No ROS import: the node declares its ROS parameters from :data:`PARAMETERS` and hands the
+values to :func:`build_config`; offline tools read the same YAML parameter files with
+:func:`load_params_file`. Quaternion parameters are ROS order **x, y, z, w**; the config
+holds them scalar first (w, x, y, z), like the core.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from .core import quaternion as quat
+from .core.inertia import Inertia, InertiaError
+from .core.integrators import INTEGRATORS
+from .core.wrench import ApplicationPoint, WrenchError
+
+NODE_NAME = "attitude_sim"
+POINTS_PREFIX = "application_points"
+MAX_PHYSICS_RATE_HZ = 100_000.0
+
+
+class ConfigError(ValueError):
+    """A parameter value that cannot be used; the message names the parameter."""
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One ROS parameter: default (which fixes its type), meaning, unit, limits."""
+
+    name: str
+    default: Any
+    description: str
+    unit: str = ""
+    constraints: str = ""
+    range: tuple[float, float] | None = None
+    read_only: bool = True
+
+
+# A 100 kg class microsatellite, about 1 m across, with products of inertia.
+DEFAULT_INERTIA = [8.2, -0.35, 0.12, -0.35, 9.6, 0.21, 0.12, 0.21, 6.4]
+
+# Four 1 N-class attitude thrusters on the +x face; each thrusts along its mount +x axis.
+# Orientation is mount → body, x, y, z, w (a rotation of ±90° about body z or y).
+_S = math.sqrt(0.5)
+DEFAULT_POINTS: dict[str, dict[str, list[float]]] = {
+    "thruster_yaw_pos": {"position": [0.5, 0.4, 0.0], "orientation": [0.0, 0.0, _S, _S]},
+    "thruster_yaw_neg": {"position": [0.5, -0.4, 0.0], "orientation": [0.0, 0.0, -_S, _S]},
+    "thruster_pitch_neg": {"position": [0.5, 0.0, 0.4], "orientation": [0.0, -_S, 0.0, _S]},
+    "thruster_pitch_pos": {"position": [0.5, 0.0, -0.4], "orientation": [0.0, _S, 0.0, _S]},
+}
+
+PARAMETERS: tuple[ParamSpec, ...] = (
+    ParamSpec(
+        "inertia", DEFAULT_INERTIA,
+        "Inertia tensor about the centre of mass, body frame, 9 values row-major.",
+        "kg m^2", "symmetric, positive definite, principal moments obey the triangle inequality",
+    ),
+    ParamSpec(
+        "initial_orientation", [0.0, 0.0, 0.0, 1.0],
+        "Initial attitude, body -> inertial, as a quaternion in ROS order x, y, z, w.",
+        "", "4 finite values, not all zero (normalised on use)",
+    ),
+    ParamSpec(
+        "initial_angular_velocity", [0.0, 0.0, 0.0],
+        "Initial angular velocity of the body relative to inertial, body frame.", "rad/s",
+    ),
+    ParamSpec(
+        "integrator", "rk4",
+        "Integration scheme: rk4 (classical RK4, default) or euler (the framework's baseline).",
+        constraints="one of: " + ", ".join(sorted(INTEGRATORS)), read_only=False,
+    ),
+    ParamSpec(
+        "physics_rate", 1000.0, "Physics steps per second of simulation time.", "Hz",
+        "1e9 / physics_rate must be a whole number of nanoseconds",
+        (1.0, MAX_PHYSICS_RATE_HZ),
+    ),
+    ParamSpec(
+        "publish_rate", 100.0, "Pose and twist publications per second.", "Hz",
+        "physics_rate / publish_rate must be a whole number", (0.1, MAX_PHYSICS_RATE_HZ),
+    ),
+    ParamSpec("inertial_frame_id", "inertial", "frame_id of the pose (the inertial frame)."),
+    ParamSpec("body_frame_id", "body", "frame_id of the twist; wrenches in it act at the CoM."),
+    ParamSpec(
+        "application_point_names", list(DEFAULT_POINTS),
+        "Names of the force application points; each N has application_points.N.position "
+        "and optionally application_points.N.orientation.",
+    ),
+    ParamSpec(
+        "wrench_topics", ["wrench"],
+        "geometry_msgs/WrenchStamped command topics; each (topic, frame_id) is one source.",
+    ),
+    ParamSpec(
+        "command_timeout", 0.0,
+        "A source whose latest command is this old stops contributing; 0 disables.", "s",
+        range=(0.0, 3600.0), read_only=False,
+    ),
+    ParamSpec(
+        "max_catch_up", 0.5,
+        "How far behind the clock a late timer may catch up; beyond, the grid slips forward.",
+        "s", range=(0.0, 60.0),
+    ),
+)
+
+SPECS: dict[str, ParamSpec] = {p.name: p for p in PARAMETERS}
+
+
+def point_specs(name: str) -> tuple[ParamSpec, ParamSpec]:
+    """The two parameters of application point ``name``: position and orientation."""
+    default = DEFAULT_POINTS.get(name, {})
+    return (
+        ParamSpec(
+            f"{POINTS_PREFIX}.{name}.position", default.get("position"),
+            f"Position of application point {name!r} from the centre of mass, body frame.",
+            "m",
+        ),
+        ParamSpec(
+            f"{POINTS_PREFIX}.{name}.orientation", default.get("orientation", [0.0, 0.0, 0.0, 1.0]),
+            f"Mount orientation of {name!r}, point frame -> body, x, y, z, w; forces and "
+            "torques sent with this frame_id are in the point frame.",
+        ),
+    )
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Validated configuration; ``q0_NB`` is scalar first (w, x, y, z)."""
+
+    inertia: Inertia
+    q0_NB: quat.Quat
+    omega0_B: tuple[float, float, float]
+    integrator: str
+    physics_rate: float
+    publish_rate: float
+    step_ns: int
+    steps_per_publish: int
+    inertial_frame_id: str
+    body_frame_id: str
+    points: dict[str, ApplicationPoint]
+    wrench_topics: tuple[str, ...]
+    command_timeout_ns: int
+    max_catch_up_ns: int
+
+
+def _numbers(values: Mapping[str, Any], name: str, n: int) -> list[float]:
+    v = values.get(name)
+    if v is None:
+        raise ConfigError(f"parameter '{name}' is required ({n} numbers)")
+    try:
+        out = [float(x) for x in v]
+    except (TypeError, ValueError):
+        raise ConfigError(f"parameter '{name}' must be {n} numbers, got {v!r}") from None
+    if len(out) != n:
+        raise ConfigError(f"parameter '{name}' must have {n} values, got {len(out)}: {out}")
+    if not all(math.isfinite(x) for x in out):
+        raise ConfigError(f"parameter '{name}' is not finite: {out}")
+    return out
+
+
+def _number(values: Mapping[str, Any], name: str) -> float:
+    v = values.get(name)
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise ConfigError(f"parameter '{name}' must be a finite number, got {v!r}")
+    lo, hi = SPECS[name].range or (-math.inf, math.inf)
+    if not lo <= v <= hi:
+        raise ConfigError(f"parameter '{name}' = {v!r} is outside [{lo:g}, {hi:g}]")
+    return float(v)
+
+
+def _names(values: Mapping[str, Any], name: str) -> list[str]:
+    v = values.get(name)
+    if not isinstance(v, (list, tuple)) or not all(isinstance(s, str) for s in v):
+        raise ConfigError(f"parameter '{name}' must be a list of strings, got {v!r}")
+    if len(set(v)) != len(v):
+        raise ConfigError(f"parameter '{name}' lists a name twice: {list(v)}")
+    return list(v)
+
+
+def _whole(ratio: float, what: str) -> int:
+    n = round(ratio)
+    if n < 1 or abs(ratio - n) > 1e-6 * ratio:
+        raise ConfigError(f"{what} must be a whole number >= 1, got {ratio:.9g}")
+    return n
+
+
+def validate_integrator(name: Any) -> str:
+    """``name`` if it is a known integrator; :class:`ConfigError` otherwise."""
+    if not isinstance(name, str) or name not in INTEGRATORS:
+        known = ", ".join(sorted(INTEGRATORS))
+        raise ConfigError(f"parameter 'integrator' must be one of {known}, got {name!r}")
+    return name
+
+
+def build_config(values: Mapping[str, Any]) -> SimConfig:
+    """Validate flat parameter values (dotted names) into a :class:`SimConfig`."""
+    try:
+        inertia = Inertia.from_values(_numbers(values, "inertia", 9))
+    except InertiaError as exc:
+        raise ConfigError(f"parameter 'inertia': {exc}") from None
+    try:
+        q0 = quat.normalize(quat.from_xyzw(_numbers(values, "initial_orientation", 4)))
+    except quat.QuaternionError as exc:
+        raise ConfigError(f"parameter 'initial_orientation' (x, y, z, w): {exc}") from None
+    w0 = _numbers(values, "initial_angular_velocity", 3)
+    physics_rate = _number(values, "physics_rate")
+    publish_rate = _number(values, "publish_rate")
+    step_ns = _whole(1e9 / physics_rate, "1e9 / physics_rate (the step in nanoseconds)")
+    if publish_rate > physics_rate:
+        raise ConfigError(
+            f"publish_rate ({publish_rate:g} Hz) must not exceed physics_rate ({physics_rate:g} Hz)"
+        )
+    steps_per_publish = _whole(physics_rate / publish_rate, "physics_rate / publish_rate")
+    frames = {}
+    for key in ("inertial_frame_id", "body_frame_id"):
+        v = values.get(key)
+        if not isinstance(v, str) or not v:
+            raise ConfigError(f"parameter '{key}' must be a non-empty string, got {v!r}")
+        frames[key] = v
+    points = {}
+    for name in _names(values, "application_point_names"):
+        if not name or name == frames["body_frame_id"]:
+            raise ConfigError(f"application point name {name!r} is empty or the body frame id")
+        pos_spec, ori_spec = point_specs(name)
+        pos = _numbers(values, pos_spec.name, 3)
+        ori = _numbers(values, ori_spec.name, 4)
+        try:
+            points[name] = ApplicationPoint(name, tuple(pos), quat.from_xyzw(ori))
+        except WrenchError as exc:
+            raise ConfigError(f"parameter '{ori_spec.name}' (x, y, z, w): {exc}") from None
+    topics = _names(values, "wrench_topics")
+    if not topics or not all(topics):
+        raise ConfigError(f"parameter 'wrench_topics' needs at least one non-empty name: {topics}")
+    return SimConfig(
+        inertia=inertia,
+        q0_NB=q0,
+        omega0_B=(w0[0], w0[1], w0[2]),
+        integrator=validate_integrator(values.get("integrator")),
+        physics_rate=physics_rate,
+        publish_rate=publish_rate,
+        step_ns=step_ns,
+        steps_per_publish=steps_per_publish,
+        inertial_frame_id=frames["inertial_frame_id"],
+        body_frame_id=frames["body_frame_id"],
+        points=points,
+        wrench_topics=tuple(topics),
+        command_timeout_ns=seconds_to_ns(_number(values, "command_timeout")),
+        max_catch_up_ns=seconds_to_ns(_number(values, "max_catch_up")),
+    )
+
+
+def seconds_to_ns(seconds: float) -> int:
+    """Seconds → integer nanoseconds (rounded)."""
+    return round(seconds * 1e9)
+
+
+def default_values() -> dict[str, Any]:
+    """Every parameter at its built-in default, application points included."""
+    values = {p.name: p.default for p in PARAMETERS}
+    for name in DEFAULT_POINTS:
+        for spec in point_specs(name):
+            values[spec.name] = spec.default
+    return values
+
+
+def flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Nested YAML mapping → dotted parameter names, as ROS reads a parameter file."""
+    flat: dict[str, Any] = {}
+    for key, value in tree.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, Mapping):
+            flat.update(flatten(value, name + "."))
+        else:
+            flat[name] = value
+    return flat
+
+
+def load_params_file(path: str, node_name: str = NODE_NAME) -> dict[str, Any]:
+    """Defaults overlaid with a ROS 2 parameter file's ``ros__parameters`` for the node.
+
+    Sections for ``/**``, ``node_name`` and ``/node_name`` apply, in that order.
+    """
+    import yaml  # only offline tools need it; the node gets parameters from rcl
+
+    try:
+        with open(path, encoding="utf-8") as fh:
+            doc = yaml.safe_load(fh) or {}
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read: {exc.strerror}") from None
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML: {exc}") from None
+    if not isinstance(doc, Mapping):
+        raise ConfigError(f"{path}: expected a mapping of node names at the top level")
+    values = default_values()
+    for key in ("/**", node_name, f"/{node_name}"):
+        section = doc.get(key)
+        if isinstance(section, Mapping) and isinstance(section.get("ros__parameters"), Mapping):
+            values.update(flatten(section["ros__parameters"]))
+    return values
+
+
+def describe(config: SimConfig) -> str:
+    """One line summarising the configuration, for the start-up log."""
+    m = config.inertia.principal_moments
+    return (
+        f"integrator={config.integrator} physics={config.physics_rate:g} Hz "
+        f"publish={config.publish_rate:g} Hz ({config.steps_per_publish} steps each) "
+        f"principal moments=[{m[0]:.6g}, {m[1]:.6g}, {m[2]:.6g}] kg m^2 "
+        f"points={sorted(config.points)} topics={list(config.wrench_topics)} "
+        f"frames={config.inertial_frame_id}/{config.body_frame_id} "
+        f"command_timeout={config.command_timeout_ns / 1e9:g} s"
+    )
