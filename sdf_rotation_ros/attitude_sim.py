@@ -39,10 +39,12 @@ from std_srvs.srv import SetBool, Trigger
 from .config import (
     NODE_NAME,
     PARAMETERS,
+    SPECS,
     ConfigError,
     ParamSpec,
     SimConfig,
     build_config,
+    check_number,
     describe,
     point_specs,
     seconds_to_ns,
@@ -120,6 +122,7 @@ class AttitudeSim(Node):
             )
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_service(SetBool, "~/pause", self._on_pause)
+        self.add_pre_set_parameters_callback(self._count_bad_changes)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.create_timer(publish_ns * 1e-9, self._on_tick)
         self.create_timer(1.0, self._publish_diagnostics)
@@ -144,20 +147,35 @@ class AttitudeSim(Node):
             raise ConfigError(f"invalid parameter: {exc}") from None
         return build_config(values)
 
+    def _change_error(self, param: Parameter) -> str | None:
+        """Why a runtime change of ``param`` is refused, or None if it is fine."""
+        spec = SPECS.get(param.name)
+        if spec is None or spec.read_only:
+            return f"parameter '{param.name}' is read-only: set it at start-up"
+        try:
+            if param.name == "integrator":
+                validate_integrator(param.value)
+            elif param.name == "command_timeout":
+                check_number(param.name, param.value)
+        except ConfigError as exc:
+            return str(exc)
+        return None
+
+    def _count_bad_changes(self, params: list[Parameter]) -> list[Parameter]:
+        """Pre-set hook: sees every request, before rclpy's own checks, to count refusals."""
+        for p in params:
+            error = self._change_error(p)
+            if error is not None:
+                self.rejected["parameter"] += 1
+                self.get_logger().warn(f"parameter change rejected: {error}")
+        return params
+
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
         """Runtime changes: integrator and command_timeout; everything else is read-only."""
-        try:
-            for p in params:
-                if p.name == "integrator":
-                    validate_integrator(p.value)
-                elif p.name == "command_timeout":
-                    v = p.value
-                    if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 <= v <= 3600:
-                        raise ConfigError(f"'command_timeout' must be 0..3600 s, got {v!r}")
-        except ConfigError as exc:
-            self.rejected["parameter"] += 1
-            self.get_logger().warn(f"parameter change rejected: {exc}")
-            return SetParametersResult(successful=False, reason=str(exc))
+        for p in params:
+            error = self._change_error(p)
+            if error is not None:
+                return SetParametersResult(successful=False, reason=error)
         for p in params:
             if p.name == "integrator":
                 self.sim.propagator.integrator = get_integrator(p.value)

@@ -160,8 +160,8 @@ def _numbers(values: Mapping[str, Any], name: str, n: int) -> list[float]:
     return out
 
 
-def _number(values: Mapping[str, Any], name: str) -> float:
-    v = values.get(name)
+def check_number(name: str, v: Any) -> float:
+    """``v`` as the value of number parameter ``name``, within its range."""
     if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
         raise ConfigError(f"parameter '{name}' must be a finite number, got {v!r}")
     lo, hi = SPECS[name].range or (-math.inf, math.inf)
@@ -205,8 +205,8 @@ def build_config(values: Mapping[str, Any]) -> SimConfig:
     except quat.QuaternionError as exc:
         raise ConfigError(f"parameter 'initial_orientation' (x, y, z, w): {exc}") from None
     w0 = _numbers(values, "initial_angular_velocity", 3)
-    physics_rate = _number(values, "physics_rate")
-    publish_rate = _number(values, "publish_rate")
+    physics_rate = check_number("physics_rate", values.get("physics_rate"))
+    publish_rate = check_number("publish_rate", values.get("publish_rate"))
     step_ns = _whole(1e9 / physics_rate, "1e9 / physics_rate (the step in nanoseconds)")
     if publish_rate > physics_rate:
         raise ConfigError(
@@ -230,6 +230,8 @@ def build_config(values: Mapping[str, Any]) -> SimConfig:
             points[name] = ApplicationPoint(name, tuple(pos), quat.from_xyzw(ori))
         except WrenchError as exc:
             raise ConfigError(f"parameter '{ori_spec.name}' (x, y, z, w): {exc}") from None
+    timeout = check_number("command_timeout", values.get("command_timeout"))
+    catch_up = check_number("max_catch_up", values.get("max_catch_up"))
     topics = _names(values, "wrench_topics")
     if not topics or not all(topics):
         raise ConfigError(f"parameter 'wrench_topics' needs at least one non-empty name: {topics}")
@@ -246,8 +248,8 @@ def build_config(values: Mapping[str, Any]) -> SimConfig:
         body_frame_id=frames["body_frame_id"],
         points=points,
         wrench_topics=tuple(topics),
-        command_timeout_ns=seconds_to_ns(_number(values, "command_timeout")),
-        max_catch_up_ns=seconds_to_ns(_number(values, "max_catch_up")),
+        command_timeout_ns=seconds_to_ns(timeout),
+        max_catch_up_ns=seconds_to_ns(catch_up),
     )
 
 

@@ -1,0 +1,162 @@
+"""Start ``attitude_sim`` as a user would (its console script) and probe it over DDS.
+
+conftest.py has already put DDS on loopback and chosen this run's ROS_DOMAIN_ID; the
+node subprocess inherits both.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import rclpy
+import yaml
+from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from std_srvs.srv import SetBool, Trigger
+
+assert os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE") == "LOCALHOST"
+
+ATTITUDE_SIM = Path(sys.executable).with_name("attitude_sim")
+RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def write_params(path: Path, params: dict) -> Path:
+    """A ROS 2 parameter file for the attitude_sim node."""
+    path.write_text(yaml.safe_dump({"attitude_sim": {"ros__parameters": params}}))
+    return path
+
+
+class SimProcess:
+    """``attitude_sim`` in a subprocess; stop() sends SIGINT and fails if it must kill."""
+
+    def __init__(self, args: list[str], log: Path, executable: Path | str = ATTITUDE_SIM,
+                 env: dict | None = None) -> None:
+        self.log_path = log
+        self._log = open(log, "wb")  # closed in stop()
+        self.proc = subprocess.Popen([str(executable), *args], stdout=self._log,
+                                     stderr=subprocess.STDOUT, env=env)
+
+    def output(self) -> str:
+        if not self._log.closed:
+            self._log.flush()
+        return self.log_path.read_text(errors="replace")
+
+    def stop(self, timeout: float = 10.0) -> int:
+        """SIGINT, wait; returns the exit code. Raises if it had to be killed."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+            try:
+                self.proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+                self._log.close()
+                raise AssertionError(f"attitude_sim ignored SIGINT:\n{self.output()}") from None
+        self._log.close()
+        return self.proc.returncode
+
+
+def start_sim(tmp_path: Path, params: dict | None = None, extra: list[str] | None = None,
+              **kwargs) -> SimProcess:
+    """Start the node with ``params`` written to a parameter file (plus ``extra`` args)."""
+    args = ["--ros-args"]
+    if params is not None:
+        args += ["--params-file", str(write_params(tmp_path / "params.yaml", params))]
+    args += extra or []
+    return SimProcess(args, tmp_path / "attitude_sim.log", **kwargs)
+
+
+class Probe(Node):
+    """Test-side node: records pose/twist with receipt times, sends wrenches, calls services."""
+
+    def __init__(self, name: str = "probe") -> None:
+        super().__init__(name)
+        self.poses: list[PoseStamped] = []
+        self.twists: list[TwistStamped] = []
+        self.create_subscription(PoseStamped, "pose", self.poses.append, RELIABLE)
+        self.create_subscription(TwistStamped, "twist", self.twists.append, RELIABLE)
+        self._wrench_pubs: dict[str, object] = {}
+        self.executor_ = SingleThreadedExecutor()
+        self.executor_.add_node(self)
+
+    def spin_for(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.executor_.spin_once(timeout_sec=0.02)
+
+    def wait_for(self, predicate: Callable[[], bool], timeout: float, what: str) -> None:
+        end = time.monotonic() + timeout
+        while not predicate():
+            if time.monotonic() > end:
+                raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+            self.executor_.spin_once(timeout_sec=0.02)
+
+    def wait_for_state(self, sim: SimProcess, count: int = 5, timeout: float = 20.0) -> None:
+        """Wait until ``count`` poses and twists have arrived (fails early if sim died)."""
+        def ready() -> bool:
+            if sim.proc.poll() is not None:
+                raise AssertionError(f"attitude_sim exited {sim.proc.returncode}:\n{sim.output()}")
+            return len(self.poses) >= count and len(self.twists) >= count
+        self.wait_for(ready, timeout, f"{count} pose and twist messages")
+
+    def wrench_publisher(self, topic: str = "wrench"):
+        if topic not in self._wrench_pubs:
+            pub = self.create_publisher(WrenchStamped, topic, 10)
+            self._wrench_pubs[topic] = pub
+            self.wait_for(lambda: pub.get_subscription_count() > 0, 20.0,
+                          f"attitude_sim to subscribe to {topic}")
+        return self._wrench_pubs[topic]
+
+    def send_wrench(self, force=(0.0, 0.0, 0.0), torque=(0.0, 0.0, 0.0), frame_id: str = "",
+                    topic: str = "wrench") -> None:
+        msg = WrenchStamped()
+        msg.header.frame_id = frame_id
+        msg.header.stamp = self.get_clock().now().to_msg()
+        (msg.wrench.force.x, msg.wrench.force.y, msg.wrench.force.z) = force
+        (msg.wrench.torque.x, msg.wrench.torque.y, msg.wrench.torque.z) = torque
+        self.wrench_publisher(topic).publish(msg)
+
+    def call(self, srv_type, name: str, request, timeout: float = 20.0):
+        client = self.create_client(srv_type, name)
+        self.wait_for(client.service_is_ready, timeout, f"service {name}")
+        future = client.call_async(request)
+        self.wait_for(future.done, timeout, f"reply from {name}")
+        self.destroy_client(client)
+        return future.result()
+
+    def reset(self):
+        return self.call(Trigger, "/attitude_sim/reset", Trigger.Request())
+
+    def pause(self, on: bool):
+        return self.call(SetBool, "/attitude_sim/pause", SetBool.Request(data=on))
+
+    def clear(self) -> None:
+        self.poses.clear()
+        self.twists.clear()
+
+
+def stamp_ns(msg) -> int:
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+def quat_wxyz(pose: PoseStamped) -> tuple[float, float, float, float]:
+    o = pose.pose.orientation
+    return (o.w, o.x, o.y, o.z)
+
+
+def omega(twist: TwistStamped) -> tuple[float, float, float]:
+    a = twist.twist.angular
+    return (a.x, a.y, a.z)
+
+
+def init_rclpy() -> None:
+    if not rclpy.ok():
+        rclpy.init()
