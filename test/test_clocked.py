@@ -1,5 +1,7 @@
 """Held commands and the clock-locked grid of steps and publications (no ROS)."""
 
+import itertools
+
 import pytest
 
 from sdf_rotation_ros.core.clocked import ClockedSimulation
@@ -92,7 +94,7 @@ def test_a_stall_beyond_max_catch_up_slips_whole_periods_and_is_counted():
     assert sim.slips == 1 and sim.slipped_ns == 1_890_000_000
     assert len(out) == 11
     assert out[-1].stamp_ns == EPOCH + 2_000_000_000  # stamps stay on the clock
-    assert all(b.stamp_ns - a.stamp_ns == 10_000_000 for a, b in zip(out, out[1:]))
+    assert all(b.stamp_ns - a.stamp_ns == 10_000_000 for a, b in itertools.pairwise(out))
     assert sim.propagator.steps == 110  # only what was caught up was integrated
     assert sim.advance(EPOCH + 2_010_000_000)[0].stamp_ns == EPOCH + 2_010_000_000
 

@@ -1,5 +1,6 @@
 """attitude_sim over real DDS (loopback): started as a user would, probed from this process."""
 
+import itertools
 import math
 
 import pytest
@@ -7,10 +8,11 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
 
-from ros_helpers import Probe, init_rclpy, omega, quat_wxyz, stamp_ns, start_sim
 from sdf_rotation_ros.core import quaternion as quat
 from sdf_rotation_ros.core.inertia import Inertia
 from sdf_rotation_ros.core.propagator import Propagator
+
+from ros_helpers import Probe, init_rclpy, omega, quat_wxyz, stamp_ns, start_sim
 
 PUBLISH_HZ = 50.0
 PHYSICS_HZ = 1000.0
@@ -104,7 +106,7 @@ def test_pose_and_twist_arrive_on_exact_stamps_in_pairs(probe):
     pairs = probe.fresh_pairs(25)
     for msgs in (probe.poses, probe.twists):
         stamps = [stamp_ns(m) for m in msgs]
-        assert all(b - a == PERIOD_NS for a, b in zip(stamps, stamps[1:])), stamps
+        assert all(b - a == PERIOD_NS for a, b in itertools.pairwise(stamps)), stamps
     # every pose has its twist with the same stamp (the first or last may be in flight)
     assert len(pairs) >= min(len(probe.poses), len(probe.twists)) - 1
     pose, twist = pairs[-1]
@@ -204,7 +206,7 @@ def test_pause_holds_state_and_reset_restores_it(probe):
     held = probe.fresh_pairs(5)
     assert len({(quat_wxyz(p), omega(t)) for p, t in held}) == 1  # frozen
     stamps = [stamp_ns(p) for p, _ in held]
-    assert all(b - a == PERIOD_NS for a, b in zip(stamps, stamps[1:]))  # clock goes on
+    assert all(b - a == PERIOD_NS for a, b in itertools.pairwise(stamps))  # clock goes on
     assert probe.pause(False).success
     moving = probe.fresh_pairs(3)
     assert omega(moving[-1][1])[0] > omega(held[-1][1])[0]

@@ -1,0 +1,232 @@
+"""The package as a ROS 2 user gets it: ``colcon build``, then ``ros2 run`` from the install.
+
+The build copies the package sources into a fresh workspace and runs the venv's colcon with
+only the venv's ROS as underlay (``AMENT_PREFIX_PATH`` = the venv prefix). The node is then
+started from the install tree the way ``source install/setup.bash && ros2 run
+sdf_rotation_ros attitude_sim --ros-args --params-file <installed yaml>`` starts it; there
+is no ``ros2`` CLI here, so ament_index is asked for the package prefix as ``ros2 run`` does.
+
+Two fast checks need no build: package.xml declares every ROS (and rosdep) package the code
+imports, and ``sdf_rotation_ros.core`` imports no ROS package at all.
+"""
+
+from __future__ import annotations
+
+import ast
+import os
+import re
+import shutil
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pytest
+import yaml
+from ament_index_python.packages import get_package_prefix, get_package_share_directory
+
+from ros_helpers import Probe, SimProcess, init_rclpy
+
+REPO = Path(__file__).resolve().parents[1]
+PACKAGE = "sdf_rotation_ros"
+# What a source checkout of the package is; not .venv, build/install/log or *.egg-info.
+SOURCES = ("package.xml", "setup.py", "setup.cfg", "resource", PACKAGE, "config")
+COLCON = Path(sys.executable).with_name("colcon")
+SITE_PACKAGES = Path("lib", f"python{sys.version_info.major}.{sys.version_info.minor}",
+                     "site-packages")
+BUILD_TIMEOUT = 300.0
+
+# rosdep keys of the non-ROS Python modules the code may import.
+ROSDEP_KEYS = {"yaml": "python3-yaml", "numpy": "python3-numpy"}
+# ROS packages by name, also for ones this venv lacks (tf2_ros, launch_ros, ...).
+ROS_NAME = re.compile(r"^(rclpy|rcl_.*|rmw.*|rosidl.*|ament_.*|launch.*|tf2.*|.*_msgs|.*_srvs"
+                      r"|.*_interfaces)$")
+VENV_ROS_PACKAGES = frozenset(
+    p.name for p in (Path(sys.prefix) / "share/ament_index/resource_index/packages").iterdir()
+)
+
+
+def is_ros_package(module: str) -> bool:
+    return module in VENV_ROS_PACKAGES or bool(ROS_NAME.match(module))
+
+
+def underlay_env() -> dict[str, str]:
+    """A shell with the venv's ROS as the only underlay: no other workspace sourced."""
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("PYTHONPATH", "AMENT_PREFIX_PATH", "COLCON_PREFIX_PATH")}
+    env["AMENT_PREFIX_PATH"] = sys.prefix
+    # conftest.py set these for this process; every rclpy process started here inherits them.
+    assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+    assert env["ROS_DOMAIN_ID"]
+    return env
+
+
+def sourced_env(install: Path) -> dict[str, str]:
+    """The environment after ``source install/setup.bash`` on top of underlay_env()."""
+    bash = shutil.which("bash")
+    assert bash, "bash is needed to source install/setup.bash"
+    res = subprocess.run([bash, "-c", 'source "$1/setup.bash" && env -0', "bash", str(install)],
+                         env=underlay_env(), capture_output=True, check=False, timeout=60)
+    assert res.returncode == 0, res.stderr.decode(errors="replace")
+    return dict(item.partition("=")[::2] for item in res.stdout.decode().split("\0") if item)
+
+
+@pytest.fixture(scope="module")
+def install(tmp_path_factory) -> Path:
+    """``colcon build`` of a copy of the package sources; returns the install directory."""
+    assert COLCON.is_file(), f"no {COLCON}: pip install -r requirements-dev.txt"
+    root = tmp_path_factory.mktemp("colcon")
+    ws = root / "ws"
+    src = ws / "src" / PACKAGE
+    src.mkdir(parents=True)
+    ignore = shutil.ignore_patterns("__pycache__", "*.pyc", "*.egg-info")
+    for name in SOURCES:
+        if (REPO / name).is_dir():
+            shutil.copytree(REPO / name, src / name, ignore=ignore)
+        else:
+            shutil.copy2(REPO / name, src / name)
+    env = underlay_env()
+    env["COLCON_HOME"] = str(root / "colcon_home")  # no user defaults (e.g. symlink-install)
+    res = subprocess.run(
+        [str(COLCON), "build", "--base-paths", "src", "--event-handlers", "console_direct-"],
+        cwd=ws, env=env, capture_output=True, text=True, check=False, timeout=BUILD_TIMEOUT,
+    )
+    logs = "".join(p.read_text(errors="replace") for p in
+                   sorted((ws / "log").glob(f"latest_build/{PACKAGE}/std*.log")))
+    assert res.returncode == 0, f"colcon build failed:\n{res.stdout}\n{res.stderr}\n{logs}"
+    return ws / "install"
+
+
+def test_install_tree_has_what_ros2_run_needs(install, monkeypatch):
+    prefix = install / PACKAGE
+    exe = prefix / "lib" / PACKAGE / "attitude_sim"
+    assert exe.is_file(), f"no {exe}: setup.cfg must set install_scripts=$base/lib/{PACKAGE}"
+    assert os.access(exe, os.X_OK)
+    marker = prefix / "share/ament_index/resource_index/packages" / PACKAGE
+    assert marker.is_file()
+    share = prefix / "share" / PACKAGE
+    assert (share / "package.xml").read_bytes() == (REPO / "package.xml").read_bytes()
+    assert ((share / "config/attitude_sim.yaml").read_bytes()
+            == (REPO / "config/attitude_sim.yaml").read_bytes())
+    assert (prefix / SITE_PACKAGES / PACKAGE / "core" / "propagator.py").is_file()
+
+    # What ros2 run does: the package prefix from the ament index on AMENT_PREFIX_PATH,
+    # then the executable files in <prefix>/lib/<package>.
+    monkeypatch.setenv("AMENT_PREFIX_PATH", os.pathsep.join([str(prefix), sys.prefix]))
+    assert Path(get_package_prefix(PACKAGE)) == prefix
+    assert Path(get_package_share_directory(PACKAGE)) == share
+    lib = Path(get_package_prefix(PACKAGE)) / "lib" / PACKAGE
+    executables = {p.name for p in lib.iterdir() if p.is_file() and os.access(p, os.X_OK)}
+    assert "attitude_sim" in executables
+
+    # The script runs this venv's Python and finds the package through sys.path (no path
+    # to the source tree baked in), so PYTHONPATH decides which copy it imports.
+    shebang, _, body = exe.read_text().partition("\n")
+    assert Path(shebang.removeprefix("#!").strip()).parent == Path(sys.executable).parent
+    assert str(REPO) not in body and "sys.path" not in body
+    assert "attitude_sim" in body
+
+
+def test_node_runs_from_the_install_tree(install, tmp_path):
+    prefix = install / PACKAGE
+    installed_pkg = prefix / SITE_PACKAGES / PACKAGE
+    env = sourced_env(install)
+    # setup.bash puts the install first; the venv (editable install of the repo) comes later.
+    assert Path(env["PYTHONPATH"].split(os.pathsep)[0]) == prefix / SITE_PACKAGES
+    assert env["AMENT_PREFIX_PATH"].split(os.pathsep) == [str(prefix), sys.prefix]
+    assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+    assert env["ROS_DOMAIN_ID"] == os.environ["ROS_DOMAIN_ID"]
+    # Proof of which copy the node imports: colcon installs no bytecode, so after the run
+    # the installed modules have a __pycache__ only if the node imported them.
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
+    env.pop("PYTHONPYCACHEPREFIX", None)
+    for cache in installed_pkg.rglob("__pycache__"):
+        shutil.rmtree(cache)
+
+    exe = Path(env["AMENT_PREFIX_PATH"].split(os.pathsep)[0]) / "lib" / PACKAGE / "attitude_sim"
+    params = prefix / "share" / PACKAGE / "config" / "attitude_sim.yaml"
+    frames = yaml.safe_load(params.read_text())["attitude_sim"]["ros__parameters"]
+
+    init_rclpy()
+    probe = Probe("colcon_build_probe")
+    try:
+        sim = SimProcess(["--ros-args", "--params-file", str(params)],
+                         tmp_path / "attitude_sim.log", executable=exe, env=env)
+        try:
+            probe.wait_for_state(sim, count=5, timeout=30.0)
+        finally:
+            code = sim.stop()
+    finally:
+        probe.destroy_node()
+    out = sim.output()
+    assert code == 0, f"attitude_sim exited {code} on SIGINT:\n{out}"
+    assert "Traceback" not in out, out
+    assert probe.poses[-1].header.frame_id == frames["inertial_frame_id"]
+    assert probe.twists[-1].header.frame_id == frames["body_frame_id"]
+    for module in ("__init__", "attitude_sim", "config", "core/propagator", "core/clocked"):
+        parent, _, name = f"./{module}".rpartition("/")
+        assert list((installed_pkg / parent / "__pycache__").glob(f"{name}.*.pyc")), (
+            f"the node did not import {module}.py from {installed_pkg}")
+
+
+# --- fast checks, no build ---------------------------------------------------------------
+
+def imported_modules(path: Path) -> tuple[set[str], list[str]]:
+    """Top-level names of the absolute imports in ``path`` (also those inside functions),
+    and the relative imports that reach above the file's own package."""
+    names: set[str] = set()
+    upward: list[str] = []
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            names |= {alias.name.partition(".")[0] for alias in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            if node.level == 0:
+                names.add(node.module.partition(".")[0])
+            elif node.level > 1:
+                upward.append(f"line {node.lineno}: from {'.' * node.level}{node.module or ''}")
+    return names, upward
+
+
+def test_package_xml_declares_every_ros_import():
+    root = ET.parse(REPO / "package.xml").getroot()
+    declared = {e.text.strip() for e in root if e.tag in ("exec_depend", "depend")}
+    needed: dict[str, set[str]] = {}
+    for path in sorted((REPO / PACKAGE).rglob("*.py")):
+        for module in imported_modules(path)[0]:
+            if module in sys.stdlib_module_names or module == PACKAGE:
+                continue
+            if is_ros_package(module):
+                key = module
+            else:
+                key = ROSDEP_KEYS.get(module)
+                assert key, (f"{path.relative_to(REPO)} imports {module}: add its rosdep key "
+                             "to ROSDEP_KEYS here and an <exec_depend> to package.xml")
+            needed.setdefault(key, set()).add(str(path.relative_to(REPO)))
+    missing = {key: sorted(files) for key, files in needed.items() if key not in declared}
+    assert not missing, f"package.xml lacks <exec_depend> for {missing}"
+    assert {"rclpy", "geometry_msgs", "python3-numpy"} <= needed.keys()  # the scan works
+
+
+def test_core_imports_no_ros():
+    core = REPO / PACKAGE / "core"
+    for path in sorted(core.rglob("*.py")):
+        names, upward = imported_modules(path)
+        ros = sorted(n for n in names if is_ros_package(n))
+        assert not ros, f"{path.relative_to(REPO)} imports ROS packages {ros}"
+        assert not upward, f"{path.relative_to(REPO)} imports from outside core: {upward}"
+        assert PACKAGE not in names, f"{path.relative_to(REPO)}: use relative imports in core"
+    # And at run time: the core with its package __init__ loads no ROS module.
+    code = ("import importlib, pkgutil, sys\n"
+            f"import {PACKAGE}.core as core\n"
+            "for m in pkgutil.walk_packages(core.__path__, core.__name__ + '.'):\n"
+            "    importlib.import_module(m.name)\n"
+            "print(core.__file__)\n"
+            "print(*sorted({m.partition('.')[0] for m in sys.modules}))\n")
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    res = subprocess.run([sys.executable, "-c", code], cwd=REPO, env=env, capture_output=True,
+                         text=True, check=False, timeout=60)
+    assert res.returncode == 0, res.stderr
+    where, loaded = res.stdout.splitlines()
+    assert Path(where).is_relative_to(core)
+    ros = sorted(m for m in loaded.split() if is_ros_package(m))
+    assert not ros, f"importing {PACKAGE}.core loads {ros}"
