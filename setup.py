@@ -23,6 +23,7 @@ setup(
     entry_points={
         "console_scripts": [
             f"attitude_sim = {PACKAGE}.attitude_sim:main",
+            f"attitude_monitor = {PACKAGE}.attitude_monitor:main",
         ],
     },
 )

@@ -20,7 +20,6 @@ from __future__ import annotations
 import sys
 from typing import Any
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 from rcl_interfaces.msg import (
@@ -30,12 +29,12 @@ from rcl_interfaces.msg import (
     SetParametersResult,
 )
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_srvs.srv import SetBool, Trigger
 
+from . import spinning
 from .config import (
     NODE_NAME,
     PARAMETERS,
@@ -64,6 +63,8 @@ STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
 COMMAND_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                          reliability=ReliabilityPolicy.RELIABLE)
 
+DIAGNOSTICS_PERIOD_NS = 1_000_000_000
+
 _PARAM_TYPES = {
     bool: ParameterType.PARAMETER_BOOL,
     float: ParameterType.PARAMETER_DOUBLE,
@@ -83,6 +84,10 @@ def _descriptor(spec: ParamSpec) -> ParameterDescriptor:
         name=spec.name, type=kind, description=spec.description + unit,
         additional_constraints=spec.constraints, read_only=spec.read_only,
     )
+    if kind in (ParameterType.PARAMETER_DOUBLE, ParameterType.PARAMETER_DOUBLE_ARRAY):
+        # Accept integers too (`-p physics_rate:=1000`, `inertia: [2, 0, 0, …]`): the type
+        # stays documented as double and build_config checks and converts every value.
+        desc.dynamic_typing = True
     if spec.range is not None:
         desc.floating_point_range = [
             FloatingPointRange(from_value=spec.range[0], to_value=spec.range[1], step=0.0)
@@ -100,9 +105,10 @@ class AttitudeSim(Node):
         prop = Propagator(cfg.inertia, cfg.q0_NB, cfg.omega0_B,
                           dt=cfg.step_ns * 1e-9, integrator=cfg.integrator)
         publish_ns = cfg.step_ns * cfg.steps_per_publish
-        now_ns = self.get_clock().now().nanoseconds
-        # Stamps on whole multiples of the publish period: readable bags, easy alignment.
-        epoch_ns = -(-now_ns // publish_ns) * publish_ns
+        tick = self.create_timer(publish_ns * 1e-9, self._on_tick)
+        # The grid starts at the timer's first due time: every tick then finds exactly one
+        # publication due, however it jitters (a timer never fires early).
+        epoch_ns = self.get_clock().now().nanoseconds + tick.time_until_next_call()
         self.sim = ClockedSimulation(prop, WrenchCommands(cfg.command_timeout_ns), cfg.step_ns,
                                      cfg.steps_per_publish, epoch_ns, cfg.max_catch_up_ns)
         self.rejected = {"unknown_frame": 0, "non_finite": 0, "parameter": 0}
@@ -124,18 +130,13 @@ class AttitudeSim(Node):
         self.create_service(SetBool, "~/pause", self._on_pause)
         self.add_pre_set_parameters_callback(self._count_bad_changes)
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        self.create_timer(publish_ns * 1e-9, self._on_tick)
-        self.create_timer(1.0, self._publish_diagnostics)
+        self._next_diagnostics_ns = epoch_ns
         self.get_logger().info(f"attitude_sim ready: {describe(cfg)}")
 
     # -- parameters ---------------------------------------------------------------------
     def _declare(self, spec: ParamSpec) -> Any:
-        desc = _descriptor(spec)
-        if spec.default is None:  # required: no built-in default
-            param = self.declare_parameter(spec.name, Parameter.Type.DOUBLE_ARRAY, desc)
-        else:
-            param = self.declare_parameter(spec.name, spec.default, desc)
-        return param.value
+        # A spec without default (a point's position) is declared unset: required.
+        return self.declare_parameter(spec.name, spec.default, _descriptor(spec)).value
 
     def _read_config(self) -> SimConfig:
         try:
@@ -209,8 +210,13 @@ class AttitudeSim(Node):
 
     # -- stepping and output ------------------------------------------------------------
     def _on_tick(self) -> None:
-        for sample in self.sim.advance(self.get_clock().now().nanoseconds):
+        now_ns = self.get_clock().now().nanoseconds
+        for sample in self.sim.advance(now_ns):
             self._publish(sample)
+        # Diagnostics right after a publication, never in the way of the next tick.
+        if now_ns >= self._next_diagnostics_ns:
+            self._next_diagnostics_ns = now_ns + DIAGNOSTICS_PERIOD_NS
+            self._publish_diagnostics(now_ns)
 
     def _publish(self, s: Sample) -> None:
         sec, nanosec = divmod(s.stamp_ns, 1_000_000_000)
@@ -225,7 +231,7 @@ class AttitudeSim(Node):
         self._twist_pub.publish(twist)
         self.published += 1
 
-    def _publish_diagnostics(self) -> None:
+    def _publish_diagnostics(self, now_ns: int) -> None:
         sim = self.sim
         prop = sim.propagator
         tau = sim.commands.net.torque_B
@@ -256,7 +262,7 @@ class AttitudeSim(Node):
             values=[KeyValue(key=k, value=str(v)) for k, v in values.items()],
         )
         msg = DiagnosticArray(status=[status])
-        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(now_ns, 1_000_000_000)
         self._diag_pub.publish(msg)
 
     # -- services -----------------------------------------------------------------------
@@ -277,25 +283,12 @@ class AttitudeSim(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Entry point of ``ros2 run sdf_rotation_ros attitude_sim``; returns the exit code."""
-    rclpy.init(args=args)
-    node = None
-    code = 0
     try:
-        node = AttitudeSim()
-        executor = rclpy.get_global_executor()
-        executor.add_node(node)
-        executor.spin()
+        spinning.run(AttitudeSim, args)
     except ConfigError as exc:
         print(f"[attitude_sim] configuration error: {exc}", file=sys.stderr)
-        code = 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass  # SIGINT / SIGTERM: a normal end
-    finally:
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-    return code
+        return 2
+    return 0
 
 
 if __name__ == "__main__":

@@ -49,17 +49,17 @@ class SimProcess:
             self._log.flush()
         return self.log_path.read_text(errors="replace")
 
-    def stop(self, timeout: float = 10.0) -> int:
-        """SIGINT, wait; returns the exit code. Raises if it had to be killed."""
+    def stop(self, timeout: float = 10.0, sig: int = signal.SIGINT) -> int:
+        """Send ``sig``, wait; returns the exit code. Raises if it had to be killed."""
         if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGINT)
+            self.proc.send_signal(sig)
             try:
                 self.proc.wait(timeout)
             except subprocess.TimeoutExpired:
                 self.proc.kill()
                 self.proc.wait()
                 self._log.close()
-                raise AssertionError(f"attitude_sim ignored SIGINT:\n{self.output()}") from None
+                raise AssertionError(f"process ignored signal {sig}:\n{self.output()}") from None
         self._log.close()
         return self.proc.returncode
 
@@ -77,12 +77,14 @@ def start_sim(tmp_path: Path, params: dict | None = None, extra: list[str] | Non
 class Probe(Node):
     """Test-side node: records pose/twist with receipt times, sends wrenches, calls services."""
 
-    def __init__(self, name: str = "probe") -> None:
+    def __init__(self, name: str = "probe", sim_namespace: str = "") -> None:
         super().__init__(name)
+        self.sim_namespace = sim_namespace  # where the attitude_sim under test lives
         self.poses: list[PoseStamped] = []
         self.twists: list[TwistStamped] = []
-        self.create_subscription(PoseStamped, "pose", self.poses.append, RELIABLE)
-        self.create_subscription(TwistStamped, "twist", self.twists.append, RELIABLE)
+        ns = sim_namespace
+        self.create_subscription(PoseStamped, f"{ns}/pose", self.poses.append, RELIABLE)
+        self.create_subscription(TwistStamped, f"{ns}/twist", self.twists.append, RELIABLE)
         self._wrench_pubs: dict[str, object] = {}
         self.executor_ = SingleThreadedExecutor()
         self.executor_.add_node(self)
@@ -109,7 +111,7 @@ class Probe(Node):
 
     def wrench_publisher(self, topic: str = "wrench"):
         if topic not in self._wrench_pubs:
-            pub = self.create_publisher(WrenchStamped, topic, 10)
+            pub = self.create_publisher(WrenchStamped, f"{self.sim_namespace}/{topic}", 10)
             self._wrench_pubs[topic] = pub
             self.wait_for(lambda: pub.get_subscription_count() > 0, 20.0,
                           f"attitude_sim to subscribe to {topic}")
@@ -133,10 +135,11 @@ class Probe(Node):
         return future.result()
 
     def reset(self):
-        return self.call(Trigger, "/attitude_sim/reset", Trigger.Request())
+        return self.call(Trigger, f"{self.sim_namespace}/attitude_sim/reset", Trigger.Request())
 
     def pause(self, on: bool):
-        return self.call(SetBool, "/attitude_sim/pause", SetBool.Request(data=on))
+        return self.call(SetBool, f"{self.sim_namespace}/attitude_sim/pause",
+                         SetBool.Request(data=on))
 
     def clear(self) -> None:
         self.poses.clear()

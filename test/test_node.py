@@ -2,6 +2,7 @@
 
 import itertools
 import math
+import signal
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
@@ -217,6 +218,24 @@ def test_pause_holds_state_and_reset_restores_it(probe):
     assert omega(twist) == (0.0, 0.0, 0.0) and quat_wxyz(pose) == (1.0, 0.0, 0.0, 0.0)
 
 
+def test_integer_literals_are_accepted_and_sigterm_ends_cleanly(tmp_path):
+    extra = ["-p", "physics_rate:=500", "-p", "publish_rate:=25",
+             "-p", "inertia:=[2, 0, 0, 0, 3, 0, 0, 0, 4]",
+             "-p", "initial_angular_velocity:=[0, 0, 1]", "-r", "__ns:=/ints"]
+    init_rclpy()
+    sim = start_sim(tmp_path, extra=extra)
+    probe = Probe("ints_probe", sim_namespace="/ints")  # apart from the module's node
+    try:
+        probe.wait_for_state(sim, count=3)
+        stamps = [stamp_ns(p) for p in probe.poses]
+        assert all(b - a == 40_000_000 for a, b in itertools.pairwise(stamps))
+        assert omega(probe.twists[-1]) == (0.0, 0.0, 1.0)  # spin about a principal axis
+    finally:
+        probe.destroy_node()
+        code = sim.stop(sig=signal.SIGTERM)
+    assert code == 0 and "Traceback" not in sim.output()
+
+
 @pytest.mark.parametrize(
     "params, words",
     [
@@ -237,3 +256,14 @@ def test_invalid_configuration_stops_start_up_with_a_clear_message(tmp_path, par
     out = sim.output()
     assert code != 0
     assert words in out and "Traceback" not in out
+
+
+def test_monitor_prints_the_published_state(node, tmp_path):
+    from ros_helpers import SimProcess
+    sim, probe = node
+    monitor = SimProcess([], tmp_path / "monitor.log",
+                         executable=sim.proc.args[0].replace("attitude_sim", "attitude_monitor"))
+    probe.wait_for(lambda: "q_xyzw=" in monitor.output(), 20.0, "a line from attitude_monitor")
+    assert monitor.stop() == 0
+    line = next(s for s in monitor.output().splitlines() if "q_xyzw=" in s)
+    assert "omega_B=" in line and line.endswith("Hz")
