@@ -65,6 +65,7 @@ def make_principal_derivative(i1: float, i2: float, i3: float) -> Derivative:
         wx: float, wy: float, wz: float,
         u1: float, u2: float, u3: float,
     ) -> State:
+        # The hot path: _quaternion_rate written out, a call per stage costs ~8 % of a step.
         hx = 0.5 * wx
         hy = 0.5 * wy
         hz = 0.5 * wz
