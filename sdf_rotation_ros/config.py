@@ -181,7 +181,7 @@ def _names(values: Mapping[str, Any], name: str) -> list[str]:
 
 def _whole(ratio: float, what: str) -> int:
     n = round(ratio)
-    if n < 1 or abs(ratio - n) > 1e-6 * ratio:
+    if n < 1 or abs(ratio - n) > 1e-6:
         raise ConfigError(f"{what} must be a whole number >= 1, got {ratio:.9g}")
     return n
 
@@ -300,6 +300,10 @@ def load_params_file(path: str, node_name: str = NODE_NAME) -> dict[str, Any]:
         section = doc.get(key)
         if isinstance(section, Mapping) and isinstance(section.get("ros__parameters"), Mapping):
             values.update(flatten(section["ros__parameters"]))
+    names = values.get("application_point_names")
+    for name in names if isinstance(names, list) else []:
+        for spec in point_specs(str(name)):
+            values.setdefault(spec.name, spec.default)  # as the node declares them
     return values
 
 
