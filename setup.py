@@ -22,8 +22,8 @@ setup(
     tests_require=["pytest"],
     entry_points={
         "console_scripts": [
-            f"attitude_sim = {PACKAGE}.attitude_sim:main",
-            f"attitude_monitor = {PACKAGE}.attitude_monitor:main",
+            f"attitude_sim = {PACKAGE}.entry:attitude_sim",
+            f"attitude_monitor = {PACKAGE}.entry:attitude_monitor",
         ],
     },
 )

@@ -34,8 +34,15 @@ if [ ! -x .venv/bin/python ]; then
   fi
 fi
 
-stamp=.venv/.installed-$kind
+# One set-up at a time (run_sim.sh and monitor.sh may start together).
+exec 9> .venv/.lock
+flock 9
 want=$(cat requirements*.txt setup.py | sha256sum | cut -c1-16)
+stamp=.venv/.installed-$kind
+# dev includes runtime: either stamp up to date satisfies a runtime set-up.
+if [ "$kind" = runtime ] && [ "$(cat .venv/.installed-dev 2>/dev/null)" = "$want" ]; then
+  exit 0
+fi
 if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
   echo "setting up .venv ($kind dependencies; the first time takes about a minute)" >&2
   .venv/bin/python -m pip install -q --disable-pip-version-check -r "$req" 2> >(grep -v '^WARNING: Location' >&2)
