@@ -129,8 +129,11 @@ def _ignore(_msg: Any) -> None:
 # ======================================================================================
 
 
-def run_subscriber(out: str) -> int:
-    """Record pose/twist (raw, from a wait set) and /diagnostics until told to stop.
+def run_subscriber(out: str, diag_only: bool = False) -> int:
+    """Record pose/twist (raw, from a wait set), or with ``diag_only`` only /diagnostics.
+
+    The node's /diagnostics are read by a process of their own: a subscriber that takes
+    them too would measure pose/twist with a load the bare timer does not give it.
 
     stdout protocol: prints ``READY <pose publishers> <twist publishers>`` once both topics
     have a publisher and a first message; stdin takes ``END <monotonic ns>``; at that time
@@ -164,10 +167,12 @@ def run_subscriber(out: str) -> int:
     node = rclpy.create_node(f"timing_subscriber_{os.getpid()}")
     qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                      reliability=ReliabilityPolicy.RELIABLE)
-    pose_sub = node.create_subscription(PoseStamped, "pose", _ignore, qos, raw=True)
-    twist_sub = node.create_subscription(TwistStamped, "twist", _ignore, qos, raw=True)
+    state_subs = [] if diag_only else [
+        node.create_subscription(PoseStamped, "pose", _ignore, qos, raw=True),
+        node.create_subscription(TwistStamped, "twist", _ignore, qos, raw=True),
+    ]
     diag_sub = node.create_subscription(DiagnosticArray, "/diagnostics", _ignore, 10)
-    streams: list[tuple[Any, list[int]]] = [(pose_sub, []), (twist_sub, [])]
+    streams: list[tuple[Any, list[int]]] = [(sub, []) for sub in state_subs]
     diags: list[tuple[int, dict[str, str]]] = []
     wait_set = _rclpy.WaitSet(3, 0, 0, 0, 0, 0, node.context.handle)
     ready = False
@@ -175,7 +180,7 @@ def run_subscriber(out: str) -> int:
     mono, wall = time.monotonic_ns, time.time_ns
     while not stop.is_set():
         wait_set.clear_entities()
-        for sub in (pose_sub, twist_sub, diag_sub):
+        for sub in (*state_subs, diag_sub):
             wait_set.add_subscription(sub.handle)
         wait_set.wait(20_000_000)
         ready_ptrs = wait_set.get_ready_entities("subscription")
@@ -204,16 +209,18 @@ def run_subscriber(out: str) -> int:
                     break
                 for status in taken[0].status:
                     diags.append((mono(), {kv.key: kv.value for kv in status.values}))
-        if not ready and streams[0][1] and streams[1][1]:
+        if not ready and (diag_only or (streams[0][1] and streams[1][1])):
             print(f"READY {node.count_publishers('pose')} {node.count_publishers('twist')}",
                   flush=True)
             ready = True
         if end_ns and mono() >= end_ns[0]:
             break
     if end_ns and not stop.is_set():
-        np.savez(out, pose=np.array(streams[0][1], dtype=np.int64).reshape(-1, len(FIELDS)),
-                 twist=np.array(streams[1][1], dtype=np.int64).reshape(-1, len(FIELDS)),
-                 diag=np.array(json.dumps(diags)))
+        if diag_only:
+            Path(out).write_text(json.dumps(diags))
+        else:
+            np.savez(out, pose=np.array(streams[0][1], dtype=np.int64).reshape(-1, len(FIELDS)),
+                     twist=np.array(streams[1][1], dtype=np.int64).reshape(-1, len(FIELDS)))
         print("DONE", flush=True)
     node.destroy_node()
     if rclpy.ok():
@@ -525,6 +532,10 @@ def measure(impl: str, config: tuple[float, float], args: argparse.Namespace,
         sub = Child("subscriber", [*py, "--role", "subscriber", "--out", str(out)],
                     tmp / f"{tag}.subscriber.log", env)
         children.append(sub)
+        diag_out = tmp / f"{tag}.diag.json"
+        diag = Child("diagnostics", [*py, "--role", "diagnostics", "--out", str(diag_out)],
+                     tmp / f"{tag}.diagnostics.log", env)
+        children.append(diag)
         if impl == "node":
             argv = [str(ATTITUDE_SIM), "--ros-args", "-p", f"publish_rate:={float(pub_rate)!r}",
                     "-p", f"physics_rate:={float(phys_rate)!r}"]
@@ -540,14 +551,17 @@ def measure(impl: str, config: tuple[float, float], args: argparse.Namespace,
                             tmp / f"{tag}.flooder.log", env)
             children.append(flooder)
         ready = sub.expect(["READY"], READY_TIMEOUT_S, alive=[pub])
+        diag.expect(["READY"], READY_TIMEOUT_S, alive=[pub])
         if flooder is not None:
             flooding = flooder.expect(["FLOODING", "NOMATCH"], READY_TIMEOUT_S, alive=[pub])
             if flooding != "FLOODING":
                 raise RuntimeError(f"the flooder found no subscriber on 'wrench' ({impl})")
         ws = time.monotonic_ns() + round(args.warmup * NS)
         we = ws + round(args.duration * NS)
-        sub.send(f"END {we + TAIL_MARGIN_NS}", close=True)
-        sub.expect(["DONE"], args.warmup + args.duration + READY_TIMEOUT_S, alive=[pub])
+        for child in (sub, diag):
+            child.send(f"END {we + TAIL_MARGIN_NS}", close=True)
+        for child in (sub, diag):
+            child.expect(["DONE"], args.warmup + args.duration + READY_TIMEOUT_S, alive=[pub])
         if pub.proc.poll() is not None:
             raise RuntimeError(f"{impl} exited during the window:\n{pub.tail()}")
         notes = []
@@ -570,8 +584,10 @@ def measure(impl: str, config: tuple[float, float], args: argparse.Namespace,
         pubs = ready.split()[1:]
         if pubs != ["1", "1"]:
             notes.append(f"publishers on pose/twist at start: {'/'.join(pubs)} (expected 1/1)")
-        with np.load(out) as data:
-            run = analyse(data, (ws, we), pub_rate, flood_result)
+        with np.load(out) as npz:
+            data = {**npz, "diag": np.array(diag_out.read_text())}
+        run = analyse(data, (ws, we), pub_rate, flood_result)
+        diag_out.unlink()
         log = (tmp / f"{tag}.{impl}.log").read_text(errors="replace")
         warns = [line for line in log.splitlines() if "WARN" in line or "ERROR" in line]
         bare_cmds = [line.split() for line in log.splitlines()
@@ -658,7 +674,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                    help="also flood 'wrench' with up to RATE WrenchStamped/s during the windows")
     p.add_argument("--keep", action="store_true", help="keep the logs directory")
     # internal: the roles this script plays in its subprocesses
-    p.add_argument("--role", choices=("subscriber", "bare", "flooder"), help=argparse.SUPPRESS)
+    p.add_argument("--role", choices=("subscriber", "diagnostics", "bare", "flooder"),
+                   help=argparse.SUPPRESS)
     p.add_argument("--rate", type=float, default=100.0, help=argparse.SUPPRESS)
     p.add_argument("--out", default="", help=argparse.SUPPRESS)
     p.add_argument("--wrench-sub", action="store_true", help=argparse.SUPPRESS)
@@ -766,6 +783,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     if args.role == "subscriber":
         return run_subscriber(args.out)
+    if args.role == "diagnostics":
+        return run_subscriber(args.out, diag_only=True)
     if args.role == "bare":
         return run_bare(args.rate, args.wrench_sub)
     if args.role == "flooder":
