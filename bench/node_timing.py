@@ -25,7 +25,9 @@ machine's noise):
 
 Each measurement runs in its own processes: a subscriber (``--role subscriber``: a small
 rclpy process that takes ``pose``/``twist``, reliable keep-last 10, straight from a wait set
-without an executor, so it adds as little load as possible), the publisher under test and,
+without an executor, so it adds as little load as possible), a reader of the node's
+``/diagnostics`` (``--role diagnostics``, apart so that the measuring subscriber takes no more
+than it does from the bare timer), the publisher under test and,
 with ``--flood RATE``, a flooder (``--role flooder``) that sends geometry_msgs/WrenchStamped
 on ``wrench`` (frame_id "", small finite force and torque) as fast as it can up to RATE/s.
 Discovery is awaited by publisher / subscription counts and the first messages; the window
