@@ -96,10 +96,6 @@ class Inertia:
         """``I_B v``."""
         return _mat_vec(self.matrix, v)
 
-    def solve(self, v: Sequence[float]) -> tuple[float, float, float]:
-        """``I_B⁻¹ v``."""
-        return _mat_vec(self.inverse, v)
-
 
 def _as_rows(m: np.ndarray) -> Mat3:
     return tuple(tuple(float(x) for x in row) for row in m)  # type: ignore[return-value]
