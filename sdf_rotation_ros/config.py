@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from .core import quaternion as quat
+from .core.checks import finite_numbers
 from .core.inertia import Inertia, InertiaError
 from .core.integrators import INTEGRATORS
 from .core.wrench import ApplicationPoint, WrenchError
@@ -149,15 +150,7 @@ def _numbers(values: Mapping[str, Any], name: str, n: int) -> list[float]:
     v = values.get(name)
     if v is None:
         raise ConfigError(f"parameter '{name}' is required ({n} numbers)")
-    try:
-        out = [float(x) for x in v]
-    except (TypeError, ValueError):
-        raise ConfigError(f"parameter '{name}' must be {n} numbers, got {v!r}") from None
-    if len(out) != n:
-        raise ConfigError(f"parameter '{name}' must have {n} values, got {len(out)}: {out}")
-    if not all(math.isfinite(x) for x in out):
-        raise ConfigError(f"parameter '{name}' is not finite: {out}")
-    return out
+    return list(finite_numbers(v, n, f"parameter '{name}'", ConfigError))
 
 
 def check_number(name: str, v: Any) -> float:

@@ -17,6 +17,7 @@ from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from typing import IO
 
+from .core.checks import finite_numbers
 from .core.inertia import Inertia, InertiaError
 from .core.integrators import INTEGRATORS
 from .core.propagator import Propagator
@@ -95,15 +96,9 @@ def _field(data: dict, key: str) -> object:
 
 def _numbers(data: dict, key: str, n: int) -> tuple[float, ...]:
     v = _field(data, key)
-    if not (isinstance(v, list) and len(v) == n):
+    if not isinstance(v, list):  # a JSON string or object is not a vector
         raise ScenarioError(f"field {key!r} must be a list of {n} numbers, got {v!r}")
-    try:
-        out = tuple(float(x) for x in v)
-    except (TypeError, ValueError):
-        raise ScenarioError(f"field {key!r} must hold numbers, got {v!r}") from None
-    if not all(math.isfinite(x) for x in out):
-        raise ScenarioError(f"field {key!r} is not finite: {v!r}")
-    return out
+    return finite_numbers(v, n, f"field {key!r}", ScenarioError)
 
 
 def _positive(data: dict, key: str) -> float:

@@ -9,11 +9,11 @@ in the point's frame acts on the body as
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 
 from . import quaternion as quat
+from .checks import finite_numbers
 
 Vec3 = quat.Vec3
 ZERO: Vec3 = (0.0, 0.0, 0.0)
@@ -25,12 +25,7 @@ class WrenchError(ValueError):
 
 def as_finite_vec3(v: Sequence[float], what: str) -> Vec3:
     """``v`` as a 3-tuple of finite floats, or :class:`WrenchError` naming ``what``."""
-    if len(v) != 3:
-        raise WrenchError(f"{what} needs 3 components, got {len(v)}")
-    out = (float(v[0]), float(v[1]), float(v[2]))
-    if not all(math.isfinite(c) for c in out):
-        raise WrenchError(f"{what} is not finite: {list(out)}")
-    return out
+    return finite_numbers(v, 3, what, WrenchError)  # type: ignore[return-value]
 
 
 def cross(a: Sequence[float], b: Sequence[float]) -> Vec3:
