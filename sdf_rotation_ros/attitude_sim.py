@@ -7,17 +7,22 @@ Inputs
 Outputs
     ``pose`` (geometry_msgs/PoseStamped): attitude body → inertial, frame ``inertial_frame_id``.
     ``twist`` (geometry_msgs/TwistStamped): angular = omega_B [rad/s], frame ``body_frame_id``.
-    ``/diagnostics`` (diagnostic_msgs/DiagnosticArray, 1 Hz): counters and timing.
+    ``net_wrench`` (geometry_msgs/WrenchStamped): net force and torque applied, body frame at
+    the CoM, whenever it changes, stamped with the step it acts from.
+    ``/diagnostics`` (diagnostic_msgs/DiagnosticArray, 1 Hz of wall time): counters, timing.
+    ``/clock`` (rosgraph_msgs/Clock) in ``clock_mode: master``.
 Services
-    ``~/reset`` (std_srvs/Trigger), ``~/pause`` (std_srvs/SetBool).
+    ``~/reset`` (std_srvs/Trigger), ``~/pause`` (std_srvs/SetBool); in master mode also the
+    ROS 2 Simulation Interfaces (see :mod:`.sim_control`).
 
-All physics is in :mod:`sdf_rotation_ros.core`; this file only converts. ROS messages order
-quaternions x, y, z, w; the core is scalar first (w, x, y, z): converted here only.
+The simulation is a :class:`~sdf_rotation_ros.simulator.Simulator`; the clock that drives
+it is one module of :mod:`.clock_modes`; message conversions are in :mod:`.messages`.
 """
 
 from __future__ import annotations
 
 import sys
+import time
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -28,13 +33,15 @@ from rcl_interfaces.msg import (
     ParameterType,
     SetParametersResult,
 )
+from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_srvs.srv import SetBool, Trigger
 
-from . import spinning
+from . import messages, spinning
+from .clock_modes import make_clock
 from .config import (
     NODE_NAME,
     PARAMETERS,
@@ -43,27 +50,23 @@ from .config import (
     ParamSpec,
     SimConfig,
     build_config,
-    check_number,
     describe,
     point_specs,
-    seconds_to_ns,
-    validate_integrator,
 )
-from .core.clocked import ClockedSimulation, Sample
-from .core.commands import WrenchCommands
-from .core.integrators import get_integrator
-from .core.propagator import Propagator
-from .core.wrench import CENTRE_OF_MASS, WrenchError
+from .core.clocked import Sample
+from .simulator import Simulator, clip
 
 # State out: reliable so that `ros2 bag record` and `ros2 topic echo` (both reliable by
-# default) receive it; keep-last 10 absorbs a catch-up burst.
-STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+# default) receive it; keep-last 10, and a catch-up burst is cut to that depth.
+STATE_DEPTH = 10
+STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=STATE_DEPTH,
                        reliability=ReliabilityPolicy.RELIABLE)
 # Commands in: reliable, so that a "thruster off" is not lost; keep-last 10.
 COMMAND_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                          reliability=ReliabilityPolicy.RELIABLE)
 
-DIAGNOSTICS_PERIOD_NS = 1_000_000_000
+DIAGNOSTICS_PERIOD_S = 1.0
+LOG_EVERY_S = 1.0  # at most one log line per rejection reason and second
 
 _PARAM_TYPES = {
     bool: ParameterType.PARAMETER_BOOL,
@@ -96,32 +99,31 @@ def _descriptor(spec: ParamSpec) -> ParameterDescriptor:
 
 
 class AttitudeSim(Node):
-    """ROS shell around :class:`~sdf_rotation_ros.core.clocked.ClockedSimulation`."""
+    """ROS shell around :class:`~sdf_rotation_ros.simulator.Simulator`."""
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
+        self._names: list[str] = []
         self.config = self._read_config()
         cfg = self.config
-        prop = Propagator(cfg.inertia, cfg.q0_NB, cfg.omega0_B,
-                          dt=cfg.step_ns * 1e-9, integrator=cfg.integrator)
-        publish_ns = cfg.step_ns * cfg.steps_per_publish
-        tick = self.create_timer(publish_ns * 1e-9, self._on_tick)
-        # The grid starts at the timer's first due time: every tick then finds exactly one
-        # publication due, however it jitters (a timer never fires early).
-        epoch_ns = self.get_clock().now().nanoseconds + tick.time_until_next_call()
-        self.sim = ClockedSimulation(prop, WrenchCommands(cfg.command_timeout_ns), cfg.step_ns,
-                                     cfg.steps_per_publish, epoch_ns, cfg.max_catch_up_ns)
-        self.rejected = {"unknown_frame": 0, "non_finite": 0, "parameter": 0}
-        self.received = 0
+        self.sim = Simulator(cfg, max_burst=STATE_DEPTH)
+        self.sim.record_wrench_changes()
         self.published = 0
+        self._rejected_parameter = 0
+        self._last_log: dict[str, float] = {}
+        self._fault_logged: str | None = None
+        self._diag_seen = (0, 0)  # slips and dropped publications at the last diagnostics
 
         self._pose_pub = self.create_publisher(PoseStamped, "pose", STATE_QOS)
         self._twist_pub = self.create_publisher(TwistStamped, "twist", STATE_QOS)
+        self._wrench_pub = self.create_publisher(WrenchStamped, "net_wrench", STATE_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self._pose = PoseStamped()
         self._pose.header.frame_id = cfg.inertial_frame_id
         self._twist = TwistStamped()
         self._twist.header.frame_id = cfg.body_frame_id
+        self._wrench = WrenchStamped()
+        self._wrench.header.frame_id = cfg.body_frame_id
         for topic in cfg.wrench_topics:
             self.create_subscription(
                 WrenchStamped, topic, lambda msg, t=topic: self._on_wrench(t, msg), COMMAND_QOS
@@ -130,12 +132,16 @@ class AttitudeSim(Node):
         self.create_service(SetBool, "~/pause", self._on_pause)
         self.add_pre_set_parameters_callback(self._count_bad_changes)
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        self._next_diagnostics_ns = epoch_ns
+        # Diagnostics on the wall clock: a stopped /clock still shows.
+        self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.clock = make_clock(cfg.clock_mode, self)
         self.get_logger().info(f"attitude_sim ready: {describe(cfg)}")
 
     # -- parameters ---------------------------------------------------------------------
     def _declare(self, spec: ParamSpec) -> Any:
         # A spec without default (a point's position) is declared unset: required.
+        self._names.append(spec.name)
         return self.declare_parameter(spec.name, spec.default, _descriptor(spec)).value
 
     def _read_config(self) -> SimConfig:
@@ -148,135 +154,123 @@ class AttitudeSim(Node):
             raise ConfigError(f"invalid parameter: {exc}") from None
         return build_config(values)
 
-    def _change_error(self, param: Parameter) -> str | None:
-        """Why a runtime change of ``param`` is refused, or None if it is fine."""
-        spec = SPECS.get(param.name)
-        if spec is None or spec.read_only:
-            return f"parameter '{param.name}' is read-only: set it at start-up"
+    def _change_error(self, params: list[Parameter]) -> tuple[str | None, SimConfig | None]:
+        """Why a runtime change is refused (or None), and the configuration it gives."""
+        for p in params:
+            spec = SPECS.get(p.name)
+            if spec is None or spec.read_only:
+                return f"parameter '{p.name}' is read-only: set it at start-up", None
+        values = {n: self.get_parameter(n).value for n in self._names}
+        values.update({p.name: p.value for p in params})
         try:
-            if param.name == "integrator":
-                validate_integrator(param.value)
-            elif param.name == "command_timeout":
-                check_number(param.name, param.value)
+            return None, build_config(values)
         except ConfigError as exc:
-            return str(exc)
-        return None
+            return str(exc), None
 
     def _count_bad_changes(self, params: list[Parameter]) -> list[Parameter]:
         """Pre-set hook: sees every request, before rclpy's own checks, to count refusals."""
-        for p in params:
-            error = self._change_error(p)
-            if error is not None:
-                self.rejected["parameter"] += 1
-                self.get_logger().warn(f"parameter change rejected: {error}")
+        known = [p for p in params if p.name in self._names]
+        error, _ = self._change_error(known) if known else (None, None)
+        unknown = [p.name for p in params if not self.has_parameter(p.name)]
+        if error is None and unknown:
+            error = f"parameter {clip(unknown[0])} does not exist"
+        if error is not None:
+            self._rejected_parameter += 1
+            self.get_logger().warn(f"parameter change rejected: {clip(error, 200)}")
         return params
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
-        """Runtime changes: integrator and command_timeout; everything else is read-only."""
-        for p in params:
-            error = self._change_error(p)
-            if error is not None:
-                return SetParametersResult(successful=False, reason=error)
-        for p in params:
-            if p.name == "integrator":
-                self.sim.propagator.integrator = get_integrator(p.value)
-            elif p.name == "command_timeout":
-                self.sim.commands.set_timeout(seconds_to_ns(float(p.value)))
+        """Runtime changes: validated as a whole configuration, then applied."""
+        mine = [p for p in params if p.name in self._names]
+        if not mine:  # use_sim_time and the like: rclpy's own
+            return SetParametersResult(successful=True)
+        error, config = self._change_error(mine)
+        if error is not None or config is None:
+            return SetParametersResult(successful=False, reason=error or "invalid")
+        self.sim.apply_config(config)
+        self.clock.apply_config(config)
+        self.config = config
         return SetParametersResult(successful=True)
 
     # -- commands -----------------------------------------------------------------------
     def _on_wrench(self, topic: str, msg: WrenchStamped) -> None:
-        frame = msg.header.frame_id
-        point = (CENTRE_OF_MASS if frame in ("", self.config.body_frame_id)
-                 else self.config.points.get(frame))
-        if point is None:
-            self.rejected["unknown_frame"] += 1
-            self.get_logger().warn(
-                f"rejected wrench on '{topic}': unknown frame_id {frame!r} (known: body frame "
-                f"{self.config.body_frame_id!r}, '' or {sorted(self.config.points)})",
-                throttle_duration_sec=1.0,
-            )
-            return
-        f, t = msg.wrench.force, msg.wrench.torque
-        try:
-            wrench = point.to_body((f.x, f.y, f.z), (t.x, t.y, t.z))
-        except WrenchError as exc:
-            self.rejected["non_finite"] += 1
-            self.get_logger().warn(f"rejected wrench on '{topic}': {exc}",
-                                   throttle_duration_sec=1.0)
-            return
-        self.received += 1
-        self.sim.commands.push(self.get_clock().now().nanoseconds, (topic, frame), wrench)
+        force, torque = messages.wrench_vectors(msg)
+        rejection = self.sim.command(self.clock.now_ns(), topic, msg.header.frame_id, force,
+                                     torque, messages.stamp_to_ns(msg.header.stamp))
+        if rejection is not None:
+            self._log_throttled(rejection.reason, rejection.message)
 
-    # -- stepping and output ------------------------------------------------------------
-    def _on_tick(self) -> None:
-        now_ns = self.get_clock().now().nanoseconds
-        for sample in self.sim.advance(now_ns):
-            self._publish(sample)
-        # Diagnostics right after a publication, never in the way of the next tick.
-        if now_ns >= self._next_diagnostics_ns:
-            self._next_diagnostics_ns = now_ns + DIAGNOSTICS_PERIOD_NS
-            self._publish_diagnostics(now_ns)
+    def _log_throttled(self, key: str, text: str) -> None:
+        now = time.monotonic()
+        if now - self._last_log.get(key, -LOG_EVERY_S) >= LOG_EVERY_S:
+            self._last_log[key] = now
+            self.get_logger().warn(text)
 
-    def _publish(self, s: Sample) -> None:
-        sec, nanosec = divmod(s.stamp_ns, 1_000_000_000)
-        pose, twist = self._pose, self._twist
-        pose.header.stamp.sec = twist.header.stamp.sec = sec
-        pose.header.stamp.nanosec = twist.header.stamp.nanosec = nanosec
-        o = pose.pose.orientation
-        o.w, o.x, o.y, o.z = s.q_NB  # core is scalar first; the message field names say it
-        a = twist.twist.angular
-        a.x, a.y, a.z = s.omega_B
-        self._pose_pub.publish(pose)
-        self._twist_pub.publish(twist)
-        self.published += 1
+    # -- output -------------------------------------------------------------------------
+    def emit(self, samples: list[Sample]) -> None:
+        """Publish samples and net-wrench changes; log a new fault once."""
+        for s in samples:
+            messages.fill_pose(self._pose, s.stamp_ns, s.q_NB)
+            messages.fill_twist(self._twist, s.stamp_ns, s.omega_B)
+            self._pose_pub.publish(self._pose)
+            self._twist_pub.publish(self._twist)
+        self.published += len(samples)
+        for t_ns, w in self.sim.take_wrench_changes():
+            messages.fill_wrench(self._wrench, t_ns, w.force_B, w.torque_B)
+            self._wrench_pub.publish(self._wrench)
+        fault = self.sim.fault
+        if fault != self._fault_logged:
+            if fault is not None:
+                self.get_logger().error(f"state envelope: {fault}; ~/reset recovers")
+            self._fault_logged = fault
 
-    def _publish_diagnostics(self, now_ns: int) -> None:
+    def _publish_diagnostics(self) -> None:
         sim = self.sim
-        prop = sim.propagator
-        tau = sim.commands.net.torque_B
+        snap = sim.snapshot()
+        tau = sim.net_wrench.torque_B
         values = {
-            "sim_time_s": f"{prop.t:.6f}",
-            "physics_steps": prop.steps,
+            **snap,
             "publications": self.published,
-            "commands_accepted": self.received,
-            "rejected_unknown_frame": self.rejected["unknown_frame"],
-            "rejected_non_finite": self.rejected["non_finite"],
-            "rejected_parameter": self.rejected["parameter"],
-            "active_sources": sim.commands.active_sources,
-            "timed_out_sources": sim.commands.expired,
-            "late_ticks": sim.late_calls,
-            "caught_up_publications": sim.caught_up,
-            "slips": sim.slips,
-            "slipped_s": f"{sim.slipped_ns / 1e9:.6f}",
+            "commands_accepted": snap.get("commands_accepted", 0),
+            "rejected_unknown_frame": snap.get("rejected_unknown_frame", 0),
+            "rejected_non_finite": snap.get("rejected_non_finite", 0),
+            "rejected_over_limit": snap.get("rejected_over_limit", 0),
+            "rejected_parameter": self._rejected_parameter,
             "paused": sim.paused,
-            "integrator": prop.integrator.name,
+            "fault": sim.fault or "",
+            "integrator": sim.propagator.integrator.name,
+            "clock_mode": self.config.clock_mode,
+            "command_timing": self.config.command_timing,
             "net_torque_B": f"[{tau[0]:.9g}, {tau[1]:.9g}, {tau[2]:.9g}]",
+            **self.clock.diagnostics(),
         }
+        seen = (sim.clocked.slips, sim.clocked.dropped)
+        if sim.fault:
+            level, message = DiagnosticStatus.ERROR, f"stopped: {sim.fault}"
+        elif seen != self._diag_seen:
+            level, message = DiagnosticStatus.WARN, "slipped behind the clock"
+        else:
+            level, message = DiagnosticStatus.OK, "paused" if sim.paused else "running"
+        self._diag_seen = seen
         status = DiagnosticStatus(
-            level=DiagnosticStatus.WARN if sim.slips else DiagnosticStatus.OK,
-            name=f"{self.get_name()}: simulation",
-            hardware_id=self.get_fully_qualified_name(),
-            message="paused" if sim.paused else ("slipped behind the clock" if sim.slips
-                                                 else "running"),
+            level=level, name=f"{self.get_name()}: simulation",
+            hardware_id=self.get_fully_qualified_name(), message=message,
             values=[KeyValue(key=k, value=str(v)) for k, v in values.items()],
         )
         msg = DiagnosticArray(status=[status])
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(now_ns, 1_000_000_000)
+        msg.header.stamp = self.get_clock().now().to_msg()
         self._diag_pub.publish(msg)
 
     # -- services -----------------------------------------------------------------------
     def _on_reset(self, _req: Trigger.Request, resp: Trigger.Response) -> Trigger.Response:
-        self.sim.reset()
+        resp.message = self.clock.reset()
         resp.success = True
-        resp.message = "state reset to the initial attitude and rate; held commands cleared"
         self.get_logger().info(resp.message)
         return resp
 
     def _on_pause(self, req: SetBool.Request, resp: SetBool.Response) -> SetBool.Response:
-        self.sim.paused = bool(req.data)
+        resp.message = self.clock.pause(bool(req.data))
         resp.success = True
-        resp.message = "paused: state held" if req.data else "running"
         self.get_logger().info(resp.message)
         return resp
 

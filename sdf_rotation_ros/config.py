@@ -22,6 +22,8 @@ from .core.wrench import ApplicationPoint, WrenchError
 NODE_NAME = "attitude_sim"
 POINTS_PREFIX = "application_points"
 MAX_PHYSICS_RATE_HZ = 100_000.0
+CLOCK_MODES = ("realtime", "sim_time", "master")
+COMMAND_TIMINGS = ("receipt", "stamp")
 
 
 class ConfigError(ValueError):
@@ -104,6 +106,48 @@ PARAMETERS: tuple[ParamSpec, ...] = (
         "How far behind the clock a late timer may catch up; beyond, the grid slips forward.",
         "s", range=(0.0, 60.0),
     ),
+    ParamSpec(
+        "max_force", 1.0e5,
+        "Command envelope: a command whose force, or the net force over all sources, is "
+        "larger in norm is rejected.", "N", range=(0.0, 1.0e12), read_only=False,
+    ),
+    ParamSpec(
+        "max_torque", 1.0e4,
+        "Command envelope: a command whose torque about the CoM (body frame, moment of the "
+        "force included), or the net torque over all sources, is larger in norm is rejected.",
+        "N m", range=(0.0, 1.0e12), read_only=False,
+    ),
+    ParamSpec(
+        "max_angular_velocity", 100.0,
+        "State envelope: a step that would make |omega_B| larger (or the state non-finite) is "
+        "not taken; integration stops at the last good state until reset.", "rad/s",
+        "at most 0.5 * physics_rate (RK4 stays accurate)", (1.0e-6, 1.0e6), read_only=False,
+    ),
+    ParamSpec(
+        "clock_mode", "realtime",
+        "realtime: the system clock; sim_time: follow /clock from another time master; "
+        "master: this node is the time master and publishes /clock.",
+        constraints="one of: " + ", ".join(CLOCK_MODES),
+    ),
+    ParamSpec(
+        "real_time_factor", 1.0,
+        "master mode: simulated seconds per wall-clock second; 0 runs as fast as possible.",
+        range=(0.0, 1.0e4), read_only=False,
+    ),
+    ParamSpec(
+        "start_time", 0.0, "master mode: simulation time of the first step and /clock.", "s",
+        range=(0.0, 1.0e9),
+    ),
+    ParamSpec(
+        "start_paused", False,
+        "master mode: start paused (a test harness then steps it or sets it playing).",
+    ),
+    ParamSpec(
+        "command_timing", "receipt",
+        "receipt: a command acts from the first step at or after its receipt; stamp: from "
+        "the first step at or after its header.stamp on the simulation clock.",
+        constraints="one of: " + ", ".join(COMMAND_TIMINGS),
+    ),
 )
 
 SPECS: dict[str, ParamSpec] = {p.name: p for p in PARAMETERS}
@@ -144,6 +188,14 @@ class SimConfig:
     wrench_topics: tuple[str, ...]
     command_timeout_ns: int
     max_catch_up_ns: int
+    max_force: float
+    max_torque: float
+    max_angular_velocity: float
+    clock_mode: str
+    real_time_factor: float
+    start_time_ns: int
+    start_paused: bool
+    command_timing: str
 
 
 def _numbers(values: Mapping[str, Any], name: str, n: int) -> list[float]:
@@ -179,12 +231,16 @@ def _whole(ratio: float, what: str) -> int:
     return n
 
 
+def _choice(values: Mapping[str, Any], name: str, known: tuple[str, ...]) -> str:
+    v = values.get(name)
+    if not isinstance(v, str) or v not in known:
+        raise ConfigError(f"parameter '{name}' must be one of {', '.join(known)}, got {v!r}")
+    return v
+
+
 def validate_integrator(name: Any) -> str:
     """``name`` if it is a known integrator; :class:`ConfigError` otherwise."""
-    if not isinstance(name, str) or name not in INTEGRATORS:
-        known = ", ".join(sorted(INTEGRATORS))
-        raise ConfigError(f"parameter 'integrator' must be one of {known}, got {name!r}")
-    return name
+    return _choice({"integrator": name}, "integrator", tuple(sorted(INTEGRATORS)))
 
 
 def build_config(values: Mapping[str, Any]) -> SimConfig:
@@ -228,6 +284,20 @@ def build_config(values: Mapping[str, Any]) -> SimConfig:
     topics = _names(values, "wrench_topics")
     if not topics or not all(topics):
         raise ConfigError(f"parameter 'wrench_topics' needs at least one non-empty name: {topics}")
+    max_w = check_number("max_angular_velocity", values.get("max_angular_velocity"))
+    if max_w * step_ns * 1e-9 > 0.5:
+        raise ConfigError(
+            f"parameter 'max_angular_velocity' = {max_w:g} rad/s is above 0.5 * physics_rate "
+            f"= {0.5 * physics_rate:g} rad/s: a step would turn the body by more than 0.5 rad"
+        )
+    if math.sqrt(sum(x * x for x in w0)) > max_w:
+        raise ConfigError(
+            f"parameter 'initial_angular_velocity' has |omega| above max_angular_velocity "
+            f"({max_w:g} rad/s)"
+        )
+    start_paused = values.get("start_paused")
+    if not isinstance(start_paused, bool):
+        raise ConfigError(f"parameter 'start_paused' must be true or false, got {start_paused!r}")
     return SimConfig(
         inertia=inertia,
         q0_NB=q0,
@@ -243,6 +313,14 @@ def build_config(values: Mapping[str, Any]) -> SimConfig:
         wrench_topics=tuple(topics),
         command_timeout_ns=seconds_to_ns(timeout),
         max_catch_up_ns=seconds_to_ns(catch_up),
+        max_force=check_number("max_force", values.get("max_force")),
+        max_torque=check_number("max_torque", values.get("max_torque")),
+        max_angular_velocity=max_w,
+        clock_mode=_choice(values, "clock_mode", CLOCK_MODES),
+        real_time_factor=check_number("real_time_factor", values.get("real_time_factor")),
+        start_time_ns=seconds_to_ns(check_number("start_time", values.get("start_time"))),
+        start_paused=start_paused,
+        command_timing=_choice(values, "command_timing", COMMAND_TIMINGS),
     )
 
 
@@ -309,5 +387,6 @@ def describe(config: SimConfig) -> str:
         f"principal moments=[{m[0]:.6g}, {m[1]:.6g}, {m[2]:.6g}] kg m^2 "
         f"points={sorted(config.points)} topics={list(config.wrench_topics)} "
         f"frames={config.inertial_frame_id}/{config.body_frame_id} "
-        f"command_timeout={config.command_timeout_ns / 1e9:g} s"
+        f"command_timeout={config.command_timeout_ns / 1e9:g} s "
+        f"clock_mode={config.clock_mode} command_timing={config.command_timing}"
     )

@@ -1,26 +1,39 @@
-"""Fixed-rate simulation locked to a clock: physics steps and publications on one grid.
+"""Fixed-rate simulation on a grid of simulation time: physics steps and publications.
 
 Physics step ``j`` covers ``[epoch + j·dt, epoch + (j+1)·dt)``; publication ``k`` carries
-the state after ``k·steps_per_publish`` steps, stamped ``epoch + k·publish_period``. Every
-call to :meth:`ClockedSimulation.advance` runs all steps and publications that the clock
-says are due, so a late call catches up and simulation time never drifts from the clock.
-Beyond ``max_catch_up_ns`` behind (a suspended process, a stalled machine) the grid
-moves forward instead, by whole publication periods; each such slip is counted.
+the state after ``k·steps_per_publish`` steps, stamped ``epoch + k·publish_period``.
+Two ways to drive it:
+
+- :meth:`ClockedSimulation.advance` locks the grid to a clock: it runs every step and
+  publication the clock says is due, so a late call catches up and simulation time never
+  drifts from the clock. Beyond ``max_catch_up_ns`` behind (a suspended process, a stalled
+  machine) the grid moves forward instead, by whole publication periods; each such slip is
+  counted. At most ``max_burst`` publications of one call are returned (the newest); the
+  others are counted as dropped.
+- :meth:`ClockedSimulation.step` runs a given number of physics steps (lockstep), returning
+  every publication that falls due.
+
+A step that would leave the state envelope (see :class:`~.propagator.Propagator`) is not
+taken: :attr:`ClockedSimulation.fault` says why, and integration stays stopped at the last
+good state (publications go on with it) until :meth:`reset` or :meth:`set_state`.
 """
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 from . import quaternion as quat
 from .commands import WrenchCommands
 from .propagator import Propagator
-from .wrench import Wrench
+from .wrench import Wrench, WrenchError
 
 
 @dataclass(frozen=True)
 class Sample:
-    """State to publish: stamp [ns on the clock], ``q_NB`` (w,x,y,z), ``omega_B`` [rad/s]."""
+    """State to publish: stamp [ns of simulation time], ``q_NB`` (w,x,y,z), ``omega_B``
+    [rad/s], and the net wrench acting during the step that ended at the stamp."""
 
     stamp_ns: int
     q_NB: quat.Quat
@@ -29,7 +42,7 @@ class Sample:
 
 
 class ClockedSimulation:
-    """Propagator + held commands stepped on a fixed grid of the caller's clock."""
+    """Propagator + held commands stepped on a fixed grid of simulation time."""
 
     def __init__(
         self,
@@ -39,6 +52,7 @@ class ClockedSimulation:
         steps_per_publish: int,
         epoch_ns: int,
         max_catch_up_ns: int,
+        max_burst: int | None = None,
     ) -> None:
         if step_ns <= 0 or steps_per_publish < 1:
             raise ValueError("step_ns must be > 0 and steps_per_publish >= 1")
@@ -47,19 +61,40 @@ class ClockedSimulation:
         self.step_ns = int(step_ns)
         self.steps_per_publish = int(steps_per_publish)
         self.publish_ns = self.step_ns * self.steps_per_publish
-        self.epoch_ns = int(epoch_ns)
         self.max_catch_up_ns = int(max_catch_up_ns)
+        self.max_burst = max_burst
         self.paused = False
-        self.next_publish = 0  # index k of the next publication
-        self.next_step = 0  # index j of the next physics step
+        self.fault: str | None = None
+        # (t_ns, net wrench) each time the net wrench changes, when record_wrench is set
+        self.record_wrench = False
+        self.wrench_changes: list[tuple[int, Wrench]] = []
         # counters for diagnostics
         self.late_calls = 0  # calls that found more than one publication due
         self.caught_up = 0  # publications emitted beyond the first of their call
+        self.dropped = 0  # publications of a catch-up burst beyond max_burst, not returned
         self.slips = 0  # times the grid moved forward instead of catching up
         self.slipped_ns = 0
+        self.restart(epoch_ns)
+
+    @property
+    def time_ns(self) -> int:
+        """Simulation time reached: the start of the next physics step [ns]."""
+        return self.epoch_ns + self.next_step * self.step_ns
+
+    def restart(self, epoch_ns: int, keep_commands: bool = False) -> None:
+        """A new grid from ``epoch_ns``: initial state, publication 0 next; commands are
+        dropped unless ``keep_commands`` (those timed before the epoch act at step 0)."""
+        self.epoch_ns = int(epoch_ns)
+        self.next_publish = 0  # index k of the next publication
+        self.next_step = 0  # index j of the next physics step
+        if keep_commands:
+            self.propagator.reset()
+            self.fault = None
+        else:
+            self.reset()
 
     def advance(self, now_ns: int) -> list[Sample]:
-        """Step and collect every publication due at ``now_ns`` (oldest first)."""
+        """Step and collect every publication due at ``now_ns`` on the clock (oldest first)."""
         due = (now_ns - self.epoch_ns) // self.publish_ns  # last publication index due
         if due < self.next_publish:
             return []
@@ -74,12 +109,29 @@ class ClockedSimulation:
         if n_due > 1:
             self.late_calls += 1
             self.caught_up += n_due - 1
+        samples = self._run_to(due * self.steps_per_publish)
+        if self.max_burst is not None and len(samples) > self.max_burst:
+            self.dropped += len(samples) - self.max_burst
+            samples = samples[-self.max_burst:]
+        return samples
+
+    def step(self, n: int) -> list[Sample]:
+        """Run ``n`` physics steps (whatever the clock); every publication falling due."""
+        if n < 0:
+            raise ValueError(f"cannot step a negative number of steps ({n})")
+        return self._run_to(self.next_step + n)
+
+    def _run_to(self, j_target: int) -> list[Sample]:
+        """Steps up to ``j_target`` (exclusive), with every publication at or before it."""
         samples = []
-        for k in range(self.next_publish, due + 1):
-            self._run_steps_until(k * self.steps_per_publish)
+        spp = self.steps_per_publish
+        while self.next_publish * spp <= j_target:
+            k = self.next_publish
+            self._run_steps_until(k * spp)
             q, w = self.propagator.state
             samples.append(Sample(self.epoch_ns + k * self.publish_ns, q, w, self.commands.net))
-        self.next_publish = due + 1
+            self.next_publish = k + 1
+        self._run_steps_until(j_target)
         return samples
 
     def _run_steps_until(self, j_end: int) -> None:
@@ -90,17 +142,42 @@ class ClockedSimulation:
         while j < j_end:
             t_ns = self.epoch_ns + j * self.step_ns
             if cmds.update(t_ns):
-                prop.set_torque(cmds.net.torque_B)
+                try:
+                    prop.set_torque(cmds.net.torque_B)
+                except WrenchError as exc:  # the command envelope should make this impossible
+                    self._stop(t_ns, f"net torque unusable: {exc}")
+                if self.record_wrench:
+                    self.wrench_changes.append((t_ns, cmds.net))
             # run in one burst up to the step at which the next command or timeout falls
             event = cmds.next_event_ns()
             n = min(j_end, -((self.epoch_ns - event) // self.step_ns)) - j  # ceil division
             n = max(n, 1)
-            if not self.paused:
-                prop.step(n)
+            if not (self.paused or self.fault):
+                try:
+                    done = prop.step(n)
+                except (ArithmeticError, ValueError) as exc:
+                    done = -1
+                    self._stop(t_ns, f"numerical failure: {exc}")
+                if 0 <= done < n:
+                    w = prop.refused_omega
+                    what = (f"|omega_B| would reach {w:.6g} rad/s, above max_angular_velocity "
+                            f"{prop.max_angular_velocity:g} rad/s" if math.isfinite(w)
+                            else "the state would become non-finite")
+                    self._stop(t_ns + done * self.step_ns, what)
             j += n
         self.next_step = j
+
+    def _stop(self, t_ns: int, what: str) -> None:
+        self.fault = (f"{what} at t = {t_ns / 1e9:.9f} s: integration stopped at the last good "
+                      "state")
+
+    def set_state(self, q_NB: Sequence[float], omega_B: Sequence[float]) -> None:
+        """Attitude (w, x, y, z) and ``omega_B`` [rad/s] from the next step on; clears a fault."""
+        self.propagator.set_state(q_NB, omega_B)
+        self.fault = None
 
     def reset(self) -> None:
         """Initial state and no held commands; the grid and the counters go on."""
         self.propagator.reset()
         self.commands.clear()
+        self.fault = None

@@ -2,41 +2,68 @@
 
 Each source (for the ROS node: one wrench topic and one frame id) holds its latest
 command until a newer one replaces it or, with a timeout, until it is older than that.
-Times are integer nanoseconds on one clock. Commands are queued with their receipt
-time and take effect at the first physics step that starts at or after it, so a
-command's timing is resolved to one physics step even when steps run in bursts.
+Times are integer nanoseconds on one clock. A command is queued with the time from which
+it acts (its receipt time, or its stamp) and takes effect at the first physics step that
+starts at or after that time, so its timing is resolved to one physics step even when
+steps run in bursts. Commands due at the same step act in the order they were pushed.
 """
 
 from __future__ import annotations
 
-from collections import deque
+import heapq
+import itertools
 from collections.abc import Hashable
 
 from .wrench import Wrench, net_wrench
 
 NEVER = 2**63 - 1  # later than any event
+MAX_PENDING = 10_000  # queued commands at most (future-stamped ones can pile up)
 
 
 class WrenchCommands:
     """Latest command of every source and their sum (body frame, about the CoM)."""
 
-    def __init__(self, timeout_ns: int = 0) -> None:
+    def __init__(self, timeout_ns: int = 0, max_pending: int = MAX_PENDING) -> None:
         self.timeout_ns = int(timeout_ns)  # 0: a command holds until replaced
-        self._pending: deque[tuple[int, Hashable, Wrench]] = deque()
+        self.max_pending = int(max_pending)
+        # heap of [t_ns, seq, source, wrench]; entries are lists so a newer command of the
+        # same source for the same time can replace the wrench in place
+        self._pending: list[list] = []
+        self._last_pending: dict[Hashable, list] = {}
+        self._seq = itertools.count()
         self._active: dict[Hashable, tuple[int, Wrench]] = {}
+        # each source's newest pushed command, held, queued or timed out: a bound on what
+        # the net can be made of (per source, pushes come in time order)
+        self.latest: dict[Hashable, Wrench] = {}
         self.net = Wrench()
         self.expired = 0  # sources that stopped contributing by timeout
 
-    def push(self, receipt_ns: int, source: Hashable, wrench: Wrench) -> None:
-        """Queue ``wrench`` of ``source``, received at ``receipt_ns``."""
-        if self._pending and receipt_ns < self._pending[-1][0]:
-            receipt_ns = self._pending[-1][0]  # a clock that stepped back: keep the order
-        self._pending.append((receipt_ns, source, wrench))
+    def push(self, t_ns: int, source: Hashable, wrench: Wrench) -> bool:
+        """Queue ``wrench`` of ``source`` acting from ``t_ns``; False if the queue is full.
+
+        A command for the same source and the same time as its last queued one replaces it
+        in the queue (the later would win at that step anyway), so a stopped clock under
+        command traffic keeps one entry per source.
+        """
+        last = self._last_pending.get(source)
+        if last is not None and last[0] == t_ns:
+            last[3] = wrench
+            self.latest[source] = wrench
+            return True
+        if len(self._pending) >= self.max_pending:
+            return False
+        entry = [int(t_ns), next(self._seq), source, wrench]
+        heapq.heappush(self._pending, entry)
+        self._last_pending[source] = entry
+        self.latest[source] = wrench
+        return True
 
     def clear(self) -> None:
         """Drop every held and queued command."""
         self._pending.clear()
+        self._last_pending.clear()
         self._active.clear()
+        self.latest.clear()
         self.net = Wrench()
 
     def set_timeout(self, timeout_ns: int) -> None:
@@ -47,6 +74,11 @@ class WrenchCommands:
     def active_sources(self) -> int:
         """How many sources contribute now."""
         return len(self._active)
+
+    @property
+    def pending(self) -> int:
+        """How many commands are queued for a later step."""
+        return len(self._pending)
 
     def next_event_ns(self) -> int:
         """Time of the next queued command or timeout, :data:`NEVER` if none."""
@@ -60,8 +92,11 @@ class WrenchCommands:
         changed = False
         pending = self._pending
         while pending and pending[0][0] <= t_ns:
-            receipt, source, wrench = pending.popleft()
-            self._active[source] = (receipt, wrench)
+            entry = heapq.heappop(pending)
+            t, _, source, wrench = entry
+            if self._last_pending.get(source) is entry:
+                del self._last_pending[source]
+            self._active[source] = (t, wrench)
             changed = True
         if self.timeout_ns > 0:
             stale = [s for s, (r, _) in self._active.items() if t_ns - r >= self.timeout_ns]

@@ -17,6 +17,8 @@ class Propagator:
 
     Time is ``t0 + steps · dt`` (an integer count, so it never accumulates rounding).
     The net torque ``tau_B`` [N m, body frame, about the CoM] is held until replaced.
+    ``max_angular_velocity`` [rad/s] is the state envelope: a step whose result would have
+    ``‖omega_B‖`` above it, or not finite, is not taken (see :meth:`step`).
     """
 
     def __init__(
@@ -27,6 +29,7 @@ class Propagator:
         dt: float = 0.01,
         integrator: str | Integrator = "rk4",
         t0: float = 0.0,
+        max_angular_velocity: float = math.inf,
     ) -> None:
         if not (math.isfinite(dt) and dt > 0.0):
             raise ValueError(f"dt must be a positive finite number of seconds, got {dt!r}")
@@ -36,6 +39,8 @@ class Propagator:
         self.integrator = get_integrator(integrator) if isinstance(integrator, str) else integrator
         self._q0 = quat.normalize(q0_NB)
         self._w0 = as_finite_vec3(omega0_B, "initial angular velocity")
+        self.max_angular_velocity = float(max_angular_velocity)
+        self.refused_omega = math.nan  # ‖omega_B‖ of the last step refused by the envelope
         self.reset()
 
     def reset(self) -> None:
@@ -44,22 +49,42 @@ class Propagator:
         self._y = self.body.to_internal(self._q0, self._w0)
         self.set_torque(ZERO)
 
+    def set_state(self, q_NB: Sequence[float], omega_B: Sequence[float]) -> None:
+        """Replace attitude (w, x, y, z, normalised) and ``omega_B`` [rad/s]; time goes on."""
+        q = quat.normalize(q_NB)
+        w = as_finite_vec3(omega_B, "angular velocity")
+        self._y = self.body.to_internal(q, w)
+
     def set_torque(self, tau_B: Sequence[float]) -> None:
         """Hold ``tau_B`` [N m, body frame] from the next step on; refuses non-finite values."""
         self.torque_B = as_finite_vec3(tau_B, "torque")
         self._u = self.body.input_from_torque(self.torque_B)
 
-    def step(self, n: int = 1) -> None:
-        """Advance ``n`` steps of ``dt`` with the held torque."""
+    def step(self, n: int = 1) -> int:
+        """Advance up to ``n`` steps of ``dt`` with the held torque; returns the steps taken.
+
+        Fewer than ``n`` only when the next step would leave the envelope (``‖omega_B‖`` above
+        ``max_angular_velocity`` or not finite): the state stays at the last good step and
+        :attr:`refused_omega` says what the refused step would have given.
+        """
         f = self.body.derivative
         advance = self.integrator.step
         u1, u2, u3 = self._u
         dt = self.dt
         y = self._y
-        for _ in range(n):
-            y = advance(f, y, u1, u2, u3, dt)
+        limit_sq = self.max_angular_velocity * self.max_angular_velocity
+        for i in range(n):
+            nxt = advance(f, y, u1, u2, u3, dt)
+            # the principal-axes rate has the body rate's norm; NaN fails the comparison too
+            if not nxt[4] * nxt[4] + nxt[5] * nxt[5] + nxt[6] * nxt[6] <= limit_sq:
+                self.refused_omega = math.hypot(nxt[4], nxt[5], nxt[6])
+                self._y = y
+                self.steps += i
+                return i
+            y = nxt
         self._y = y
         self.steps += n
+        return n
 
     @property
     def t(self) -> float:

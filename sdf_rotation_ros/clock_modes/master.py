@@ -1,0 +1,145 @@
+"""``clock_mode: master``: this node is the time master and publishes ``/clock``.
+
+Simulation time starts at ``start_time`` and runs at ``real_time_factor`` simulated seconds
+per wall-clock second (``0``: as fast as the machine allows), or is stepped while paused.
+``/clock`` (rosgraph_msgs/Clock) is published with every publication and after every step
+request; stamps are simulation time. Paused means the simulation clock stands still (no
+``/clock``, no publications) until it plays again or is stepped. ``~/reset`` is a full
+reset: initial state, no commands, time back to ``start_time`` (a backwards ``/clock`` jump
+for the nodes that follow it). Commands take the simulation time reached as receipt time:
+one received between two steps acts from the next step.
+
+The ROS 2 Simulation Interfaces (stepping, state, entity state) are served by
+:mod:`..sim_control` on top of this class.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import TYPE_CHECKING, Any
+
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+
+from .. import messages
+from ..config import ConfigError
+
+if TYPE_CHECKING:
+    from ..attitude_sim import AttitudeSim
+    from ..config import SimConfig
+    from ..core.clocked import Sample
+
+CLOCK_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+MIN_TIMER_S = 0.001  # faster factors run several publications per tick
+FAST_BUDGET_S = 0.002  # factor 0: wall time per callback before the executor is served
+
+
+class ClockMaster:
+    """Runs simulation time itself, publishes it on ``/clock``."""
+
+    def __init__(self, node: AttitudeSim) -> None:
+        self.node = node
+        cfg = node.config
+        self.sim = node.sim
+        self.sim.start(cfg.start_time_ns)
+        self._clock_pub = node.create_publisher(Clock, "/clock", CLOCK_QOS)
+        self._clock = Clock()
+        self.playing = not cfg.start_paused
+        self.factor = cfg.real_time_factor
+        self.lag_resets = 0  # times the machine fell behind the factor by > max_catch_up
+        self._timer = None
+        self._anchor()
+        self._rtf_mark = (time.monotonic(), self.sim.time_ns)
+        self.achieved_factor = 0.0
+        self._publish_clock(self.sim.time_ns)
+        self._start_timer()
+        try:
+            from ..sim_control import SimulationControl
+        except ImportError as exc:
+            raise ConfigError(
+                f"clock_mode 'master' serves the ROS 2 Simulation Interfaces, which are not "
+                f"installed ({exc}); scripts/setup_env.sh builds them, a ROS install gets "
+                "ros-jazzy-simulation-interfaces") from None
+        self.control = SimulationControl(node, self)
+
+    # -- time --------------------------------------------------------------------------
+    def now_ns(self) -> int:
+        return self.sim.time_ns
+
+    def _anchor(self) -> None:
+        self._wall0 = time.monotonic()
+        self._sim0 = self.sim.time_ns
+
+    def _start_timer(self) -> None:
+        if self._timer is not None:
+            self.node.destroy_timer(self._timer)
+        publish_s = self.sim.clocked.publish_ns * 1e-9
+        period = 0.0 if self.factor == 0.0 else max(MIN_TIMER_S, publish_s / self.factor)
+        self._timer = self.node.create_timer(period, self._on_tick)
+
+    def _on_tick(self) -> None:
+        if not self.playing:
+            return
+        clocked = self.sim.clocked
+        if self.factor == 0.0:
+            end = time.monotonic() + FAST_BUDGET_S
+            while time.monotonic() < end:
+                self.run_steps(clocked.steps_per_publish)
+            return
+        target = self._sim0 + round(self.factor * (time.monotonic() - self._wall0) * 1e9)
+        if target - clocked.time_ns > clocked.max_catch_up_ns:
+            self.lag_resets += 1  # too slow for the factor: give up the debt, keep the pace
+            self._sim0 = target = clocked.time_ns + clocked.max_catch_up_ns
+            self._wall0 = time.monotonic()
+        j_target = (target - clocked.epoch_ns) // clocked.publish_ns * clocked.steps_per_publish
+        if j_target > clocked.next_step:
+            self.run_steps(j_target - clocked.next_step)
+
+    def run_steps(self, n: int) -> list[Sample]:
+        """``n`` physics steps; publishes what falls due and ``/clock``."""
+        samples = self.sim.step(n)
+        for s in samples:
+            self.node.emit([s])
+            self._publish_clock(s.stamp_ns)
+        if not samples or samples[-1].stamp_ns != self.sim.time_ns:
+            self._publish_clock(self.sim.time_ns)
+        return samples
+
+    def _publish_clock(self, t_ns: int) -> None:
+        messages.set_stamp(self._clock.clock, t_ns)
+        self._clock_pub.publish(self._clock)
+
+    # -- control -----------------------------------------------------------------------
+    def play(self, on: bool) -> None:
+        """Let simulation time run (at the factor) or stand still."""
+        if on and not self.playing:
+            self._anchor()
+        self.playing = on
+
+    def reset(self) -> str:
+        self.sim.reset(epoch_ns=self.node.config.start_time_ns)
+        self._anchor()
+        self._publish_clock(self.sim.time_ns)
+        return (f"simulation reset: initial attitude and rate, no commands, time back to "
+                f"{self.sim.time_ns / 1e9:.9f} s")
+
+    def pause(self, on: bool) -> str:
+        self.play(not on)
+        return ("paused: simulation time stands still" if on
+                else f"playing at real_time_factor {self.factor:g}")
+
+    def apply_config(self, config: SimConfig) -> None:
+        if config.real_time_factor != self.factor:
+            self.factor = config.real_time_factor
+            self._anchor()
+            self._start_timer()
+
+    def diagnostics(self) -> dict[str, Any]:
+        wall, sim_ns = time.monotonic(), self.sim.time_ns
+        w0, s0 = self._rtf_mark
+        if wall > w0:
+            self.achieved_factor = (sim_ns - s0) * 1e-9 / (wall - w0)
+        self._rtf_mark = (wall, sim_ns)
+        return {"playing": self.playing, "real_time_factor": self.factor,
+                "achieved_real_time_factor": f"{self.achieved_factor:.3f}",
+                "lag_resets": self.lag_resets}

@@ -1,0 +1,46 @@
+"""``clock_mode: realtime``: the grid locked to the system clock (ROS time).
+
+A timer at the publish rate runs whatever the clock says is due (catching up a late tick,
+slipping whole periods beyond ``max_catch_up``). ``~/pause`` freezes the state while the
+stamps go on; ``~/reset`` restores the initial state on the same grid.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from ..attitude_sim import AttitudeSim
+    from ..config import SimConfig
+
+
+class RealtimeClock:
+    """Drives the simulator from a timer on the node's clock."""
+
+    def __init__(self, node: AttitudeSim) -> None:
+        self.node = node
+        cfg = node.config
+        tick = node.create_timer(cfg.step_ns * cfg.steps_per_publish * 1e-9, self._on_tick)
+        # The grid starts at the timer's first due time: every tick then finds exactly one
+        # publication due, however it jitters (a timer never fires early).
+        node.sim.start(self.now_ns() + tick.time_until_next_call())
+
+    def now_ns(self) -> int:
+        return self.node.get_clock().now().nanoseconds
+
+    def _on_tick(self) -> None:
+        self.node.emit(self.node.sim.advance_to(self.now_ns()))
+
+    def reset(self) -> str:
+        self.node.sim.reset()
+        return "state reset to the initial attitude and rate; held commands cleared"
+
+    def pause(self, on: bool) -> str:
+        self.node.sim.paused = on
+        return "paused: state held, publications go on" if on else "running"
+
+    def apply_config(self, config: SimConfig) -> None:
+        pass
+
+    def diagnostics(self) -> dict[str, Any]:
+        return {}

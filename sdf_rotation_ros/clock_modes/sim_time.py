@@ -1,0 +1,69 @@
+"""``clock_mode: sim_time``: follow ``/clock`` (rosgraph_msgs/Clock) from another master.
+
+Sets ``use_sim_time`` on the node. The grid starts at the first ``/clock`` received; each
+``/clock`` runs what has fallen due. A backwards jump resets the simulation to its initial
+state on a new grid starting at the new time (logged, counted as ``clock_jumps_back``); a
+forward jump beyond ``max_catch_up`` is one counted slip; a stopped clock publishes
+nothing and holds the state. Commands take the latest ``/clock`` time as receipt time.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+
+from .. import messages
+
+if TYPE_CHECKING:
+    from ..attitude_sim import AttitudeSim
+    from ..config import SimConfig
+
+# Best effort takes /clock from any publisher (rclcpp's ClockQoS is best effort).
+CLOCK_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
+
+
+class SimTimeFollower:
+    """Drives the simulator from ``/clock`` messages."""
+
+    def __init__(self, node: AttitudeSim) -> None:
+        self.node = node
+        node.set_parameters([Parameter("use_sim_time", Parameter.Type.BOOL, True)])
+        self.last_ns: int | None = None
+        self.jumps_back = 0
+        node.create_subscription(Clock, "/clock", self._on_clock, CLOCK_QOS)
+
+    def now_ns(self) -> int:
+        return self.last_ns if self.last_ns is not None else self.node.sim.time_ns
+
+    def _on_clock(self, msg: Clock) -> None:
+        t_ns = messages.stamp_to_ns(msg.clock)
+        sim = self.node.sim
+        if self.last_ns is None:
+            sim.start(t_ns)
+            self.node.get_logger().info(f"/clock started at {t_ns / 1e9:.9f} s: grid starts there")
+        elif t_ns < self.last_ns:
+            self.jumps_back += 1
+            sim.reset(epoch_ns=t_ns)
+            self.node.get_logger().warn(
+                f"/clock jumped back from {self.last_ns / 1e9:.9f} s to {t_ns / 1e9:.9f} s: "
+                "simulation reset to the initial state on a new grid")
+        self.last_ns = t_ns
+        self.node.emit(sim.advance_to(t_ns))
+
+    def reset(self) -> str:
+        self.node.sim.reset()
+        return "state reset to the initial attitude and rate; held commands cleared"
+
+    def pause(self, on: bool) -> str:
+        self.node.sim.paused = on
+        return "paused: state held, publications go on with /clock" if on else "running"
+
+    def apply_config(self, config: SimConfig) -> None:
+        pass
+
+    def diagnostics(self) -> dict[str, Any]:
+        last = "none yet" if self.last_ns is None else f"{self.last_ns / 1e9:.9f}"
+        return {"last_clock_s": last, "clock_jumps_back": self.jumps_back}

@@ -1,0 +1,83 @@
+"""Every conversion between ROS messages and the simulation's numbers, in one place.
+
+Used by the node, the monitor, the tools and the tests. ROS messages order quaternions
+**x, y, z, w**; the core is scalar first (**w, x, y, z**): the functions here say which
+they take and give. Times: ROS ``builtin_interfaces/Time`` ↔ integer nanoseconds.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
+
+from .core import quaternion as quat
+
+NS_PER_S = 1_000_000_000
+
+
+def stamp_to_ns(stamp: Time) -> int:
+    """``builtin_interfaces/Time`` → integer ns."""
+    return stamp.sec * NS_PER_S + stamp.nanosec
+
+
+def set_stamp(stamp: Time, t_ns: int) -> None:
+    """Write integer ns ``t_ns`` into a ``builtin_interfaces/Time`` in place."""
+    stamp.sec, stamp.nanosec = divmod(int(t_ns), NS_PER_S)
+
+
+def ns_to_stamp(t_ns: int) -> Time:
+    """Integer ns → a new ``builtin_interfaces/Time``."""
+    sec, nanosec = divmod(int(t_ns), NS_PER_S)
+    return Time(sec=sec, nanosec=nanosec)
+
+
+def fill_pose(msg: PoseStamped, t_ns: int, q_NB: quat.Quat) -> None:
+    """``msg`` ← stamp and attitude ``q_NB`` (given **w, x, y, z**; written x, y, z, w)."""
+    set_stamp(msg.header.stamp, t_ns)
+    o = msg.pose.orientation
+    o.w, o.x, o.y, o.z = q_NB
+
+
+def fill_twist(msg: TwistStamped, t_ns: int, omega_B: Sequence[float]) -> None:
+    """``msg`` ← stamp and ``twist.angular`` = ``omega_B`` [rad/s, body frame]."""
+    set_stamp(msg.header.stamp, t_ns)
+    a = msg.twist.angular
+    a.x, a.y, a.z = omega_B
+
+
+def fill_wrench(msg: WrenchStamped, t_ns: int, force: Sequence[float],
+                torque: Sequence[float]) -> None:
+    """``msg`` ← stamp, ``force`` [N] and ``torque`` [N m]."""
+    set_stamp(msg.header.stamp, t_ns)
+    f, t = msg.wrench.force, msg.wrench.torque
+    f.x, f.y, f.z = force
+    t.x, t.y, t.z = torque
+
+
+def make_wrench(t_ns: int, frame_id: str, force: Sequence[float] = (0.0, 0.0, 0.0),
+                torque: Sequence[float] = (0.0, 0.0, 0.0)) -> WrenchStamped:
+    """A new ``WrenchStamped`` in ``frame_id``."""
+    msg = WrenchStamped()
+    msg.header.frame_id = frame_id
+    fill_wrench(msg, t_ns, force, torque)
+    return msg
+
+
+def pose_q_wxyz(msg: PoseStamped) -> quat.Quat:
+    """The attitude of a pose, **w, x, y, z** (scalar first, as the core)."""
+    o = msg.pose.orientation
+    return (o.w, o.x, o.y, o.z)
+
+
+def twist_omega(msg: TwistStamped) -> quat.Vec3:
+    """``twist.angular`` as a 3-tuple [rad/s]."""
+    a = msg.twist.angular
+    return (a.x, a.y, a.z)
+
+
+def wrench_vectors(msg: WrenchStamped) -> tuple[quat.Vec3, quat.Vec3]:
+    """``(force, torque)`` of a ``WrenchStamped`` as 3-tuples, in its frame."""
+    f, t = msg.wrench.force, msg.wrench.torque
+    return (f.x, f.y, f.z), (t.x, t.y, t.z)

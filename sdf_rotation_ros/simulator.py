@@ -1,0 +1,253 @@
+"""The simulated spacecraft, with no ROS: every driver (the node in each clock mode, the
+offline tools, the tests) uses this one object.
+
+Inputs
+    :meth:`Simulator.command`: a wrench ``(force [N], torque [N m])`` named by a frame id
+    (an application point, or the body frame at the CoM), from a source topic, at a time
+    [ns of simulation time]; checked against the command envelope (finite, ``max_force``,
+    ``max_torque``, also for the body-frame result and the sum over sources).
+Outputs
+    :class:`~.core.clocked.Sample` lists from :meth:`advance_to` (locked to a clock) and
+    :meth:`step` (lockstep): stamp [ns], ``q_NB`` (w, x, y, z, body → inertial), ``omega_B``
+    [rad/s, body frame], net wrench; net-wrench changes with the step time they act from
+    (:meth:`take_wrench_changes`); counters (:attr:`counters`) and :attr:`fault`.
+
+All times are integer nanoseconds of simulation time.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from collections.abc import Hashable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from .config import SimConfig
+from .core import quaternion as quat
+from .core.checks import finite_numbers
+from .core.clocked import ClockedSimulation, Sample
+from .core.commands import WrenchCommands
+from .core.integrators import get_integrator
+from .core.propagator import Propagator
+from .core.wrench import CENTRE_OF_MASS, ApplicationPoint, Wrench, WrenchError
+
+# A stamp this far ahead of simulation time is taken for a wrong clock (wall time sent to
+# a simulation running from 0, say) and rejected.
+MAX_STAMP_LEAD_NS = 3600 * 1_000_000_000
+ECHO_CHARS = 64
+
+
+def clip(text: str, limit: int = ECHO_CHARS) -> str:
+    """``text`` for echoing in a log line or reply: untrusted input is cut to ``limit``."""
+    if len(text) <= limit:
+        return text
+    return f"{text[:limit]}… ({len(text)} characters)"
+
+
+@dataclass(frozen=True)
+class Rejection:
+    """Why a command was not taken: ``reason`` (a counter key) and a one-line message."""
+
+    reason: str
+    message: str
+
+
+def _norm(v: Sequence[float]) -> float:
+    return math.hypot(v[0], v[1], v[2])
+
+
+class Simulator:
+    """One spacecraft: configuration, held commands, propagator and the simulation grid."""
+
+    def __init__(self, config: SimConfig, epoch_ns: int = 0, max_burst: int | None = None
+                 ) -> None:
+        self.config = config
+        prop = Propagator(config.inertia, config.q0_NB, config.omega0_B,
+                          dt=config.step_ns * 1e-9, integrator=config.integrator,
+                          max_angular_velocity=config.max_angular_velocity)
+        self.clocked = ClockedSimulation(
+            prop, WrenchCommands(config.command_timeout_ns), config.step_ns,
+            config.steps_per_publish, epoch_ns, config.max_catch_up_ns, max_burst,
+        )
+        self.counters: Counter[str] = Counter()
+        self._last_stamp: dict[Hashable, int] = {}
+
+    # -- state and time ---------------------------------------------------------------
+    @property
+    def propagator(self) -> Propagator:
+        return self.clocked.propagator
+
+    @property
+    def time_ns(self) -> int:
+        """Simulation time reached: the start of the next physics step [ns]."""
+        return self.clocked.time_ns
+
+    @property
+    def fault(self) -> str | None:
+        """Why integration stopped (the state envelope), or None."""
+        return self.clocked.fault
+
+    @property
+    def paused(self) -> bool:
+        return self.clocked.paused
+
+    @paused.setter
+    def paused(self, value: bool) -> None:
+        self.clocked.paused = bool(value)
+
+    @property
+    def net_wrench(self) -> Wrench:
+        """Net force and torque acting now (body frame, about the CoM)."""
+        return self.clocked.commands.net
+
+    def state(self) -> tuple[quat.Quat, quat.Vec3]:
+        """``(q_NB, omega_B)``: attitude (w, x, y, z) and body rate [rad/s] now."""
+        return self.propagator.state
+
+    def advance_to(self, now_ns: int) -> list[Sample]:
+        """Every step and publication due at ``now_ns`` on the driving clock."""
+        return self.clocked.advance(now_ns)
+
+    def step(self, n: int) -> list[Sample]:
+        """``n`` physics steps; the publications falling due in them."""
+        return self.clocked.step(n)
+
+    def set_state(self, q_NB: Sequence[float], omega_B: Sequence[float]) -> None:
+        """New attitude (w, x, y, z, normalised) and ``omega_B`` [rad/s] from the next step.
+
+        ``ValueError`` (with the reason) for a zero or non-finite quaternion, a non-finite
+        rate or one outside ``max_angular_velocity``; the state is then unchanged.
+        """
+        w = finite_numbers(omega_B, 3, "angular velocity", ValueError)
+        if _norm(w) > self.propagator.max_angular_velocity:
+            raise ValueError(f"|omega_B| = {_norm(w):.6g} rad/s is above max_angular_velocity "
+                             f"{self.propagator.max_angular_velocity:g} rad/s")
+        self.clocked.set_state(quat.normalize(q_NB), w)
+        self.counters["state_sets"] += 1
+
+    def start(self, epoch_ns: int) -> None:
+        """Put the grid's origin at ``epoch_ns`` before anything ran; commands are kept."""
+        self.clocked.restart(epoch_ns, keep_commands=True)
+
+    def reset(self, epoch_ns: int | None = None) -> None:
+        """Initial state, no commands; with ``epoch_ns`` also a new grid starting there."""
+        if epoch_ns is None:
+            self.clocked.reset()
+        else:
+            self.clocked.restart(epoch_ns)
+        self._last_stamp.clear()
+        self.counters["resets"] += 1
+
+    # -- commands ---------------------------------------------------------------------
+    def resolve_frame(self, frame_id: str) -> ApplicationPoint | None:
+        """The application point a command's frame id names (the CoM for the body frame)."""
+        if frame_id in ("", self.config.body_frame_id):
+            return CENTRE_OF_MASS
+        return self.config.points.get(frame_id)
+
+    def command(self, t_ns: int, topic: str, frame_id: str, force: Sequence[float],
+                torque: Sequence[float], stamp_ns: int | None = None) -> Rejection | None:
+        """Take a wrench command received at ``t_ns``; None if accepted, else why not.
+
+        With ``command_timing: stamp`` it acts from ``stamp_ns`` (its header stamp), else
+        from ``t_ns``; either way from the first physics step starting at or after that.
+        A rejected command changes nothing and is counted under ``rejected_<reason>``.
+        """
+        rejection = self._check(t_ns, topic, frame_id, force, torque, stamp_ns)
+        if rejection is not None:
+            self.counters[f"rejected_{rejection.reason}"] += 1
+        else:
+            self.counters["commands_accepted"] += 1
+        return rejection
+
+    def _check(self, t_ns: int, topic: str, frame_id: str, force: Sequence[float],
+               torque: Sequence[float], stamp_ns: int | None) -> Rejection | None:
+        cfg = self.config
+        where = f"wrench on {clip(topic)!r} in frame {clip(frame_id)!r}"
+        point = self.resolve_frame(frame_id)
+        if point is None:
+            return Rejection("unknown_frame", f"rejected {where}: unknown frame_id (known: body "
+                             f"frame {cfg.body_frame_id!r}, '' or {sorted(cfg.points)})")
+        try:
+            wrench = point.to_body(force, torque)
+        except WrenchError as exc:
+            return Rejection("non_finite", f"rejected {where}: {exc}")
+        f_in, t_in = _norm(force), _norm(torque)
+        checks = (("force", f_in, cfg.max_force), ("torque", t_in, cfg.max_torque),
+                  ("force in body axes", _norm(wrench.force_B), cfg.max_force),
+                  ("torque about the CoM", _norm(wrench.torque_B), cfg.max_torque))
+        for what, value, limit in checks:
+            if not value <= limit:  # inf and NaN (an overflowing r × F) fail too
+                return Rejection("over_limit", f"rejected {where}: |{what}| = {value:.6g} "
+                                 f"exceeds max_{what.split()[0]} = {limit:g}")
+        commands = self.clocked.commands
+        source = (topic, frame_id)
+        others = [w for s, w in commands.latest.items() if s != source]
+        net_f = _norm([wrench.force_B[i] + sum(w.force_B[i] for w in others) for i in range(3)])
+        net_t = _norm([wrench.torque_B[i] + sum(w.torque_B[i] for w in others)
+                       for i in range(3)])
+        if not (net_f <= cfg.max_force and net_t <= cfg.max_torque):
+            return Rejection("over_limit", f"rejected {where}: the net over all sources would "
+                             f"be |F| = {net_f:.6g} N, |tau| = {net_t:.6g} N m (max_force "
+                             f"{cfg.max_force:g}, max_torque {cfg.max_torque:g})")
+        acts_ns = t_ns
+        if cfg.command_timing == "stamp":
+            if stamp_ns is None:
+                return Rejection("stamp", f"rejected {where}: command_timing is 'stamp' but "
+                                 "the command has no stamp")
+            previous = self._last_stamp.get(source)
+            if previous is not None and stamp_ns < previous:
+                return Rejection("stale_stamp", f"rejected {where}: stamp {stamp_ns / 1e9:.9f} "
+                                 f"s is older than this source's previous {previous / 1e9:.9f} s")
+            if stamp_ns - self.time_ns > MAX_STAMP_LEAD_NS:
+                return Rejection("future_stamp", f"rejected {where}: stamp {stamp_ns / 1e9:.9f} "
+                                 f"s is more than 3600 s ahead of simulation time "
+                                 f"{self.time_ns / 1e9:.9f} s (wrong clock?)")
+            acts_ns = stamp_ns
+        if acts_ns < self.time_ns:
+            self.counters["late_commands"] += 1  # acts at the next step
+        if not commands.push(acts_ns, source, wrench):
+            return Rejection("queue_full", f"rejected {where}: {commands.max_pending} commands "
+                             "are already queued")
+        if stamp_ns is not None:
+            self._last_stamp[source] = stamp_ns
+        return None
+
+    def record_wrench_changes(self, on: bool = True) -> None:
+        """Keep every change of the net wrench for :meth:`take_wrench_changes`."""
+        self.clocked.record_wrench = on
+
+    def take_wrench_changes(self) -> list[tuple[int, Wrench]]:
+        """Net wrench changes since the last call: (step time [ns] it acts from, wrench)."""
+        changes = self.clocked.wrench_changes
+        self.clocked.wrench_changes = []
+        return changes
+
+    # -- runtime parameters -----------------------------------------------------------
+    def apply_config(self, config: SimConfig) -> None:
+        """Take the runtime-changeable values of a new, validated ``config``."""
+        prop, commands = self.propagator, self.clocked.commands
+        prop.integrator = get_integrator(config.integrator)
+        commands.set_timeout(config.command_timeout_ns)
+        prop.max_angular_velocity = config.max_angular_velocity
+        self.config = config
+
+    def snapshot(self) -> dict[str, Any]:
+        """Counters and state for diagnostics (numbers and strings only)."""
+        c = self.clocked
+        return {
+            "sim_time_s": f"{c.time_ns / 1e9:.9f}",
+            "integrated_s": f"{self.propagator.t:.6f}",
+            "physics_steps": self.propagator.steps,
+            "active_sources": c.commands.active_sources,
+            "queued_commands": c.commands.pending,
+            "timed_out_sources": c.commands.expired,
+            "late_ticks": c.late_calls,
+            "caught_up_publications": c.caught_up,
+            "dropped_publications": c.dropped,
+            "slips": c.slips,
+            "slipped_s": f"{c.slipped_ns / 1e9:.6f}",
+            **dict(self.counters),
+        }
+
