@@ -17,12 +17,14 @@ from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from typing import IO
 
+from .config import ConfigError, SimConfig, build_config, default_values
+from .core import quaternion as quat
 from .core.checks import finite_numbers
 from .core.inertia import Inertia, InertiaError
 from .core.integrators import INTEGRATORS
-from .core.propagator import Propagator
 from .core.quaternion import QuaternionError
 from .core.wrench import WrenchError
+from .simulator import Simulator
 
 CSV_HEADER = "t,qw,qx,qy,qz,wx,wy,wz"
 
@@ -70,22 +72,45 @@ class Scenario:
         except (InertiaError, ScenarioError) as exc:
             raise ScenarioError(f"{path}: {exc}") from None
 
-    def run(self, integrator: str = "rk4", dt: float | None = None) -> Iterator[list[float]]:
-        """Yield ``[t, qw, qx, qy, qz, wx, wy, wz]`` every ``sample`` s, q sign-continuous."""
+    def config(self, integrator: str = "rk4", dt: float | None = None) -> SimConfig:
+        """The scenario as the node's configuration (physics at 1/dt, publications at 1/sample)."""
         dt = self.dt if dt is None else dt
         per_sample = _whole(self.sample / dt, "sample / dt")
+        values = default_values()
+        values.update({
+            "inertia": [x for row in self.inertia.matrix for x in row],
+            "initial_orientation": list(quat.to_xyzw(self.q0)),
+            "initial_angular_velocity": list(self.w0),
+            "integrator": integrator,
+            "physics_rate": 1.0 / dt,
+            "publish_rate": 1.0 / (per_sample * dt),
+            "max_angular_velocity": 0.5 / dt,
+            "max_torque": 1e12,
+        })
+        try:
+            return build_config(values)
+        except ConfigError as exc:
+            raise ScenarioError(str(exc)) from None
+
+    def run(self, integrator: str = "rk4", dt: float | None = None) -> Iterator[list[float]]:
+        """Yield ``[t, qw, qx, qy, qz, wx, wy, wz]`` every ``sample`` s, q sign-continuous.
+
+        Runs the node's :class:`~sdf_rotation_ros.simulator.Simulator` with the scenario's
+        constant torque held from t = 0 (body frame, at the CoM).
+        """
+        config = self.config(integrator, dt)
         n_samples = _whole(self.duration / self.sample, "duration / sample")
-        prop = Propagator(self.inertia, self.q0, self.w0, dt=dt, integrator=integrator)
-        prop.set_torque(self.torque)
-        prev = prop.q_NB
-        for k in range(n_samples + 1):
-            if k:
-                prop.step(per_sample)
-            q, w = prop.state
+        sim = Simulator(config)
+        rejected = sim.command(0, "scenario", "", (0.0, 0.0, 0.0), self.torque)
+        if rejected is not None:
+            raise ScenarioError(rejected.message)
+        prev = sim.state()[0]
+        for k, s in enumerate(sim.step(n_samples * config.steps_per_publish)):
+            q = s.q_NB
             if q[0] * prev[0] + q[1] * prev[1] + q[2] * prev[2] + q[3] * prev[3] < 0.0:
                 q = (-q[0], -q[1], -q[2], -q[3])
             prev = q
-            yield [k * self.sample, *q, *w]
+            yield [k * self.sample, *q, *s.omega_B]
 
 
 def _field(data: dict, key: str) -> object:

@@ -64,7 +64,7 @@ class Simulator:
                  ) -> None:
         self.config = config
         prop = Propagator(config.inertia, config.q0_NB, config.omega0_B,
-                          dt=config.step_ns * 1e-9, integrator=config.integrator,
+                          dt=config.step_ns / 1e9, integrator=config.integrator,
                           max_angular_velocity=config.max_angular_velocity)
         self.clocked = ClockedSimulation(
             prop, WrenchCommands(config.command_timeout_ns), config.step_ns,
