@@ -41,11 +41,13 @@ want=$(cat requirements*.txt setup.py | sha256sum | cut -c1-16)
 stamp=.venv/.installed-$kind
 # dev includes runtime: either stamp up to date satisfies a runtime set-up.
 if [ "$kind" = runtime ] && [ "$(cat .venv/.installed-dev 2>/dev/null)" = "$want" ]; then
-  exit 0
-fi
-if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
+  :
+elif [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
   echo "setting up .venv ($kind dependencies; the first time takes about a minute)" >&2
   .venv/bin/python -m pip install -q --disable-pip-version-check -r "$req" 2> >(grep -v '^WARNING: Location' >&2)
   .venv/bin/python -m pip install -q --disable-pip-version-check --no-deps -e . 2> >(grep -v '^WARNING: Location' >&2)
   echo "$want" > "$stamp"
 fi
+# simulation_interfaces has no wheel: generate it into .venv (cached by its own stamp; the
+# lock on fd 9 is inherited).
+scripts/build_interfaces.sh

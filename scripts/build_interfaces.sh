@@ -1,0 +1,98 @@
+#!/usr/bin/env bash
+# Generate the ROS 2 message package simulation_interfaces (interfaces/simulation_interfaces,
+# the definitions of release 1.5.1) and install it into .venv: PyPI has no wheel of it.
+# Usage: scripts/build_interfaces.sh   (scripts/setup_env.sh calls it; .venv must exist).
+# Cached: does nothing while .venv/.interfaces-stamp matches the hash of the definitions,
+# this script and the requirements; otherwise installs requirements-interfaces.txt and runs
+# cmake + make -j2 in .venv/build/simulation_interfaces (about 80 s on 2 cores).
+# Touches nothing outside .venv (and apt packages, as root, when cmake or gcc is missing).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+venv=$PWD/.venv
+pkg=simulation_interfaces
+src=$PWD/interfaces/$pkg
+build=$venv/build/$pkg
+stamp=$venv/.interfaces-stamp
+log=$venv/build/$pkg.log
+
+if [ ! -x "$venv/bin/python" ]; then
+  echo "no .venv: run scripts/setup_env.sh first" >&2
+  exit 1
+fi
+# One set-up at a time: take .venv/.lock unless the caller (setup_env.sh) holds it on fd 9.
+if ! { true >&9; } 2>/dev/null; then
+  exec 9> "$venv/.lock"
+fi
+flock 9
+
+# The generated libraries link against requirements.txt's ROS runtime: a change there rebuilds.
+want=$({ (cd "$src" && find . -type f -print0 | LC_ALL=C sort -z | xargs -0 sha256sum)
+         sha256sum scripts/build_interfaces.sh requirements-interfaces.txt requirements.txt
+       } | sha256sum | cut -c1-16)
+if [ "$(cat "$stamp" 2>/dev/null)" = "$want" ] &&
+   [ -f "$venv/share/ament_index/resource_index/packages/$pkg" ]; then
+  exit 0
+fi
+echo "building $pkg into .venv (about a minute and a half)" >&2
+
+# Build tools: on a fresh Debian machine install what is missing when we may (root).
+missing=()
+for tool in cmake make gcc g++; do
+  command -v "$tool" >/dev/null 2>&1 || missing+=("$tool")
+done
+py_include=$("$venv/bin/python" -c 'import sysconfig; print(sysconfig.get_paths()["include"])')
+[ -f "$py_include/Python.h" ] || missing+=(python3-dev)
+if [ ${#missing[@]} -gt 0 ]; then
+  if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+    apt-get update -qq && apt-get install -y -qq "${missing[@]}" >/dev/null
+  else
+    echo "cannot build $pkg: install ${missing[*]}" >&2
+    exit 1
+  fi
+fi
+
+"$venv/bin/python" -m pip install -q --disable-pip-version-check -r requirements-interfaces.txt \
+  2> >(grep -v '^WARNING: Location' >&2)
+
+# The wheels' exported CMake files name the include directories of the Python that built
+# them (/opt/python/cp3XX-cp3XX/...); point them at this venv's Python and numpy instead.
+"$venv/bin/python" - "$venv/share" <<'EOF'
+import re
+import sys
+import sysconfig
+from pathlib import Path
+
+import numpy
+
+py_include = sysconfig.get_paths()["include"]
+np_include = numpy.get_include()
+baked = [(re.compile(r"/opt/python/[^/;\"\s]+/lib/python3\.\d+/site-packages/numpy/[\w/]*include"),
+          np_include),
+         (re.compile(r"/opt/python/[^/;\"\s]+/include/python3\.\d+"), py_include)]
+for path in Path(sys.argv[1]).rglob("*.cmake"):
+    text = path.read_text()
+    new = text
+    for pattern, actual in baked:
+        new = pattern.sub(lambda _m, actual=actual: actual, new)
+    if new != text:
+        path.write_text(new)
+EOF
+
+# A rebuild first removes what the previous build installed (a definition may be gone).
+if [ -f "$build/install_manifest.txt" ]; then
+  tr '\n' '\0' < "$build/install_manifest.txt" | xargs -0 rm -f
+fi
+rm -rf "$build" "$stamp"
+mkdir -p "$build"
+# Only the venv's ROS: no sourced ROS install or workspace takes part.
+env -u PYTHONPATH -u COLCON_PREFIX_PATH AMENT_PREFIX_PATH="$venv" CMAKE_PREFIX_PATH="$venv" \
+    PATH="$venv/bin:$PATH" bash -c '
+  set -euo pipefail
+  cmake -S "$1" -B "$2" -DCMAKE_INSTALL_PREFIX="$3" -DCMAKE_BUILD_TYPE=Release \
+        -DBUILD_TESTING=OFF -DPython3_EXECUTABLE="$3/bin/python"
+  make -C "$2" -j2 install' bash "$src" "$build" "$venv" > "$log" 2>&1 || {
+  tail -n 40 "$log" >&2
+  echo "building $pkg failed; full log: $log" >&2
+  exit 1
+}
+echo "$want" > "$stamp"
