@@ -30,7 +30,8 @@ RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 
 def write_params(path: Path, params: dict) -> Path:
     """A ROS 2 parameter file for the attitude_sim node."""
-    path.write_text(yaml.safe_dump({"attitude_sim": {"ros__parameters": params}}))
+    # "/**" applies to the node in any namespace (a plain "attitude_sim:" key does not)
+    path.write_text(yaml.safe_dump({"/**": {"ros__parameters": params}}))
     return path
 
 

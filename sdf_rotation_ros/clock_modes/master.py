@@ -3,7 +3,8 @@
 Simulation time starts at ``start_time`` and runs at ``real_time_factor`` simulated seconds
 per wall-clock second (``0``: as fast as the machine allows), or is stepped while paused.
 ``/clock`` (rosgraph_msgs/Clock) is published with every publication and after every step
-request; stamps are simulation time. Paused means the simulation clock stands still (no
+request (and at 10 Hz of wall time, unchanged, while paused); stamps are simulation
+time. Paused means the simulation clock stands still (no
 ``/clock``, no publications) until it plays again or is stepped. ``~/reset`` is a full
 reset: initial state, no commands, time back to ``start_time`` (a backwards ``/clock`` jump
 for the nodes that follow it). Commands take the simulation time reached as receipt time:
@@ -18,6 +19,8 @@ from __future__ import annotations
 import time
 from typing import TYPE_CHECKING, Any
 
+from rclpy.clock import Clock as RosClock
+from rclpy.clock import ClockType
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
@@ -31,7 +34,8 @@ if TYPE_CHECKING:
 
 CLOCK_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 MIN_TIMER_S = 0.001  # faster factors run several publications per tick
-FAST_BUDGET_S = 0.002  # factor 0: wall time per callback before the executor is served
+FAST_BUDGET_S = 0.002
+PAUSED_CLOCK_PERIOD_S = 0.1  # factor 0: wall time per callback before the executor is served
 
 
 class ClockMaster:
@@ -44,6 +48,7 @@ class ClockMaster:
         self.sim.start(cfg.start_time_ns)
         self._clock_pub = node.create_publisher(Clock, "/clock", CLOCK_QOS)
         self._clock = Clock()
+        self._last_clock_ns: int | None = None
         self.playing = not cfg.start_paused
         self.factor = cfg.real_time_factor
         self.lag_resets = 0  # times the machine fell behind the factor by > max_catch_up
@@ -53,6 +58,9 @@ class ClockMaster:
         self.achieved_factor = 0.0
         self._publish_clock(self.sim.time_ns)
         self._start_timer()
+        # While paused the time stands still, but late joiners still learn what it is.
+        node.create_timer(PAUSED_CLOCK_PERIOD_S, self._on_paused_tick,
+                          clock=RosClock(clock_type=ClockType.STEADY_TIME))
         try:
             from ..sim_control import SimulationControl
         except ImportError as exc:
@@ -76,6 +84,10 @@ class ClockMaster:
         publish_s = self.sim.clocked.publish_ns * 1e-9
         period = 0.0 if self.factor == 0.0 else max(MIN_TIMER_S, publish_s / self.factor)
         self._timer = self.node.create_timer(period, self._on_tick)
+
+    def _on_paused_tick(self) -> None:
+        if not self.playing:
+            self._publish_clock(self.sim.time_ns, again=True)
 
     def _on_tick(self) -> None:
         if not self.playing:
@@ -105,7 +117,11 @@ class ClockMaster:
             self._publish_clock(self.sim.time_ns)
         return samples
 
-    def _publish_clock(self, t_ns: int) -> None:
+    def _publish_clock(self, t_ns: int, again: bool = False) -> None:
+        """``/clock`` at ``t_ns``; a time already published only with ``again``."""
+        if t_ns == self._last_clock_ns and not again:
+            return
+        self._last_clock_ns = t_ns
         messages.set_stamp(self._clock.clock, t_ns)
         self._clock_pub.publish(self._clock)
 
@@ -119,7 +135,7 @@ class ClockMaster:
     def reset(self) -> str:
         self.sim.reset(epoch_ns=self.node.config.start_time_ns)
         self._anchor()
-        self._publish_clock(self.sim.time_ns)
+        self._publish_clock(self.sim.time_ns, again=True)
         return (f"simulation reset: initial attitude and rate, no commands, time back to "
                 f"{self.sim.time_ns / 1e9:.9f} s")
 
