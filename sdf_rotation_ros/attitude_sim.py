@@ -112,6 +112,7 @@ class AttitudeSim(Node):
         self._rejected_parameter = 0
         self._last_log: dict[str, float] = {}
         self._fault_logged: str | None = None
+        self._dropped_logged = 0
         self._diag_seen = (0, 0)  # slips and dropped publications at the last diagnostics
 
         self._pose_pub = self.create_publisher(PoseStamped, "pose", STATE_QOS)
@@ -218,6 +219,12 @@ class AttitudeSim(Node):
         for t_ns, w in self.sim.take_wrench_changes():
             messages.fill_wrench(self._wrench, t_ns, w.force_B, w.torque_B)
             self._wrench_pub.publish(self._wrench)
+        dropped = self.sim.clocked.dropped
+        if dropped != self._dropped_logged:
+            self._log_throttled("dropped", f"fell behind the clock: {dropped} publications of "
+                                f"catch-up bursts dropped so far (a burst keeps the newest "
+                                f"{STATE_DEPTH}, what a keep-last-{STATE_DEPTH} subscriber keeps)")
+            self._dropped_logged = dropped
         fault = self.sim.fault
         if fault != self._fault_logged:
             if fault is not None:

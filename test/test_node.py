@@ -276,3 +276,48 @@ def test_signal_during_start_up_ends_quietly(tmp_path, sig):
     time.sleep(0.2)  # still importing rclpy and the message packages
     assert sim.stop(sig=sig) == 0
     assert "Traceback" not in sim.output()
+
+
+# -- issue 6: envelopes over the real node ------------------------------------------------
+def test_overflowing_commands_are_rejected_and_the_node_goes_on(probe):
+    probe.wait_for(lambda: probe.diagnostics, 5.0, "diagnostics")
+    before = int(probe.diagnostics.get("rejected_over_limit", 0))
+    probe.send_wrench(force=(0.0, 0.0, 1.7e308), frame_id="p1")  # r × F overflows
+    probe.send_wrench(torque=(1e308, 1e308, 1e308))
+    probe.send_wrench(torque=(0.0, 0.0, 1.7e308), topic="wrench_b")
+    probe.spin_for(0.3)
+    for pose, twist in probe.fresh_pairs(5):
+        assert omega(twist) == (0.0, 0.0, 0.0) and quat_wxyz(pose) == (1.0, 0.0, 0.0, 0.0)
+    probe.wait_for(lambda: int(probe.diagnostics["rejected_over_limit"]) == before + 3, 5.0,
+                   "diagnostics counting the oversized commands")
+
+
+def test_leaving_the_state_envelope_holds_the_last_good_state_until_reset(node, probe):
+    sim, _ = node
+    probe.send_wrench(torque=(0.0, 0.0, 1e4))  # alpha 2500 rad/s²: 100 rad/s in 40 ms
+    probe.wait_for(lambda: probe.diagnostics.get("fault"), 10.0, "a fault in the diagnostics")
+    assert "max_angular_velocity" in probe.diagnostics["fault"]
+    pairs = probe.fresh_pairs(10)
+    states = {(quat_wxyz(p), omega(t)) for p, t in pairs}
+    assert len(states) == 1  # held
+    (q, w), = states
+    assert all(math.isfinite(x) for x in (*q, *w)) and 90.0 < math.hypot(*w) <= 100.0
+    stamps = [stamp_ns(p) for p, _ in pairs]
+    assert all(b - a == PERIOD_NS for a, b in itertools.pairwise(stamps))  # stamps go on
+    assert sim.output().count("state envelope") == 1  # logged once
+    assert probe.reset().success
+    probe.wait_for(lambda: not probe.diagnostics.get("fault"), 5.0, "the fault cleared")
+    _, twist = probe.fresh_pairs(2)[-1]
+    assert omega(twist) == (0.0, 0.0, 0.0)
+
+
+def test_a_catch_up_burst_is_cut_to_the_queue_depth_and_counted(node, probe):
+    sim, _ = node
+    probe.wait_for(lambda: probe.diagnostics, 5.0, "diagnostics")
+    before = int(probe.diagnostics.get("dropped_publications", 0))
+    sim.proc.send_signal(signal.SIGSTOP)  # a stall of 0.45 s: 22 publications fall due
+    time.sleep(0.45)
+    sim.proc.send_signal(signal.SIGCONT)
+    probe.wait_for(lambda: int(probe.diagnostics.get("dropped_publications", 0)) > before,
+                   10.0, "dropped publications counted")
+    assert "publications of catch-up bursts dropped" in sim.output()
