@@ -92,6 +92,8 @@ class ClockedSimulation:
             self.fault = None
         else:
             self.reset()
+        if self.record_wrench:  # a new grid starts with the net wrench it has
+            self.wrench_changes.append((self.epoch_ns, self.commands.net))
 
     def advance(self, now_ns: int) -> list[Sample]:
         """Step and collect every publication due at ``now_ns`` on the clock (oldest first)."""
