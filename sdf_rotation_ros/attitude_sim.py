@@ -37,7 +37,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_srvs.srv import SetBool, Trigger
 
 from . import messages, spinning
@@ -61,6 +61,11 @@ from .simulator import Simulator, clip
 STATE_DEPTH = 10
 STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=STATE_DEPTH,
                        reliability=ReliabilityPolicy.RELIABLE)
+# net_wrench: transient local too, so a late joiner (a translational model, a recorder)
+# gets the net in force and the grid's start (published when the grid starts).
+NET_WRENCH_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=STATE_DEPTH,
+                            reliability=ReliabilityPolicy.RELIABLE,
+                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
 # Commands in: reliable, so that a "thruster off" is not lost; keep-last 10.
 COMMAND_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                          reliability=ReliabilityPolicy.RELIABLE)
@@ -117,7 +122,7 @@ class AttitudeSim(Node):
 
         self._pose_pub = self.create_publisher(PoseStamped, "pose", STATE_QOS)
         self._twist_pub = self.create_publisher(TwistStamped, "twist", STATE_QOS)
-        self._wrench_pub = self.create_publisher(WrenchStamped, "net_wrench", STATE_QOS)
+        self._wrench_pub = self.create_publisher(WrenchStamped, "net_wrench", NET_WRENCH_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self._pose = PoseStamped()
         self._pose.header.frame_id = cfg.inertial_frame_id

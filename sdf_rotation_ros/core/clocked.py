@@ -180,6 +180,9 @@ class ClockedSimulation:
 
     def reset(self) -> None:
         """Initial state and no held commands; the grid and the counters go on."""
+        had = self.commands.net
         self.propagator.reset()
         self.commands.clear()
         self.fault = None
+        if self.record_wrench and had != self.commands.net:
+            self.wrench_changes.append((self.time_ns, self.commands.net))
