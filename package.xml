@@ -19,6 +19,10 @@
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <!-- Bags (bagio): rosbags reads them; the Python mcap package writes them. mcap has no
+       rosdep key of its own: mcap-ros2-support (pip) depends on it and brings it. -->
+  <exec_depend>python3-rosbags-pip</exec_depend>
+  <exec_depend>mcap-ros2-support</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 
