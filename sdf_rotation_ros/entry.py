@@ -34,3 +34,11 @@ def attitude_monitor() -> int:
     from .attitude_monitor import main
 
     return main()
+
+
+def record() -> int:
+    """``record``: records topics into a rosbag2 bag (MCAP)."""
+    _quiet_start()
+    from .record import main
+
+    return main()

@@ -1,0 +1,214 @@
+"""``record``: record topics into a rosbag2 bag (MCAP storage) without rosbag2.
+
+    record [--output DIR] [--topics T ...] [--namespace NS] [--ros-args ...]
+
+By default it records what ``attitude_sim`` publishes and the commands it takes: ``pose``,
+``twist``, ``net_wrench``, ``/diagnostics`` and ``wrench``; relative names are resolved in
+``--namespace`` (default ``/``). Without ``--output`` the bag is ``rosbag2_YYYY_MM_DD-HH_MM_SS``
+in the current directory, as with ``ros2 bag record``.
+
+As rosbag2 does, it watches the ROS graph and subscribes to a topic once it has a publisher
+(topics that appear later are picked up), with the type the graph reports, a QoS every
+publisher is compatible with (reliable unless one is best effort, transient local only if
+all are), stores each publisher's offered QoS and the type hash in the bag's metadata, and
+logs each message with its receipt time (``received_timestamp``; the node's clock with
+``use_sim_time``) and the publisher's source time as publish time. Messages are stored as
+received (serialized CDR, raw subscriptions). Chunks go to disk every second; SIGINT or
+SIGTERM closes the bag (metadata.yaml written, exit code 0). Until then the bag is in a
+hidden directory beside DIR (see :class:`~sdf_rotation_ros.bagio.BagWriter`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import importlib
+import sys
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+from rclpy.exceptions import InvalidTopicNameException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.utilities import remove_ros_args
+from rclpy.validate_full_topic_name import validate_full_topic_name
+
+from . import spinning
+from .bagio import BagError, BagWriter
+
+NODE_NAME = "record"
+DEFAULT_TOPICS = ("pose", "twist", "net_wrench", "/diagnostics", "wrench")
+# How often the graph is looked at for new topics (rosbag2's default polling interval is
+# 100 ms) and how often the chunk in progress is written out.
+POLL_PERIOD_S = 0.2
+FLUSH_PERIOD_S = 1.0
+# Keep-last depth of the recording subscriptions: room for a stalled second at 100 Hz.
+DEPTH = 100
+
+
+def default_bag_name(now: datetime.datetime | None = None) -> str:
+    """``rosbag2_YYYY_MM_DD-HH_MM_SS`` (local time), ``ros2 bag record``'s default name."""
+    return (now or datetime.datetime.now()).strftime("rosbag2_%Y_%m_%d-%H_%M_%S")
+
+
+def resolve(topic: str, namespace: str) -> str:
+    """Absolute topic name: ``/x`` stays, ``x`` goes into ``namespace``."""
+    if topic.startswith("/"):
+        return topic
+    ns = namespace.strip("/")
+    return f"/{ns}/{topic}" if ns else f"/{topic}"
+
+
+def message_class(msgtype: str) -> type:
+    """The rclpy message class of ``pkg/msg/Type`` (what rosidl_runtime_py's get_message
+    does; that package is not among the PyPI wheels)."""
+    pkg, kind, name = msgtype.split("/")
+    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+
+
+def subscription_qos(offered: Sequence[QoSProfile]) -> QoSProfile:
+    """rosbag2's Rosbag2QoS::adapt_request_to_offers: a request every publisher matches."""
+    reliable = all(p.reliability == ReliabilityPolicy.RELIABLE for p in offered)
+    transient = all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in offered)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=DEPTH,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=(DurabilityPolicy.TRANSIENT_LOCAL if transient
+                    else DurabilityPolicy.VOLATILE))
+
+
+def _graph_type_hash(infos: Sequence[Any]) -> str | None:
+    """The publishers' common type hash (as rosbag2 takes it), or None to use the installed."""
+    hashes = {str(h) for i in infos
+              if (h := getattr(i, "topic_type_hash", None)) is not None and h.version > 0}
+    return hashes.pop() if len(hashes) == 1 else None
+
+
+class Recorder(Node):
+    """Subscribes (raw) to the wanted topics as their publishers appear; writes to a bag."""
+
+    def __init__(self, writer: BagWriter, topics: Sequence[str]) -> None:
+        super().__init__(NODE_NAME)
+        self.writer = writer
+        self.wanted = list(dict.fromkeys(topics))
+        self.subscriptions_: dict[str, Any] = {}
+        self._warned: set[tuple[str, str]] = set()
+        self._sim_time = bool(self.get_parameter("use_sim_time").value)
+        self.get_logger().info(f"recording {', '.join(self.wanted)} into {writer.path} "
+                               f"(until closed: {writer.partial_path.name})")
+        self.create_timer(POLL_PERIOD_S, self.poll)
+        self.create_timer(FLUSH_PERIOD_S, self._flush)
+        self.poll()
+
+    def _warn_once(self, topic: str, what: str) -> None:
+        if (topic, what) not in self._warned:
+            self._warned.add((topic, what))
+            self.get_logger().warning(f"{topic}: {what}")
+
+    def poll(self) -> None:
+        """Subscribe to every wanted topic that now has a publisher."""
+        pending = [t for t in self.wanted if t not in self.subscriptions_]
+        if not pending:
+            return
+        graph = dict(self.get_topic_names_and_types())
+        for topic in pending:
+            types = graph.get(topic)
+            if not types:
+                continue
+            infos = self.get_publishers_info_by_topic(topic)
+            if not infos:
+                continue
+            msgtype = types[0]
+            if len(types) > 1:
+                self._warn_once(topic, f"has several types {types}; recording {msgtype}")
+            try:
+                cls = message_class(msgtype)
+            except (ImportError, AttributeError, ValueError) as exc:
+                self._warn_once(topic, f"not recorded: no Python message class for "
+                                f"{msgtype} ({exc})")
+                continue
+            try:
+                self.writer.add_topic(topic, msgtype, [i.qos_profile for i in infos],
+                                      type_hash=_graph_type_hash(infos))
+            except BagError as exc:
+                self._warn_once(topic, f"not recorded: {exc}")
+                continue
+            self.subscriptions_[topic] = self.create_subscription(
+                cls, topic, self._on_message(topic),
+                subscription_qos([i.qos_profile for i in infos]), raw=True)
+            self.get_logger().info(f"subscribed to {topic} ({msgtype})")
+
+    def _on_message(self, topic: str) -> Callable[[bytes, dict], None]:
+        write_raw = self.writer.write_raw
+        clock = self.get_clock()
+
+        def on_message(data: bytes, info: dict) -> None:
+            received = (clock.now().nanoseconds if self._sim_time
+                        else info.get("received_timestamp") or time.time_ns())
+            try:
+                write_raw(topic, received, data,
+                          publish_time_ns=info.get("source_timestamp") or None)
+            except BagError as exc:
+                self._warn_once(topic, f"message not recorded: {exc}")
+
+        return on_message
+
+    def _flush(self) -> None:
+        if not self.writer.closed:
+            self.writer.flush()
+
+    def destroy_node(self) -> None:
+        """Stop subscribing, then close the bag (still under the quiet signal handlers)."""
+        super().destroy_node()
+        if not self.writer.closed:
+            path = self.writer.close()
+            topics = sum(1 for _ in self.subscriptions_)
+            print(f"[record] wrote {self.writer.message_count} messages on {topics} topics "
+                  f"to {path}", file=sys.stderr, flush=True)
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="record", description="Record topics into a rosbag2 bag (MCAP storage).")
+    p.add_argument("--output", "-o", metavar="DIR",
+                   help="bag directory to create (default: rosbag2_YYYY_MM_DD-HH_MM_SS)")
+    p.add_argument("--topics", nargs="+", metavar="T",
+                   help=f"topics to record (default: {' '.join(DEFAULT_TOPICS)})")
+    p.add_argument("--namespace", default="/", metavar="NS",
+                   help="namespace for relative topic names (default: /)")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``record``; returns the exit code."""
+    argv = list(sys.argv if argv is None else argv)
+    args = _parser().parse_args(remove_ros_args(argv)[1:])
+    topics = [resolve(t, args.namespace) for t in (args.topics or DEFAULT_TOPICS)]
+    for t in topics:
+        try:
+            validate_full_topic_name(t)
+        except InvalidTopicNameException as exc:
+            print(f"[record] error: invalid topic name {t!r}: {' '.join(str(exc).split())}",
+                  file=sys.stderr)
+            return 2
+    output = Path(args.output) if args.output else Path(default_bag_name())
+    try:
+        writer = BagWriter(output)
+    except BagError as exc:
+        print(f"[record] error: {exc}", file=sys.stderr)
+        return 2
+    try:
+        spinning.run(lambda: Recorder(writer, topics), argv)
+    except BagError as exc:
+        print(f"[record] error: {exc}", file=sys.stderr)
+        return 1
+    finally:
+        if not writer.closed:  # the node was never built: nothing was recorded
+            writer.abort()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

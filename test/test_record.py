@@ -1,0 +1,228 @@
+"""record over loopback DDS: the real attitude_sim, a publisher that appears after record
+started, a crash of the recorded node; the bag is then read with rosbags (independent of
+the writer, and it re-checks every type hash against the stored definition)."""
+
+from __future__ import annotations
+
+import itertools
+import json
+import re
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import yaml
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from rosbags.highlevel import AnyReader
+
+from sdf_rotation_ros import bagio
+
+from ros_helpers import Probe, init_rclpy, start_sim
+
+RECORD = Path(sys.executable).with_name("record")
+SHARE = Path(sys.prefix) / "share"
+PUBLISH_HZ = 50.0
+PERIOD_NS = 20_000_000
+NS = "/rec"
+INF = {"sec": 9223372036, "nsec": 854775807}
+
+
+class RecordProcess:
+    """``record`` in a subprocess; stop() signals it and fails if it has to kill it."""
+
+    def __init__(self, args: list[str], log: Path, cwd: Path) -> None:
+        self.log_path = log
+        self._log = open(log, "wb")  # closed in stop()
+        self.proc = subprocess.Popen([str(RECORD), *args], stdout=self._log,
+                                     stderr=subprocess.STDOUT, cwd=cwd)
+
+    def output(self) -> str:
+        if not self._log.closed:
+            self._log.flush()
+        return self.log_path.read_text(errors="replace")
+
+    def stop(self, sig: int = signal.SIGINT, timeout: float = 15.0) -> int:
+        if self.proc.poll() is None:
+            self.proc.send_signal(sig)
+            try:
+                self.proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+                self._log.close()
+                raise AssertionError(f"record ignored signal {sig}:\n{self.output()}") from None
+        self._log.close()
+        return self.proc.returncode
+
+
+def wait_until(probe: Probe, predicate: Callable[[], bool], timeout: float, what: str,
+               rec: RecordProcess) -> None:
+    def ready() -> bool:
+        if rec.proc.poll() is not None:
+            raise AssertionError(f"record exited {rec.proc.returncode}:\n{rec.output()}")
+        return predicate()
+    probe.wait_for(ready, timeout, what)
+
+
+def rosidl_hash(msgtype: str) -> str:
+    pkg, _, name = msgtype.split("/")
+    entries = json.loads((SHARE / pkg / "msg" / f"{name}.json").read_text())["type_hashes"]
+    return next(e["hash_string"] for e in entries if e["type_name"] == msgtype)
+
+
+def stamp(header) -> int:
+    return header.stamp.sec * 10**9 + header.stamp.nanosec
+
+
+def test_records_attitude_sim_and_a_late_publisher(tmp_path):
+    init_rclpy()
+    sim = start_sim(tmp_path, extra=["-p", f"publish_rate:={PUBLISH_HZ}", "-r", f"__ns:={NS}"])
+    bag = tmp_path / "bag"
+    rec = RecordProcess(["--output", str(bag), "--namespace", NS], tmp_path / "record.log",
+                        cwd=tmp_path)
+    probe = Probe("record_probe", sim_namespace=NS)
+    sent = []
+    try:
+        probe.wait_for_state(sim, count=5)
+        for topic in (f"{NS}/pose", f"{NS}/twist", "/diagnostics"):
+            wait_until(probe, lambda t=topic: f"subscribed to {t} " in rec.output(), 30.0,
+                       f"record to subscribe to {topic}", rec)
+        assert not bag.exists(), "the bag must appear under its name only when closed"
+        assert f"subscribed to {NS}/wrench" not in rec.output()  # no publisher yet
+
+        # A publisher that appears after record started: record must pick it up.
+        pub = probe.create_publisher(WrenchStamped, f"{NS}/wrench", 10)
+        wait_until(probe, lambda: pub.get_subscription_count() >= 2, 30.0,
+                   "attitude_sim and record to subscribe to the new wrench publisher", rec)
+        for k in range(8):
+            msg = WrenchStamped()
+            msg.header.stamp = probe.get_clock().now().to_msg()
+            msg.header.frame_id = "thruster_yaw_pos" if k % 2 else "body"
+            msg.wrench.force.x = 0.25 * k
+            msg.wrench.torque.z = -0.5 * k
+            pub.publish(msg)
+            sent.append((stamp(msg.header), msg.header.frame_id, (0.25 * k, 0.0, 0.0),
+                         (0.0, 0.0, -0.5 * k)))
+            probe.spin_for(0.02)
+        # Enough poses for a /diagnostics message and for record to take the commands.
+        probe.clear()
+        wait_until(probe, lambda: len(probe.poses) >= 75, 30.0, "75 more poses", rec)
+        # The recorded node crashes: the bag must stay valid.
+        sim.proc.kill()
+        sim.proc.wait(10)
+        probe.spin_for(0.2)
+        code = rec.stop(signal.SIGINT)
+    finally:
+        probe.destroy_node()
+        if rec.proc.poll() is None:
+            rec.stop()
+        sim.stop()
+    out = rec.output()
+    assert code == 0, out
+    assert "Traceback" not in out, out
+    assert bag.is_dir() and not list(tmp_path.glob(".bag.partial-*")), out
+    assert sorted(p.name for p in bag.iterdir()) == ["bag_0.mcap", "metadata.yaml"]
+
+    types = {f"{NS}/pose": bagio.POSE_STAMPED, f"{NS}/twist": bagio.TWIST_STAMPED,
+             "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+             f"{NS}/wrench": bagio.WRENCH_STAMPED}
+    poses, twists, diagnostics, counts = [], [], [], dict.fromkeys(types, 0)
+    with AnyReader([bag]) as reader:  # refuses the bag if a stored hash mismatches
+        assert {c.topic: c.msgtype for c in reader.connections} == types
+        assert {c.topic: c.digest for c in reader.connections} == {
+            t: rosidl_hash(ty) for t, ty in types.items()}
+        for conn, log_time, raw in reader.messages():
+            msg = reader.deserialize(raw, conn.msgtype)
+            counts[conn.topic] += 1
+            if conn.topic == f"{NS}/pose":
+                poses.append((stamp(msg.header), log_time))
+                assert msg.header.frame_id == "inertial"
+            elif conn.topic == f"{NS}/twist":
+                twists.append(stamp(msg.header))
+            elif conn.topic == "/diagnostics":
+                diagnostics.append(msg)
+
+    # Pose stamps: one publish period apart. A publication lost to a machine stall (the
+    # publisher keeps 10) would show as a gap of whole periods; allow a rare one.
+    stamps = [s for s, _ in poses]
+    assert len(stamps) >= 75
+    assert all((s - stamps[0]) % PERIOD_NS == 0 for s in stamps), "stamps off the grid"
+    steps = [(b - a) // PERIOD_NS for a, b in itertools.pairwise(stamps)]
+    assert min(steps) == 1, f"stamps not increasing period by period: {set(steps)}"
+    missing = sum(d - 1 for d in steps)
+    assert missing <= 0.02 * len(stamps), f"{missing} publications missing in {len(stamps)}"
+    print(f"recorded {len(stamps)} poses, {missing} missing")
+    # Log time = receipt time on the same clock: after the stamp, and not long after.
+    assert all(0 <= log - s < 2_000_000_000 for s, log in poses)
+    assert len(set(twists) & set(stamps)) >= 0.95 * len(stamps)
+    assert diagnostics and diagnostics[-1].status[0].name == "attitude_sim: simulation"
+
+    # The late publisher's commands, all of them, in order, with their stamps and values.
+    records = bagio.read_wrench_commands(bag)
+    assert [(r.stamp_ns, r.frame_id, r.force, r.torque) for r in records] == sent
+    assert all(r.topic == f"{NS}/wrench" for r in records)
+
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert meta["version"] == 9 and meta["storage_identifier"] == "mcap"
+    assert meta["relative_file_paths"] == ["bag_0.mcap"]
+    assert meta["message_count"] == sum(counts.values())
+    topics = {t["topic_metadata"]["name"]: t for t in meta["topics_with_message_count"]}
+    assert {k: v["message_count"] for k, v in topics.items()} == counts
+    # What Fast DDS reports for attitude_sim's publishers (reliable, volatile; history is
+    # not part of discovery), stored as rosbag2 Jazzy stores it.
+    assert topics[f"{NS}/pose"]["topic_metadata"]["offered_qos_profiles"] == [{
+        "history": "unknown", "depth": 0, "reliability": "reliable",
+        "durability": "volatile", "deadline": INF, "lifespan": INF,
+        "liveliness": "automatic", "liveliness_lease_duration": INF,
+        "avoid_ros_namespace_conventions": False}]
+
+
+def test_sigterm_and_the_default_bag_name(tmp_path):
+    init_rclpy()
+    rec = RecordProcess(["--topics", "chatter", "--namespace", "/t2"], tmp_path / "rec.log",
+                        cwd=tmp_path)
+    probe = Probe("record_probe_2")
+    try:
+        pub = probe.create_publisher(PoseStamped, "/t2/chatter", 10)
+        wait_until(probe, lambda: pub.get_subscription_count() >= 1, 30.0,
+                   "record to subscribe to /t2/chatter", rec)
+        for k in range(10):
+            msg = PoseStamped()
+            msg.header.frame_id = f"f{k}"
+            msg.pose.orientation.w = 1.0
+            pub.publish(msg)
+            probe.spin_for(0.05)
+        probe.spin_for(0.5)
+        code = rec.stop(signal.SIGTERM)
+    finally:
+        probe.destroy_node()
+        if rec.proc.poll() is None:
+            rec.stop()
+    out = rec.output()
+    assert code == 0, out
+    assert "Traceback" not in out, out
+    (bag,) = [p for p in tmp_path.iterdir() if p.is_dir()]
+    assert re.fullmatch(r"rosbag2_\d{4}_\d{2}_\d{2}-\d{2}_\d{2}_\d{2}", bag.name), bag.name
+    assert sorted(p.name for p in bag.iterdir()) == sorted([f"{bag.name}_0.mcap",
+                                                           "metadata.yaml"])
+    msgs = list(bagio.read_messages(bag))
+    assert 1 <= len(msgs) <= 10
+    assert [m.msg.header.frame_id for m in msgs] == [f"f{k}" for k in range(10)][-len(msgs):]
+
+
+def test_start_up_errors_exit_2(tmp_path):
+    existing = tmp_path / "taken"
+    existing.mkdir()
+    for args, words in ((["--output", str(existing)], "already exists"),
+                        (["--topics", "bad name!"], "invalid topic name")):
+        started = time.monotonic()
+        run = subprocess.run([str(RECORD), *args], check=False, capture_output=True, text=True,
+                             timeout=60, cwd=tmp_path)
+        assert run.returncode == 2, run.stderr
+        lines = run.stderr.strip().splitlines()
+        assert len(lines) == 1 and words in lines[0], run.stderr
+        print(f"record {args}: exit 2 in {time.monotonic() - started:.1f} s")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["taken"]
