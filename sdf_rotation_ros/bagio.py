@@ -495,7 +495,7 @@ class BagWriter:
         """Slow path of the time check: ints of other types pass, anything else fails."""
         self._check_open()
         try:
-            t = int(log_time_ns) if not isinstance(log_time_ns, float) else None
+            t = None if isinstance(log_time_ns, (float, bool)) else int(log_time_ns)
         except (TypeError, ValueError):
             t = None
         if t is None or t != log_time_ns:
@@ -877,7 +877,8 @@ def _deserializers(conns: list[Any], p: Path) -> dict[int, Any]:
 
 def read_messages(path: str | os.PathLike[str], topics: Iterable[str] | None = None
                   ) -> Iterator[BagMessage]:
-    """The messages of a rosbag2 bag (MCAP or sqlite3 storage) in log-time order, deserialized;
+    """The messages of a rosbag2 bag (a directory with metadata.yaml, MCAP or sqlite3
+    storage; or a single ``.mcap`` / ``.db3`` file) in log-time order, deserialized;
     ``topics`` (names, ``pose`` = ``/pose``) limits them. Problems raise BagError, at the
     call for the bag as a whole, during iteration for a corrupt message."""
     p = Path(path)

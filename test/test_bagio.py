@@ -271,6 +271,24 @@ def test_written_mcap_file_decodes_with_mcap_ros2(tmp_path):
     assert yaml.safe_load(records[0].metadata["serialized_metadata"]) == metadata
 
 
+def test_messages_read_from_a_bag_are_written_again(tmp_path):
+    """write() takes the (rosbags) objects read_messages yields: a bag can be copied."""
+    source, copy = tmp_path / "source", tmp_path / "copy"
+    write_state_bag(source, 10)
+    with BagWriter(copy) as w:
+        for topic, msgtype in bagio.list_topics(source).items():
+            w.add_topic(topic, msgtype)
+        for m in bagio.read_messages(source):
+            w.write(m.topic, m.log_time_ns, m.msg)
+    with AnyReader([source]) as a, AnyReader([copy]) as b:
+        original = [(c.topic, t, raw) for c, t, raw in a.messages()]
+        copied = [(c.topic, t, raw) for c, t, raw in b.messages()]
+    # the same CDR bytes, except padding bytes rclpy's serializer leaves undefined
+    assert [(t, ts, len(r)) for t, ts, r in original] == [(t, ts, len(r)) for t, ts, r in copied]
+    assert [r for t, _, r in original if t != "/diagnostics" and t != "/raw_pose"] == \
+        [r for t, _, r in copied if t != "/diagnostics" and t != "/raw_pose"]
+
+
 def test_metadata_yaml_is_rosbag2_jazzy_version_9(tmp_path):
     bag = tmp_path / "state"
     n = 50
@@ -447,6 +465,31 @@ def test_reads_wrench_commands_of_a_recorded_bag(tmp_path, storage):
     assert all(m.msgtype == POSE_STAMPED and m.msg.pose.orientation.w == 1.0 for m in poses)
 
 
+def test_reads_a_plain_mcap_file_written_by_mcap_ros2(tmp_path):
+    """A .mcap file without metadata.yaml, written by mcap-ros2-support from dicts."""
+    from mcap_ros2.writer import Writer as McapRos2Writer
+
+    path = tmp_path / "commands.mcap"
+    expected = []
+    with open(path, "wb") as fh:
+        writer = McapRos2Writer(fh)
+        schema = writer.register_msgdef(WRENCH_STAMPED,
+                                        bagio.message_definition(WRENCH_STAMPED))
+        for k in range(5):
+            log_time, stamp = T0 + 10 * k, T0 + 10 * k - 3
+            writer.write_message(
+                topic="/cmd", schema=schema, log_time=log_time, publish_time=log_time,
+                message={"header": {"stamp": {"sec": stamp // 10**9,
+                                              "nanosec": stamp % 10**9},
+                                    "frame_id": f"p{k}"},
+                         "wrench": {"force": {"x": 1.0 * k, "y": 2.0, "z": 3.0},
+                                    "torque": {"x": -1.0, "y": 0.0, "z": 0.5 * k}}})
+            expected.append(WrenchRecord("/cmd", log_time, stamp, f"p{k}", (1.0 * k, 2.0, 3.0),
+                                         (-1.0, 0.0, 0.5 * k)))
+        writer.finish()
+    assert bagio.read_wrench_commands(path) == expected
+
+
 # --- broken bags: one clear BagError ------------------------------------------------------------
 
 def good_bag(path: Path) -> Path:
@@ -526,3 +569,13 @@ def test_bag_without_wrench_topics(tmp_path):
         bagio.read_wrench_commands(bag, ["pose"])
     with pytest.raises(BagError, match="no topic /wrench in the bag"):
         bagio.read_wrench_commands(bag, ["wrench"])
+
+
+def test_bench_script_runs():
+    import subprocess
+
+    bench = Path(__file__).resolve().parents[1] / "bench" / "bag_write.py"
+    run = subprocess.run([sys.executable, str(bench), "--quick"], capture_output=True,
+                         text=True, timeout=300, check=False)
+    assert run.returncode == 0, run.stderr
+    assert "BagWriter.write_pose" in run.stdout and "baseline" in run.stdout, run.stdout
