@@ -514,7 +514,10 @@ class BagWriter:
             publish_time_ns = log_time_ns
         elif publish_time_ns.__class__ is not int or not 0 <= publish_time_ns <= _U64_MAX:
             publish_time_ns = self._bad_time(publish_time_ns)
-        self._add_message(topic.channel_id, log_time_ns, data, publish_time_ns)
+        try:  # a full chunk is written to the file here
+            self._add_message(topic.channel_id, log_time_ns, data, publish_time_ns)
+        except OSError as exc:
+            raise BagError(f"{self.path}: cannot write to {self._tmp}: {exc.strerror}") from None
         topic.count += 1
         self.message_count += 1
         if log_time_ns < self._t_min:
@@ -664,7 +667,10 @@ class BagWriter:
         """End the chunk in progress and hand everything to the OS (a crash of this process
         after a flush loses nothing flushed; the data stays in the hidden directory)."""
         self._check_open()
-        self._mcap.flush()
+        try:
+            self._mcap.flush()
+        except OSError as exc:
+            raise BagError(f"{self.path}: cannot write to {self._tmp}: {exc.strerror}") from None
 
     @property
     def partial_path(self) -> Path:
