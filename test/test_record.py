@@ -129,11 +129,18 @@ def test_records_attitude_sim_and_a_late_publisher(tmp_path):
     types = {f"{NS}/pose": bagio.POSE_STAMPED, f"{NS}/twist": bagio.TWIST_STAMPED,
              "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
              f"{NS}/wrench": bagio.WRENCH_STAMPED}
-    poses, twists, diagnostics, counts = [], [], [], dict.fromkeys(types, 0)
+    net_wrench = f"{NS}/net_wrench"  # once attitude_sim publishes it
+    poses, twists, diagnostics = [], [], []
     with AnyReader([bag]) as reader:  # refuses the bag if a stored hash mismatches
-        assert {c.topic: c.msgtype for c in reader.connections} == types
+        recorded = {c.topic: c.msgtype for c in reader.connections}
+        assert recorded.items() >= types.items()
+        assert set(recorded) - set(types) <= {net_wrench}
+        if net_wrench in recorded:
+            types[net_wrench] = bagio.WRENCH_STAMPED
+        assert recorded == types
         assert {c.topic: c.digest for c in reader.connections} == {
             t: rosidl_hash(ty) for t, ty in types.items()}
+        counts = dict.fromkeys(types, 0)
         for conn, log_time, raw in reader.messages():
             msg = reader.deserialize(raw, conn.msgtype)
             counts[conn.topic] += 1
@@ -161,7 +168,7 @@ def test_records_attitude_sim_and_a_late_publisher(tmp_path):
     assert diagnostics and diagnostics[-1].status[0].name == "attitude_sim: simulation"
 
     # The late publisher's commands, all of them, in order, with their stamps and values.
-    records = bagio.read_wrench_commands(bag)
+    records = bagio.read_wrench_commands(bag, [f"{NS}/wrench"])
     assert [(r.stamp_ns, r.frame_id, r.force, r.torque) for r in records] == sent
     assert all(r.topic == f"{NS}/wrench" for r in records)
 
@@ -178,6 +185,11 @@ def test_records_attitude_sim_and_a_late_publisher(tmp_path):
         "durability": "volatile", "deadline": INF, "lifespan": INF,
         "liveliness": "automatic", "liveliness_lease_duration": INF,
         "avoid_ros_namespace_conventions": False}]
+    if net_wrench in types:  # transient local: record must have asked for it too
+        (offered,) = topics[net_wrench]["topic_metadata"]["offered_qos_profiles"]
+        assert offered["durability"] == "transient_local"
+        nets = bagio.read_wrench_commands(bag, [net_wrench])
+        assert nets and all(r.frame_id for r in nets)
 
 
 def test_sigterm_and_the_default_bag_name(tmp_path):
