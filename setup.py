@@ -25,6 +25,7 @@ setup(
             f"attitude_sim = {PACKAGE}.entry:attitude_sim",
             f"attitude_monitor = {PACKAGE}.entry:attitude_monitor",
             f"record = {PACKAGE}.entry:record",
+            f"propagate = {PACKAGE}.entry:propagate",
         ],
     },
 )

@@ -42,3 +42,11 @@ def record() -> int:
     from .record import main
 
     return main()
+
+
+def propagate() -> int:
+    """``propagate``: the simulator offline, from a schedule or a bag."""
+    _quiet_start()
+    from .propagate import main
+
+    return main()

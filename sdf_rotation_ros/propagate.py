@@ -28,6 +28,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+from .bagio import BagError
 from .config import ConfigError, SimConfig, build_config, load_params_file
 from .core import quaternion as quat
 from .core.integrators import INTEGRATORS
@@ -144,7 +145,8 @@ def first_pose_stamp(path: str) -> int | None:
 class Outputs:
     """Bag and CSV writers, each into a temporary name renamed on success."""
 
-    def __init__(self, config: SimConfig, bag: str | None, csv: str | None) -> None:
+    def __init__(self, config: SimConfig, bag: str | None, csv: str | None,
+                 overwrite: bool = False) -> None:
         self.config = config
         self.bag_path, self.csv_path = bag, csv
         self.writer = None
@@ -153,7 +155,7 @@ class Outputs:
         if bag:
             from .bagio import BagWriter
 
-            self.writer = BagWriter(bag)
+            self.writer = BagWriter(bag, overwrite=overwrite)
             self.writer.__enter__()
             for topic, kind in (("pose", "PoseStamped"), ("twist", "TwistStamped"),
                                 (NET_WRENCH_TOPIC, "WrenchStamped")):
@@ -201,6 +203,11 @@ def _invariants(sim: Simulator) -> tuple[float, float]:
     return p.kinetic_energy(), math.hypot(*p.angular_momentum_N())
 
 
+def _relative(value: float, start: float) -> float:
+    """Relative change from ``start`` (absolute when it starts at zero, e.g. at rest)."""
+    return abs(value - start) / start if start else abs(value - start)
+
+
 def run(config: SimConfig, commands: list[Command], duration_s: float, start_ns: int = 0,
         outputs: Outputs | None = None, progress: bool = False) -> Summary:
     """Propagate ``duration_s`` from ``start_ns`` applying ``commands``; write ``outputs``.
@@ -209,8 +216,8 @@ def run(config: SimConfig, commands: list[Command], duration_s: float, start_ns:
     torque is constant over each chunk and torque-free spans are known exactly.
     """
     sim = Simulator(config)
-    sim.start(start_ns)
     sim.record_wrench_changes()
+    sim.start(start_ns)
     step_ns = config.step_ns
     total_steps = round(duration_s * 1e9) // step_ns
     max_chunk = CHUNK_PUBLICATIONS * config.steps_per_publish
@@ -244,8 +251,8 @@ def run(config: SimConfig, commands: list[Command], duration_s: float, start_ns:
             if span is None:
                 span = (now_ns, e0, h0)
         elif span is not None:
-            summary.energy_drift = max(summary.energy_drift, abs(e0 - span[1]) / span[1])
-            summary.momentum_drift = max(summary.momentum_drift, abs(h0 - span[2]) / span[2])
+            summary.energy_drift = max(summary.energy_drift, _relative(e0, span[1]))
+            summary.momentum_drift = max(summary.momentum_drift, _relative(h0, span[2]))
             free_ns += now_ns - span[0]
             span = None
         if outputs is not None:
@@ -257,8 +264,8 @@ def run(config: SimConfig, commands: list[Command], duration_s: float, start_ns:
             bar.update(n)
     if span is not None:
         e, h = _invariants(sim)
-        summary.energy_drift = max(summary.energy_drift, abs(e - span[1]) / span[1])
-        summary.momentum_drift = max(summary.momentum_drift, abs(h - span[2]) / span[2])
+        summary.energy_drift = max(summary.energy_drift, _relative(e, span[1]))
+        summary.momentum_drift = max(summary.momentum_drift, _relative(h, span[2]))
         free_ns += sim.time_ns - span[0]
     summary.wall_s = time.perf_counter() - wall0
     if bar is not None:
@@ -305,11 +312,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         if "net_wrench" in what:
             # the recorded net already holds every timeout: replay it held until replaced
             config = replace(config, command_timeout_ns=0)
-        if args.output and args.overwrite and os.path.exists(args.output):
-            import shutil
-
-            shutil.rmtree(args.output)
-        outputs = Outputs(config, args.output, args.csv) if (args.output or args.csv) else None
+        outputs = (Outputs(config, args.output, args.csv, args.overwrite)
+                   if (args.output or args.csv) else None)
         if what and not args.quiet:
             print(f"commands: {what}", file=sys.stderr)
         summary = run(config, commands, args.duration, start_ns, outputs,
@@ -317,7 +321,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if outputs is not None:
             outputs.close(ok=True)
             outputs = None
-    except (PropagateError, ConfigError) as exc:
+    except (PropagateError, ConfigError, BagError) as exc:
         print(f"propagate: error: {exc}", file=sys.stderr)
         return 2
     except OSError as exc:

@@ -76,8 +76,9 @@ def test_bag_output_has_the_live_topics_types_and_stamps(tmp_path):
     assert {p.header.frame_id for p in poses} == {"inertial"}
     nets = [m.msg for m in msgs if m.topic == "/net_wrench"]
     # start (zero), thruster on at 0.25 s (0.5 N m about +z), off at 0.75 s
-    assert [(n.header.stamp.sec * 10**9 + n.header.stamp.nanosec, n.wrench.torque.z)
-            for n in nets] == [(0, 0.0), (250_000_000, 0.5), (750_000_000, 0.0)]
+    assert [n.header.stamp.sec * 10**9 + n.header.stamp.nanosec for n in nets] == \
+        [0, 250_000_000, 750_000_000]
+    assert [n.wrench.torque.z for n in nets] == pytest.approx([0.0, 0.5, 0.0], abs=1e-15)
     # the same states as the Simulator driven directly
     values = default_values()
     values.update({"inertia": INERTIA, "publish_rate": 10.0})
@@ -90,9 +91,9 @@ def test_bag_output_has_the_live_topics_types_and_stamps(tmp_path):
 
 
 @pytest.mark.parametrize("content, words", [
-    ("- {t: 0.0, frame_id: body, torque: [0, 0, 1]}\n- {t: oops, frame_id: body}\n", "line 2"),
-    ("- {t: 1.0, frame_id: body}\n- {t: 0.5, frame_id: body}\n", "line 2"),
-    ("- {t: 0.0, frame_id: body, force: [1, .nan, 0]}\n", "line 1"),
+    ("- {t: 0.0, frame_id: body, torque: [0, 0, 1]}\n- {t: oops, frame_id: body}\n", "bad.yaml:2:"),
+    ("- {t: 1.0, frame_id: body}\n- {t: 0.5, frame_id: body}\n", "bad.yaml:2:"),
+    ("- {t: 0.0, frame_id: body, force: [1, .nan, 0]}\n", "bad.yaml:1:"),
 ])
 def test_a_bad_schedule_is_one_line_exit_2_and_writes_nothing(tmp_path, content, words):
     sched = tmp_path / "bad.yaml"
