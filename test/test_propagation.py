@@ -1,4 +1,8 @@
-"""The propagator against independent references, convergence order and invariants."""
+"""The propagator against high-precision references, convergence order and invariants.
+
+The references are computed at test time (``reference.py``: DOP853, rtol 1e-13, checked
+against closed forms here and against ``../shared`` in ``test_shared_validation.py``).
+"""
 
 import math
 
@@ -9,28 +13,25 @@ from sdf_rotation_ros.core import quaternion as quat
 from sdf_rotation_ros.core.dynamics import RigidBody, make_body_derivative
 from sdf_rotation_ros.core.inertia import Inertia
 from sdf_rotation_ros.core.propagator import Propagator
-from sdf_rotation_ros.scenario import Scenario
 
-from reference import REFERENCE, SCENARIOS, attitude_errors, load_csv, scenario_names
+from reference import (
+    CASES,
+    RK4_WHOLE_RUN,
+    analytic_reference,
+    attitude_errors,
+    hp_reference,
+    invariants,
+    scenario,
+)
 
-# Whole-run RK4 at each scenario's dt, as ../shared/validation/README.md gives it:
-# (max attitude error [rad], max |Δω| [rad/s]) against the _hp reference.
-RK4_WHOLE_RUN = {
-    "s_sanity_spin_z": (5.6e-14, 0.0),
-    "a_pure_spin": (9.5e-12, 0.0),
-    "b_torque_spinup": (5.2e-12, 5.0e-14),
-    "c_dzhanibekov": (3.2e-08, 3.0e-08),
-    "d_axisym_nutation": (7.4e-10, 7.8e-11),
-    "e_full_inertia_torque": (1.1e-11, 1.7e-12),
-    "f_long_asym": (1.2e-10, 1.9e-12),
-}
+ANALYTIC = ("s_sanity_spin_z", "a_pure_spin", "b_torque_spinup", "d_axisym_nutation")
+TORQUE_FREE_ASYMMETRIC = ("c_dzhanibekov", "f_long_asym")
 
 
 def run_errors(name, integrator="rk4", dt=None, until=None):
-    """Max attitude error and max |Δω| of a run against NAME_hp.csv (optionally up to t)."""
-    scenario = Scenario.load(str(SCENARIOS / f"{name}.json"))
-    got = np.array(list(scenario.run(integrator, dt)))
-    _, ref = load_csv(REFERENCE / f"{name}_hp.csv")
+    """Max attitude error and max |Δω| of a run against the hp reference (optionally up to t)."""
+    got = np.array(list(scenario(name).run(integrator, dt)))
+    ref = hp_reference(name)
     assert got.shape == ref.shape
     assert np.array_equal(got[:, 0], ref[:, 0])  # the very same sample times
     if until is not None:
@@ -41,8 +42,35 @@ def run_errors(name, integrator="rk4", dt=None, until=None):
     return att, rate
 
 
-def test_every_shipped_scenario_is_covered():
-    assert set(scenario_names()) == set(RK4_WHOLE_RUN)
+def test_every_case_has_its_accuracy_figure():
+    assert set(CASES) == set(RK4_WHOLE_RUN)
+
+
+@pytest.mark.parametrize("name", ANALYTIC)
+def test_reference_matches_the_closed_form_solution(name):
+    # The reference integrator itself, where the motion has a closed form; the validation
+    # README puts the references' mutual agreement below 1e-12 rad.
+    ref, exact = hp_reference(name), analytic_reference(name)
+    assert exact is not None and exact.shape == ref.shape
+    assert np.array_equal(ref[:, 0], exact[:, 0])
+    assert attitude_errors(ref[:, 1:5], exact[:, 1:5]).max() < 1e-12
+    assert np.abs(ref[:, 5:8] - exact[:, 5:8]).max() < 1e-12
+
+
+def test_closed_form_sanity_case_ends_where_its_description_says():
+    end = analytic_reference("s_sanity_spin_z")[-1]
+    assert end[0] == 10.0
+    assert np.allclose(end[1:5], [math.cos(0.5), 0, 0, math.sin(0.5)], rtol=0, atol=1e-15)
+    assert analytic_reference("c_dzhanibekov") is None  # no closed form claimed for these
+
+
+@pytest.mark.parametrize("name", TORQUE_FREE_ASYMMETRIC)
+def test_reference_conserves_energy_and_inertial_momentum(name):
+    # No closed form for the attitude of an asymmetric tumble: check what it must conserve.
+    inv = invariants(hp_reference(name), CASES[name]["inertia"])
+    assert np.abs(inv[:, 1] / inv[0, 1] - 1).max() < 2e-12
+    assert np.linalg.norm(inv[:, 2:5] - inv[0, 2:5], axis=1).max() / inv[0, 5] < 2e-12
+    assert np.abs(inv[:, 6]).max() < 1e-11  # not renormalised, and still unit to 1e-11
 
 
 @pytest.mark.parametrize("name", sorted(RK4_WHOLE_RUN))
@@ -70,7 +98,7 @@ def test_convergence_order_on_dzhanibekov(integrator, order, tol):
 
 def drift(name, integrator):
     """Relative change over the scenario of T, of |H_N| and of the vector H_N."""
-    sc = Scenario.load(str(SCENARIOS / f"{name}.json"))
+    sc = scenario(name)
     prop = Propagator(sc.inertia, sc.q0, sc.w0, dt=sc.dt, integrator=integrator)
     t0, h0 = prop.kinetic_energy(), np.array(prop.angular_momentum_N())
     prop.step(round(sc.duration / sc.dt))
@@ -93,9 +121,11 @@ def test_rk4_conserves_energy_and_inertial_momentum_torque_free(name, vector_tol
     assert d_vector < vector_tol
 
 
-def test_invariants_match_the_reference_invariants_file():
-    _, inv = load_csv(REFERENCE / "e_full_inertia_torque_hp_invariants.csv")
-    sc = Scenario.load(str(SCENARIOS / "e_full_inertia_torque.json"))
+def test_invariants_match_those_of_the_reference_under_torque():
+    name = "e_full_inertia_torque"
+    sc = scenario(name)
+    inv = invariants(hp_reference(name), CASES[name]["inertia"])
+    assert abs(inv[-1, 1] / inv[0, 1] - 1) > 0.1  # the torque changes both: not a trivial check
     prop = Propagator(sc.inertia, sc.q0, sc.w0, dt=sc.dt)
     prop.set_torque(sc.torque)
     for t, energy, hx, hy, hz, *_ in inv[::100]:
@@ -111,7 +141,7 @@ def test_euler_visibly_gains_energy():
 
 
 def test_norm_stays_unit_after_every_step():
-    sc = Scenario.load(str(SCENARIOS / "f_long_asym.json"))
+    sc = scenario("f_long_asym")
     for integrator in ("rk4", "euler"):
         prop = Propagator(sc.inertia, sc.q0, sc.w0, dt=sc.dt, integrator=integrator)
         worst = 0.0

@@ -1,4 +1,8 @@
-"""``python -m sdf_rotation_ros.scenario``: the reference CSVs' format, clear errors."""
+"""``python -m sdf_rotation_ros.scenario``: the reference CSVs' format, clear errors.
+
+The scenario files are written here from the cases in ``reference.py``; the run on
+``../shared``'s own files is in ``test_shared_validation.py``.
+"""
 
 import json
 import subprocess
@@ -6,7 +10,7 @@ import sys
 
 import numpy as np
 
-from reference import REFERENCE, REPO, SCENARIOS, attitude_errors, load_csv
+from reference import REPO, attitude_errors, hp_reference, load_csv, write_scenario
 
 
 def run_cli(*args):
@@ -18,25 +22,27 @@ def run_cli(*args):
 
 def test_csv_has_the_reference_rows_and_format(tmp_path):
     out = tmp_path / "b.csv"
-    res = run_cli(SCENARIOS / "b_torque_spinup.json", "--out", out)
+    res = run_cli(write_scenario(tmp_path, "b_torque_spinup"), "--out", out)
     assert res.returncode == 0, res.stderr
-    ref_text = (REFERENCE / "b_torque_spinup_hp.csv").read_text().splitlines()
+    ref = hp_reference("b_torque_spinup")
     got_text = out.read_text().splitlines()
-    assert got_text[0] == ref_text[0] == "t,qw,qx,qy,qz,wx,wy,wz"
-    # same t column to the character, so a diff tool lines the rows up
-    assert [r.split(",")[0] for r in got_text] == [r.split(",")[0] for r in ref_text]
+    assert got_text[0] == "t,qw,qx,qy,qz,wx,wy,wz"
+    # t = k·sample written as the shortest repr (0.30000000000000004, as the reference files
+    # have it), so a diff tool lines the rows up
+    assert [r.split(",")[0] for r in got_text[1:]] == [repr(float(t)) for t in ref[:, 0]]
+    assert got_text[4].startswith("0.30000000000000004,")
     _, got = load_csv(out)
-    _, ref = load_csv(REFERENCE / "b_torque_spinup_hp.csv")
     assert attitude_errors(got[:, 1:5], ref[:, 1:5]).max() < 3 * 5.2e-12
     # sign-continuous like the reference: no jump between successive samples
     assert np.all(np.sum(got[1:, 1:5] * got[:-1, 1:5], axis=1) > 0)
 
 
-def test_stdout_euler_and_dt_override():
-    res = run_cli(SCENARIOS / "s_sanity_spin_z.json", "--integrator", "euler", "--dt", "0.005")
+def test_stdout_euler_and_dt_override(tmp_path):
+    res = run_cli(write_scenario(tmp_path, "s_sanity_spin_z"), "--integrator", "euler",
+                  "--dt", "0.005")
     assert res.returncode == 0, res.stderr
     lines = res.stdout.splitlines()
-    _, ref = load_csv(REFERENCE / "s_sanity_spin_z_hp.csv")
+    ref = hp_reference("s_sanity_spin_z")
     assert len(lines) == len(ref) + 1
     last = np.array([float(x) for x in lines[-1].split(",")])
     err = attitude_errors(last[None, 1:5], ref[-1:, 1:5])[0]
@@ -51,7 +57,7 @@ def test_missing_file_gives_one_clear_line(tmp_path):
 
 
 def test_malformed_scenarios_give_one_clear_line(tmp_path):
-    good = json.loads((SCENARIOS / "c_dzhanibekov.json").read_text())
+    good = json.loads(write_scenario(tmp_path, "c_dzhanibekov").read_text())
     cases = {
         "missing": ({k: v for k, v in good.items() if k != "w0"}, "missing field 'w0'"),
         "inertia": ({**good, "inertia": [[1, 0, 0], [0, 1, 0], [0, 0, 5]]}, "triangle"),
