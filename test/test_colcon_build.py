@@ -5,6 +5,9 @@ only the venv's ROS as underlay (``AMENT_PREFIX_PATH`` = the venv prefix). The n
 started from the install tree the way ``source install/setup.bash && ros2 run
 sdf_rotation_ros attitude_sim --ros-args --params-file <installed yaml>`` starts it; there
 is no ``ros2`` CLI here, so ament_index is asked for the package prefix as ``ros2 run`` does.
+``colcon test`` runs a selection of the suite in that workspace, which has no ``../shared``
+beside the package. Where ``launch``/``launch_ros`` are importable (a ROS 2 install) the
+installed launch file starts the node too.
 
 Two fast checks need no build: package.xml declares every ROS (and rosdep) package the code
 imports, and ``sdf_rotation_ros.core`` imports no ROS package at all.
@@ -13,6 +16,7 @@ imports, and ``sdf_rotation_ros.core`` imports no ROS package at all.
 from __future__ import annotations
 
 import ast
+import importlib.util
 import os
 import re
 import shutil
@@ -24,13 +28,17 @@ from pathlib import Path
 import pytest
 import yaml
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
+from rcl_interfaces.msg import ParameterType
+from rcl_interfaces.srv import GetParameters
 
+from reference import CASES
 from ros_helpers import Probe, SimProcess, init_rclpy
 
 REPO = Path(__file__).resolve().parents[1]
 PACKAGE = "sdf_rotation_ros"
 # What a source checkout of the package is; not .venv, build/install/log or *.egg-info.
-SOURCES = ("package.xml", "setup.py", "setup.cfg", "resource", PACKAGE, "config")
+SOURCES = ("package.xml", "setup.py", "setup.cfg", "resource", PACKAGE, "config", "launch",
+           "test")
 COLCON = Path(sys.executable).with_name("colcon")
 SITE_PACKAGES = Path("lib", f"python{sys.version_info.major}.{sys.version_info.minor}",
                      "site-packages")
@@ -108,6 +116,8 @@ def test_install_tree_has_what_ros2_run_needs(install, monkeypatch):
     assert (share / "package.xml").read_bytes() == (REPO / "package.xml").read_bytes()
     assert ((share / "config/attitude_sim.yaml").read_bytes()
             == (REPO / "config/attitude_sim.yaml").read_bytes())
+    launch_file = "launch/attitude_sim.launch.py"
+    assert (share / launch_file).read_bytes() == (REPO / launch_file).read_bytes()
     assert (prefix / SITE_PACKAGES / PACKAGE / "core" / "propagator.py").is_file()
 
     # What ros2 run does: the package prefix from the ament index on AMENT_PREFIX_PATH,
@@ -168,6 +178,125 @@ def test_node_runs_from_the_install_tree(install, tmp_path):
         assert list((installed_pkg / parent / "__pycache__").glob(f"{name}.*.pyc")), (
             f"the node did not import {module}.py from {installed_pkg}")
 
+
+
+# `colcon test` in the workspace above (no ../shared beside src/sdf_rotation_ros): tests that
+# need a reference must run and pass there, the cross-checks against ../shared must skip.
+CLOSED_FORM_CASES = ("s_sanity_spin_z", "a_pure_spin", "b_torque_spinup", "d_axisym_nutation")
+COLCON_TEST_PASSED = (
+    {f"test_rk4_matches_high_precision_reference[{n}]" for n in CASES}
+    | {f"test_reference_matches_the_closed_form_solution[{n}]" for n in CLOSED_FORM_CASES}
+    | {"test_csv_has_the_reference_rows_and_format",
+       "test_declares_exactly_the_documented_arguments_and_defaults"}
+)
+COLCON_TEST_SKIPPED = {f"test_computed_reference_agrees_with_the_shared_one[{n}]" for n in CASES}
+
+
+def junit_outcomes(path: Path) -> dict[str, tuple[str, str]]:
+    """Test name -> (passed | skipped | failed | error, message) from a JUnit XML file."""
+    outcomes: dict[str, tuple[str, str]] = {}
+    for case in ET.parse(path).getroot().iter("testcase"):
+        kind, message = "passed", ""
+        for child in case:
+            if child.tag in ("skipped", "failure", "error"):
+                kind = {"failure": "failed"}.get(child.tag, child.tag)
+                message = child.get("message", "")
+        assert case.get("name") not in outcomes, f"two tests named {case.get('name')}"
+        outcomes[case.get("name")] = (kind, message)
+    return outcomes
+
+
+def test_colcon_test_passes_in_a_workspace_without_shared(install):
+    ws = install.parent
+    assert not (ws / "src" / "shared").exists() and (ws / "src" / PACKAGE / "test").is_dir()
+    env = underlay_env()
+    env["COLCON_HOME"] = str(ws.parent / "colcon_home")
+    env.pop("CI", None)  # a user's workspace, not CI (where a missing ../shared fails)
+    selection = " or ".join(sorted({n.partition("[")[0]
+                                    for n in COLCON_TEST_PASSED | COLCON_TEST_SKIPPED}))
+    res = subprocess.run(
+        [str(COLCON), "test", "--base-paths", "src", "--packages-select", PACKAGE,
+         "--event-handlers", "console_direct-", "--return-code-on-test-failure",
+         "--pytest-args", "-k", selection],
+        cwd=ws, env=env, capture_output=True, text=True, check=False, timeout=BUILD_TIMEOUT,
+    )
+    junit = ws / "build" / PACKAGE / "pytest.xml"
+    assert res.returncode == 0, (f"colcon test failed:\n{res.stdout}\n{res.stderr}\n"
+                                 f"{junit.read_text() if junit.is_file() else ''}")
+    outcomes = junit_outcomes(junit)
+    assert {n for n, (kind, _) in outcomes.items() if kind == "passed"} == COLCON_TEST_PASSED
+    skipped = {n: msg for n, (kind, msg) in outcomes.items() if kind == "skipped"}
+    assert set(skipped) == COLCON_TEST_SKIPPED
+    assert all("../shared is missing" in msg for msg in skipped.values()), skipped
+    assert set(outcomes) == COLCON_TEST_PASSED | COLCON_TEST_SKIPPED  # nothing failed
+
+
+# What `ros2 launch FILE ARGS...` does, through the launch API (there is no ros2 CLI here).
+LAUNCH_CODE = """
+import sys
+import launch
+from launch.actions import IncludeLaunchDescription
+from launch.launch_description_sources import AnyLaunchDescriptionSource
+path, args = sys.argv[1], sys.argv[2:]
+service = launch.LaunchService(argv=args, noninteractive=True)
+service.include_launch_description(launch.LaunchDescription([IncludeLaunchDescription(
+    AnyLaunchDescriptionSource(path), launch_arguments=[a.split(":=", 1) for a in args])]))
+sys.exit(service.run())
+"""
+
+
+def launch_importable() -> bool:
+    # not just `import launch`: the repository's launch/ folder is a namespace package
+    try:
+        return all(importlib.util.find_spec(m) is not None
+                   for m in ("launch.actions", "launch_ros.actions"))
+    except ImportError:
+        return False
+
+
+@pytest.mark.skipif(not launch_importable(),
+                    reason="launch/launch_ros not importable (not on PyPI; a ROS 2 install has "
+                           "them): the launch file is not run")
+def test_launch_file_starts_the_node_from_the_install_tree(install, tmp_path):
+    from sdf_rotation_ros import config
+
+    if "clock_mode" not in config.SPECS:
+        pytest.skip("the node does not declare clock_mode yet (issue 7, clock modes)")
+    env = sourced_env(install)
+    # launch and launch_ros come from the underlay, as after sourcing /opt/ros/jazzy
+    env["PYTHONPATH"] = os.pathsep.join(
+        p for p in (env.get("PYTHONPATH"), os.environ.get("PYTHONPATH")) if p)
+    env["ROS_LOG_DIR"] = str(tmp_path / "ros_log")
+    launch_file = install / PACKAGE / "share" / PACKAGE / "launch" / "attitude_sim.launch.py"
+    params = tmp_path / "params.yaml"  # for any node name and namespace
+    params.write_text(yaml.safe_dump({"/**": {"ros__parameters": {"publish_rate": 50.0}}}))
+    args = ["namespace:=launched", "name:=sim_a", f"params_file:={params}",
+            "real_time_factor:=2.5", "use_sim_time:=false"]
+    names = ["clock_mode", "real_time_factor", "use_sim_time", "publish_rate"]
+    init_rclpy()
+    probe = Probe("colcon_launch_probe", sim_namespace="/launched")
+    try:
+        sim = SimProcess(["-c", LAUNCH_CODE, str(launch_file), *args], tmp_path / "launch.log",
+                         executable=sys.executable, env=env)
+        try:
+            probe.wait_for_state(sim, count=5, timeout=30.0)
+            reply = probe.call(GetParameters, "/launched/sim_a/get_parameters",
+                               GetParameters.Request(names=names))
+        finally:
+            code = sim.stop()
+    finally:
+        probe.destroy_node()
+    out = sim.output()
+    assert code == 0, f"launch exited {code} on SIGINT:\n{out}"
+    assert "Traceback" not in out, out
+    got = dict(zip(names, reply.values, strict=True))
+    assert got["clock_mode"].type == ParameterType.PARAMETER_STRING
+    assert got["clock_mode"].string_value == "realtime"
+    assert got["real_time_factor"].type == ParameterType.PARAMETER_DOUBLE
+    assert got["real_time_factor"].double_value == 2.5
+    assert got["use_sim_time"].type == ParameterType.PARAMETER_BOOL
+    assert got["use_sim_time"].bool_value is False
+    assert got["publish_rate"].double_value == 50.0  # from params_file
 
 # --- fast checks, no build ---------------------------------------------------------------
 
