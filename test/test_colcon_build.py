@@ -212,6 +212,7 @@ def test_colcon_test_passes_in_a_workspace_without_shared(install):
     env = underlay_env()
     env["COLCON_HOME"] = str(ws.parent / "colcon_home")
     env.pop("CI", None)  # a user's workspace, not CI (where a missing ../shared fails)
+    env.pop("SDF_SHARED_DIR", None)  # nor pointed at a shared/ elsewhere
     selection = " or ".join(sorted({n.partition("[")[0]
                                     for n in COLCON_TEST_PASSED | COLCON_TEST_SKIPPED}))
     res = subprocess.run(
