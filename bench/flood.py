@@ -466,8 +466,10 @@ def report(quiet: Phase, flood: Phase, bare: Phase | None, args: argparse.Namesp
     """Print the tables and the verdict; True if every target is met."""
     nan = math.nan
     emit("")
-    emit("publication (pose, receipt times; jitter = |receipt period − 10 ms|):")
-    emit(f"{'phase':<14} {'rate Hz':>8} {'%nom':>6} {'jitter p50/p99/max ms':>22} "
+    emit("publication (pose receipt times; poses = received in the window, %nom = poses / "
+         "(window × 100 Hz);")
+    emit("  jitter = |receipt period − 10 ms|; slips and cmd/s from the node's /diagnostics):")
+    emit(f"{'phase':<14} {'poses':>6} {'%nom':>6} {'jitter p50/p99/max ms':>22} "
          f"{'stamp viol':>10} {'lost':>5} {'slips':>5} {'cmd/s':>7} {'flood msg/s':>11} "
          f"{'CPU %':>6}")
     rows = [("node quiet", quiet), ("node flood", flood)] + ([("bare flood", bare)]
@@ -477,7 +479,8 @@ def report(quiet: Phase, flood: Phase, bare: Phase | None, args: argparse.Namesp
         jit = f"{nt._f(g('jit_p50', nan))}/{nt._f(g('jit_p99', nan))}/{nt._f(g('jit_max', nan))}"
         dt = (p.window[1] - p.window[0]) / NS
         cpu = 100 * (p.cpu_s[1] - p.cpu_s[0]) / dt if dt > 0 else nan
-        emit(f"{label:<14} {nt._f(g('rate', nan)):>8} {nt._f(g('rate_pct', nan), '.1f'):>6} "
+        p.m["count_pct"] = 100 * g("n", 0) / (dt * PUBLISH_RATE) if dt > 0 else nan
+        emit(f"{label:<14} {g('n', 0):>6.0f} {nt._f(p.m['count_pct'], '.1f'):>6} "
              f"{jit:>22} {nt._f(g('stamp_viol', nan), '.0f'):>10} "
              f"{nt._f(g('lost', nan), '.0f'):>5} {nt._f(g('diag_slips', nan), '.0f'):>5} "
              f"{nt._f(g('diag_cmd_rate', nan), '.0f'):>7} {nt._f(p.flood_rate, '.0f'):>11} "
@@ -521,7 +524,7 @@ def report(quiet: Phase, flood: Phase, bare: Phase | None, args: argparse.Namesp
     for p in (quiet, flood) + ((bare,) if bare else ()):
         for note in p.notes:
             emit(f"  note ({p.name}): {note}")
-    rate_pct = flood.m.get("rate_pct", nan)
+    rate_pct = flood.m.get("count_pct", nan)
     ok_lat = worst_p99 <= TARGET_P99_MS
     ok_rate = rate_pct >= TARGET_RATE_PCT
     # RSS grows by 1-2 MiB in the first ~15 s of a flood, then stays flat: a shorter
@@ -532,7 +535,7 @@ def report(quiet: Phase, flood: Phase, bare: Phase | None, args: argparse.Namesp
     emit("targets:")
     emit(f"  control-plane p99 under the flood ≤ {TARGET_P99_MS:g} ms: worst call "
          f"{_ms(worst_p99)} ms: {'met' if ok_lat else 'MISSED'}")
-    bare_pct = bare.m.get("rate_pct", nan) if bare else nan
+    bare_pct = bare.m.get("count_pct", nan) if bare else nan
     emit(f"  publication rate under the flood ≥ {TARGET_RATE_PCT:g} %: {nt._f(rate_pct, '.2f')} %"
          f" (bare timer {nt._f(bare_pct, '.2f')} %): {'met' if ok_rate else 'MISSED'}")
     verdict = ("met" if ok_rss else "MISSED") if judge_rss else \

@@ -122,9 +122,14 @@ class AttitudeSim(Node):
         self._pose.header.frame_id = cfg.inertial_frame_id
         self._twist = TwistStamped()
         self._twist.header.frame_id = cfg.body_frame_id
+        # Commands on a DDS participant of their own, so that a command flood cannot crowd
+        # out service and parameter requests (spinning.make_input_node).
+        self._command_node = spinning.make_input_node(self)
+        self.input_nodes = [self._command_node]
         for topic in cfg.wrench_topics:
-            self.create_subscription(
-                WrenchStamped, topic, lambda msg, t=topic: self._on_wrench(t, msg), COMMAND_QOS
+            self._command_node.create_subscription(
+                WrenchStamped, spinning.resolve_input_topic(self, topic),
+                lambda msg, t=topic: self._on_wrench(t, msg), COMMAND_QOS
             )
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_service(SetBool, "~/pause", self._on_pause)
@@ -132,6 +137,13 @@ class AttitudeSim(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._next_diagnostics_ns = epoch_ns
         self.get_logger().info(f"attitude_sim ready: {describe(cfg)}")
+
+    def destroy_node(self) -> None:
+        """Destroy the command node (and its context), then this node."""
+        for node in getattr(self, "input_nodes", []):
+            spinning.destroy_input_node(node)
+        self.input_nodes = []
+        super().destroy_node()
 
     # -- parameters ---------------------------------------------------------------------
     def _declare(self, spec: ParamSpec) -> Any:

@@ -4,6 +4,9 @@ rclpy's own signal handler shuts the context down at once, under a running callb
 which then fails ("publisher's context is invalid") and ends the process with a
 traceback. Here the signal only sets a flag; the callback in progress finishes, the
 loop stops, the node is destroyed and rclpy is shut down, in that order.
+
+High-rate input (commands) can be put on a DDS participant of its own
+(:func:`make_input_node`), spun by the same executor: see its docstring for why.
 """
 
 from __future__ import annotations
@@ -14,9 +17,11 @@ import threading
 from collections.abc import Callable
 
 import rclpy
+from rclpy.context import Context
 from rclpy.executors import Executor, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
+from rclpy.validate_topic_name import validate_topic_name
 
 EXECUTORS = ("single", "events")
 # How often the loop looks at the stop flag: bounds the time from signal to exit.
@@ -46,6 +51,55 @@ def executor_name() -> str:
     return os.environ.get("SDF_ROTATION_EXECUTOR", "single")
 
 
+def make_input_node(owner: Node, suffix: str = "_commands") -> Node:
+    """A node ``<owner's name><suffix>`` in ``owner``'s namespace, on a DDS participant of its own.
+
+    Create the owner's command subscriptions on it, with the names the owner resolves
+    (:func:`resolve_input_topic`: the owner's namespace and remappings; this node takes
+    no command-line arguments, parameters or rosout), and list it in the owner's
+    ``input_nodes``: :func:`run` then spins it with the owner in one executor, after the
+    owner's timers and services in each wait round. Destroy it with
+    :func:`destroy_input_node`.
+
+    Why: one participant receives all its traffic through the same transport queue and
+    receive thread. Under a flood of reliable commands (4 publishers as fast as they can)
+    that queue overflows and drops a share of whatever arrives, service requests and
+    parameter calls included; a lost request is only resent after the client's next
+    heartbeat (Fast DDS: 3 s), so ``~/pause`` took up to 3 s and some calls more than 5 s.
+    The executor never saw those requests, so no executor order or callback group helps;
+    commands on a participant of their own leave the node's own queue to the control
+    plane (``bench/flood.py``; README "Performance").
+
+    The executor's wait set then holds entities of two contexts: rcl does not tie a wait
+    set's entities to its context, and rmw_fastrtps waits on each entity's own condition.
+    """
+    context = Context()
+    context.init([], initialize_logging=False, domain_id=owner.context.get_domain_id())
+    try:
+        return Node(owner.get_name() + suffix, namespace=owner.get_namespace(),
+                    context=context, use_global_arguments=False,
+                    start_parameter_services=False, enable_rosout=False)
+    except BaseException:
+        context.try_shutdown()
+        raise
+
+
+def resolve_input_topic(owner: Node, topic: str) -> str:
+    """``topic`` as ``owner`` resolves it (namespace, ``~``, remappings), for an input node.
+
+    Invalid names raise rclpy's InvalidTopicNameException, as ``create_subscription`` does.
+    """
+    validate_topic_name(topic)
+    return owner.resolve_topic_name(topic)
+
+
+def destroy_input_node(node: Node) -> None:
+    """Destroy a node made by :func:`make_input_node` and shut its context down."""
+    context = node.context
+    node.destroy_node()
+    context.try_shutdown()
+
+
 def run(make_node: Callable[[], Node], args: list[str] | None = None) -> Node | None:
     """Init rclpy, build the node, spin until SIGINT/SIGTERM, shut down; returns the node.
 
@@ -59,10 +113,15 @@ def run(make_node: Callable[[], Node], args: list[str] | None = None) -> Node | 
     try:
         node = make_node()
         executor = make_executor(executor_name())
-        executor.add_node(node)
+        # The node first: in each wait round its timers and services come before the
+        # subscriptions of its input nodes (make_input_node).
+        nodes = [node, *getattr(node, "input_nodes", ())]
+        for n in nodes:
+            executor.add_node(n)
         while not stop.is_set() and rclpy.ok():
             executor.spin_once(timeout_sec=POLL_S)
-        executor.remove_node(node)
+        for n in nodes:
+            executor.remove_node(n)
     finally:
         if node is not None:
             node.destroy_node()
