@@ -276,7 +276,16 @@ def _mark(what: str) -> None:
     TIMELINE.append((what, time.monotonic()))
 
 
-def _stop_all(children: list[nt.Child], notes: list[str]) -> None:
+def _stop_all(children: list[nt.Child], notes: list[str], tested: nt.Child) -> None:
+    """Stop every child; notes on those that had to be killed or exited non-zero.
+
+    This script's own roles get SIGINT all at once first (their handlers only set a
+    flag, a second one from ``Child.stop`` does no harm); ``tested`` (the node or the
+    bare timer) gets exactly one, from ``Child.stop``.
+    """
+    for child in children:
+        if child is not tested and child.proc.poll() is None and child.returncode is None:
+            child.proc.send_signal(signal.SIGINT)
     for child in reversed(children):
         child.stop()
     for child in children:
@@ -287,15 +296,30 @@ def _stop_all(children: list[nt.Child], notes: list[str]) -> None:
                          f"{child.tail(5)}")
 
 
-def _start_flooders(args: argparse.Namespace, tmp: Path, tag: str, env: dict[str, str],
-                    alive: list[nt.Child]) -> list[nt.Child]:
+def _spawn_flooders(args: argparse.Namespace, tmp: Path, tag: str, env: dict[str, str],
+                    children: list[nt.Child]) -> list[nt.Child]:
+    """Start ``--publishers`` flooder processes (added to ``children`` at once)."""
     py = [sys.executable, str(SCRIPT)]
     flooders = [nt.Child(f"flooder{i}", [*py, "--role", "flooder", "--rate", f"{FLOOD_RATE:g}"],
                          tmp / f"{tag}.flooder{i}.log", env) for i in range(args.publishers)]
+    children += flooders
+    return flooders
+
+
+def _await_flooders(flooders: list[nt.Child], alive: list[nt.Child]) -> None:
+    """Wait until every flooder is matched and flooding."""
     for f in flooders:
         if f.expect(["FLOODING", "NOMATCH"], nt.READY_TIMEOUT_S, alive=alive) != "FLOODING":
             raise RuntimeError(f"{f.name} found no subscriber on 'wrench'")
-    return flooders
+
+
+def _stop_flooders(flooders: list[nt.Child]) -> None:
+    """SIGINT to all at once (each only sets a flag), then wait for each."""
+    for f in flooders:
+        if f.proc.poll() is None and f.returncode is None:
+            f.proc.send_signal(signal.SIGINT)
+    for f in flooders:
+        f.stop()
 
 
 def _flood_rate(flooders: list[nt.Child], window: tuple[int, int]) -> float:
@@ -358,8 +382,8 @@ def run_node_phases(args: argparse.Namespace, tmp: Path,
 
         _client_run(client, quiet, args, [node])
         _mark("quiet")
-        flooders = _start_flooders(args, tmp, "flood", env, [node])
-        children += flooders
+        flooders = _spawn_flooders(args, tmp, "flood", env, children)
+        _await_flooders(flooders, [node])
         _mark("flooders start-up")
         time.sleep(args.flood_warmup)
         cpu0 = proc_cpu_s(pid)
@@ -369,14 +393,13 @@ def run_node_phases(args: argparse.Namespace, tmp: Path,
         flood.rss_kib.append((time.monotonic_ns(), proc_rss_kib(pid)))
         flood.cpu_s = (cpu0, proc_cpu_s(pid))
         _mark("flood")
-        for f in flooders:
-            f.stop()
+        _stop_flooders(flooders)
         flood.flood_rate = _flood_rate(flooders, flood.window)
         for child in (sub, diag):
             child.send(f"END {time.monotonic_ns() + nt.TAIL_MARGIN_NS}", close=True)
         for child in (sub, diag):
             child.expect(["DONE"], nt.READY_TIMEOUT_S, alive=[node])
-        _stop_all(children, quiet.notes)
+        _stop_all(children, quiet.notes, tested=node)
         _mark("node stop")
         with np.load(out) as npz:
             data = {**npz, "diag": np.array(diag_out.read_text())}
@@ -404,11 +427,12 @@ def run_bare_phase(args: argparse.Namespace, tmp: Path, env: dict[str, str]) -> 
         pub = nt.Child("bare", [*py, "--role", "bare", "--rate", f"{PUBLISH_RATE:g}",
                                 "--wrench-sub"], tmp / "bare.log", env, protocol=False)
         children += [sub, pub]
+        # started with the bare timer: they flood it from its first match on, and the
+        # window opens only after both warm-ups
+        flooders = _spawn_flooders(args, tmp, "bare", env, children)
         sub.expect(["READY"], nt.READY_TIMEOUT_S, alive=[pub])
+        _await_flooders(flooders, [pub])
         _mark("bare start-up")
-        flooders = _start_flooders(args, tmp, "bare", env, [pub])
-        children += flooders
-        _mark("bare flooders start-up")
         time.sleep(args.warmup + args.flood_warmup)
         ws = time.monotonic_ns()
         we = ws + round(args.duration * NS)
@@ -423,10 +447,9 @@ def run_bare_phase(args: argparse.Namespace, tmp: Path, env: dict[str, str]) -> 
         sub.expect(["DONE"], nt.READY_TIMEOUT_S, alive=[pub])
         _mark("bare")
         bare.window = (ws, we)
-        for f in flooders:
-            f.stop()
+        _stop_flooders(flooders)
         bare.flood_rate = _flood_rate(flooders, bare.window)
-        _stop_all(children, bare.notes)
+        _stop_all(children, bare.notes, tested=pub)
         _mark("bare stop")
         with np.load(out) as npz:
             data = {**npz, "diag": np.array("[]")}
