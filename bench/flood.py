@@ -61,6 +61,7 @@ import math
 import platform
 import shutil
 import signal
+import subprocess
 import sys
 import tempfile
 import threading
@@ -279,13 +280,12 @@ def _mark(what: str) -> None:
 def _stop_all(children: list[nt.Child], notes: list[str], tested: nt.Child) -> None:
     """Stop every child; notes on those that had to be killed or exited non-zero.
 
-    This script's own roles get SIGINT all at once first (their handlers only set a
-    flag, a second one from ``Child.stop`` does no harm); ``tested`` (the node or the
-    bare timer) gets exactly one, from ``Child.stop``.
+    This script's own roles get SIGINT all at once; ``tested`` (the node or the bare timer)
+    gets its one SIGINT once the children started after it (flooders, client) have exited.
     """
     for child in children:
-        if child is not tested and child.proc.poll() is None and child.returncode is None:
-            child.proc.send_signal(signal.SIGINT)
+        if child is not tested:
+            child.interrupt()
     for child in reversed(children):
         child.stop()
     for child in children:
@@ -294,6 +294,16 @@ def _stop_all(children: list[nt.Child], notes: list[str], tested: nt.Child) -> N
         elif child.returncode not in (0, None):
             notes.append(f"{child.name} exited with {child.returncode} after SIGINT:\n"
                          f"{child.tail(5)}")
+
+
+def _let_exit(children: list[nt.Child]) -> None:
+    """Wait for children that end by themselves after ``DONE`` (a SIGINT while rclpy is
+    shutting down there ends them with -2); ``Child.stop`` deals with any still running."""
+    for child in children:
+        try:
+            child.proc.wait(nt.STOP_TIMEOUT_S)
+        except subprocess.TimeoutExpired:
+            pass
 
 
 def _spawn_flooders(args: argparse.Namespace, tmp: Path, tag: str, env: dict[str, str],
@@ -314,10 +324,9 @@ def _await_flooders(flooders: list[nt.Child], alive: list[nt.Child]) -> None:
 
 
 def _stop_flooders(flooders: list[nt.Child]) -> None:
-    """SIGINT to all at once (each only sets a flag), then wait for each."""
+    """SIGINT to all at once, then wait for each."""
     for f in flooders:
-        if f.proc.poll() is None and f.returncode is None:
-            f.proc.send_signal(signal.SIGINT)
+        f.interrupt()
     for f in flooders:
         f.stop()
 
@@ -399,6 +408,7 @@ def run_node_phases(args: argparse.Namespace, tmp: Path,
             child.send(f"END {time.monotonic_ns() + nt.TAIL_MARGIN_NS}", close=True)
         for child in (sub, diag):
             child.expect(["DONE"], nt.READY_TIMEOUT_S, alive=[node])
+        _let_exit([sub, diag])
         _stop_all(children, quiet.notes, tested=node)
         _mark("node stop")
         with np.load(out) as npz:
@@ -445,6 +455,7 @@ def run_bare_phase(args: argparse.Namespace, tmp: Path, env: dict[str, str]) -> 
             bare.rss_kib.append((time.monotonic_ns(), proc_rss_kib(pid)))
         bare.cpu_s = (cpu0, proc_cpu_s(pid))
         sub.expect(["DONE"], nt.READY_TIMEOUT_S, alive=[pub])
+        _let_exit([sub])
         _mark("bare")
         bare.window = (ws, we)
         _stop_flooders(flooders)

@@ -355,6 +355,7 @@ class Child:
         self.eof = False
         self.lines: list[str] = []
         self.killed = False
+        self.interrupted = False
         self.returncode: int | None = None
 
     def send(self, line: str, close: bool = False) -> None:
@@ -410,12 +411,18 @@ class Child:
         text = self.log_path.read_text(errors="replace").splitlines()
         return "\n".join(f"    | {line}" for line in text[-n:])
 
+    def interrupt(self) -> None:
+        """Send SIGINT once (to stop several children at once, then ``stop`` each)."""
+        if not self.interrupted and self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+        self.interrupted = True
+
     def stop(self, timeout: float = STOP_TIMEOUT_S) -> int:
-        """SIGINT, wait (reading stdout to the end), kill only if that times out."""
+        """SIGINT (unless ``interrupt`` sent it), wait (reading stdout to the end), kill only
+        if that times out."""
         if self.returncode is not None:
             return self.returncode
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGINT)
+        self.interrupt()
         deadline = time.monotonic() + timeout
         while self.proc.stdout is not None and time.monotonic() < deadline:
             if not self._read(0.1):
