@@ -15,3 +15,18 @@ def test_core_step_benchmark_runs_and_its_numpy_baseline_agrees_with_the_core():
     assert res.returncode == 0, res.stdout + res.stderr
     assert "RESULT core rk4" in res.stdout
     assert "check: numpy step and batch match the core" in res.stdout
+
+
+def test_flood_benchmark_runs_and_prints_its_tables():
+    # bench/flood.py --quick without the bare-timer phase: ~16 s here under load (the bare
+    # phase would add ~10 s; its timer is node_timing's). No time is asserted.
+    res = subprocess.run(
+        [sys.executable, str(REPO / "bench" / "flood.py"), "--quick", "--no-bare"],
+        check=False, capture_output=True, text=True, timeout=300,
+    )
+    assert res.returncode == 0, res.stdout + res.stderr
+    out = res.stdout
+    for row in ("node quiet", "node flood", "pause", "reset", "get_param", "set_param",
+                "node RSS over the flood window", "targets:", "control-plane p99"):
+        assert row in out, out
+    assert "FAILED" not in out and "KILLED" not in out and "  note (" not in out, out
