@@ -2,9 +2,9 @@
 
 Run from the repository root::
 
-    .venv/bin/python bench/flood.py                 # 60 s windows (about 4 min in all)
-    .venv/bin/python bench/flood.py --quick         # smoke run: 2 s windows, about 20 s
-    .venv/bin/python bench/flood.py --duration 30 --publishers 4
+    .venv/bin/python bench/flood.py                 # 60 s windows (about 3.5 min in all)
+    .venv/bin/python bench/flood.py --quick         # smoke run: 2 s windows, 15-25 s
+    .venv/bin/python bench/flood.py --duration 30 --no-bare --keep
 
 One run, in this order, every process started and stopped (SIGINT, then kill only if it
 times out, reported) by this script:
@@ -18,24 +18,32 @@ times out, reported) by this script:
    ``set_parameters`` (rcl_interfaces, on ``command_timeout``, set to its default 0.0).
 2. ``flood``: ``--publishers`` (default 4) flooder processes (node_timing's flooder role)
    send geometry_msgs/WrenchStamped on ``wrench`` as fast as they can (reliable, keep-last
-   10, frame_id "", a tiny torque); after 1 s of flood the same client loop runs for
+   10, frame_id "", a tiny torque); after 1 s of flood (``--flood-warmup``) the same client
+   loop runs for
    ``--duration`` s. The node's RSS and CPU time are read from /proc at the start and end of
    that window (and RSS every second), its accepted commands from ``/diagnostics``.
 3. ``bare``: node_timing's bare rclpy timer node (same topics, QoS, executor and spin loop
    as the node, plus a counting ``wrench`` subscription) under the same flood for
-   ``--duration`` s: the baseline for rate and jitter.
+   ``--duration`` s: the baseline for rate and jitter (``--no-bare`` skips it).
 
 A call that has no answer ``--unanswered-after`` s (default 5) after it was sent counts as
 unanswered and the client goes on with the next; answers that come later are counted
 (``late``). Latency = client-side time from ``call_async`` to the response taken by the
-client's executor; unanswered calls count as infinite in the percentiles.
+client's executor; unanswered calls count as infinite in the percentiles. Calls slower
+than 100 ms are listed in the client's log with the wall time they were sent at
+(``--keep`` keeps the logs), to be set against the node's log of the same call.
 
-Printed: per phase the publication rate and jitter (|receipt period − nominal|, from
-node_timing's analysis), the latency table p50/p99/max per call and phase, RSS and CPU of
-the node, commands accepted per second and the flooders' send rate, then the targets and
-whether each is met: control-plane p99 ≤ 100 ms under the flood (each call), publication
-rate ≥ 99 % of nominal under the flood, RSS growth ≤ 5 MiB over the flood window (scaled to
-60 s for shorter windows).
+Printed: per phase the poses received in the window (and in % of the nominal count: the
+rate verdict), the jitter |receipt period − nominal| p50/p99/max and stamp checks (from
+node_timing's analysis), the node's slips and accepted commands per second (its
+``/diagnostics``), the flooders' send rate and the CPU share of the node (or bare timer);
+the latency table p50/p99/max, slow (> 100 ms) and unanswered per call and phase; RSS over
+the flood window; then the targets and whether each is met: control-plane p99 ≤ 100 ms under
+the flood (each call), publication ≥ 99 % of nominal under the flood, RSS growth ≤ 5 MiB
+over 60 s (scaled from the window, judged only for windows ≥ 30 s: RSS rises by 1-2 MiB in
+the first ~15 s of a flood and then stays flat). Last, where the run's time went.
+The exit code is 0 once the run completed, whether or not the targets are met; 1 if it
+failed.
 
 DDS stays on loopback (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``) in a ROS domain of this
 run's own (10 + pid % 90, printed; inherited by every subprocess), both set below before
