@@ -2,7 +2,9 @@
 # Start with:  ros2 run sdf_rotation_ros attitude_sim --ros-args --params-file config/attitude_sim.yaml
 # Frames: body = spacecraft body-fixed frame (SBF), origin at the centre of mass.
 # Quaternions are ROS order x, y, z, w everywhere in this file.
-attitude_sim:
+# Keyed /** so that it applies whatever the node's name and namespace (a key
+# 'attitude_sim:' would match only the node /attitude_sim).
+/**:
   ros__parameters:
     # Inertia tensor about the centre of mass, body frame, row-major [kg m^2].
     # Must be symmetric, positive definite, principal moments obey the triangle inequality.

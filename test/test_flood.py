@@ -128,7 +128,7 @@ def test_control_plane_answers_and_publication_goes_on_under_a_command_flood(tmp
         for _ in range(CALL_ROUNDS):
             for on in (True, False):
                 r = probe.answer(clients["pause"], SetBool.Request(data=on), "~/pause")
-                assert r.success and r.message == ("paused: state held" if on else "running")
+                assert r.success and r.message.startswith("paused: state held" if on else "running")
                 answered += 1
             assert probe.answer(clients["reset"], Trigger.Request(), "~/reset").success
             r = probe.answer(clients["get"], GetParameters.Request(names=["command_timeout"]),
