@@ -289,7 +289,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--duration", type=float, required=True, help="simulated seconds")
     parser.add_argument("--integrator", choices=sorted(INTEGRATORS))
     parser.add_argument("--start-time", type=float, help="simulation time of the first step "
-                        "[s]; default: a bag's first pose stamp, else 0")
+                        "[s]; default: a recorded net_wrench's first stamp (the live grid's "
+                        "start), else a bag's first pose stamp, else 0")
     parser.add_argument("--output", help="rosbag2 bag (MCAP) to write")
     parser.add_argument("--csv", help="CSV file to write (t,qw,qx,qy,qz,wx,wy,wz)")
     parser.add_argument("--overwrite", action="store_true", help="replace existing outputs")
@@ -307,6 +308,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         start_ns = 0
         if args.start_time is not None:
             start_ns = round(args.start_time * 1e9)
+        elif "net_wrench" in what and commands:
+            start_ns = commands[0].t_ns  # the node publishes one when its grid starts
         elif args.commands and Path(args.commands).is_dir():
             start_ns = first_pose_stamp(args.commands) or 0
         if "net_wrench" in what:
