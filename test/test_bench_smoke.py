@@ -30,3 +30,13 @@ def test_flood_benchmark_runs_and_prints_its_tables():
                 "node RSS over the flood window", "targets:", "control-plane p99"):
         assert row in out, out
     assert "FAILED" not in out and "KILLED" not in out and "  note (" not in out, out
+
+
+def test_propagate_benchmark_runs_and_prints_its_table():
+    res = subprocess.run(
+        [sys.executable, str(REPO / "bench" / "propagate_run.py"), "--quick"],
+        check=False, capture_output=True, text=True, timeout=300,
+    )
+    assert res.returncode == 0, res.stdout + res.stderr
+    for row in ("end to end [steps/s]", "core Propagator.step", "peak RSS", "target"):
+        assert row in res.stdout, res.stdout
