@@ -1,0 +1,472 @@
+"""PNG figures of a simulated run: attitude, body rates, torque, energy and |H| drift.
+
+    plot INPUT [--output DIR] [--prefix NAME] [--params-file PARAMS.yaml | --scenario S.json]
+
+INPUT is a scenario-runner CSV (``t,qw,qx,qy,qz,wx,wy,wz``, see :mod:`.scenario`) or a
+bag recorded from the node (``pose``, ``twist``, ``net_wrench``). The inertia for kinetic
+energy and |H| comes from the node's parameter file or from the scenario; a scenario also
+gives its constant torque. Figures are drawn headless (matplotlib's Agg canvas, no
+pyplot, no display). Plotting takes a ROS-free :class:`RunData`; loaders are separate.
+
+Figures written to DIR (default: the current directory), named PREFIX_KIND.png:
+``attitude`` (q_NB components, and roll/pitch/yaw as a view derived from q), ``rates``
+(omega_B), ``torque`` (tau_B, when the input has it) and ``invariants`` (relative change
+of kinetic energy, |H| and the inertial vector H_N, when the inertia is known).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+FloatArray = NDArray[np.float64]
+
+CSV_COLUMNS = ("t", "qw", "qx", "qy", "qz", "wx", "wy", "wz")
+POSE_TOPIC = "/pose"
+TWIST_TOPIC = "/twist"
+WRENCH_TOPIC = "/net_wrench"
+
+
+class PlotError(ValueError):
+    """An input that cannot be plotted (missing, malformed); the message says where."""
+
+
+@dataclass(frozen=True)
+class RunData:
+    """One run as arrays, no ROS types.
+
+    ``t_s`` (N,) [s], non-decreasing; ``q_NB`` (N, 4) body → inertial, scalar first
+    (w, x, y, z); ``omega_B`` (N, 3) [rad/s, body frame]. Optional: the commanded torque
+    ``torque_B`` (M, 3) [N m, body frame, about the CoM] held from each ``torque_t_s``
+    (M,) [s] on (zero-order hold), and the inertia ``inertia_B`` (3, 3) [kg m², body
+    frame, about the CoM] for energy and angular momentum.
+    """
+
+    t_s: FloatArray
+    q_NB: FloatArray
+    omega_B: FloatArray
+    torque_t_s: FloatArray | None = None
+    torque_B: FloatArray | None = None
+    inertia_B: FloatArray | None = None
+    label: str = ""
+
+    def __post_init__(self) -> None:
+        n = self.t_s.shape[0] if self.t_s.ndim == 1 else -1
+        if n < 1 or self.q_NB.shape != (n, 4) or self.omega_B.shape != (n, 3):
+            raise PlotError(
+                f"run data shapes do not match: t {self.t_s.shape}, q_NB {self.q_NB.shape}, "
+                f"omega_B {self.omega_B.shape}"
+            )
+        if (self.torque_t_s is None) != (self.torque_B is None):
+            raise PlotError("torque needs both its times and its values")
+        if self.torque_B is not None and self.torque_B.shape != (len(self.torque_t_s), 3):
+            raise PlotError(f"torque_B must be ({len(self.torque_t_s)}, 3)")
+        if self.inertia_B is not None and self.inertia_B.shape != (3, 3):
+            raise PlotError(f"inertia_B must be 3x3, got {self.inertia_B.shape}")
+
+
+# ------------------------------------------------------------------------ conversions
+
+
+def euler_zyx(q_NB: ArrayLike) -> FloatArray:
+    """Roll, pitch, yaw [rad] (ZYX, body → inertial: ``R_NB = Rz(yaw) Ry(pitch) Rx(roll)``).
+
+    ``q_NB`` is (4,) or (N, 4), scalar first; returns (3,) or (N, 3). Pitch is in
+    [−π/2, π/2], roll and yaw in [−π, π]. Near gimbal lock (|pitch| → π/2) only yaw ∓ roll
+    is defined: within cos(pitch) < 1e-7 roll is set to 0, and everywhere yaw is solved
+    given roll and pitch, so the three angles always reproduce the attitude (no NaN).
+    """
+    q = np.asarray(q_NB, dtype=float)
+    single = q.ndim == 1
+    q = np.atleast_2d(q)
+    q = q / np.linalg.norm(q, axis=1, keepdims=True)
+    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    # R_NB entries (rows, v_N = R v_B) that the angles need
+    r00 = 1.0 - 2.0 * (y * y + z * z)
+    r01 = 2.0 * (x * y - w * z)
+    r02 = 2.0 * (x * z + w * y)
+    r10 = 2.0 * (x * y + w * z)
+    r11 = 1.0 - 2.0 * (x * x + z * z)
+    r12 = 2.0 * (y * z - w * x)
+    r20 = 2.0 * (x * z - w * y)
+    r21 = 2.0 * (y * z + w * x)
+    r22 = 1.0 - 2.0 * (x * x + y * y)
+    cos_pitch = np.hypot(r00, r10)
+    pitch = np.arctan2(-r20, cos_pitch)  # atan2 keeps precision near ±π/2 where asin does not
+    roll = np.where(cos_pitch > 1e-7, np.arctan2(r21, r22), 0.0)
+    # Column 1 of R Rx(roll)ᵀ = Rz(yaw) Ry(pitch) is (−sin yaw, cos yaw, 0): yaw from it
+    # fits the roll taken, so near the lock the error of roll goes into yaw, not the view.
+    c, s = np.cos(roll), np.sin(roll)
+    yaw = np.arctan2(r02 * s - r01 * c, r11 * c - r12 * s)
+    out = np.stack([roll, pitch, yaw], axis=1)
+    return out[0] if single else out
+
+
+@dataclass(frozen=True)
+class Invariants:
+    """Relative changes (N,) of energy, |H| and H_N, and the reference they are scaled by."""
+
+    energy: FloatArray
+    h_norm: FloatArray
+    h_inertial: FloatArray
+    scale: str  # "initial": X(0); "max": the largest value (a run from rest); "none"
+
+
+def invariants(run: RunData) -> Invariants:
+    """Relative change from the first sample of ``½ ωᵀIω``, ``|H|`` and the vector ``H_N``.
+
+    ``energy``, ``h_norm`` are ``(X(t) − X(0)) / X_ref``; ``h_inertial`` is
+    ``‖H_N(t) − H_N(0)‖ / |H|_ref`` with ``H_N = R_NB I_B ω_B`` [N m s]. The reference is
+    the first sample, ``X(0)``, or for a run that starts at rest the largest value over the
+    run (``scale`` says which: ``"initial"``, ``"max"``, or ``"none"`` if nothing moves).
+    Zero, to the integrator's accuracy, for a torque-free run; a torque changes them.
+    """
+    if run.inertia_B is None:
+        raise PlotError("energy and |H| need the inertia (--params-file or --scenario)")
+    h_B = run.omega_B @ run.inertia_B.T
+    energy = 0.5 * np.einsum("ni,ni->n", run.omega_B, h_B)
+    h_norm = np.linalg.norm(h_B, axis=1)
+    h_N = _rotate_body_to_inertial(run.q_NB, h_B)
+    if energy[0] > 0.0 and h_norm[0] > 0.0:
+        scale, e_ref, h_ref = "initial", energy[0], h_norm[0]
+    elif np.max(energy) > 0.0 and np.max(h_norm) > 0.0:
+        scale, e_ref, h_ref = "max", np.max(energy), np.max(h_norm)
+    else:
+        scale, e_ref, h_ref = "none", 1.0, 1.0  # at rest throughout: every change is 0
+    return Invariants(
+        energy=(energy - energy[0]) / e_ref,
+        h_norm=(h_norm - h_norm[0]) / h_ref,
+        h_inertial=np.linalg.norm(h_N - h_N[0], axis=1) / h_ref,
+        scale=scale,
+    )
+
+
+def sign_continuous(q_NB: FloatArray) -> FloatArray:
+    """A copy of the (N, 4) series with ``q → −q`` wherever that removes a jump.
+
+    ``q`` and ``−q`` are one attitude; a publisher may switch between them. Same rule as
+    the scenario runner: each sample takes the sign closer to the previous one.
+    """
+    q = np.array(q_NB, dtype=float)
+    flips = np.einsum("ni,ni->n", q[1:], q[:-1]) < 0.0
+    q[1:] *= np.where(np.cumsum(flips) % 2 == 1, -1.0, 1.0)[:, None]
+    return q
+
+
+def _rotate_body_to_inertial(q_NB: FloatArray, v_B: FloatArray) -> FloatArray:
+    """``q ⊗ (0, v) ⊗ q*`` row by row (unit scalar-first q)."""
+    q = q_NB / np.linalg.norm(q_NB, axis=1, keepdims=True)
+    w, u = q[:, :1], q[:, 1:]
+    t = 2.0 * np.cross(u, v_B)
+    return v_B + w * t + np.cross(u, t)
+
+
+# ---------------------------------------------------------------------------- loaders
+
+
+def load_csv(
+    path: str, inertia_B: FloatArray | None = None,
+    torque: tuple[FloatArray, FloatArray] | None = None,
+) -> RunData:
+    """Read a scenario-runner CSV (``t,qw,qx,qy,qz,wx,wy,wz``) into :class:`RunData`."""
+    try:
+        with open(path, encoding="utf-8") as fh:
+            lines = fh.read().splitlines()
+    except OSError as exc:
+        raise PlotError(f"{path}: cannot read: {exc.strerror}") from None
+    except UnicodeDecodeError:
+        raise PlotError(f"{path}: not a text CSV file") from None
+    if not lines or tuple(c.strip() for c in lines[0].split(",")) != CSV_COLUMNS:
+        got = lines[0][:80] if lines else "an empty file"
+        raise PlotError(f"{path}: line 1: expected the header {','.join(CSV_COLUMNS)}, got {got!r}")
+    rows = []
+    for number, line in enumerate(lines[1:], start=2):
+        if not line.strip():
+            continue
+        cells = line.split(",")
+        try:
+            row = [float(c) for c in cells]
+        except ValueError:
+            raise PlotError(f"{path}: line {number}: not a row of numbers: {line[:80]!r}") from None
+        if len(row) != len(CSV_COLUMNS):
+            raise PlotError(
+                f"{path}: line {number}: expected {len(CSV_COLUMNS)} values, got {len(row)}"
+            )
+        if not all(math.isfinite(v) for v in row):
+            raise PlotError(f"{path}: line {number}: not finite: {line[:80]!r}")
+        if rows and row[0] < rows[-1][0]:
+            raise PlotError(f"{path}: line {number}: time goes backwards ({row[0]!r} s)")
+        if not any(row[1:5]):
+            raise PlotError(f"{path}: line {number}: the quaternion is zero")
+        rows.append(row)
+    if not rows:
+        raise PlotError(f"{path}: no data rows after the header")
+    data = np.array(rows)
+    t_tau, tau = torque if torque is not None else (None, None)
+    return RunData(
+        t_s=data[:, 0], q_NB=data[:, 1:5], omega_B=data[:, 5:8],
+        torque_t_s=t_tau, torque_B=tau, inertia_B=inertia_B, label=Path(path).name,
+    )
+
+
+def _stamp_ns(msg: Any) -> int:
+    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+
+
+def load_bag(
+    path: str,
+    inertia_B: FloatArray | None = None,
+    pose_topic: str = POSE_TOPIC,
+    twist_topic: str = TWIST_TOPIC,
+    wrench_topic: str = WRENCH_TOPIC,
+    reader: Callable[..., Iterable[Any]] | None = None,
+) -> RunData:
+    """A bag of the node's ``pose`` / ``twist`` (and ``net_wrench``) as :class:`RunData`.
+
+    Uses ``sdf_rotation_ros.bagio.read_messages(path, topics)``, which yields records with
+    ``topic``, ``msgtype``, ``log_time_ns`` and ``msg`` (attribute access). Pose and twist
+    are paired by their header stamp (the node gives a state's pose and twist the same
+    stamp); times are stamps relative to the first pair [s]. ``pose.orientation`` is
+    x, y, z, w (ROS order) and becomes scalar first here.
+    ``reader`` replaces ``read_messages`` (tests).
+    """
+    if reader is None:
+        try:
+            from .bagio import read_messages as reader
+        except ImportError as exc:
+            raise PlotError(f"{path}: reading bags needs sdf_rotation_ros.bagio: {exc}") from None
+    poses: dict[int, tuple[float, ...]] = {}
+    twists: dict[int, tuple[float, ...]] = {}
+    torques: list[tuple[int, tuple[float, ...]]] = []
+    try:
+        for rec in reader(path, topics=[pose_topic, twist_topic, wrench_topic]):
+            m = rec.msg
+            if rec.topic == pose_topic:
+                o = m.pose.orientation
+                poses[_stamp_ns(m)] = (o.w, o.x, o.y, o.z)
+            elif rec.topic == twist_topic:
+                a = m.twist.angular
+                twists[_stamp_ns(m)] = (a.x, a.y, a.z)
+            elif rec.topic == wrench_topic:
+                tq = m.wrench.torque
+                torques.append((_stamp_ns(m), (tq.x, tq.y, tq.z)))
+    except PlotError:
+        raise
+    except Exception as exc:  # whatever the bag reader raises becomes one line
+        raise PlotError(f"{path}: cannot read the bag: {type(exc).__name__}: {exc}") from None
+    stamps = sorted(set(poses) & set(twists))
+    if not stamps:
+        raise PlotError(
+            f"{path}: no {pose_topic} and {twist_topic} messages with matching stamps "
+            f"({len(poses)} poses, {len(twists)} twists)"
+        )
+    t0 = stamps[0]
+    q_NB = np.array([poses[s] for s in stamps], dtype=float)
+    t_tau = tau = None
+    if torques:
+        torques.sort(key=lambda r: r[0])
+        t_tau = np.array([(s - t0) * 1e-9 for s, _ in torques])
+        tau = np.array([v for _, v in torques], dtype=float)
+    return RunData(
+        t_s=np.array([(s - t0) * 1e-9 for s in stamps]),
+        q_NB=q_NB,
+        omega_B=np.array([twists[s] for s in stamps], dtype=float),
+        torque_t_s=t_tau, torque_B=tau, inertia_B=inertia_B, label=Path(path).name,
+    )
+
+
+# --------------------------------------------------------------------------- figures
+
+
+def _broken_at_wraps(t: FloatArray, angle_deg: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """``(t, angle)`` with a NaN point where the angle wraps (a jump over 180°).
+
+    Only for drawing: the line breaks at ±180° instead of crossing the whole axis.
+    """
+    idx = np.nonzero(np.abs(np.diff(angle_deg)) > 180.0)[0] + 1
+    t_mid = 0.5 * (t[idx - 1] + t[idx])
+    return np.insert(t.astype(float), idx, t_mid), np.insert(angle_deg, idx, np.nan)
+
+
+def _new_figure(rows: int, title: str) -> tuple[Any, Any]:
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(11, 3.2 * rows + 0.6), layout="constrained")
+    fig.suptitle(title, fontsize=12)
+    return fig, fig.subplots(rows, 1, sharex=True, squeeze=False)[:, 0]
+
+
+def plot_run(run: RunData, output_dir: str | Path, prefix: str) -> list[Path]:
+    """Write the PNG figures of ``run`` into ``output_dir``; return their paths."""
+    out = Path(output_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    name = f" — {run.label}" if run.label else ""
+    t = run.t_s
+    written: list[Path] = []
+
+    fig, (ax_q, ax_e) = _new_figure(2, f"Attitude q_NB (body → inertial){name}")
+    q_shown = sign_continuous(run.q_NB)
+    for k, comp in ((1, "x"), (2, "y"), (3, "z")):
+        ax_q.plot(t, q_shown[:, k], label=f"q{comp}")
+    ax_q.plot(t, q_shown[:, 0], "k--", label="qw (scalar)")
+    ax_q.set_ylabel("quaternion component [-]")
+    ax_q.set_ylim(-1.08, 1.08)
+    ax_q.set_title("quaternion q_NB (x, y, z, w): the state as integrated, sign-continuous "
+                   "(q and −q are one attitude)", fontsize=10)
+    angles = np.degrees(euler_zyx(run.q_NB))
+    for k, label in enumerate(("roll (x)", "pitch (y)", "yaw (z)")):
+        ax_e.plot(*_broken_at_wraps(t, angles[:, k]), label=label)
+    ax_e.set_ylabel("angle [deg]")
+    ax_e.set_ylim(-185, 185)
+    ax_e.set_yticks(range(-180, 181, 90))
+    ax_e.set_title("roll / pitch / yaw (ZYX, body → inertial): a view derived from q, "
+                   "not state; ill-defined near pitch = ±90°", fontsize=10)
+    _legend(ax_q)
+    _legend(ax_e)
+    ax_e.set_xlabel("t [s]")
+    written.append(_save(fig, out / f"{prefix}_attitude.png"))
+
+    fig, (ax_w,) = _new_figure(1, f"Body rates ω_B{name}")
+    for k, comp in enumerate("xyz"):
+        ax_w.plot(t, run.omega_B[:, k], label=f"ω_{comp}")
+    ax_w.plot(t, np.linalg.norm(run.omega_B, axis=1), "k:", label="|ω|")
+    ax_w.set_ylabel("ω_B [rad/s]")
+    ax_w.set_xlabel("t [s]")
+    ax_w.set_title("angular velocity of the body relative to inertial, body axes", fontsize=10)
+    _legend(ax_w)
+    written.append(_save(fig, out / f"{prefix}_rates.png"))
+
+    if run.torque_B is not None and len(run.torque_B):
+        fig, (ax_t,) = _new_figure(1, f"Commanded net torque τ_B{name}")
+        t_tau = np.append(run.torque_t_s, max(float(t[-1]), float(run.torque_t_s[-1])))
+        for k, comp in enumerate("xyz"):
+            ax_t.stairs(run.torque_B[:, k], t_tau, baseline=None, linewidth=2, label=f"τ_{comp}")
+        ax_t.set_ylabel("τ_B [N m]")
+        ax_t.set_xlabel("t [s]")
+        ax_t.set_title("net torque about the centre of mass, body axes, held between "
+                       "commands", fontsize=10)
+        _legend(ax_t)
+        written.append(_save(fig, out / f"{prefix}_torque.png"))
+
+    if run.inertia_B is not None:
+        inv = invariants(run)
+        torqued = run.torque_B is not None and bool(np.any(run.torque_B != 0.0))
+        fig, (ax_s, ax_v) = _new_figure(
+            2, f"Kinetic energy and angular momentum, change from t = {t[0]:g} s{name}"
+        )
+        e_ref, h_ref = ("E₀", "|H₀|") if inv.scale == "initial" else ("max E", "max |H|")
+        ax_s.plot(t, inv.energy, label=f"(E − E₀) / {e_ref}\nE = ½ ωᵀIω")
+        ax_s.plot(t, inv.h_norm, "--", label=f"(|H| − |H₀|) / {h_ref}\nH = I ω")
+        ax_s.set_ylabel("relative change [-]")
+        ax_s.set_title(
+            "torque applied: the changes include the torque's work and impulse"
+            if torqued else "torque free: any change is integration drift",
+            fontsize=10,
+        )
+        ax_v.plot(t, inv.h_inertial, color="tab:green", label=f"‖H_N − H_N₀‖ / {h_ref}")
+        ax_v.set_ylabel("relative change [-]")
+        ax_v.set_title("inertial angular momentum vector H_N = R_NB I ω_B (direction included)",
+                       fontsize=10)
+        ax_v.set_xlabel("t [s]")
+        for ax in (ax_s, ax_v):
+            ax.ticklabel_format(axis="y", style="sci", scilimits=(-2, 3), useMathText=True)
+            _legend(ax)
+        written.append(_save(fig, out / f"{prefix}_invariants.png"))
+    return written
+
+
+def _legend(ax: Any) -> None:
+    """Legend to the right of the axes, where it never covers a line."""
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=9, frameon=False)
+
+
+def _save(fig: Any, path: Path) -> Path:
+    for ax in fig.axes:
+        ax.grid(True, alpha=0.3)
+    fig.savefig(path, dpi=100)
+    return path
+
+
+# ---------------------------------------------------------------------- command line
+
+
+def _inertia_from(args: argparse.Namespace) -> tuple[FloatArray | None, Any]:
+    """Inertia [kg m²] and the scenario (or None) named on the command line."""
+    if args.scenario:
+        from .scenario import Scenario, ScenarioError
+
+        try:
+            scenario = Scenario.load(args.scenario)
+        except ScenarioError as exc:
+            raise PlotError(str(exc)) from None
+        return np.array(scenario.inertia.matrix), scenario
+    if args.params_file:
+        from .config import ConfigError, build_config, load_params_file
+
+        try:
+            config = build_config(load_params_file(args.params_file, args.node_name))
+        except ConfigError as exc:
+            raise PlotError(f"{args.params_file}: {exc}") from None
+        return np.array(config.inertia.matrix), None
+    return None, None
+
+
+def load_input(args: argparse.Namespace) -> RunData:
+    """The run named by the command line: a CSV, or otherwise a bag."""
+    inertia_B, scenario = _inertia_from(args)
+    path = Path(args.input)
+    if not path.exists():
+        raise PlotError(f"{path}: no such file or directory")
+    if path.suffix.lower() == ".csv":
+        torque = None
+        if scenario is not None and any(scenario.torque):  # held over the whole run
+            torque = (np.array([0.0]), np.array([scenario.torque], dtype=float))
+        return load_csv(str(path), inertia_B, torque)
+    return load_bag(str(path), inertia_B, args.pose_topic, args.twist_topic, args.wrench_topic)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Command line entry point; returns the exit code (2 for bad input)."""
+    parser = argparse.ArgumentParser(
+        prog="plot",
+        description="PNG figures of a run: attitude, body rates, torque, energy and |H| drift.",
+    )
+    parser.add_argument("input", help="scenario-runner CSV (t,qw,qx,qy,qz,wx,wy,wz) or a bag")
+    parser.add_argument("--output", default=".", help="directory for the PNGs (default: .)")
+    parser.add_argument("--prefix", help="file name prefix (default: the input's stem)")
+    source = parser.add_mutually_exclusive_group()
+    source.add_argument("--params-file", help="the node's ROS 2 parameter YAML (inertia)")
+    source.add_argument("--scenario", help="the scenario JSON of a CSV run (inertia, torque)")
+    parser.add_argument("--node-name", default="attitude_sim",
+                        help="node section of --params-file (default: attitude_sim)")
+    parser.add_argument("--pose-topic", default=POSE_TOPIC)
+    parser.add_argument("--twist-topic", default=TWIST_TOPIC)
+    parser.add_argument("--wrench-topic", default=WRENCH_TOPIC)
+    args = parser.parse_args(argv)
+    try:
+        run = load_input(args)
+        prefix = args.prefix or Path(args.input).stem
+        paths = plot_run(run, args.output, prefix)
+    except PlotError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"error: cannot write to {args.output}: {exc.strerror}", file=sys.stderr)
+        return 2
+    if run.inertia_B is None:
+        print("note: no --params-file or --scenario: no energy / |H| figure", file=sys.stderr)
+    for p in paths:
+        print(p)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
