@@ -24,6 +24,7 @@ setup(
         "console_scripts": [
             f"attitude_sim = {PACKAGE}.entry:attitude_sim",
             f"attitude_monitor = {PACKAGE}.entry:attitude_monitor",
+            f"plot = {PACKAGE}.entry:plot",
         ],
     },
 )

@@ -34,3 +34,11 @@ def attitude_monitor() -> int:
     from .attitude_monitor import main
 
     return main()
+
+
+def plot() -> int:
+    """``plot``: PNG figures of a run (scenario CSV or bag), offline, no ROS node."""
+    _quiet_start()
+    from .plot import main
+
+    return main()
