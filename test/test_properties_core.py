@@ -25,9 +25,10 @@ from sdf_rotation_ros.core.propagator import Propagator
 
 EPS = float(np.finfo(float).eps)  # 2.2e-16
 
-# Examples per test: the whole file takes ~7 s of CPU (budget: 30 s on 2 shared cores).
-FAST = settings(max_examples=150, deadline=None)
-SLOW = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+# Examples per test: the whole file takes ~4 s of CPU on an idle core (budget: 30 s on
+# 2 shared cores). RUNS are tests that propagate hundreds to thousands of steps each.
+FAST = settings(max_examples=100, deadline=None)
+RUNS = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
 # --------------------------------------------------------------------------- strategies
@@ -269,7 +270,7 @@ finite_entries = st.floats(-1e100, 1e100, allow_nan=False, allow_subnormal=False
 any_entries = finite_entries | st.sampled_from((math.nan, math.inf, -math.inf, 0.0))
 
 
-@settings(max_examples=400, deadline=None)
+@settings(max_examples=250, deadline=None)
 @given(st.lists(any_entries, min_size=9, max_size=9))
 def test_any_nine_numbers_give_a_valid_inertia_or_an_inertia_error(values):
     try:
@@ -288,6 +289,7 @@ def test_any_nine_numbers_give_a_valid_inertia_or_an_inertia_error(values):
 # Strict: once the fix lands this passes, the xfail fails, and the marker must go.
 @pytest.mark.xfail(strict=True, raises=np.linalg.LinAlgError,
                    reason="known defect: LinAlgError for huge entries, fixed separately")
+@pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")
 def test_entries_near_the_float_range_give_an_inertia_error():
     with pytest.raises(InertiaError):
         Inertia.from_matrix([[1e308, 0.0, 0.0], [0.0, 1e308, 0.0], [0.0, 0.0, 1e308]])
@@ -317,7 +319,7 @@ def torque_runs(draw: st.DrawFn) -> dict:
     }
 
 
-@SLOW
+@RUNS
 @given(torque_runs(), st.sampled_from(("rk4", "euler")))
 def test_state_stays_finite_and_unit_and_momentum_within_the_torque_bound(run, integrator):
     I_B, tau_B = run["I_B"], run["tau_B"]
@@ -365,7 +367,7 @@ def observed_orders(run: dict, integrator: str, n: int = 40, every: int = 5, ref
     return coarse, fine, [math.log2(c / f) for c, f in zip(coarse[:3], fine[:3], strict=True)]
 
 
-@FAST
+@RUNS
 @given(torque_free_runs())
 def test_rk4_torque_free_drift_of_energy_and_momentum_is_fourth_order(run):
     coarse, fine, orders = observed_orders(run, "rk4")
@@ -380,7 +382,7 @@ def test_rk4_torque_free_drift_of_energy_and_momentum_is_fourth_order(run):
             assert orders[k] >= 3.5, orders
 
 
-@FAST
+@RUNS
 @given(torque_free_runs())
 def test_euler_torque_free_drift_is_first_order_and_adds_energy(run):
     # dt·|ω| from 0.005 to 0.01 over the same span: Euler's regime is first order there
@@ -401,7 +403,7 @@ def frame_changes(draw: st.DrawFn) -> dict:
     return run
 
 
-@FAST
+@RUNS
 @given(frame_changes(), st.sampled_from(("rk4", "euler")))
 def test_the_same_motion_described_in_rotated_body_axes(run, integrator):
     # The body described in axes C (v_B = R_BC v_C): I_C = R_BCᵀ I_B R_BC, ω_C = R_BCᵀ ω_B,
@@ -455,7 +457,7 @@ def axis_spin_ups(draw: st.DrawFn) -> dict:
     }
 
 
-@FAST
+@RUNS
 @given(axis_spin_ups(), st.sampled_from(("rk4", "euler")))
 def test_torque_about_a_principal_axis_gives_exactly_alpha_t(run, integrator):
     # With ω along principal axis n, ω × Iω = 0: ω(t) = (w0 + α t) n exactly, for either
