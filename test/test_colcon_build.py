@@ -37,7 +37,7 @@ SITE_PACKAGES = Path("lib", f"python{sys.version_info.major}.{sys.version_info.m
 BUILD_TIMEOUT = 300.0
 
 # rosdep keys of the non-ROS Python modules the code may import.
-ROSDEP_KEYS = {"yaml": "python3-yaml", "numpy": "python3-numpy"}
+ROSDEP_KEYS = {"yaml": "python3-yaml", "numpy": "python3-numpy", "matplotlib": "python3-matplotlib"}
 # ROS packages by name, also for ones this venv lacks (tf2_ros, launch_ros, ...).
 ROS_NAME = re.compile(r"^(rclpy|rcl_.*|rmw.*|rosidl.*|ament_.*|launch.*|tf2.*|.*_msgs|.*_srvs"
                       r"|.*_interfaces)$")
