@@ -261,7 +261,8 @@ def load_bag(
     except PlotError:
         raise
     except Exception as exc:  # whatever the bag reader raises becomes one line
-        raise PlotError(f"{path}: cannot read the bag: {type(exc).__name__}: {exc}") from None
+        text = str(exc) if str(path) in str(exc) else f"{path}: cannot read the bag: {exc}"
+        raise PlotError(text.splitlines()[0] if text else f"{path}: {type(exc).__name__}") from None
     stamps = sorted(set(poses) & set(twists))
     if not stamps:
         raise PlotError(
