@@ -27,6 +27,7 @@ setup(
             f"attitude_monitor = {PACKAGE}.entry:attitude_monitor",
             f"record = {PACKAGE}.entry:record",
             f"propagate = {PACKAGE}.entry:propagate",
+            f"plot = {PACKAGE}.entry:plot",
         ],
     },
 )

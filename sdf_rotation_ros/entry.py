@@ -50,3 +50,11 @@ def propagate() -> int:
     from .propagate import main
 
     return main()
+
+
+def plot() -> int:
+    """``plot``: PNG figures of a run (scenario CSV or bag), offline, no ROS node."""
+    _quiet_start()
+    from .plot import main
+
+    return main()
