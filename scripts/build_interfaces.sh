@@ -84,11 +84,12 @@ if [ -f "$build/install_manifest.txt" ]; then
 fi
 rm -rf "$build" "$stamp"
 mkdir -p "$build"
-# Only the venv's ROS: no sourced ROS install or workspace takes part.
+# Only the venv's ROS: no sourced ROS install or workspace takes part. No CMAKE_BUILD_TYPE,
+# as colcon's default: compiling unoptimised costs less CPU; the wire format is the same.
 env -u PYTHONPATH -u COLCON_PREFIX_PATH AMENT_PREFIX_PATH="$venv" CMAKE_PREFIX_PATH="$venv" \
     PATH="$venv/bin:$PATH" bash -c '
   set -euo pipefail
-  cmake -S "$1" -B "$2" -DCMAKE_INSTALL_PREFIX="$3" -DCMAKE_BUILD_TYPE=Release \
+  cmake -S "$1" -B "$2" -DCMAKE_INSTALL_PREFIX="$3" \
         -DBUILD_TESTING=OFF -DPython3_EXECUTABLE="$3/bin/python"
   make -C "$2" -j2 install' bash "$src" "$build" "$venv" > "$log" 2>&1 || {
   tail -n 40 "$log" >&2
