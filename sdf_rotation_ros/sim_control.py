@@ -152,9 +152,8 @@ class SimulationControl:
 
     def _step(self, req, resp):
         error = self._step_error(req.steps)
-        if error is not None:
-            _result(resp.result, Result.RESULT_INCORRECT_STATE if self.master.playing
-                    else Result.RESULT_OPERATION_FAILED, error)
+        if error is not None:  # the standard: stepping while not paused is OPERATION_FAILED
+            _result(resp.result, Result.RESULT_OPERATION_FAILED, error)
         elif req.steps > MAX_STEPS_PER_CALL:
             _result(resp.result, Result.RESULT_OPERATION_FAILED,
                     f"at most {MAX_STEPS_PER_CALL} steps per call: use ~/simulate_steps")
@@ -169,8 +168,7 @@ class SimulationControl:
         total = goal_handle.request.steps
         error = self._step_error(total)
         if error is not None:
-            _result(result.result, Result.RESULT_INCORRECT_STATE if self.master.playing
-                    else Result.RESULT_OPERATION_FAILED, error)
+            _result(result.result, Result.RESULT_OPERATION_FAILED, error)
             goal_handle.abort()
             return result
         self.stopped = False

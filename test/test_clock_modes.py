@@ -154,7 +154,7 @@ class TestStepped:
             SetSimulationState.Response.ALREADY_IN_TARGET_STATE
         assert probe.set_state(SimulationState.STATE_PLAYING) == Result.RESULT_OK
         try:
-            assert probe.step(1) == Result.RESULT_INCORRECT_STATE  # stepping while playing
+            assert probe.step(1) == Result.RESULT_OPERATION_FAILED  # stepping while playing
         finally:
             assert probe.set_state(SimulationState.STATE_PAUSED) == Result.RESULT_OK
         unknown = probe.srv(GetEntityState, "get_entity_state", GetEntityState.Request(entity="x"))

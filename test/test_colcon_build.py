@@ -157,7 +157,7 @@ def test_node_runs_from_the_install_tree(install, tmp_path):
 
     exe = Path(env["AMENT_PREFIX_PATH"].split(os.pathsep)[0]) / "lib" / PACKAGE / "attitude_sim"
     params = prefix / "share" / PACKAGE / "config" / "attitude_sim.yaml"
-    frames = yaml.safe_load(params.read_text())["attitude_sim"]["ros__parameters"]
+    frames = yaml.safe_load(params.read_text())["/**"]["ros__parameters"]
 
     init_rclpy()
     probe = Probe("colcon_build_probe")
