@@ -39,11 +39,11 @@ class SimProcess:
     """``attitude_sim`` in a subprocess; stop() sends SIGINT and fails if it must kill."""
 
     def __init__(self, args: list[str], log: Path, executable: Path | str = ATTITUDE_SIM,
-                 env: dict | None = None) -> None:
+                 env: dict | None = None, cwd: Path | None = None) -> None:
         self.log_path = log
         self._log = open(log, "wb")  # closed in stop()
         self.proc = subprocess.Popen([str(executable), *args], stdout=self._log,
-                                     stderr=subprocess.STDOUT, env=env)
+                                     stderr=subprocess.STDOUT, env=env, cwd=cwd)
 
     def output(self) -> str:
         if not self._log.closed:

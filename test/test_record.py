@@ -20,7 +20,7 @@ from rosbags.highlevel import AnyReader
 
 from sdf_rotation_ros import bagio
 
-from ros_helpers import Probe, init_rclpy, start_sim
+from ros_helpers import Probe, SimProcess, init_rclpy, start_sim
 
 RECORD = Path(sys.executable).with_name("record")
 SHARE = Path(sys.prefix) / "share"
@@ -30,32 +30,14 @@ NS = "/rec"
 INF = {"sec": 9223372036, "nsec": 854775807}
 
 
-class RecordProcess:
+class RecordProcess(SimProcess):
     """``record`` in a subprocess; stop() signals it and fails if it has to kill it."""
 
     def __init__(self, args: list[str], log: Path, cwd: Path) -> None:
-        self.log_path = log
-        self._log = open(log, "wb")  # closed in stop()
-        self.proc = subprocess.Popen([str(RECORD), *args], stdout=self._log,
-                                     stderr=subprocess.STDOUT, cwd=cwd)
-
-    def output(self) -> str:
-        if not self._log.closed:
-            self._log.flush()
-        return self.log_path.read_text(errors="replace")
+        super().__init__(args, log, executable=RECORD, cwd=cwd)
 
     def stop(self, sig: int = signal.SIGINT, timeout: float = 15.0) -> int:
-        if self.proc.poll() is None:
-            self.proc.send_signal(sig)
-            try:
-                self.proc.wait(timeout)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
-                self._log.close()
-                raise AssertionError(f"record ignored signal {sig}:\n{self.output()}") from None
-        self._log.close()
-        return self.proc.returncode
+        return super().stop(timeout=timeout, sig=sig)
 
 
 def wait_until(probe: Probe, predicate: Callable[[], bool], timeout: float, what: str,

@@ -36,6 +36,25 @@ class ClockMode(Protocol):
         """Mode-specific diagnostics values."""
 
 
+class HeldStateControls:
+    """``~/reset`` and ``~/pause`` of a mode whose clock cannot stop (realtime, sim_time):
+    reset restores the initial state on the same grid; pause holds the state while the
+    publications go on."""
+
+    node: AttitudeSim
+
+    def reset(self) -> str:
+        self.node.sim.reset()
+        return "state reset to the initial attitude and rate; held commands cleared"
+
+    def pause(self, on: bool) -> str:
+        self.node.sim.paused = on
+        return "paused: state held, publications go on" if on else "running"
+
+    def apply_config(self, config: SimConfig) -> None:
+        pass
+
+
 def make_clock(mode: str, node: AttitudeSim) -> ClockMode:
     """The clock mode called ``mode``, started on ``node``."""
     if mode == "realtime":

@@ -9,12 +9,13 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
+from . import HeldStateControls
+
 if TYPE_CHECKING:
     from ..attitude_sim import AttitudeSim
-    from ..config import SimConfig
 
 
-class RealtimeClock:
+class RealtimeClock(HeldStateControls):
     """Drives the simulator from a timer on the node's clock."""
 
     def __init__(self, node: AttitudeSim) -> None:
@@ -30,17 +31,6 @@ class RealtimeClock:
 
     def _on_tick(self) -> None:
         self.node.emit(self.node.sim.advance_to(self.now_ns()))
-
-    def reset(self) -> str:
-        self.node.sim.reset()
-        return "state reset to the initial attitude and rate; held commands cleared"
-
-    def pause(self, on: bool) -> str:
-        self.node.sim.paused = on
-        return "paused: state held, publications go on" if on else "running"
-
-    def apply_config(self, config: SimConfig) -> None:
-        pass
 
     def diagnostics(self) -> dict[str, Any]:
         return {}

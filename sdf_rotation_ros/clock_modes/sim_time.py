@@ -16,16 +16,16 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
 from .. import messages
+from . import HeldStateControls
 
 if TYPE_CHECKING:
     from ..attitude_sim import AttitudeSim
-    from ..config import SimConfig
 
 # Best effort takes /clock from any publisher (rclcpp's ClockQoS is best effort).
 CLOCK_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
 
 
-class SimTimeFollower:
+class SimTimeFollower(HeldStateControls):
     """Drives the simulator from ``/clock`` messages."""
 
     def __init__(self, node: AttitudeSim) -> None:
@@ -52,17 +52,6 @@ class SimTimeFollower:
                 "simulation reset to the initial state on a new grid")
         self.last_ns = t_ns
         self.node.emit(sim.advance_to(t_ns))
-
-    def reset(self) -> str:
-        self.node.sim.reset()
-        return "state reset to the initial attitude and rate; held commands cleared"
-
-    def pause(self, on: bool) -> str:
-        self.node.sim.paused = on
-        return "paused: state held, publications go on with /clock" if on else "running"
-
-    def apply_config(self, config: SimConfig) -> None:
-        pass
 
     def diagnostics(self) -> dict[str, Any]:
         last = "none yet" if self.last_ns is None else f"{self.last_ns / 1e9:.9f}"
