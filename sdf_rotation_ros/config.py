@@ -148,6 +148,13 @@ PARAMETERS: tuple[ParamSpec, ...] = (
         "the first step at or after its header.stamp on the simulation clock.",
         constraints="one of: " + ", ".join(COMMAND_TIMINGS),
     ),
+    ParamSpec(
+        "clock_rate", 0.0,
+        "master mode: /clock messages per second of simulation time, at the physics steps "
+        "whose start is a multiple of 1 / clock_rate, and after every step request; 0: with "
+        "every publication.", "Hz", "0, or physics_rate / clock_rate a whole number",
+        (0.0, MAX_PHYSICS_RATE_HZ), read_only=False,
+    ),
 )
 
 SPECS: dict[str, ParamSpec] = {p.name: p for p in PARAMETERS}
@@ -196,6 +203,7 @@ class SimConfig:
     start_time_ns: int
     start_paused: bool
     command_timing: str
+    clock_steps: int  # master mode: physics steps from one /clock to the next
 
 
 def _numbers(values: Mapping[str, Any], name: str, n: int) -> list[float]:
@@ -295,6 +303,9 @@ def build_config(values: Mapping[str, Any]) -> SimConfig:
             f"parameter 'initial_angular_velocity' has |omega| above max_angular_velocity "
             f"({max_w:g} rad/s)"
         )
+    clock_rate = check_number("clock_rate", values.get("clock_rate"))
+    clock_steps = (steps_per_publish if clock_rate == 0.0
+                   else _whole(physics_rate / clock_rate, "physics_rate / clock_rate"))
     start_paused = values.get("start_paused")
     if not isinstance(start_paused, bool):
         raise ConfigError(f"parameter 'start_paused' must be true or false, got {start_paused!r}")
@@ -321,6 +332,7 @@ def build_config(values: Mapping[str, Any]) -> SimConfig:
         start_time_ns=seconds_to_ns(check_number("start_time", values.get("start_time"))),
         start_paused=start_paused,
         command_timing=_choice(values, "command_timing", COMMAND_TIMINGS),
+        clock_steps=clock_steps,
     )
 
 

@@ -2,9 +2,14 @@
 
 Simulation time starts at ``start_time`` and runs at ``real_time_factor`` simulated seconds
 per wall-clock second (``0``: as fast as the machine allows), or is stepped while paused.
-``/clock`` (rosgraph_msgs/Clock) is published with every publication and after every step
-request (and at 10 Hz of wall time, unchanged, while paused); stamps are simulation
-time. Paused means the simulation clock stands still (no
+``/clock`` (rosgraph_msgs/Clock) is published with every publication, or, with
+``clock_rate``, at the physics steps on its own grid of simulation time (``1 / clock_rate``
+apart from ``start_time``); also after every step request, and at 10 Hz of wall time,
+unchanged, while paused. Its stamps are simulation time; a ``/clock`` follows the pose and
+twist of the same time. Below the publish rate, followers see time advance in coarser steps
+than the stamps, and playing, ``/clock`` may be up to ``1 / clock_rate`` behind the last
+stamp; at factor 0 this is the way to spend less on ``/clock`` (each one costs the node
+about as much as a pose). Paused means the simulation clock stands still (no
 ``/clock``, no publications) until it plays again or is stepped. ``~/reset`` is a full
 reset: initial state, no commands, time back to ``start_time`` (a backwards ``/clock`` jump
 for the nodes that follow it). Commands take the simulation time reached as receipt time:
@@ -84,6 +89,8 @@ class ClockMaster:
         publish_s = self.sim.clocked.publish_ns * 1e-9
         period = 0.0 if self.factor == 0.0 else max(MIN_TIMER_S, publish_s / self.factor)
         self._timer = self.node.create_timer(period, self._on_tick)
+        if not self.playing:
+            self._timer.cancel()
 
     def _on_paused_tick(self) -> None:
         if not self.playing:
@@ -96,7 +103,7 @@ class ClockMaster:
         if self.factor == 0.0:
             end = time.monotonic() + FAST_BUDGET_S
             while time.monotonic() < end:
-                self.run_steps(clocked.steps_per_publish)
+                self.run_steps(clocked.steps_per_publish, final_clock=False)
             return
         target = self._sim0 + round(self.factor * (time.monotonic() - self._wall0) * 1e9)
         if target - clocked.time_ns > clocked.max_catch_up_ns:
@@ -105,15 +112,28 @@ class ClockMaster:
             self._wall0 = time.monotonic()
         j_target = (target - clocked.epoch_ns) // clocked.publish_ns * clocked.steps_per_publish
         if j_target > clocked.next_step:
-            self.run_steps(j_target - clocked.next_step)
+            self.run_steps(j_target - clocked.next_step, final_clock=False)
 
-    def run_steps(self, n: int) -> list[Sample]:
-        """``n`` physics steps; publishes what falls due and ``/clock``."""
-        samples = self.sim.step(n)
-        for s in samples:
-            self.node.emit([s])
-            self._publish_clock(s.stamp_ns)
-        if not samples or samples[-1].stamp_ns != self.sim.time_ns:
+    def run_steps(self, n: int, final_clock: bool = True) -> list[Sample]:
+        """``n`` physics steps; publishes what falls due, and ``/clock`` at each step on its
+        grid (every ``clock_steps`` steps from the epoch) and, with ``final_clock``, at the
+        time reached."""
+        clocked = self.sim.clocked
+        every = self.node.config.clock_steps
+        j_end = clocked.next_step + n
+        samples: list[Sample] = []
+        while True:
+            # up to the next /clock (pose and twist of a time go out before its /clock)
+            j = min(j_end, (clocked.next_step // every + 1) * every)
+            out = self.sim.step(j - clocked.next_step)
+            if out:
+                self.node.emit(out)
+                samples += out
+            if clocked.next_step % every == 0:
+                self._publish_clock(self.sim.time_ns)
+            if clocked.next_step >= j_end:
+                break
+        if final_clock:
             self._publish_clock(self.sim.time_ns)
         return samples
 
@@ -130,6 +150,11 @@ class ClockMaster:
         """Let simulation time run (at the factor) or stand still."""
         if on and not self.playing:
             self._anchor()
+            self._timer.reset()
+        elif not on and self.playing:
+            # Paused, the tick timer would only wake the executor for nothing; at factor 0
+            # (period 0, always ready) it would spin a core and slow every service call.
+            self._timer.cancel()
         self.playing = on
 
     def reset(self) -> str:
