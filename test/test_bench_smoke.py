@@ -15,3 +15,18 @@ def test_core_step_benchmark_runs_and_its_numpy_baseline_agrees_with_the_core():
     assert res.returncode == 0, res.stdout + res.stderr
     assert "RESULT core rk4" in res.stdout
     assert "check: numpy step and batch match the core" in res.stdout
+
+
+def test_sim_control_benchmark_runs_all_three_parts():
+    # a smoke run (about 20 s): it must complete and print its tables; no figure is asserted
+    res = subprocess.run(
+        [sys.executable, str(REPO / "bench" / "sim_control.py"), "--quick"],
+        check=False, capture_output=True, text=True, timeout=300,
+    )
+    assert res.returncode == 0, res.stdout + res.stderr
+    out = res.stdout
+    for heading in ("1. real_time_factor 0", "2. round trips", "3. where the time goes"):
+        assert heading in out, out
+    for condition in ("none", "clock", "clock+state"):
+        assert any(line.split()[:2] == [condition, "1"] for line in out.splitlines()), out
+    assert "RESULT rtf with a pose/twist subscriber" in out and "RESULT step" in out, out
