@@ -325,7 +325,7 @@ def run_harness() -> int:
     return 0
 
 
-def run_costs(m: int) -> int:
+def run_costs(m: int, clock_rate: float | None) -> int:
     """In-process: what the node's fast path costs per publication period at factor 0, with
     nobody subscribed; prints ``COSTS {json}`` (µs per call, CPU of the process and wall).
 
@@ -346,6 +346,8 @@ def run_costs(m: int) -> int:
 
     params = {"clock_mode": "master", "real_time_factor": "0.0", "start_paused": "true",
               "physics_rate": repr(PHYSICS_RATE_HZ), "publish_rate": repr(PUBLISH_RATE_HZ)}
+    if clock_rate is not None:
+        params["clock_rate"] = repr(float(clock_rate))
     args = ["--ros-args", "-r", "__ns:=/bench_costs"]
     for k, v in params.items():
         args += ["-p", f"{k}:={v}"]
@@ -357,7 +359,8 @@ def run_costs(m: int) -> int:
     spp = node.sim.clocked.steps_per_publish
     sample = node.sim.step(spp)[-1]
     out: dict[str, Any] = {"executor": spinning.executor_name(),
-                           "fast_budget_ms": master_mod.FAST_BUDGET_S * 1e3}
+                           "fast_budget_ms": master_mod.FAST_BUDGET_S * 1e3,
+                           "clock_steps": node.config.clock_steps}
 
     def cost(name: str, fn: Callable[[], Any], batches: int = 5) -> None:
         cpu, wall = [], []
@@ -641,7 +644,10 @@ def medians(rows: list[dict[str, Any]]) -> dict[str, float]:
 def run_costs_child(args: argparse.Namespace, bench: Bench) -> dict[str, Any]:
     """Part 3 in a process of its own, once everything else has stopped."""
     m = 200 if args.quick else 2000
-    child = bench.child("costs", [*bench.py, "--role", "costs", "--calls", str(m)])
+    argv = [*bench.py, "--role", "costs", "--calls", str(m)]
+    if args.clock_rate is not None:
+        argv += ["--clock-rate", repr(float(args.clock_rate))]
+    child = bench.child("costs", argv)
     try:
         line = child.expect(["COSTS"], 120.0)
     finally:
@@ -659,11 +665,12 @@ def costs_table(c: dict[str, Any]) -> list[str]:
     rows = [("physics of one publish period (10 RK4 steps)", c["physics"]),
             ("pose + twist: fill, publish() (nobody subscribed)", c["emit"]),
             ("/clock publish()", c["clock"]),
-            ("run_steps(10, final_clock=False): all of the above", c["run_steps"]),
+            ("run_steps(10, final_clock=False): all of these", c["run_steps"]),
             ("executor, per callback: the node", c["callback_node"]),
             ("executor, per callback: a bare node, one service", c["callback_bare"])]
     out = [f"3. where the time goes, in-process, nobody subscribed (executor {c['executor']}, "
-           f"FAST_BUDGET_S {c['fast_budget_ms']:g} ms), µs per call, CPU / wall:"]
+           f"FAST_BUDGET_S {c['fast_budget_ms']:g} ms, /clock every {c['clock_steps']} "
+           "steps), µs per call, CPU / wall:"]
     out += [f"   {name:<52} {cpu:8.1f} / {wall:8.1f}" for name, (cpu, wall) in rows]
     out.append(f"   per simulated second: {PUBLISH_RATE_HZ:g} × (run_steps + the executor's "
                f"callback once per {c['fast_budget_ms']:g} ms) = {per_sim_s_ms:.2f} ms CPU → "
@@ -828,7 +835,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.role == "harness":
         return run_harness()
     if args.role == "costs":
-        return run_costs(args.calls)
+        return run_costs(args.calls, args.clock_rate)
     return run_all(args, lambda line: print(line, flush=True))
 
 
