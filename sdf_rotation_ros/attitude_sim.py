@@ -37,7 +37,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_srvs.srv import SetBool, Trigger
 
 from . import messages, spinning
@@ -61,6 +61,11 @@ from .simulator import Simulator, clip
 STATE_DEPTH = 10
 STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=STATE_DEPTH,
                        reliability=ReliabilityPolicy.RELIABLE)
+# net_wrench: transient local too, so a late joiner (a translational model, a recorder)
+# gets the net in force and the grid's start (published when the grid starts).
+NET_WRENCH_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=STATE_DEPTH,
+                            reliability=ReliabilityPolicy.RELIABLE,
+                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
 # Commands in: reliable, so that a "thruster off" is not lost; keep-last 10.
 COMMAND_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                          reliability=ReliabilityPolicy.RELIABLE)
@@ -112,11 +117,12 @@ class AttitudeSim(Node):
         self._rejected_parameter = 0
         self._last_log: dict[str, float] = {}
         self._fault_logged: str | None = None
+        self._dropped_logged = 0
         self._diag_seen = (0, 0)  # slips and dropped publications at the last diagnostics
 
         self._pose_pub = self.create_publisher(PoseStamped, "pose", STATE_QOS)
         self._twist_pub = self.create_publisher(TwistStamped, "twist", STATE_QOS)
-        self._wrench_pub = self.create_publisher(WrenchStamped, "net_wrench", STATE_QOS)
+        self._wrench_pub = self.create_publisher(WrenchStamped, "net_wrench", NET_WRENCH_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self._pose = PoseStamped()
         self._pose.header.frame_id = cfg.inertial_frame_id
@@ -124,9 +130,14 @@ class AttitudeSim(Node):
         self._twist.header.frame_id = cfg.body_frame_id
         self._wrench = WrenchStamped()
         self._wrench.header.frame_id = cfg.body_frame_id
+        # Commands on a DDS participant of their own, so that a command flood cannot crowd
+        # out service and parameter requests (spinning.make_input_node).
+        self._command_node = spinning.make_input_node(self)
+        self.input_nodes = [self._command_node]
         for topic in cfg.wrench_topics:
-            self.create_subscription(
-                WrenchStamped, topic, lambda msg, t=topic: self._on_wrench(t, msg), COMMAND_QOS
+            self._command_node.create_subscription(
+                WrenchStamped, spinning.resolve_input_topic(self, topic),
+                lambda msg, t=topic: self._on_wrench(t, msg), COMMAND_QOS
             )
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_service(SetBool, "~/pause", self._on_pause)
@@ -137,6 +148,13 @@ class AttitudeSim(Node):
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.clock = make_clock(cfg.clock_mode, self)
         self.get_logger().info(f"attitude_sim ready: {describe(cfg)}")
+
+    def destroy_node(self) -> None:
+        """Destroy the command node (and its context), then this node."""
+        for node in getattr(self, "input_nodes", []):
+            spinning.destroy_input_node(node)
+        self.input_nodes = []
+        super().destroy_node()
 
     # -- parameters ---------------------------------------------------------------------
     def _declare(self, spec: ParamSpec) -> Any:
@@ -218,6 +236,12 @@ class AttitudeSim(Node):
         for t_ns, w in self.sim.take_wrench_changes():
             messages.fill_wrench(self._wrench, t_ns, w.force_B, w.torque_B)
             self._wrench_pub.publish(self._wrench)
+        dropped = self.sim.clocked.dropped
+        if dropped != self._dropped_logged:
+            self._log_throttled("dropped", f"fell behind the clock: {dropped} publications of "
+                                f"catch-up bursts dropped so far (a burst keeps the newest "
+                                f"{STATE_DEPTH}, what a keep-last-{STATE_DEPTH} subscriber keeps)")
+            self._dropped_logged = dropped
         fault = self.sim.fault
         if fault != self._fault_logged:
             if fault is not None:

@@ -34,3 +34,27 @@ def attitude_monitor() -> int:
     from .attitude_monitor import main
 
     return main()
+
+
+def record() -> int:
+    """``record``: records topics into a rosbag2 bag (MCAP)."""
+    _quiet_start()
+    from .record import main
+
+    return main()
+
+
+def propagate() -> int:
+    """``propagate``: the simulator offline, from a schedule or a bag."""
+    _quiet_start()
+    from .propagate import main
+
+    return main()
+
+
+def plot() -> int:
+    """``plot``: PNG figures of a run (scenario CSV or bag), offline, no ROS node."""
+    _quiet_start()
+    from .plot import main
+
+    return main()

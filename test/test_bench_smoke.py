@@ -17,8 +17,34 @@ def test_core_step_benchmark_runs_and_its_numpy_baseline_agrees_with_the_core():
     assert "check: numpy step and batch match the core" in res.stdout
 
 
+def test_flood_benchmark_runs_and_prints_its_tables():
+    # bench/flood.py --quick without the bare-timer phase: ~16 s here under load (the bare
+    # phase would add ~10 s; its timer is node_timing's). No time is asserted.
+    res = subprocess.run(
+        [sys.executable, str(REPO / "bench" / "flood.py"), "--quick", "--no-bare"],
+        check=False, capture_output=True, text=True, timeout=300,
+    )
+    assert res.returncode == 0, res.stdout + res.stderr
+    out = res.stdout
+    for row in ("node quiet", "node flood", "pause", "reset", "get_param", "set_param",
+                "node RSS over the flood window", "targets:", "control-plane p99"):
+        assert row in out, out
+    assert "FAILED" not in out and "KILLED" not in out and "  note (" not in out, out
+
+
+def test_propagate_benchmark_runs_and_prints_its_table():
+    res = subprocess.run(
+        [sys.executable, str(REPO / "bench" / "propagate_run.py"), "--quick"],
+        check=False, capture_output=True, text=True, timeout=300,
+    )
+    assert res.returncode == 0, res.stdout + res.stderr
+    for row in ("end to end [steps/s]", "core Propagator.step", "peak RSS", "target"):
+        assert row in res.stdout, res.stdout
+
+
 def test_sim_control_benchmark_runs_all_three_parts():
-    # a smoke run (about 20 s): it must complete and print its tables; no figure is asserted
+    # a smoke run (about 15-40 s here): it must complete and print its tables; no figure is
+    # asserted
     res = subprocess.run(
         [sys.executable, str(REPO / "bench" / "sim_control.py"), "--quick"],
         check=False, capture_output=True, text=True, timeout=300,
