@@ -330,7 +330,8 @@ def run_costs(m: int, clock_rate: float | None) -> int:
     nobody subscribed; prints ``COSTS {json}`` (µs per call, CPU of the process and wall).
 
     The node is built as ``attitude_sim`` builds it (master, factor 0, paused, in namespace
-    ``/bench_costs``) and spun by the executor ``sdf_rotation_ros.spinning`` chooses; the
+    ``/bench_costs``) and spun, with its input nodes, by the executor
+    ``sdf_rotation_ros.spinning`` chooses; the
     executor's cost per callback is measured with a period-0 timer whose callback does
     nothing, on the node and on a bare node with one service.
     """
@@ -378,11 +379,14 @@ def run_costs(m: int, clock_rate: float | None) -> int:
     cost("run_steps", lambda: master.run_steps(spp, final_clock=False))
     for key, which in (("callback_node", node), ("callback_bare", bare)):
         executor = spinning.make_executor(spinning.executor_name())
-        executor.add_node(which)
+        spun = [which, *getattr(which, "input_nodes", ())]  # as spinning.run spins them
+        for n in spun:
+            executor.add_node(n)
         timer = which.create_timer(0.0, lambda: None)
         cost(key, lambda ex=executor: ex.spin_once(timeout_sec=spinning.POLL_S))
         which.destroy_timer(timer)
-        executor.remove_node(which)
+        for n in spun:
+            executor.remove_node(n)
         executor.shutdown()
     print("COSTS " + json.dumps(out), flush=True)
     bare.destroy_node()
