@@ -3,8 +3,8 @@ trips through the ROS 2 Simulation Interfaces against a bare rclpy service.
 
 Run from the repository root::
 
-    .venv/bin/python bench/sim_control.py --quick             # smoke run (about 20 s)
-    .venv/bin/python bench/sim_control.py                     # 10 s windows, 3 repeats
+    .venv/bin/python bench/sim_control.py --quick    # smoke run: 12 s idle, ~45 s at load 15
+    .venv/bin/python bench/sim_control.py            # 10 s windows, 3 repeats
     .venv/bin/python bench/sim_control.py --window 20 --repeats 5 --calls 2000
 
 One ``attitude_sim`` node (its console script, as a user starts it) runs the whole benchmark:
