@@ -40,3 +40,19 @@ def test_propagate_benchmark_runs_and_prints_its_table():
     assert res.returncode == 0, res.stdout + res.stderr
     for row in ("end to end [steps/s]", "core Propagator.step", "peak RSS", "target"):
         assert row in res.stdout, res.stdout
+
+
+def test_sim_control_benchmark_runs_all_three_parts():
+    # a smoke run (about 15-40 s here): it must complete and print its tables; no figure is
+    # asserted
+    res = subprocess.run(
+        [sys.executable, str(REPO / "bench" / "sim_control.py"), "--quick"],
+        check=False, capture_output=True, text=True, timeout=300,
+    )
+    assert res.returncode == 0, res.stdout + res.stderr
+    out = res.stdout
+    for heading in ("1. real_time_factor 0", "2. round trips", "3. where the time goes"):
+        assert heading in out, out
+    for condition in ("none", "clock", "clock+state"):
+        assert any(line.split()[:2] == [condition, "1"] for line in out.splitlines()), out
+    assert "RESULT rtf with a pose/twist subscriber" in out and "RESULT step" in out, out
