@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from .core import quaternion as quat
-from .core.checks import finite_numbers
+from .core.checks import finite_numbers, shown
 from .core.inertia import Inertia, InertiaError
 from .core.integrators import INTEGRATORS
 from .core.wrench import ApplicationPoint, WrenchError
@@ -22,6 +22,16 @@ from .core.wrench import ApplicationPoint, WrenchError
 NODE_NAME = "attitude_sim"
 POINTS_PREFIX = "application_points"
 MAX_PHYSICS_RATE_HZ = 100_000.0
+# What the node can meet per second of wall-clock time (rate x real_time_factor in master
+# mode; /clock is taken to run at about real time in sim_time mode):
+# - publications: the node held 999.6 Hz at 1 kHz (README "Performance"); each one costs
+#   two publish() calls and an executor cycle (0.5-1 ms with a subscriber).
+# - physics steps: an RK4 step under a held torque costs 5 us (quiet) to 12 us (loaded)
+#   here (Simulator.step), so 20 kHz takes 10-25 % of a core and leaves the rest to the
+#   executor and DDS; at 50 kHz on the loaded 2-core machine the node fell behind
+#   (372 000 of 500 000 steps in 10 s, 5 slips).
+MAX_WALL_PUBLISH_HZ = 1_000.0
+MAX_WALL_PHYSICS_HZ = 20_000.0
 CLOCK_MODES = ("realtime", "sim_time", "master")
 COMMAND_TIMINGS = ("receipt", "stamp")
 
@@ -78,12 +88,14 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ),
     ParamSpec(
         "physics_rate", 1000.0, "Physics steps per second of simulation time.", "Hz",
-        "1e9 / physics_rate must be a whole number of nanoseconds",
+        "1e9 / physics_rate must be a whole number of nanoseconds; at most 20 kHz of "
+        "wall-clock time (x real_time_factor in master mode)",
         (1.0, MAX_PHYSICS_RATE_HZ),
     ),
     ParamSpec(
         "publish_rate", 100.0, "Pose and twist publications per second.", "Hz",
-        "physics_rate / publish_rate must be a whole number", (0.1, MAX_PHYSICS_RATE_HZ),
+        "physics_rate / publish_rate must be a whole number; at most 1 kHz of wall-clock "
+        "time (x real_time_factor in master mode)", (0.1, MAX_PHYSICS_RATE_HZ),
     ),
     ParamSpec("inertial_frame_id", "inertial", "frame_id of the pose (the inertial frame)."),
     ParamSpec("body_frame_id", "body", "frame_id of the twist; wrenches in it act at the CoM."),
@@ -208,7 +220,7 @@ def _numbers(values: Mapping[str, Any], name: str, n: int) -> list[float]:
 def check_number(name: str, v: Any) -> float:
     """``v`` as the value of number parameter ``name``, within its range."""
     if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise ConfigError(f"parameter '{name}' must be a finite number, got {v!r}")
+        raise ConfigError(f"parameter '{name}' must be a finite number, got {shown(v)}")
     lo, hi = SPECS[name].range or (-math.inf, math.inf)
     if not lo <= v <= hi:
         raise ConfigError(f"parameter '{name}' = {v!r} is outside [{lo:g}, {hi:g}]")
@@ -217,10 +229,13 @@ def check_number(name: str, v: Any) -> float:
 
 def _names(values: Mapping[str, Any], name: str) -> list[str]:
     v = values.get(name)
+    if v is None:  # ROS gives an empty list (`names: []`, `-p names:=[]`) as "not set"
+        v = []
     if not isinstance(v, (list, tuple)) or not all(isinstance(s, str) for s in v):
-        raise ConfigError(f"parameter '{name}' must be a list of strings, got {v!r}")
-    if len(set(v)) != len(v):
-        raise ConfigError(f"parameter '{name}' lists a name twice: {list(v)}")
+        raise ConfigError(f"parameter '{name}' must be a list of strings, got {shown(v)}")
+    twice = sorted({s for s in v if v.count(s) > 1})
+    if twice:
+        raise ConfigError(f"parameter '{name}' lists a name twice: {shown(twice)}")
     return list(v)
 
 
@@ -234,8 +249,30 @@ def _whole(ratio: float, what: str) -> int:
 def _choice(values: Mapping[str, Any], name: str, known: tuple[str, ...]) -> str:
     v = values.get(name)
     if not isinstance(v, str) or v not in known:
-        raise ConfigError(f"parameter '{name}' must be one of {', '.join(known)}, got {v!r}")
+        raise ConfigError(
+            f"parameter '{name}' must be one of {', '.join(known)}, got {shown(v)}")
     return v
+
+
+def _check_wall_rates(values: Mapping[str, Any], physics_rate: float, publish_rate: float
+                      ) -> None:
+    """Refuse rates the node cannot meet per second of wall-clock time (see the limits)."""
+    clock_mode = _choice(values, "clock_mode", CLOCK_MODES)
+    factor, per = 1.0, ""
+    if clock_mode == "master":
+        factor = check_number("real_time_factor", values.get("real_time_factor"))
+        per = f" x real_time_factor {factor:g}"
+    if publish_rate * factor > MAX_WALL_PUBLISH_HZ:
+        raise ConfigError(
+            f"parameter 'publish_rate' = {publish_rate:g} Hz{per} is more than the "
+            f"{MAX_WALL_PUBLISH_HZ:g} publications per wall-clock second the node can meet"
+        )
+    if physics_rate * factor > MAX_WALL_PHYSICS_HZ:
+        raise ConfigError(
+            f"parameter 'physics_rate' = {physics_rate:g} Hz{per} is more than the "
+            f"{MAX_WALL_PHYSICS_HZ:g} steps per wall-clock second the node can meet "
+            "(an RK4 step costs 5-12 us here)"
+        )
 
 
 def validate_integrator(name: Any) -> str:
@@ -266,12 +303,19 @@ def build_config(values: Mapping[str, Any]) -> SimConfig:
     for key in ("inertial_frame_id", "body_frame_id"):
         v = values.get(key)
         if not isinstance(v, str) or not v:
-            raise ConfigError(f"parameter '{key}' must be a non-empty string, got {v!r}")
+            raise ConfigError(f"parameter '{key}' must be a non-empty string, got {shown(v)}")
         frames[key] = v
+    if frames["inertial_frame_id"] == frames["body_frame_id"]:
+        raise ConfigError(
+            f"parameters 'inertial_frame_id' and 'body_frame_id' are both "
+            f"{shown(frames['body_frame_id'])}: the pose (inertial) and the twist (body) need "
+            "two frames"
+        )
     points = {}
     for name in _names(values, "application_point_names"):
-        if not name or name == frames["body_frame_id"]:
-            raise ConfigError(f"application point name {name!r} is empty or the body frame id")
+        if not name or name in frames.values():
+            raise ConfigError(f"application point name {shown(name)} is empty or a frame id "
+                              "(body_frame_id or inertial_frame_id)")
         pos_spec, ori_spec = point_specs(name)
         pos = _numbers(values, pos_spec.name, 3)
         ori = _numbers(values, ori_spec.name, 4)
@@ -280,10 +324,17 @@ def build_config(values: Mapping[str, Any]) -> SimConfig:
         except WrenchError as exc:
             raise ConfigError(f"parameter '{ori_spec.name}' (x, y, z, w): {exc}") from None
     timeout = check_number("command_timeout", values.get("command_timeout"))
+    if 0.0 < timeout * 1e9 < step_ns:
+        raise ConfigError(
+            f"parameter 'command_timeout' = {timeout:g} s is shorter than one physics step "
+            f"({step_ns / 1e9:g} s): commands are resolved to a step, so it would act as 0 "
+            "(hold forever); use 0 to hold forever, or at least one step"
+        )
     catch_up = check_number("max_catch_up", values.get("max_catch_up"))
     topics = _names(values, "wrench_topics")
     if not topics or not all(topics):
-        raise ConfigError(f"parameter 'wrench_topics' needs at least one non-empty name: {topics}")
+        raise ConfigError(
+            f"parameter 'wrench_topics' needs at least one non-empty name, got {shown(topics)}")
     max_w = check_number("max_angular_velocity", values.get("max_angular_velocity"))
     if max_w * step_ns * 1e-9 > 0.5:
         raise ConfigError(
@@ -295,9 +346,11 @@ def build_config(values: Mapping[str, Any]) -> SimConfig:
             f"parameter 'initial_angular_velocity' has |omega| above max_angular_velocity "
             f"({max_w:g} rad/s)"
         )
+    _check_wall_rates(values, physics_rate, publish_rate)
     start_paused = values.get("start_paused")
     if not isinstance(start_paused, bool):
-        raise ConfigError(f"parameter 'start_paused' must be true or false, got {start_paused!r}")
+        raise ConfigError(
+            f"parameter 'start_paused' must be true or false, got {shown(start_paused)}")
     return SimConfig(
         inertia=inertia,
         q0_NB=q0,

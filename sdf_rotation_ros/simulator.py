@@ -25,7 +25,7 @@ from typing import Any
 
 from .config import SimConfig
 from .core import quaternion as quat
-from .core.checks import finite_numbers
+from .core.checks import clip, finite_numbers
 from .core.clocked import ClockedSimulation, Sample
 from .core.commands import WrenchCommands
 from .core.integrators import get_integrator
@@ -35,14 +35,6 @@ from .core.wrench import CENTRE_OF_MASS, ApplicationPoint, Wrench, WrenchError
 # A stamp this far ahead of simulation time is taken for a wrong clock (wall time sent to
 # a simulation running from 0, say) and rejected.
 MAX_STAMP_LEAD_NS = 3600 * 1_000_000_000
-ECHO_CHARS = 64
-
-
-def clip(text: str, limit: int = ECHO_CHARS) -> str:
-    """``text`` for echoing in a log line or reply: untrusted input is cut to ``limit``."""
-    if len(text) <= limit:
-        return text
-    return f"{text[:limit]}… ({len(text)} characters)"
 
 
 @dataclass(frozen=True)

@@ -61,6 +61,16 @@ def test_nested_points_in_a_params_file_are_flattened(tmp_path):
         ({"body_frame_id": ""}, "body_frame_id"),
         ({"application_point_names": ["x", "x"]}, "twice"),
         ({"integrator": "rk45"}, "integrator"),
+        # configurations that used to start although they should not (issue 6, defect 4)
+        ({"command_timeout": 1e-10}, "shorter than one physics step"),
+        ({"command_timeout": 0.0009}, "shorter than one physics step"),
+        ({"physics_rate": 1e5, "publish_rate": 1e5}, "publications per wall-clock second"),
+        ({"physics_rate": 1e5, "publish_rate": 100.0}, "steps per wall-clock second"),
+        ({"physics_rate": 4e4, "publish_rate": 100.0, "clock_mode": "master",
+          "real_time_factor": 1.0}, "x real_time_factor 1"),
+        ({"inertial_frame_id": "body"}, "two frames"),
+        ({"application_point_names": ["inertial"]}, "is empty or a frame id"),
+        ({"inertia": [1e308, 0, 0, 0, 1e308, 0, 0, 0, 1e308]}, "above 1e"),
     ],
 )
 def test_invalid_values_name_the_parameter(change, words):
@@ -80,3 +90,46 @@ def test_unreadable_params_file_is_a_config_error(tmp_path):
     bad.write_text("attitude_sim: [unclosed")
     with pytest.raises(ConfigError, match="not valid YAML"):
         load_params_file(str(bad))
+
+
+@pytest.mark.parametrize("names", [[], None])  # None: how ROS hands over `names: []`
+def test_no_application_points_is_a_valid_configuration(names):
+    # `application_point_names: []` used to fail with "'NoneType' object is not iterable"
+    cfg = build_config({**default_values(), "application_point_names": names})
+    assert cfg.points == {}
+
+
+@pytest.mark.parametrize(
+    "change",
+    [
+        {"command_timeout": 0.001},  # exactly one step
+        {"command_timeout": 0.0},  # hold forever
+        {"physics_rate": 2e4, "publish_rate": 1e3},  # both at their wall-clock ceilings
+        # master mode: the ceilings are per wall-clock second
+        {"physics_rate": 1e5, "publish_rate": 1e4, "clock_mode": "master",
+         "real_time_factor": 0.1},
+        {"physics_rate": 1e5, "publish_rate": 1e5, "clock_mode": "master",
+         "real_time_factor": 0.0},  # as fast as possible: no wall-clock rate
+    ],
+)
+def test_limits_are_met_at_their_boundary(change):
+    build_config({**default_values(), **change})
+
+
+@pytest.mark.parametrize(
+    "change",
+    [
+        {"integrator": "x" * 100_000},
+        {"command_timeout": "x" * 100_000},
+        {"inertia": ["x" * 100_000] * 9},
+        {"wrench_topics": ["a" * 100_000] * 2},
+        {"body_frame_id": 12345678901234567890 ** 50},
+    ],
+)
+def test_untrusted_values_are_echoed_clipped(change):
+    # a 100 kB value used to be echoed whole into the reply and the log
+    with pytest.raises(ConfigError) as info:
+        build_config({**default_values(), **change})
+    message = str(info.value)
+    assert len(message) < 400, message
+    assert "characters)" in message

@@ -53,3 +53,20 @@ def test_messages_carry_the_numbers():
 def test_tiny_asymmetry_within_tolerance_is_accepted():
     m = [[2.0, 1e-12, 0], [0, 2.0, 0], [0, 0, 2.0]]
     assert Inertia.from_matrix(m).matrix[0][1] == pytest.approx(5e-13)
+
+
+@pytest.mark.parametrize("big", [1e308, 1.7e308, 1e41])
+def test_entries_beyond_float_headroom_are_an_inertia_error(big):
+    # 1e308 on the diagonal used to reach numpy's eigensolver as inf (m + m.T overflows):
+    # LinAlgError "Eigenvalues did not converge", a traceback at start-up.
+    with pytest.raises(InertiaError, match="above 1e"):
+        Inertia.from_principal(big, big, big)
+    with pytest.raises(InertiaError, match="above 1e"):
+        Inertia.from_principal(1.0, 1.0, 1.0, ixy=big)
+
+
+def test_largest_physical_bodies_are_still_accepted():
+    earth = Inertia.from_principal(8.0e37, 8.0e37, 8.04e37)  # the Earth, roughly
+    assert earth.principal_moments[2] == pytest.approx(8.04e37)
+    tiny = Inertia.from_principal(1e-9, 1e-9, 1.5e-9)  # a chip-sized body
+    assert tiny.inverse[0][0] == pytest.approx(1e9)

@@ -13,6 +13,11 @@ SYMMETRY_RTOL = 1e-9
 # Principal moments are eigenvalues computed in floating point: the triangle inequality
 # allows equality (a flat plate), so compare with a small relative slack.
 TRIANGLE_RTOL = 1e-9
+# Largest entry accepted [kg m²]. The Earth's moment of inertia is 8e37 kg m², so no body
+# this simulator meets comes near it; beyond it, float arithmetic does: symmetrising a
+# tensor of 1e308 entries overflows to inf and numpy's eigensolver fails
+# ("Eigenvalues did not converge"), and I·ω, ω × I·ω overflow at modest rates.
+MAX_ENTRY = 1e40
 
 
 class InertiaError(ValueError):
@@ -45,6 +50,11 @@ class Inertia:
         if not np.all(np.isfinite(m)):
             raise InertiaError(f"inertia is not finite: {m.tolist()}")
         scale = float(np.max(np.abs(m)))
+        if scale > MAX_ENTRY:
+            raise InertiaError(
+                f"inertia has an entry of magnitude {scale:g} kg m^2, above {MAX_ENTRY:g} "
+                "(beyond any physical body, and where float arithmetic overflows)"
+            )
         asym = float(np.max(np.abs(m - m.T)))
         if asym > SYMMETRY_RTOL * scale:
             i, j = np.unravel_index(int(np.argmax(np.abs(m - m.T))), m.shape)
@@ -53,7 +63,10 @@ class Inertia:
                 f"I[{j}][{i}] = {m[j, i]!r} (relative tolerance {SYMMETRY_RTOL:g})"
             )
         m = 0.5 * (m + m.T)
-        eig = np.linalg.eigvalsh(m)
+        try:
+            eig = np.linalg.eigvalsh(m)
+        except np.linalg.LinAlgError as exc:
+            raise InertiaError(f"inertia: no principal moments ({exc}): {m.tolist()}") from None
         if not eig[0] > 0.0:
             raise InertiaError(
                 f"inertia is not positive definite: principal moments {eig.tolist()}"
@@ -65,6 +78,8 @@ class Inertia:
                 f"{c!r} > {a!r} + {b!r} (largest must not exceed the sum of the other two)"
             )
         inv = np.linalg.inv(m)
+        if not np.all(np.isfinite(inv)):
+            raise InertiaError(f"inertia cannot be inverted in floating point: {m.tolist()}")
         return cls(
             matrix=_as_rows(m),
             inverse=_as_rows(inv),
