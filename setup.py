@@ -1,8 +1,27 @@
 from glob import glob
 
-from setuptools import find_packages, setup
+from setuptools import Distribution, find_packages, setup
+
+# The build_scripts command setuptools uses (its module moved between versions).
+build_scripts = Distribution().get_command_class("build_scripts")
 
 PACKAGE = "sdf_rotation_ros"
+
+
+class BuildScripts(build_scripts):
+    """Copy bin/ and write the interpreter into the launchers' ``@PYTHON@``: a launcher is
+    a bash script (see bin/attitude_sim), whose first line setuptools leaves alone."""
+
+    def copy_scripts(self):
+        outfiles, updated = super().copy_scripts()
+        for path in outfiles:
+            with open(path, encoding="utf-8") as fh:
+                text = fh.read()
+            if "@PYTHON@" in text:
+                with open(path, "w", encoding="utf-8") as fh:
+                    fh.write(text.replace("@PYTHON@", self.executable))
+        return outfiles, updated
+
 
 setup(
     name=PACKAGE,
@@ -20,9 +39,12 @@ setup(
     description="Spacecraft attitude dynamics simulator node for ROS 2 (HIL testing).",
     license="Apache-2.0",
     tests_require=["pytest"],
+    # attitude_sim is a launcher that holds SIGINT/SIGTERM from the process's first instant
+    # (bin/attitude_sim); the monitor is a plain console script.
+    scripts=["bin/attitude_sim"],
+    cmdclass={"build_scripts": BuildScripts},
     entry_points={
         "console_scripts": [
-            f"attitude_sim = {PACKAGE}.entry:attitude_sim",
             f"attitude_monitor = {PACKAGE}.entry:attitude_monitor",
         ],
     },

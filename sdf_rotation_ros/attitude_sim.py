@@ -40,7 +40,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_srvs.srv import SetBool, Trigger
 
-from . import messages, spinning
+from . import messages, spinning, startup
 from .clock_modes import make_clock
 from .config import (
     NODE_NAME,
@@ -53,8 +53,9 @@ from .config import (
     describe,
     point_specs,
 )
+from .core.checks import clip, shown
 from .core.clocked import Sample
-from .simulator import Simulator, clip
+from .simulator import Simulator
 
 # State out: reliable so that `ros2 bag record` and `ros2 topic echo` (both reliable by
 # default) receive it; keep-last 10, and a catch-up burst is cut to that depth.
@@ -136,6 +137,7 @@ class AttitudeSim(Node):
         self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.clock = make_clock(cfg.clock_mode, self)
+        self._namesakes = startup.NamesakeWatch(self)
         self.get_logger().info(f"attitude_sim ready: {describe(cfg)}")
 
     # -- parameters ---------------------------------------------------------------------
@@ -147,19 +149,24 @@ class AttitudeSim(Node):
     def _read_config(self) -> SimConfig:
         try:
             values = {spec.name: self._declare(spec) for spec in PARAMETERS}
-            for name in values["application_point_names"]:
+            # ROS gives `[]` as None; a name listed twice is build_config's to refuse
+            for name in dict.fromkeys(values["application_point_names"] or []):
                 for spec in point_specs(name):
                     values[spec.name] = self._declare(spec)
         except (ParameterException, TypeError, ValueError) as exc:
-            raise ConfigError(f"invalid parameter: {exc}") from None
-        return build_config(values)
+            raise ConfigError(f"invalid parameter: {startup.one_line(exc)}") from None
+        overrides = startup.check_overrides(self)
+        config = build_config(values)
+        startup.check_wrench_topics(self, config.wrench_topics)
+        startup.log_overrides(self, overrides)
+        return config
 
     def _change_error(self, params: list[Parameter]) -> tuple[str | None, SimConfig | None]:
         """Why a runtime change is refused (or None), and the configuration it gives."""
         for p in params:
             spec = SPECS.get(p.name)
             if spec is None or spec.read_only:
-                return f"parameter '{p.name}' is read-only: set it at start-up", None
+                return f"parameter {shown(p.name)} is read-only: set it at start-up", None
         values = {n: self.get_parameter(n).value for n in self._names}
         values.update({p.name: p.value for p in params})
         try:
@@ -251,6 +258,7 @@ class AttitudeSim(Node):
             level, message = DiagnosticStatus.WARN, "slipped behind the clock"
         else:
             level, message = DiagnosticStatus.OK, "paused" if sim.paused else "running"
+        level, message = self._namesakes.status(level, message)
         self._diag_seen = seen
         status = DiagnosticStatus(
             level=level, name=f"{self.get_name()}: simulation",
@@ -276,11 +284,14 @@ class AttitudeSim(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    """Entry point of ``ros2 run sdf_rotation_ros attitude_sim``; returns the exit code."""
+    """Entry point of ``ros2 run sdf_rotation_ros attitude_sim``; returns the exit code:
+    2 when it cannot start, with one line on stderr saying why (:mod:`.startup`)."""
     try:
-        spinning.run(AttitudeSim, args)
-    except ConfigError as exc:
-        print(f"[attitude_sim] configuration error: {exc}", file=sys.stderr)
+        startup.check_environment(spinning.EXECUTORS)
+        startup.check_argv(sys.argv if args is None else args)
+        spinning.run(startup.guarded(AttitudeSim), args)
+    except (ConfigError, startup.StartupError) as exc:
+        print(f"[attitude_sim] {startup.heading(exc)}: {exc}", file=sys.stderr)
         return 2
     return 0
 

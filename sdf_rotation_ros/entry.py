@@ -1,36 +1,78 @@
-"""Console-script entry points: quiet on SIGINT/SIGTERM from the very first instant.
+"""Console entry points: SIGINT and SIGTERM end the process with exit code 0 at any instant.
 
-Importing rclpy and the message packages takes about a second; a Ctrl-C in that time
-would otherwise print a KeyboardInterrupt traceback. Until the node's own handlers take
-over (:mod:`.spinning`), either signal ends the process with exit code 0.
+A process started by the launcher (``bin/attitude_sim``) has both signals blocked from its
+first instant: a signal sent while the interpreter starts stays pending. The process then
+goes through three phases, each with its own way to honour a signal:
+
+1. :func:`quiet_start`, first thing here: until rclpy is initialised nothing exists outside
+   the process, so a signal ends it at once (``os._exit(0)``), whatever it is importing.
+   The handlers are installed before the signals are unblocked, so a pending one arrives
+   at a handler. A handler never raises: an exception raised inside an import (numpy's,
+   say) left half-imported modules, misleading import errors, and was lost when the code
+   it interrupted swallowed it.
+2. :func:`.spinning.run` takes over: a signal sets a flag, the callback in progress
+   finishes, the node is destroyed and rclpy shut down (other nodes see it leave).
+3. :func:`finish`: with that done, the process ends with ``os._exit``. The interpreter's
+   own finalization, skipped, took 0.17 s here (up to 1.3 s under load: it joins DDS's
+   threads) and began by restoring the default action of both signals, so that a signal
+   in it ended the process with -SIGINT / -SIGTERM.
+
+Started without the launcher (``python -m``, a plain console script), phase 1 begins only
+once the interpreter has started (about 40 ms here, twice: the ROS wheels re-exec Python).
 """
 
 from __future__ import annotations
 
+import os
 import signal
+import sys
+from types import FrameType
 from typing import NoReturn
 
-
-def _exit_quietly(_signum: int, _frame: object) -> NoReturn:
-    raise SystemExit(0)
+SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
-def _quiet_start() -> None:
-    signal.signal(signal.SIGINT, _exit_quietly)
-    signal.signal(signal.SIGTERM, _exit_quietly)
+def _exit_now(_signum: int, _frame: FrameType | None) -> NoReturn:
+    os._exit(0)
 
 
-def attitude_sim() -> int:
+def quiet_start() -> None:
+    """Phase 1: a signal ends the process at once with exit code 0; then unblock both
+    signals (the launcher blocked them), delivering one that is pending."""
+    for s in SIGNALS:
+        signal.signal(s, _exit_now)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, SIGNALS)
+
+
+def finish(code: int) -> NoReturn:
+    """Phase 3: flush what was printed and end the process with ``code``, skipping the
+    interpreter's finalization (see the module docstring)."""
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe: nothing more to say
+            pass
+    os._exit(code)
+
+
+def attitude_sim() -> NoReturn:
     """``attitude_sim``: the simulator node."""
-    _quiet_start()
+    quiet_start()
+    from .startup import StartupError, check_rmw_implementation
+
+    try:
+        check_rmw_implementation()  # before rclpy loads rcl, which checks it and exits 102
+    except StartupError as exc:
+        print(f"[attitude_sim] {exc.heading}: {exc}", file=sys.stderr)
+        finish(2)
     from .attitude_sim import main
 
-    return main()
+    finish(main())
 
 
-def attitude_monitor() -> int:
+def attitude_monitor() -> NoReturn:
     """``attitude_monitor``: prints what attitude_sim publishes."""
-    _quiet_start()
+    quiet_start()
     from .attitude_monitor import main
 
-    return main()
+    finish(main())

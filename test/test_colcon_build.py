@@ -30,7 +30,7 @@ from ros_helpers import Probe, SimProcess, init_rclpy
 REPO = Path(__file__).resolve().parents[1]
 PACKAGE = "sdf_rotation_ros"
 # What a source checkout of the package is; not .venv, build/install/log or *.egg-info.
-SOURCES = ("package.xml", "setup.py", "setup.cfg", "resource", PACKAGE, "config")
+SOURCES = ("package.xml", "setup.py", "setup.cfg", "resource", PACKAGE, "config", "bin")
 COLCON = Path(sys.executable).with_name("colcon")
 SITE_PACKAGES = Path("lib", f"python{sys.version_info.major}.{sys.version_info.minor}",
                      "site-packages")
@@ -119,12 +119,16 @@ def test_install_tree_has_what_ros2_run_needs(install, monkeypatch):
     executables = {p.name for p in lib.iterdir() if p.is_file() and os.access(p, os.X_OK)}
     assert "attitude_sim" in executables
 
-    # The script runs this venv's Python and finds the package through sys.path (no path
-    # to the source tree baked in), so PYTHONPATH decides which copy it imports.
-    shebang, _, body = exe.read_text().partition("\n")
-    assert Path(shebang.removeprefix("#!").strip()).parent == Path(sys.executable).parent
+    # The launcher (bin/attitude_sim) blocks SIGINT/SIGTERM before anything runs and starts
+    # this venv's Python, written in at build time; it finds the package through sys.path
+    # (no path to the source tree baked in), so PYTHONPATH decides which copy it imports.
+    text = exe.read_text()
+    assert text.startswith("#!/usr/bin/env -S --block-signal=INT,TERM ")
+    python = re.search(r"^py='([^']*)'", text, re.MULTILINE)
+    assert python and Path(python[1]).parent == Path(sys.executable).parent, python
+    body = text.replace(python[0], "")
     assert str(REPO) not in body and "sys.path" not in body
-    assert "attitude_sim" in body
+    assert "from sdf_rotation_ros.entry import attitude_sim" in body
 
 
 def test_node_runs_from_the_install_tree(install, tmp_path):
