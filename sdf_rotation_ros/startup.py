@@ -154,16 +154,28 @@ def params_files_of(argv: Sequence[str]) -> list[str]:
 
 
 def check_argv(argv: Sequence[str]) -> list[str]:
-    """Check what rcl says least clearly (a params file it cannot read) and remember the
-    params files for :func:`check_overrides`; returns them. rcl checks the rest."""
+    """Check the ROS arguments of ``argv`` with rcl's own parser (params files included),
+    before ``rclpy.init``, which would log an extra ERROR line for them; remember the
+    params files for :func:`check_overrides` and return them."""
+    from rclpy import logging
+    from rclpy.utilities import remove_ros_args
+
     files = params_files_of(argv)
-    for path in files:
+    for path in files:  # what rcl says least clearly ("Error opening YAML file")
         try:
             with open(path, "rb"):
                 pass
         except OSError as exc:
             raise StartupError(f"--params-file {shown(path)}: cannot read it: "
                                f"{exc.strerror}") from None
+    level = logging.get_logger_level("rcl")
+    logging.set_logger_level("rcl", logging.LoggingSeverity.FATAL)  # its WARN is a 2nd line
+    try:
+        remove_ros_args(list(argv))
+    except Exception as exc:  # RCLInvalidROSArgsError, UnknownROSArgsError
+        raise StartupError(one_line(exc)) from None
+    finally:
+        logging.set_logger_level("rcl", level)
     _params_files[:] = files
     return files
 
