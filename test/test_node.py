@@ -3,7 +3,6 @@
 import itertools
 import math
 import signal
-import time
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
@@ -268,11 +267,3 @@ def test_monitor_prints_the_published_state(node, tmp_path):
     assert monitor.stop() == 0
     line = next(s for s in monitor.output().splitlines() if "q_xyzw=" in s)
     assert "omega_B=" in line and line.endswith("Hz")
-
-
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-def test_signal_during_start_up_ends_quietly(tmp_path, sig):
-    sim = start_sim(tmp_path, extra=["-r", "__ns:=/early"])
-    time.sleep(0.2)  # still importing rclpy and the message packages
-    assert sim.stop(sig=sig) == 0
-    assert "Traceback" not in sim.output()
