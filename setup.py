@@ -31,6 +31,7 @@ setup(
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+        (f"share/{PACKAGE}/launch", glob("launch/*.launch.py")),
     ],
     install_requires=["setuptools"],
     zip_safe=True,
@@ -46,6 +47,8 @@ setup(
     entry_points={
         "console_scripts": [
             f"attitude_monitor = {PACKAGE}.entry:attitude_monitor",
+            f"record = {PACKAGE}.entry:record",
+            f"propagate = {PACKAGE}.entry:propagate",
         ],
     },
 )

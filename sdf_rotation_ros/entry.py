@@ -76,3 +76,30 @@ def attitude_monitor() -> NoReturn:
     from .attitude_monitor import main
 
     finish(main())
+
+
+# The offline tools write files (a bag, a CSV) and clean up on the way out: a signal
+# before their own handling raises SystemExit there, as it did for every entry point.
+def _exit_quietly(_signum: int, _frame: FrameType | None) -> NoReturn:
+    raise SystemExit(0)
+
+
+def _quiet_start() -> None:
+    for s in SIGNALS:
+        signal.signal(s, _exit_quietly)
+
+
+def record() -> int:
+    """``record``: records topics into a rosbag2 bag (MCAP)."""
+    _quiet_start()
+    from .record import main
+
+    return main()
+
+
+def propagate() -> int:
+    """``propagate``: the simulator offline, from a schedule or a bag."""
+    _quiet_start()
+    from .propagate import main
+
+    return main()

@@ -92,6 +92,8 @@ class ClockedSimulation:
             self.fault = None
         else:
             self.reset()
+        if self.record_wrench:  # a new grid starts with the net wrench it has
+            self.wrench_changes.append((self.epoch_ns, self.commands.net))
 
     def advance(self, now_ns: int) -> list[Sample]:
         """Step and collect every publication due at ``now_ns`` on the clock (oldest first)."""
@@ -178,6 +180,9 @@ class ClockedSimulation:
 
     def reset(self) -> None:
         """Initial state and no held commands; the grid and the counters go on."""
+        had = self.commands.net
         self.propagator.reset()
         self.commands.clear()
         self.fault = None
+        if self.record_wrench and had != self.commands.net:
+            self.wrench_changes.append((self.time_ns, self.commands.net))
