@@ -275,6 +275,7 @@ class AttitudeSim(Node):
             "net_torque_B": f"[{tau[0]:.9g}, {tau[1]:.9g}, {tau[2]:.9g}]",
             **self.clock.diagnostics(),
         }
+        values.update(self._namesakes.diagnostics())
         seen = (sim.clocked.slips, sim.clocked.dropped)
         if sim.fault:
             level, message = DiagnosticStatus.ERROR, f"stopped: {sim.fault}"

@@ -52,6 +52,12 @@ def finish(code: int) -> NoReturn:
             stream.flush()
         except (OSError, ValueError):  # a closed pipe: nothing more to say
             pass
+    try:  # and C's stdio buffers: rcutils logs through them (to stdout if so configured)
+        import ctypes
+
+        ctypes.CDLL(None).fflush(None)
+    except (OSError, AttributeError):
+        pass
     os._exit(code)
 
 

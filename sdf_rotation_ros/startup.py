@@ -23,6 +23,7 @@ from __future__ import annotations
 import difflib
 import os
 import re
+import socket
 import sys
 import time
 from collections.abc import Callable, Iterable, Sequence
@@ -44,9 +45,13 @@ _OPERAND_FLAGS = frozenset({
 # Topics the node publishes, or rclpy for it: a command topic must not be one of them.
 OWN_TOPICS = ("pose", "twist", "net_wrench", "/diagnostics", "/clock", "/rosout",
               "/parameter_events")
-# Another node with this node's fully qualified name, seen this soon after start-up,
-# makes this one refuse to run (discovery takes 0.5-2.5 s here); later it is an ERROR.
+# Another node with this node's fully qualified name that says nothing of itself and was
+# in the graph this soon after start-up makes this one refuse to run (discovery takes
+# 0.5-2.5 s here); see NamesakeWatch.
 NAMESAKE_WINDOW_S = 3.0
+# How long a namesake in the graph may stay silent about itself (diagnostics, 1 Hz)
+# before it is taken for another program.
+NAMESAKE_GRACE_S = 3.0
 NAMESAKE_PERIOD_S = 0.5
 # The largest domain id with UDP ports under the DDS port mapping (port base 7400).
 MAX_DOMAIN_ID = 232
@@ -299,25 +304,43 @@ def check_wrench_topics(node: Any, topics: Sequence[str]) -> list[str]:
 
 # -- another node with this name -------------------------------------------------------------
 class NamesakeWatch:
-    """Watches the ROS graph for another node with ``node``'s fully qualified name.
+    """Watches for another node with ``node``'s fully qualified name, and settles which of
+    the two goes on.
 
-    Seen within :data:`NAMESAKE_WINDOW_S` of start-up (the other was there first, or both
-    started together): :class:`NamesakeError` from the timer, which ends the node with exit
-    code 2. Seen later (a newcomer): an ERROR in the log and in the diagnostics
-    (:meth:`status`) until it is gone. Checked every :data:`NAMESAKE_PERIOD_S` on the steady
-    clock (the graph is a local cache: a check costs microseconds).
+    Each attitude_sim says in its diagnostics which process it is and when it started
+    (:meth:`diagnostics`: ``instance``, ``started_at_ns``). A node that hears of an older
+    namesake ends with :class:`NamesakeError` (exit code 2), whenever discovery lets it
+    hear (0.5-2.5 s here, longer under load); the older one reports ERROR in its log and
+    diagnostics (:meth:`status`) while the newer one is in the graph. A namesake in the
+    graph that says nothing of the kind for :data:`NAMESAKE_GRACE_S` (another program, an
+    older version) counts as the older if it was there within :data:`NAMESAKE_WINDOW_S` of
+    this node's start, else as a newcomer. The graph is looked at every
+    :data:`NAMESAKE_PERIOD_S` on the steady clock (a local cache: microseconds).
     """
 
     def __init__(self, node: Any, window_s: float = NAMESAKE_WINDOW_S,
-                 period_s: float = NAMESAKE_PERIOD_S) -> None:
+                 grace_s: float = NAMESAKE_GRACE_S, period_s: float = NAMESAKE_PERIOD_S
+                 ) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.clock import Clock, ClockType
 
         self._node = node
+        self._fqn = node.get_fully_qualified_name()
         self._window_s = window_s
+        self._grace_s = grace_s
         self._start = time.monotonic()
-        self.present = False
+        self.instance = f"{socket.gethostname()}:{os.getpid()}"
+        self.started_at_ns = time.time_ns()
+        self.present = False  # another node of this name is in the graph (ERROR)
+        self._seen_since: float | None = None  # when the graph first showed it
+        self._newer: set[str] = set()  # namesakes that said they started after this one
+        node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 10)
         self._timer = node.create_timer(period_s, self.check,
                                         clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def diagnostics(self) -> dict[str, str]:
+        """Key-values for this node's diagnostics status: who it is, since when."""
+        return {"instance": self.instance, "started_at_ns": str(self.started_at_ns)}
 
     def others(self) -> int:
         """How many other nodes with this node's name and namespace the graph shows."""
@@ -326,27 +349,55 @@ class NamesakeWatch:
 
     def _what(self) -> str:
         domain = os.environ.get("ROS_DOMAIN_ID", "0")
-        return (f"another node named {self._node.get_fully_qualified_name()} is running in "
-                f"ROS_DOMAIN_ID {domain}")
+        return f"another node named {self._fqn} is running in ROS_DOMAIN_ID {domain}"
+
+    def _refuse(self, since: str) -> NamesakeError:
+        return NamesakeError(
+            f"{self._what()}{since}: two would interleave their states on the same topics; "
+            "stop it, or give this one another name or namespace (-r __node:=NAME, "
+            "-r __ns:=/NS). A node killed with SIGKILL stays in the graph for ~20 s.")
+
+    def _on_diagnostics(self, msg: Any) -> None:
+        for status in msg.status:
+            if status.hardware_id != self._fqn:
+                continue
+            values = {kv.key: kv.value for kv in status.values}
+            other = values.get("instance")
+            if other is None or other == self.instance:
+                continue
+            try:
+                started = int(values.get("started_at_ns", ""))
+            except ValueError:
+                continue
+            if (started, other) < (self.started_at_ns, self.instance):
+                when = time.strftime("%Y-%m-%dT%H:%M:%S", time.localtime(started / 1e9))
+                raise self._refuse(f" (since {when}, process {shown(other)})")
+            self._newer.add(other)
 
     def check(self) -> None:
         """One look at the graph (the timer's callback)."""
-        others = self.others()
-        if time.monotonic() - self._start < self._window_s:
-            if others > 0:
-                raise NamesakeError(
-                    f"{self._what()}: two would interleave their states on the same topics; "
-                    "stop it, or give this one another name or namespace (-r __node:=NAME, "
-                    "-r __ns:=/NS). A node killed with SIGKILL stays in the graph for ~20 s.")
+        now = time.monotonic()
+        if self.others() == 0:
+            if self.present:
+                self._node.get_logger().info(f"the other node named {self._fqn} is gone")
+            self.present, self._seen_since = False, None
+            self._newer.clear()
             return
-        if others > 0 and not self.present:
-            self._node.get_logger().error(
-                f"{self._what()}, started after this one: its messages interleave with this "
-                "node's on the same topics")
-        elif others == 0 and self.present:
-            self._node.get_logger().info(
-                f"the other node named {self._node.get_fully_qualified_name()} is gone")
-        self.present = others > 0
+        if self._seen_since is None:
+            self._seen_since = now
+        if self.present:
+            return
+        if self._newer:
+            why = f" (process {shown(sorted(self._newer)[0])}), started after this one"
+        elif now - self._seen_since >= self._grace_s:  # it says nothing of itself
+            if self._seen_since - self._start < self._window_s:
+                raise self._refuse("")  # it was there when this one started
+            why = ", seen after this one started"
+        else:
+            return  # wait for what it says in its diagnostics
+        self.present = True
+        self._node.get_logger().error(
+            f"{self._what()}{why}: its messages interleave with this node's on the same topics")
 
     def status(self, level: bytes, message: str) -> tuple[bytes, str]:
         """The diagnostics ``(level, message)``, made ERROR while another is present."""
@@ -354,6 +405,4 @@ class NamesakeWatch:
             return level, message
         from diagnostic_msgs.msg import DiagnosticStatus
 
-        return (DiagnosticStatus.ERROR,
-                f"another node named {self._node.get_fully_qualified_name()} in the graph; "
-                f"{message}")
+        return DiagnosticStatus.ERROR, f"another node named {self._fqn} in the graph; {message}"

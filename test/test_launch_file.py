@@ -106,9 +106,13 @@ def test_starts_the_installed_executable_with_the_arguments(tree):
     kw = kwargs(node)
     assert literal(kw["package"]) == PACKAGE
     assert literal(kw["executable"]) == "attitude_sim"
-    # a console script of the installed package (colcon puts it in lib/<package>, setup.cfg)
-    scripts = {e.name: e.value for e in entry_points(group="console_scripts")}
-    assert scripts.get("attitude_sim") == f"{PACKAGE}.entry:attitude_sim"
+    # an executable the package installs (colcon puts it in lib/<package>, setup.cfg): the
+    # launcher bin/attitude_sim (setup.py scripts=), which runs entry:attitude_sim
+    launcher = REPO / "bin" / "attitude_sim"
+    assert "bin/attitude_sim" in (REPO / "setup.py").read_text()
+    assert f"from {PACKAGE}.entry import attitude_sim" in launcher.read_text()
+    scripts = {e.name for e in entry_points(group="console_scripts")}
+    assert "attitude_sim" not in scripts  # no console script of that name to shadow it
     assert launch_config_name(kw["namespace"]) == "namespace"
     assert launch_config_name(kw["name"]) == "name"
     assert literal(kw["output"]) == "screen"

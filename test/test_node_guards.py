@@ -16,7 +16,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from ros_helpers import Probe, init_rclpy, start_sim
-from startup_helpers import Case, run_all
+from startup_helpers import Case, run_all, start, stop
 
 WINDOW_S = 3.0  # startup.NAMESAKE_WINDOW_S
 
@@ -110,3 +110,31 @@ def test_untrusted_strings_are_echoed_clipped(tmp_path):
     assert "(1000000 characters)" in out and "(100002 characters)" in out, out[-2000:]
     # 15 MB of frame_id and 300 kB of parameters went in; a few short lines came out
     assert len(out.encode()) < 20_000, f"{len(out.encode())} bytes of log"
+
+
+def test_two_nodes_started_together_leave_the_older_running(tmp_path):
+    # Started 0.2 s apart, they discover each other while both start: the one that began
+    # later (its diagnostics say when) ends with exit code 2, naming the other's process.
+    logs = [tmp_path / "a.log", tmp_path / "b.log"]
+    procs = []
+    for log in logs:
+        procs.append(start(["--ros-args", "-r", "__ns:=/twin"], log))
+        time.sleep(0.2)
+    try:
+        end = time.monotonic() + 60.0
+        while all(p.poll() is None for p in procs) and time.monotonic() < end:
+            time.sleep(0.1)
+        ended = [i for i, p in enumerate(procs) if p.poll() is not None]
+        assert len(ended) == 1, [log.read_text() for log in logs]
+        loser, survivor = ended[0], 1 - ended[0]
+        out = logs[loser].read_text()
+        assert procs[loser].returncode == 2, out
+        last = out.strip().splitlines()[-1]
+        assert last.startswith("[attitude_sim] cannot start: another node named "
+                               "/twin/attitude_sim is running"), last
+        assert f":{procs[survivor].pid}'" in last, last  # it names the survivor's process
+        time.sleep(2.0)
+        assert procs[survivor].poll() is None, logs[survivor].read_text()
+    finally:
+        codes = [stop(p) for p in procs]
+    assert codes[survivor] == 0 and "Traceback" not in logs[survivor].read_text()
