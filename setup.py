@@ -31,6 +31,7 @@ setup(
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+        (f"share/{PACKAGE}/examples", glob("examples/*.yaml")),
         (f"share/{PACKAGE}/launch", glob("launch/*.launch.py")),
     ],
     install_requires=["setuptools"],
@@ -49,6 +50,7 @@ setup(
             f"attitude_monitor = {PACKAGE}.entry:attitude_monitor",
             f"record = {PACKAGE}.entry:record",
             f"propagate = {PACKAGE}.entry:propagate",
+            f"plot = {PACKAGE}.entry:plot",
         ],
     },
 )
