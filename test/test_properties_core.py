@@ -284,12 +284,8 @@ def test_any_nine_numbers_give_a_valid_inertia_or_an_inertia_error(values):
     assert 0.0 < a <= b <= c <= (a + b) * (1.0 + 1e-9)
 
 
-# Known defect (the lead has it fixed in inertia.py validation by another change): entries
-# near the float range make numpy's eigvalsh raise LinAlgError instead of InertiaError.
-# Strict: once the fix lands this passes, the xfail fails, and the marker must go.
-@pytest.mark.xfail(strict=True, raises=np.linalg.LinAlgError,
-                   reason="known defect: LinAlgError for huge entries, fixed separately")
-@pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")
+# Entries near the float range made numpy's eigvalsh raise LinAlgError instead of
+# InertiaError (issue 6); inertia.py now refuses entries above MAX_ENTRY first.
 def test_entries_near_the_float_range_give_an_inertia_error():
     with pytest.raises(InertiaError):
         Inertia.from_matrix([[1e308, 0.0, 0.0], [0.0, 1e308, 0.0], [0.0, 0.0, 1e308]])
