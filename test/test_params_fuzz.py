@@ -18,7 +18,7 @@ from sdf_rotation_ros.config import PARAMETERS
 
 from startup_helpers import Case, Result, run_all
 
-BATCH = 6
+BATCH = 8
 NAMES = [p.name for p in PARAMETERS] + [
     "application_points.thruster_yaw_pos.position", "application_points.a.orientation",
     "use_sim_time", "comand_timeout", "x", "",
@@ -72,7 +72,7 @@ def _run_batch(files: list[bytes], tmp_path_factory) -> None:
         _check(result)
 
 
-# PARAMS_FUZZ_EXAMPLES=20 for a longer hunt; CI runs 2 batches per test (24 node starts).
+# PARAMS_FUZZ_EXAMPLES=10 for a longer hunt; CI runs two batches per test (32 node starts).
 FUZZ = settings(max_examples=int(os.environ.get("PARAMS_FUZZ_EXAMPLES", "2")), deadline=None,
                 suppress_health_check=[HealthCheck.function_scoped_fixture,
                                        HealthCheck.too_slow, HealthCheck.data_too_large])

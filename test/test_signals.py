@@ -25,7 +25,7 @@ from pathlib import Path
 
 from ros_helpers import ATTITUDE_SIM
 
-BUDGET_S = 30.0  # trials are started until then
+BUDGET_S = 30.0  # trials are started until then (100-190 here)
 WORKERS = 3  # trials at once (each node in a namespace of its own)
 MAX_DELAY_S = 1.5  # the node is running by then (on a quiet machine from ~0.6 s)
 EXIT_BOUND_S = 10.0  # generous: the figures below are what it takes
