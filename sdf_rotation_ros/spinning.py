@@ -2,8 +2,9 @@
 
 rclpy's own signal handler shuts the context down at once, under a running callback,
 which then fails ("publisher's context is invalid") and ends the process with a
-traceback. Here the signal only sets a flag; the callback in progress finishes, the
-loop stops, the node is destroyed and rclpy is shut down, in that order.
+traceback. Here the signal only sets a flag, from before ``rclpy.init`` on; the callback
+in progress finishes, the loop stops, the node is destroyed and rclpy is shut down, in
+that order. (Before this, :mod:`.entry` has ended the process at once on a signal.)
 
 High-rate input (commands) can be put on a DDS participant of its own
 (:func:`make_input_node`), spun by the same executor: see its docstring for why.
@@ -13,7 +14,6 @@ from __future__ import annotations
 
 import os
 import signal
-import threading
 from collections.abc import Callable
 
 import rclpy
@@ -22,6 +22,8 @@ from rclpy.executors import Executor, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.validate_topic_name import validate_topic_name
+
+from .startup import StartupError, one_line
 
 EXECUTORS = ("single", "events")
 # How often the loop looks at the stop flag: bounds the time from signal to exit.
@@ -103,14 +105,24 @@ def destroy_input_node(node: Node) -> None:
 def run(make_node: Callable[[], Node], args: list[str] | None = None) -> Node | None:
     """Init rclpy, build the node, spin until SIGINT/SIGTERM, shut down; returns the node.
 
-    Exceptions from ``make_node`` propagate after rclpy has been shut down.
+    Exceptions from ``make_node`` propagate after rclpy has been shut down; one from
+    ``rclpy.init`` (the ROS arguments, a params file rcl cannot parse, the environment)
+    becomes a one-line :class:`~.startup.StartupError`.
     """
-    stop = threading.Event()
-    previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT,
-                                                                        signal.SIGTERM)}
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop: list[int] = []  # a plain flag: a handler may run at any point, even in another one
+
+    def request_stop(signum: int, _frame: object) -> None:
+        stop.append(signum)
+
+    previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM)}
     node = None
     try:
+        try:
+            rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        except Exception as exc:  # rcl's RCLError, UnknownROSArgsError, ...
+            raise StartupError(one_line(exc)) from None
+        if stop:  # a signal during rclpy.init: nothing to start
+            return None
         node = make_node()
         executor = make_executor(executor_name())
         # The node first: in each wait round its timers and services come before the
@@ -118,7 +130,7 @@ def run(make_node: Callable[[], Node], args: list[str] | None = None) -> Node | 
         nodes = [node, *getattr(node, "input_nodes", ())]
         for n in nodes:
             executor.add_node(n)
-        while not stop.is_set() and rclpy.ok():
+        while not stop and rclpy.ok():
             executor.spin_once(timeout_sec=POLL_S)
         for n in nodes:
             executor.remove_node(n)

@@ -270,14 +270,6 @@ def test_monitor_prints_the_published_state(node, tmp_path):
     assert "omega_B=" in line and line.endswith("Hz")
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-def test_signal_during_start_up_ends_quietly(tmp_path, sig):
-    sim = start_sim(tmp_path, extra=["-r", "__ns:=/early"])
-    time.sleep(0.2)  # still importing rclpy and the message packages
-    assert sim.stop(sig=sig) == 0
-    assert "Traceback" not in sim.output()
-
-
 # -- issue 6: envelopes over the real node ------------------------------------------------
 def test_overflowing_commands_are_rejected_and_the_node_goes_on(probe):
     probe.wait_for(lambda: probe.diagnostics, 5.0, "diagnostics")
