@@ -70,6 +70,17 @@ class ControlProbe(Probe):
         req.state.state = state
         return self.srv(SetSimulationState, "set_simulation_state", req).result.result
 
+    def clock_until(self, t_ns: int, predicate, what: str, timeout: float = 10.0) -> None:
+        """Publish /clock at ``t_ns`` every 50 ms until ``predicate`` holds: /clock is best
+        effort at the follower, so one message may be lost on a loaded machine (repeating
+        the same time is a no-op for it)."""
+        end = time.monotonic() + timeout
+        while not predicate():
+            if time.monotonic() > end:
+                raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+            self.publish_clock(t_ns)
+            self.spin_for(0.05)
+
     def publish_clock(self, t_ns: int) -> None:
         if self._clock_pub is None:
             self._clock_pub = self.create_publisher(Clock, "/clock", 10)
@@ -289,13 +300,15 @@ def test_sim_time_follows_a_test_clock(tmp_path):
                        "/follow")
     try:
         t = 1000 * 1_000_000_000  # a clock that ran before the node: no slip, grid from here
-        probe.publish_clock(t)
+        # until the follower has its first /clock (its subscription may match after the
+        # TimeSource's one that publish_clock waited for)
+        probe.clock_until(t, lambda: probe.poses, "the first pose")
+        assert stamp_ns(probe.poses[0]) == t
         for _ in range(30):
             t += 10 * STEP
             probe.publish_clock(t)
             probe.spin_for(0.01)
-        probe.wait_for(lambda: probe.poses and stamp_ns(probe.poses[-1]) == t, 10.0, "poses")
-        assert stamp_ns(probe.poses[0]) >= 1000 * 1_000_000_000
+        probe.clock_until(t, lambda: stamp_ns(probe.poses[-1]) == t, "poses")
         probe.wait_for(lambda: probe.diagnostics.get("slips") == "0"
                        and probe.level == DiagnosticStatus.OK, 10.0, "OK with no slip")
         w_moving = omega(probe.twists[-1])
@@ -307,15 +320,14 @@ def test_sim_time_follows_a_test_clock(tmp_path):
         assert len(probe.poses) == n
         # a backwards jump: initial state on a new grid, counted
         t_back = t - 200 * STEP
-        probe.publish_clock(t_back)
-        probe.wait_for(lambda: stamp_ns(probe.twists[-1]) == t_back, 10.0, "twist after the jump")
+        probe.clock_until(t_back, lambda: stamp_ns(probe.twists[-1]) == t_back,
+                          "twist after the jump")
         assert omega(probe.twists[-1]) == (0.05, -0.02, 0.1)
         probe.wait_for(lambda: probe.diagnostics.get("clock_jumps_back") == "1", 10.0,
                        "the jump counted")
         # a forward jump beyond max_catch_up is one slip; the level returns to OK after
         t = t_back + 5_000_000_000
-        probe.publish_clock(t)
-        probe.wait_for(lambda: probe.diagnostics.get("slips") == "1", 10.0, "one slip")
+        probe.clock_until(t, lambda: probe.diagnostics.get("slips") == "1", "one slip")
         for _ in range(5):
             t += 10 * STEP
             probe.publish_clock(t)
