@@ -34,9 +34,11 @@ from rcl_interfaces.msg import (
     SetParametersResult,
 )
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_srvs.srv import SetBool, Trigger
 
@@ -71,6 +73,7 @@ NET_WRENCH_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=STATE_DEPTH,
 COMMAND_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                          reliability=ReliabilityPolicy.RELIABLE)
 
+QUIET_PUBLISHER = PublisherEventCallbacks(use_default_callbacks=False)
 DIAGNOSTICS_PERIOD_S = 1.0
 LOG_EVERY_S = 1.0  # at most one log line per rejection reason and second
 
@@ -121,10 +124,11 @@ class AttitudeSim(Node):
         self._dropped_logged = 0
         self._diag_seen = (0, 0)  # slips and dropped publications at the last diagnostics
 
-        self._pose_pub = self.create_publisher(PoseStamped, "pose", STATE_QOS)
-        self._twist_pub = self.create_publisher(TwistStamped, "twist", STATE_QOS)
-        self._wrench_pub = self.create_publisher(WrenchStamped, "net_wrench", NET_WRENCH_QOS)
-        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        pub = self.publisher
+        self._pose_pub = pub(PoseStamped, "pose", STATE_QOS)
+        self._twist_pub = pub(TwistStamped, "twist", STATE_QOS)
+        self._wrench_pub = pub(WrenchStamped, "net_wrench", NET_WRENCH_QOS)
+        self._diag_pub = pub(DiagnosticArray, "/diagnostics", 10)
         self._pose = PoseStamped()
         self._pose.header.frame_id = cfg.inertial_frame_id
         self._twist = TwistStamped()
@@ -150,6 +154,12 @@ class AttitudeSim(Node):
         self.clock = make_clock(cfg.clock_mode, self)
         self._namesakes = startup.NamesakeWatch(self)
         self.get_logger().info(f"attitude_sim ready: {describe(cfg)}")
+
+    def publisher(self, msg_type: type, topic: str, qos: QoSProfile | int) -> Publisher:
+        """A publisher without rclpy's default event handlers (incompatible QoS or type):
+        each is a waitable the executor polls on every wait (12 of the node's 13), ~45 µs
+        per callback in all; a mismatched subscriber still logs it on its side."""
+        return self.create_publisher(msg_type, topic, qos, event_callbacks=QUIET_PUBLISHER)
 
     def destroy_node(self) -> None:
         """Destroy the command node (and its context), then this node."""

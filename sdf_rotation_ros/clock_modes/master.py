@@ -51,7 +51,7 @@ class ClockMaster:
         cfg = node.config
         self.sim = node.sim
         self.sim.start(cfg.start_time_ns)
-        self._clock_pub = node.create_publisher(Clock, "/clock", CLOCK_QOS)
+        self._clock_pub = node.publisher(Clock, "/clock", CLOCK_QOS)
         self._clock = Clock()
         self._last_clock_ns: int | None = None
         self.playing = not cfg.start_paused
