@@ -13,3 +13,11 @@ os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("ROS_DOMAIN_ID", str(10 + os.getpid() % 90))
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+
+def pytest_sessionfinish(session, exitstatus):
+    """Shut rclpy down before the interpreter tears its modules down: an orderly context
+    shutdown instead of native destructors running in whatever order finalization picks."""
+    rclpy = sys.modules.get("rclpy")
+    if rclpy is not None and rclpy.ok():
+        rclpy.shutdown()
