@@ -606,24 +606,29 @@ class BagWriter:
         self._check_open()
         return BagError(f"{self.path}: {what}({topic!r}): {exc}")
 
+    def _write_state(self, kind: int, what: str, topic: str, stamp_ns: int, frame_id: str,
+                     log_time_ns: int | None, first: Sequence[float],
+                     second: Sequence[float]) -> None:
+        """One stamped state message packed directly: header, then two 3- or 4-vectors."""
+        codec = self._codecs.get((kind, topic, frame_id))
+        if codec is None:
+            codec = self._codec(kind, topic, frame_id)
+        t, st, frame = codec
+        try:
+            sec, nsec = divmod(stamp_ns, _NS)
+            data = st.pack(1, sec, nsec, len(frame) + 1, frame, *first, *second)
+        except (TypeError, ValueError, struct.error) as exc:
+            raise self._pack_error(what, topic, exc) from None
+        self._add(t, stamp_ns if log_time_ns is None else log_time_ns, data, None)
+
     def write_pose(self, topic: str, stamp_ns: int, frame_id: str, q_xyzw: Sequence[float],
                    *, log_time_ns: int | None = None,
                    position: Sequence[float] = _ZERO3) -> None:
         """A ``geometry_msgs/PoseStamped``: attitude quaternion in ROS order **x, y, z, w**,
         ``position`` [m] (default zero), header stamp ``stamp_ns``; log time defaults to the
         stamp. The topic is registered (default QoS) on first use."""
-        codec = self._codecs.get((_POSE, topic, frame_id))
-        if codec is None:
-            codec = self._codec(_POSE, topic, frame_id)
-        t, st, frame = codec
-        try:
-            sec, nsec = divmod(stamp_ns, _NS)
-            px, py, pz = position
-            qx, qy, qz, qw = q_xyzw
-            data = st.pack(1, sec, nsec, len(frame) + 1, frame, px, py, pz, qx, qy, qz, qw)
-        except (TypeError, ValueError, struct.error) as exc:
-            raise self._pack_error("write_pose", topic, exc) from None
-        self._add(t, stamp_ns if log_time_ns is None else log_time_ns, data, None)
+        self._write_state(_POSE, "write_pose", topic, stamp_ns, frame_id, log_time_ns,
+                          position, q_xyzw)
 
     def write_twist(self, topic: str, stamp_ns: int, frame_id: str, omega_B: Sequence[float],
                     *, log_time_ns: int | None = None,
@@ -631,35 +636,15 @@ class BagWriter:
         """A ``geometry_msgs/TwistStamped``: ``twist.angular`` = ``omega_B`` [rad/s] (body
         frame, x, y, z), ``twist.linear`` = ``linear`` [m/s] (default zero); header stamp
         ``stamp_ns``, log time defaults to the stamp."""
-        codec = self._codecs.get((_TWIST, topic, frame_id))
-        if codec is None:
-            codec = self._codec(_TWIST, topic, frame_id)
-        t, st, frame = codec
-        try:
-            sec, nsec = divmod(stamp_ns, _NS)
-            lx, ly, lz = linear
-            wx, wy, wz = omega_B
-            data = st.pack(1, sec, nsec, len(frame) + 1, frame, lx, ly, lz, wx, wy, wz)
-        except (TypeError, ValueError, struct.error) as exc:
-            raise self._pack_error("write_twist", topic, exc) from None
-        self._add(t, stamp_ns if log_time_ns is None else log_time_ns, data, None)
+        self._write_state(_TWIST, "write_twist", topic, stamp_ns, frame_id, log_time_ns,
+                          linear, omega_B)
 
     def write_wrench(self, topic: str, stamp_ns: int, frame_id: str, force: Sequence[float],
                      torque: Sequence[float], *, log_time_ns: int | None = None) -> None:
         """A ``geometry_msgs/WrenchStamped``: ``force`` [N] and ``torque`` [N m] (x, y, z) in
         the frame ``frame_id``; header stamp ``stamp_ns``, log time defaults to the stamp."""
-        codec = self._codecs.get((_WRENCH, topic, frame_id))
-        if codec is None:
-            codec = self._codec(_WRENCH, topic, frame_id)
-        t, st, frame = codec
-        try:
-            sec, nsec = divmod(stamp_ns, _NS)
-            fx, fy, fz = force
-            tx, ty, tz = torque
-            data = st.pack(1, sec, nsec, len(frame) + 1, frame, fx, fy, fz, tx, ty, tz)
-        except (TypeError, ValueError, struct.error) as exc:
-            raise self._pack_error("write_wrench", topic, exc) from None
-        self._add(t, stamp_ns if log_time_ns is None else log_time_ns, data, None)
+        self._write_state(_WRENCH, "write_wrench", topic, stamp_ns, frame_id, log_time_ns,
+                          force, torque)
 
     # -- closing --
 
