@@ -70,3 +70,23 @@ def test_largest_physical_bodies_are_still_accepted():
     assert earth.principal_moments[2] == pytest.approx(8.04e37)
     tiny = Inertia.from_principal(1e-9, 1e-9, 1.5e-9)  # a chip-sized body
     assert tiny.inverse[0][0] == pytest.approx(1e9)
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_a_rod_in_any_orientation_is_refused_not_inverted(seed):
+    # R diag(0, 2, 2) R^T: eigvalsh gives the zero moment as ±1e-16 of the others; it was
+    # accepted (inverse ~1e16) or raised numpy's LinAlgError from inv, by orientation.
+    import numpy as np
+
+    from sdf_rotation_ros.core import quaternion as quat
+
+    q = quat.normalize(tuple(np.random.default_rng(seed).normal(size=4)))
+    r = np.array(quat.to_rotation_matrix(q))
+    m = r @ np.diag([0.0, 2.0, 2.0]) @ r.T
+    with pytest.raises(InertiaError, match="not positive definite"):
+        Inertia.from_matrix((0.5 * (m + m.T)).tolist())
+
+
+def test_subnormal_entries_are_refused():
+    with pytest.raises(InertiaError):
+        Inertia.from_principal(1e-320, 1e-320, 1e-320)

@@ -12,6 +12,9 @@ Mat3 = tuple[tuple[float, float, float], tuple[float, float, float], tuple[float
 SYMMETRY_RTOL = 1e-9
 # Principal moments are eigenvalues computed in floating point: the triangle inequality
 # allows equality (a flat plate), so compare with a small relative slack.
+# Below this fraction of the largest principal moment a moment is zero (a rod, a point):
+# its inverse would be ~1e16 and the dynamics garbage.
+MIN_MOMENT_RATIO = 1e-12
 TRIANGLE_RTOL = 1e-9
 # Largest entry accepted [kg m²]. The Earth's moment of inertia is 8e37 kg m², so no body
 # this simulator meets comes near it; beyond it, float arithmetic does: symmetrising a
@@ -67,9 +70,11 @@ class Inertia:
             eig = np.linalg.eigvalsh(m)
         except np.linalg.LinAlgError as exc:
             raise InertiaError(f"inertia: no principal moments ({exc}): {m.tolist()}") from None
-        if not eig[0] > 0.0:
+        # relative: a rod's zero moment comes out of eigvalsh as ±1e-16 of the others
+        if not eig[0] > MIN_MOMENT_RATIO * eig[2]:
             raise InertiaError(
-                f"inertia is not positive definite: principal moments {eig.tolist()}"
+                f"inertia is not positive definite: principal moments {eig.tolist()} "
+                f"(the smallest must exceed {MIN_MOMENT_RATIO:g} of the largest)"
             )
         a, b, c = (float(e) for e in eig)  # ascending: c is the largest
         if c > (a + b) * (1.0 + TRIANGLE_RTOL):
