@@ -39,8 +39,8 @@ if TYPE_CHECKING:
 
 CLOCK_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 MIN_TIMER_S = 0.001  # faster factors run several publications per tick
-FAST_BUDGET_S = 0.002
-PAUSED_CLOCK_PERIOD_S = 0.1  # factor 0: wall time per callback before the executor is served
+FAST_BUDGET_S = 0.002  # factor 0: wall time per callback before the executor is served
+PAUSED_CLOCK_PERIOD_S = 0.1  # /clock, unchanged, while paused (for late joiners)
 
 
 class ClockMaster:
