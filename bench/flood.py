@@ -66,7 +66,6 @@ import argparse
 import itertools
 import json
 import math
-import platform
 import shutil
 import signal
 import subprocess
@@ -628,9 +627,7 @@ def run_all(args: argparse.Namespace, emit: Any) -> int:
         return 1
     env = dict(os.environ)  # loopback + this run's domain, set at the top of this file
     tmp = Path(tempfile.mkdtemp(prefix="flood_"))
-    emit(f"flood: {platform.python_implementation()} {platform.python_version()}, "
-         f"{os.cpu_count()} CPUs, load {os.getloadavg()[0]:.2f}, ROS_DOMAIN_ID="
-         f"{env['ROS_DOMAIN_ID']} (loopback), executor "
+    emit(f"{nt.machine_line('flood')}, executor "
          f"{env.get('SDF_ROTATION_EXECUTOR', 'single')}, {args.publishers} flood publishers, "
          f"windows {args.duration:g} s, logs {tmp}")
     t_start = time.monotonic()

@@ -698,15 +698,21 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     return args
 
 
+def machine_line(name: str) -> str:
+    """``NAME: interpreter, CPUs, load, ROS_DOMAIN_ID (loopback)``: the head of every
+    benchmark's report (the domain set at the top of each script, before rclpy)."""
+    return (f"{name}: {platform.python_implementation()} {platform.python_version()}, "
+            f"{os.cpu_count()} CPUs, load {os.getloadavg()[0]:.2f}, ROS_DOMAIN_ID="
+            f"{os.environ['ROS_DOMAIN_ID']} (loopback)")
+
+
 def run_all(args: argparse.Namespace, emit: Callable[[str], None]) -> int:
     if not ATTITUDE_SIM.exists():
         emit(f"no console script {ATTITUDE_SIM}: install the package into this venv first")
         return 1
     env = dict(os.environ)  # loopback + this run's domain, set at the top of this file
     tmp = Path(tempfile.mkdtemp(prefix="node_timing_"))
-    emit(f"node_timing: {platform.python_implementation()} {platform.python_version()}, "
-         f"{os.cpu_count()} CPUs, load {os.getloadavg()[0]:.2f}, ROS_DOMAIN_ID="
-         f"{env['ROS_DOMAIN_ID']} (loopback), window {args.duration:g} s after "
+    emit(f"{machine_line('node_timing')}, window {args.duration:g} s after "
          f"{args.warmup:g} s warm-up, {args.repeats} repeat(s)"
          + (f", wrench flood up to {args.flood:g}/s" if args.flood else "") + f", logs {tmp}")
     runs: list[Run] = []

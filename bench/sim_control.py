@@ -84,7 +84,6 @@ import argparse
 import itertools
 import json
 import math
-import platform
 import shutil
 import signal
 import statistics
@@ -690,9 +689,7 @@ def run_all(args: argparse.Namespace, emit: Callable[[str], None]) -> int:
     tmp = Path(tempfile.mkdtemp(prefix="sim_control_"))
     clock_desc = ("at every publication" if not args.clock_rate
                   else f"clock_rate {args.clock_rate:g} Hz")
-    emit(f"sim_control: {platform.python_implementation()} {platform.python_version()}, "
-         f"{os.cpu_count()} CPUs, load {os.getloadavg()[0]:.2f}, ROS_DOMAIN_ID="
-         f"{os.environ['ROS_DOMAIN_ID']} (loopback), windows {args.window:g} s after "
+    emit(f"{nt.machine_line('sim_control')}, windows {args.window:g} s after "
          f"{args.warmup:g} s warm-up, {args.repeats} repeat(s), {args.calls} calls to each "
          f"server per repeat in runs of {args.chunk}, executor "
          f"{os.environ.get('SDF_ROTATION_EXECUTOR', 'single')}, logs {tmp}")
