@@ -285,12 +285,23 @@ def test_master_at_factor_10_and_0(tmp_path):
             assert ratio > lo, ratio  # loose: a loaded machine is slower, never faster
             if hi is not None:
                 assert ratio < hi * 1.2 + 0.5, ratio  # never faster than the factor
-            assert all(b > a for a, b in itertools.pairwise(probe.clocks))
+            # Paused, the time stands still: what is in flight arrives (at factor 0 the
+            # probe may be thousands of messages behind on a loaded machine), then /clock
+            # repeats the time reached (10 Hz) and the newest pose (keep-last keeps it) is
+            # of that time. Compared only then: playing, /clock and /pose reach the probe
+            # through separate queues, so one may be seconds of sim time ahead.
+            assert probe.set_state(SimulationState.STATE_PAUSED) == Result.RESULT_OK
+            probe.wait_for(lambda p=probe: len(p.clocks) > 2 and p.clocks[-1] == p.clocks[-3],
+                           30.0, "/clock repeated while paused")
+            probe.spin_for(0.2)
+            clocks = list(probe.clocks)
+            assert all(b >= a for a, b in itertools.pairwise(clocks))
+            assert all(b > a for a, b in itertools.pairwise(dict.fromkeys(clocks)))
             stamps = [stamp_ns(p) for p in probe.poses]
             # stamps are simulation time on the grid (keep-last queues may drop some at
             # factor 0, so no one-to-one match with /clock is asked for)
             assert stamps == sorted(stamps) and all(t % 10_000_000 == 0 for t in stamps)
-            assert stamps[-1] <= probe.clocks[-1] + 1_000_000_000
+            assert stamps[-1] == clocks[-1], (stamps[-3:], clocks[-3:])
         finally:
             stop(sim, probe)
 
