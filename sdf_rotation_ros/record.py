@@ -160,13 +160,17 @@ class Recorder(Node):
             self.writer.flush()
 
     def destroy_node(self) -> None:
-        """Stop subscribing, then close the bag (still under the quiet signal handlers)."""
-        super().destroy_node()
+        """Close the bag, then leave the graph (still under the quiet signal handlers).
+
+        The executor has stopped, so no callback writes any more: closing first puts every
+        message received on disk before DDS is torn down, which may take long or fail.
+        """
         if not self.writer.closed:
             path = self.writer.close()
             topics = sum(1 for _ in self.subscriptions_)
             print(f"[record] wrote {self.writer.message_count} messages on {topics} topics "
                   f"to {path}", file=sys.stderr, flush=True)
+        super().destroy_node()
 
 
 def _parser() -> argparse.ArgumentParser:
