@@ -95,7 +95,12 @@ def test_records_attitude_sim_and_a_late_publisher(tmp_path):
         # The recorded node crashes: the bag must stay valid.
         sim.proc.kill()
         sim.proc.wait(10)
-        probe.spin_for(0.2)
+        # record goes on after the crash. Stopped within a second of it, it could fault in
+        # Fast DDS: a peer killed in the middle of a shared-memory write leaves the
+        # receiving port locked, the port's listener thread rebuilds it after its lock
+        # timeout, and participant deletion racing that rebuild touches the old, unmapped
+        # port (3 of 79 runs stopped 0.2 s after the kill, 0 of 71 after 3 s).
+        probe.spin_for(3.0)
         code = rec.stop(signal.SIGINT)
     finally:
         probe.destroy_node()
@@ -104,6 +109,8 @@ def test_records_attitude_sim_and_a_late_publisher(tmp_path):
         sim.stop()
     out = rec.output()
     assert code == 0, out
+    wrote = re.search(r"\[record\] wrote (\d+) messages", out)
+    assert wrote, out
     assert "Traceback" not in out, out
     assert bag.is_dir() and not list(tmp_path.glob(".bag.partial-*")), out
     assert sorted(p.name for p in bag.iterdir()) == ["bag_0.mcap", "metadata.yaml"]
@@ -142,8 +149,13 @@ def test_records_attitude_sim_and_a_late_publisher(tmp_path):
     steps = [(b - a) // PERIOD_NS for a, b in itertools.pairwise(stamps)]
     assert min(steps) == 1, f"stamps not increasing period by period: {set(steps)}"
     missing = sum(d - 1 for d in steps)
-    assert missing <= 0.02 * len(stamps), f"{missing} publications missing in {len(stamps)}"
-    print(f"recorded {len(stamps)} poses, {missing} missing")
+    # A catch-up burst after a stall publishes its newest 10 and counts the rest (README
+    # "Diagnostics"); those are not the recorder's losses.
+    dropped = int({kv.key: kv.value for kv in diagnostics[-1].status[0].values}
+                  ["dropped_publications"])
+    assert missing - dropped <= 0.02 * len(stamps), \
+        f"{missing} publications missing in {len(stamps)}, {dropped} dropped by the node"
+    print(f"recorded {len(stamps)} poses, {missing} missing, {dropped} dropped by the node")
     # Log time = receipt time on the same clock: after the stamp, and not long after.
     assert all(0 <= log - s < 2_000_000_000 for s, log in poses)
     assert len(set(twists) & set(stamps)) >= 0.95 * len(stamps)
@@ -157,7 +169,7 @@ def test_records_attitude_sim_and_a_late_publisher(tmp_path):
     meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert meta["version"] == 9 and meta["storage_identifier"] == "mcap"
     assert meta["relative_file_paths"] == ["bag_0.mcap"]
-    assert meta["message_count"] == sum(counts.values())
+    assert meta["message_count"] == sum(counts.values()) == int(wrote.group(1))
     topics = {t["topic_metadata"]["name"]: t for t in meta["topics_with_message_count"]}
     assert {k: v["message_count"] for k, v in topics.items()} == counts
     # What Fast DDS reports for attitude_sim's publishers (reliable, volatile; history is
