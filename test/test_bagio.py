@@ -4,7 +4,6 @@ mcap-ros2-support for the MCAP file and CDR); bags written by rosbags (standing 
 
 from __future__ import annotations
 
-import json
 import math
 import sys
 from pathlib import Path
@@ -35,27 +34,18 @@ from sdf_rotation_ros.bagio import (
     BagWriter,
     WrenchRecord,
 )
+from sdf_rotation_ros.messages import stamp_to_ns
 
-SHARE = Path(sys.prefix) / "share"
+from bag_helpers import INF, SHARE, rosidl_hash
+
 DIAGNOSTIC_ARRAY = "diagnostic_msgs/msg/DiagnosticArray"
 STATE_TYPES = [POSE_STAMPED, TWIST_STAMPED, WRENCH_STAMPED, DIAGNOSTIC_ARRAY]
-INF = {"sec": 9223372036, "nsec": 854775807}  # RMW_DURATION_INFINITE as rosbag2 writes it
 DEFAULT_QOS = {
     "history": "keep_last", "depth": 10, "reliability": "reliable", "durability": "volatile",
     "deadline": INF, "lifespan": INF, "liveliness": "automatic",
     "liveliness_lease_duration": INF, "avoid_ros_namespace_conventions": False,
 }
 T0 = 1_700_000_000 * 10**9  # a plausible epoch stamp [ns]
-
-
-def rosidl_hash(msgtype: str) -> str:
-    pkg, _, name = msgtype.split("/")
-    entries = json.loads((SHARE / pkg / "msg" / f"{name}.json").read_text())["type_hashes"]
-    return next(e["hash_string"] for e in entries if e["type_name"] == msgtype)
-
-
-def stamp_ns(header) -> int:
-    return header.stamp.sec * 10**9 + header.stamp.nanosec
 
 
 # --- definitions and hashes --------------------------------------------------------------------
@@ -198,17 +188,18 @@ def test_written_bag_reads_back_with_rosbags(tmp_path):
             name = conn.topic[1:]
             if name == "pose":
                 o = msg.pose.orientation
-                got["pose"].append((stamp_ns(msg.header), (o.x, o.y, o.z, o.w)))
-                assert log_time == stamp_ns(msg.header)
+                got["pose"].append((stamp_to_ns(msg.header.stamp), (o.x, o.y, o.z, o.w)))
+                assert log_time == stamp_to_ns(msg.header.stamp)
                 assert msg.header.frame_id == "inertial"
             elif name == "twist":
                 a = msg.twist.angular
-                got["twist"].append((stamp_ns(msg.header), (a.x, a.y, a.z)))
+                got["twist"].append((stamp_to_ns(msg.header.stamp), (a.x, a.y, a.z)))
                 assert (msg.twist.linear.x, msg.twist.linear.y, msg.twist.linear.z) == (0, 0, 0)
             elif name == "wrench":
                 f, t = msg.wrench.force, msg.wrench.torque
-                got["wrench"].append((stamp_ns(msg.header), (f.x, f.y, f.z), (t.x, t.y, t.z)))
-                assert log_time == stamp_ns(msg.header) + 1000
+                got["wrench"].append((stamp_to_ns(msg.header.stamp), (f.x, f.y, f.z),
+                                      (t.x, t.y, t.z)))
+                assert log_time == stamp_to_ns(msg.header.stamp) + 1000
                 assert msg.header.frame_id == "thruster_yaw_pos"
             else:
                 other[name] = (log_time, msg)
@@ -234,13 +225,13 @@ def test_written_mcap_file_decodes_with_mcap_ros2(tmp_path):
         name = channel.topic[1:]
         if name == "pose":
             o = msg.pose.orientation
-            got["pose"].append((stamp_ns(msg.header), (o.x, o.y, o.z, o.w)))
+            got["pose"].append((stamp_to_ns(msg.header.stamp), (o.x, o.y, o.z, o.w)))
         elif name == "twist":
             a = msg.twist.angular
-            got["twist"].append((stamp_ns(msg.header), (a.x, a.y, a.z)))
+            got["twist"].append((stamp_to_ns(msg.header.stamp), (a.x, a.y, a.z)))
         elif name == "wrench":
             f, t = msg.wrench.force, msg.wrench.torque
-            got["wrench"].append((stamp_ns(msg.header), (f.x, f.y, f.z), (t.x, t.y, t.z)))
+            got["wrench"].append((stamp_to_ns(msg.header.stamp), (f.x, f.y, f.z), (t.x, t.y, t.z)))
         else:
             publish_times[name] = (message.log_time, message.publish_time)
     assert got == written

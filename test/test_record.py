@@ -5,7 +5,6 @@ the writer, and it re-checks every type hash against the stored definition)."""
 from __future__ import annotations
 
 import itertools
-import json
 import re
 import signal
 import subprocess
@@ -19,15 +18,15 @@ from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rosbags.highlevel import AnyReader
 
 from sdf_rotation_ros import bagio
+from sdf_rotation_ros.messages import stamp_to_ns
 
+from bag_helpers import INF, rosidl_hash
 from ros_helpers import Probe, SimProcess, init_rclpy, start_sim
 
 RECORD = Path(sys.executable).with_name("record")
-SHARE = Path(sys.prefix) / "share"
 PUBLISH_HZ = 50.0
 PERIOD_NS = 20_000_000
 NS = "/rec"
-INF = {"sec": 9223372036, "nsec": 854775807}
 
 
 class RecordProcess(SimProcess):
@@ -47,16 +46,6 @@ def wait_until(probe: Probe, predicate: Callable[[], bool], timeout: float, what
             raise AssertionError(f"record exited {rec.proc.returncode}:\n{rec.output()}")
         return predicate()
     probe.wait_for(ready, timeout, what)
-
-
-def rosidl_hash(msgtype: str) -> str:
-    pkg, _, name = msgtype.split("/")
-    entries = json.loads((SHARE / pkg / "msg" / f"{name}.json").read_text())["type_hashes"]
-    return next(e["hash_string"] for e in entries if e["type_name"] == msgtype)
-
-
-def stamp(header) -> int:
-    return header.stamp.sec * 10**9 + header.stamp.nanosec
 
 
 def test_records_attitude_sim_and_a_late_publisher(tmp_path):
@@ -86,7 +75,7 @@ def test_records_attitude_sim_and_a_late_publisher(tmp_path):
             msg.wrench.force.x = 0.25 * k
             msg.wrench.torque.z = -0.5 * k
             pub.publish(msg)
-            sent.append((stamp(msg.header), msg.header.frame_id, (0.25 * k, 0.0, 0.0),
+            sent.append((stamp_to_ns(msg.header.stamp), msg.header.frame_id, (0.25 * k, 0.0, 0.0),
                          (0.0, 0.0, -0.5 * k)))
             probe.spin_for(0.02)
         # Enough poses for a /diagnostics message and for record to take the commands.
@@ -134,10 +123,10 @@ def test_records_attitude_sim_and_a_late_publisher(tmp_path):
             msg = reader.deserialize(raw, conn.msgtype)
             counts[conn.topic] += 1
             if conn.topic == f"{NS}/pose":
-                poses.append((stamp(msg.header), log_time))
+                poses.append((stamp_to_ns(msg.header.stamp), log_time))
                 assert msg.header.frame_id == "inertial"
             elif conn.topic == f"{NS}/twist":
-                twists.append(stamp(msg.header))
+                twists.append(stamp_to_ns(msg.header.stamp))
             elif conn.topic == "/diagnostics":
                 diagnostics.append(msg)
 

@@ -79,6 +79,16 @@ def test_empty_list_is_an_empty_schedule(tmp_path):
     assert load_schedule(write(tmp_path, "s.csv", "t,frame_id,fx,fy,fz,tx,ty,tz\n")) == []
 
 
+def refused_at(path: Path, line: int, words: str) -> ScheduleError:
+    """load_schedule(path) raises a ScheduleError that starts with ``path:line:`` and says
+    ``words``; returns it."""
+    with pytest.raises(ScheduleError) as info:
+        load_schedule(path)
+    message = str(info.value)
+    assert message.startswith(f"{path}:{line}: "), message
+    assert words in message, message
+    return info.value
+
 YAML_ERRORS = [
     # (file text, line of the error, words in the message)
     ("- {t: 0, frame_id: a}\n- {t: .nan, frame_id: a}\n", 2, "t is not finite"),
@@ -110,13 +120,8 @@ YAML_ERRORS = [
 @pytest.mark.parametrize(("text", "line", "words"), YAML_ERRORS,
                          ids=[w for _, _, w in YAML_ERRORS])
 def test_yaml_errors_name_file_and_line(tmp_path, text, line, words):
-    path = write(tmp_path, "bad.yaml", text)
-    with pytest.raises(ScheduleError) as info:
-        load_schedule(path)
-    message = str(info.value)
-    assert message.startswith(f"{path}:{line}: "), message
-    assert words in message, message
-    assert info.value.__cause__ is None
+    error = refused_at(write(tmp_path, "bad.yaml", text), line, words)
+    assert error.__cause__ is None
 
 
 HEADER = "t,frame_id,fx,fy,fz,tx,ty,tz\n"
@@ -141,12 +146,7 @@ CSV_ERRORS = [
 @pytest.mark.parametrize(("text", "line", "words"), CSV_ERRORS,
                          ids=[w for _, _, w in CSV_ERRORS])
 def test_csv_errors_name_file_and_line(tmp_path, text, line, words):
-    path = write(tmp_path, "bad.csv", text)
-    with pytest.raises(ScheduleError) as info:
-        load_schedule(path)
-    message = str(info.value)
-    assert message.startswith(f"{path}:{line}: "), message
-    assert words in message, message
+    refused_at(write(tmp_path, "bad.csv", text), line, words)
 
 
 def test_file_level_errors(tmp_path):
