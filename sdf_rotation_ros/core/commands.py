@@ -104,6 +104,12 @@ class WrenchCommands:
                 del self._active[s]
             self.expired += len(stale)
             changed = changed or bool(stale)
-        if changed:
-            self.net = net_wrench(w for _, w in self._active.values())
-        return changed
+        if not changed:
+            return False
+        # a command repeating the net it replaces changes nothing (nets are sums from +0.0,
+        # never -0.0, so == is bit identity here)
+        net = net_wrench(w for _, w in self._active.values())
+        if net == self.net:
+            return False
+        self.net = net
+        return True

@@ -19,6 +19,9 @@ class Propagator:
     The net torque ``tau_B`` [N m, body frame, about the CoM] is held until replaced.
     ``max_angular_velocity`` [rad/s] is the state envelope: a step whose result would have
     ``‖omega_B‖`` above it, or not finite, is not taken (see :meth:`step`).
+    After a reset or :meth:`set_state`, :attr:`state` is the state as given, bit for bit,
+    until a step moves it (the integration state lives in principal axes, and the round trip
+    back to the body frame would change the last bits, e.g. the identity to a 2.8e-17 x).
     """
 
     def __init__(
@@ -46,14 +49,18 @@ class Propagator:
     def reset(self) -> None:
         """Back to the initial state at ``t0``; the held torque goes to zero."""
         self.steps = 0
-        self._y = self.body.to_internal(self._q0, self._w0)
+        self._set(self._q0, self._w0)
         self.set_torque(ZERO)
 
     def set_state(self, q_NB: Sequence[float], omega_B: Sequence[float]) -> None:
         """Replace attitude (w, x, y, z, normalised) and ``omega_B`` [rad/s]; time goes on."""
         q = quat.normalize(q_NB)
         w = as_finite_vec3(omega_B, "angular velocity")
-        self._y = self.body.to_internal(q, w)
+        self._set(q, w)
+
+    def _set(self, q_NB: quat.Quat, omega_B: quat.Vec3) -> None:
+        self._y = self._y_set = self.body.to_internal(q_NB, omega_B)
+        self._as_set: tuple[quat.Quat, quat.Vec3] | None = (q_NB, omega_B)
 
     def set_torque(self, tau_B: Sequence[float]) -> None:
         """Hold ``tau_B`` [N m, body frame] from the next step on; refuses non-finite values."""
@@ -80,11 +87,18 @@ class Propagator:
                 self.refused_omega = math.hypot(nxt[4], nxt[5], nxt[6])
                 self._y = y
                 self.steps += i
+                self._moved()
                 return i
             y = nxt
         self._y = y
         self.steps += n
+        self._moved()
         return n
+
+    def _moved(self) -> None:
+        # steps that left the integration state as it was (at rest) leave the given state
+        if self._as_set is not None and self._y != self._y_set:
+            self._as_set = None
 
     @property
     def t(self) -> float:
@@ -94,6 +108,8 @@ class Propagator:
     @property
     def state(self) -> tuple[quat.Quat, quat.Vec3]:
         """``(q_NB, omega_B)``: attitude (w, x, y, z) and body rate [rad/s]."""
+        if self._as_set is not None:
+            return self._as_set
         return self.body.from_internal(self._y)
 
     @property

@@ -1,0 +1,140 @@
+"""What the simulator publishes, bit for bit: the configured / reset / set state as given,
+and ``net_wrench`` only when the net changes (issue 11). Core level here (no ROS); the node
+level is in the last two tests."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from sdf_rotation_ros.config import build_config, default_values
+from sdf_rotation_ros.core import quaternion as quat
+from sdf_rotation_ros.core.commands import WrenchCommands
+from sdf_rotation_ros.core.integrators import get_integrator
+from sdf_rotation_ros.core.propagator import Propagator
+from sdf_rotation_ros.core.wrench import Wrench
+from sdf_rotation_ros.simulator import Simulator
+
+EPOCH = 5_000_000_000
+STEP = 1_000_000  # default physics 1 kHz, publish 100 Hz
+# Unit quaternions whose norm is exactly 1.0 in floating point: normalising keeps every bit.
+Q_SET = (0.6, 0.0, 0.8, 0.0)  # (w, x, y, z)
+W_SET = (0.1, -0.2, 0.3)
+
+
+def make(**overrides) -> Simulator:
+    values = default_values()
+    values.update(overrides)
+    sim = Simulator(build_config(values))
+    sim.start(EPOCH)
+    return sim
+
+
+def test_the_default_inertia_is_not_in_principal_axes():
+    # what makes the round trip change bits: the integration state is rotated to principal axes
+    sim = make()
+    assert not sim.propagator.body.inertia.is_diagonal
+    q, _ = sim.propagator.body.from_internal(sim.propagator.body.to_internal(quat.IDENTITY,
+                                                                             (0.0, 0.0, 0.0)))
+    assert q != quat.IDENTITY  # the 2.8e-17 of the issue; if this changes, the tests below
+    # would pass without the fix
+
+
+def test_the_configured_identity_is_published_exactly_at_start_and_at_rest():
+    sim = make()
+    samples = sim.advance_to(EPOCH + 50 * STEP)
+    assert samples[0].stamp_ns == EPOCH
+    for s in samples:  # at rest the integration state does not move
+        assert s.q_NB == (1.0, 0.0, 0.0, 0.0) and s.omega_B == (0.0, 0.0, 0.0), s
+    assert sim.state() == ((1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+
+
+def test_a_configured_attitude_and_rate_are_published_exactly_at_t0():
+    w, x, y, z = Q_SET
+    sim = make(initial_orientation=[x, y, z, w], initial_angular_velocity=list(W_SET))
+    (first,) = sim.advance_to(EPOCH)
+    assert first.q_NB == Q_SET and first.omega_B == W_SET
+
+
+def test_reset_and_set_state_publish_exactly_that_state_and_stepping_is_unchanged():
+    sim = make()
+    assert sim.command(EPOCH, "wrench", "", (0, 0, 0), (0.3, -0.2, 0.5)) is None
+    moved = sim.advance_to(EPOCH + 100 * STEP)[-1]
+    assert moved.q_NB != quat.IDENTITY
+    sim.reset()
+    (after_reset,) = sim.step(sim.clocked.steps_per_publish)[-1:]
+    assert after_reset.q_NB == quat.IDENTITY and after_reset.omega_B == (0.0, 0.0, 0.0)
+
+    sim.set_state(Q_SET, W_SET)
+    assert sim.state() == (Q_SET, W_SET)
+    (published,) = sim.step(0) or [None]  # nothing due yet: the next publication is a step on
+    assert published is None
+    # The steps after a set state are the old computation, bit for bit: body → principal
+    # axes, the integrator, and back.
+    body = sim.propagator.body
+    y = body.to_internal(Q_SET, W_SET)
+    rk4 = get_integrator(sim.propagator.integrator.name)
+    u = body.input_from_torque((0.0, 0.0, 0.0))
+    for _ in range(7):
+        y = rk4.step(body.derivative, y, *u, sim.propagator.dt)
+    sim.step(7)
+    assert sim.state() == body.from_internal(y)
+    assert sim.state()[0] != Q_SET
+
+
+def test_a_refused_first_step_keeps_the_state_as_set():
+    cfg = build_config(default_values())
+    prop = Propagator(cfg.inertia, Q_SET, W_SET, dt=1e-3, max_angular_velocity=0.3742)
+    prop.set_torque((0.0, 0.0, 1e3))  # the first step already leaves the envelope
+    assert prop.step(5) == 0
+    assert prop.state == (Q_SET, W_SET)
+
+
+def test_a_command_repeating_the_net_changes_nothing():
+    cmds = WrenchCommands()
+    a = Wrench((0.0, 0.0, 0.0), (0.0, 0.0, 1.0))
+    cmds.push(10, "a", a)
+    assert cmds.update(10) is True
+    cmds.push(20, "a", a)  # the same again
+    cmds.push(20, "b", Wrench())  # a second source adding zero
+    assert cmds.update(20) is False and cmds.net == a
+    cmds.push(30, "b", Wrench((0.0, 0.0, 0.0), (0.0, 0.0, -1.0)))
+    assert cmds.update(30) is True and cmds.net == Wrench()
+    assert math.copysign(1.0, cmds.net.torque_B[2]) == 1.0  # +0.0: == is bit identity
+
+
+def test_net_wrench_changes_are_recorded_only_when_the_net_changes():
+    sim = make()
+    sim.record_wrench_changes()
+    tau = (0.0, 0.0, 2.0)
+    for k in range(5):  # the same command five times, each accepted, each at its own step
+        assert sim.command(EPOCH + k * 10 * STEP, "wrench", "", (0, 0, 0), tau) is None
+    assert sim.command(EPOCH + 60 * STEP, "wrench_b", "", (0, 0, 0), (0, 0, 0)) is None
+    assert sim.command(EPOCH + 70 * STEP, "wrench", "", (0, 0, 0), (0, 0, 1.0)) is None
+    sim.advance_to(EPOCH + 100 * STEP)
+    assert sim.counters["commands_accepted"] == 7
+    changes = sim.take_wrench_changes()
+    assert [(t, w.torque_B) for t, w in changes] == [(EPOCH, tau),
+                                                     (EPOCH + 70 * STEP, (0.0, 0.0, 1.0))]
+    sim.reset()  # to zero: a change
+    sim.reset()  # zero again: none
+    assert [w for _, w in sim.take_wrench_changes()] == [Wrench()]
+
+
+@pytest.mark.parametrize("integrator", ["rk4", "euler"])
+def test_dropping_repeated_nets_leaves_the_state_bit_for_bit(integrator):
+    """What a replay from net_wrench relies on: the recorded changes alone give the run."""
+    live = make(integrator=integrator)
+    live.record_wrench_changes()
+    for k in range(40):
+        tau = (0.0, 0.1, 0.5) if k < 20 else (0.2, 0.0, -0.4)
+        assert live.command(EPOCH + k * 5 * STEP, "wrench", "", (0, 0, 0), tau) is None
+    end = EPOCH + 300 * STEP
+    live_samples = live.advance_to(end)
+    changes = live.take_wrench_changes()
+    assert len(changes) == 2
+    replay = make(integrator=integrator)
+    for t_ns, w in changes:
+        assert replay.command(t_ns, "net", "", w.force_B, w.torque_B) is None
+    assert replay.advance_to(end) == live_samples
