@@ -4,6 +4,7 @@ level is in the last two tests."""
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import pytest
@@ -138,3 +139,47 @@ def test_dropping_repeated_nets_leaves_the_state_bit_for_bit(integrator):
     for t_ns, w in changes:
         assert replay.command(t_ns, "net", "", w.force_B, w.torque_B) is None
     assert replay.advance_to(end) == live_samples
+
+
+# -- the node --------------------------------------------------------------------------
+def test_the_node_publishes_the_configured_attitude_exactly_and_net_wrench_on_change(tmp_path):
+    from geometry_msgs.msg import WrenchStamped
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+    from ros_helpers import Probe, init_rclpy, omega, quat_wxyz, stamp_ns, start_sim
+
+    init_rclpy()
+    probe = Probe("published_state_probe")
+    nets: list[WrenchStamped] = []
+    qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    probe.create_subscription(WrenchStamped, "/net_wrench", nets.append, qos)
+
+    def torques() -> list[tuple[float, float, float]]:
+        return [(m.wrench.torque.x, m.wrench.torque.y, m.wrench.torque.z) for m in nets]
+
+    sim = start_sim(tmp_path, {})  # the installed defaults: identity, at rest, full inertia
+    try:
+        probe.wait_for_state(sim, count=5)
+        for pose, twist in zip(probe.poses, probe.twists, strict=False):
+            assert quat_wxyz(pose) == (1.0, 0.0, 0.0, 0.0), pose.pose.orientation
+            assert omega(twist) == (0.0, 0.0, 0.0)
+        for _ in range(20):  # the same command again and again: one change of the net
+            probe.send_wrench(torque=(0.0, 0.0, 0.5))
+        probe.send_wrench(torque=(0.0, 0.0, -0.5))
+        probe.wait_for(lambda: (0.0, 0.0, -0.5) in torques(), 20.0, "the second net")
+        probe.reset()
+        probe.wait_for(lambda: torques()[-1] == (0.0, 0.0, 0.0), 20.0, "the net after reset")
+        t_reset = stamp_ns(nets[-1])  # a pose with this stamp was published before the reset
+        probe.wait_for(lambda: sum(stamp_ns(p) > t_reset for p in probe.poses) >= 5, 20.0,
+                       "poses after the reset")
+    finally:
+        code = sim.stop()
+        probe.destroy_node()
+    assert code == 0, sim.output()
+    got = torques()
+    assert got.count((0.0, 0.0, 0.5)) == 1, got
+    assert all(a != b for a, b in itertools.pairwise(got)), got  # each one a change
+    assert got[-3:] == [(0.0, 0.0, 0.5), (0.0, 0.0, -0.5), (0.0, 0.0, 0.0)], got
+    after = [p for p in probe.poses if stamp_ns(p) > t_reset]
+    assert all(quat_wxyz(p) == (1.0, 0.0, 0.0, 0.0) for p in after), after[0].pose.orientation
