@@ -1,18 +1,127 @@
-"""Suite-wide set-up: DDS stays on loopback, and this run gets its own ROS domain.
+"""Suite-wide set-up: DDS stays on loopback, this run gets its own ROS domain, and no test
+but a declared cross-check reads ``../shared``.
 
 Both variables are set here, before any test module imports rclpy, and are inherited by
 every node the tests start as a subprocess.
+
+The suite needs nothing outside the package (a colcon workspace or a fresh clone has no
+``../shared``). While a test runs (set-up, call, tear-down), an audit hook watches what it
+opens, lists or hands to a subprocess; a path under ``../shared`` (or ``SDF_SHARED_DIR``)
+fails the test unless it carries ``@pytest.mark.shared_cross_check`` (those skip without
+``../shared``, and fail in CI, see ``test_shared_validation.py``). Checking that the
+directory exists (a ``stat``) is not reading it.
 """
+
+from __future__ import annotations
 
 import os
 import sys
 from pathlib import Path
+
+import pytest
 
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 # One domain per run (0..101 are the valid ids with the default port mapping); CI can pin it.
 os.environ.setdefault("ROS_DOMAIN_ID", str(10 + os.getpid() % 90))
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from reference import SHARED  # after the path is set
+
+CROSS_CHECK = "shared_cross_check"
+# Audit events that name a file or directory to read: (event, index of the path argument).
+PATH_EVENTS = {"open": 0, "os.listdir": 0, "os.scandir": 0, "glob.glob": 0, "glob.glob/2": 0,
+               "shutil.copytree": 0, "shutil.copyfile": 0, "os.chdir": 0}
+
+
+class SharedAccessError(AssertionError):
+    """A test that is not a declared cross-check reached into ``../shared``."""
+
+
+class _SharedGuard:
+    """Records and refuses reads under ``../shared`` while ``armed``."""
+
+    def __init__(self, shared: Path) -> None:
+        self.prefixes = tuple({os.path.abspath(shared), os.path.realpath(shared)})
+        self.armed = False
+        self.seen: list[str] = []
+        self._busy = False
+
+    def _under_shared(self, path: object) -> bool:
+        if isinstance(path, int):  # a file descriptor, already opened
+            return False
+        try:
+            p = os.path.abspath(os.fsdecode(path))
+        except TypeError:
+            return False
+        return any(p == d or p.startswith(d + os.sep) for d in self.prefixes)
+
+    def hook(self, event: str, args: tuple) -> None:
+        if not self.armed or self._busy:
+            return
+        if event in PATH_EVENTS:
+            paths = args[PATH_EVENTS[event]:PATH_EVENTS[event] + 1]
+        elif event == "subprocess.Popen":  # (executable, args, cwd, env)
+            argv = args[1]
+            paths = [argv] if isinstance(argv, str | bytes | os.PathLike) else list(argv or ())
+            paths += [args[0], args[2]]
+            paths = [a for a in paths if a is not None]
+        else:
+            return
+        self._busy = True
+        try:
+            hits = [os.fsdecode(p) for p in paths
+                    if isinstance(p, str | bytes | os.PathLike) and self._under_shared(p)]
+        finally:
+            self._busy = False
+        if hits:
+            what = f"{event} {hits[0]!r}"
+            self.seen.append(what)
+            raise SharedAccessError(
+                f"{what}: this test reads ../shared but is not marked @pytest.mark."
+                f"{CROSS_CHECK}; the suite must pass without ../shared (compute the "
+                "reference, see test/reference.py, or make it a skipped-without-it cross-check)")
+
+
+GUARD = _SharedGuard(SHARED)
+sys.addaudithook(GUARD.hook)  # for the life of the process; armed only while a test runs
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    config.addinivalue_line(
+        "markers", f"{CROSS_CHECK}: may read ../shared (skipped without it, a failure in CI)")
+
+
+def _guarded(item: pytest.Item):
+    """Arm the guard around one phase of ``item`` unless it is a cross-check; a read the
+    test swallowed (``except Exception``) still fails it."""
+    if item.get_closest_marker(CROSS_CHECK) is not None:
+        return (yield)
+    GUARD.seen = []
+    GUARD.armed = True
+    try:
+        result = yield
+    finally:
+        GUARD.armed = False
+    if GUARD.seen:
+        raise SharedAccessError(f"{item.nodeid} read ../shared: {GUARD.seen[0]} (not marked "
+                                f"@pytest.mark.{CROSS_CHECK})")
+    return result
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_setup(item: pytest.Item):
+    return (yield from _guarded(item))
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_call(item: pytest.Item):
+    return (yield from _guarded(item))
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_teardown(item: pytest.Item, nextitem: pytest.Item | None):
+    return (yield from _guarded(item))
 
 
 def pytest_sessionfinish(session, exitstatus):

@@ -36,6 +36,8 @@ from reference import (
 # 100 s, except on the intermediate-axis case c (~1e-10, it amplifies every rounding).
 # f runs 3600 s: 1e-12 over its first 100 s, 1e-11 over the whole run.
 HP_AGREEMENT = {name: 1e-12 for name in CASES} | {"c_dzhanibekov": 1e-10, "f_long_asym": 1e-11}
+# the only tests that may read ../shared (test/conftest.py fails any other that does)
+pytestmark = pytest.mark.shared_cross_check
 
 
 @pytest.fixture(autouse=True)
