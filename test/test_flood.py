@@ -98,13 +98,20 @@ def test_control_plane_answers_and_publication_goes_on_under_a_command_flood(tmp
         probe.wait_for_state(sim, count=5)
         probe.wait_for(lambda: len(probe.accepted) >= 1, 10.0, "the node's diagnostics")
 
-        # Commands and control plane on different participants (the fix).
-        wrench_subs = probe.get_subscriptions_info_by_topic("/wrench")
+        # Commands and control plane on different participants (the fix). Receiving poses
+        # and diagnostics does not mean the probe's graph cache lists every endpoint yet.
+        def graph():
+            return (probe.get_subscriptions_info_by_topic("/wrench"),
+                    [i for t in REQUEST_TOPICS
+                     for i in probe.get_subscriptions_info_by_topic(t, no_mangle=True)],
+                    probe.get_publishers_info_by_topic("/pose"))
+
+        probe.wait_for(lambda: all(len(e) >= n for e, n in
+                                   zip(graph(), (1, len(REQUEST_TOPICS), 1), strict=True)),
+                       20.0, "the node's endpoints in the graph")
+        wrench_subs, requests, pose_pubs = graph()
         assert [s.node_name for s in wrench_subs] == ["attitude_sim_commands"]
-        requests = [i for t in REQUEST_TOPICS
-                    for i in probe.get_subscriptions_info_by_topic(t, no_mangle=True)]
         assert len(requests) == len(REQUEST_TOPICS), [i.topic_type for i in requests]
-        pose_pubs = probe.get_publishers_info_by_topic("/pose")
         control = {participant(i) for i in requests + pose_pubs}
         assert len(control) == 1, "services and state publishers should share a participant"
         assert participant(wrench_subs[0]) not in control
