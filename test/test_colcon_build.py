@@ -6,8 +6,9 @@ started from the install tree the way ``source install/setup.bash && ros2 run
 sdf_rotation_ros attitude_sim --ros-args --params-file <installed yaml>`` starts it; there
 is no ``ros2`` CLI here, so ament_index is asked for the package prefix as ``ros2 run`` does.
 ``colcon test`` runs a selection of the suite in that workspace, which has no ``../shared``
-beside the package. Where ``launch``/``launch_ros`` are importable (a ROS 2 install) the
-installed launch file starts the node too.
+beside the package (conftest.py's guard keeps every other test off ``../shared`` anyway).
+Where ``launch``/``launch_ros`` are importable (a ROS 2 install) the installed launch file
+starts the node too.
 
 Two fast checks need no build: package.xml declares every ROS (and rosdep) package the code
 imports, and ``sdf_rotation_ros.core`` imports no ROS package at all.
@@ -188,12 +189,17 @@ def test_node_runs_from_the_install_tree(install, tmp_path):
 
 # `colcon test` in the workspace above (no ../shared beside src/sdf_rotation_ros): tests that
 # need a reference must run and pass there, the cross-checks against ../shared must skip.
+# A selection, not the whole suite (which would double the CI time and its exposure to
+# loaded-machine flakes): that no other test reads ../shared is enforced in every run, here
+# and in the repository, by the audit guard in conftest.py (test_shared_guard.py).
 CLOSED_FORM_CASES = ("s_sanity_spin_z", "a_pure_spin", "b_torque_spinup", "d_axisym_nutation")
 COLCON_TEST_PASSED = (
     {f"test_rk4_matches_high_precision_reference[{n}]" for n in CASES}
     | {f"test_reference_matches_the_closed_form_solution[{n}]" for n in CLOSED_FORM_CASES}
     | {"test_csv_has_the_reference_rows_and_format",
-       "test_declares_exactly_the_documented_arguments_and_defaults"}
+       "test_declares_exactly_the_documented_arguments_and_defaults",
+       # the guard that keeps every other test off ../shared works in the workspace too
+       "test_reading_shared_fails_every_test_but_the_cross_checks"}
 )
 COLCON_TEST_SKIPPED = {f"test_computed_reference_agrees_with_the_shared_one[{n}]" for n in CASES}
 
