@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # Set up .venv with the test dependencies, lint, and run the whole test suite.
-# Needs ../shared (the validation references) beside the checkout. Arguments go to pytest.
+# Needs nothing outside the checkout: only the cross-checks in test/test_shared_validation.py
+# read ../shared (or SDF_SHARED_DIR) and skip without it (fail when CI=true); conftest.py fails
+# any other test that reads it. Arguments go to pytest.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup_env.sh dev
