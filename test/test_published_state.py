@@ -183,3 +183,43 @@ def test_the_node_publishes_the_configured_attitude_exactly_and_net_wrench_on_ch
     assert got[-3:] == [(0.0, 0.0, 0.5), (0.0, 0.0, -0.5), (0.0, 0.0, 0.0)], got
     after = [p for p in probe.poses if stamp_ns(p) > t_reset]
     assert all(quat_wxyz(p) == (1.0, 0.0, 0.0, 0.0) for p in after), after[0].pose.orientation
+
+
+def test_get_entity_state_answers_the_set_and_the_reset_state_exactly(tmp_path):
+    from simulation_interfaces.msg import EntityState, Result
+    from simulation_interfaces.srv import GetEntityState, ResetSimulation, SetEntityState
+
+    from ros_helpers import Probe, init_rclpy, start_sim
+
+    init_rclpy()
+    probe = Probe("entity_state_probe")
+    sim = start_sim(tmp_path, {"clock_mode": "master", "start_paused": True})
+    node = "/attitude_sim"
+
+    def get() -> tuple[tuple[float, ...], tuple[float, ...]]:
+        reply = probe.call(GetEntityState, f"{node}/get_entity_state",
+                           GetEntityState.Request(entity="body"))
+        assert reply.result.result == Result.RESULT_OK, reply.result.error_message
+        o, a = reply.state.pose.orientation, reply.state.twist.angular
+        return (o.w, o.x, o.y, o.z), (a.x, a.y, a.z)
+
+    try:
+        assert get() == ((1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0))  # configured, not yet stepped
+        req = SetEntityState.Request(entity="body", state=EntityState())
+        req.state.header.frame_id = "body"  # twist in body axes: no rotation of W_SET
+        o = req.state.pose.orientation
+        o.w, o.x, o.y, o.z = Q_SET
+        a = req.state.twist.angular
+        a.x, a.y, a.z = W_SET
+        reply = probe.call(SetEntityState, f"{node}/set_entity_state", req)
+        assert reply.result.result == Result.RESULT_OK, reply.result.error_message
+        q, _ = get()  # the twist comes back in inertial axes (rotated): only q is compared
+        assert q == Q_SET
+        reset = probe.call(ResetSimulation, f"{node}/reset_simulation", ResetSimulation.Request(
+            scope=ResetSimulation.Request.SCOPE_DEFAULT))
+        assert reset.result.result == Result.RESULT_OK, reset.result.error_message
+        assert get() == ((1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    finally:
+        code = sim.stop()
+        probe.destroy_node()
+    assert code == 0, sim.output()
