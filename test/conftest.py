@@ -42,7 +42,10 @@ class _SharedGuard:
     """Records and refuses reads under ``../shared`` while ``armed``."""
 
     def __init__(self, shared: Path) -> None:
-        self.prefixes = tuple({os.path.abspath(shared), os.path.realpath(shared)})
+        repo = os.path.realpath(Path(__file__).resolve().parents[1])
+        # a shared dir at or around the checkout (SDF_SHARED_DIR="" is the cwd) guards nothing
+        self.prefixes = tuple(d for d in {os.path.abspath(shared), os.path.realpath(shared)}
+                              if not (repo == d or repo.startswith(d + os.sep)))
         self.armed = False
         self.seen: list[str] = []
         self._busy = False
