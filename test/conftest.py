@@ -29,9 +29,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from reference import SHARED  # after the path is set
 
 CROSS_CHECK = "shared_cross_check"
-# Audit events that name a file or directory to read: (event, index of the path argument).
-PATH_EVENTS = {"open": 0, "os.listdir": 0, "os.scandir": 0, "glob.glob": 0, "glob.glob/2": 0,
-               "shutil.copytree": 0, "shutil.copyfile": 0, "os.chdir": 0}
+# Audit events whose first argument is a file or directory to read (or enter).
+PATH_EVENTS = frozenset({"open", "os.listdir", "os.scandir", "glob.glob", "glob.glob/2",
+                         "shutil.copytree", "shutil.copyfile", "os.chdir"})
 
 
 class SharedAccessError(AssertionError):
@@ -48,37 +48,30 @@ class _SharedGuard:
                               if not (repo == d or repo.startswith(d + os.sep)))
         self.armed = False
         self.seen: list[str] = []
-        self._busy = False
 
-    def _under_shared(self, path: object) -> bool:
-        if isinstance(path, int):  # a file descriptor, already opened
+    def _under_shared(self, path: object, embedded: bool = False) -> bool:
+        """``path`` names something under a prefix (``embedded``: or contains one, as in
+        ``--scenario=/…/shared/x.json``). Makes no system call, so raises no audit event."""
+        if not isinstance(path, str | bytes | os.PathLike):  # e.g. a file descriptor
             return False
-        try:
-            p = os.path.abspath(os.fsdecode(path))
-        except TypeError:
-            return False
-        return any(p == d or p.startswith(d + os.sep) for d in self.prefixes)
+        text = os.fsdecode(path)
+        p = os.path.abspath(text)
+        return any(p == d or p.startswith(d + os.sep) or (embedded and d in text)
+                   for d in self.prefixes)
 
     def hook(self, event: str, args: tuple) -> None:
-        if not self.armed or self._busy:
+        if not self.armed:
             return
         if event in PATH_EVENTS:
-            paths = args[PATH_EVENTS[event]:PATH_EVENTS[event] + 1]
+            hits = [args[0]] if self._under_shared(args[0]) else []
         elif event == "subprocess.Popen":  # (executable, args, cwd, env)
             argv = args[1]
-            paths = [argv] if isinstance(argv, str | bytes | os.PathLike) else list(argv or ())
-            paths += [args[0], args[2]]
-            paths = [a for a in paths if a is not None]
+            argv = [argv] if isinstance(argv, str | bytes | os.PathLike) else list(argv or ())
+            hits = [a for a in [args[0], args[2], *argv] if self._under_shared(a, embedded=True)]
         else:
             return
-        self._busy = True
-        try:
-            hits = [os.fsdecode(p) for p in paths
-                    if isinstance(p, str | bytes | os.PathLike) and self._under_shared(p)]
-        finally:
-            self._busy = False
         if hits:
-            what = f"{event} {hits[0]!r}"
+            what = f"{event} {os.fsdecode(hits[0])!r}"
             self.seen.append(what)
             raise SharedAccessError(
                 f"{what}: this test reads ../shared but is not marked @pytest.mark."

@@ -53,6 +53,10 @@ def test_hands_it_to_a_subprocess():
     subprocess.run([sys.executable, "-c", "pass", str(FILE)], check=True)
 
 
+def test_names_it_in_a_shell_command():
+    subprocess.run(f"true --scenario={FILE}", shell=True, check=True)
+
+
 def test_reads_it_through_a_relative_path():
     os.chdir(SHARED.parent)
     assert open(os.path.join(SHARED.name, "validation", "x.json")).read() == "{}"
@@ -78,6 +82,7 @@ def test_elsewhere_is_fine(tmp_path):
 
 READS = ["test_reads_a_file", "test_lists_the_directory", "test_globs_it",
          "test_swallows_the_error", "test_hands_it_to_a_subprocess",
+         "test_names_it_in_a_shell_command",
          "test_reads_it_through_a_relative_path"]
 ALLOWED = ["test_a_cross_check_may", "test_asking_whether_it_is_there_is_not_reading_it",
            "test_elsewhere_is_fine"]
