@@ -17,7 +17,7 @@ from sdf_rotation_ros.core import quaternion as quat
 from sdf_rotation_ros.core.inertia import Inertia
 from sdf_rotation_ros.core.propagator import Propagator
 
-from reference import SCENARIOS
+from reference import write_scenario
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 PARAMS = Path(__file__).resolve().parents[1] / "config" / "attitude_sim.yaml"
@@ -105,16 +105,21 @@ def test_gimbal_lock_neighbourhood_is_finite_and_reproduces_the_attitude(sign, d
 # --------------------------------------------------------------- loaders, invariants
 
 
+def scenario_json(tmp_path: Path, name: str) -> Path:
+    """The validation case ``name`` as a scenario file, written by the test (no ../shared)."""
+    return write_scenario(tmp_path, name)
+
+
 def scenario_csv(tmp_path: Path, name: str, integrator: str = "rk4") -> Path:
     out = tmp_path / f"{name}_{integrator}.csv"
-    rc = scenario.main([str(SCENARIOS / f"{name}.json"), "--integrator", integrator,
+    rc = scenario.main([str(scenario_json(tmp_path, name)), "--integrator", integrator,
                         "--out", str(out)])
     assert rc == 0
     return out
 
 
 def test_rk4_torque_free_run_has_no_visible_drift(tmp_path):
-    sc = scenario.Scenario.load(str(SCENARIOS / "c_dzhanibekov.json"))
+    sc = scenario.Scenario.load(str(scenario_json(tmp_path, "c_dzhanibekov")))
     assert sc.torque == (0.0, 0.0, 0.0)
     run = plot.load_csv(str(scenario_csv(tmp_path, "c_dzhanibekov")),
                         np.array(sc.inertia.matrix))
@@ -137,7 +142,7 @@ def test_rk4_torque_free_run_has_no_visible_drift(tmp_path):
 
 
 def test_euler_drift_is_visible_and_positive(tmp_path):
-    sc = scenario.Scenario.load(str(SCENARIOS / "c_dzhanibekov.json"))
+    sc = scenario.Scenario.load(str(scenario_json(tmp_path, "c_dzhanibekov")))
     run = plot.load_csv(str(scenario_csv(tmp_path, "c_dzhanibekov", "euler")),
                         np.array(sc.inertia.matrix))
     inv = plot.invariants(run)
@@ -147,7 +152,7 @@ def test_euler_drift_is_visible_and_positive(tmp_path):
 
 def test_invariants_follow_the_torque_impulse(tmp_path):
     # b_torque_spinup: a held torque about a principal axis from rest, so H_N = τ_N t
-    sc = scenario.Scenario.load(str(SCENARIOS / "b_torque_spinup.json"))
+    sc = scenario.Scenario.load(str(scenario_json(tmp_path, "b_torque_spinup")))
     csv = scenario_csv(tmp_path, "b_torque_spinup")
     run = plot.load_csv(str(csv), np.array(sc.inertia.matrix),
                         (np.array([0.0]), np.array([sc.torque])))
@@ -181,7 +186,7 @@ def test_invariants_of_a_run_from_rest_are_scaled_by_their_largest_value():
 
 def test_csv_loader_reads_the_runner_rows_exactly(tmp_path):
     csv = scenario_csv(tmp_path, "a_pure_spin")
-    sc = scenario.Scenario.load(str(SCENARIOS / "a_pure_spin.json"))
+    sc = scenario.Scenario.load(str(scenario_json(tmp_path, "a_pure_spin")))
     rows = np.array(list(sc.run()))
     run = plot.load_csv(str(csv))
     assert np.array_equal(run.t_s, rows[:, 0])
@@ -237,7 +242,7 @@ def test_figures_are_written_as_pngs(tmp_path, capsys):
     csv = scenario_csv(tmp_path, "e_full_inertia_torque")
     out = tmp_path / "figs"
     rc = plot.main([str(csv), "--output", str(out), "--prefix", "e",
-                    "--scenario", str(SCENARIOS / "e_full_inertia_torque.json")])
+                    "--scenario", str(scenario_json(tmp_path, "e_full_inertia_torque"))])
     assert rc == 0
     kinds = ("attitude", "rates", "torque", "invariants")
     paths = [out / f"e_{k}.png" for k in kinds]
