@@ -3,7 +3,7 @@
     plot INPUT [--output DIR] [--prefix NAME] [--params-file PARAMS.yaml | --scenario S.json]
 
 INPUT is a scenario-runner CSV (``t,qw,qx,qy,qz,wx,wy,wz``, see :mod:`.scenario`) or a
-bag recorded from the node (``pose``, ``twist``, ``net_wrench``). The inertia for kinetic
+bag recorded from the node (``pose``, ``twist``, optionally ``net_wrench``). The inertia for kinetic
 energy and |H| comes from the node's parameter file or from the scenario; a scenario also
 gives its constant torque. Figures are drawn headless (matplotlib's Agg canvas, no
 pyplot, no display). Plotting takes a ROS-free :class:`RunData`; loaders are separate.
@@ -33,6 +33,14 @@ CSV_COLUMNS = ("t", "qw", "qx", "qy", "qz", "wx", "wy", "wz")
 POSE_TOPIC = "/pose"
 TWIST_TOPIC = "/twist"
 WRENCH_TOPIC = "/net_wrench"
+# The largest values drawn, per axis. The node never exceeds |ω| = 0.5 × its highest
+# physics rate (5e4 rad/s); far beyond, norms, energies and matplotlib's tick arithmetic
+# overflow float64 (±1e308 rad/s ended in a traceback from numpy.arange).
+MAX_RATE = 1e6  # rad/s
+MAX_TORQUE = 1e9  # N m
+MAX_TIME = 1e12  # s, about 30 000 years
+# A quaternion is normalised before use: |q|² must neither underflow nor overflow.
+Q_NORM_RANGE = (1e-100, 1e100)
 
 
 class PlotError(ValueError):
@@ -71,6 +79,49 @@ class RunData:
             raise PlotError(f"torque_B must be ({len(self.torque_t_s)}, 3)")
         if self.inertia_B is not None and self.inertia_B.shape != (3, 3):
             raise PlotError(f"inertia_B must be 3x3, got {self.inertia_B.shape}")
+        if (bad := first_unplottable(self.t_s, self.q_NB, self.omega_B)) is not None:
+            k, why = bad
+            raise PlotError(f"sample {k} (t = {self.t_s[k]:g} s): {why}")
+        if self.torque_B is not None and (bad := first_bad_torque(self.torque_B)) is not None:
+            raise PlotError(f"torque sample {bad[0]}: {bad[1]}")
+
+
+def _vector(v: FloatArray) -> str:
+    return "(" + ", ".join(f"{x:g}" for x in v) + ")"
+
+
+def first_unplottable(t_s: FloatArray, q_NB: FloatArray, omega_B: FloatArray
+                      ) -> tuple[int, str] | None:
+    """Index and reason of the first sample that cannot be drawn, or None: a time beyond
+    ``MAX_TIME`` [s], a quaternion whose norm is outside ``Q_NORM_RANGE`` (zero included),
+    or a body rate beyond ``MAX_RATE`` [rad/s] on an axis; NaN counts as out of range."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        q_norm = np.linalg.norm(q_NB, axis=1)
+        ok_t = np.abs(t_s) <= MAX_TIME
+        ok_q = (q_norm >= Q_NORM_RANGE[0]) & (q_norm <= Q_NORM_RANGE[1])
+        ok_w = np.all(np.abs(omega_B) <= MAX_RATE, axis=1)
+    bad = np.flatnonzero(~(ok_t & ok_q & ok_w))
+    if not bad.size:
+        return None
+    k = int(bad[0])
+    if not ok_t[k]:
+        return k, f"time {t_s[k]:g} s is beyond ±{MAX_TIME:g} s"
+    if not ok_q[k]:
+        if not np.any(q_NB[k]):
+            return k, "the quaternion is zero"
+        return k, (f"the quaternion {_vector(q_NB[k])} cannot be normalised (|q| outside "
+                   f"{Q_NORM_RANGE[0]:g} … {Q_NORM_RANGE[1]:g})")
+    return k, f"body rate ω_B = {_vector(omega_B[k])} rad/s is beyond ±{MAX_RATE:g} rad/s"
+
+
+def first_bad_torque(torque_B: FloatArray) -> tuple[int, str] | None:
+    """Index and reason of the first torque [N m] beyond ``MAX_TORQUE`` on an axis (or NaN)."""
+    with np.errstate(invalid="ignore"):
+        bad = np.flatnonzero(~np.all(np.abs(torque_B) <= MAX_TORQUE, axis=1))
+    if not bad.size:
+        return None
+    k = int(bad[0])
+    return k, f"torque τ_B = {_vector(torque_B[k])} N m is beyond ±{MAX_TORQUE:g} N m"
 
 
 # ------------------------------------------------------------------------ conversions
@@ -187,7 +238,8 @@ def load_csv(
     if not lines or tuple(c.strip() for c in lines[0].split(",")) != CSV_COLUMNS:
         got = lines[0][:80] if lines else "an empty file"
         raise PlotError(f"{path}: line 1: expected the header {','.join(CSV_COLUMNS)}, got {got!r}")
-    rows = []
+    rows: list[list[float]] = []
+    numbers: list[int] = []  # the line of each row
     for number, line in enumerate(lines[1:], start=2):
         if not line.strip():
             continue
@@ -204,17 +256,23 @@ def load_csv(
             raise PlotError(f"{path}: line {number}: not finite: {line[:80]!r}")
         if rows and row[0] < rows[-1][0]:
             raise PlotError(f"{path}: line {number}: time goes backwards ({row[0]!r} s)")
-        if not any(row[1:5]):
-            raise PlotError(f"{path}: line {number}: the quaternion is zero")
         rows.append(row)
+        numbers.append(number)
     if not rows:
         raise PlotError(f"{path}: no data rows after the header")
     data = np.array(rows)
+    if (bad := first_unplottable(data[:, 0], data[:, 1:5], data[:, 5:8])) is not None:
+        raise PlotError(f"{path}: line {numbers[bad[0]]}: {bad[1]}")
     t_tau, tau = torque if torque is not None else (None, None)
     return RunData(
         t_s=data[:, 0], q_NB=data[:, 1:5], omega_B=data[:, 5:8],
         torque_t_s=t_tau, torque_B=tau, inertia_B=inertia_B, label=Path(path).name,
     )
+
+
+def _absolute(topic: str) -> str:
+    """``pose`` → ``/pose``: bags store absolute names."""
+    return topic if topic.startswith("/") else "/" + topic
 
 
 def _stamp_ns(msg: Any) -> int:
@@ -235,19 +293,29 @@ def load_bag(
     ``topic``, ``msgtype``, ``log_time_ns`` and ``msg`` (attribute access). Pose and twist
     are paired by their header stamp (the node gives a state's pose and twist the same
     stamp); times are stamps relative to the first pair [s]. ``pose.orientation`` is
-    x, y, z, w (ROS order) and becomes scalar first here.
-    ``reader`` replaces ``read_messages`` (tests).
+    x, y, z, w (ROS order) and becomes scalar first here. The wrench topic is optional (no
+    torque figure without it); topic names may be relative (``pose`` is ``/pose``). A state
+    or torque that cannot be drawn (:func:`first_unplottable`) is a PlotError naming its time.
+    ``reader`` replaces ``read_messages`` (tests; it is then asked for all three topics).
     """
+    pose_topic, twist_topic, wrench_topic = map(_absolute, (pose_topic, twist_topic, wrench_topic))
+    topics = [pose_topic, twist_topic, wrench_topic]
     if reader is None:
         try:
+            from .bagio import BagError, list_topics
             from .bagio import read_messages as reader
         except ImportError as exc:
             raise PlotError(f"{path}: reading bags needs sdf_rotation_ros.bagio: {exc}") from None
+        try:  # the torque is optional: ask for net_wrench only if the bag has it
+            if wrench_topic not in list_topics(path):
+                topics.remove(wrench_topic)
+        except BagError as exc:
+            raise PlotError(str(exc)) from None
     poses: dict[int, tuple[float, ...]] = {}
     twists: dict[int, tuple[float, ...]] = {}
     torques: list[tuple[int, tuple[float, ...]]] = []
     try:
-        for rec in reader(path, topics=[pose_topic, twist_topic, wrench_topic]):
+        for rec in reader(path, topics=topics):
             m = rec.msg
             if rec.topic == pose_topic:
                 o = m.pose.orientation
@@ -271,15 +339,21 @@ def load_bag(
         )
     t0 = stamps[0]
     q_NB = np.array([poses[s] for s in stamps], dtype=float)
+    t_s = np.array([(s - t0) * 1e-9 for s in stamps])
+    omega_B = np.array([twists[s] for s in stamps], dtype=float)
+    if (bad := first_unplottable(t_s, q_NB, omega_B)) is not None:
+        raise PlotError(f"{path}: t = {t_s[bad[0]]:g} s: {bad[1]}")
     t_tau = tau = None
     if torques:
         torques.sort(key=lambda r: r[0])
         t_tau = np.array([(s - t0) * 1e-9 for s, _ in torques])
         tau = np.array([v for _, v in torques], dtype=float)
+        if (bad := first_bad_torque(tau)) is not None:
+            raise PlotError(f"{path}: {wrench_topic} at t = {t_tau[bad[0]]:g} s: {bad[1]}")
     return RunData(
-        t_s=np.array([(s - t0) * 1e-9 for s in stamps]),
+        t_s=t_s,
         q_NB=q_NB,
-        omega_B=np.array([twists[s] for s in stamps], dtype=float),
+        omega_B=omega_B,
         torque_t_s=t_tau, torque_B=tau, inertia_B=inertia_B, label=Path(path).name,
     )
 

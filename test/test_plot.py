@@ -321,3 +321,105 @@ def test_console_script_missing_file_exit_2():
     assert res.returncode == 2
     assert res.stderr == "error: /nonexistent/run.csv: no such file or directory\n"
     assert res.stdout == ""
+
+
+# ------------------------------------------------------- real bags, values out of range
+
+
+def write_state_bag(path: Path, states, *, wrench=None, pose="/pose", twist="/twist") -> Path:
+    """A bag of pose/twist pairs ``(stamp_ns, q_wxyz, omega_B)`` (and ``(stamp_ns, torque)``
+    on /net_wrench if given), written with bagio's writer."""
+    from sdf_rotation_ros.bagio import BagWriter
+
+    with BagWriter(path) as w:
+        for ns, q, omega in states:
+            w.write_pose(pose, ns, "inertial", (q[1], q[2], q[3], q[0]))
+            w.write_twist(twist, ns, "body", omega)
+        for ns, torque in wrench or ():
+            w.write_wrench("/net_wrench", ns, "body", (0.0, 0.0, 0.0), torque)
+    return path
+
+
+def spin_states(n: int = 20, rate: float = 0.3):
+    """A spin about z at ``rate`` rad/s, sampled every 0.1 s: q = R(z, rate t)."""
+    t0 = 1_700_000_000_000_000_000
+    return [(t0 + k * 100_000_000, quat.from_axis_angle((0, 0, 1), rate * 0.1 * k),
+             (0.0, 0.0, rate)) for k in range(n)]
+
+
+@pytest.mark.parametrize("pose_topic", ["/pose", "pose"])
+def test_bag_without_net_wrench_gives_attitude_and_rates(tmp_path, capsys, pose_topic):
+    # the torque figure is optional: a bag of /pose and /twist only was refused before
+    # ("no topic /net_wrench in the bag")
+    bag = write_state_bag(tmp_path / "run", spin_states())
+    out = tmp_path / "figs"
+    assert plot.main([str(bag), "--output", str(out), "--pose-topic", pose_topic]) == 0, \
+        capsys.readouterr().err
+    assert sorted(p.name for p in out.glob("*.png")) == ["run_attitude.png", "run_rates.png"]
+    run = plot.load_bag(str(bag), pose_topic=pose_topic, twist_topic="twist")
+    assert run.torque_B is None
+    assert np.allclose(run.t_s, 0.1 * np.arange(20), atol=1e-12)
+    assert np.allclose(plot.euler_zyx(run.q_NB)[:, 2], 0.03 * np.arange(20), atol=1e-12)
+
+
+def test_bag_with_net_wrench_still_gives_the_torque(tmp_path):
+    states = spin_states()
+    bag = write_state_bag(tmp_path / "run", states, wrench=[(states[2][0], (0.0, 0.0, 0.5))])
+    run = plot.load_bag(str(bag))
+    assert np.allclose(run.torque_t_s, [0.2]) and np.allclose(run.torque_B, [[0, 0, 0.5]])
+
+
+BAD_VALUES = [  # (q_wxyz, omega_B, torque or None, words in the one-line error)
+    ((1, 0, 0, 0), (1e308, 0, 0), None, "rad/s"),
+    ((1, 0, 0, 0), (-1e308, 1e308, 0), None, "rad/s"),
+    ((1, 0, 0, 0), (0, 0, 2e6), None, "rad/s"),
+    ((0, 0, 0, 0), (0, 0, 0.3), None, "quaternion"),
+    ((1e-200, 0, 0, 0), (0, 0, 0.3), None, "quaternion"),
+    ((1, 0, 0, 0), (0, 0, 0.3), (1e308, -1e308, 0), "N m"),
+    ((1, 0, 0, 0), (0, 0, 0.3), (math.nan, 0, 0), "N m"),
+]
+
+
+@pytest.mark.parametrize("q, omega, torque, words", BAD_VALUES)
+def test_bag_values_out_of_range_are_one_line_and_exit_2(tmp_path, capsys, q, omega, torque,
+                                                          words):
+    states = spin_states()
+    states[5] = (states[5][0], q, omega)
+    wrench = [(states[0][0], (0.0, 0.0, 0.1))]
+    if torque is not None:
+        states[5] = spin_states()[5]
+        wrench.append((states[7][0], torque))
+    bag = write_state_bag(tmp_path / "bad", states, wrench=wrench)
+    out = tmp_path / "figs"
+    assert plot.main([str(bag), "--output", str(out), "--params-file", str(PARAMS)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith(f"error: {bag}: ") and words in err, err
+    assert "t = 0.5 s" in err or "t = 0.7 s" in err, err
+    assert not list(out.glob("*.png"))
+
+
+@pytest.mark.parametrize("row, words", [
+    ("0.1,1,0,0,0,1e308,0,0", "rad/s"),
+    ("0.1,1,0,0,0,-1e308,1e308,1e308", "rad/s"),
+    ("0.1,1e-200,0,0,0,0,0,0", "quaternion"),
+    ("1e300,1,0,0,0,0,0,0", "time"),
+])
+def test_csv_values_out_of_range_are_one_line_and_exit_2(tmp_path, capsys, row, words):
+    bad = tmp_path / "bad.csv"
+    bad.write_text(f"t,qw,qx,qy,qz,wx,wy,wz\n0,1,0,0,0,0,0,0\n{row}\n")
+    assert plot.main([str(bad), "--output", str(tmp_path), "--params-file", str(PARAMS)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("error: ") and words in err, err
+    assert "line 2" in err or "line 3" in err, err
+    assert not list(tmp_path.glob("*.png"))
+
+
+def test_run_data_refuses_what_cannot_be_drawn():
+    t = np.array([0.0, 1.0])
+    q = np.array([[1.0, 0, 0, 0], [1.0, 0, 0, 0]])
+    with pytest.raises(plot.PlotError, match="rad/s"):
+        plot.RunData(t, q, np.array([[0.0, 0, 0], [1e308, 0, 0]]))
+    with pytest.raises(plot.PlotError, match="quaternion"):
+        plot.RunData(t, np.zeros((2, 4)), np.zeros((2, 3)))
+    # the bounds themselves are drawn
+    plot.RunData(t, q * 1e-100, np.array([[0.0, 0, 0], [plot.MAX_RATE, 0, 0]]))
