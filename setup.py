@@ -51,6 +51,7 @@ setup(
             f"record = {PACKAGE}.entry:record",
             f"propagate = {PACKAGE}.entry:propagate",
             f"plot = {PACKAGE}.entry:plot",
+            f"reindex = {PACKAGE}.entry:reindex",
         ],
     },
 )

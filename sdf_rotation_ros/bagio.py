@@ -32,7 +32,7 @@ from dataclasses import dataclass
 from functools import cache, lru_cache
 from pathlib import Path
 from types import TracebackType
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, NoReturn
 
 __all__ = [
     "POSE_STAMPED",
@@ -496,6 +496,9 @@ class BagWriter:
         self._t_max = 0
         self.message_count = 0
         self.closed = False
+        # Why writing failed (an OSError's strerror: disk full, file too large); then
+        # nothing more is written and close() keeps what is on disk (see close).
+        self.write_failure: str | None = None
 
     # -- set-up --
 
@@ -576,7 +579,7 @@ class BagWriter:
         try:  # a full chunk is written to the file here
             self._add_message(topic.channel_id, log_time_ns, data, publish_time_ns)
         except OSError as exc:
-            raise BagError(f"{self.path}: cannot write to {self._tmp}: {exc.strerror}") from None
+            raise self._failed(exc) from None
         topic.count += 1
         self.message_count += 1
         if log_time_ns < self._t_min:
@@ -714,7 +717,17 @@ class BagWriter:
         try:
             self._mcap.flush()
         except OSError as exc:
-            raise BagError(f"{self.path}: cannot write to {self._tmp}: {exc.strerror}") from None
+            raise self._failed(exc) from None
+
+    def _failed(self, exc: OSError) -> BagError:
+        """Note a failed write (the MCAP writer's state is now unknown: no more writes)."""
+        self.write_failure = exc.strerror or type(exc).__name__
+        self._add_message = self._refuse
+        return BagError(f"{self.path}: cannot write to {self._tmp}: {self.write_failure}")
+
+    def _refuse(self, *_args: Any) -> None:
+        raise BagError(f"{self.path}: not recording any more: an earlier write to "
+                       f"{self._tmp} failed ({self.write_failure})")
 
     @property
     def partial_path(self) -> Path:
@@ -727,9 +740,16 @@ class BagWriter:
 
     def close(self) -> Path:
         """Finish the MCAP file, write metadata.yaml, move the bag to its path; returns it.
-        On failure the partial bag is removed and BagError raised."""
+
+        If a write failed (now or before: disk full, file too large), what is on disk is
+        kept: the file is cut after its last complete chunk and indexed as ``reindex``
+        does, the bag moved to its path, and BagError raised saying how many messages it
+        holds (or, if even that fails, that the partial bag is left for ``reindex``).
+        """
         if self.closed:
             return self.path
+        if self.write_failure is not None:
+            self._salvage()
         try:
             lines = self._metadata_lines()
             self._mcap.flush()  # the last chunk first, then the rosbag2 metadata record
@@ -740,13 +760,37 @@ class BagWriter:
             self._file.close()
             write_metadata_yaml(self._tmp, lines)
             self._move_into_place()
-        except BaseException as exc:
+        except OSError as exc:
+            if self.write_failure is None:
+                self.write_failure = exc.strerror or type(exc).__name__
+            self._salvage()
+        except BaseException:
             self.abort()
-            if isinstance(exc, OSError):
-                raise BagError(f"{self.path}: cannot finish the bag: {exc}") from None
             raise
         self.closed = True
         return self.path
+
+    def _salvage(self) -> NoReturn:
+        """After a failed write: keep what is on disk readable, then raise BagError."""
+        from .reindex import reindex
+
+        self.closed = True
+        self._add_message = self._refuse
+        try:
+            self._file.close()  # flushes what is buffered, which may fail again
+        except OSError:
+            pass
+        why = f"{self.path}: recording stopped: cannot write to {self._tmp}: {self.write_failure}"
+        try:
+            kept = reindex(self._tmp)
+            self._move_into_place()
+        except (BagError, OSError) as exc:
+            detail = exc.strerror if isinstance(exc, OSError) else exc
+            raise BagError(f"{why}; the partial bag is left in {self._tmp} ({detail}): run "
+                           f"'reindex {self._tmp}' once there is room") from None
+        raise BagError(f"{why}; kept the {kept.message_count} messages written before in "
+                       f"{self.path} ({self.message_count - kept.message_count} received "
+                       "messages lost)")
 
     def _move_into_place(self) -> None:
         self._check_target()  # it may have appeared meanwhile
@@ -769,6 +813,8 @@ class BagWriter:
         try:
             if not self._file.closed:
                 self._file.close()
+        except OSError:
+            pass  # the file is being deleted: a failed flush of it does not matter
         finally:
             shutil.rmtree(self._tmp, ignore_errors=True)
 

@@ -117,3 +117,11 @@ def plot() -> int:
     from .plot import main
 
     return main()
+
+
+def reindex() -> int:
+    """``reindex``: makes an unfinished MCAP bag (killed recording, full disk) readable."""
+    _quiet_start()
+    from .reindex import main
+
+    return main()

@@ -16,6 +16,11 @@ logs each message with its receipt time (``received_timestamp``; the node's cloc
 received (serialized CDR, raw subscriptions). Chunks go to disk every second; SIGINT or
 SIGTERM closes the bag (metadata.yaml written, exit code 0). Until then the bag is in a
 hidden directory beside DIR (see :class:`~sdf_rotation_ros.bagio.BagWriter`).
+
+When a write fails (disk full, file size limit) recording stops: the bag is cut after its
+last complete chunk, indexed and moved to DIR, and one line on stderr says how many
+messages it keeps; exit code 1. A bag left by a killed ``record`` is made readable with
+``reindex`` (:mod:`.reindex`).
 """
 
 from __future__ import annotations
@@ -96,6 +101,7 @@ class Recorder(Node):
         self.subscriptions_: dict[str, Any] = {}
         self._warned: set[tuple[str, str]] = set()
         self._sim_time = bool(self.get_parameter("use_sim_time").value)
+        self.close_error: BagError | None = None
         self.get_logger().info(f"recording {', '.join(self.wanted)} into {writer.path} "
                                f"(until closed: {writer.partial_path.name})")
         self.create_timer(POLL_PERIOD_S, self.poll)
@@ -151,6 +157,8 @@ class Recorder(Node):
                 write_raw(topic, received, data,
                           publish_time_ns=info.get("source_timestamp") or None)
             except BagError as exc:
+                if self.writer.write_failure is not None:
+                    raise  # the disk is full: stop recording (main says what was kept)
                 self._warn_once(topic, f"message not recorded: {exc}")
 
         return on_message
@@ -166,10 +174,14 @@ class Recorder(Node):
         message received on disk before DDS is torn down, which may take long or fail.
         """
         if not self.writer.closed:
-            path = self.writer.close()
-            topics = sum(1 for _ in self.subscriptions_)
-            print(f"[record] wrote {self.writer.message_count} messages on {topics} topics "
-                  f"to {path}", file=sys.stderr, flush=True)
+            try:
+                path = self.writer.close()
+            except BagError as exc:  # a failed write: close kept what it could
+                self.close_error = exc
+            else:
+                topics = sum(1 for _ in self.subscriptions_)
+                print(f"[record] wrote {self.writer.message_count} messages on {topics} "
+                      f"topics to {path}", file=sys.stderr, flush=True)
         super().destroy_node()
 
 
@@ -203,14 +215,25 @@ def main(argv: list[str] | None = None) -> int:
     except BagError as exc:
         print(f"[record] error: {exc}", file=sys.stderr)
         return 2
+    recorders: list[Recorder] = []
+
+    def make() -> Recorder:
+        recorders.append(Recorder(writer, topics))
+        return recorders[-1]
+
+    error: BagError | None = None
     try:
-        spinning.run(lambda: Recorder(writer, topics), argv)
-    except BagError as exc:
-        print(f"[record] error: {exc}", file=sys.stderr)
-        return 1
+        spinning.run(make, argv)
+    except BagError as exc:  # a write failed (disk full): the recording stopped
+        error = exc
     finally:
         if not writer.closed:  # the node was never built: nothing was recorded
             writer.abort()
+    # What close() kept of a failed recording says more than the failed write itself.
+    error = next((r.close_error for r in recorders if r.close_error), error)
+    if error is not None:
+        print(f"[record] error: {error}", file=sys.stderr, flush=True)
+        return 1
     return 0
 
 
