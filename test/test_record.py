@@ -13,6 +13,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+import pytest
 import yaml
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rosbags.highlevel import AnyReader
@@ -221,3 +222,115 @@ def test_start_up_errors_exit_2(tmp_path):
         assert len(lines) == 1 and words in lines[0], run.stderr
         print(f"record {args}: exit 2 in {time.monotonic() - started:.1f} s")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["taken"]
+
+
+def _with_file_size_limit(size: int, argv: list[str]) -> list[str]:
+    """``argv`` run with writes past ``size`` bytes failing with EFBIG (SIGXFSZ ignored), as
+    writes to a full disk fail with ENOSPC; portable, no root or tmpfs needed. Set by a
+    Python that then execs ``argv`` (limits and an ignored signal survive exec), not in a
+    preexec_fn: this process has DDS threads."""
+    code = ("import os, resource, signal, sys; "
+            f"resource.setrlimit(resource.RLIMIT_FSIZE, ({size}, {size})); "
+            "signal.signal(signal.SIGXFSZ, signal.SIG_IGN); os.execv(sys.argv[1], sys.argv[1:])")
+    return [sys.executable, "-c", code, *argv]
+
+
+def _publish_states(probe: Probe, topic_ns: str, rec: subprocess.Popen, until: Callable[[], bool],
+                    frame: str = "inertial", timeout: float = 60.0) -> list[int]:
+    """Pose and twist pairs with stamps k ms on ``topic_ns``/pose|twist until ``until()``."""
+    from geometry_msgs.msg import TwistStamped
+
+    pose_pub = probe.create_publisher(PoseStamped, f"{topic_ns}/pose", 10)
+    twist_pub = probe.create_publisher(TwistStamped, f"{topic_ns}/twist", 10)
+    probe.wait_for(lambda: pose_pub.get_subscription_count() >= 1
+                   and twist_pub.get_subscription_count() >= 1, 30.0, "record to subscribe")
+    probe.spin_for(0.5)  # both subscriptions made, not only matched
+    sent, k, started = [], 0, time.monotonic()
+    while not until() and rec.poll() is None and time.monotonic() - started < timeout:
+        pose, twist = PoseStamped(), TwistStamped()
+        for m in (pose, twist):
+            m.header.stamp.sec, m.header.stamp.nanosec = divmod(k * 1_000_000, 1_000_000_000)
+            m.header.frame_id = frame
+        pose.pose.orientation.w = 1.0
+        twist.twist.angular.z = 0.001 * k
+        pose_pub.publish(pose)
+        twist_pub.publish(twist)
+        sent.append(k)
+        k += 1
+        probe.spin_for(0.005)
+    return sent
+
+
+def test_full_disk_keeps_what_was_recorded(tmp_path):
+    # before: three chained tracebacks, exit 1, and the whole recording deleted
+    init_rclpy()
+    bag = tmp_path / "bag"
+    log = tmp_path / "record.log"
+    limit = 150_000
+    with open(log, "wb") as out:
+        rec = subprocess.Popen(_with_file_size_limit(limit, [
+            str(RECORD), "--output", str(bag), "--namespace", "/full", "--topics", "pose",
+            "twist"]), stdout=out, stderr=subprocess.STDOUT, cwd=tmp_path)
+    probe = Probe("record_probe_full")
+    try:
+        # ~2 kB per pair (a long frame id) at ~150 pairs/s fills 150 kB in about a second
+        _publish_states(probe, "/full", rec, lambda: False, frame="f" * 1000, timeout=60.0)
+        code = rec.wait(30)
+    finally:
+        probe.destroy_node()
+        if rec.poll() is None:
+            rec.kill()
+            rec.wait()
+    text = log.read_text(errors="replace")
+    assert code == 1, text
+    assert "Traceback" not in text, text
+    errors = [line for line in text.splitlines() if line.startswith("[record] error:")]
+    assert len(errors) == 1 and "File too large" in errors[0] and "kept the" in errors[0], text
+    kept = int(errors[0].split("kept the ")[1].split()[0])
+    assert bag.is_dir() and not list(tmp_path.glob(".bag.partial-*"))
+    msgs = list(bagio.read_messages(bag))
+    assert len(msgs) == kept > 0
+    poses = [m for m in msgs if m.topic == "/full/pose"]
+    assert len(poses) > 10 and all(m.msg.header.frame_id == "f" * 1000 for m in poses)
+    assert (bag / "bag_0.mcap").stat().st_size <= limit
+
+
+def test_bag_of_a_killed_record_is_recovered_by_reindex(tmp_path):
+    # before: the partial bag was refused by propagate and plot ("no metadata.yaml"), with no
+    # way to recover it
+    from sdf_rotation_ros import plot
+
+    init_rclpy()
+    bag = tmp_path / "bag"
+    rec = RecordProcess(["--output", str(bag), "--namespace", "/kill", "--topics", "pose",
+                         "twist"], tmp_path / "record.log", cwd=tmp_path)
+    probe = Probe("record_probe_kill")
+    partial: list[Path] = []
+
+    def chunk_on_disk() -> bool:  # the 1 s flush wrote at least one chunk
+        partial[:] = list(tmp_path.glob(".bag.partial-*"))
+        return bool(partial) and (partial[0] / "bag_0.mcap").stat().st_size > 2_000
+    try:
+        sent = _publish_states(probe, "/kill", rec.proc, chunk_on_disk)
+        rec.proc.kill()
+        rec.proc.wait(10)
+        rec.stop()
+    finally:
+        probe.destroy_node()
+        if rec.proc.poll() is None:
+            rec.stop()
+    assert sent and partial, rec.output()
+    (part,) = partial
+    with pytest.raises(bagio.BagError, match=r"no metadata\.yaml"):
+        bagio.read_messages(part)
+    run = subprocess.run([str(RECORD.with_name("reindex")), str(part)], capture_output=True,
+                         text=True, timeout=60, check=False)
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.startswith(f"reindexed {part}: ") and run.stdout.count("\n") == 1
+    poses = [m for m in bagio.read_messages(part) if m.topic == "/kill/pose"]
+    stamps = [stamp_to_ns(m.msg.header.stamp) // 1_000_000 for m in poses]
+    assert stamps and set(stamps) <= set(sent) and stamps == sorted(stamps)
+    figs = tmp_path / "figs"
+    assert plot.main([str(part), "--output", str(figs), "--pose-topic", "/kill/pose",
+                      "--twist-topic", "/kill/twist"]) == 0
+    assert len(list(figs.glob("*.png"))) == 2

@@ -67,7 +67,7 @@ def test_a_cut_anywhere_keeps_exactly_the_complete_chunks(tmp_path, finished):
         d = tmp_path / f"cut{cut}"
         d.mkdir()
         (d / "bag_0.mcap").write_bytes(data[:cut])
-        with pytest.raises(BagError, match="no metadata.yaml"):
+        with pytest.raises(BagError, match=r"no metadata\.yaml"):
             read_messages(d)  # what propagate and plot said before
         result = ri.reindex(d)
         last = max((t for e, t in ends if e <= cut), default=None)
@@ -131,11 +131,14 @@ def test_nothing_to_recover_and_not_a_bag_are_one_line_exit_2(tmp_path, finished
         assert run.stderr.count("\n") == 1 and words in run.stderr, run.stderr
 
 
-# A writer in a process whose file size limit the disk "fills": RLIMIT_FSIZE set in the
-# child (preexec), SIGXFSZ ignored, so a write past the limit fails with EFBIG as a full
-# disk fails with ENOSPC. Portable: no root, no tmpfs.
+# A writer in a process whose file size limit the disk "fills": RLIMIT_FSIZE set by the
+# child itself, SIGXFSZ ignored, so a write past the limit fails with EFBIG as a full disk
+# fails with ENOSPC. Portable: no root, no tmpfs.
 WRITER = textwrap.dedent("""
-    import sys
+    import resource, signal, sys
+    limit = int(sys.argv[2])
+    resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+    signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
     from sdf_rotation_ros.bagio import BagError, BagWriter
     w = BagWriter(sys.argv[1], chunk_size=4096)
     k = 0
@@ -154,21 +157,11 @@ WRITER = textwrap.dedent("""
 """)
 
 
-def _limit(size: int):
-    def pre() -> None:
-        import resource
-        import signal
-
-        resource.setrlimit(resource.RLIMIT_FSIZE, (size, size))
-        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
-    return pre
-
-
 @pytest.mark.parametrize("limit", [20_000, 100_003, 250_000])
 def test_writer_on_a_full_disk_keeps_what_was_written(tmp_path, limit):
     bag = tmp_path / "bag"
-    run = subprocess.run([sys.executable, "-c", WRITER, str(bag)], capture_output=True,
-                         text=True, timeout=120, check=False, preexec_fn=_limit(limit))
+    run = subprocess.run([sys.executable, "-c", WRITER, str(bag), str(limit)],
+                         capture_output=True, text=True, timeout=120, check=False)
     assert run.returncode == 0 and "Traceback" not in run.stderr, run.stderr
     lines = run.stdout.splitlines()
     assert lines[0].startswith("write: ") and "File too large" in lines[0], run.stdout
