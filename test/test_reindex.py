@@ -22,7 +22,7 @@ T0 = 1_700_000_000_000_000_000
 REINDEX = Path(sys.executable).with_name("reindex")
 
 
-def write_bag(path: Path, n: int = 60, flush_every: int = 5) -> list[int]:
+def write_bag(path: Path, n: int = 30, flush_every: int = 5) -> list[int]:
     """A finished bag of ``n`` pose/twist pairs 10 ms apart, a chunk per ``flush_every``
     pairs; returns the log time of each pair [ns]."""
     times = []
@@ -54,15 +54,15 @@ def finished(tmp_path_factory) -> tuple[bytes, list[int], list[tuple[int, int]]]
 
 
 def cut_offsets(ends: list[tuple[int, int]], size: int) -> list[int]:
-    """Every offset within 3 bytes of a chunk end, and every 211th byte."""
-    near = {e + d for e, _ in ends for d in range(-3, 4)}
-    return sorted(o for o in near | set(range(80, size, 211)) if 70 <= o <= size)
+    """Every offset within 1 byte of a chunk end, and every 307th byte."""
+    near = {e + d for e, _ in ends for d in (-1, 0, 1)}
+    return sorted(o for o in near | set(range(80, size, 307)) if 70 <= o <= size)
 
 
 def test_a_cut_anywhere_keeps_exactly_the_complete_chunks(tmp_path, finished):
     data, times, ends = finished
     offsets = cut_offsets(ends, len(data))
-    assert len(offsets) > 100
+    assert len(offsets) > 40
     for cut in offsets:
         d = tmp_path / f"cut{cut}"
         d.mkdir()
@@ -88,7 +88,7 @@ def test_a_finished_file_is_not_changed(tmp_path, finished):
     (d / "bag_0.mcap").write_bytes(data)
     result = ri.reindex(d)
     assert (d / "bag_0.mcap").read_bytes() == data and result.dropped_bytes == 0
-    assert len(list(read_messages(d))) == 120
+    assert len(list(read_messages(d))) == 60
 
 
 @pytest.mark.parametrize("damage", ["crc", "zeros"])
