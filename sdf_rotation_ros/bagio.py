@@ -456,7 +456,8 @@ class BagWriter:
 
     Use as a context manager. Everything is written into a hidden sibling directory that is
     renamed to ``path`` when the bag is closed without an exception, so a failed or
-    interrupted run leaves nothing under ``path``. With ``overwrite`` an existing bag (a
+    interrupted run leaves nothing under ``path`` (with ``keep_on_failure``, a failed write
+    keeps what is on disk: see :meth:`close`). With ``overwrite`` an existing bag (a
     directory with ``metadata.yaml``, or an empty directory) at ``path`` is replaced; any
     other existing path is refused.
 
@@ -465,11 +466,12 @@ class BagWriter:
     """
 
     def __init__(self, path: str | os.PathLike[str], *, overwrite: bool = False,
-                 chunk_size: int = CHUNK_SIZE) -> None:
+                 chunk_size: int = CHUNK_SIZE, keep_on_failure: bool = False) -> None:
         from mcap.writer import CompressionType, Writer
 
         self.path = Path(path)
         self._overwrite = overwrite
+        self._keep_on_failure = keep_on_failure
         self._check_target()
         name = self.path.name
         if not name or name in (".", ".."):
@@ -741,15 +743,16 @@ class BagWriter:
     def close(self) -> Path:
         """Finish the MCAP file, write metadata.yaml, move the bag to its path; returns it.
 
-        If a write failed (now or before: disk full, file too large), what is on disk is
-        kept: the file is cut after its last complete chunk and indexed as ``reindex``
-        does, the bag moved to its path, and BagError raised saying how many messages it
-        holds (or, if even that fails, that the partial bag is left for ``reindex``).
+        If a write failed (now or before: disk full, file too large), BagError is raised
+        and the partial bag removed, or with ``keep_on_failure`` (a recording) kept: the
+        file is cut after its last complete chunk and indexed as ``reindex`` does, the bag
+        moved to its path, and the error says how many messages it holds (or, if even that
+        fails, that the partial bag is left for ``reindex``).
         """
         if self.closed:
             return self.path
         if self.write_failure is not None:
-            self._salvage()
+            self._failed_close()
         try:
             lines = self._metadata_lines()
             self._mcap.flush()  # the last chunk first, then the rosbag2 metadata record
@@ -763,19 +766,24 @@ class BagWriter:
         except OSError as exc:
             if self.write_failure is None:
                 self.write_failure = exc.strerror or type(exc).__name__
-            self._salvage()
+            self._failed_close()
         except BaseException:
             self.abort()
             raise
         self.closed = True
         return self.path
 
-    def _salvage(self) -> NoReturn:
-        """After a failed write: keep what is on disk readable, then raise BagError."""
+    def _failed_close(self) -> NoReturn:
+        """After a failed write: keep what is on disk readable (``keep_on_failure``) or
+        remove it, then raise BagError."""
         from .reindex import reindex
 
-        self.closed = True
         self._add_message = self._refuse
+        if not self._keep_on_failure:
+            self.abort()
+            raise BagError(f"{self.path}: cannot finish the bag: cannot write to "
+                           f"{self._tmp}: {self.write_failure}")
+        self.closed = True
         try:
             self._file.close()  # flushes what is buffered, which may fail again
         except OSError:
@@ -866,7 +874,7 @@ def _open_reader(path: str | os.PathLike[str]) -> Any:
         if not any(p.iterdir()):
             raise BagError(f"{p}: not a rosbag2 bag: the directory is empty")
         raise BagError(f"{p}: not a rosbag2 bag: no metadata.yaml (a recording that did not "
-                       "finish, or not a bag)")
+                       "finish: 'reindex' repairs it; or not a bag)")
     try:
         from rosbags.rosbag2 import Reader
 

@@ -211,7 +211,7 @@ def main(argv: list[str] | None = None) -> int:
             return 2
     output = Path(args.output) if args.output else Path(default_bag_name())
     try:
-        writer = BagWriter(output)
+        writer = BagWriter(output, keep_on_failure=True)
     except BagError as exc:
         print(f"[record] error: {exc}", file=sys.stderr)
         return 2

@@ -140,7 +140,7 @@ WRITER = textwrap.dedent("""
     resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
     signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
     from sdf_rotation_ros.bagio import BagError, BagWriter
-    w = BagWriter(sys.argv[1], chunk_size=4096)
+    w = BagWriter(sys.argv[1], chunk_size=4096, keep_on_failure=sys.argv[3] == "keep")
     k = 0
     try:
         while True:
@@ -160,7 +160,7 @@ WRITER = textwrap.dedent("""
 @pytest.mark.parametrize("limit", [20_000, 100_003, 250_000])
 def test_writer_on_a_full_disk_keeps_what_was_written(tmp_path, limit):
     bag = tmp_path / "bag"
-    run = subprocess.run([sys.executable, "-c", WRITER, str(bag), str(limit)],
+    run = subprocess.run([sys.executable, "-c", WRITER, str(bag), str(limit), "keep"],
                          capture_output=True, text=True, timeout=120, check=False)
     assert run.returncode == 0 and "Traceback" not in run.stderr, run.stderr
     lines = run.stdout.splitlines()
@@ -175,3 +175,15 @@ def test_writer_on_a_full_disk_keeps_what_was_written(tmp_path, limit):
     kept = int(lines[1].split("kept the ")[1].split()[0])
     assert kept == len(got)
     assert os.path.getsize(bag / "bag_0.mcap") <= limit
+
+
+def test_without_keep_on_failure_a_failed_write_leaves_nothing(tmp_path):
+    # propagate's writer: a failed run leaves no bag (a one-line BagError, no traceback)
+    bag = tmp_path / "bag"
+    run = subprocess.run([sys.executable, "-c", WRITER, str(bag), "20000", "drop"],
+                         capture_output=True, text=True, timeout=120, check=False)
+    assert run.returncode == 0 and "Traceback" not in run.stderr, run.stderr
+    lines = run.stdout.splitlines()
+    assert lines[1] == (f"close: {bag}: cannot finish the bag: cannot write to "
+                        f"{lines[0].split('cannot write to ')[1]}"), run.stdout
+    assert list(tmp_path.iterdir()) == []
