@@ -235,30 +235,53 @@ def _with_file_size_limit(size: int, argv: list[str]) -> list[str]:
     return [sys.executable, "-c", code, *argv]
 
 
-def _publish_states(probe: Probe, topic_ns: str, rec: subprocess.Popen, until: Callable[[], bool],
-                    frame: str = "inertial", timeout: float = 60.0) -> list[int]:
-    """Pose and twist pairs with stamps k ms on ``topic_ns``/pose|twist until ``until()``."""
-    from geometry_msgs.msg import TwistStamped
+class StatePublisher:
+    """Pose and twist pairs on ``NS/pose`` and ``NS/twist``, stamps k ms, twist.z = k/1000."""
 
-    pose_pub = probe.create_publisher(PoseStamped, f"{topic_ns}/pose", 10)
-    twist_pub = probe.create_publisher(TwistStamped, f"{topic_ns}/twist", 10)
-    probe.wait_for(lambda: pose_pub.get_subscription_count() >= 1
-                   and twist_pub.get_subscription_count() >= 1, 30.0, "record to subscribe")
-    probe.spin_for(0.5)  # both subscriptions made, not only matched
-    sent, k, started = [], 0, time.monotonic()
-    while not until() and rec.poll() is None and time.monotonic() - started < timeout:
-        pose, twist = PoseStamped(), TwistStamped()
-        for m in (pose, twist):
-            m.header.stamp.sec, m.header.stamp.nanosec = divmod(k * 1_000_000, 1_000_000_000)
-            m.header.frame_id = frame
-        pose.pose.orientation.w = 1.0
-        twist.twist.angular.z = 0.001 * k
-        pose_pub.publish(pose)
-        twist_pub.publish(twist)
-        sent.append(k)
-        k += 1
-        probe.spin_for(0.005)
-    return sent
+    def __init__(self, probe: Probe, topic_ns: str) -> None:
+        from geometry_msgs.msg import TwistStamped
+
+        self.probe = probe
+        self.pose_pub = probe.create_publisher(PoseStamped, f"{topic_ns}/pose", 10)
+        self.twist_pub = probe.create_publisher(TwistStamped, f"{topic_ns}/twist", 10)
+        self.twist_type = TwistStamped
+        self.sent: list[int] = []
+
+    def wait_for_record(self, rec: subprocess.Popen) -> None:
+        self.probe.wait_for(lambda: rec.poll() is not None or (
+            self.pose_pub.get_subscription_count() >= 1
+            and self.twist_pub.get_subscription_count() >= 1), 30.0, "record to subscribe")
+
+    def publish_until(self, rec: subprocess.Popen, until: Callable[[], bool], frame: str,
+                      timeout: float = 60.0) -> None:
+        """Publish a pair every ~5 ms until ``until()``, record exits, or ``timeout`` [s]."""
+        started = time.monotonic()
+        while not until() and rec.poll() is None and time.monotonic() - started < timeout:
+            k = len(self.sent)
+            pose, twist = PoseStamped(), self.twist_type()
+            for m in (pose, twist):
+                m.header.stamp.sec, m.header.stamp.nanosec = divmod(k * 1_000_000, 1_000_000_000)
+                m.header.frame_id = frame
+            pose.pose.orientation.w = 1.0
+            twist.twist.angular.z = 0.001 * k
+            self.pose_pub.publish(pose)
+            self.twist_pub.publish(twist)
+            self.sent.append(k)
+            self.probe.spin_for(0.005)
+
+
+def flushed_twice(directory: Path, name: str) -> Callable[[], bool]:
+    """True once the MCAP file in the hidden ``.NAME.partial-*`` directory has grown on two
+    flushes (the second one, a second after the first, holds messages)."""
+    sizes: set[int] = set()
+
+    def check() -> bool:
+        for part in directory.glob(f".{name}.partial-*"):
+            size = (part / f"{name}_0.mcap").stat().st_size
+            if size > 200:  # more than magic and header: a chunk
+                sizes.add(size)
+        return len(sizes) >= 2
+    return check
 
 
 def test_full_disk_keeps_what_was_recorded(tmp_path):
@@ -266,15 +289,19 @@ def test_full_disk_keeps_what_was_recorded(tmp_path):
     init_rclpy()
     bag = tmp_path / "bag"
     log = tmp_path / "record.log"
-    limit = 150_000
+    limit = 600_000
     with open(log, "wb") as out:
         rec = subprocess.Popen(_with_file_size_limit(limit, [
             str(RECORD), "--output", str(bag), "--namespace", "/full", "--topics", "pose",
             "twist"]), stdout=out, stderr=subprocess.STDOUT, cwd=tmp_path)
     probe = Probe("record_probe_full")
+    pub = StatePublisher(probe, "/full")
     try:
-        # ~2 kB per pair (a long frame id) at ~150 pairs/s fills 150 kB in about a second
-        _publish_states(probe, "/full", rec, lambda: False, frame="f" * 1000, timeout=60.0)
+        pub.wait_for_record(rec)
+        # small messages until two chunks are on disk, then ~2 kB pairs until the limit
+        pub.publish_until(rec, flushed_twice(tmp_path, "bag"), frame="small")
+        small = len(pub.sent)
+        pub.publish_until(rec, lambda: False, frame="f" * 1000)
         code = rec.wait(30)
     finally:
         probe.destroy_node()
@@ -288,11 +315,15 @@ def test_full_disk_keeps_what_was_recorded(tmp_path):
     assert len(errors) == 1 and "File too large" in errors[0] and "kept the" in errors[0], text
     kept = int(errors[0].split("kept the ")[1].split()[0])
     assert bag.is_dir() and not list(tmp_path.glob(".bag.partial-*"))
+    assert (bag / "bag_0.mcap").stat().st_size <= limit
     msgs = list(bagio.read_messages(bag))
     assert len(msgs) == kept > 0
-    poses = [m for m in msgs if m.topic == "/full/pose"]
-    assert len(poses) > 10 and all(m.msg.header.frame_id == "f" * 1000 for m in poses)
-    assert (bag / "bag_0.mcap").stat().st_size <= limit
+    stamps = [stamp_to_ns(m.msg.header.stamp) // 1_000_000 for m in msgs
+              if m.topic == "/full/pose"]
+    # what was flushed before the disk filled: in order, the small ones first
+    assert stamps == sorted(stamps) and set(stamps) <= set(pub.sent)
+    assert any(k < small for k in stamps), (small, stamps[:5])
+    print(f"kept {kept} messages ({len(stamps)} poses) of {2 * len(pub.sent)} sent")
 
 
 def test_bag_of_a_killed_record_is_recovered_by_reindex(tmp_path):
@@ -305,13 +336,11 @@ def test_bag_of_a_killed_record_is_recovered_by_reindex(tmp_path):
     rec = RecordProcess(["--output", str(bag), "--namespace", "/kill", "--topics", "pose",
                          "twist"], tmp_path / "record.log", cwd=tmp_path)
     probe = Probe("record_probe_kill")
-    partial: list[Path] = []
-
-    def chunk_on_disk() -> bool:  # the 1 s flush wrote at least one chunk
-        partial[:] = list(tmp_path.glob(".bag.partial-*"))
-        return bool(partial) and (partial[0] / "bag_0.mcap").stat().st_size > 2_000
+    pub = StatePublisher(probe, "/kill")
     try:
-        sent = _publish_states(probe, "/kill", rec.proc, chunk_on_disk)
+        pub.wait_for_record(rec.proc)
+        pub.publish_until(rec.proc, flushed_twice(tmp_path, "bag"), frame="inertial")
+        assert rec.proc.poll() is None, rec.output()
         rec.proc.kill()
         rec.proc.wait(10)
         rec.stop()
@@ -319,17 +348,21 @@ def test_bag_of_a_killed_record_is_recovered_by_reindex(tmp_path):
         probe.destroy_node()
         if rec.proc.poll() is None:
             rec.stop()
-    assert sent and partial, rec.output()
-    (part,) = partial
+    (part,) = tmp_path.glob(".bag.partial-*")
+    assert not bag.exists()
     with pytest.raises(bagio.BagError, match=r"no metadata\.yaml"):
         bagio.read_messages(part)
     run = subprocess.run([str(RECORD.with_name("reindex")), str(part)], capture_output=True,
                          text=True, timeout=60, check=False)
     assert run.returncode == 0, run.stderr
     assert run.stdout.startswith(f"reindexed {part}: ") and run.stdout.count("\n") == 1
-    poses = [m for m in bagio.read_messages(part) if m.topic == "/kill/pose"]
+    msgs = list(bagio.read_messages(part))
+    poses = [m for m in msgs if m.topic == "/kill/pose"]
     stamps = [stamp_to_ns(m.msg.header.stamp) // 1_000_000 for m in poses]
-    assert stamps and set(stamps) <= set(sent) and stamps == sorted(stamps)
+    assert stamps and set(stamps) <= set(pub.sent) and stamps == sorted(stamps)
+    twists = {stamp_to_ns(m.msg.header.stamp) // 1_000_000: m.msg.twist.angular.z
+              for m in msgs if m.topic == "/kill/twist"}
+    assert all(z == 0.001 * k for k, z in twists.items())
     figs = tmp_path / "figs"
     assert plot.main([str(part), "--output", str(figs), "--pose-topic", "/kill/pose",
                       "--twist-topic", "/kill/twist"]) == 0
