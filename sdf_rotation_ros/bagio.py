@@ -32,7 +32,7 @@ from dataclasses import dataclass
 from functools import cache, lru_cache
 from pathlib import Path
 from types import TracebackType
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, NoReturn
 
 __all__ = [
     "POSE_STAMPED",
@@ -392,12 +392,72 @@ def _yaml_str(s: str) -> str:
     return json.dumps(s)  # a JSON string is a valid double-quoted YAML scalar
 
 
+def metadata_lines(topics: Sequence[Any], t_min_ns: int, t_max_ns: int,
+                   file_name: str) -> list[str]:
+    """BagMetadata (bag format 9) as rosbag2 Jazzy's YAML encoder writes it, without the
+    outer key, for one storage file ``file_name``. ``topics`` have ``name``, ``msgtype``,
+    ``qos`` (QosProfile list), ``type_hash`` and ``count``; log times in ns."""
+    count = sum(t.count for t in topics)
+    start = t_min_ns if count else INFINITE_NS
+    duration = t_max_ns - t_min_ns if count else 0
+    lines = [
+        f"version: {BAG_FORMAT_VERSION}",
+        "storage_identifier: mcap",
+        "duration:", f"  nanoseconds: {duration}",
+        "starting_time:", f"  nanoseconds_since_epoch: {start}",
+        f"message_count: {count}",
+    ]
+    if topics:
+        lines.append("topics_with_message_count:")
+        for t in topics:
+            lines += [
+                "  - topic_metadata:",
+                f"      name: {_yaml_str(t.name)}",
+                f"      type: {t.msgtype}",
+                "      serialization_format: cdr",
+            ]
+            if t.qos:
+                lines.append("      offered_qos_profiles:")
+                lines += ["        " + line for p in t.qos for line in p.yaml_lines()]
+            else:
+                lines.append("      offered_qos_profiles: []")
+            lines += [f"      type_description_hash: {_yaml_str(t.type_hash or '')}",
+                      f"    message_count: {t.count}"]
+    else:
+        lines.append("topics_with_message_count: []")
+    lines += [
+        'compression_format: ""',
+        'compression_mode: ""',
+        "relative_file_paths:", f"  - {file_name}",
+        "files:",
+        f"  - path: {file_name}",
+        "    starting_time:", f"      nanoseconds_since_epoch: {start}",
+        "    duration:", f"      nanoseconds: {duration}",
+        f"    message_count: {count}",
+        "custom_data: ~",
+        f"ros_distro: {ROS_DISTRO}",
+    ]
+    return lines
+
+
+def write_metadata_yaml(directory: Path, lines: Sequence[str]) -> Path:
+    """Write ``directory/metadata.yaml`` from :func:`metadata_lines` and fsync it."""
+    meta = directory / "metadata.yaml"
+    with open(meta, "w", encoding="utf-8") as fh:
+        fh.write("rosbag2_bagfile_information:\n")
+        fh.write("".join(f"  {line}\n" for line in lines))
+        fh.flush()
+        os.fsync(fh.fileno())
+    return meta
+
+
 class BagWriter:
     """Write a rosbag2 bag (MCAP storage, metadata.yaml version 9) at ``path``.
 
     Use as a context manager. Everything is written into a hidden sibling directory that is
     renamed to ``path`` when the bag is closed without an exception, so a failed or
-    interrupted run leaves nothing under ``path``. With ``overwrite`` an existing bag (a
+    interrupted run leaves nothing under ``path`` (with ``keep_on_failure``, a failed write
+    keeps what is on disk: see :meth:`close`). With ``overwrite`` an existing bag (a
     directory with ``metadata.yaml``, or an empty directory) at ``path`` is replaced; any
     other existing path is refused.
 
@@ -406,11 +466,12 @@ class BagWriter:
     """
 
     def __init__(self, path: str | os.PathLike[str], *, overwrite: bool = False,
-                 chunk_size: int = CHUNK_SIZE) -> None:
+                 chunk_size: int = CHUNK_SIZE, keep_on_failure: bool = False) -> None:
         from mcap.writer import CompressionType, Writer
 
         self.path = Path(path)
         self._overwrite = overwrite
+        self._keep_on_failure = keep_on_failure
         self._check_target()
         name = self.path.name
         if not name or name in (".", ".."):
@@ -437,6 +498,9 @@ class BagWriter:
         self._t_max = 0
         self.message_count = 0
         self.closed = False
+        # Why writing failed (an OSError's strerror: disk full, file too large); then
+        # nothing more is written and close() keeps what is on disk (see close).
+        self.write_failure: str | None = None
 
     # -- set-up --
 
@@ -517,7 +581,7 @@ class BagWriter:
         try:  # a full chunk is written to the file here
             self._add_message(topic.channel_id, log_time_ns, data, publish_time_ns)
         except OSError as exc:
-            raise BagError(f"{self.path}: cannot write to {self._tmp}: {exc.strerror}") from None
+            raise self._failed(exc) from None
         topic.count += 1
         self.message_count += 1
         if log_time_ns < self._t_min:
@@ -655,7 +719,17 @@ class BagWriter:
         try:
             self._mcap.flush()
         except OSError as exc:
-            raise BagError(f"{self.path}: cannot write to {self._tmp}: {exc.strerror}") from None
+            raise self._failed(exc) from None
+
+    def _failed(self, exc: OSError) -> BagError:
+        """Note a failed write (the MCAP writer's state is now unknown: no more writes)."""
+        self.write_failure = exc.strerror or type(exc).__name__
+        self._add_message = self._refuse
+        return BagError(f"{self.path}: cannot write to {self._tmp}: {self.write_failure}")
+
+    def _refuse(self, *_args: Any) -> None:
+        raise BagError(f"{self.path}: not recording any more: an earlier write to "
+                       f"{self._tmp} failed ({self.write_failure})")
 
     @property
     def partial_path(self) -> Path:
@@ -664,53 +738,21 @@ class BagWriter:
 
     def _metadata_lines(self) -> list[str]:
         """BagMetadata as rosbag2 Jazzy's YAML encoder writes it, without the outer key."""
-        count = self.message_count
-        start = self._t_min if count else INFINITE_NS
-        duration = self._t_max - self._t_min if count else 0
-        lines = [
-            f"version: {BAG_FORMAT_VERSION}",
-            "storage_identifier: mcap",
-            "duration:", f"  nanoseconds: {duration}",
-            "starting_time:", f"  nanoseconds_since_epoch: {start}",
-            f"message_count: {count}",
-        ]
-        if self._order:
-            lines.append("topics_with_message_count:")
-            for t in self._order:
-                lines += [
-                    "  - topic_metadata:",
-                    f"      name: {_yaml_str(t.name)}",
-                    f"      type: {t.msgtype}",
-                    "      serialization_format: cdr",
-                ]
-                if t.qos:
-                    lines.append("      offered_qos_profiles:")
-                    lines += ["        " + line for p in t.qos for line in p.yaml_lines()]
-                else:
-                    lines.append("      offered_qos_profiles: []")
-                lines += [f"      type_description_hash: {_yaml_str(t.type_hash or '')}",
-                          f"    message_count: {t.count}"]
-        else:
-            lines.append("topics_with_message_count: []")
-        lines += [
-            'compression_format: ""',
-            'compression_mode: ""',
-            "relative_file_paths:", f"  - {self.file_name}",
-            "files:",
-            f"  - path: {self.file_name}",
-            "    starting_time:", f"      nanoseconds_since_epoch: {start}",
-            "    duration:", f"      nanoseconds: {duration}",
-            f"    message_count: {count}",
-            "custom_data: ~",
-            f"ros_distro: {ROS_DISTRO}",
-        ]
-        return lines
+        return metadata_lines(self._order, self._t_min, self._t_max, self.file_name)
 
     def close(self) -> Path:
         """Finish the MCAP file, write metadata.yaml, move the bag to its path; returns it.
-        On failure the partial bag is removed and BagError raised."""
+
+        If a write failed (now or before: disk full, file too large), BagError is raised
+        and the partial bag removed, or with ``keep_on_failure`` (a recording) kept: the
+        file is cut after its last complete chunk and indexed as ``reindex`` does, the bag
+        moved to its path, and the error says how many messages it holds (or, if even that
+        fails, that the partial bag is left for ``reindex``).
+        """
         if self.closed:
             return self.path
+        if self.write_failure is not None:
+            self._failed_close()
         try:
             lines = self._metadata_lines()
             self._mcap.flush()  # the last chunk first, then the rosbag2 metadata record
@@ -719,20 +761,44 @@ class BagWriter:
             self._file.flush()
             os.fsync(self._file.fileno())
             self._file.close()
-            meta = self._tmp / "metadata.yaml"
-            with open(meta, "w", encoding="utf-8") as fh:
-                fh.write("rosbag2_bagfile_information:\n")
-                fh.write("".join(f"  {line}\n" for line in lines))
-                fh.flush()
-                os.fsync(fh.fileno())
+            write_metadata_yaml(self._tmp, lines)
             self._move_into_place()
-        except BaseException as exc:
+        except OSError as exc:
+            if self.write_failure is None:
+                self.write_failure = exc.strerror or type(exc).__name__
+            self._failed_close()
+        except BaseException:
             self.abort()
-            if isinstance(exc, OSError):
-                raise BagError(f"{self.path}: cannot finish the bag: {exc}") from None
             raise
         self.closed = True
         return self.path
+
+    def _failed_close(self) -> NoReturn:
+        """After a failed write: keep what is on disk readable (``keep_on_failure``) or
+        remove it, then raise BagError."""
+        from .reindex import reindex
+
+        self._add_message = self._refuse
+        if not self._keep_on_failure:
+            self.abort()
+            raise BagError(f"{self.path}: cannot finish the bag: cannot write to "
+                           f"{self._tmp}: {self.write_failure}")
+        self.closed = True
+        try:
+            self._file.close()  # flushes what is buffered, which may fail again
+        except OSError:
+            pass
+        why = f"{self.path}: recording stopped: cannot write to {self._tmp}: {self.write_failure}"
+        try:
+            kept = reindex(self._tmp)
+            self._move_into_place()
+        except (BagError, OSError) as exc:
+            detail = exc.strerror if isinstance(exc, OSError) else exc
+            raise BagError(f"{why}; the partial bag is left in {self._tmp} ({detail}): run "
+                           f"'reindex {self._tmp}' once there is room") from None
+        raise BagError(f"{why}; kept the {kept.message_count} messages written before in "
+                       f"{self.path} ({self.message_count - kept.message_count} received "
+                       "messages lost)")
 
     def _move_into_place(self) -> None:
         self._check_target()  # it may have appeared meanwhile
@@ -755,6 +821,8 @@ class BagWriter:
         try:
             if not self._file.closed:
                 self._file.close()
+        except OSError:
+            pass  # the file is being deleted: a failed flush of it does not matter
         finally:
             shutil.rmtree(self._tmp, ignore_errors=True)
 
@@ -806,7 +874,7 @@ def _open_reader(path: str | os.PathLike[str]) -> Any:
         if not any(p.iterdir()):
             raise BagError(f"{p}: not a rosbag2 bag: the directory is empty")
         raise BagError(f"{p}: not a rosbag2 bag: no metadata.yaml (a recording that did not "
-                       "finish, or not a bag)")
+                       "finish: 'reindex' repairs it; or not a bag)")
     try:
         from rosbags.rosbag2 import Reader
 

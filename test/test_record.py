@@ -13,6 +13,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+import pytest
 import yaml
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rosbags.highlevel import AnyReader
@@ -221,3 +222,148 @@ def test_start_up_errors_exit_2(tmp_path):
         assert len(lines) == 1 and words in lines[0], run.stderr
         print(f"record {args}: exit 2 in {time.monotonic() - started:.1f} s")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["taken"]
+
+
+def _with_file_size_limit(size: int, argv: list[str]) -> list[str]:
+    """``argv`` run with writes past ``size`` bytes failing with EFBIG (SIGXFSZ ignored), as
+    writes to a full disk fail with ENOSPC; portable, no root or tmpfs needed. Set by a
+    Python that then execs ``argv`` (limits and an ignored signal survive exec), not in a
+    preexec_fn: this process has DDS threads."""
+    code = ("import os, resource, signal, sys; "
+            f"resource.setrlimit(resource.RLIMIT_FSIZE, ({size}, {size})); "
+            "signal.signal(signal.SIGXFSZ, signal.SIG_IGN); os.execv(sys.argv[1], sys.argv[1:])")
+    return [sys.executable, "-c", code, *argv]
+
+
+class StatePublisher:
+    """Pose and twist pairs on ``NS/pose`` and ``NS/twist``, stamps k ms, twist.z = k/1000."""
+
+    def __init__(self, probe: Probe, topic_ns: str) -> None:
+        from geometry_msgs.msg import TwistStamped
+
+        self.probe = probe
+        self.pose_pub = probe.create_publisher(PoseStamped, f"{topic_ns}/pose", 10)
+        self.twist_pub = probe.create_publisher(TwistStamped, f"{topic_ns}/twist", 10)
+        self.twist_type = TwistStamped
+        self.sent: list[int] = []
+
+    def wait_for_record(self, rec: subprocess.Popen) -> None:
+        self.probe.wait_for(lambda: rec.poll() is not None or (
+            self.pose_pub.get_subscription_count() >= 1
+            and self.twist_pub.get_subscription_count() >= 1), 30.0, "record to subscribe")
+
+    def publish_until(self, rec: subprocess.Popen, until: Callable[[], bool], frame: str,
+                      timeout: float = 60.0) -> None:
+        """Publish a pair every ~5 ms until ``until()``, record exits, or ``timeout`` [s]."""
+        started = time.monotonic()
+        while not until() and rec.poll() is None and time.monotonic() - started < timeout:
+            k = len(self.sent)
+            pose, twist = PoseStamped(), self.twist_type()
+            for m in (pose, twist):
+                m.header.stamp.sec, m.header.stamp.nanosec = divmod(k * 1_000_000, 1_000_000_000)
+                m.header.frame_id = frame
+            pose.pose.orientation.w = 1.0
+            twist.twist.angular.z = 0.001 * k
+            self.pose_pub.publish(pose)
+            self.twist_pub.publish(twist)
+            self.sent.append(k)
+            self.probe.spin_for(0.005)
+
+
+def flushed_twice(directory: Path, name: str) -> Callable[[], bool]:
+    """True once the MCAP file in the hidden ``.NAME.partial-*`` directory has grown on two
+    flushes (the second one, a second after the first, holds messages)."""
+    sizes: set[int] = set()
+
+    def check() -> bool:
+        for part in directory.glob(f".{name}.partial-*"):
+            size = (part / f"{name}_0.mcap").stat().st_size
+            if size > 200:  # more than magic and header: a chunk
+                sizes.add(size)
+        return len(sizes) >= 2
+    return check
+
+
+def test_full_disk_keeps_what_was_recorded(tmp_path):
+    # before: three chained tracebacks, exit 1, and the whole recording deleted
+    init_rclpy()
+    bag = tmp_path / "bag"
+    log = tmp_path / "record.log"
+    limit = 600_000
+    with open(log, "wb") as out:
+        rec = subprocess.Popen(_with_file_size_limit(limit, [
+            str(RECORD), "--output", str(bag), "--namespace", "/full", "--topics", "pose",
+            "twist"]), stdout=out, stderr=subprocess.STDOUT, cwd=tmp_path)
+    probe = Probe("record_probe_full")
+    pub = StatePublisher(probe, "/full")
+    try:
+        pub.wait_for_record(rec)
+        # small messages until two chunks are on disk, then ~2 kB pairs until the limit
+        pub.publish_until(rec, flushed_twice(tmp_path, "bag"), frame="small")
+        small = len(pub.sent)
+        pub.publish_until(rec, lambda: False, frame="f" * 1000)
+        code = rec.wait(30)
+    finally:
+        probe.destroy_node()
+        if rec.poll() is None:
+            rec.kill()
+            rec.wait()
+    text = log.read_text(errors="replace")
+    assert code == 1, text
+    assert "Traceback" not in text, text
+    errors = [line for line in text.splitlines() if line.startswith("[record] error:")]
+    assert len(errors) == 1 and "File too large" in errors[0] and "kept the" in errors[0], text
+    kept = int(errors[0].split("kept the ")[1].split()[0])
+    assert bag.is_dir() and not list(tmp_path.glob(".bag.partial-*"))
+    assert (bag / "bag_0.mcap").stat().st_size <= limit
+    msgs = list(bagio.read_messages(bag))
+    assert len(msgs) == kept > 0
+    stamps = [stamp_to_ns(m.msg.header.stamp) // 1_000_000 for m in msgs
+              if m.topic == "/full/pose"]
+    # what was flushed before the disk filled: in order, the small ones first
+    assert stamps == sorted(stamps) and set(stamps) <= set(pub.sent)
+    assert any(k < small for k in stamps), (small, stamps[:5])
+    print(f"kept {kept} messages ({len(stamps)} poses) of {2 * len(pub.sent)} sent")
+
+
+def test_bag_of_a_killed_record_is_recovered_by_reindex(tmp_path):
+    # before: the partial bag was refused by propagate and plot ("no metadata.yaml"), with no
+    # way to recover it
+    from sdf_rotation_ros import plot
+
+    init_rclpy()
+    bag = tmp_path / "bag"
+    rec = RecordProcess(["--output", str(bag), "--namespace", "/kill", "--topics", "pose",
+                         "twist"], tmp_path / "record.log", cwd=tmp_path)
+    probe = Probe("record_probe_kill")
+    pub = StatePublisher(probe, "/kill")
+    try:
+        pub.wait_for_record(rec.proc)
+        pub.publish_until(rec.proc, flushed_twice(tmp_path, "bag"), frame="inertial")
+        assert rec.proc.poll() is None, rec.output()
+        rec.proc.kill()
+        rec.proc.wait(10)
+        rec.stop()
+    finally:
+        probe.destroy_node()
+        if rec.proc.poll() is None:
+            rec.stop()
+    (part,) = tmp_path.glob(".bag.partial-*")
+    assert not bag.exists()
+    with pytest.raises(bagio.BagError, match=r"no metadata\.yaml"):
+        bagio.read_messages(part)
+    run = subprocess.run([str(RECORD.with_name("reindex")), str(part)], capture_output=True,
+                         text=True, timeout=60, check=False)
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.startswith(f"reindexed {part}: ") and run.stdout.count("\n") == 1
+    msgs = list(bagio.read_messages(part))
+    poses = [m for m in msgs if m.topic == "/kill/pose"]
+    stamps = [stamp_to_ns(m.msg.header.stamp) // 1_000_000 for m in poses]
+    assert stamps and set(stamps) <= set(pub.sent) and stamps == sorted(stamps)
+    twists = {stamp_to_ns(m.msg.header.stamp) // 1_000_000: m.msg.twist.angular.z
+              for m in msgs if m.topic == "/kill/twist"}
+    assert all(z == 0.001 * k for k, z in twists.items())
+    figs = tmp_path / "figs"
+    assert plot.main([str(part), "--output", str(figs), "--pose-topic", "/kill/pose",
+                      "--twist-topic", "/kill/twist"]) == 0
+    assert len(list(figs.glob("*.png"))) == 2
