@@ -6,4 +6,9 @@ at construction, in the manner of Basilisk's effectors and 42's sensor models:
 
 - :mod:`.orbit`: a circular Keplerian orbit, position ``r_N(t)`` and the LVLH frame.
 - :mod:`.gravity_gradient`: the gravity-gradient torque about the CoM, body frame.
+- :mod:`.noise`: seeded error models of a 3-axis inertial channel (random walks,
+  Gauss–Markov bias, scale factor, misalignment, saturation, quantisation).
+- :mod:`.imu`: gyro and accelerometer on a mount, at a position in the body.
+- :mod:`.star_tracker`: measured attitude with noise about the sensor axes, rate and Sun
+  exclusion limits.
 """

@@ -1,0 +1,125 @@
+"""A star tracker: the measured attitude with noise about the sensor axes, or no solution.
+
+Inputs per sample: ``q_NB`` (w, x, y, z; body → inertial) and ``omega_B`` [rad/s] at the
+sample's simulation time. The sensor frame S is mounted by ``q_BS`` (sensor → body); its
++z axis is the boresight. Output: the measured ``q_NB`` (w, x, y, z) and whether it is
+valid, with the reason when not:
+
+- noise: ``q_NS,meas = q_NS ⊗ exp(½ δθ_S)`` with ``δθ_S = (σ_c η1, σ_c η2, σ_a η3)`` [rad]
+  about the sensor axes (``σ_c`` cross-boresight, ``σ_a`` about the boresight), then
+  ``q_NB,meas = q_NS,meas ⊗ q_BS*``;
+- ``rate``: ``|omega_B|`` above ``max_rate`` [rad/s] (0: no limit) smears the stars;
+- ``sun``: the boresight within ``sun_exclusion_angle`` [rad] of ``sun_direction_N`` (an
+  inertial unit vector; zero: no Sun) blinds it.
+
+Three standard normals per sample from the tracker's own stream (``seed``), drawn whether
+the sample is valid or not: the noise depends on the seed and the sample index only.
+:meth:`StarTracker.covariance_N` gives the rotation covariance about the inertial axes
+(the ROS convention for ``PoseWithCovariance``): ``R_NS diag(σ_c², σ_c², σ_a²) R_NSᵀ``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..core import quaternion as quat
+from .noise import make_rng
+
+REASONS = ("rate", "sun")
+
+
+@dataclass(frozen=True)
+class StarTrackerSpec:
+    """One tracker: name (its topic), rate [Hz], mount, noise [rad, 1σ], limits, seed."""
+
+    name: str
+    rate: float
+    q_BS: quat.Quat = (1.0, 0.0, 0.0, 0.0)  # sensor → body, w, x, y, z
+    cross_boresight_noise: float = 0.0
+    about_boresight_noise: float = 0.0
+    max_rate: float = 0.0  # [rad/s]; 0 = no limit
+    sun_exclusion_angle: float = 0.0  # [rad]
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name in ("rate", "cross_boresight_noise", "about_boresight_noise", "max_rate",
+                     "sun_exclusion_angle"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0.0):
+                raise ValueError(f"star tracker {self.name!r}: {name} must be a finite "
+                                 f"number >= 0, got {v!r}")
+        if self.rate <= 0.0:
+            raise ValueError(f"star tracker {self.name!r}: rate must be > 0 Hz")
+        if self.sun_exclusion_angle > math.pi:
+            raise ValueError(f"star tracker {self.name!r}: sun_exclusion_angle above pi")
+
+
+@dataclass(frozen=True)
+class StarTrackerSample:
+    """``q_NB`` measured (w, x, y, z), or None when ``reason`` says why there is none."""
+
+    q_NB: quat.Quat | None
+    reason: str | None
+
+
+class StarTracker:
+    """Samples of one :class:`StarTrackerSpec`; ``sun_direction_N`` zero means no Sun."""
+
+    def __init__(self, spec: StarTrackerSpec,
+                 sun_direction_N: Sequence[float] = (0.0, 0.0, 0.0)) -> None:
+        self.spec = spec
+        self.q_BS = quat.normalize(spec.q_BS)
+        s = np.array(sun_direction_N, dtype=float)
+        n = float(np.linalg.norm(s))
+        if not math.isfinite(n):
+            raise ValueError(f"sun_direction must be finite, got {list(sun_direction_N)}")
+        self.sun_N = tuple(s / n) if n > 0.0 else None
+        self._cos_exclusion = math.cos(spec.sun_exclusion_angle)
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to sample 0: the stream from the seed; the invalid counts cleared."""
+        self._rng = make_rng(self.spec.seed)
+        self.invalid: Counter[str] = Counter()
+        self.samples = 0
+
+    def boresight_N(self, q_NB: Sequence[float]) -> quat.Vec3:
+        """The sensor's +z axis in inertial axes."""
+        return quat.rotate_body_to_inertial(quat.multiply(q_NB, self.q_BS), (0.0, 0.0, 1.0))
+
+    def sample(self, q_NB: Sequence[float], omega_B: Sequence[float]) -> StarTrackerSample:
+        """The next sample for the true ``q_NB`` and ``omega_B``."""
+        spec = self.spec
+        eta = self._rng.standard_normal(3)
+        self.samples += 1
+        reason = None
+        w = math.sqrt(sum(c * c for c in omega_B))
+        if spec.max_rate and w > spec.max_rate:
+            reason = "rate"
+        elif self.sun_N is not None and spec.sun_exclusion_angle > 0.0:
+            b = self.boresight_N(q_NB)
+            cos_sun = b[0] * self.sun_N[0] + b[1] * self.sun_N[1] + b[2] * self.sun_N[2]
+            if cos_sun > self._cos_exclusion:  # within the cone
+                reason = "sun"
+        if reason is not None:
+            self.invalid[reason] += 1
+            return StarTrackerSample(None, reason)
+        sc, sa = spec.cross_boresight_noise, spec.about_boresight_noise
+        dtheta = (sc * float(eta[0]), sc * float(eta[1]), sa * float(eta[2]))
+        q_NS = quat.multiply(q_NB, self.q_BS)
+        angle = math.sqrt(sum(c * c for c in dtheta))
+        dq = quat.from_axis_angle(dtheta, angle) if angle > 0.0 else (1.0, 0.0, 0.0, 0.0)
+        q_meas = quat.multiply(quat.multiply(q_NS, dq), quat.conjugate(self.q_BS))
+        return StarTrackerSample(quat.normalize(q_meas), None)
+
+    def covariance_N(self, q_NB: Sequence[float]) -> np.ndarray:
+        """3×3 rotation covariance [rad²] about the inertial axes at the attitude ``q_NB``."""
+        r_ns = np.array(quat.to_rotation_matrix(quat.multiply(q_NB, self.q_BS)))
+        c = self.spec.cross_boresight_noise ** 2
+        d = np.diag([c, c, self.spec.about_boresight_noise ** 2])
+        return r_ns @ d @ r_ns.T
