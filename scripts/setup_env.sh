@@ -48,6 +48,6 @@ elif [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
   .venv/bin/python -m pip install -q --disable-pip-version-check --no-deps -e . 2> >(grep -v '^WARNING: Location' >&2)
   echo "$want" > "$stamp"
 fi
-# simulation_interfaces has no wheel: generate it into .venv (cached by its own stamp; the
-# lock on fd 9 is inherited).
+# simulation_interfaces and tf2_msgs have no wheel: generate them into .venv (cached by their
+# own stamps; the lock on fd 9 is inherited).
 scripts/build_interfaces.sh
