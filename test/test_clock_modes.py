@@ -131,28 +131,35 @@ class TestStepped:
 
     def test_stepping_runs_exactly_n_steps_and_publishes_what_falls_due(self, stepped):
         _, probe = stepped
+        probe.clear()
         reset = ResetSimulation.Request(scope=ResetSimulation.Request.SCOPE_DEFAULT)
         reply = probe.srv(ResetSimulation, "reset_simulation", reset)
         assert reply.result.result == Result.RESULT_OK
+        # the reset publishes the state at the start time (before: only /clock, and the
+        # first step then published two poses)
+        probe.wait_for(lambda: probe.poses and probe.twists, 10.0, "the pose at the start time")
         probe.spin_for(0.3)
+        assert [stamp_ns(p) for p in probe.poses] == [START]
+        assert [stamp_ns(t) for t in probe.twists] == [START]
+        start_state = (quat_wxyz(probe.poses[0]), omega(probe.twists[0]))
         probe.clear()
         probe.clocks.clear()
-        assert probe.step(25) == Result.RESULT_OK  # publications 0, 1, 2 fall due
-        probe.wait_for(lambda: len(probe.poses) >= 3 and probe.clocks
-                       and probe.clocks[-1] == START + 25 * STEP, 10.0, "3 poses, /clock at 25")
-        assert [stamp_ns(p) for p in probe.poses] == [START, START + 10 * STEP, START + 20 * STEP]
+        assert probe.step(25) == Result.RESULT_OK  # publications 1, 2 fall due: (t, t + 25 dt]
+        probe.wait_for(lambda: len(probe.poses) >= 2 and probe.clocks
+                       and probe.clocks[-1] == START + 25 * STEP, 10.0, "2 poses, /clock at 25")
+        assert [stamp_ns(p) for p in probe.poses] == [START + 10 * STEP, START + 20 * STEP]
         assert probe.step(5) == Result.RESULT_OK
-        probe.wait_for(lambda: len(probe.poses) >= 4 and probe.clocks[-1] == START + 30 * STEP,
-                       10.0, "the fourth pose")
+        probe.wait_for(lambda: len(probe.poses) >= 3 and probe.clocks[-1] == START + 30 * STEP,
+                       10.0, "the third pose")
         probe.spin_for(0.2)
-        assert len(probe.poses) == 4 and stamp_ns(probe.poses[-1]) == START + 30 * STEP
+        assert len(probe.poses) == 3 and stamp_ns(probe.poses[-1]) == START + 30 * STEP
         assert probe.clocks == sorted(probe.clocks)  # monotonic
         # the core from the same initial state gives the same states, bit for bit
         ref = core_sim()
         expected = ref.step(30)
+        assert start_state == (expected[0].q_NB, expected[0].omega_B)
         assert [(quat_wxyz(p), omega(t)) for p, t in zip(probe.poses, probe.twists, strict=True)] \
-            == [(s.q_NB, s.omega_B) for s in expected]
-
+            == [(s.q_NB, s.omega_B) for s in expected[1:]]
 
     def test_state_machine_and_refusals_follow_the_standard(self, stepped):
         _, probe = stepped
@@ -212,15 +219,15 @@ class TestStepped:
         probe.spin_for(0.5)  # both delivered before the steps they act on
         probe.clear()
         assert probe.step(800) == Result.RESULT_OK
-        probe.wait_for(lambda: len(probe.twists) >= 81, 10.0, "81 twists (publications 0 … 80)")
+        probe.wait_for(lambda: len(probe.twists) >= 80, 10.0, "80 twists (publications 1 … 80)")
         ref = core_sim(command_timing="stamp")
         ref.command(0, "wrench", "", (0, 0, 0), (0, 0, 0.8), stamp_ns=on)
         ref.command(0, "wrench", "", (0, 0, 0), (0, 0, 0.0), stamp_ns=off)
-        expected = ref.step(800)
+        expected = ref.step(800)[1:]  # publication 0 went out with the reset
         assert [omega(t) for t in probe.twists] == [s.omega_B for s in expected]
         # the burn began at step 137: publication 13 (step 130) is still torque-free, 14 is not
         free = core_sim().step(140)
-        assert omega(probe.twists[13]) == free[13].omega_B != omega(probe.twists[14])
+        assert omega(probe.twists[12]) == free[13].omega_B != omega(probe.twists[13])
 
 
     def test_simulate_steps_action_gives_feedback_and_can_be_cancelled(self, stepped):
@@ -234,7 +241,10 @@ class TestStepped:
         result = goal.result().get_result_async()
         probe.wait_for(result.done, 20.0, "the action's result")
         assert result.result().result.result.result == Result.RESULT_OK
-        assert [f.completed_steps for f in feedback] == [10, 20, 30, 40, 50]
+        # feedback at most every 0.1 s of wall time (and publish period), and at the end
+        probe.wait_for(lambda: feedback and feedback[-1].completed_steps == 50, 5.0,
+                       "the final feedback")
+        assert (feedback[-1].completed_steps, feedback[-1].remaining_steps) == (50, 0)
         # a long goal cancelled part-way stops early
         goal = client.send_goal_async(SimulateSteps.Goal(steps=10_000_000))
         probe.wait_for(goal.done, 10.0, "second goal accepted")
@@ -256,10 +266,16 @@ def run_stepped_sequence(tmp_path, name: str) -> list:
             probe.send_wrench(force=(0.5 * k, 0.0, 0.0), frame_id="thruster_yaw_pos")
             probe.spin_for(0.2)  # delivered before the steps it should act on
             assert probe.step(37) == Result.RESULT_OK
-        probe.wait_for(lambda: len(probe.twists) >= 23 and len(probe.poses) >= 23, 10.0,
-                       "23 publications")
+        # publication 0 went out at the start, maybe before the probe's subscription matched
+        stepped = 6 * 37 // 10  # publications 1 … 22
+        probe.wait_for(lambda: sum(stamp_ns(p) > START for p in probe.poses) >= stepped
+                       and sum(stamp_ns(t) > START for t in probe.twists) >= stepped, 10.0,
+                       f"{stepped} publications")
+        poses = [p for p in probe.poses if stamp_ns(p) > START]
+        twists = [t for t in probe.twists if stamp_ns(t) > START]
+        assert [stamp_ns(p) for p in poses] == [stamp_ns(t) for t in twists]
         return [(stamp_ns(p), quat_wxyz(p), omega(t))
-                for p, t in zip(probe.poses, probe.twists, strict=True)]
+                for p, t in zip(poses, twists, strict=True)]
     finally:
         stop(sim, probe)
 
@@ -267,7 +283,7 @@ def run_stepped_sequence(tmp_path, name: str) -> list:
 def test_two_identical_stepped_runs_give_identical_sequences(tmp_path):
     first = run_stepped_sequence(tmp_path / "a", "det_a")
     second = run_stepped_sequence(tmp_path / "b", "det_b")
-    assert len(first) == 23 and first == second
+    assert len(first) == 22 and first == second
     assert first[-1][2] != first[0][2]  # the commands did act
 
 

@@ -43,10 +43,11 @@ def test_clock_on_its_grid_after_each_step_request_and_playing(tmp_path):
         probe.clear()
         probe.clocks.clear()
         assert probe.step(60) == Result.RESULT_OK
-        probe.wait_for(lambda: len(probe.poses) >= 7 and probe.clocks[-1:] == [START + 60 * STEP],
-                       10.0, "7 poses and /clock at step 60")
+        # publication 0 went out at the start: (START, START + 60 dt] holds publications 1 … 6
+        probe.wait_for(lambda: len(probe.poses) >= 6 and probe.clocks[-1:] == [START + 60 * STEP],
+                       10.0, "6 poses and /clock at step 60")
         assert probe.step(40) == Result.RESULT_OK
-        probe.wait_for(lambda: len(probe.poses) >= 11
+        probe.wait_for(lambda: len(probe.poses) >= 10
                        and probe.clocks[-1:] == [START + 100 * STEP], 10.0, "/clock at step 100")
         probe.spin_for(0.3)
         # on the 25-step grid (25, 50, 75, 100) and at the end of each request (60); the
@@ -54,7 +55,7 @@ def test_clock_on_its_grid_after_each_step_request_and_playing(tmp_path):
         clocks = _distinct([c for c in probe.clocks if c != START])
         assert clocks == [START + j * STEP for j in (25, 50, 60, 75, 100)]
         # pose and twist are what they are without clock_rate: every publication
-        assert [stamp_ns(p) for p in probe.poses] == [START + 10 * k * STEP for k in range(11)]
+        assert [stamp_ns(p) for p in probe.poses] == [START + 10 * k * STEP for k in range(1, 11)]
 
         # playing at factor 0: /clock only on its grid, until paused (then the time reached)
         probe.clocks.clear()

@@ -39,8 +39,23 @@ if TYPE_CHECKING:
 
 CLOCK_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 MIN_TIMER_S = 0.001  # faster factors run several publications per tick
+# Slower factors tick at least this often: each tick computes its target from the wall
+# clock, so a shorter period costs a wake-up, while the publish period / factor of a
+# tiny factor (1e-12: 1e10 s) overflows the timer's int64 nanoseconds.
+MAX_TIMER_S = 0.1
 FAST_BUDGET_S = 0.002  # factor 0: wall time per callback before the executor is served
 PAUSED_CLOCK_PERIOD_S = 0.1  # /clock, unchanged, while paused (for late joiners)
+
+
+def tick_period_s(publish_ns: int, factor: float) -> float:
+    """Period [s of wall time] of the playing tick at ``factor``: one publish period of
+    simulation time, within [MIN_TIMER_S, MAX_TIMER_S]; 0 (always ready) at factor 0."""
+    if factor == 0.0:
+        return 0.0
+    publish_s = publish_ns * 1e-9
+    if factor * MAX_TIMER_S <= publish_s:  # also a subnormal factor, whose quotient is inf
+        return MAX_TIMER_S
+    return max(MIN_TIMER_S, publish_s / factor)
 
 
 class ClockMaster:
@@ -61,7 +76,8 @@ class ClockMaster:
         self._anchor()
         self._rtf_mark = (time.monotonic(), self.sim.time_ns)
         self.achieved_factor = 0.0
-        self._publish_clock(self.sim.time_ns)
+        self.control = None
+        self._publish_start()
         self._start_timer()
         # While paused the time stands still, but late joiners still learn what it is.
         node.create_timer(PAUSED_CLOCK_PERIOD_S, self._on_paused_tick,
@@ -86,14 +102,14 @@ class ClockMaster:
     def _start_timer(self) -> None:
         if self._timer is not None:
             self.node.destroy_timer(self._timer)
-        publish_s = self.sim.clocked.publish_ns * 1e-9
-        period = 0.0 if self.factor == 0.0 else max(MIN_TIMER_S, publish_s / self.factor)
-        self._timer = self.node.create_timer(period, self._on_tick)
+        self._timer = self.node.create_timer(tick_period_s(self.sim.clocked.publish_ns,
+                                                           self.factor), self._on_tick)
         if not self.playing:
             self._timer.cancel()
 
     def _on_paused_tick(self) -> None:
-        if not self.playing:
+        # a running step request publishes /clock itself, on its grid
+        if not self.playing and not (self.control and self.control.busy):
             self._publish_clock(self.sim.time_ns, again=True)
 
     def _on_tick(self) -> None:
@@ -137,6 +153,10 @@ class ClockMaster:
             self._publish_clock(self.sim.time_ns)
         return samples
 
+    def publish_clock_now(self) -> None:
+        """``/clock`` at the time reached (unless it went out already)."""
+        self._publish_clock(self.sim.time_ns)
+
     def _publish_clock(self, t_ns: int, again: bool = False) -> None:
         """``/clock`` at ``t_ns``; a time already published only with ``again``."""
         if t_ns == self._last_clock_ns and not again:
@@ -147,7 +167,10 @@ class ClockMaster:
 
     # -- control -----------------------------------------------------------------------
     def play(self, on: bool) -> None:
-        """Let simulation time run (at the factor) or stand still."""
+        """Let simulation time run (at the factor) or stand still; playing interrupts a
+        running step request."""
+        if on and self.control is not None:
+            self.control.interrupt("playing")
         if on and not self.playing:
             self._anchor()
             self._timer.reset()
@@ -157,10 +180,27 @@ class ClockMaster:
             self._timer.cancel()
         self.playing = on
 
-    def reset(self) -> str:
-        self.sim.reset(epoch_ns=self.node.config.start_time_ns)
-        self._anchor()
+    def _publish_start(self) -> None:
+        """The state at the grid's first time (publication 0), then ``/clock`` at it: so
+        that ``N`` steps from any time ``t`` publish exactly the publications in
+        ``(t, t + N dt]``."""
+        out = self.sim.step(0)
+        if out:
+            self.node.emit(out)
         self._publish_clock(self.sim.time_ns, again=True)
+
+    def reset(self, keep_state: bool = False) -> str:
+        """Time back to ``start_time``, commands dropped, the initial state (or, with
+        ``keep_state``, the state reached); publishes that state and ``/clock``. Interrupts
+        a running step request (``~/reset`` must always work)."""
+        if self.control is not None:
+            self.control.interrupt("a reset")
+        q, w = self.sim.state()
+        self.sim.reset(epoch_ns=self.node.config.start_time_ns)
+        if keep_state:  # the sim's own state: no envelope check to fail
+            self.sim.clocked.set_state(q, w)
+        self._anchor()
+        self._publish_start()
         return (f"simulation reset: initial attitude and rate, no commands, time back to "
                 f"{self.sim.time_ns / 1e9:.9f} s")
 
@@ -183,4 +223,5 @@ class ClockMaster:
         self._rtf_mark = (wall, sim_ns)
         return {"playing": self.playing, "real_time_factor": self.factor,
                 "achieved_real_time_factor": f"{self.achieved_factor:.3f}",
-                "lag_resets": self.lag_resets}
+                "lag_resets": self.lag_resets,
+                "rejected_sim_requests": self.control.rejected if self.control else 0}
