@@ -47,7 +47,8 @@ BUILD_TIMEOUT = 300.0
 # rosdep keys of the non-ROS Python modules the code may import.
 ROSDEP_KEYS = {"yaml": "python3-yaml", "numpy": "python3-numpy",
                "rosbags": "python3-rosbags-pip", "mcap": "mcap-ros2-support",
-               "tqdm": "python3-tqdm", "matplotlib": "python3-matplotlib"}
+               "tqdm": "python3-tqdm", "matplotlib": "python3-matplotlib",
+               "regex": "python3-regex"}
 # ROS packages by name, also for ones this venv lacks (tf2_ros, launch_ros, ...).
 ROS_NAME = re.compile(r"^(rclpy|rcl_.*|rmw.*|rosidl.*|ament_.*|launch.*|tf2.*|.*_msgs|.*_srvs"
                       r"|.*_interfaces)$")
