@@ -173,10 +173,12 @@ def test_a_long_step_request_leaves_the_node_responsive_and_refuses_the_rest(nod
     probe.clear()
     probe.diagnostics = {}
     stepping = node.send("step", StepSimulation.Request(steps=10**6))
-    # served while the steps run: before, every call waited for the whole request (11-18 s)
-    get = node.call("get_state")
-    assert not stepping.done()
-    assert get.state.state == SimulationState.STATE_PAUSED
+    # served while the steps run, and the time moves between two calls: before, every call
+    # waited for the whole request (11-18 s), both then read its end
+    t1 = node.time_ns()
+    t2 = node.time_ns()
+    assert START <= t1 < t2 < START + 10**6 * STEP
+    assert node.call("get_state").state.state == SimulationState.STATE_PAUSED
     probe.wait_for(lambda: probe.diagnostics, 10.0, "diagnostics during the step request")
     assert not stepping.done()
     # what would change the state or time meanwhile is refused, with why
