@@ -51,6 +51,11 @@ publication).
    calls; then the ratio node / bare per repeat, its median (the verdict, target ≥ 0.7)
    and the ratio of the median rates.
 
+2b. SimulateSteps throughput (``--role action``, another process): one ``SimulateSteps``
+   goal and one ``StepSimulation`` call of the same number of steps (5000 with ``--quick``,
+   else 50 000), alternating, 2 (``--quick``) or 2 × ``--repeats`` of each; printed: steps
+   per second of wall time of each request, their medians and the ratio action / step.
+
 3. Where the time goes (``--role costs``, in one process, after the others have stopped):
    CPU and wall time per call of the node's fast path at factor 0 with nobody subscribed
    (physics of one publish period, pose + twist, ``/clock``, ``run_steps``) and of the
@@ -322,6 +327,96 @@ def run_harness() -> int:
         if rclpy.ok():
             rclpy.shutdown()
     return 0
+
+
+def run_action_throughput(steps: int, repeats: int) -> int:
+    """SimulateSteps against StepSimulation, ``steps`` a request, alternating (the action
+    first in even repeats); prints ``ACTION {json}`` (wall seconds of each request)."""
+    nt._check_env()
+    import rclpy
+    from rclpy.action import ActionClient
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+    from simulation_interfaces.action import SimulateSteps
+    from simulation_interfaces.msg import Result
+    from simulation_interfaces.srv import StepSimulation
+
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node(f"bench_action_{os.getpid()}")
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    step = node.create_client(StepSimulation, f"/{NODE_NAME}/step_simulation")
+    action = ActionClient(node, SimulateSteps, f"/{NODE_NAME}/simulate_steps")
+
+    def wait(future: Any, what: str) -> Any:
+        executor.spin_until_future_complete(future, timeout_sec=120.0)
+        if not future.done():
+            raise TimeoutError(f"no {what} in 120 s")
+        return future.result()
+
+    def by_step() -> bool:
+        return wait(step.call_async(StepSimulation.Request(steps=steps)),
+                    "StepSimulation answer").result.result == Result.RESULT_OK
+
+    def by_action() -> bool:
+        goal = wait(action.send_goal_async(SimulateSteps.Goal(steps=steps)), "goal answer")
+        if not goal.accepted:
+            return False
+        return wait(goal.get_result_async(), "goal result").result.result.result == \
+            Result.RESULT_OK
+
+    out: dict[str, list[float]] = {"action": [], "step": [], "refused": []}
+    try:
+        deadline = time.monotonic() + nt.READY_TIMEOUT_S
+        while not (step.service_is_ready() and action.server_is_ready()):
+            if time.monotonic() > deadline:
+                print("FAILED no step_simulation or simulate_steps server", flush=True)
+                return 1
+            executor.spin_once(timeout_sec=0.05)
+        for r in range(repeats):
+            order = (("action", by_action), ("step", by_step))
+            for key, run in order if r % 2 == 0 else order[::-1]:
+                t = time.perf_counter()
+                ok = run()
+                out[key].append(time.perf_counter() - t)
+                if not ok:
+                    out["refused"].append(key)
+        print("ACTION " + json.dumps(out), flush=True)
+    except TimeoutError as exc:
+        print(f"FAILED {exc}", flush=True)
+        return 1
+    finally:
+        action.destroy()
+        node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return 0
+
+
+def action_part(args: argparse.Namespace, bench: Bench, emit: Callable[[str], None]) -> None:
+    """Part 2b: SimulateSteps throughput against StepSimulation, the node paused."""
+    steps, repeats = (5000, 2) if args.quick else (50_000, 2 * args.repeats)
+    emit("")
+    emit(f"2b. SimulateSteps vs StepSimulation, {steps} steps a request, {repeats} each "
+         "alternating; steps/s:")
+    child = bench.child("action", [*bench.py, "--role", "action", "--calls", str(steps),
+                                   "--repeats", str(repeats)])
+    try:
+        line = child.expect(["ACTION", "FAILED"], 60.0 + 2 * repeats * 120.0,
+                            alive=[bench.node])
+    finally:
+        ended(child)
+    if line.startswith("FAILED"):
+        raise RuntimeError(f"action: {line}")
+    res = json.loads(line[len("ACTION "):])
+    rates = {k: [steps / t for t in res[k]] for k in ("action", "step")}
+    for k, v in rates.items():
+        emit(f"{k:<6} {' '.join(f'{x:.0f}' for x in v)}  median {statistics.median(v):.0f}")
+    if res["refused"]:
+        raise RuntimeError(f"action: refused requests {res['refused']}")
+    a, b = statistics.median(rates["action"]), statistics.median(rates["step"])
+    emit(f"RESULT simulate_steps {a:.0f} steps/s vs step_simulation {b:.0f} steps/s: ratio "
+         f"{a / b:.2f}")
 
 
 def run_costs(m: int, clock_rate: float | None) -> int:
@@ -731,6 +826,7 @@ def run_all(args: argparse.Namespace, emit: Callable[[str], None]) -> int:
                 for impl in ("node", "bare"):
                     steps[impl].append(res[impl])
                     emit(step_row(impl, str(r + 1), res[impl]))
+            action_part(args, bench, emit)
     except RuntimeError as exc:
         emit(f"FAILED: {exc}")
         failed = True
@@ -812,7 +908,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--only", choices=("rtf", "step"), help="run only part 1 or part 2")
     p.add_argument("--keep", action="store_true", help="keep the logs directory")
     # internal: the roles this script plays in its subprocesses
-    p.add_argument("--role", choices=("clock", "bare", "harness", "costs"),
+    p.add_argument("--role", choices=("clock", "bare", "harness", "costs", "action"),
                    help=argparse.SUPPRESS)
     p.add_argument("--out", default="", help=argparse.SUPPRESS)
     args = p.parse_args(argv)
@@ -837,6 +933,8 @@ def main(argv: list[str] | None = None) -> int:
         return run_harness()
     if args.role == "costs":
         return run_costs(args.calls, args.clock_rate)
+    if args.role == "action":
+        return run_action_throughput(args.calls, args.repeats)
     return run_all(args, lambda line: print(line, flush=True))
 
 

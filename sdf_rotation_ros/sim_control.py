@@ -271,7 +271,6 @@ class SimulationControl:
         Publishes ``/clock`` at the time reached; returns the steps done. Raises
         :class:`Interrupted` when :meth:`interrupt` was called meanwhile."""
         self.stopped = False
-        self._interrupt = None
         master = self.master
         # whole publish periods per call: each call costs about as much as a publication
         chunk = master.sim.clocked.steps_per_publish * max(

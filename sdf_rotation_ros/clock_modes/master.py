@@ -2,6 +2,9 @@
 
 Simulation time starts at ``start_time`` and runs at ``real_time_factor`` simulated seconds
 per wall-clock second (``0``: as fast as the machine allows), or is stepped while paused.
+At the start and at each reset the state at ``start_time`` (publication 0) is published
+at once, before its ``/clock``; from any time ``t`` reached, ``N`` steps then publish
+exactly the publications in ``(t, t + N dt]``.
 ``/clock`` (rosgraph_msgs/Clock) is published with every publication, or, with
 ``clock_rate``, at the physics steps on its own grid of simulation time (``1 / clock_rate``
 apart from ``start_time``); also after every step request, and at 10 Hz of wall time,
