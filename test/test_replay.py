@@ -14,6 +14,7 @@ import time
 from pathlib import Path
 
 from simulation_interfaces.msg import Result
+from simulation_interfaces.srv import ResetSimulation
 from test_clock_modes import ControlProbe
 
 from sdf_rotation_ros import messages
@@ -74,6 +75,10 @@ def test_a_stepped_master_run_replays_bit_for_bit_from_its_recorded_commands(tmp
         wait_recorded(probe, [f"{ns}/pose", f"{ns}/twist", f"{ns}/wrench"])
         # the recorder's subscription counts too: wait for the simulator's own
         wait_recorded(probe, [f"{ns}/wrench"], node="attitude_sim_commands")
+        # the state at the start time went out at the start, maybe before the recorder
+        # subscribed: a reset publishes it again (nothing has run yet)
+        reset = probe.srv(ResetSimulation, "reset_simulation", ResetSimulation.Request())
+        assert reset.result.result == Result.RESULT_OK
         rng = random.Random(7)
         for k in range(8):
             frame = rng.choice(["thruster_yaw_pos", "thruster_pitch_neg", "body"])
