@@ -25,6 +25,8 @@ the attitude body → inertial (x, y, z, w) in ``inertial_frame_id``; ``EntitySt
 is expressed in the frame of ``EntityState.header.frame_id`` (the inertial frame when it is
 empty; ``body_frame_id`` is accepted too), **not** body axes by default. Rotation only: a
 position or linear velocity in a request is ignored (the reply says so), and both read as 0.
+A state set is published with the next publication, not at once (that would repeat the
+last stamp with other values).
 
 A step request (a StepSimulation call or a SimulateSteps goal) runs in slices of at most
 ``SLICE_S`` of wall time and gives the executor back between them, so services,
