@@ -23,7 +23,7 @@ from simulation_interfaces.srv import (
     SetSimulationState,
     StepSimulation,
 )
-from std_srvs.srv import Trigger
+from std_srvs.srv import SetBool, Trigger
 from test_clock_modes import START, STEP, start, stop
 
 from sdf_rotation_ros import messages
@@ -42,6 +42,7 @@ SERVICES = {
     "get_entity": (GetEntityState, "get_entity_state"),
     "set_entity": (SetEntityState, "set_entity_state"),
     "std_reset": (Trigger, "reset"),
+    "std_pause": (SetBool, "pause"),
     "params": (SetParameters, "set_parameters"),
 }
 
@@ -272,6 +273,16 @@ def test_simulate_steps_is_one_at_a_time_and_owns_the_simulation(node):
         probe.spin_for(0.3)
         assert node.time_ns() == t
         assert node.call("get_state").state.state == SimulationState.STATE_PAUSED
+        # ~/pause false (std_srvs, cannot refuse) interrupts a goal, then plays
+        sent = client.send_goal_async(SimulateSteps.Goal(steps=10**8))
+        probe.wait_for(sent.done, 10.0, "the third goal's answer")
+        assert sent.result().accepted
+        assert node.call("std_pause", SetBool.Request(data=False)).success
+        result = sent.result().get_result_async()
+        probe.wait_for(result.done, 20.0, "the interrupted goal's result")
+        assert "interrupted by playing after" in result.result().result.result.error_message
+        assert node.call("get_state").state.state == SimulationState.STATE_PLAYING
+        assert node.call("std_pause", SetBool.Request(data=True)).success
     finally:
         client.destroy()
 
