@@ -177,7 +177,7 @@ class SimulationControl:
         busy = self._busy_error()
         if target == self.state():
             self._result(resp.result, SetSimulationState.Response.ALREADY_IN_TARGET_STATE,
-                    "already in that state")
+                         "already in that state")
         elif busy is not None and target in (SimulationState.STATE_PLAYING,
                                              SimulationState.STATE_STOPPED):
             self._result(resp.result, SetSimulationState.Response.STATE_TRANSITION_ERROR, busy)
@@ -196,7 +196,7 @@ class SimulationControl:
             self._result(resp.result, Result.RESULT_OK)
         else:
             self._result(resp.result, SetSimulationState.Response.INCORRECT_TRANSITION,
-                    f"state {target} is not supported (playing, paused, stopped are)")
+                         f"state {target} is not supported (playing, paused, stopped are)")
         self.node.get_logger().info(f"simulation state set to {target}: {resp.result.result} "
                                     f"{resp.result.error_message}".rstrip())
         return resp
@@ -218,7 +218,7 @@ class SimulationControl:
             self._result(resp.result, Result.RESULT_OPERATION_FAILED, error)
         elif req.steps > MAX_STEPS_PER_CALL:
             self._result(resp.result, Result.RESULT_OPERATION_FAILED,
-                    f"at most {MAX_STEPS_PER_CALL} steps per call: use ~/simulate_steps")
+                         f"at most {MAX_STEPS_PER_CALL} steps per call: use ~/simulate_steps")
         else:
             try:
                 await self._run("a StepSimulation call", req.steps)
@@ -274,7 +274,7 @@ class SimulationControl:
         :class:`Interrupted` when :meth:`interrupt` was called meanwhile."""
         self.stopped = False
         master = self.master
-        # whole publish periods per call: each call costs about as much as a publication
+        # about 64 steps (whole publish periods) per call, the wall clock read after each
         chunk = master.sim.clocked.steps_per_publish * max(
             1, 64 // master.sim.clocked.steps_per_publish)
         done = 0
@@ -314,8 +314,8 @@ class SimulationControl:
             return resp
         if scope != R.SCOPE_ALL and scope & ~known:
             self._result(resp.result, Result.RESULT_OPERATION_FAILED,
-                    f"unknown scope {scope}: 0 (default) or 255 (all), or a sum of 1 (time), "
-                    "2 (state), 4 (spawned)")
+                         f"unknown scope {scope}: 0 (default) or 255 (all), or a sum of 1 (time), "
+                         "2 (state), 4 (spawned)")
             return resp
         if scope in (R.SCOPE_DEFAULT, R.SCOPE_ALL) or (
                 scope & R.SCOPE_TIME and scope & R.SCOPE_STATE):
@@ -333,18 +333,18 @@ class SimulationControl:
         pattern = req.filters.filter
         if len(pattern) > MAX_FILTER_CHARS:
             self._result(resp.result, Result.RESULT_OPERATION_FAILED,
-                    f"filter {clip(pattern)!r} is longer than {MAX_FILTER_CHARS} characters")
+                         f"filter {clip(pattern)!r} is longer than {MAX_FILTER_CHARS} characters")
             return resp
         try:
             match = not pattern or regex.search(pattern, self.entity,
                                                 timeout=FILTER_TIMEOUT_S) is not None
         except TimeoutError:
             self._result(resp.result, Result.RESULT_OPERATION_FAILED,
-                    f"filter {clip(pattern)!r} took more than {FILTER_TIMEOUT_S:g} s to match")
+                         f"filter {clip(pattern)!r} took more than {FILTER_TIMEOUT_S:g} s to match")
             return resp
         except (regex.error, OverflowError, RecursionError, MemoryError, ValueError) as exc:
             self._result(resp.result, Result.RESULT_OPERATION_FAILED,
-                    f"bad filter {clip(pattern)!r}: {clip(str(exc), 200)}")
+                         f"bad filter {clip(pattern)!r}: {clip(str(exc), 200)}")
             return resp
         resp.entities = [self.entity] if match else []
         self._result(resp.result, Result.RESULT_OK)
@@ -353,7 +353,7 @@ class SimulationControl:
     def _check_entity(self, name: str, result: Result) -> bool:
         if name != self.entity:
             self._result(result, Result.RESULT_NOT_FOUND,
-                    f"no entity {name[:64]!r}: this simulator has one, {self.entity!r}")
+                         f"no entity {clip(name)!r}: this simulator has one, {self.entity!r}")
             return False
         return True
 
@@ -387,8 +387,8 @@ class SimulationControl:
         frame = st.header.frame_id
         if frame not in ("", cfg.inertial_frame_id, cfg.body_frame_id):
             self._result(resp.result, Result.RESULT_OPERATION_FAILED,
-                    f"frame {frame[:64]!r} unknown: use '' or {cfg.inertial_frame_id!r} "
-                    f"(twist in inertial axes) or {cfg.body_frame_id!r} (body axes)")
+                         f"frame {frame[:64]!r} unknown: use '' or {cfg.inertial_frame_id!r} "
+                         f"(twist in inertial axes) or {cfg.body_frame_id!r} (body axes)")
             return resp
         o = st.pose.orientation
         try:
@@ -407,6 +407,6 @@ class SimulationControl:
         p, v = st.pose.position, st.twist.linear
         ignored = any((p.x, p.y, p.z, v.x, v.y, v.z))
         self._result(resp.result, Result.RESULT_OK,
-                "position and linear velocity ignored: rotation only" if ignored else "")
+                     "position and linear velocity ignored: rotation only" if ignored else "")
         self.node.get_logger().info("entity state set: attitude and rate replaced")
         return resp
