@@ -58,7 +58,7 @@ from simulation_interfaces.srv import (
     StepSimulation,
 )
 
-from . import messages
+from . import messages, spinning
 from .core import quaternion as quat
 from .core.checks import clip
 from .core.dynamics import make_body_derivative
@@ -112,16 +112,15 @@ class SimulationControl:
         self.busy: tuple[str, int, int] | None = None
         self.rejected = 0  # requests answered with an error
         self._interrupt: str | None = None
-        # wakes the executor's wait at once when a step request yields between slices
-        self._wake = node.create_guard_condition(lambda: None)
         srv = node.create_service
         srv(GetSimulatorFeatures, "~/get_simulator_features", self._features)
         srv(GetSimulationState, "~/get_simulation_state", self._get_state)
         srv(SetSimulationState, "~/set_simulation_state", self._set_state)
         # its own (reentrant) group: the default group would hold every other callback of
-        # the node while the coroutine runs; a second call meanwhile is refused
-        srv(StepSimulation, "~/step_simulation", self._step,
-            callback_group=ReentrantCallbackGroup())
+        # the node while the coroutine runs; a second call meanwhile is refused. The
+        # EventsExecutor takes no coroutine as a service callback: there it blocks.
+        step = self._step_blocking if spinning.executor_name() == "events" else self._step
+        srv(StepSimulation, "~/step_simulation", step, callback_group=ReentrantCallbackGroup())
         srv(ResetSimulation, "~/reset_simulation", self._reset)
         srv(GetEntities, "~/get_entities", self._entities)
         srv(GetEntityState, "~/get_entity_state", self._get_entity)
@@ -227,6 +226,15 @@ class SimulationControl:
                 self._result(resp.result, Result.RESULT_OPERATION_FAILED, str(exc))
         return resp
 
+    def _step_blocking(self, req, resp):
+        """:meth:`_step` run to its end in one callback, not yielding in between."""
+        coroutine = self._step(req, resp)
+        try:
+            while True:
+                coroutine.send(None)
+        except StopIteration as done:
+            return done.value
+
     def _accept_goal(self, goal) -> GoalResponse:
         error = self._step_error(goal.steps)
         if error is not None:
@@ -291,7 +299,9 @@ class SimulationControl:
                 self.busy = (what, done, total)
                 if done >= total or (progress is not None and progress(done, False)):
                     break
-                self._wake.trigger()
+                executor = self.node.executor
+                if executor is not None:  # its wait returns at once, then resumes this task
+                    executor.wake()
                 await _Yield()  # serve the other callbacks (and a signal) between slices
                 if self._interrupt is not None:
                     raise Interrupted(f"interrupted by {self._interrupt} after {done} of "
