@@ -15,23 +15,46 @@ are skipped.
 ``t`` is in seconds from the start of the run (converted to integer ns, rounded to the
 nearest ns, ties to even), ``force`` [N] and ``torque`` [N m] are x, y, z in the frame
 ``frame_id`` names (an application point, or the body frame / empty: at the CoM), ``topic``
-defaults to ``wrench``. Times must not be negative and must not decrease. Whether a frame
-exists is checked by the simulator, not here. Any problem raises :class:`ScheduleError`
-naming the file and line.
+defaults to ``wrench``. Times must not be negative, must not decrease and must not pass
+:data:`MAX_TIME_S`. Whether a frame exists is checked by the simulator, not here. Any
+problem raises :class:`ScheduleError` naming the file and line.
+
+Both formats are read incrementally (:func:`iter_schedule`): one item at a time, so the
+memory a file takes to read does not grow with its length; a YAML item nested more than
+:data:`MAX_DEPTH` deep or of more than :data:`MAX_ITEM_EVENTS` parts is refused before it
+is built.
 """
 
 from __future__ import annotations
 
+import collections
 import csv
 import math
 import os
+import re
+from collections.abc import Iterator
 from decimal import ROUND_HALF_EVEN, Decimal, InvalidOperation
 from pathlib import Path
 from typing import Any, NamedTuple
 
 import yaml
+from yaml import composer, constructor, events, resolver
 
-__all__ = ["DEFAULT_TOPIC", "ScheduleError", "ScheduledCommand", "load_schedule"]
+from .core.checks import clip, shown
+
+__all__ = ["DEFAULT_TOPIC", "MAX_TIME_S", "ScheduleError", "ScheduledCommand", "iter_schedule",
+           "load_schedule"]
+
+# The latest t [s]: a ROS stamp holds int32 seconds, so no run reaches further.
+MAX_TIME_S = 2**31 - 1
+# A command is a mapping holding lists of numbers (depth 2); deeper nesting is refused
+# before it is built (PyYAML's composer recurses once per level).
+MAX_DEPTH = 16
+# Parser events of one item at most (a command has about 20): bounds one item's memory.
+MAX_ITEM_EVENTS = 1000
+# Python refuses to read integers longer than this (sys.get_int_max_str_digits()).
+_INT_DIGITS = re.compile(r"Exceeds the limit \((\d+) digits\)")
+_EXPONENT = re.compile(r"\s*([-+]?)([0-9_]*\.?[0-9_]*)[eE]([-+]?)([0-9]+)\s*")
 
 DEFAULT_TOPIC = "wrench"
 CSV_COLUMNS = ("t", "frame_id", "fx", "fy", "fz", "tx", "ty", "tz")
@@ -63,7 +86,10 @@ def _seconds_to_ns(t: Decimal) -> int:
     if not t.is_finite():
         raise _Bad(f"t is not finite: {t}")
     if t < 0:
-        raise _Bad(f"t is negative: {t} s")
+        raise _Bad(f"t is negative: {clip(str(t))} s")
+    if t > MAX_TIME_S:  # also keeps t * 1e9 within Decimal's exponent range
+        raise _Bad(f"t = {clip(str(t))} s is beyond the latest schedule time {MAX_TIME_S} s "
+                   "(a ROS stamp holds int32 seconds)")
     return int((t * _NS).to_integral_value(rounding=ROUND_HALF_EVEN))
 
 
@@ -101,46 +127,143 @@ def _string(value: Any, what: str, allow_empty: bool) -> str:
 
 
 def _text_hint(value: Any) -> str:
-    """PyYAML (YAML 1.1) reads ``1e-3`` as text; say so when that is what happened."""
-    if isinstance(value, str):
+    """PyYAML (YAML 1.1) reads ``1e-3`` and ``1.0e308`` as text: a float needs a '.' in
+    its mantissa and a sign in its exponent. Say which was missing, and the fix."""
+    if not isinstance(value, str) or len(value) > 100:
+        return ""
+    m = _EXPONENT.fullmatch(value)
+    if m is None:
         try:
             float(value)
         except ValueError:
             return ""
-        return " (YAML reads a number without a '.' before the exponent as text: write 1.0e-3)"
-    return ""
+        return " (YAML read it as text: write the number unquoted, e.g. 0.5 or 1.0e+3)"
+    sign, mantissa, exp_sign, exponent = m.groups()
+    missing = []
+    if "." not in mantissa:
+        missing.append("a '.' in the mantissa")
+        mantissa += ".0"
+    if not exp_sign:
+        missing.append("a sign in the exponent")
+        exp_sign = "+"
+    if not missing:
+        return " (YAML read it as text: write the number unquoted)"
+    return (f" (YAML 1.1 reads it as text: a float needs {' and '.join(missing)}; "
+            f"write {sign}{mantissa}e{exp_sign}{exponent})")
 
 
-def _load_yaml(path: Path, text: str) -> list[tuple[int, ScheduledCommand]]:
-    loader = yaml.SafeLoader(text)
+class _ItemBuilder(composer.Composer, constructor.SafeConstructor, resolver.Resolver):
+    """Builds one item from its parser events, as ``yaml.safe_load`` would (tags, anchors
+    across items), without holding the rest of the document."""
+
+    def __init__(self) -> None:
+        composer.Composer.__init__(self)
+        constructor.SafeConstructor.__init__(self)
+        resolver.Resolver.__init__(self)
+        self._events: collections.deque = collections.deque()
+
+    def check_event(self, *choices: type) -> bool:
+        return bool(self._events) and (not choices or isinstance(self._events[0], choices))
+
+    def peek_event(self) -> Any:
+        return self._events[0]
+
+    def get_event(self) -> Any:
+        return self._events.popleft()
+
+    def build(self, item_events: list) -> Any:
+        self._events.extend(item_events)
+        try:
+            return self.construct_document(self.compose_node(None, None))
+        finally:
+            self._events.clear()
+
+
+def _yaml_line(exc: yaml.YAMLError) -> int:
+    mark = getattr(exc, "problem_mark", None) or getattr(exc, "context_mark", None)
+    return mark.line + 1 if mark else 1
+
+
+def _iter_yaml(path: Path) -> Iterator[tuple[int, ScheduledCommand]]:
+    try:
+        fh = open(path, "rb")
+    except OSError as exc:
+        raise ScheduleError(f"{path}: cannot read: {exc.strerror}") from None
+    loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)(fh)  # libyaml: C speed
+    builder = _ItemBuilder()
     try:
         try:
-            root = loader.get_single_node()
+            yield from _yaml_items(path, loader, builder)
+        except yaml.reader.ReaderError as exc:
+            raise ScheduleError(f"{path}: not UTF-8 text: {exc.reason} at byte "
+                                f"{exc.position}") from None
         except yaml.MarkedYAMLError as exc:
-            mark = exc.problem_mark or exc.context_mark
-            line = mark.line + 1 if mark else 1
-            raise ScheduleError(f"{path}:{line}: not valid YAML: {exc.problem or exc}") from None
+            raise ScheduleError(f"{path}:{_yaml_line(exc)}: not valid YAML: "
+                                f"{exc.problem or exc}") from None
         except yaml.YAMLError as exc:
-            raise ScheduleError(f"{path}: not valid YAML: {exc}") from None
-        if root is None:
-            raise ScheduleError(f"{path}:1: the file is empty (expected a list of commands)")
-        if not isinstance(root, yaml.SequenceNode):
-            raise ScheduleError(f"{path}:{root.start_mark.line + 1}: expected a list of "
-                                "commands ({t: …, frame_id: …, force: […], torque: […]})")
-        out = []
-        for item in root.value:
-            line = item.start_mark.line + 1
-            try:
-                try:
-                    data = loader.construct_object(item, deep=True)
-                except yaml.YAMLError as exc:
-                    raise _Bad(f"cannot read the item: {exc}") from None
-                out.append((line, _yaml_command(data)))
-            except _Bad as exc:
-                raise ScheduleError(f"{path}:{line}: {exc}") from None
-        return out
+            raise ScheduleError(f"{path}: not valid YAML: {clip(str(exc), 200)}") from None
+        except OSError as exc:
+            raise ScheduleError(f"{path}: cannot read: {exc.strerror}") from None
     finally:
         loader.dispose()
+        fh.close()
+
+
+def _yaml_items(path: Path, loader: Any, builder: _ItemBuilder
+                ) -> Iterator[tuple[int, ScheduledCommand]]:
+    loader.get_event()  # StreamStart
+    if loader.check_event(events.StreamEndEvent):
+        raise ScheduleError(f"{path}:1: the file is empty (expected a list of commands)")
+    loader.get_event()  # DocumentStart
+    root = loader.get_event()
+    if not isinstance(root, events.SequenceStartEvent):
+        raise ScheduleError(f"{path}:{root.start_mark.line + 1}: expected a list of "
+                            "commands ({t: …, frame_id: …, force: […], torque: […]})")
+    while not loader.check_event(events.SequenceEndEvent):
+        first = loader.peek_event()
+        line = first.start_mark.line + 1
+        item = _item_events(path, line, loader)
+        try:
+            try:
+                data = builder.build(item)
+            except yaml.YAMLError as exc:
+                raise _Bad(f"cannot read the item: {clip(str(exc), 200)}") from None
+            except ValueError as exc:  # int() of a number of more than 4300 digits
+                digits = _INT_DIGITS.search(str(exc))
+                raise _Bad("cannot read the item: "
+                           + (f"a number of more than {digits.group(1)} digits" if digits
+                              else clip(str(exc), 200))) from None
+            yield line, _yaml_command(data)
+        except _Bad as exc:
+            raise ScheduleError(f"{path}:{line}: {exc}") from None
+    loader.get_event()  # SequenceEnd
+    loader.get_event()  # DocumentEnd
+    if not loader.check_event(events.StreamEndEvent):
+        extra = loader.peek_event()
+        raise ScheduleError(f"{path}:{extra.start_mark.line + 1}: not valid YAML: expected a "
+                            "single document (one list of commands)")
+
+
+def _item_events(path: Path, line: int, loader: Any) -> list:
+    """The parser events of one list item, refused when nested or sized beyond the bounds."""
+    out = []
+    depth = 0
+    while True:
+        event = loader.get_event()
+        out.append(event)
+        if isinstance(event, (events.SequenceStartEvent, events.MappingStartEvent)):
+            depth += 1
+            if depth > MAX_DEPTH:
+                raise ScheduleError(f"{path}:{line}: the item is nested more than "
+                                    f"{MAX_DEPTH} deep (a command is a mapping of numbers "
+                                    "and lists of 3 numbers)")
+        elif isinstance(event, (events.SequenceEndEvent, events.MappingEndEvent)):
+            depth -= 1
+        if depth == 0:
+            return out
+        if len(out) > MAX_ITEM_EVENTS:
+            raise ScheduleError(f"{path}:{line}: the item has more than {MAX_ITEM_EVENTS} "
+                                "parts (a command has t, frame_id, force, torque, topic)")
 
 
 def _yaml_command(data: Any) -> ScheduledCommand:
@@ -171,10 +294,13 @@ def _csv_number(cell: str, what: str) -> float:
     return v
 
 
-def _load_csv(path: Path, text: str) -> list[tuple[int, ScheduledCommand]]:
-    reader = csv.reader(text.splitlines(keepends=True))
+def _iter_csv(path: Path) -> Iterator[tuple[int, ScheduledCommand]]:
+    try:
+        fh = open(path, encoding="utf-8", newline="")
+    except OSError as exc:
+        raise ScheduleError(f"{path}: cannot read: {exc.strerror}") from None
+    reader = csv.reader(fh)
     header: list[str] | None = None
-    out = []
     try:
         for row in reader:
             line = reader.line_num
@@ -199,43 +325,55 @@ def _load_csv(path: Path, text: str) -> list[tuple[int, ScheduledCommand]]:
                 try:
                     t = Decimal(cells["t"].strip())
                 except InvalidOperation:
-                    raise _Bad(f"t is not a number: {cells['t']!r}") from None
-                out.append((line, ScheduledCommand(
+                    raise _Bad(f"t is not a number: {shown(cells['t'])}") from None
+                yield line, ScheduledCommand(
                     t_ns=_seconds_to_ns(t),
                     topic=_string(cells.get("topic", DEFAULT_TOPIC).strip() or DEFAULT_TOPIC,
                                   "topic", allow_empty=False),
                     frame_id=_string(cells["frame_id"].strip(), "frame_id", allow_empty=True),
                     force=tuple(_csv_number(cells[c], c) for c in ("fx", "fy", "fz")),
                     torque=tuple(_csv_number(cells[c], c) for c in ("tx", "ty", "tz")),
-                )))
+                )
             except _Bad as exc:
                 raise ScheduleError(f"{path}:{line}: {exc}") from None
     except csv.Error as exc:
         raise ScheduleError(f"{path}:{reader.line_num}: not valid CSV: {exc}") from None
+    except UnicodeDecodeError as exc:
+        raise ScheduleError(f"{path}: not UTF-8 text: {exc.reason} (after line "
+                            f"{reader.line_num})") from None
+    except OSError as exc:
+        raise ScheduleError(f"{path}: cannot read: {exc.strerror}") from None
+    finally:
+        fh.close()
     if header is None:
         raise ScheduleError(f"{path}:1: the file is empty (expected the header "
                             f"{','.join(CSV_COLUMNS)})")
-    return out
 
 
-def load_schedule(path: str | os.PathLike[str]) -> list[ScheduledCommand]:
-    """Read a YAML or CSV schedule; commands in file order (times non-decreasing)."""
+def iter_schedule(path: str | os.PathLike[str]) -> Iterator[tuple[int, ScheduledCommand]]:
+    """``(line, command)`` of a YAML or CSV schedule, one at a time, in file order; the
+    times are checked not to decrease as they come."""
     p = Path(path)
     suffix = p.suffix.lower()
     if suffix not in (".yaml", ".yml", ".csv"):
         raise ScheduleError(f"{p}: unknown schedule format {p.suffix or '(no extension)'!r} "
                             "(expected .yaml, .yml or .csv)")
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ScheduleError(f"{p}: cannot read: {exc.strerror}") from None
-    except UnicodeDecodeError as exc:
-        raise ScheduleError(f"{p}: not UTF-8 text: {exc.reason} at byte {exc.start}") from None
-    items = _load_csv(p, text) if suffix == ".csv" else _load_yaml(p, text)
+    if p.is_dir():
+        raise ScheduleError(f"{p}: cannot read: Is a directory")
     previous_ns = 0
-    for line, cmd in items:
+    for line, cmd in _iter_csv(p) if suffix == ".csv" else _iter_yaml(p):
         if cmd.t_ns < previous_ns:
-            raise ScheduleError(f"{p}:{line}: time goes backwards: t = {cmd.t_ns / 1e9:g} s "
-                                f"after {previous_ns / 1e9:g} s")
+            raise ScheduleError(f"{p}:{line}: time goes backwards: t = {_seconds(cmd.t_ns)} s "
+                                f"after {_seconds(previous_ns)} s")
         previous_ns = cmd.t_ns
-    return [cmd for _, cmd in items]
+        yield line, cmd
+
+
+def _seconds(t_ns: int) -> str:
+    """``t_ns`` in seconds for a message (exact decimal, no float overflow)."""
+    return f"{Decimal(t_ns) / _NS:g}"
+
+
+def load_schedule(path: str | os.PathLike[str]) -> list[ScheduledCommand]:
+    """Read a YAML or CSV schedule; commands in file order (times non-decreasing)."""
+    return [cmd for _, cmd in iter_schedule(path)]

@@ -7,7 +7,12 @@ from pathlib import Path
 
 import pytest
 
-from sdf_rotation_ros.schedule import ScheduledCommand, ScheduleError, load_schedule
+from sdf_rotation_ros.schedule import (
+    ScheduledCommand,
+    ScheduleError,
+    iter_schedule,
+    load_schedule,
+)
 
 YAML_OK = """\
 # a schedule
@@ -158,3 +163,95 @@ def test_file_level_errors(tmp_path):
     bad.write_bytes(HEADER.encode() + "0,caf\xe9,0,0,0,0,0,0\n".encode("latin-1"))
     with pytest.raises(ScheduleError, match="not UTF-8"):
         load_schedule(bad)
+
+
+# -- issue 11: inputs that traced back, misleading hints, memory ---------------------------
+@pytest.mark.parametrize("libyaml", [True, False], ids=["libyaml", "pure-python"])
+@pytest.mark.parametrize("text", [
+    "- " + "[" * 20_000 + "]" * 20_000 + "\n",
+    "- {t: 0, frame_id: a, force: " + "[" * 20_000 + "]" * 20_000 + "}\n",
+    "- {t: 0, frame_id: a}\n- " + "{a: " * 5_000 + "1" + "}" * 5_000 + "\n",
+], ids=["list", "in_force", "mapping_line_2"])
+def test_deep_nesting_is_refused_with_the_line(tmp_path, monkeypatch, text, libyaml):
+    if not libyaml:
+        monkeypatch.delattr("yaml.CSafeLoader", raising=False)
+    line = text.count("\n")
+    error = refused_at(write(tmp_path, "deep.yaml", text), line, "")
+    assert "nest" in str(error) and len(str(error)) < 300
+
+
+@pytest.mark.parametrize(("name", "text", "line", "words"), [
+    ("digits.yaml", "- {t: " + "9" * 5_000 + ", frame_id: a}\n", 1,
+     "a number of more than 4300 digits"),
+    ("long.yaml", "- {t: " + "9" * 4_000 + ", frame_id: a}\n", 1,
+     "is beyond the latest schedule time 2147483647 s"),
+    ("huge.csv", HEADER + "1e999999,a,0,0,0,0,0,0\n", 2, "t = 1E+999999 s is beyond"),
+    ("then_zero.csv", HEADER + "1e400,a,0,0,0,0,0,0\n0,a,0,0,0,0,0,0\n", 2,
+     "t = 1E+400 s is beyond"),
+    ("big.yaml", "- {t: 3.0e+9, frame_id: a}\n", 1, "beyond the latest schedule time"),
+])
+def test_times_too_large_or_too_long_are_refused(tmp_path, name, text, line, words):
+    error = refused_at(write(tmp_path, name, text), line, words)
+    assert len(str(error)) < 300, "the value is clipped"
+
+
+def test_backwards_time_is_formatted_exactly(tmp_path):
+    text = HEADER + "2147483647,a,0,0,0,0,0,0\n0.000000001,a,0,0,0,0,0,0\n"
+    refused_at(write(tmp_path, "b.csv", text), 3,
+               "time goes backwards: t = 1e-9 s after 2147483647 s")
+
+
+@pytest.mark.parametrize(("value", "fix"), [
+    ("1.0e308", "a float needs a sign in the exponent; write 1.0e+308"),
+    ("1e-3", "a float needs a '.' in the mantissa; write 1.0e-3"),
+    ("-2E5", "a float needs a '.' in the mantissa and a sign in the exponent; write -2.0e+5"),
+])
+def test_the_float_hint_names_what_yaml_1_1_missed(tmp_path, value, fix):
+    refused_at(write(tmp_path, "s.yaml", f"- {{t: {value}, frame_id: a}}\n"), 1, fix)
+    refused_at(write(tmp_path, "f.yaml", f"- {{t: 0, frame_id: a, force: [0, {value}, 0]}}\n"),
+               1, fix)
+
+
+def _transient_bytes(path: Path) -> int:
+    """Peak memory load_schedule(path) allocates beyond what its result keeps [bytes]."""
+    import gc
+    import tracemalloc
+
+    gc.collect()
+    tracemalloc.start()
+    try:
+        result = load_schedule(path)
+        current, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert result
+    return peak - current
+
+
+@pytest.mark.parametrize(("ext", "libyaml", "rows"), [
+    ("yaml", True, 500), ("yaml", False, 250), ("csv", True, 2_000)],
+    ids=["yaml-libyaml", "yaml-pure-python", "csv"])
+def test_reading_is_incremental(tmp_path, monkeypatch, ext, libyaml, rows):
+    """What reading costs beyond the commands themselves does not grow with the file: 4x the
+    rows, about the same transient memory (the whole document held at once grew ~4x)."""
+    if not libyaml:
+        monkeypatch.delattr("yaml.CSafeLoader", raising=False)
+
+    def schedule(rows: int) -> Path:
+        if ext == "yaml":
+            text = "".join(f"- {{t: {k / 1000!r}, frame_id: thruster_yaw_pos, "
+                           f"force: [{0.2 * (k % 3)!r}, 0.0, 0.0]}}\n" for k in range(rows))
+        else:
+            text = HEADER + "".join(f"{k / 1000!r},thruster_yaw_pos,{0.2 * (k % 3)!r},0,0,0,0,0\n"
+                                    for k in range(rows))
+        return write(tmp_path, f"s{rows}.{ext}", text)
+
+    small, large = _transient_bytes(schedule(rows)), _transient_bytes(schedule(4 * rows))
+    assert large < 1.5 * small + 200_000, (small, large)
+
+
+def test_iter_schedule_gives_lines(tmp_path):
+    path = write(tmp_path, "s.yaml", YAML_OK)
+    assert [line for line, _ in iter_schedule(path)] == [2, 3, 5, 6, 7]
+    path = write(tmp_path, "s.csv", CSV_OK)
+    assert [line for line, _ in iter_schedule(path)] == [3, 5, 6]
