@@ -103,12 +103,36 @@ def record() -> int:
     return main()
 
 
-def propagate() -> int:
-    """``propagate``: the simulator offline, from a schedule or a bag."""
-    _quiet_start()
-    from .propagate import main
+class Interrupted(BaseException):
+    """SIGINT or SIGTERM in ``propagate``: it ends with one line and exit code 128 + signal
+    number, its outputs removed (a BaseException, so no ``except Exception`` swallows it)."""
 
-    return main()
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
+
+
+def interrupt(signum: int, _frame: FrameType | None) -> NoReturn:
+    """Signal handler: raise :class:`Interrupted`, ignoring further signals so that the
+    clean-up it sets off is not interrupted in turn."""
+    for s in SIGNALS:
+        signal.signal(s, signal.SIG_IGN)
+    raise Interrupted(signum)
+
+
+def propagate() -> int:
+    """``propagate``: the simulator offline, from a schedule or a bag; SIGINT / SIGTERM end
+    it with one line and exit code 130 / 143, nothing written."""
+    for s in SIGNALS:
+        signal.signal(s, interrupt)
+    try:
+        from .propagate import main
+
+        return main()
+    except Interrupted as exc:
+        name = signal.Signals(exc.signum).name
+        print(f"propagate: interrupted by {name}: stopped, nothing written", file=sys.stderr)
+        return 128 + exc.signum
 
 
 def plot() -> int:

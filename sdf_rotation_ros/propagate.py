@@ -14,7 +14,10 @@ physics step at or after their ``t``; or a rosbag2 bag with ``WrenchStamped`` to
 acting from its ``header.stamp`` (the node's ``command_timing: stamp`` rule). A bag with a
 recorded ``net_wrench`` replays that alone (the net actually applied, timeouts included):
 a live run is then reproduced bit for bit. Exit code 2 with one line on any bad input;
-nothing partial is left under the output names.
+nothing partial is left under the output names. A schedule entry the simulator would
+reject (unknown frame, over the command envelope) is refused before the run, naming its
+file and line; a bag's commands are replayed as recorded, rejections counted. SIGINT or
+SIGTERM during the run: one line, exit code 130 / 143, nothing written.
 """
 
 from __future__ import annotations
@@ -22,15 +25,18 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import signal
 import sys
 import time
-from collections.abc import Sequence
+from array import array
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from .bagio import BagError
 from .config import ConfigError, SimConfig, build_config, load_params_file
 from .core import quaternion as quat
+from .core.checks import shown
 from .core.integrators import INTEGRATORS
 from .core.wrench import Wrench
 from .simulator import Simulator
@@ -38,6 +44,15 @@ from .simulator import Simulator
 NET_WRENCH_TOPIC = "net_wrench"
 CSV_HEADER = "t,qw,qx,qy,qz,wx,wy,wz"
 CHUNK_PUBLICATIONS = 1000  # publications per burst between progress updates
+# The latest simulation time a bag can hold [s]: a ROS stamp has int32 seconds.
+MAX_STAMP_S = 2**31 - 1
+# The latest simulation time of any run [s]: the core's times are int64 ns (its "never"
+# is 2^63 - 1 ns, 9.22e9 s).
+MAX_TIME_S = 9e9
+# Physics steps a run may take: 10^10 take about 11 h here (250 000 steps/s end to end);
+# above WARN_STEPS (about 7 minutes here) propagate says how many it is about to take.
+MAX_STEPS = 10**10
+WARN_STEPS = 10**8
 
 
 class PropagateError(ValueError):
@@ -101,8 +116,69 @@ def load_config(params_file: str | None, integrator: str | None = None) -> SimCo
     return build_config(values)
 
 
-def load_commands(path: str, topics: Sequence[str] | None = None) -> tuple[list[Command], str]:
-    """Commands from a schedule file or a bag, sorted by time; and a line saying which."""
+class CommandTable(Sequence[Command]):
+    """Commands held compactly (64 bytes each: a 200 000-entry schedule takes 13 MB, where
+    :class:`Command` objects took ~90 MB); indexing builds the :class:`Command`."""
+
+    def __init__(self) -> None:
+        self._t = array("q")
+        self._values = array("d")  # force x, y, z, torque x, y, z per command
+        self._source = array("L")
+        self._sources: list[tuple[str, str]] = []  # (topic, frame_id)
+        self._index: dict[tuple[str, str], int] = {}
+
+    def append(self, t_ns: int, topic: str, frame_id: str, force: Sequence[float],
+               torque: Sequence[float]) -> None:
+        key = (topic, frame_id)
+        k = self._index.get(key)
+        if k is None:
+            k = self._index[key] = len(self._sources)
+            self._sources.append(key)
+        self._t.append(t_ns)
+        self._values.extend((*force, *torque))
+        self._source.append(k)
+
+    def __len__(self) -> int:
+        return len(self._t)
+
+    def __getitem__(self, i):  # type: ignore[override]  # (int only, as run() indexes)
+        topic, frame_id = self._sources[self._source[i]]
+        v = self._values[6 * i: 6 * i + 6]
+        return Command(self._t[i], topic, frame_id, (v[0], v[1], v[2]), (v[3], v[4], v[5]))
+
+    def __iter__(self) -> Iterator[Command]:
+        return (self[i] for i in range(len(self)))
+
+
+def check_schedule(config: SimConfig, path: str) -> CommandTable:
+    """A schedule's commands, each checked as the simulator will check it (frame, finite,
+    command envelope, the net over sources); the first it would reject is a
+    :class:`PropagateError` naming the file and line.
+
+    The verdict is the run's: the simulator bounds the net by each source's newest
+    command, held or timed out, which depends on the order of the commands, not on time.
+    """
+    from .schedule import ScheduleError, iter_schedule
+
+    sim = Simulator(replace(config, command_timing="receipt"))  # stamps: the run's own
+    table = CommandTable()
+    try:
+        for line, e in iter_schedule(path):
+            rejection = sim.command(e.t_ns, e.topic, e.frame_id, e.force, e.torque)
+            if rejection is not None:
+                raise PropagateError(f"{path}:{line}: the simulator would reject it "
+                                     f"({rejection.reason}): {rejection.message}")
+            sim.clocked.commands.update(e.t_ns)  # apply it: the queue stays one per source
+            table.append(e.t_ns, e.topic, e.frame_id, e.force, e.torque)
+    except ScheduleError as exc:
+        raise PropagateError(str(exc)) from None
+    return table
+
+
+def load_commands(path: str, topics: Sequence[str] | None = None,
+                  config: SimConfig | None = None) -> tuple[Sequence[Command], str]:
+    """Commands from a schedule file (checked against ``config`` when given, see
+    :func:`check_schedule`) or a bag, sorted by time; and a line saying which."""
     p = Path(path)
     if p.is_dir() or p.suffix in (".mcap", ".db3"):
         from .bagio import BagError, read_wrench_commands
@@ -121,14 +197,11 @@ def load_commands(path: str, topics: Sequence[str] | None = None) -> tuple[list[
                 for r in records]
         cmds.sort(key=lambda c: c.t_ns)
         return cmds, what
-    from .schedule import ScheduleError, load_schedule
+    if config is None:
+        from .config import default_values
 
-    try:
-        entries = load_schedule(path)
-    except ScheduleError as exc:
-        raise PropagateError(str(exc)) from None
-    cmds = [Command(e.t_ns, e.topic, e.frame_id, tuple(e.force), tuple(e.torque))
-            for e in entries]
+        config = build_config(default_values())
+    cmds = check_schedule(config, path)
     return cmds, f"{len(cmds)} scheduled commands from {path}"
 
 
@@ -138,7 +211,11 @@ def first_pose_stamp(path: str) -> int | None:
 
     for m in read_messages(path):
         if m.msgtype == "geometry_msgs/msg/PoseStamped":
-            return m.msg.header.stamp.sec * 1_000_000_000 + m.msg.header.stamp.nanosec
+            try:
+                return m.msg.header.stamp.sec * 1_000_000_000 + m.msg.header.stamp.nanosec
+            except AttributeError:
+                raise PropagateError(f"{path}: topic {m.topic}: its PoseStamped definition in "
+                                     "the bag has no header.stamp") from None
     return None
 
 
@@ -162,8 +239,16 @@ class Outputs:
                 self.writer.add_topic(topic, f"geometry_msgs/msg/{kind}")
         if csv:
             self._csv_tmp = f"{csv}.partial-{os.getpid()}"
-            self.csv = open(self._csv_tmp, "w", encoding="utf-8", newline="")
-            self.csv.write(CSV_HEADER + "\n")
+            try:
+                self.csv = open(self._csv_tmp, "w", encoding="utf-8", newline="")
+                self.csv.write(CSV_HEADER + "\n")
+            except OSError as exc:
+                raise self._csv_error(exc) from None
+
+    def _csv_error(self, exc: OSError) -> PropagateError:
+        """A failed CSV write (a full disk, say) named by the output the user gave."""
+        return PropagateError(f"--csv {self.csv_path}: cannot write: "
+                              f"{exc.strerror or exc}")
 
     def samples(self, samples: list, t0_ns: int) -> None:
         cfg = self.config
@@ -179,7 +264,10 @@ class Outputs:
                     q = (-q[0], -q[1], -q[2], -q[3])
                 self._prev_q = q
                 row = ((s.stamp_ns - t0_ns) / 1e9, *q, *s.omega_B)
-                self.csv.write(",".join(repr(float(x)) for x in row) + "\n")
+                try:
+                    self.csv.write(",".join(repr(float(x)) for x in row) + "\n")
+                except OSError as exc:
+                    raise self._csv_error(exc) from None
 
     def wrench(self, t_ns: int, w: Wrench) -> None:
         if self.writer is not None:
@@ -187,15 +275,29 @@ class Outputs:
                                      w.force_B, w.torque_B)
 
     def close(self, ok: bool) -> None:
+        """Move the outputs into place (``ok``), or remove every trace of them."""
         if self.writer is not None:
+            writer, self.writer = self.writer, None
             exc = None if ok else PropagateError("propagate failed")
-            self.writer.__exit__(type(exc) if exc else None, exc, None)
+            writer.__exit__(type(exc) if exc else None, exc, None)
         if self.csv is not None:
-            self.csv.close()
+            fh, self.csv = self.csv, None
             if ok:
+                try:
+                    fh.close()
+                except OSError as exc:
+                    os.unlink(self._csv_tmp)
+                    raise self._csv_error(exc) from None
                 os.replace(self._csv_tmp, self.csv_path)
             else:
-                os.unlink(self._csv_tmp)
+                try:
+                    fh.close()  # may fail again (the disk is still full): remove it anyway
+                except OSError:
+                    pass
+                try:
+                    os.unlink(self._csv_tmp)
+                except FileNotFoundError:
+                    pass
 
 
 def _invariants(sim: Simulator) -> tuple[float, float]:
@@ -298,13 +400,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     outputs = None
     try:
-        if not (math.isfinite(args.duration) and args.duration > 0):
-            raise PropagateError(f"--duration must be a positive number, got {args.duration!r}")
-        for out in (args.output, args.csv):
-            if out and os.path.exists(out) and not args.overwrite:
-                raise PropagateError(f"{out} exists (use --overwrite)")
+        check_times(args.duration, args.start_time, bool(args.output))
+        check_paths(args)
         config = load_config(args.params_file, args.integrator)
-        commands, what = load_commands(args.commands, args.topics) if args.commands else ([], "")
+        check_steps(args.duration, args.start_time, config)
+        commands, what = (load_commands(args.commands, args.topics, config) if args.commands
+                          else ([], ""))
         start_ns = 0
         if args.start_time is not None:
             start_ns = round(args.start_time * 1e9)
@@ -319,16 +420,21 @@ def main(argv: Sequence[str] | None = None) -> int:
                    if (args.output or args.csv) else None)
         if what and not args.quiet:
             print(f"commands: {what}", file=sys.stderr)
+        if args.output and start_ns / 1e9 + args.duration > MAX_STAMP_S:
+            raise PropagateError(f"the run would end at {start_ns / 1e9 + args.duration:.9g} s "
+                                 f"of simulation time, beyond the {MAX_STAMP_S} s a ROS stamp "
+                                 "in the bag can hold")
         summary = run(config, commands, args.duration, start_ns, outputs,
                       progress=not args.quiet)
         if outputs is not None:
-            outputs.close(ok=True)
+            _commit(outputs)
             outputs = None
     except (PropagateError, ConfigError, BagError) as exc:
         print(f"propagate: error: {exc}", file=sys.stderr)
         return 2
     except OSError as exc:
-        print(f"propagate: error: {exc.filename or ''}: {exc.strerror}", file=sys.stderr)
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"propagate: error: {where}{exc.strerror or exc}", file=sys.stderr)
         return 2
     finally:
         if outputs is not None:
@@ -337,6 +443,69 @@ def main(argv: Sequence[str] | None = None) -> int:
         for line in summary.lines():
             print(line)
     return 0
+
+
+def check_times(duration_s: float, start_s: float | None, bag: bool) -> None:
+    """Refuse a ``--duration`` [s] or ``--start-time`` [s] no run can have."""
+    if not (math.isfinite(duration_s) and duration_s > 0):
+        raise PropagateError(f"--duration must be a positive number of seconds, got "
+                             f"{duration_s!r}")
+    if start_s is not None and not (math.isfinite(start_s) and 0 <= start_s <= MAX_TIME_S):
+        raise PropagateError(f"--start-time must be a number of seconds in [0, {MAX_TIME_S:g}] "
+                             f"(simulation time is int64 ns), got {start_s!r}")
+    if bag and (start_s or 0.0) + duration_s > MAX_STAMP_S:
+        raise PropagateError(f"--start-time {start_s or 0.0:g} s + --duration {duration_s:g} s "
+                             f"ends beyond {MAX_STAMP_S} s: a ROS stamp in the bag (--output) "
+                             "holds int32 seconds")
+
+
+def check_steps(duration_s: float, start_s: float | None, config: SimConfig) -> None:
+    """Refuse a run of more than :data:`MAX_STEPS` physics steps or ending beyond
+    :data:`MAX_TIME_S`; say so above :data:`WARN_STEPS`."""
+    steps = duration_s * 1e9 / config.step_ns
+    if steps > MAX_STEPS:
+        raise PropagateError(
+            f"--duration {duration_s:g} s is {steps:.3g} physics steps at "
+            f"{config.physics_rate:g} Hz, more than the {MAX_STEPS:.0e} a run may take (about "
+            "11 h at 250 000 steps/s); split it, or lower physics_rate")
+    if (start_s or 0.0) + duration_s > MAX_TIME_S:
+        raise PropagateError(f"--start-time {start_s or 0.0:g} s + --duration {duration_s:g} s "
+                             f"ends beyond {MAX_TIME_S:g} s (simulation time is int64 ns)")
+    if steps > WARN_STEPS:
+        print(f"propagate: {steps:.3g} physics steps ahead (about "
+              f"{steps / 250_000 / 60:.0f} min at 250 000 steps/s)", file=sys.stderr)
+
+
+def check_paths(args: argparse.Namespace) -> None:
+    """Refuse outputs that exist (without ``--overwrite``), two outputs with one name, and
+    an output that is an input: before anything is written."""
+    outs = [(flag, path) for flag, path in (("--output", args.output), ("--csv", args.csv))
+            if path]
+    for _, path in outs:
+        if os.path.lexists(path) and not args.overwrite:
+            raise PropagateError(f"{path} exists (use --overwrite)")
+    ins = [(flag, path) for flag, path in (("--commands", args.commands),
+                                           ("--params-file", args.params_file)) if path]
+    for i, (flag, path) in enumerate(outs):
+        for other_flag, other in outs[i + 1:] + ins:
+            if os.path.realpath(path) == os.path.realpath(other):
+                raise PropagateError(f"{flag} and {other_flag} both name {shown(path)}: "
+                                     "give each output its own name")
+
+
+def _commit(outputs: Outputs) -> None:
+    """Move the finished outputs into place; a SIGINT/SIGTERM arriving meanwhile is
+    ignored (the run is complete and so are its files)."""
+    from .entry import interrupt
+
+    blocked = signal.pthread_sigmask(signal.SIG_BLOCK, (signal.SIGINT, signal.SIGTERM))
+    try:
+        outputs.close(ok=True)
+        for s in (signal.SIGINT, signal.SIGTERM):
+            if signal.getsignal(s) is interrupt:
+                signal.signal(s, signal.SIG_IGN)
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
 
 
 if __name__ == "__main__":

@@ -126,11 +126,14 @@ def test_a_bad_bag_is_one_line_exit_2(tmp_path, make):
     assert not (tmp_path / "o.csv").exists()
 
 
-def test_unknown_frames_are_counted_and_params_are_validated_like_the_node(tmp_path):
+def test_unknown_frames_are_refused_and_params_are_validated_like_the_node(tmp_path):
     sched = tmp_path / "s.yaml"
-    sched.write_text("- {t: 0.0, frame_id: no_such_point, torque: [0, 0, 1]}\n")
+    sched.write_text("- {t: 0.0, frame_id: body}\n"
+                     "- {t: 0.5, frame_id: no_such_point, torque: [0, 0, 1]}\n")
     res = run("--params-file", params_file(tmp_path), "--commands", sched, "--duration", 1)
-    assert res.returncode == 0 and "rejected_unknown_frame" in res.stdout
+    # before: exit 0 with "rejected_unknown_frame: 1" in the summary
+    assert res.returncode == 2 and f"{sched}:2: " in res.stderr, res.stdout + res.stderr
+    assert "unknown frame_id" in res.stderr and len(res.stderr.strip().splitlines()) == 1
     bad = params_file(tmp_path, inertia=[1.0, 0, 0, 0, 1.0, 0, 0, 0, 5.0])
     res = run("--params-file", bad, "--duration", 1)
     assert res.returncode == 2 and "triangle inequality" in res.stderr
