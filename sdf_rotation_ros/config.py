@@ -9,7 +9,7 @@ holds them scalar first (w, x, y, z), like the core.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -415,12 +415,55 @@ def flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
     return flat
 
 
+# Parameters rclpy declares on every node: a params file may set them for the node too.
+ROS_OWN_PARAMETERS = ("use_sim_time", "start_type_description_service")
+
+
+def _suggestion(name: str, known: Sequence[str], points: Sequence[str]) -> str:
+    """What an unknown parameter ``name`` was probably meant to be, as `` (…)`` or ''."""
+    import difflib
+
+    prefix, _, rest = name.partition(".")
+    if prefix == POINTS_PREFIX and "." in rest:
+        point = rest.partition(".")[0]
+        if point not in points:
+            return (f" (application point {shown(point)} is not in application_point_names "
+                    f"{shown(list(points))})")
+    close = difflib.get_close_matches(name, known, n=1, cutoff=0.6)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def unknown_parameters_message(unknown: Sequence[str], known: Sequence[str],
+                               points: Sequence[str] = (),
+                               where: str = "set in a params file or with -p") -> str:
+    """One line naming ``unknown`` parameters (at most five), each with the closest of
+    ``known`` or the application point it needs: the node's refusal, and every offline
+    tool's (:func:`load_params_file`)."""
+    shown_names = [f"{shown(n)}{_suggestion(n, known, points)}" for n in unknown[:5]]
+    more = f" and {len(unknown) - 5} more" if len(unknown) > 5 else ""
+    return (f"unknown parameter{'s' if len(unknown) > 1 else ''} ({where}): "
+            f"{', '.join(shown_names)}{more}")
+
+
+def known_names(point_names: Any) -> list[str]:
+    """Every parameter the node declares with application points ``point_names``."""
+    names = [p.name for p in PARAMETERS]
+    for name in dict.fromkeys(point_names if isinstance(point_names, list) else []):
+        names.extend(spec.name for spec in point_specs(str(name)))
+    return [*names, *ROS_OWN_PARAMETERS]
+
+
 def load_params_file(path: str, node_name: str = NODE_NAME) -> dict[str, Any]:
     """Defaults overlaid with a ROS 2 parameter file's ``ros__parameters`` for the node.
 
-    Sections for ``/**``, ``node_name`` and ``/node_name`` apply, in that order.
+    Sections for ``/**``, ``node_name`` and ``/node_name`` apply, in that order. What the
+    node refuses at start-up is refused here too (:class:`ConfigError`): a name it does
+    not declare (with the closest known name), and a file whose sections for a node of
+    this name are all for another namespace.
     """
     import yaml  # only offline tools need it; the node gets parameters from rcl
+
+    from .startup import unapplied_section
 
     try:
         with open(path, encoding="utf-8") as fh:
@@ -431,15 +474,26 @@ def load_params_file(path: str, node_name: str = NODE_NAME) -> dict[str, Any]:
         raise ConfigError(f"{path}: not valid YAML: {exc}") from None
     if not isinstance(doc, Mapping):
         raise ConfigError(f"{path}: expected a mapping of node names at the top level")
+    why = unapplied_section(path, f"/{node_name}", {node_name})
+    if why is not None:
+        raise ConfigError(why)
     values = default_values()
+    given: dict[str, Any] = {}
     for key in ("/**", node_name, f"/{node_name}"):
         section = doc.get(key)
         if isinstance(section, Mapping) and isinstance(section.get("ros__parameters"), Mapping):
-            values.update(flatten(section["ros__parameters"]))
+            given.update(flatten(section["ros__parameters"]))
+    values.update(given)
     names = values.get("application_point_names")
+    known = known_names(names)
+    if unknown := sorted(n for n in given if n not in set(known)):
+        points = list(names) if isinstance(names, list) else []
+        raise ConfigError(unknown_parameters_message(unknown, known, points, f"in {path}"))
     for name in names if isinstance(names, list) else []:
         for spec in point_specs(str(name)):
             values.setdefault(spec.name, spec.default)  # as the node declares them
+    for name in ROS_OWN_PARAMETERS:
+        values.pop(name, None)
     return values
 
 

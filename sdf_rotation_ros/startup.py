@@ -20,7 +20,6 @@ and the checks before ``rclpy.init`` stay cheap.
 
 from __future__ import annotations
 
-import difflib
 import os
 import re
 import socket
@@ -29,7 +28,7 @@ import time
 from collections.abc import Callable, Iterable, Sequence
 from typing import Any, TypeVar
 
-from .config import NODE_NAME, POINTS_PREFIX, ConfigError
+from .config import NODE_NAME, ConfigError, unknown_parameters_message
 from .core.checks import clip, shown
 
 T = TypeVar("T")
@@ -232,27 +231,6 @@ def unapplied_section(path: str, fqn: str, names: Iterable[str]) -> str | None:
     return (f"--params-file {shown(path)}: its section {shown(key)} is for the node "
             f"{shown('/' + key.lstrip('/'))}, not this node {fqn}, so none of it applies; "
             f"key it '{fqn}:' (or '/**:' for every node)")
-
-
-def _suggestion(name: str, known: Sequence[str], points: Sequence[str]) -> str:
-    prefix, _, rest = name.partition(".")
-    if prefix == POINTS_PREFIX and "." in rest:
-        point = rest.partition(".")[0]
-        if point not in points:
-            return (f" (application point {shown(point)} is not in application_point_names "
-                    f"{shown(list(points))})")
-    close = difflib.get_close_matches(name, known, n=1, cutoff=0.6)
-    return f" (did you mean {close[0]!r}?)" if close else ""
-
-
-def unknown_parameters_message(unknown: Sequence[str], known: Sequence[str],
-                               points: Sequence[str] = ()) -> str:
-    """One line naming ``unknown`` parameters (at most five), each with the closest of
-    ``known`` or the application point it needs."""
-    shown_names = [f"{shown(n)}{_suggestion(n, known, points)}" for n in unknown[:5]]
-    more = f" and {len(unknown) - 5} more" if len(unknown) > 5 else ""
-    return (f"unknown parameter{'s' if len(unknown) > 1 else ''} (set in a params file or "
-            f"with -p): {', '.join(shown_names)}{more}")
 
 
 def check_overrides(node: Any, params_files: Sequence[str] | None = None) -> list[str]:
