@@ -937,9 +937,14 @@ def read_wrench_commands(path: str | os.PathLike[str], topics: Iterable[str] | N
                 raise BagError(f"{p}: topic {t} is {available[t]}, not {WRENCH_STAMPED}")
     records = []
     for m in read_messages(p, selected):
-        h, w = m.msg.header, m.msg.wrench
-        records.append(WrenchRecord(
-            m.topic, m.log_time_ns, h.stamp.sec * _NS + h.stamp.nanosec, h.frame_id,
-            (w.force.x, w.force.y, w.force.z), (w.torque.x, w.torque.y, w.torque.z)))
+        try:
+            h, w = m.msg.header, m.msg.wrench
+            records.append(WrenchRecord(
+                m.topic, m.log_time_ns, h.stamp.sec * _NS + h.stamp.nanosec, h.frame_id,
+                (w.force.x, w.force.y, w.force.z), (w.torque.x, w.torque.y, w.torque.z)))
+        except AttributeError as exc:  # the bag's own definition of the type lacks a field
+            raise BagError(f"{p}: topic {m.topic}: its {WRENCH_STAMPED} definition in the "
+                           f"bag is not the ROS 2 one ({_describe(exc)}; needs header.stamp, "
+                           "header.frame_id, wrench.force, wrench.torque)") from None
     records.sort(key=lambda r: r.log_time_ns)
     return records

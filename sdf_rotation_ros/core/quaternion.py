@@ -55,6 +55,11 @@ def normalize(q: Sequence[float]) -> Quat:
     w, x, y, z = as_quat(q)
     n = math.sqrt(w * w + x * x + y * y + z * z)
     if not math.isfinite(n):
+        if all(math.isfinite(c) for c in (w, x, y, z)):  # finite, but the sum of squares is not
+            raise QuaternionError(
+                f"quaternion is too large to normalise (its squared norm overflows a "
+                f"float; largest component {max(abs(w), abs(x), abs(y), abs(z)):g}): "
+                f"{[w, x, y, z]}; scale it to about unit norm")
         raise QuaternionError(f"quaternion is not finite: {[w, x, y, z]}")
     if n < 1e-12:
         raise QuaternionError(f"quaternion has zero norm ({n:.3g}), no attitude: {[w, x, y, z]}")
