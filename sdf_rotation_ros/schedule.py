@@ -32,6 +32,7 @@ import csv
 import math
 import os
 import re
+import reprlib
 from collections.abc import Iterator
 from decimal import ROUND_HALF_EVEN, Decimal, InvalidOperation
 from pathlib import Path
@@ -78,6 +79,16 @@ class ScheduledCommand(NamedTuple):
     torque: tuple[float, float, float]
 
 
+_REPR = reprlib.Repr()
+_REPR.maxlevel, _REPR.maxlist, _REPR.maxdict, _REPR.maxstring, _REPR.maxother = 3, 6, 6, 60, 60
+
+
+def _brief(value: Any) -> str:
+    """``value`` for a message, bounded as it is built: an item made of aliases of aliases
+    (each level repeating the one before) would have a repr of astronomical length."""
+    return clip(_REPR.repr(value))
+
+
 class _Bad(Exception):
     """A problem in one item; the loader adds file and line."""
 
@@ -95,7 +106,7 @@ def _seconds_to_ns(t: Decimal) -> int:
 
 def _yaml_time(value: Any) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise _Bad(f"t must be a number of seconds, got {value!r}{_text_hint(value)}")
+        raise _Bad(f"t must be a number of seconds, got {_brief(value)}{_text_hint(value)}")
     if isinstance(value, float) and not math.isfinite(value):
         raise _Bad(f"t is not finite: {value}")
     # repr() is the shortest text that reads back as the same float: 0.1 stays 0.1.
@@ -104,12 +115,12 @@ def _yaml_time(value: Any) -> int:
 
 def _yaml_vector(value: Any, what: str) -> tuple[float, float, float]:
     if not isinstance(value, list):
-        raise _Bad(f"{what} must be a list of 3 numbers [x, y, z], got {value!r}")
+        raise _Bad(f"{what} must be a list of 3 numbers [x, y, z], got {_brief(value)}")
     if len(value) != 3:
-        raise _Bad(f"{what} must have 3 components [x, y, z], got {len(value)}: {value!r}")
+        raise _Bad(f"{what} must have 3 components [x, y, z], got {len(value)}: {_brief(value)}")
     for v in value:
         if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise _Bad(f"{what} must be a list of 3 numbers, got {v!r} in {value!r}"
+            raise _Bad(f"{what} must be a list of 3 numbers, got {_brief(v)} in {_brief(value)}"
                        f"{_text_hint(v)}")
     out = (float(value[0]), float(value[1]), float(value[2]))
     if not all(math.isfinite(v) for v in out):
@@ -120,7 +131,7 @@ def _yaml_vector(value: Any, what: str) -> tuple[float, float, float]:
 def _string(value: Any, what: str, allow_empty: bool) -> str:
     if not isinstance(value, str):
         hint = " (use '' for the body frame)" if what == "frame_id" else ""
-        raise _Bad(f"{what} must be a string{hint}, got {value!r}")
+        raise _Bad(f"{what} must be a string{hint}, got {_brief(value)}")
     if not allow_empty and not value.strip():
         raise _Bad(f"{what} must not be empty")
     return value
@@ -268,9 +279,10 @@ def _item_events(path: Path, line: int, loader: Any) -> list:
 
 def _yaml_command(data: Any) -> ScheduledCommand:
     if not isinstance(data, dict):
-        raise _Bad(f"a command must be a mapping {{t, frame_id, force, torque}}, got {data!r}")
+        raise _Bad("a command must be a mapping {t, frame_id, force, torque}, got "
+                   f"{_brief(data)}")
     if unknown := [k for k in data if k not in YAML_KEYS]:
-        raise _Bad(f"unknown key {', '.join(map(repr, unknown))} "
+        raise _Bad(f"unknown key {', '.join(map(_brief, unknown[:5]))} "
                    f"(known: {', '.join(YAML_KEYS)})")
     for key in ("t", "frame_id"):
         if key not in data:
@@ -288,7 +300,7 @@ def _csv_number(cell: str, what: str) -> float:
     try:
         v = float(cell)
     except ValueError:
-        raise _Bad(f"{what} is not a number: {cell!r}") from None
+        raise _Bad(f"{what} is not a number: {shown(cell)}") from None
     if not math.isfinite(v):
         raise _Bad(f"{what} is not finite: {cell.strip()}")
     return v

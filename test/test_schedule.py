@@ -255,3 +255,13 @@ def test_iter_schedule_gives_lines(tmp_path):
     assert [line for line, _ in iter_schedule(path)] == [2, 3, 5, 6, 7]
     path = write(tmp_path, "s.csv", CSV_OK)
     assert [line for line, _ in iter_schedule(path)] == [3, 5, 6]
+
+
+def test_an_alias_bomb_is_refused_with_a_short_message(tmp_path):
+    """30 levels of 10 aliases of the level below: a repr of 10^30 numbers. The message
+    is built bounded (before: the repr never finished)."""
+    parts = ["&a0 [1, 1, 1, 1, 1, 1, 1, 1, 1, 1]"]
+    parts += [f"&a{k} [" + ", ".join([f"*a{k - 1}"] * 10) + "]" for k in range(1, 30)]
+    text = "- {t: 0, frame_id: a}\n- {t: 1, frame_id: a, force: [" + ", ".join(parts) + "]}\n"
+    error = refused_at(write(tmp_path, "bomb.yaml", text), 2, "force must have 3 components")
+    assert len(str(error)) < 400
