@@ -9,6 +9,7 @@ holds them scalar first (w, x, y, z), like the core.
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -453,11 +454,30 @@ def known_names(point_names: Any) -> list[str]:
     return [*names, *ROS_OWN_PARAMETERS]
 
 
+# A plain scalar that C's strtod reads whole but YAML 1.1 does not take for a float (no
+# '.' in the mantissa or no sign in the exponent: 1e5, 1.0e308). rcl's parameter parser
+# tries strtol, then strtod: for the node such a value is a double.
+_RCL_FLOAT = re.compile(r"^[-+]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)[eE][-+]?[0-9]+$")
+
+
+def _params_loader() -> type:
+    """PyYAML's safe loader, reading numbers as rcl does (:data:`_RCL_FLOAT`)."""
+    import yaml
+
+    class ParamsLoader(yaml.SafeLoader):
+        pass
+
+    ParamsLoader.add_implicit_resolver("tag:yaml.org,2002:float", _RCL_FLOAT,
+                                       list("-+0123456789."))
+    return ParamsLoader
+
+
 def load_params_file(path: str, node_name: str = NODE_NAME) -> dict[str, Any]:
     """Defaults overlaid with a ROS 2 parameter file's ``ros__parameters`` for the node.
 
-    Sections for ``/**``, ``node_name`` and ``/node_name`` apply, in that order. What the
-    node refuses at start-up is refused here too (:class:`ConfigError`): a name it does
+    Sections for ``/**``, ``node_name`` and ``/node_name`` apply, in that order; numbers
+    are read as rcl reads them (``1e5`` is a double). What the node refuses at start-up
+    is refused here too (:class:`ConfigError`): a name it does
     not declare (with the closest known name), and a file whose sections for a node of
     this name are all for another namespace.
     """
@@ -467,7 +487,7 @@ def load_params_file(path: str, node_name: str = NODE_NAME) -> dict[str, Any]:
 
     try:
         with open(path, encoding="utf-8") as fh:
-            doc = yaml.safe_load(fh) or {}
+            doc = yaml.load(fh, Loader=_params_loader()) or {}
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read: {exc.strerror}") from None
     except yaml.YAMLError as exc:

@@ -211,6 +211,18 @@ def test_rclpy_own_parameters_and_known_names_pass(tmp_path):
     assert build_config(values).points["nozzle"].r_B == (1.0, 0.0, 0.0)
 
 
+def test_numbers_read_as_the_node_reads_them(tmp_path):
+    """rcl reads `1e5` and `2.0e3` as doubles (the node started with `max_force: 1e5` and
+    took 100000); YAML 1.1 reads them as text, so propagate refused the file before."""
+    path = tmp_path / "params.yaml"
+    path.write_text("attitude_sim:\n  ros__parameters:\n    max_force: 1e5\n"
+                    "    max_torque: 2.0e3\n    inertial_frame_id: '1e5'\n")
+    values = load_params_file(str(path))
+    assert (values["max_force"], values["max_torque"]) == (100000.0, 2000.0)
+    assert values["inertial_frame_id"] == "1e5"  # quoted: a string, for rcl too
+    assert run("--params-file", path, "--duration", 1, "--quiet").returncode == 0
+
+
 def test_a_section_for_a_namespaced_node_is_refused_like_the_node(tmp_path):
     path = tmp_path / "params.yaml"
     path.write_text(yaml.safe_dump({"/sat1/attitude_sim": {"ros__parameters": {
