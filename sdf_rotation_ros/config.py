@@ -472,14 +472,46 @@ def _params_loader() -> type:
     return ParamsLoader
 
 
+def _rcl_kind(value: Any) -> str | None:
+    """The rcl parameter type of a list element (None: rcl refuses it in a list)."""
+    if isinstance(value, bool):
+        return "bool"
+    return {int: "integer", float: "double", str: "string"}.get(type(value))
+
+
+def check_like_rcl(path: str, tree: Mapping[str, Any], keys: tuple[str, ...] = ()) -> None:
+    """Refuse what rcl's parser refuses in a whole params file, for every node in it (the
+    node then does not start): a value where a node name or ``ros__parameters`` belongs,
+    and a list whose elements are not all of one type (``[2, 0.0]`` mixes integer and
+    double)."""
+    for key, value in tree.items():
+        where = "/".join((*keys, str(key)))
+        if key == "ros__parameters":
+            if not isinstance(value, Mapping):
+                raise ConfigError(f"{path}: {shown(where)} must be a mapping of parameters "
+                                  "(rcl refuses the file)")
+            for name, v in flatten(value).items():
+                kinds = {_rcl_kind(x) for x in v} if isinstance(v, list) else set()
+                if None in kinds or len(kinds) > 1:
+                    raise ConfigError(
+                        f"{path}: parameter {shown(name)} = {shown(v)}: rcl refuses a list "
+                        "whose elements are not all of one type (write 2.0, not 2, among "
+                        "doubles); the node would not start")
+        elif isinstance(value, Mapping):
+            check_like_rcl(path, value, (*keys, str(key)))
+        else:
+            raise ConfigError(f"{path}: {shown(where)}: a value before ros__parameters (rcl "
+                              "refuses the file; parameters go under <node>: ros__parameters:)")
+
+
 def load_params_file(path: str, node_name: str = NODE_NAME) -> dict[str, Any]:
     """Defaults overlaid with a ROS 2 parameter file's ``ros__parameters`` for the node.
 
     Sections for ``/**``, ``node_name`` and ``/node_name`` apply, in that order; numbers
     are read as rcl reads them (``1e5`` is a double). What the node refuses at start-up
-    is refused here too (:class:`ConfigError`): a name it does
-    not declare (with the closest known name), and a file whose sections for a node of
-    this name are all for another namespace.
+    is refused here too (:class:`ConfigError`): what rcl's parser refuses
+    (:func:`check_like_rcl`), a name it does not declare (with the closest known name),
+    and a file whose sections for a node of this name are all for another namespace.
     """
     import yaml  # only offline tools need it; the node gets parameters from rcl
 
@@ -494,6 +526,7 @@ def load_params_file(path: str, node_name: str = NODE_NAME) -> dict[str, Any]:
         raise ConfigError(f"{path}: not valid YAML: {exc}") from None
     if not isinstance(doc, Mapping):
         raise ConfigError(f"{path}: expected a mapping of node names at the top level")
+    check_like_rcl(path, doc)
     why = unapplied_section(path, f"/{node_name}", {node_name})
     if why is not None:
         raise ConfigError(why)

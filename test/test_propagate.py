@@ -134,7 +134,7 @@ def test_unknown_frames_are_refused_and_params_are_validated_like_the_node(tmp_p
     # before: exit 0 with "rejected_unknown_frame: 1" in the summary
     assert res.returncode == 2 and f"{sched}:2: " in res.stderr, res.stdout + res.stderr
     assert "unknown frame_id" in res.stderr and len(res.stderr.strip().splitlines()) == 1
-    bad = params_file(tmp_path, inertia=[1.0, 0, 0, 0, 1.0, 0, 0, 0, 5.0])
+    bad = params_file(tmp_path, inertia=[1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 5.0])
     res = run("--params-file", bad, "--duration", 1)
     assert res.returncode == 2 and "triangle inequality" in res.stderr
     assert len(res.stderr.strip().splitlines()) == 1

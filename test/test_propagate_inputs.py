@@ -211,6 +211,22 @@ def test_rclpy_own_parameters_and_known_names_pass(tmp_path):
     assert build_config(values).points["nozzle"].r_B == (1.0, 0.0, 0.0)
 
 
+@pytest.mark.parametrize(("text", "words"), [
+    # the node: "Sequence should be of same type. Value type 'double' do not belong"
+    ("attitude_sim:\n  ros__parameters:\n    inertia: [2, 0.0, 0.0, 0.0, 3.0, 0.0, 0.0, 0.0, 4.0]"
+     "\n",
+     "parameter 'inertia' = [2, 0.0,"),
+    # the node: "Cannot have a value before ros__parameters"
+    ("attitude_sim:\n  publish_rate: 50.0\n", "'attitude_sim/publish_rate': a value before"),
+    ("other_node:\n  ros__parameters:\n    gains: [1, true]\n", "parameter 'gains'"),
+])
+def test_what_rcl_refuses_is_refused(tmp_path, text, words):
+    """Before: propagate ran these (defaults or the mixed list) where the node refused."""
+    path = tmp_path / "params.yaml"
+    path.write_text(text)
+    one_line_exit_2(run("--params-file", path, "--duration", 1), words)
+
+
 def test_numbers_read_as_the_node_reads_them(tmp_path):
     """rcl reads `1e5` and `2.0e3` as doubles (the node started with `max_force: 1e5` and
     took 100000); YAML 1.1 reads them as text, so propagate refused the file before."""
