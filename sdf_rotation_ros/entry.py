@@ -1,4 +1,5 @@
-"""Console entry points: SIGINT and SIGTERM end the process with exit code 0 at any instant.
+"""Console entry points: SIGINT and SIGTERM end the process with exit code 0 at any instant
+(``propagate``: with one line and exit code 130 / 143, see :func:`propagate`).
 
 A process started by the launcher (``bin/attitude_sim``) has both signals blocked from its
 first instant: a signal sent while the interpreter starts stays pending. The process then
@@ -85,7 +86,8 @@ def attitude_monitor() -> NoReturn:
 
 
 # The offline tools write files (a bag, a CSV) and clean up on the way out: a signal
-# before their own handling raises SystemExit there, as it did for every entry point.
+# before their own handling raises SystemExit there, as it did for every entry point
+# (record, plot); propagate says it was interrupted (Interrupted, below).
 def _exit_quietly(_signum: int, _frame: FrameType | None) -> NoReturn:
     raise SystemExit(0)
 
