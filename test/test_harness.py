@@ -1,0 +1,186 @@
+"""``sdf_rotation_ros.harness`` against the real node (master, started paused), driven only
+through the harness: the states it returns equal the core's (the ROS-free Simulator,
+offline) bit for bit, after steps, ``set_state``, ``reset`` and stamped commands; nothing
+accumulates over 2000 calls, where ``rclpy.spin_until_future_complete`` does."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from simulation_interfaces.srv import GetSimulationState
+
+from sdf_rotation_ros.config import build_config, default_values
+from sdf_rotation_ros.core import quaternion as quat
+from sdf_rotation_ros.harness import Harness, HarnessError, State
+from sdf_rotation_ros.simulator import Simulator
+
+from ros_helpers import init_rclpy, start_sim
+
+NS = "/harness_t"
+INERTIA = [2.0, 0.1, 0.0, 0.1, 3.0, -0.2, 0.0, -0.2, 4.0]
+PARAMS = {"inertia": INERTIA, "physics_rate": 1000.0, "publish_rate": 100.0,
+          "initial_angular_velocity": [0.05, -0.02, 0.1], "clock_mode": "master",
+          "start_paused": True, "start_time": 5.0, "command_timing": "stamp"}
+STEP = 1_000_000
+PUBLISH = 10 * STEP
+START = 5_000_000_000
+
+
+class Core:
+    """The same spacecraft offline, stepped one step at a time: the state at every
+    publication time reached, as the node should publish it."""
+
+    def __init__(self) -> None:
+        values = default_values()
+        values.update(PARAMS)
+        self.sim = Simulator(build_config(values))
+        self.sim.start(START)
+
+    def step(self, n: int) -> list[State]:
+        out = []
+        for _ in range(n):
+            self.sim.step(1)
+            t = self.sim.time_ns
+            if (t - START) % PUBLISH == 0:
+                q, w = self.sim.state()
+                out.append(State(t, q, w))
+        return out
+
+    def command(self, torque, frame_id: str = "", force=(0.0, 0.0, 0.0)) -> None:
+        t = self.sim.time_ns
+        assert self.sim.command(t, "wrench", frame_id, force, torque, stamp_ns=t) is None
+
+
+@pytest.fixture(scope="module")
+def harness(tmp_path_factory):
+    init_rclpy()
+    sim = start_sim(tmp_path_factory.mktemp("harness"), PARAMS, extra=["-r", f"__ns:={NS}"])
+    try:
+        h = Harness(f"{NS}/attitude_sim")
+    except BaseException:
+        sim.stop()
+        raise
+    try:
+        yield h
+    finally:
+        h.close()
+        assert sim.stop() == 0, sim.output()
+        assert "Traceback" not in sim.output()
+
+
+def test_connect_reads_the_configuration_and_the_time(harness):
+    assert harness.config.step_ns == STEP and harness.config.steps_per_publish == 10
+    assert harness.config.command_timing == "stamp"
+    harness.reset()
+    assert harness.time_ns == START
+    got, (q0, w0) = harness.state(), Core().sim.state()
+    assert got.stamp_ns == START and got.q_NB == q0
+    # its rate went to inertial axes and back (GetEntityState's twist): a few ulps
+    assert max(abs(a - b) for a, b in zip(got.omega_B, w0, strict=True)) < 1e-16
+
+
+def test_step_returns_exactly_the_states_published_in_the_steps(harness):
+    harness.reset()
+    core = Core()
+    got = harness.step(25)  # (5.000, 5.025]: publications at 5.010, 5.020
+    assert [s.stamp_ns for s in got] == [START + PUBLISH, START + 2 * PUBLISH]
+    assert got == core.step(25)
+    assert harness.step(5) == core.step(5)  # 5.030 only
+    assert harness.step(3) == [] == core.step(3)  # no publication in (5.030, 5.033]
+    long = harness.step(1207)  # in requests of 90 steps: 121 publications, none lost
+    assert len(long) == 121 and long == core.step(1207)
+    assert harness.time_ns == START + 1240 * STEP
+    assert harness.step(60, states=False) == [] and harness.time_ns == START + 1300 * STEP
+    core.step(60)
+    assert harness.step(10) == core.step(10)
+
+
+def test_set_state_then_step_matches_the_core(harness):
+    harness.reset()
+    q = quat.normalize((0.8, 0.1, -0.4, 0.3))
+    w_B = (0.3, -0.1, 0.25)
+    harness.set_state(q, w_B)
+    core = Core()
+    core.sim.set_state(quat.normalize(q), w_B)  # the node normalises what it is given
+    assert harness.step(40) == core.step(40)
+    got = harness.state()
+    assert got.stamp_ns == START + 40 * STEP
+    assert got.q_NB == core.sim.state()[0]
+
+
+def test_commands_stamped_at_the_time_reached_act_from_the_next_step(harness):
+    """A new torque before every one of 30 single steps: each must be in the simulator
+    before its step (else it is late and acts a step later), so all 30 publications'
+    states match the core's only if ``command`` returned once the node had it."""
+    harness.reset()
+    core = Core()
+    got, want = [], []
+    for k in range(30):
+        torque = (0.0, 0.2 * (k % 3), 0.8 - 0.05 * k)
+        harness.command(torque=torque)
+        core.command(torque)
+        got += harness.step(10 if k % 2 else 1)
+        want += core.step(10 if k % 2 else 1)
+    harness.command(force=(1.0, 0.0, 0.0), frame_id="thruster_yaw_pos")
+    core.command((0.0, 0.0, 0.0), frame_id="thruster_yaw_pos", force=(1.0, 0.0, 0.0))
+    got += harness.step(37)
+    want += core.step(37)
+    assert len(got) == 20 and got == want  # 165 + 37 steps
+    assert want[-1].omega_B != Core().step(202)[-1].omega_B  # the commands did act
+
+
+def test_reset_goes_back_to_the_initial_state_and_drops_commands(harness):
+    harness.reset()
+    harness.command(torque=(0.0, 0.0, 2.0))
+    harness.step(50)
+    harness.reset()
+    assert harness.time_ns == START
+    assert harness.step(30) == Core().step(30)
+
+
+def test_2000_calls_leave_nothing_behind_and_stay_exact(harness):
+    """The harness keeps no state per call (no executor, no futures, no kept messages);
+    its waits per call do not grow; the 2000th call still gives the core's state bit for
+    bit. The rclpy way this replaces grows an executor task list call after call (the
+    check this test makes on the harness would fail there)."""
+    harness.reset()
+    core = Core()
+    per_call_waits, lat = [], []
+    for _ in range(2000):
+        w0, t0 = harness.waits, time.perf_counter()
+        got = harness.step(10)
+        lat.append(time.perf_counter() - t0)
+        per_call_waits.append(harness.waits - w0)
+        assert len(got) == 1
+        assert not harness._poses and not harness._twists  # nothing kept between calls
+    assert got == core.step(20_000)[-1:]
+    first, last = sum(lat[:100]) / 100, sum(lat[-100:]) / 100
+    print(f"harness.step: mean latency calls 1-100 {1e3 * first:.3f} ms, 1901-2000 "
+          f"{1e3 * last:.3f} ms; waits per call max {max(per_call_waits)}")
+    # a call waits for its response, pose and twist: at most one wait each, plus the
+    # WAIT_S wake-ups of a stalled machine; not a count that grows with the calls
+    assert sorted(per_call_waits)[len(per_call_waits) // 2] <= 3
+
+    # the rclpy way, for contrast: its executor keeps tasks from call to call
+    node = rclpy.create_node("harness_t_naive")
+    executor = SingleThreadedExecutor()
+    try:
+        client = node.create_client(GetSimulationState, f"{NS}/attitude_sim/get_simulation_state")
+        assert client.wait_for_service(timeout_sec=20.0)
+        for _ in range(200):
+            future = client.call_async(GetSimulationState.Request())
+            rclpy.spin_until_future_complete(node, future, executor=executor)
+            assert future.done()
+        assert len(executor._tasks) >= 200  # what grows there: per-call leftovers
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+
+
+def test_a_node_that_is_not_there_is_one_clear_error():
+    init_rclpy()
+    with pytest.raises(HarnessError, match="timed out after 1 s waiting for"):
+        Harness("/harness_t_nobody/attitude_sim", timeout_s=1.0)
