@@ -5,7 +5,10 @@ accumulates over 2000 calls, where ``rclpy.spin_until_future_complete`` does."""
 
 from __future__ import annotations
 
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import pytest
 import rclpy
@@ -184,3 +187,18 @@ def test_a_node_that_is_not_there_is_one_clear_error():
     init_rclpy()
     with pytest.raises(HarnessError, match="timed out after 1 s waiting for"):
         Harness("/harness_t_nobody/attitude_sim", timeout_s=1.0)
+
+
+def test_the_example_runs_and_its_burn_is_the_cores():
+    """examples/harness_step.py as a user runs it (it starts the node on its defaults)."""
+    example = Path(__file__).resolve().parents[1] / "examples" / "harness_step.py"
+    run = subprocess.run([sys.executable, str(example), "--start-node"], check=False,
+                         capture_output=True,
+                         text=True, timeout=120)
+    assert run.returncode == 0, run.stdout + run.stderr
+    sim = Simulator(build_config(default_values()))
+    sim.start(0)
+    sim.command(0, "wrench", "thruster_yaw_pos", (1.0, 0.0, 0.0), (0.0, 0.0, 0.0), stamp_ns=0)
+    w = sim.step(500)[-1].omega_B
+    assert f"omega_B = [{w[0]:.6f}, {w[1]:.6f}, {w[2]:.6f}] rad/s" in run.stdout, run.stdout
+    assert "after coasting: t = 10.500 s" in run.stdout
