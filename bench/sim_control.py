@@ -324,6 +324,60 @@ def run_harness() -> int:
     return 0
 
 
+def run_harness_api(n: int, chunk: int) -> int:
+    """Part 4: the shipped client, :class:`sdf_rotation_ros.harness.Harness`, as a flight
+    software test uses it, against the node (paused) and the bare service, one call at a
+    time, alternating in runs of ``chunk``; and ``rclpy.spin_until_future_complete`` (the
+    usual way, one node and executor for the whole run, as a test script keeps them) for
+    comparison. Prints ``HARNESS {json}``: per way, round-trip times [ns].
+    """
+    nt._check_env()
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+    from simulation_interfaces.srv import StepSimulation
+    from std_srvs.srv import Trigger
+
+    from sdf_rotation_ros.harness import Harness
+
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    harness = Harness(f"/{NODE_NAME}", name=f"bench_harness_api_{os.getpid()}")
+    usual = rclpy.create_node(f"bench_usual_{os.getpid()}")
+    executor = SingleThreadedExecutor()
+    step_client = usual.create_client(StepSimulation, f"/{NODE_NAME}/step_simulation")
+    step_client.wait_for_service(timeout_sec=nt.READY_TIMEOUT_S)
+    step_req, bare_req = StepSimulation.Request(steps=STEPS_PER_CALL), Trigger.Request()
+
+    def usual_step() -> None:
+        future = step_client.call_async(step_req)
+        rclpy.spin_until_future_complete(usual, future, executor=executor)
+
+    ways: dict[str, Callable[[], Any]] = {
+        "step": lambda: harness.step(STEPS_PER_CALL),
+        "step_nostates": lambda: harness.step(STEPS_PER_CALL, states=False),
+        "bare": lambda: harness.call(Trigger, BARE_SERVICE, bare_req),
+        "usual": usual_step,
+    }
+    for fn in ways.values():  # first calls: connections, caches; discarded
+        for _ in range(WARMUP_CALLS):
+            fn()
+    lat: dict[str, list[int]] = {k: [] for k in ways}
+    clock = time.perf_counter_ns
+    for start in range(0, n, chunk):
+        for key, fn in ways.items():
+            for _ in range(min(chunk, n - start)):
+                t = clock()
+                fn()
+                lat[key].append(clock() - t)
+    lat["usual_tasks"] = [len(executor._tasks)]  # what the usual way leaves behind
+    print("HARNESS " + json.dumps(lat), flush=True)
+    executor.shutdown()
+    usual.destroy_node()
+    harness.close()
+    rclpy.shutdown()
+    return 0
+
+
 def run_costs(m: int, clock_rate: float | None) -> int:
     """In-process: what the node's fast path costs per publication period at factor 0, with
     nobody subscribed; prints ``COSTS {json}`` (µs per call, CPU of the process and wall).
@@ -682,6 +736,78 @@ def costs_table(c: dict[str, Any]) -> list[str]:
     return out
 
 
+HARNESS_WAYS = (("step", "harness.step(10)"),
+                ("step_nostates", "harness.step(10, states=False)"),
+                ("bare", "harness.call(Trigger), bare"),
+                ("usual", "rclpy.spin_until_future_complete"))
+
+
+def run_harness_api_child(args: argparse.Namespace, bench: Bench, repeat: int
+                          ) -> dict[str, dict[str, float]]:
+    """Part 4, one repeat, in a process of its own (the node and bare service running)."""
+    argv = [*bench.py, "--role", "harness-api", "--calls", str(args.calls),
+            "--chunk", str(args.chunk)]
+    child = bench.child(f"harness_api{repeat}", argv)
+    try:
+        line = child.expect(["HARNESS"], 4 * args.calls * CALL_TIMEOUT_S + nt.READY_TIMEOUT_S,
+                            alive=[bench.node, bench.bare])
+    finally:
+        ended(child)
+    res = json.loads(line[len("HARNESS "):])
+    out: dict[str, dict[str, float]] = {}
+    for key, _ in HARNESS_WAYS:
+        lat = np.array(res[key], dtype=np.float64) / 1e6
+        k = max(1, len(lat) // 10)
+        out[key] = {"cps": 1e3 * len(lat) / lat.sum(), "p50": float(np.percentile(lat, 50)),
+                    "p99": float(np.percentile(lat, 99)), "first": float(lat[:k].mean()),
+                    "last": float(lat[-k:].mean())}
+    out["usual"]["tasks"] = res["usual_tasks"][0]
+    return out
+
+
+def harness_row(label: str, r: str, m: dict[str, float]) -> str:
+    g = m.get
+    return (f"{label:<34} {r:>2} {_f(g('cps'), '.0f'):>9} "
+            f"{_f(g('p50'), '.2f'):>7}/{_f(g('p99'), '.2f'):<7} "
+            f"{_f(g('first'), '.2f'):>8} {_f(g('last'), '.2f'):>8}")
+
+
+HARNESS_HEADER = (f"{'way':<34} {'#':>2} {'calls/s':>9} {'p50/p99 ms':>15} "
+                  f"{'first ms':>8} {'last ms':>8}")
+
+
+def harness_part(args: argparse.Namespace, bench: Bench, emit: Callable[[str], None],
+                 out: list[dict[str, dict[str, float]]]) -> None:
+    """Part 4: the shipped harness client; ``args.repeats`` child processes, one each."""
+    emit("")
+    emit(f"4. the shipped client (sdf_rotation_ros.harness.Harness), one call at a time, "
+         f"{args.calls} calls each way per repeat in runs of {args.chunk}; node paused; "
+         "first/last: mean of the first and last tenth of the calls:")
+    emit(HARNESS_HEADER)
+    bench.set_state("paused")
+    for r in range(args.repeats):
+        res = run_harness_api_child(args, bench, r)
+        out.append(res)
+        for key, label in HARNESS_WAYS:
+            emit(harness_row(label, str(r + 1), res[key]))
+        emit(f"   the usual way left {res['usual']['tasks']:.0f} tasks in its executor")
+
+
+def harness_summary(rows: list[dict[str, dict[str, float]]],
+                    emit: Callable[[str], None]) -> None:
+    """Part 4's medians and the ratios to the bare service through the same client."""
+    med = {key: medians([r[key] for r in rows]) for key, _ in HARNESS_WAYS}
+    emit(HARNESS_HEADER)
+    for key, label in HARNESS_WAYS:
+        emit(harness_row(label, "", med[key]))
+    for key, label in HARNESS_WAYS[:2] + HARNESS_WAYS[3:]:
+        ratios = [r[key]["cps"] / r["bare"]["cps"] for r in rows]
+        emit(f"RESULT {label}: {med[key]['cps']:.0f} calls/s vs bare "
+             f"{med['bare']['cps']:.0f} calls/s through the harness: ratio "
+             f"{statistics.median(ratios):.2f} (per repeat "
+             f"{', '.join(f'{x:.2f}' for x in ratios)})")
+
+
 def run_all(args: argparse.Namespace, emit: Callable[[str], None]) -> int:
     if not nt.ATTITUDE_SIM.exists():
         emit(f"no console script {nt.ATTITUDE_SIM}: install the package into this venv first")
@@ -698,9 +824,10 @@ def run_all(args: argparse.Namespace, emit: Callable[[str], None]) -> int:
     failed = False
     rtf: dict[str, list[dict[str, Any]]] = {c: [] for c in CONDITIONS}
     steps: dict[str, list[dict[str, float]]] = {"node": [], "bare": []}
+    harness_res: list[dict[str, dict[str, float]]] = []
     try:
         bench.start()
-        if args.only != "step":
+        if args.only in (None, "rtf"):
             emit("")
             emit(f"1. real_time_factor 0, physics {PHYSICS_RATE_HZ:g} Hz, pose+twist "
                  f"{PUBLISH_RATE_HZ:g} Hz, /clock {clock_desc}; simulated s per wall s:")
@@ -720,7 +847,7 @@ def run_all(args: argparse.Namespace, emit: Callable[[str], None]) -> int:
                     m = rtf[cond][r]
                     m.update(diag_metrics(diags, m["window"]))
                     emit(rtf_row(cond, str(r + 1), m))
-        if args.only != "rtf":
+        if args.only in (None, "step"):
             emit("")
             emit(f"2. round trips, one call at a time: StepSimulation of {STEPS_PER_CALL} steps "
                  "(node, paused) vs std_srvs/Trigger (bare):")
@@ -731,6 +858,8 @@ def run_all(args: argparse.Namespace, emit: Callable[[str], None]) -> int:
                 for impl in ("node", "bare"):
                     steps[impl].append(res[impl])
                     emit(step_row(impl, str(r + 1), res[impl]))
+        if args.only in (None, "harness"):
+            harness_part(args, bench, emit, harness_res)
     except RuntimeError as exc:
         emit(f"FAILED: {exc}")
         failed = True
@@ -780,6 +909,8 @@ def run_all(args: argparse.Namespace, emit: Callable[[str], None]) -> int:
              f"{ratio:.2f} ({verdict} target ≥ {TARGET_STEP_RATIO}; median of the per-repeat "
              f"ratios {', '.join(f'{x:.2f}' for x in ratios)}; ratio of the medians "
              f"{node_cps / bare_cps:.2f})")
+    if harness_res:
+        harness_summary(harness_res, emit)
     if costs is not None:
         emit("")
         for line in costs_table(costs):
@@ -809,10 +940,11 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--clock-rate", type=float, default=None,
                    help="pass clock_rate to the node (default: not set, /clock at every "
                         "publication)")
-    p.add_argument("--only", choices=("rtf", "step"), help="run only part 1 or part 2")
+    p.add_argument("--only", choices=("rtf", "step", "harness"),
+                   help="run only part 1, 2 or 4 (the shipped harness client)")
     p.add_argument("--keep", action="store_true", help="keep the logs directory")
     # internal: the roles this script plays in its subprocesses
-    p.add_argument("--role", choices=("clock", "bare", "harness", "costs"),
+    p.add_argument("--role", choices=("clock", "bare", "harness", "costs", "harness-api"),
                    help=argparse.SUPPRESS)
     p.add_argument("--out", default="", help=argparse.SUPPRESS)
     args = p.parse_args(argv)
@@ -835,6 +967,8 @@ def main(argv: list[str] | None = None) -> int:
         return run_bare_service()
     if args.role == "harness":
         return run_harness()
+    if args.role == "harness-api":
+        return run_harness_api(args.calls, args.chunk)
     if args.role == "costs":
         return run_costs(args.calls, args.clock_rate)
     return run_all(args, lambda line: print(line, flush=True))

@@ -170,9 +170,12 @@ class Harness:
     # -- the machinery ------------------------------------------------------------------
     def _wait(self, done: Callable[[], bool], what: str,
               pending: tuple[Any, int, list[Any]] | None = None) -> None:
-        """Wait on the harness's subscriptions (and ``pending``: a client, the sequence
-        number of its request and a list for the response) until ``done()``, taking what
-        arrives; ``HarnessError`` after ``timeout_s``."""
+        """Wait until ``done()``: on ``pending`` (a client, the sequence number of its
+        request and a list for the response) when given, else on the harness's
+        subscriptions, taking what arrives; ``HarnessError`` after ``timeout_s``.
+
+        A call waits on its client alone: the states it publishes are taken after its
+        answer (:meth:`step`), in one pass, instead of one wake-up per message."""
         deadline = time.monotonic() + self.timeout_s
         ws = self._wait_set
         while not done():
@@ -180,23 +183,27 @@ class Harness:
             if left <= 0:
                 raise HarnessError(f"timed out after {self.timeout_s:g} s waiting for {what}")
             ws.clear_entities()
-            for sub, _ in self._subs:
-                ws.add_subscription(sub.handle)
-            if pending is not None:
+            if pending is None:
+                for sub, _ in self._subs:
+                    ws.add_subscription(sub.handle)
+            else:
                 ws.add_client(pending[0].handle)
             ws.wait(int(min(left, WAIT_S) * 1e9))
             self.waits += 1
-            ready = ws.get_ready_entities("subscription")
-            for sub, into in self._subs:
-                if sub.handle.pointer in ready:
-                    self._take_all(sub, into)
-            if pending is not None and pending[0].handle.pointer in ws.get_ready_entities(
-                    "client"):
+            if pending is None:
+                self._take_ready(ws.get_ready_entities("subscription"))
+            elif pending[0].handle.pointer in ws.get_ready_entities("client"):
                 client, seq, box = pending
                 with client.handle:
                     header, response = client.handle.take_response(client.srv_type.Response)
                 if header is not None and header.request_id.sequence_number == seq:
                     box.append(response)  # others: answers to requests that timed out
+
+    def _take_ready(self, ready: Any = None) -> None:
+        """Take the messages of the subscriptions in ``ready`` (pointers), or of all."""
+        for sub, into in self._subs:
+            if ready is None or sub.handle.pointer in ready:
+                self._take_all(sub, into)
 
     def _take_all(self, sub: Any, into: dict[int, Any]) -> None:
         """Every message waiting at ``sub``, kept by stamp when newer than the floor."""
@@ -297,6 +304,7 @@ class Harness:
             done += m
             self.time_ns = t_end = t0 + done * cfg.step_ns
             if states:
+                self._take_ready()
                 last = t_end - (t_end - cfg.start_time_ns) % publish_ns  # last stamp due
                 if last > t_end - m * cfg.step_ns:
                     self._wait(lambda s=last: s in self._poses and s in self._twists,
