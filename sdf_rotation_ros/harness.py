@@ -13,28 +13,32 @@ Calls return when what they ask for is done, with no sleeps:
   before the call), after both their ``pose`` and ``twist`` have arrived.
 - :meth:`Harness.command` publishes a ``WrenchStamped`` stamped with the simulation time
   reached (or the given one) and returns once **the node has taken it**: DDS has
-  acknowledged it (reliable ``wait_for_all_acked``), then one round trip to the node's
-  ``~/get_simulation_state``: the node serves its services before its command
-  subscriptions in each wait round, one message per subscription and round
-  (:func:`sdf_rotation_ros.spinning.run`), so a command acknowledged before that request
-  was sent is taken no later than the round that answers it, and any later request (a
-  step) finds it in the simulator. With ``command_timing: stamp`` a command stamped at the
-  time reached acts from the next step; with ``receipt`` it does too (master mode takes the
-  time reached as receipt time). Taken means accepted or rejected: a rejected one is
-  counted in the node's diagnostics, and ``net_wrench`` shows what acts.
+  acknowledged it (reliable, ``wait_for_all_acked``: it is in the node's reader), then
+  one round trip to the node's ``~/get_simulation_state``. The node's executor takes what
+  is ready at the start of a wait round, one message per subscription, before it waits
+  again (:func:`sdf_rotation_ros.spinning.run`); the command was ready before that
+  request was sent, so it is taken in the round that answers the request or earlier, and
+  any later request (a step) finds it in the simulator. With ``command_timing: stamp`` a
+  command stamped at the time reached acts from the next step; with ``receipt`` too
+  (master mode takes the time reached as receipt time). Taken means accepted or
+  rejected: a rejected one is counted in the node's diagnostics (``net_wrench`` shows
+  what acts). This holds for commands sent through the harness, one at a time; commands
+  other publishers send meanwhile take their own rounds. The acknowledgement costs about
+  5-7 ms (Fast DDS answers a writer's heartbeat after a 5 ms response delay): a command
+  costs about as much as 10 step calls.
 - :meth:`Harness.set_state`, :meth:`Harness.reset`, :meth:`Harness.play` through the
   Simulation Interfaces; :meth:`Harness.call` for any other service.
 
 Why not ``rclpy.spin_until_future_complete``: in rclpy 7.1 it adds a done callback to the
 future on every spin and leaves tasks in the executor, so each call costs more than the
 last (4 ms mean over calls 1-100, 60 ms over calls 901-1000 in the issue's measurement).
-The harness uses no executor: each call sends its request and waits on one wait set of
-its own (the client and the pose/twist subscriptions, as ``rclpy.wait_for_message``
-does), taking the response and every state that arrives, so nothing accumulates from call
-to call (``test/test_harness.py`` checks it over 2000 calls) and a round trip costs the
-client about 0.25 ms of CPU, against 0.8 ms through a ``SingleThreadedExecutor``'s
-``spin_once``. Its node serves only the harness: give other entities a node and executor
-of their own.
+The harness uses no executor: a call sends its request and waits on a wait set of its
+own holding only its client (as ``rclpy.wait_for_message`` waits on one subscription),
+then takes the states the call published in one pass, so it wakes once per call and
+nothing accumulates from call to call (``test/test_harness.py`` checks it over 2000
+calls; the usual way left 389 tasks in its executor after 240 calls in
+``bench/sim_control.py``). Its node serves only the harness: give other entities a node
+and executor of their own.
 
 The harness needs an initialised rclpy context (``rclpy.init()``) and, as every process
 of this package, ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and the node's
