@@ -30,9 +30,43 @@ EXECUTORS = ("single", "events")
 POLL_S = 0.1
 
 
+class OrderedExecutor(SingleThreadedExecutor):
+    """rclpy's SingleThreadedExecutor serving its nodes in the order they were added.
+
+    rclpy keeps an executor's nodes in a set and serves each wait round node by node in
+    the set's order, which depends on the nodes' addresses: with a node and its input
+    node, the input node's command subscriptions came before the node's timers and
+    services in half of the runs. Here the node added first is served first.
+
+    What a client may rely on (``sdf_rotation_ros.harness`` does): everything ready when a
+    wait returns is taken (one message per subscription) before the next wait.
+    """
+
+    def __init__(self) -> None:
+        super().__init__()
+        self._order: list[Node] = []
+
+    def add_node(self, node: Node) -> bool:
+        added = super().add_node(node)
+        if added:
+            self._order.append(node)
+        return added
+
+    def remove_node(self, node: Node) -> None:
+        super().remove_node(node)
+        if node in self._order:
+            self._order.remove(node)
+
+    def get_nodes(self) -> list[Node]:
+        """The nodes in the order they were added (rclpy's wait rounds follow it)."""
+        with self._nodes_lock:
+            return [n for n in self._order if n in self._nodes]
+
+
 def make_executor(name: str) -> Executor:
-    """``single``: rclpy's SingleThreadedExecutor (the default); ``events``: the
-    experimental EventsExecutor.
+    """``single``: :class:`OrderedExecutor`, rclpy's SingleThreadedExecutor with the nodes
+    served in the order they were added (the default); ``events``: the experimental
+    EventsExecutor.
 
     EventsExecutor costs ~6× less per callback, but it serves events in arrival order: under
     a command flood (20 000 msg/s) it took 10 000 commands/s and left the publish timer
@@ -44,7 +78,7 @@ def make_executor(name: str) -> Executor:
 
         return EventsExecutor()
     if name == "single":
-        return SingleThreadedExecutor()
+        return OrderedExecutor()
     raise ValueError(f"unknown executor {name!r} (known: {', '.join(EXECUTORS)})")
 
 

@@ -202,3 +202,32 @@ def test_the_example_runs_and_its_burn_is_the_cores():
     w = sim.step(500)[-1].omega_B
     assert f"omega_B = [{w[0]:.6f}, {w[1]:.6f}, {w[2]:.6f}] rad/s" in run.stdout, run.stdout
     assert "after coasting: t = 10.500 s" in run.stdout
+
+
+def test_the_node_executor_serves_its_nodes_in_the_order_they_were_added():
+    """spinning.run adds the node before its input nodes so that, in each wait round, its
+    timers and services come before the command subscriptions; rclpy keeps the nodes in a
+    set (address order: the input node came first in half of the runs)."""
+    from sdf_rotation_ros import spinning
+
+    init_rclpy()
+    nodes, served = [], []
+    try:
+        for k in range(4):
+            owner = rclpy.create_node(f"harness_t_owner{k}")
+            nodes += [owner, spinning.make_input_node(owner)]
+        executor = spinning.make_executor("single")
+        for n in nodes:
+            executor.add_node(n)
+            name = n.get_name()
+            n.create_timer(0.0, lambda name=name: served.append(name))
+        assert executor.get_nodes() == nodes
+        for _ in range(len(nodes)):  # one wait round: every timer is ready
+            executor.spin_once(timeout_sec=1.0)
+        assert served == [n.get_name() for n in nodes]
+        executor.shutdown()
+    finally:
+        for n in nodes[1::2]:
+            spinning.destroy_input_node(n)
+        for n in nodes[::2]:
+            n.destroy_node()
