@@ -110,6 +110,7 @@ TARGET_STEP_RATIO = 0.7
 CONDITIONS = ("none", "clock", "clock+state")
 CALL_TIMEOUT_S = 10.0
 WARMUP_CALLS = 20
+USUAL_CALLS = 300  # part 4: calls the rclpy.spin_until_future_complete way gets per repeat
 NS = nt.NS
 
 
@@ -329,7 +330,8 @@ def run_harness_api(n: int, chunk: int) -> int:
     software test uses it, against the node (paused) and the bare service, one call at a
     time, alternating in runs of ``chunk``; and ``rclpy.spin_until_future_complete`` (the
     usual way, one node and executor for the whole run, as a test script keeps them) for
-    comparison. Prints ``HARNESS {json}``: per way, round-trip times [ns].
+    comparison (its first ``USUAL_CALLS`` calls only). Prints ``HARNESS {json}``: per way,
+    round-trip times [ns].
     """
     nt._check_env()
     import rclpy
@@ -365,6 +367,8 @@ def run_harness_api(n: int, chunk: int) -> int:
     clock = time.perf_counter_ns
     for start in range(0, n, chunk):
         for key, fn in ways.items():
+            if key == "usual" and start >= USUAL_CALLS:
+                continue  # it only gets slower: 1000 calls took 140 s at load 8
             for _ in range(min(chunk, n - start)):
                 t = clock()
                 fn()

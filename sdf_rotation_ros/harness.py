@@ -139,14 +139,17 @@ class Harness:
         node, sim = self.node, self.sim
         ns = sim.rsplit("/", 1)[0]  # the simulator's namespace ('' at the root)
         self._clients: dict[str, Any] = {}
-        self._poses: dict[int, PoseStamped] = {}
-        self._twists: dict[int, TwistStamped] = {}
+        self._poses: dict[int, quat.Quat] = {}  # stamp -> q_NB (w, x, y, z)
+        self._twists: dict[int, quat.Vec3] = {}  # stamp -> omega_B
         # taken by _wait, never by an executor: the callbacks are not used
         self._pose_sub = node.create_subscription(PoseStamped, f"{ns}/pose", _unused,
                                                   STATE_QOS)
         self._twist_sub = node.create_subscription(TwistStamped, f"{ns}/twist", _unused,
                                                    STATE_QOS)
-        self._subs = ((self._pose_sub, self._poses), (self._twist_sub, self._twists))
+        # taken serialized and decoded in place: building the Python messages cost the
+        # client 0.2 ms per step call, as much again as the round trip
+        self._subs = ((self._pose_sub, self._poses, messages.pose_from_cdr),
+                      (self._twist_sub, self._twists, messages.twist_from_cdr))
         self._wait_set = _rclpy.WaitSet(len(self._subs), 0, 0, 1, 0, 0,
                                         node.context.handle)
         self._floor_ns = -1  # states at or before this stamp are not kept
@@ -188,7 +191,7 @@ class Harness:
                 raise HarnessError(f"timed out after {self.timeout_s:g} s waiting for {what}")
             ws.clear_entities()
             if pending is None:
-                for sub, _ in self._subs:
+                for sub, _, _ in self._subs:
                     ws.add_subscription(sub.handle)
             else:
                 ws.add_client(pending[0].handle)
@@ -204,22 +207,19 @@ class Harness:
                     box.append(response)  # others: answers to requests that timed out
 
     def _take_ready(self, ready: Any = None) -> None:
-        """Take the messages of the subscriptions in ``ready`` (pointers), or of all."""
-        for sub, into in self._subs:
-            if ready is None or sub.handle.pointer in ready:
-                self._take_all(sub, into)
-
-    def _take_all(self, sub: Any, into: dict[int, Any]) -> None:
-        """Every message waiting at ``sub``, kept by stamp when newer than the floor."""
-        while True:
-            with sub.handle:
-                taken = sub.handle.take_message(sub.msg_type, False)
-            if taken is None:
-                return
-            msg = taken[0]
-            stamp = messages.stamp_to_ns(msg.header.stamp)
-            if stamp > self._floor_ns:
-                into[stamp] = msg
+        """Take the messages of the subscriptions in ``ready`` (pointers), or of all:
+        each kept by stamp when newer than the floor."""
+        for sub, into, decode in self._subs:
+            if ready is not None and sub.handle.pointer not in ready:
+                continue
+            while True:
+                with sub.handle:
+                    taken = sub.handle.take_message(sub.msg_type, True)
+                if taken is None:
+                    break
+                stamp, value = decode(taken[0])
+                if stamp > self._floor_ns:
+                    into[stamp] = value
 
     def _client(self, srv_type: Any, srv_name: str) -> Any:
         """A client for ``srv_name``, created once, ready (the server matched)."""
@@ -324,8 +324,7 @@ class Harness:
             self._forget(self.time_ns)
             raise HarnessError(f"{len(lost)} of {len(stamps)} publications lost (first "
                                f"{lost[0] / 1e9:.9f} s): the node's writers keep 10")
-        out = [State(s, messages.pose_q_wxyz(self._poses[s]),
-                     messages.twist_omega(self._twists[s])) for s in stamps]
+        out = [State(s, self._poses[s], self._twists[s]) for s in stamps]
         self._forget(self.time_ns)
         return out
 

@@ -7,6 +7,7 @@ they take and give. Times: ROS ``builtin_interfaces/Time`` ↔ integer nanosecon
 
 from __future__ import annotations
 
+import struct
 from collections.abc import Sequence
 
 from builtin_interfaces.msg import Time
@@ -81,3 +82,25 @@ def wrench_vectors(msg: WrenchStamped) -> tuple[quat.Vec3, quat.Vec3]:
     """``(force, torque)`` of a ``WrenchStamped`` as 3-tuples, in its frame."""
     f, t = msg.wrench.force, msg.wrench.torque
     return (f.x, f.y, f.z), (t.x, t.y, t.z)
+
+
+def _cdr_header_doubles(data: bytes, count: int) -> tuple[int, tuple[float, ...]]:
+    """A serialized ``*Stamped`` message (CDR, as rmw takes it raw): its header stamp [ns]
+    and the ``count`` doubles after the header's ``frame_id``."""
+    order = "<" if data[1] & 1 else ">"  # encapsulation: CDR little / big endian
+    sec, nanosec, length = struct.unpack_from(order + "iII", data, 4)
+    start = (12 + length + 7) & ~7  # doubles align to 8 from the payload's start
+    return sec * NS_PER_S + nanosec, struct.unpack_from(f"{order}{count}d", data, 4 + start)
+
+
+def pose_from_cdr(data: bytes) -> tuple[int, quat.Quat]:
+    """A serialized ``PoseStamped``: stamp [ns] and attitude **w, x, y, z** (what
+    :func:`pose_q_wxyz` gives, without building the message: ~30x cheaper)."""
+    stamp, v = _cdr_header_doubles(data, 7)
+    return stamp, (v[6], v[3], v[4], v[5])
+
+
+def twist_from_cdr(data: bytes) -> tuple[int, quat.Vec3]:
+    """A serialized ``TwistStamped``: stamp [ns] and ``twist.angular`` [rad/s]."""
+    stamp, v = _cdr_header_doubles(data, 6)
+    return stamp, (v[3], v[4], v[5])

@@ -12,9 +12,12 @@ from pathlib import Path
 
 import pytest
 import rclpy
+from geometry_msgs.msg import PoseStamped, TwistStamped
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.serialization import serialize_message
 from simulation_interfaces.srv import GetSimulationState
 
+from sdf_rotation_ros import messages
 from sdf_rotation_ros.config import build_config, default_values
 from sdf_rotation_ros.core import quaternion as quat
 from sdf_rotation_ros.harness import Harness, HarnessError, State
@@ -72,6 +75,23 @@ def harness(tmp_path_factory):
         h.close()
         assert sim.stop() == 0, sim.output()
         assert "Traceback" not in sim.output()
+
+
+@pytest.mark.parametrize("frame_id", ["", "b", "body", "inertial", "x" * 7, "frame_äö" * 5])
+def test_the_serialized_state_decoders_agree_with_rclpy(frame_id):
+    """The harness decodes pose and twist from their CDR bytes (messages.pose_from_cdr,
+    twist_from_cdr): the same numbers as rclpy's deserializer, for every padding of the
+    header's frame_id before the 8-aligned doubles."""
+    pose, twist = PoseStamped(), TwistStamped()
+    q = (0.1 + len(frame_id), -0.2, 0.3e-300, -1.0 / 3.0)
+    messages.fill_pose(pose, 1_234_567_891_234, q)
+    messages.fill_twist(twist, 2**31 * messages.NS_PER_S - 1, (1e-310, -2.5, 7.0 / 3.0))
+    pose.header.frame_id = twist.header.frame_id = frame_id
+    pose.pose.position.x = twist.twist.linear.z = 99.0  # what the decoders must skip
+    assert messages.pose_from_cdr(serialize_message(pose)) == \
+        (1_234_567_891_234, messages.pose_q_wxyz(pose)) == (1_234_567_891_234, q)
+    assert messages.twist_from_cdr(serialize_message(twist)) == \
+        (messages.stamp_to_ns(twist.header.stamp), messages.twist_omega(twist))
 
 
 def test_connect_reads_the_configuration_and_the_time(harness):
