@@ -21,21 +21,24 @@ publication).
        periods that lie wholly inside the window;
    ``clock``
        ``/clock`` as a follower receives it: a reader process (``--role clock``) subscribed
-       with the QoS of rclpy's own TimeSource (best effort, depth 1), taking raw messages
-       from a wait set; (last − first received clock) / (their receipt times, monotonic).
+       with the QoS of rclpy's own TimeSource (best effort, depth 1; ``--clock-reliable``:
+       reliable, depth 10), taking raw messages from a wait set; (last − first received
+       clock) / (their receipt times, monotonic).
 
-   Three conditions, one window each: ``none`` (nothing subscribes to ``/clock``, pose or
-   twist: ``diag`` only), ``clock`` (the ``/clock`` reader), ``clock+state`` (the reader
-   plus a pose/twist subscriber in a process of its own, ``node_timing.py --role
-   subscriber``: raw takes, reliable keep-last 10, as a flight-software bridge would
-   subscribe). Odd repeats run them in the reverse order (subscribers removed instead of
-   added), to spread the machine's drift over the conditions. Also printed: ``/clock``
+   Four conditions, one window each: ``none`` (nothing subscribes to ``/clock``, pose or
+   twist: ``diag`` only), ``state`` (a pose/twist subscriber in a process of its own,
+   ``node_timing.py --role subscriber``: raw takes, reliable keep-last 10, as a
+   flight-software bridge or ``sdf_rotation_ros.harness`` subscribes; no ``/clock``
+   reader, as the harness has none), ``clock`` (the ``/clock`` reader), ``clock+state``
+   (both). Odd repeats run them in the reverse order, to spread the machine's drift over
+   the conditions. Also printed: ``/clock``
    and pose messages received per second and pose messages lost (DDS sequence gaps: the
    subscriber fell behind and keep-last overwrote them), and the node's CPU over the
    window (``/proc``, all its threads): ``node CPU %`` of one core and ``sim s/CPU s``
    (the factor it would reach with a core of its own; on a shared machine the wall-clock
    factor is mostly the share of CPU it gets). Target: ≥ 50 with one subscriber to
-   pose/twist (the lower of ``diag`` and ``clock``).
+   pose/twist (the lower of ``diag`` and ``clock``); also printed for ``state``, the
+   configuration of a harness.
 
 2. Stepping round trips. The harness (``--role harness``, another process) sets the node
    paused and calls ``~/step_simulation`` with ``steps = 10`` (one publish period: each call
@@ -107,7 +110,7 @@ PUBLISH_RATE_HZ, PHYSICS_RATE_HZ = 100.0, 1000.0
 STEPS_PER_CALL = round(PHYSICS_RATE_HZ / PUBLISH_RATE_HZ)  # one publish period
 TARGET_RTF = 50.0
 TARGET_STEP_RATIO = 0.7
-CONDITIONS = ("none", "clock", "clock+state")
+CONDITIONS = ("none", "state", "clock", "clock+state")
 CALL_TIMEOUT_S = 10.0
 WARMUP_CALLS = 20
 USUAL_CALLS = 300  # part 4: calls the rclpy.spin_until_future_complete way gets per repeat
@@ -133,7 +136,7 @@ def _stdin_lines(sink: Callable[[str], None]) -> None:
     threading.Thread(target=read, daemon=True).start()
 
 
-def run_clock_reader(out: str) -> int:
+def run_clock_reader(out: str, reliable: bool = False) -> int:
     """Record ``/clock`` (receipt monotonic ns, clock ns) as a follower's TimeSource takes it.
 
     stdout: ``READY <publishers of /clock>`` after the first message; stdin
@@ -155,10 +158,10 @@ def run_clock_reader(out: str) -> int:
                  else None)
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node(f"bench_clock_reader_{os.getpid()}")
-    # rclpy's TimeSource subscribes to /clock this way
-    sub = node.create_subscription(Clock, "/clock", nt._ignore,
-                                   QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT),
-                                   raw=True)
+    # rclpy's TimeSource subscribes to /clock this way; --clock-reliable: reliable, depth 10
+    qos = (QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE) if reliable
+           else QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+    sub = node.create_subscription(Clock, "/clock", nt._ignore, qos, raw=True)
     wait_set = _rclpy.WaitSet(1, 0, 0, 0, 0, 0, node.context.handle)
     unpack_le, unpack_be = struct.Struct("<iI").unpack_from, struct.Struct(">iI").unpack_from
     mono = time.monotonic_ns
@@ -576,13 +579,14 @@ class Bench:
         return ws, time.monotonic_ns(), cpu_s(self.node.proc.pid) - c0
 
     def rtf_repeat(self, r: int) -> dict[str, dict[str, Any]]:
-        """The three conditions of one repeat: windows and where their data are."""
+        """The four conditions of one repeat: windows and where their data are."""
         wait = nt.READY_TIMEOUT_S
         clock_out, state_out = self.tmp / f"clock{r}.npz", self.tmp / f"state{r}.npz"
         windows: dict[str, tuple[int, int, float]] = {}
 
         def start_clock() -> nt.Child:
-            c = self.child(f"clock{r}", [*self.py, "--role", "clock", "--out", str(clock_out)])
+            argv = [*self.py, "--role", "clock", "--out", str(clock_out)]
+            c = self.child(f"clock{r}", argv + ["--clock-reliable"] * self.args.clock_reliable)
             self.check_alone("publishers of /clock", c.expect(["READY"], wait, alive=[self.node]))
             return c
 
@@ -598,33 +602,32 @@ class Bench:
             c.expect(["DONE"], wait, alive=[self.node])
             ended(c)
 
-        if r % 2 == 0:  # add subscribers: none, clock, clock+state
+        if r % 2 == 0:  # none, state, clock+state, clock
             windows["none"] = self.settle()
-            clock = start_clock()
-            windows["clock"] = self.settle()
             state = start_state()
-            windows["clock+state"] = self.settle()
-            end = time.monotonic_ns()
-            state.send(f"END {end}", close=True)
-            finish(clock, end)
-            state.expect(["DONE"], wait, alive=[self.node])
-            ended(state)
-        else:  # remove them: clock+state, clock, none
+            windows["state"] = self.settle()
             clock = start_clock()
-            state = start_state()
             windows["clock+state"] = self.settle()
             finish(state, time.monotonic_ns())
             windows["clock"] = self.settle()
             finish(clock, time.monotonic_ns())
+        else:  # the reverse: clock, clock+state, state, none
+            clock = start_clock()
+            windows["clock"] = self.settle()
+            state = start_state()
+            windows["clock+state"] = self.settle()
+            finish(clock, time.monotonic_ns())
+            windows["state"] = self.settle()
+            finish(state, time.monotonic_ns())
             windows["none"] = self.settle()
         out: dict[str, dict[str, Any]] = {}
         for cond in CONDITIONS:
             ws, we, cpu = windows[cond]
             m: dict[str, Any] = {"window": (ws, we), "cpu": 100.0 * cpu / ((we - ws) / NS)}
-            if cond != "none":
+            if cond.startswith("clock"):
                 with np.load(clock_out) as npz:
                     m.update(clock_metrics(npz["clock"], (ws, we)))
-            if cond == "clock+state":
+            if cond.endswith("state"):
                 m.update(state_metrics(state_out, (ws, we)))
             out[cond] = m
         for p in (clock_out, state_out):
@@ -904,6 +907,11 @@ def run_all(args: argparse.Namespace, emit: Callable[[str], None]) -> int:
              f"{_f(m.get('rtf_clock'))} ({verdict} target ≥ {TARGET_RTF:g}); without: diag "
              f"{_f(med.get('clock', {}).get('rtf_diag'))} (/clock reader only), "
              f"{_f(med.get('none', {}).get('rtf_diag'))} (no subscriber)")
+    if "state" in med:
+        rtf_state = med["state"].get("rtf_diag", math.nan)
+        verdict = "ok" if rtf_state >= TARGET_RTF else "MISSES"
+        emit(f"RESULT rtf as a harness subscribes (pose/twist, no /clock reader): diag "
+             f"{_f(rtf_state)} ({verdict} target ≥ {TARGET_RTF:g})")
     ratios = [n["cps"] / b["cps"] for n, b in zip(steps["node"], steps["bare"], strict=False)]
     if ratios:
         ratio = statistics.median(ratios)
@@ -944,6 +952,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--clock-rate", type=float, default=None,
                    help="pass clock_rate to the node (default: not set, /clock at every "
                         "publication)")
+    p.add_argument("--clock-reliable", action="store_true",
+                   help="the /clock reader subscribes reliable, depth 10 (default: as rclpy's "
+                        "TimeSource, best effort, depth 1)")
     p.add_argument("--only", choices=("rtf", "step", "harness"),
                    help="run only part 1, 2 or 4 (the shipped harness client)")
     p.add_argument("--keep", action="store_true", help="keep the logs directory")
@@ -966,7 +977,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     if args.role == "clock":
-        return run_clock_reader(args.out)
+        return run_clock_reader(args.out, args.clock_reliable)
     if args.role == "bare":
         return run_bare_service()
     if args.role == "harness":
