@@ -328,7 +328,7 @@ def run_harness() -> int:
     return 0
 
 
-def run_harness_api(n: int, chunk: int) -> int:
+def run_harness_api(n: int, chunk: int, blind: bool = False) -> int:
     """Part 4: the shipped client, :class:`sdf_rotation_ros.harness.Harness`, as a flight
     software test uses it, against the node (paused) and the bare service, one call at a
     time, alternating in runs of ``chunk``; and ``rclpy.spin_until_future_complete`` (the
@@ -346,7 +346,10 @@ def run_harness_api(n: int, chunk: int) -> int:
     from sdf_rotation_ros.harness import Harness
 
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-    harness = Harness(f"/{NODE_NAME}", name=f"bench_harness_api_{os.getpid()}")
+    # blind: the same client without pose/twist subscriptions (nobody else has any), to
+    # see what a matched subscriber costs the node
+    harness = Harness(f"/{NODE_NAME}", states=not blind,
+                      name=f"bench_harness_api_{os.getpid()}")
     usual = rclpy.create_node(f"bench_usual_{os.getpid()}")
     executor = SingleThreadedExecutor()
     step_client = usual.create_client(StepSimulation, f"/{NODE_NAME}/step_simulation")
@@ -363,6 +366,8 @@ def run_harness_api(n: int, chunk: int) -> int:
         "bare": lambda: harness.call(Trigger, BARE_SERVICE, bare_req),
         "usual": usual_step,
     }
+    if blind:
+        ways = {"step_blind": ways["step_nostates"], "bare_blind": ways["bare"]}
     for fn in ways.values():  # first calls: connections, caches; discarded
         for _ in range(WARMUP_CALLS):
             fn()
@@ -376,7 +381,9 @@ def run_harness_api(n: int, chunk: int) -> int:
                 t = clock()
                 fn()
                 lat[key].append(clock() - t)
-    lat["usual_tasks"] = [len(executor._tasks)]  # what the usual way leaves behind
+    if not blind:
+        lat["usual_tasks"] = [len(executor._tasks)]  # what the usual way leaves behind
+    lat = {k: v for k, v in lat.items() if v}
     print("HARNESS " + json.dumps(lat), flush=True)
     executor.shutdown()
     usual.destroy_node()
@@ -746,21 +753,26 @@ def costs_table(c: dict[str, Any]) -> list[str]:
 HARNESS_WAYS = (("step", "harness.step(10)"),
                 ("step_nostates", "harness.step(10, states=False)"),
                 ("bare", "harness.call(Trigger), bare"),
-                ("usual", "rclpy.spin_until_future_complete"))
+                ("usual", "rclpy.spin_until_future_complete"),
+                ("step_blind", "no pose/twist subscriber: step(10)"),
+                ("bare_blind", "no pose/twist subscriber: bare"))
 
 
 def run_harness_api_child(args: argparse.Namespace, bench: Bench, repeat: int
                           ) -> dict[str, dict[str, float]]:
-    """Part 4, one repeat, in a process of its own (the node and bare service running)."""
-    argv = [*bench.py, "--role", "harness-api", "--calls", str(args.calls),
-            "--chunk", str(args.chunk)]
-    child = bench.child(f"harness_api{repeat}", argv)
-    try:
-        line = child.expect(["HARNESS"], 4 * args.calls * CALL_TIMEOUT_S + nt.READY_TIMEOUT_S,
-                            alive=[bench.node, bench.bare])
-    finally:
-        ended(child)
-    res = json.loads(line[len("HARNESS "):])
+    """Part 4, one repeat: two processes one after the other (the node and bare service
+    running), the second with a harness that subscribes to nothing."""
+    res: dict[str, list[int]] = {}
+    for blind in (False, True):
+        argv = [*bench.py, "--role", "harness-api", "--calls", str(args.calls),
+                "--chunk", str(args.chunk)] + ["--out", "blind"] * blind
+        child = bench.child(f"harness_api{repeat}{'b' * blind}", argv)
+        try:
+            line = child.expect(["HARNESS"], 4 * args.calls * CALL_TIMEOUT_S
+                                + nt.READY_TIMEOUT_S, alive=[bench.node, bench.bare])
+        finally:
+            ended(child)
+        res.update(json.loads(line[len("HARNESS "):]))
     out: dict[str, dict[str, float]] = {}
     for key, _ in HARNESS_WAYS:
         lat = np.array(res[key], dtype=np.float64) / 1e6
@@ -807,13 +819,15 @@ def harness_summary(rows: list[dict[str, dict[str, float]]],
     emit(HARNESS_HEADER)
     for key, label in HARNESS_WAYS:
         emit(harness_row(label, "", med[key]))
-    for key, label in HARNESS_WAYS[:2] + HARNESS_WAYS[3:]:
-        ratios = [r[key]["cps"] / r["bare"]["cps"] for r in rows]
+    for key, label in HARNESS_WAYS:
+        base = "bare_blind" if key.endswith("_blind") else "bare"
+        if key.startswith("bare"):
+            continue
+        ratios = [r[key]["cps"] / r[base]["cps"] for r in rows]
         emit(f"RESULT {label}: {med[key]['cps']:.0f} calls/s vs bare "
-             f"{med['bare']['cps']:.0f} calls/s through the harness: ratio "
+             f"{med[base]['cps']:.0f} calls/s through the same client: ratio "
              f"{statistics.median(ratios):.2f} (per repeat "
              f"{', '.join(f'{x:.2f}' for x in ratios)})")
-
 
 def run_all(args: argparse.Namespace, emit: Callable[[str], None]) -> int:
     if not nt.ATTITUDE_SIM.exists():
@@ -983,7 +997,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.role == "harness":
         return run_harness()
     if args.role == "harness-api":
-        return run_harness_api(args.calls, args.chunk)
+        return run_harness_api(args.calls, args.chunk, blind=args.out == "blind")
     if args.role == "costs":
         return run_costs(args.calls, args.clock_rate)
     return run_all(args, lambda line: print(line, flush=True))

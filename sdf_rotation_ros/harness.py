@@ -79,6 +79,7 @@ from .core import quaternion as quat
 
 DEFAULT_TIMEOUT_S = 20.0  # connecting, and each call: a loaded machine, never a hang
 WAIT_S = 0.1  # the longest one wait blocks before the predicate and deadline are looked at
+POLL_S = 0.01  # discovery (matches, servers) polled this often when there is nothing to wait on
 # The node's pose/twist writers keep the last 10 (attitude_sim.STATE_DEPTH): one request
 # publishes at most 9 (10 with a pending start-time publication), so a lost sample is
 # still in the writer's history for DDS to resend.
@@ -110,21 +111,27 @@ class State:
 class Harness:
     """Client of one paused ``attitude_sim`` master: step, set state, reset, command."""
 
-    def __init__(self, sim: str = "/attitude_sim", *, wrench_topic: str | None = None,
+    def __init__(self, sim: str = "/attitude_sim", *, states: bool = True,
+                 wrench_topic: str | None = None,
                  name: str | None = None, context: Context | None = None,
                  timeout_s: float = DEFAULT_TIMEOUT_S) -> None:
         """Connect to the node of full name ``sim`` (``/attitude_sim``, ``/sat1/attitude_sim``).
 
         Creates a node of its own (``name``, default ``sim_harness_<pid>``), reads the
         simulator's parameters, waits until its services answer and its ``pose``,
-        ``twist`` and command topic (``wrench_topic``, default its first ``wrench_topics``)
-        are matched, pauses the simulation if it plays, and reads the time reached.
-        ``HarnessError`` if it is not a master or does not come up within ``timeout_s``.
+        ``twist`` (with ``states``) and command topic (``wrench_topic``, default its first
+        ``wrench_topics``) are matched, pauses the simulation if it plays, and reads the
+        time reached. ``HarnessError`` if it is not a master or does not come up within
+        ``timeout_s``. Without ``states`` it does not subscribe to pose and twist (step
+        calls then return no states and cost the node less).
         """
         if not sim.startswith("/"):
             sim = "/" + sim
         self.sim = sim
         self.timeout_s = timeout_s
+        # without states nothing subscribes to pose/twist: each step call then costs the
+        # node no publication to this client (bench/sim_control.py part 4)
+        self.states = states
         self.calls = 0  # service round trips so far
         self.waits = 0  # waits on the wait set so far
         self.node = Node(name or f"sim_harness_{os.getpid()}", context=context,
@@ -141,15 +148,16 @@ class Harness:
         self._clients: dict[str, Any] = {}
         self._poses: dict[int, quat.Quat] = {}  # stamp -> q_NB (w, x, y, z)
         self._twists: dict[int, quat.Vec3] = {}  # stamp -> omega_B
-        # taken by _wait, never by an executor: the callbacks are not used
-        self._pose_sub = node.create_subscription(PoseStamped, f"{ns}/pose", _unused,
-                                                  STATE_QOS)
-        self._twist_sub = node.create_subscription(TwistStamped, f"{ns}/twist", _unused,
-                                                   STATE_QOS)
-        # taken serialized and decoded in place: building the Python messages cost the
-        # client 0.2 ms per step call, as much again as the round trip
-        self._subs = ((self._pose_sub, self._poses, messages.pose_from_cdr),
-                      (self._twist_sub, self._twists, messages.twist_from_cdr))
+        # taken by _wait, never by an executor: the callbacks are not used; taken
+        # serialized and decoded in place: building the Python messages cost the client
+        # 0.2 ms per step call, as much again as the round trip
+        self._subs: tuple[tuple[Any, dict, Callable[[bytes], tuple[int, Any]]], ...] = ()
+        if self.states:
+            self._subs = (
+                (node.create_subscription(PoseStamped, f"{ns}/pose", _unused, STATE_QOS),
+                 self._poses, messages.pose_from_cdr),
+                (node.create_subscription(TwistStamped, f"{ns}/twist", _unused, STATE_QOS),
+                 self._twists, messages.twist_from_cdr))
         self._wait_set = _rclpy.WaitSet(len(self._subs), 0, 0, 1, 0, 0,
                                         node.context.handle)
         self._floor_ns = -1  # states at or before this stamp are not kept
@@ -168,10 +176,11 @@ class Harness:
                               (GetEntityState, "get_entity_state"),
                               (SetEntityState, "set_entity_state")):
             self._client(srv_type, f"{sim}/{srv}")
-        self._wait(lambda: (self._pose_sub.get_publisher_count() > 0
-                            and self._twist_sub.get_publisher_count() > 0
+        topics = ", ".join([f"{ns}/pose", f"{ns}/twist"] * self.states
+                           + [self._wrench_pub.topic_name])
+        self._wait(lambda: (all(sub.get_publisher_count() > 0 for sub, _, _ in self._subs)
                             and self._wrench_pub.get_subscription_count() > 0),
-                   f"{sim}'s pose, twist and {self._wrench_pub.topic_name} to match")
+                   f"{topics} to match")
         self.play(False)  # and reads the time reached
 
     # -- the machinery ------------------------------------------------------------------
@@ -189,6 +198,9 @@ class Harness:
             left = deadline - time.monotonic()
             if left <= 0:
                 raise HarnessError(f"timed out after {self.timeout_s:g} s waiting for {what}")
+            if pending is None and not self._subs:
+                time.sleep(POLL_S)  # only discovery to wait for: nothing to wait on
+                continue
             ws.clear_entities()
             if pending is None:
                 for sub, _, _ in self._subs:
@@ -285,17 +297,21 @@ class Harness:
         """One physics step [ns]."""
         return self.config.step_ns
 
-    def step(self, n: int = 1, states: bool = True) -> list[State]:
+    def step(self, n: int = 1, states: bool | None = None) -> list[State]:
         """``n`` physics steps (paused); the states published in them, oldest first.
 
-        Returns once the steps have run and (``states``) the ``pose`` and ``twist`` of
-        every publication stamped in ``(t, t + n·dt]`` have arrived; ``HarnessError`` if
-        the node refuses, does not answer, or one of them is lost. With ``states`` the
-        steps go in requests of at most 9 publication periods (what the node's writers
-        keep for a resend); without, in requests of up to 10⁶ steps.
+        Returns once the steps have run and (``states``, by default the harness's) the
+        ``pose`` and ``twist`` of every publication stamped in ``(t, t + n·dt]`` have
+        arrived; ``HarnessError`` if the node refuses, does not answer, or one is lost.
+        With ``states`` the steps go in requests of at most 9 publication periods (what
+        the node's writers keep for a resend); without, in requests of up to 10⁶ steps.
         """
         if n < 1:
             raise ValueError(f"steps must be at least 1, not {n}")
+        if states is None:
+            states = self.states
+        elif states and not self.states:
+            raise ValueError("this harness was made with states=False: it receives none")
         cfg = self.config
         publish_ns = cfg.step_ns * cfg.steps_per_publish
         t0 = self.time_ns
