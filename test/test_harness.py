@@ -164,6 +164,22 @@ def test_reset_goes_back_to_the_initial_state_and_drops_commands(harness):
     assert harness.step(30) == Core().step(30)
 
 
+def test_a_harness_without_states_steps_the_same_simulation(harness):
+    harness.reset()
+    blind = Harness(f"{NS}/attitude_sim", states=False, name="harness_t_blind")
+    try:
+        assert blind.time_ns == START and blind.step(25) == []
+        with pytest.raises(ValueError, match="states=False"):
+            blind.step(1, states=True)
+        core = Core()
+        core.step(25)
+        got = blind.state()
+        assert got.stamp_ns == START + 25 * STEP and got.q_NB == core.sim.state()[0]
+    finally:
+        blind.close()
+    harness.reset()
+
+
 def test_2000_calls_leave_nothing_behind_and_stay_exact(harness):
     """The harness keeps no state per call (no executor, no futures, no kept messages);
     its waits per call do not grow; the 2000th call still gives the core's state bit for
