@@ -30,8 +30,36 @@ EXECUTORS = ("single", "events")
 POLL_S = 0.1
 
 
+PARAMETER_EVENTS = "/parameter_events"
+
+
+def drop_parameter_event_handlers(node: Node) -> int:
+    """Take the QoS-event handlers of rclpy's own ``/parameter_events`` publisher out of
+    ``node``'s waitables; returns how many.
+
+    rclpy gives that publisher its default handlers (incompatible QoS, incompatible type):
+    two waitables the executor adds to, and polls in, every wait round, for a topic whose
+    QoS nobody configures (a mismatched subscriber still reports it on its side). The
+    publisher itself is untouched: it still publishes.
+    """
+    dropped = 0
+    for pub in list(node.publishers):
+        if pub.topic_name == PARAMETER_EVENTS and pub.event_handlers:
+            waitables = list(node.waitables)
+            for handler in pub.event_handlers:
+                if handler in waitables:
+                    node.remove_waitable(handler)
+                handler.destroy()
+                dropped += 1
+            pub.event_handlers = []  # as destroy_publisher expects them gone from the node
+    return dropped
+
+
 class OrderedExecutor(SingleThreadedExecutor):
-    """rclpy's SingleThreadedExecutor serving its nodes in the order they were added.
+    """rclpy's SingleThreadedExecutor serving its nodes in the order they were added, each
+    without the event handlers of its ``/parameter_events`` publisher
+    (:func:`drop_parameter_event_handlers`: 4 of the node's and its input node's 8
+    remaining waitables besides the action server).
 
     rclpy keeps an executor's nodes in a set and serves each wait round node by node in
     the set's order, which depends on the nodes' addresses: with a node and its input
@@ -50,6 +78,7 @@ class OrderedExecutor(SingleThreadedExecutor):
         added = super().add_node(node)
         if added:
             self._order.append(node)
+            drop_parameter_event_handlers(node)
         return added
 
     def remove_node(self, node: Node) -> None:

@@ -267,3 +267,26 @@ def test_the_node_executor_serves_its_nodes_in_the_order_they_were_added():
             spinning.destroy_input_node(n)
         for n in nodes[::2]:
             n.destroy_node()
+
+
+def test_the_node_executor_polls_no_parameter_event_handlers():
+    """Each node's /parameter_events publisher comes with two QoS-event handlers that the
+    executor adds to and polls in every wait round; the node's executor drops them (the
+    publisher stays)."""
+    from sdf_rotation_ros import spinning
+
+    init_rclpy()
+    node = rclpy.create_node("harness_t_param_events")
+    try:
+        pub = next(p for p in node.publishers if p.topic_name == "/parameter_events")
+        assert len(pub.event_handlers) == 2
+        before = len(list(node.waitables))
+        executor = spinning.make_executor("single")
+        executor.add_node(node)
+        assert len(list(node.waitables)) == before - 2
+        assert not set(pub.event_handlers) & set(node.waitables)
+        node.declare_parameter("harness_t_p", 1.0)  # still publishes its events
+        executor.spin_once(timeout_sec=0.01)
+        executor.shutdown()
+    finally:
+        node.destroy_node()
