@@ -46,7 +46,7 @@ def test_propagate_benchmark_runs_and_prints_its_table():
         assert row in res.stdout, res.stdout
 
 
-def test_sim_control_benchmark_runs_all_three_parts():
+def test_sim_control_benchmark_runs_all_four_parts():
     # a smoke run (about 15-40 s here): it must complete and print its tables; no figure is
     # asserted
     res = subprocess.run(
@@ -55,8 +55,10 @@ def test_sim_control_benchmark_runs_all_three_parts():
     )
     assert res.returncode == 0, res.stdout + res.stderr
     out = res.stdout
-    for heading in ("1. real_time_factor 0", "2. round trips", "3. where the time goes"):
+    for heading in ("1. real_time_factor 0", "2. round trips", "3. where the time goes",
+                    "4. the shipped client"):
         assert heading in out, out
-    for condition in ("none", "clock", "clock+state"):
+    for condition in ("none", "state", "clock", "clock+state"):
         assert any(line.split()[:2] == [condition, "1"] for line in out.splitlines()), out
     assert "RESULT rtf with a pose/twist subscriber" in out and "RESULT step" in out, out
+    assert "RESULT harness.step(10)" in out and "RESULT rtf as a harness subscribes" in out, out
