@@ -161,6 +161,7 @@ class Harness:
         self._wait_set = _rclpy.WaitSet(len(self._subs), 0, 0, 1, 0, 0,
                                         node.context.handle)
         self._floor_ns = -1  # states at or before this stamp are not kept
+        self._since_ns = 0  # nor states published (source timestamp) before this wall time
         self.config = self._read_config()
         if self.config.clock_mode != "master":
             raise HarnessError(f"{sim} runs clock_mode {self.config.clock_mode!r}: the "
@@ -220,7 +221,8 @@ class Harness:
 
     def _take_ready(self, ready: Any = None) -> None:
         """Take the messages of the subscriptions in ``ready`` (pointers), or of all:
-        each kept by stamp when newer than the floor."""
+        each kept by stamp when stamped after the floor and published (DDS source
+        timestamp, the system clock this host shares) since the current call began."""
         for sub, into, decode in self._subs:
             if ready is not None and sub.handle.pointer not in ready:
                 continue
@@ -230,7 +232,7 @@ class Harness:
                 if taken is None:
                     break
                 stamp, value = decode(taken[0])
-                if stamp > self._floor_ns:
+                if stamp > self._floor_ns and taken[1]["source_timestamp"] >= self._since_ns:
                     into[stamp] = value
 
     def _client(self, srv_type: Any, srv_name: str) -> Any:
@@ -317,6 +319,14 @@ class Harness:
         t0 = self.time_ns
         chunk = (MAX_PUBLICATIONS_PER_CALL * cfg.steps_per_publish if states
                  else MAX_STEPS_PER_CALL)
+        if states:
+            # What is queued now was published before this call: states of another
+            # client's steps, or of a timeline a reset has left (same stamps, other
+            # states). Drop it, and what is still in flight from before this instant.
+            self._take_ready()
+            self._poses.clear()
+            self._twists.clear()
+            self._since_ns = time.time_ns()
         done = 0
         while done < n:
             m = min(chunk, n - done)

@@ -180,6 +180,22 @@ def test_a_harness_without_states_steps_the_same_simulation(harness):
     harness.reset()
 
 
+def test_states_another_client_made_the_node_publish_are_not_taken(harness):
+    """Another client steps from another state; then this harness resets and steps: it
+    must return its own states, not the other client's of the same stamps, and keep none
+    of them. Before: the other client's 5.020 stayed queued and kept."""
+    harness.reset()
+    other = Harness(f"{NS}/attitude_sim", states=False, name="harness_t_other")
+    try:
+        other.set_state(quat.normalize((0.6, 0.0, 0.8, 0.1)), (0.4, 0.0, -0.3))
+        other.step(25)  # publishes 5.010 and 5.020 (to this harness's queue too)
+    finally:
+        other.close()
+    harness.reset()
+    assert harness.step(10) == Core().step(10)
+    assert not harness._poses and not harness._twists
+
+
 def test_2000_calls_leave_nothing_behind_and_stay_exact(harness):
     """The harness keeps no state per call (no executor, no futures, no kept messages);
     its waits per call do not grow; the 2000th call still gives the core's state bit for
