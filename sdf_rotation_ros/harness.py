@@ -43,8 +43,10 @@ and executor of their own.
 The harness needs an initialised rclpy context (``rclpy.init()``) and, as every process
 of this package, ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and the node's
 ``ROS_DOMAIN_ID`` set before rclpy is imported. It is not thread-safe: call it from one
-thread. Quaternions are **w, x, y, z** (scalar first, body → inertial) as in the core;
-``omega_B`` is in body axes [rad/s]; times are integer ns of simulation time.
+thread, and let one client step the simulator at a time: the harness counts the time it
+stepped to (another client's steps are seen only after :meth:`Harness.reset` or
+:meth:`Harness.play`). Quaternions are **w, x, y, z** (scalar first, body → inertial) as
+in the core; ``omega_B`` is in body axes [rad/s]; times are integer ns of simulation time.
 """
 
 from __future__ import annotations
