@@ -409,8 +409,10 @@ class Harness:
             self._sync_time()
 
     def close(self) -> None:
-        """Destroy the harness's node (the rclpy context stays)."""
-        self.node.destroy_node()
+        """Destroy the harness's node (the rclpy context stays); again: nothing."""
+        if self.node is not None:
+            self.node.destroy_node()
+            self.node = None
 
     def __enter__(self) -> Harness:
         return self
