@@ -34,8 +34,8 @@ PARAMETER_EVENTS = "/parameter_events"
 
 
 def drop_parameter_event_handlers(node: Node) -> int:
-    """Take the QoS-event handlers of rclpy's own ``/parameter_events`` publisher out of
-    ``node``'s waitables; returns how many.
+    """Remove the QoS-event handlers of ``node``'s own ``/parameter_events`` publisher
+    (rclpy's) from its waitables and destroy them; returns how many.
 
     rclpy gives that publisher its default handlers (incompatible QoS, incompatible type):
     two waitables the executor adds to, and polls in, every wait round, for a topic whose
