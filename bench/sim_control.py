@@ -21,21 +21,24 @@ publication).
        periods that lie wholly inside the window;
    ``clock``
        ``/clock`` as a follower receives it: a reader process (``--role clock``) subscribed
-       with the QoS of rclpy's own TimeSource (best effort, depth 1), taking raw messages
-       from a wait set; (last − first received clock) / (their receipt times, monotonic).
+       with the QoS of rclpy's own TimeSource (best effort, depth 1; ``--clock-reliable``:
+       reliable, depth 10), taking raw messages from a wait set; (last − first received
+       clock) / (their receipt times, monotonic).
 
-   Three conditions, one window each: ``none`` (nothing subscribes to ``/clock``, pose or
-   twist: ``diag`` only), ``clock`` (the ``/clock`` reader), ``clock+state`` (the reader
-   plus a pose/twist subscriber in a process of its own, ``node_timing.py --role
-   subscriber``: raw takes, reliable keep-last 10, as a flight-software bridge would
-   subscribe). Odd repeats run them in the reverse order (subscribers removed instead of
-   added), to spread the machine's drift over the conditions. Also printed: ``/clock``
+   Four conditions, one window each: ``none`` (nothing subscribes to ``/clock``, pose or
+   twist: ``diag`` only), ``state`` (a pose/twist subscriber in a process of its own,
+   ``node_timing.py --role subscriber``: raw takes, reliable keep-last 10, as a
+   flight-software bridge or ``sdf_rotation_ros.harness`` subscribes; no ``/clock``
+   reader, as the harness has none), ``clock`` (the ``/clock`` reader), ``clock+state``
+   (both). Odd repeats run them in the reverse order, to spread the machine's drift over
+   the conditions. Also printed: ``/clock``
    and pose messages received per second and pose messages lost (DDS sequence gaps: the
    subscriber fell behind and keep-last overwrote them), and the node's CPU over the
    window (``/proc``, all its threads): ``node CPU %`` of one core and ``sim s/CPU s``
    (the factor it would reach with a core of its own; on a shared machine the wall-clock
    factor is mostly the share of CPU it gets). Target: ≥ 50 with one subscriber to
-   pose/twist (the lower of ``diag`` and ``clock``).
+   pose/twist (the lower of ``diag`` and ``clock``); also printed for ``state``, the
+   configuration of a harness.
 
 2. Stepping round trips. The harness (``--role harness``, another process) sets the node
    paused and calls ``~/step_simulation`` with ``steps = 10`` (one publish period: each call
@@ -112,9 +115,10 @@ PUBLISH_RATE_HZ, PHYSICS_RATE_HZ = 100.0, 1000.0
 STEPS_PER_CALL = round(PHYSICS_RATE_HZ / PUBLISH_RATE_HZ)  # one publish period
 TARGET_RTF = 50.0
 TARGET_STEP_RATIO = 0.7
-CONDITIONS = ("none", "clock", "clock+state")
+CONDITIONS = ("none", "state", "clock", "clock+state")
 CALL_TIMEOUT_S = 10.0
 WARMUP_CALLS = 20
+USUAL_CALLS = 300  # part 4: calls the rclpy.spin_until_future_complete way gets per repeat
 NS = nt.NS
 
 
@@ -137,7 +141,7 @@ def _stdin_lines(sink: Callable[[str], None]) -> None:
     threading.Thread(target=read, daemon=True).start()
 
 
-def run_clock_reader(out: str) -> int:
+def run_clock_reader(out: str, reliable: bool = False) -> int:
     """Record ``/clock`` (receipt monotonic ns, clock ns) as a follower's TimeSource takes it.
 
     stdout: ``READY <publishers of /clock>`` after the first message; stdin
@@ -159,10 +163,10 @@ def run_clock_reader(out: str) -> int:
                  else None)
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node(f"bench_clock_reader_{os.getpid()}")
-    # rclpy's TimeSource subscribes to /clock this way
-    sub = node.create_subscription(Clock, "/clock", nt._ignore,
-                                   QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT),
-                                   raw=True)
+    # rclpy's TimeSource subscribes to /clock this way; --clock-reliable: reliable, depth 10
+    qos = (QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE) if reliable
+           else QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+    sub = node.create_subscription(Clock, "/clock", nt._ignore, qos, raw=True)
     wait_set = _rclpy.WaitSet(1, 0, 0, 0, 0, 0, node.context.handle)
     unpack_le, unpack_be = struct.Struct("<iI").unpack_from, struct.Struct(">iI").unpack_from
     mono = time.monotonic_ns
@@ -419,6 +423,70 @@ def action_part(args: argparse.Namespace, bench: Bench, emit: Callable[[str], No
          f"{a / b:.2f}")
 
 
+def run_harness_api(n: int, chunk: int, blind: bool = False) -> int:
+    """Part 4: the shipped client, :class:`sdf_rotation_ros.harness.Harness`, as a flight
+    software test uses it, against the node (paused) and the bare service, one call at a
+    time, alternating in runs of ``chunk``; and ``rclpy.spin_until_future_complete`` (the
+    usual way, one node and executor for the whole run, as a test script keeps them) for
+    comparison (its first ``USUAL_CALLS`` calls only). Prints ``HARNESS {json}``: per way,
+    round-trip times [ns].
+    """
+    nt._check_env()
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+    from simulation_interfaces.srv import StepSimulation
+    from std_srvs.srv import Trigger
+
+    from sdf_rotation_ros.harness import Harness
+
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    # blind: the same client without pose/twist subscriptions (nobody else has any), to
+    # see what a matched subscriber costs the node
+    harness = Harness(f"/{NODE_NAME}", states=not blind,
+                      name=f"bench_harness_api_{os.getpid()}")
+    usual = rclpy.create_node(f"bench_usual_{os.getpid()}")
+    executor = SingleThreadedExecutor()
+    step_client = usual.create_client(StepSimulation, f"/{NODE_NAME}/step_simulation")
+    step_client.wait_for_service(timeout_sec=nt.READY_TIMEOUT_S)
+    step_req, bare_req = StepSimulation.Request(steps=STEPS_PER_CALL), Trigger.Request()
+
+    def usual_step() -> None:
+        future = step_client.call_async(step_req)
+        rclpy.spin_until_future_complete(usual, future, executor=executor)
+
+    ways: dict[str, Callable[[], Any]] = {
+        "step": lambda: harness.step(STEPS_PER_CALL),
+        "step_nostates": lambda: harness.step(STEPS_PER_CALL, states=False),
+        "bare": lambda: harness.call(Trigger, BARE_SERVICE, bare_req),
+        "usual": usual_step,
+    }
+    if blind:
+        ways = {"step_blind": ways["step_nostates"], "bare_blind": ways["bare"]}
+    for fn in ways.values():  # first calls: connections, caches; discarded
+        for _ in range(WARMUP_CALLS):
+            fn()
+    lat: dict[str, list[int]] = {k: [] for k in ways}
+    clock = time.perf_counter_ns
+    for start in range(0, n, chunk):
+        for key, fn in ways.items():
+            if key == "usual" and start >= USUAL_CALLS:
+                continue  # it only gets slower: 1000 calls took 140 s at load 8
+            for _ in range(min(chunk, n - start)):
+                t = clock()
+                fn()
+                lat[key].append(clock() - t)
+    if not blind:
+        lat["usual_tasks"] = [len(executor._tasks)]  # what the usual way leaves behind
+    lat = {k: v for k, v in lat.items() if v}
+    print("HARNESS " + json.dumps(lat), flush=True)
+    executor.shutdown()
+    usual.destroy_node()
+    harness.close()
+    rclpy.shutdown()
+    return 0
+
+
 def run_costs(m: int, clock_rate: float | None) -> int:
     """In-process: what the node's fast path costs per publication period at factor 0, with
     nobody subscribed; prints ``COSTS {json}`` (µs per call, CPU of the process and wall).
@@ -613,13 +681,14 @@ class Bench:
         return ws, time.monotonic_ns(), cpu_s(self.node.proc.pid) - c0
 
     def rtf_repeat(self, r: int) -> dict[str, dict[str, Any]]:
-        """The three conditions of one repeat: windows and where their data are."""
+        """The four conditions of one repeat: windows and where their data are."""
         wait = nt.READY_TIMEOUT_S
         clock_out, state_out = self.tmp / f"clock{r}.npz", self.tmp / f"state{r}.npz"
         windows: dict[str, tuple[int, int, float]] = {}
 
         def start_clock() -> nt.Child:
-            c = self.child(f"clock{r}", [*self.py, "--role", "clock", "--out", str(clock_out)])
+            argv = [*self.py, "--role", "clock", "--out", str(clock_out)]
+            c = self.child(f"clock{r}", argv + ["--clock-reliable"] * self.args.clock_reliable)
             self.check_alone("publishers of /clock", c.expect(["READY"], wait, alive=[self.node]))
             return c
 
@@ -635,33 +704,32 @@ class Bench:
             c.expect(["DONE"], wait, alive=[self.node])
             ended(c)
 
-        if r % 2 == 0:  # add subscribers: none, clock, clock+state
+        if r % 2 == 0:  # none, state, clock+state, clock
             windows["none"] = self.settle()
-            clock = start_clock()
-            windows["clock"] = self.settle()
             state = start_state()
-            windows["clock+state"] = self.settle()
-            end = time.monotonic_ns()
-            state.send(f"END {end}", close=True)
-            finish(clock, end)
-            state.expect(["DONE"], wait, alive=[self.node])
-            ended(state)
-        else:  # remove them: clock+state, clock, none
+            windows["state"] = self.settle()
             clock = start_clock()
-            state = start_state()
             windows["clock+state"] = self.settle()
             finish(state, time.monotonic_ns())
             windows["clock"] = self.settle()
             finish(clock, time.monotonic_ns())
+        else:  # the reverse: clock, clock+state, state, none
+            clock = start_clock()
+            windows["clock"] = self.settle()
+            state = start_state()
+            windows["clock+state"] = self.settle()
+            finish(clock, time.monotonic_ns())
+            windows["state"] = self.settle()
+            finish(state, time.monotonic_ns())
             windows["none"] = self.settle()
         out: dict[str, dict[str, Any]] = {}
         for cond in CONDITIONS:
             ws, we, cpu = windows[cond]
             m: dict[str, Any] = {"window": (ws, we), "cpu": 100.0 * cpu / ((we - ws) / NS)}
-            if cond != "none":
+            if cond.startswith("clock"):
                 with np.load(clock_out) as npz:
                     m.update(clock_metrics(npz["clock"], (ws, we)))
-            if cond == "clock+state":
+            if cond.endswith("state"):
                 m.update(state_metrics(state_out, (ws, we)))
             out[cond] = m
         for p in (clock_out, state_out):
@@ -777,6 +845,85 @@ def costs_table(c: dict[str, Any]) -> list[str]:
     return out
 
 
+HARNESS_WAYS = (("step", "harness.step(10)"),
+                ("step_nostates", "harness.step(10, states=False)"),
+                ("bare", "harness.call(Trigger), bare"),
+                ("usual", "rclpy.spin_until_future_complete"),
+                ("step_blind", "no pose/twist subscriber: step(10)"),
+                ("bare_blind", "no pose/twist subscriber: bare"))
+
+
+def run_harness_api_child(args: argparse.Namespace, bench: Bench, repeat: int
+                          ) -> dict[str, dict[str, float]]:
+    """Part 4, one repeat: two processes one after the other (the node and bare service
+    running), the second with a harness that subscribes to nothing."""
+    res: dict[str, list[int]] = {}
+    for blind in (False, True):
+        argv = [*bench.py, "--role", "harness-api", "--calls", str(args.calls),
+                "--chunk", str(args.chunk)] + ["--out", "blind"] * blind
+        child = bench.child(f"harness_api{repeat}{'b' * blind}", argv)
+        try:
+            line = child.expect(["HARNESS"], 4 * args.calls * CALL_TIMEOUT_S
+                                + nt.READY_TIMEOUT_S, alive=[bench.node, bench.bare])
+        finally:
+            ended(child)
+        res.update(json.loads(line[len("HARNESS "):]))
+    out: dict[str, dict[str, float]] = {}
+    for key, _ in HARNESS_WAYS:
+        lat = np.array(res[key], dtype=np.float64) / 1e6
+        k = max(1, len(lat) // 10)
+        out[key] = {"cps": 1e3 * len(lat) / lat.sum(), "p50": float(np.percentile(lat, 50)),
+                    "p99": float(np.percentile(lat, 99)), "first": float(lat[:k].mean()),
+                    "last": float(lat[-k:].mean())}
+    out["usual"]["tasks"] = res["usual_tasks"][0]
+    return out
+
+
+def harness_row(label: str, r: str, m: dict[str, float]) -> str:
+    g = m.get
+    return (f"{label:<34} {r:>2} {_f(g('cps'), '.0f'):>9} "
+            f"{_f(g('p50'), '.2f'):>7}/{_f(g('p99'), '.2f'):<7} "
+            f"{_f(g('first'), '.2f'):>8} {_f(g('last'), '.2f'):>8}")
+
+
+HARNESS_HEADER = (f"{'way':<34} {'#':>2} {'calls/s':>9} {'p50/p99 ms':>15} "
+                  f"{'first ms':>8} {'last ms':>8}")
+
+
+def harness_part(args: argparse.Namespace, bench: Bench, emit: Callable[[str], None],
+                 out: list[dict[str, dict[str, float]]]) -> None:
+    """Part 4: the shipped harness client; ``args.repeats`` child processes, one each."""
+    emit("")
+    emit(f"4. the shipped client (sdf_rotation_ros.harness.Harness), one call at a time, "
+         f"{args.calls} calls each way per repeat in runs of {args.chunk}; node paused; "
+         "first/last: mean of the first and last tenth of the calls:")
+    emit(HARNESS_HEADER)
+    bench.set_state("paused")
+    for r in range(args.repeats):
+        res = run_harness_api_child(args, bench, r)
+        out.append(res)
+        for key, label in HARNESS_WAYS:
+            emit(harness_row(label, str(r + 1), res[key]))
+        emit(f"   the usual way left {res['usual']['tasks']:.0f} tasks in its executor")
+
+
+def harness_summary(rows: list[dict[str, dict[str, float]]],
+                    emit: Callable[[str], None]) -> None:
+    """Part 4's medians and the ratios to the bare service through the same client."""
+    med = {key: medians([r[key] for r in rows]) for key, _ in HARNESS_WAYS}
+    emit(HARNESS_HEADER)
+    for key, label in HARNESS_WAYS:
+        emit(harness_row(label, "", med[key]))
+    for key, label in HARNESS_WAYS:
+        base = "bare_blind" if key.endswith("_blind") else "bare"
+        if key.startswith("bare"):
+            continue
+        ratios = [r[key]["cps"] / r[base]["cps"] for r in rows]
+        emit(f"RESULT {label}: {med[key]['cps']:.0f} calls/s vs bare "
+             f"{med[base]['cps']:.0f} calls/s through the same client: ratio "
+             f"{statistics.median(ratios):.2f} (per repeat "
+             f"{', '.join(f'{x:.2f}' for x in ratios)})")
+
 def run_all(args: argparse.Namespace, emit: Callable[[str], None]) -> int:
     if not nt.ATTITUDE_SIM.exists():
         emit(f"no console script {nt.ATTITUDE_SIM}: install the package into this venv first")
@@ -793,9 +940,10 @@ def run_all(args: argparse.Namespace, emit: Callable[[str], None]) -> int:
     failed = False
     rtf: dict[str, list[dict[str, Any]]] = {c: [] for c in CONDITIONS}
     steps: dict[str, list[dict[str, float]]] = {"node": [], "bare": []}
+    harness_res: list[dict[str, dict[str, float]]] = []
     try:
         bench.start()
-        if args.only != "step":
+        if args.only in (None, "rtf"):
             emit("")
             emit(f"1. real_time_factor 0, physics {PHYSICS_RATE_HZ:g} Hz, pose+twist "
                  f"{PUBLISH_RATE_HZ:g} Hz, /clock {clock_desc}; simulated s per wall s:")
@@ -815,7 +963,7 @@ def run_all(args: argparse.Namespace, emit: Callable[[str], None]) -> int:
                     m = rtf[cond][r]
                     m.update(diag_metrics(diags, m["window"]))
                     emit(rtf_row(cond, str(r + 1), m))
-        if args.only != "rtf":
+        if args.only in (None, "step"):
             emit("")
             emit(f"2. round trips, one call at a time: StepSimulation of {STEPS_PER_CALL} steps "
                  "(node, paused) vs std_srvs/Trigger (bare):")
@@ -827,6 +975,8 @@ def run_all(args: argparse.Namespace, emit: Callable[[str], None]) -> int:
                     steps[impl].append(res[impl])
                     emit(step_row(impl, str(r + 1), res[impl]))
             action_part(args, bench, emit)
+        if args.only in (None, "harness"):
+            harness_part(args, bench, emit, harness_res)
     except RuntimeError as exc:
         emit(f"FAILED: {exc}")
         failed = True
@@ -867,6 +1017,11 @@ def run_all(args: argparse.Namespace, emit: Callable[[str], None]) -> int:
              f"{_f(m.get('rtf_clock'))} ({verdict} target ≥ {TARGET_RTF:g}); without: diag "
              f"{_f(med.get('clock', {}).get('rtf_diag'))} (/clock reader only), "
              f"{_f(med.get('none', {}).get('rtf_diag'))} (no subscriber)")
+    if "state" in med:
+        rtf_state = med["state"].get("rtf_diag", math.nan)
+        verdict = "ok" if rtf_state >= TARGET_RTF else "MISSES"
+        emit(f"RESULT rtf as a harness subscribes (pose/twist, no /clock reader): diag "
+             f"{_f(rtf_state)} ({verdict} target ≥ {TARGET_RTF:g})")
     ratios = [n["cps"] / b["cps"] for n, b in zip(steps["node"], steps["bare"], strict=False)]
     if ratios:
         ratio = statistics.median(ratios)
@@ -876,6 +1031,8 @@ def run_all(args: argparse.Namespace, emit: Callable[[str], None]) -> int:
              f"{ratio:.2f} ({verdict} target ≥ {TARGET_STEP_RATIO}; median of the per-repeat "
              f"ratios {', '.join(f'{x:.2f}' for x in ratios)}; ratio of the medians "
              f"{node_cps / bare_cps:.2f})")
+    if harness_res:
+        harness_summary(harness_res, emit)
     if costs is not None:
         emit("")
         for line in costs_table(costs):
@@ -905,10 +1062,15 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--clock-rate", type=float, default=None,
                    help="pass clock_rate to the node (default: not set, /clock at every "
                         "publication)")
-    p.add_argument("--only", choices=("rtf", "step"), help="run only part 1 or part 2")
+    p.add_argument("--clock-reliable", action="store_true",
+                   help="the /clock reader subscribes reliable, depth 10 (default: as rclpy's "
+                        "TimeSource, best effort, depth 1)")
+    p.add_argument("--only", choices=("rtf", "step", "harness"),
+                   help="run only part 1, 2 or 4 (the shipped harness client)")
     p.add_argument("--keep", action="store_true", help="keep the logs directory")
     # internal: the roles this script plays in its subprocesses
-    p.add_argument("--role", choices=("clock", "bare", "harness", "costs", "action"),
+    p.add_argument("--role", choices=("clock", "bare", "harness", "costs", "action",
+                                      "harness-api"),
                    help=argparse.SUPPRESS)
     p.add_argument("--out", default="", help=argparse.SUPPRESS)
     args = p.parse_args(argv)
@@ -926,11 +1088,13 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     if args.role == "clock":
-        return run_clock_reader(args.out)
+        return run_clock_reader(args.out, args.clock_reliable)
     if args.role == "bare":
         return run_bare_service()
     if args.role == "harness":
         return run_harness()
+    if args.role == "harness-api":
+        return run_harness_api(args.calls, args.chunk, blind=args.out == "blind")
     if args.role == "costs":
         return run_costs(args.calls, args.clock_rate)
     if args.role == "action":

@@ -30,9 +30,72 @@ EXECUTORS = ("single", "events")
 POLL_S = 0.1
 
 
+PARAMETER_EVENTS = "/parameter_events"
+
+
+def drop_parameter_event_handlers(node: Node) -> int:
+    """Remove the QoS-event handlers of ``node``'s own ``/parameter_events`` publisher
+    (rclpy's) from its waitables and destroy them; returns how many.
+
+    rclpy gives that publisher its default handlers (incompatible QoS, incompatible type):
+    two waitables the executor adds to, and polls in, every wait round, for a topic whose
+    QoS nobody configures (a mismatched subscriber still reports it on its side). The
+    publisher itself is untouched: it still publishes.
+    """
+    dropped = 0
+    for pub in list(node.publishers):
+        if pub.topic_name == PARAMETER_EVENTS and pub.event_handlers:
+            waitables = list(node.waitables)
+            for handler in pub.event_handlers:
+                if handler in waitables:
+                    node.remove_waitable(handler)
+                handler.destroy()
+                dropped += 1
+            pub.event_handlers = []  # as destroy_publisher expects them gone from the node
+    return dropped
+
+
+class OrderedExecutor(SingleThreadedExecutor):
+    """rclpy's SingleThreadedExecutor serving its nodes in the order they were added, each
+    without the event handlers of its ``/parameter_events`` publisher
+    (:func:`drop_parameter_event_handlers`: 4 of the node's and its input node's 8
+    remaining waitables besides the action server).
+
+    rclpy keeps an executor's nodes in a set and serves each wait round node by node in
+    the set's order, which depends on the nodes' addresses: with a node and its input
+    node, the input node's command subscriptions came before the node's timers and
+    services in half of the runs. Here the node added first is served first.
+
+    What a client may rely on (``sdf_rotation_ros.harness`` does): everything ready when a
+    wait returns is taken (one message per subscription) before the next wait.
+    """
+
+    def __init__(self) -> None:
+        super().__init__()
+        self._order: list[Node] = []
+
+    def add_node(self, node: Node) -> bool:
+        added = super().add_node(node)
+        if added:
+            self._order.append(node)
+            drop_parameter_event_handlers(node)
+        return added
+
+    def remove_node(self, node: Node) -> None:
+        super().remove_node(node)
+        if node in self._order:
+            self._order.remove(node)
+
+    def get_nodes(self) -> list[Node]:
+        """The nodes in the order they were added (rclpy's wait rounds follow it)."""
+        with self._nodes_lock:
+            return [n for n in self._order if n in self._nodes]
+
+
 def make_executor(name: str) -> Executor:
-    """``single``: rclpy's SingleThreadedExecutor (the default); ``events``: the
-    experimental EventsExecutor.
+    """``single``: :class:`OrderedExecutor`, rclpy's SingleThreadedExecutor with the nodes
+    served in the order they were added (the default); ``events``: the experimental
+    EventsExecutor.
 
     EventsExecutor costs ~6× less per callback, but it serves events in arrival order: under
     a command flood (20 000 msg/s) it took 10 000 commands/s and left the publish timer
@@ -44,7 +107,7 @@ def make_executor(name: str) -> Executor:
 
         return EventsExecutor()
     if name == "single":
-        return SingleThreadedExecutor()
+        return OrderedExecutor()
     raise ValueError(f"unknown executor {name!r} (known: {', '.join(EXECUTORS)})")
 
 
