@@ -466,6 +466,7 @@ def run_harness_api(n: int, chunk: int, blind: bool = False) -> int:
     for fn in ways.values():  # first calls: connections, caches; discarded
         for _ in range(WARMUP_CALLS):
             fn()
+    harness.sync()  # the usual way stepped the node behind the harness's back
     lat: dict[str, list[int]] = {k: [] for k in ways}
     clock = time.perf_counter_ns
     for start in range(0, n, chunk):
@@ -476,6 +477,8 @@ def run_harness_api(n: int, chunk: int, blind: bool = False) -> int:
                 t = clock()
                 fn()
                 lat[key].append(clock() - t)
+            if key == "usual":
+                harness.sync()  # (not timed) the harness learns the time usual stepped to
     if not blind:
         lat["usual_tasks"] = [len(executor._tasks)]  # what the usual way leaves behind
     lat = {k: v for k, v in lat.items() if v}

@@ -44,9 +44,10 @@ The harness needs an initialised rclpy context (``rclpy.init()``) and, as every 
 of this package, ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and the node's
 ``ROS_DOMAIN_ID`` set before rclpy is imported. It is not thread-safe: call it from one
 thread, and let one client step the simulator at a time: the harness counts the time it
-stepped to (another client's steps are seen only after :meth:`Harness.reset` or
-:meth:`Harness.play`). Quaternions are **w, x, y, z** (scalar first, body → inertial) as
-in the core; ``omega_B`` is in body axes [rad/s]; times are integer ns of simulation time.
+stepped to (another client's steps are seen only after :meth:`Harness.sync`,
+:meth:`Harness.reset` or :meth:`Harness.play`). Quaternions are **w, x, y, z** (scalar
+first, body → inertial) as in the core; ``omega_B`` is in body axes [rad/s]; times are
+integer ns of simulation time.
 """
 
 from __future__ import annotations
@@ -281,8 +282,9 @@ class Harness:
             values.update(get(point_names))
         return build_config({k: v for k, v in values.items() if v is not None})
 
-    def _sync_time(self) -> None:
-        """Read the simulation time reached (``GetEntityState``'s stamp)."""
+    def sync(self) -> None:
+        """Read the simulation time reached from the node (``GetEntityState``'s stamp):
+        after another client has stepped it."""
         response = self._call_ok(GetEntityState, "get_entity_state",
                                  GetEntityState.Request(entity=self.config.body_frame_id))
         self.time_ns = messages.stamp_to_ns(response.state.header.stamp)
@@ -396,7 +398,7 @@ class Harness:
         """Initial state, no commands, time back to ``start_time`` (``ResetSimulation``)."""
         self._call_ok(ResetSimulation, "reset_simulation", ResetSimulation.Request(
             scope=ResetSimulation.Request.SCOPE_DEFAULT))
-        self._sync_time()
+        self.sync()
 
     def play(self, on: bool = True) -> None:
         """Let simulation time run at the node's ``real_time_factor`` (``on``) or pause it;
@@ -406,7 +408,7 @@ class Harness:
         self._call_ok(SetSimulationState, "set_simulation_state", req,
                       ok=(SetSimulationState.Response.ALREADY_IN_TARGET_STATE,))
         if not on:
-            self._sync_time()
+            self.sync()
 
     def close(self) -> None:
         """Destroy the harness's node (the rclpy context stays); again: nothing."""
