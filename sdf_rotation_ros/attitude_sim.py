@@ -44,7 +44,9 @@ from std_srvs.srv import SetBool, Trigger
 
 from . import messages, spinning, startup
 from .clock_modes import make_clock
+from .clock_modes.sim_time import TimeSourceGuard
 from .config import (
+    MASTER_ONLY,
     NODE_NAME,
     PARAMETERS,
     SPECS,
@@ -52,6 +54,7 @@ from .config import (
     ParamSpec,
     SimConfig,
     build_config,
+    default_of,
     describe,
     point_specs,
 )
@@ -152,6 +155,8 @@ class AttitudeSim(Node):
         self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.clock = make_clock(cfg.clock_mode, self)
+        # From here on the clock mode owns the time source (use_sim_time is refused).
+        self._clock_guard = TimeSourceGuard(self, counting=cfg.clock_mode != "sim_time")
         self._namesakes = startup.NamesakeWatch(self)
         self.get_logger().info(f"attitude_sim ready: {describe(cfg)}")
 
@@ -169,14 +174,17 @@ class AttitudeSim(Node):
         super().destroy_node()
 
     # -- parameters ---------------------------------------------------------------------
-    def _declare(self, spec: ParamSpec) -> Any:
+    def _declare(self, spec: ParamSpec, default: Any = None) -> Any:
         # A spec without default (a point's position) is declared unset: required.
         self._names.append(spec.name)
-        return self.declare_parameter(spec.name, spec.default, _descriptor(spec)).value
+        default = spec.default if default is None else default
+        return self.declare_parameter(spec.name, default, _descriptor(spec)).value
 
     def _read_config(self) -> SimConfig:
         try:
-            values = {spec.name: self._declare(spec) for spec in PARAMETERS}
+            values: dict[str, Any] = {}
+            for spec in PARAMETERS:  # a default may follow those declared before it
+                values[spec.name] = self._declare(spec, default_of(spec.name, values))
             # ROS gives `[]` as None; a name listed twice is build_config's to refuse
             for name in dict.fromkeys(values["application_point_names"] or []):
                 for spec in point_specs(name):
@@ -187,25 +195,45 @@ class AttitudeSim(Node):
         config = build_config(values)
         startup.check_wrench_topics(self, config.wrench_topics)
         startup.log_overrides(self, overrides)
+        startup.warn_mode_only(self, overrides, config.clock_mode, MASTER_ONLY)
         return config
 
     def _change_error(self, params: list[Parameter]) -> tuple[str | None, SimConfig | None]:
-        """Why a runtime change is refused (or None), and the configuration it gives."""
+        """Why a runtime change is refused (or None), and the configuration it gives (None
+        if no parameter of the request is this node's: rclpy's own, or unknown)."""
+        mine = []
         for p in params:
+            if p.name == "use_sim_time" and getattr(self, "_clock_guard", None) is not None:
+                return ("parameter 'use_sim_time' is the clock mode's (clock_mode "
+                        f"{self.config.clock_mode}): set it at start-up; at run time it would "
+                        "stop or restart the clock under the running grid"), None
+            if p.name not in self._names:
+                continue
             spec = SPECS.get(p.name)
             if spec is None or spec.read_only:
                 return f"parameter {shown(p.name)} is read-only: set it at start-up", None
-        values = {n: self.get_parameter(n).value for n in self._names}
-        values.update({p.name: p.value for p in params})
+            if p.type_ == Parameter.Type.NOT_SET:  # rclpy would undeclare it
+                return f"parameter {shown(p.name)} cannot be unset", None
+            if p.name in MASTER_ONLY and self.config.clock_mode != "master":
+                return (f"parameter {shown(p.name)} acts only in clock_mode master; this node "
+                        f"runs {self.config.clock_mode}"), None
+            mine.append(p)
+        if not mine:
+            return None, None
+        # get_parameter raises for `application_point_names: []` (uninitialised to rclpy)
+        values = {n: self.get_parameter_or(n).value for n in self._names}
+        values.update({p.name: p.value for p in mine})
         try:
             return None, build_config(values)
         except ConfigError as exc:
             return str(exc), None
+        except Exception as exc:  # a validator bug must not end the node: refuse instead
+            return f"cannot use {shown([p.name for p in mine])}: {type(exc).__name__}: " \
+                   f"{startup.one_line(exc, 200)}", None
 
     def _count_bad_changes(self, params: list[Parameter]) -> list[Parameter]:
         """Pre-set hook: sees every request, before rclpy's own checks, to count refusals."""
-        known = [p for p in params if p.name in self._names]
-        error, _ = self._change_error(known) if known else (None, None)
+        error, _ = self._change_error(params)
         unknown = [p.name for p in params if not self.has_parameter(p.name)]
         if error is None and unknown:
             error = f"parameter {clip(unknown[0])} does not exist"
@@ -216,12 +244,11 @@ class AttitudeSim(Node):
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
         """Runtime changes: validated as a whole configuration, then applied."""
-        mine = [p for p in params if p.name in self._names]
-        if not mine:  # use_sim_time and the like: rclpy's own
+        error, config = self._change_error(params)
+        if error is not None:
+            return SetParametersResult(successful=False, reason=error)
+        if config is None:  # none of this node's: rclpy's own (use_sim_time at start-up)
             return SetParametersResult(successful=True)
-        error, config = self._change_error(mine)
-        if error is not None or config is None:
-            return SetParametersResult(successful=False, reason=error or "invalid")
         self.sim.apply_config(config)
         self.clock.apply_config(config)
         self.config = config
@@ -286,6 +313,7 @@ class AttitudeSim(Node):
             **self.clock.diagnostics(),
         }
         values.update(self._namesakes.diagnostics())
+        values.update(self._clock_guard.diagnostics())
         seen = (sim.clocked.slips, sim.clocked.dropped)
         if sim.fault:
             level, message = DiagnosticStatus.ERROR, f"stopped: {sim.fault}"

@@ -32,6 +32,17 @@ MAX_PHYSICS_RATE_HZ = 100_000.0
 #   (372 000 of 500 000 steps in 10 s, 5 slips).
 MAX_WALL_PUBLISH_HZ = 1_000.0
 MAX_WALL_PHYSICS_HZ = 20_000.0
+# master mode at real_time_factor > 0: one publication at least this often in wall-clock
+# time. A factor of 1e-12 (or 5e-324) would give the tick timer a period of ~1e13 s or
+# inf, which overflowed rclpy's int64 ns; a day covers any slow motion worth running.
+MAX_WALL_PUBLISH_PERIOD_S = 86_400.0
+# The built-in publish_rate and max_angular_velocity, when physics_rate allows them (see
+# default_of): every default is valid for every allowed value of physics_rate.
+DEFAULT_PUBLISH_HZ = 100.0
+DEFAULT_MAX_ANGULAR_VELOCITY = 100.0
+# Parameters that act only in clock_mode master (a warning at start-up, refused at run time
+# in the other modes).
+MASTER_ONLY = ("real_time_factor", "start_time", "start_paused", "clock_rate")
 CLOCK_MODES = ("realtime", "sim_time", "master")
 COMMAND_TIMINGS = ("receipt", "stamp")
 
@@ -93,7 +104,9 @@ PARAMETERS: tuple[ParamSpec, ...] = (
         (1.0, MAX_PHYSICS_RATE_HZ),
     ),
     ParamSpec(
-        "publish_rate", 100.0, "Pose and twist publications per second.", "Hz",
+        "publish_rate", DEFAULT_PUBLISH_HZ,
+        "Pose and twist publications per second; default 100, or physics_rate / n with the "
+        "smallest whole n that gives at most 100.", "Hz",
         "physics_rate / publish_rate must be a whole number; at most 1 kHz of wall-clock "
         "time (x real_time_factor in master mode)", (0.1, MAX_PHYSICS_RATE_HZ),
     ),
@@ -130,9 +143,10 @@ PARAMETERS: tuple[ParamSpec, ...] = (
         "N m", range=(0.0, 1.0e12), read_only=False,
     ),
     ParamSpec(
-        "max_angular_velocity", 100.0,
+        "max_angular_velocity", DEFAULT_MAX_ANGULAR_VELOCITY,
         "State envelope: a step that would make |omega_B| larger (or the state non-finite) is "
-        "not taken; integration stops at the last good state until reset.", "rad/s",
+        "not taken; integration stops at the last good state until reset; default the "
+        "smaller of 100 and 0.5 * physics_rate.", "rad/s",
         "at most 0.5 * physics_rate (RK4 stays accurate)", (1.0e-6, 1.0e6), read_only=False,
     ),
     ParamSpec(
@@ -144,6 +158,8 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec(
         "real_time_factor", 1.0,
         "master mode: simulated seconds per wall-clock second; 0 runs as fast as possible.",
+        constraints="0, or at least one publication per wall-clock day "
+        "(publish_rate x real_time_factor >= 1 / 86400 Hz)",
         range=(0.0, 1.0e4), read_only=False,
     ),
     ParamSpec(
@@ -170,6 +186,7 @@ PARAMETERS: tuple[ParamSpec, ...] = (
 )
 
 SPECS: dict[str, ParamSpec] = {p.name: p for p in PARAMETERS}
+DERIVED_DEFAULTS = ("publish_rate", "max_angular_velocity")  # see default_of
 
 
 def point_specs(name: str) -> tuple[ParamSpec, ParamSpec]:
@@ -225,14 +242,22 @@ def _numbers(values: Mapping[str, Any], name: str, n: int) -> list[float]:
     return list(finite_numbers(v, n, f"parameter '{name}'", ConfigError))
 
 
+def num(v: float) -> str:
+    """``v`` with every digit it has (``100.0000001``, not ``100``), for error messages: a
+    value refused as "above 100" must not read as 100."""
+    return repr(float(v))
+
+
 def check_number(name: str, v: Any) -> float:
     """``v`` as the value of number parameter ``name``, within its range."""
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+    if isinstance(v, int) and not isinstance(v, bool) and abs(v) <= 2**1023:
+        v = float(v)  # a larger int (a YAML literal) has no float: refused below
+    if not isinstance(v, float) or not math.isfinite(v):
         raise ConfigError(f"parameter '{name}' must be a finite number, got {shown(v)}")
     lo, hi = SPECS[name].range or (-math.inf, math.inf)
     if not lo <= v <= hi:
-        raise ConfigError(f"parameter '{name}' = {v!r} is outside [{lo:g}, {hi:g}]")
-    return float(v)
+        raise ConfigError(f"parameter '{name}' = {num(v)} is outside [{lo:g}, {hi:g}]")
+    return v
 
 
 def _names(values: Mapping[str, Any], name: str) -> list[str]:
@@ -247,10 +272,14 @@ def _names(values: Mapping[str, Any], name: str) -> list[str]:
     return list(v)
 
 
-def _whole(ratio: float, what: str) -> int:
+def _whole(ratio: float, what: str, most: int = 10**12) -> int:
+    """``ratio`` as a whole number in 1 … ``most``; a ratio of tiny numbers can be huge or
+    inf (physics_rate / 5e-324), which ``round`` cannot take."""
+    if not 0.5 <= ratio <= most + 0.5:  # also NaN
+        raise ConfigError(f"{what} must be a whole number from 1 to {most}, got {ratio!r}")
     n = round(ratio)
-    if n < 1 or abs(ratio - n) > 1e-6:
-        raise ConfigError(f"{what} must be a whole number >= 1, got {ratio:.9g}")
+    if abs(ratio - n) > 1e-6:
+        raise ConfigError(f"{what} must be a whole number >= 1, got {ratio!r}")
     return n
 
 
@@ -269,18 +298,44 @@ def _check_wall_rates(values: Mapping[str, Any], physics_rate: float, publish_ra
     factor, per = 1.0, ""
     if clock_mode == "master":
         factor = check_number("real_time_factor", values.get("real_time_factor"))
-        per = f" x real_time_factor {factor:g}"
+        per = f" x real_time_factor {num(factor)}"
     if publish_rate * factor > MAX_WALL_PUBLISH_HZ:
         raise ConfigError(
-            f"parameter 'publish_rate' = {publish_rate:g} Hz{per} is more than the "
+            f"parameter 'publish_rate' = {num(publish_rate)} Hz{per} is more than the "
             f"{MAX_WALL_PUBLISH_HZ:g} publications per wall-clock second the node can meet"
         )
     if physics_rate * factor > MAX_WALL_PHYSICS_HZ:
         raise ConfigError(
-            f"parameter 'physics_rate' = {physics_rate:g} Hz{per} is more than the "
+            f"parameter 'physics_rate' = {num(physics_rate)} Hz{per} is more than the "
             f"{MAX_WALL_PHYSICS_HZ:g} steps per wall-clock second the node can meet "
             "(an RK4 step costs 5-12 us here)"
         )
+
+
+def _check_real_time_factor(factor: float, publish_rate: float) -> None:
+    """Refuse a factor > 0 so small that the master's wall-clock period per publication
+    (``1 / (publish_rate * factor)`` s, its tick timer) is beyond any use or rclpy's int64
+    ns."""
+    if factor != 0.0 and publish_rate * factor * MAX_WALL_PUBLISH_PERIOD_S < 1.0:
+        raise ConfigError(
+            f"parameter 'real_time_factor' = {num(factor)} is too small: one publication "
+            f"(publish_rate {num(publish_rate)} Hz) would take more than "
+            f"{MAX_WALL_PUBLISH_PERIOD_S:g} s of wall-clock time; use 0 (as fast as possible) "
+            f"or at least {1.0 / (publish_rate * MAX_WALL_PUBLISH_PERIOD_S):.3g}")
+
+
+def default_of(name: str, values: Mapping[str, Any]) -> Any:
+    """The built-in default of parameter ``name`` given the values of the others: those of
+    ``publish_rate`` and ``max_angular_velocity`` follow ``physics_rate`` (so that a file
+    that sets only ``physics_rate`` is valid), the others are the table's."""
+    rate = values.get("physics_rate")
+    ok = isinstance(rate, (int, float)) and not isinstance(rate, bool) and 1.0 <= rate <= 1e5
+    if name == "publish_rate" and ok:
+        # physics_rate / n for the smallest whole n giving at most 100 Hz: a whole ratio
+        return rate / max(1, math.ceil(rate / DEFAULT_PUBLISH_HZ - 1e-9))
+    if name == "max_angular_velocity" and ok:
+        return min(DEFAULT_MAX_ANGULAR_VELOCITY, 0.5 * rate)
+    return SPECS[name].default
 
 
 def validate_integrator(name: Any) -> str:
@@ -300,13 +355,16 @@ def build_config(values: Mapping[str, Any]) -> SimConfig:
         raise ConfigError(f"parameter 'initial_orientation' (x, y, z, w): {exc}") from None
     w0 = _numbers(values, "initial_angular_velocity", 3)
     physics_rate = check_number("physics_rate", values.get("physics_rate"))
-    publish_rate = check_number("publish_rate", values.get("publish_rate"))
-    step_ns = _whole(1e9 / physics_rate, "1e9 / physics_rate (the step in nanoseconds)")
+    publish_rate = check_number("publish_rate", _or_default(values, "publish_rate"))
+    step_ns = _whole(1e9 / physics_rate, f"parameter 'physics_rate' = {num(physics_rate)}: "
+                     "1e9 / physics_rate (the step in nanoseconds)")
     if publish_rate > physics_rate:
         raise ConfigError(
-            f"publish_rate ({publish_rate:g} Hz) must not exceed physics_rate ({physics_rate:g} Hz)"
+            f"publish_rate ({num(publish_rate)} Hz) must not exceed physics_rate "
+            f"({num(physics_rate)} Hz)"
         )
-    steps_per_publish = _whole(physics_rate / publish_rate, "physics_rate / publish_rate")
+    steps_per_publish = _whole(physics_rate / publish_rate, f"parameter 'publish_rate' = "
+                               f"{num(publish_rate)}: physics_rate / publish_rate")
     frames = {}
     for key in ("inertial_frame_id", "body_frame_id"):
         v = values.get(key)
@@ -334,7 +392,7 @@ def build_config(values: Mapping[str, Any]) -> SimConfig:
     timeout = check_number("command_timeout", values.get("command_timeout"))
     if 0.0 < timeout * 1e9 < step_ns:
         raise ConfigError(
-            f"parameter 'command_timeout' = {timeout:g} s is shorter than one physics step "
+            f"parameter 'command_timeout' = {num(timeout)} s is shorter than one physics step "
             f"({step_ns / 1e9:g} s): commands are resolved to a step, so it would act as 0 "
             "(hold forever); use 0 to hold forever, or at least one step"
         )
@@ -343,21 +401,25 @@ def build_config(values: Mapping[str, Any]) -> SimConfig:
     if not topics or not all(topics):
         raise ConfigError(
             f"parameter 'wrench_topics' needs at least one non-empty name, got {shown(topics)}")
-    max_w = check_number("max_angular_velocity", values.get("max_angular_velocity"))
+    max_w = check_number("max_angular_velocity", _or_default(values, "max_angular_velocity"))
     if max_w * step_ns * 1e-9 > 0.5:
         raise ConfigError(
-            f"parameter 'max_angular_velocity' = {max_w:g} rad/s is above 0.5 * physics_rate "
-            f"= {0.5 * physics_rate:g} rad/s: a step would turn the body by more than 0.5 rad"
+            f"parameter 'max_angular_velocity' = {num(max_w)} rad/s is above 0.5 * "
+            f"physics_rate = {num(0.5 * physics_rate)} rad/s: a step would turn the body by "
+            "more than 0.5 rad"
         )
-    if math.sqrt(sum(x * x for x in w0)) > max_w:
+    if math.hypot(*w0) > max_w:
         raise ConfigError(
             f"parameter 'initial_angular_velocity' has |omega| above max_angular_velocity "
-            f"({max_w:g} rad/s)"
+            f"({num(max_w)} rad/s)"
         )
     clock_rate = check_number("clock_rate", values.get("clock_rate"))
     clock_steps = (steps_per_publish if clock_rate == 0.0
-                   else _whole(physics_rate / clock_rate, "physics_rate / clock_rate"))
+                   else _whole(physics_rate / clock_rate, f"parameter 'clock_rate' = "
+                                  f"{num(clock_rate)}: physics_rate / clock_rate"))
     _check_wall_rates(values, physics_rate, publish_rate)
+    factor = check_number("real_time_factor", values.get("real_time_factor"))
+    _check_real_time_factor(factor, publish_rate)
     start_paused = values.get("start_paused")
     if not isinstance(start_paused, bool):
         raise ConfigError(
@@ -381,7 +443,7 @@ def build_config(values: Mapping[str, Any]) -> SimConfig:
         max_torque=check_number("max_torque", values.get("max_torque")),
         max_angular_velocity=max_w,
         clock_mode=_choice(values, "clock_mode", CLOCK_MODES),
-        real_time_factor=check_number("real_time_factor", values.get("real_time_factor")),
+        real_time_factor=factor,
         start_time_ns=seconds_to_ns(check_number("start_time", values.get("start_time"))),
         start_paused=start_paused,
         command_timing=_choice(values, "command_timing", COMMAND_TIMINGS),
@@ -394,9 +456,16 @@ def seconds_to_ns(seconds: float) -> int:
     return round(seconds * 1e9)
 
 
+def _or_default(values: Mapping[str, Any], name: str) -> Any:
+    v = values.get(name)
+    return default_of(name, values) if v is None else v
+
+
 def default_values() -> dict[str, Any]:
-    """Every parameter at its built-in default, application points included."""
-    values = {p.name: p.default for p in PARAMETERS}
+    """Every parameter at its built-in default, application points included; ``None`` for
+    a default that follows other parameters (:data:`DERIVED_DEFAULTS`), which
+    :func:`build_config` derives from the values it is given."""
+    values = {p.name: None if p.name in DERIVED_DEFAULTS else p.default for p in PARAMETERS}
     for name in DEFAULT_POINTS:
         for spec in point_specs(name):
             values[spec.name] = spec.default

@@ -15,6 +15,10 @@ from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 from .core import quaternion as quat
 
 NS_PER_S = 1_000_000_000
+# builtin_interfaces/Time holds int32 sec: what a stamp can say, in ns. rclpy does not
+# check the range when a field is set; the C conversion wraps it (2**31 s became -2**31).
+MIN_STAMP_NS = -(2**31) * NS_PER_S
+MAX_STAMP_NS = (2**31 - 1) * NS_PER_S + NS_PER_S - 1
 
 
 def stamp_to_ns(stamp: Time) -> int:
@@ -22,15 +26,30 @@ def stamp_to_ns(stamp: Time) -> int:
     return stamp.sec * NS_PER_S + stamp.nanosec
 
 
+def time_error(stamp: Time) -> str | None:
+    """Why ``stamp`` is no time to run a clock on (None if it is one): a negative time
+    (rclpy's Time refuses it) or ``nanosec`` of 1e9 or more (not normalised)."""
+    if stamp.sec < 0:
+        return f"negative time (sec = {stamp.sec})"
+    if not 0 <= stamp.nanosec < NS_PER_S:
+        return f"nanosec = {stamp.nanosec} is not below 1e9"
+    return None
+
+
 def set_stamp(stamp: Time, t_ns: int) -> None:
-    """Write integer ns ``t_ns`` into a ``builtin_interfaces/Time`` in place."""
-    stamp.sec, stamp.nanosec = divmod(int(t_ns), NS_PER_S)
+    """Write integer ns ``t_ns`` into a ``builtin_interfaces/Time`` in place; ValueError if
+    it does not fit (int32 seconds): a stamp never wraps."""
+    t_ns = int(t_ns)
+    if not MIN_STAMP_NS <= t_ns <= MAX_STAMP_NS:
+        raise ValueError(f"time {t_ns} ns does not fit builtin_interfaces/Time (int32 seconds)")
+    stamp.sec, stamp.nanosec = divmod(t_ns, NS_PER_S)
 
 
 def ns_to_stamp(t_ns: int) -> Time:
-    """Integer ns → a new ``builtin_interfaces/Time``."""
-    sec, nanosec = divmod(int(t_ns), NS_PER_S)
-    return Time(sec=sec, nanosec=nanosec)
+    """Integer ns → a new ``builtin_interfaces/Time``; ValueError if it does not fit."""
+    stamp = Time()
+    set_stamp(stamp, t_ns)
+    return stamp
 
 
 def fill_pose(msg: PoseStamped, t_ns: int, q_NB: quat.Quat) -> None:

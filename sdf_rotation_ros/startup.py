@@ -268,9 +268,29 @@ def check_overrides(node: Any, params_files: Sequence[str] | None = None) -> lis
     unknown = [n for n in overrides if not node.has_parameter(n)]
     if unknown:
         known = node.list_parameters([], 0).names
-        points = node.get_parameter("application_point_names").value or []
+        # `application_point_names: []` is an uninitialised parameter to rclpy, whose
+        # get_parameter then raised instead of this naming the unknown ones
+        points = node.get_parameter_or("application_point_names").value or []
         raise StartupError(unknown_parameters_message(unknown, known, points))
     return overrides
+
+
+def warn_mode_only(node: Any, overrides: Sequence[str], clock_mode: str,
+                   master_only: Sequence[str]) -> list[str]:
+    """One WARN line naming the parameters set at start-up to other than their default that
+    act only in clock_mode master, when the node runs another mode; returns them. (A shared
+    params file or the launch file may set them for every node: a warning, not a refusal.)"""
+    from .config import SPECS
+
+    if clock_mode == "master":
+        return []
+    idle = [n for n in master_only if n in overrides
+            and node.get_parameter(n).value != SPECS[n].default]
+    if idle:
+        node.get_logger().warn(
+            f"parameters {', '.join(idle)} act only in clock_mode master; this node runs "
+            f"{clock_mode}, so they do nothing")
+    return idle
 
 
 def log_overrides(node: Any, names: Sequence[str]) -> None:

@@ -15,8 +15,10 @@ CONFIG_FILE = REPO / "config" / "attitude_sim.yaml"
 
 
 def test_shipped_parameter_file_is_the_built_in_spacecraft():
-    assert load_params_file(str(CONFIG_FILE)) == default_values()
+    # the file writes out publish_rate, whose built-in default follows physics_rate (None)
+    assert load_params_file(str(CONFIG_FILE)) == {**default_values(), "publish_rate": 100.0}
     cfg = build_config(default_values())
+    assert cfg.publish_rate == 100.0 and cfg.max_angular_velocity == 100.0
     assert cfg.step_ns == 1_000_000 and cfg.steps_per_publish == 10
     assert not cfg.inertia.is_diagonal  # products of inertia, as a real spacecraft has
 
