@@ -402,7 +402,7 @@ def build_config(values: Mapping[str, Any]) -> SimConfig:
         raise ConfigError(
             f"parameter 'wrench_topics' needs at least one non-empty name, got {shown(topics)}")
     max_w = check_number("max_angular_velocity", _or_default(values, "max_angular_velocity"))
-    if max_w * step_ns * 1e-9 > 0.5:
+    if max_w > 0.5 * physics_rate:  # as documented; max_w * step_ns could round above 0.5
         raise ConfigError(
             f"parameter 'max_angular_velocity' = {num(max_w)} rad/s is above 0.5 * "
             f"physics_rate = {num(0.5 * physics_rate)} rad/s: a step would turn the body by "
@@ -522,5 +522,6 @@ def describe(config: SimConfig) -> str:
         f"points={sorted(config.points)} topics={list(config.wrench_topics)} "
         f"frames={config.inertial_frame_id}/{config.body_frame_id} "
         f"command_timeout={config.command_timeout_ns / 1e9:g} s "
+        f"max_angular_velocity={config.max_angular_velocity:g} rad/s "
         f"clock_mode={config.clock_mode} command_timing={config.command_timing}"
     )

@@ -108,6 +108,25 @@ REFUSED: list[tuple[Case, str]] = [
      "not this node /sat1/attitude_sim, so none of it applies; key it '/sat1/attitude_sim:'"),
     (Case("huge_value", ros("-p", "integrator:=" + "x" * 100_000)),
      "parameter 'integrator' must be one of euler, rk4, got 'xxxx"),
+    # issue 11: numbers within range whose derived quantities cannot be used (a tiny factor
+    # gave two lines with a raw pybind TypeError, a tiny clock_rate an OverflowError)
+    (Case("real_time_factor_1e_12", ros("-p", "clock_mode:=master",
+                                        "-p", "real_time_factor:=1e-12")),
+     "parameter 'real_time_factor' = 1e-12 is too small"),
+    # (rcl reads a subnormal such as 5e-324 as a string: refused as not a number)
+    (Case("real_time_factor_1e_300", ros("-p", "clock_mode:=master",
+                                         "-p", "real_time_factor:=1e-300")),
+     "parameter 'real_time_factor' = 1e-300 is too small"),
+    (Case("clock_rate_1e_300", ros("-p", "clock_mode:=master", "-p", "clock_rate:=1e-300")),
+     "parameter 'clock_rate' = 1e-300: physics_rate / clock_rate must be a whole number"),
+    # an empty points list beside an unknown name: the unknown one is named
+    (Case("no_points_and_an_unknown_name", ros("-p", "application_point_names:=[]",
+                                               "-p", "comand_timeout:=1.0")),
+     "'comand_timeout' (did you mean 'command_timeout'?)"),
+    # every digit: not "100 Hz must not exceed 100 Hz"
+    (Case("rate_just_above", ros("-p", "physics_rate:=100.0",
+                                 "-p", "publish_rate:=100.0000001")),
+     "publish_rate (100.0000001 Hz) must not exceed physics_rate (100.0 Hz)"),
 ]
 
 
@@ -157,7 +176,23 @@ STARTS = [
         + params({"publish_rate": 10.0}, key="/sat4/attitude_sim")}),
      ["publish=10 Hz"], ["publish_rate"]),
     # nothing set
-    (Case("defaults", ros("-r", "__ns:=/defaults")), ["publish=100 Hz"], []),
+    (Case("defaults", ros("-r", "__ns:=/defaults")),
+     ["publish=100 Hz", "max_angular_velocity=100 rad/s"], []),
+    # issue 11: the defaults of publish_rate and max_angular_velocity follow physics_rate
+    # (a file setting only physics_rate: 100 was refused on max_angular_velocity)
+    (Case("physics_rate_100_alone", ros("-p", "physics_rate:=100.0", "-r", "__ns:=/p100")),
+     ["physics=100 Hz publish=100 Hz (1 steps each)", "max_angular_velocity=50 rad/s"],
+     ["physics_rate"]),
+    (Case("physics_rate_50_alone", ros("-p", "physics_rate:=50.0", "-r", "__ns:=/p50")),
+     ["publish=50 Hz", "max_angular_velocity=25 rad/s"], ["physics_rate"]),
+    (Case("physics_rate_250_alone", ros("-p", "physics_rate:=250.0", "-r", "__ns:=/p250")),
+     ["publish=83.3333 Hz (3 steps each)", "max_angular_velocity=100 rad/s"],
+     ["physics_rate"]),
+    # master-only parameters in another mode: one WARN naming them, and it runs
+    (Case("master_only_in_realtime", ros("-p", "real_time_factor:=2.0", "-p",
+                                         "start_paused:=true", "-r", "__ns:=/mo")),
+     ["parameters real_time_factor, start_paused act only in clock_mode master; this node "
+      "runs realtime"], ["real_time_factor", "start_paused"]),
 ]
 
 
@@ -178,6 +213,8 @@ def test_valid_configuration_starts_and_logs_the_names_it_sets(started, case, wo
     assert "attitude_sim ready" in out
     for w in words:
         assert w in out, out
+    if case.name != "master_only_in_realtime":
+        assert "act only in clock_mode master" not in out, out
     expected = (f"parameters set at start-up (params file or -p): {', '.join(overridden)}"
                 if overridden else "no parameters set at start-up")
     assert expected in out, out
