@@ -8,7 +8,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from sdf_rotation_ros.config import (
-    MAX_WALL_PUBLISH_PERIOD_S,
     PARAMETERS,
     ConfigError,
     build_config,
@@ -19,6 +18,7 @@ from sdf_rotation_ros.config import (
 from reference import REPO
 
 CONFIG_FILE = REPO / "config" / "attitude_sim.yaml"
+DAY_S = 86_400.0  # the longest a master at real_time_factor > 0 may take per publication
 
 
 def test_shipped_parameter_file_is_the_built_in_spacecraft():
@@ -171,7 +171,7 @@ def test_numbers_whose_derived_quantities_overflow_are_refused_by_name(change, w
 def test_the_smallest_usable_real_time_factor_is_accepted():
     # one publication per wall-clock day at most: 100 Hz x 1.16e-7 = 1 / 86 400 s
     base = {**default_values(), "clock_mode": "master"}
-    limit = 1.0 / (100.0 * MAX_WALL_PUBLISH_PERIOD_S)
+    limit = 1.0 / (100.0 * DAY_S)
     assert build_config({**base, "real_time_factor": limit * 1.000001}).real_time_factor > 0
     with pytest.raises(ConfigError, match="real_time_factor"):
         build_config({**base, "real_time_factor": limit * 0.999999})
@@ -253,4 +253,4 @@ def test_build_config_gives_a_config_or_a_config_error_for_anything(change):
     assert cfg.clock_steps >= 1 and 0 <= cfg.start_time_ns < 2**63
     assert cfg.max_angular_velocity <= 0.5 * cfg.physics_rate
     if cfg.real_time_factor > 0:
-        assert cfg.publish_rate * cfg.real_time_factor * MAX_WALL_PUBLISH_PERIOD_S >= 1.0
+        assert cfg.publish_rate * cfg.real_time_factor * DAY_S >= 1.0
