@@ -118,6 +118,22 @@ class ParamProbe(Probe):
         msg.clock.sec, msg.clock.nanosec = sec, nanosec
         self._clock_pub.publish(msg)
 
+    def refuse_each(self, sim, bad: list[tuple[int, int]], timeout: float = 20.0) -> int:
+        """Send each bad /clock until the node's ``rejected_clock`` has counted it (resent:
+        /clock is best effort, one may be lost on a loaded machine); the final count."""
+        self.wait_for(lambda: self.diagnostics, timeout, "diagnostics")
+        count = int(self.diagnostics.get("rejected_clock", 0))
+        for sec, nanosec in bad:
+            end = time.monotonic() + timeout
+            while int(self.diagnostics.get("rejected_clock", 0)) <= count:
+                assert sim.proc.poll() is None, sim.output()
+                if time.monotonic() > end:
+                    raise AssertionError(f"/clock {sec}, {nanosec} not counted in {timeout} s")
+                self.publish_clock(sec, nanosec)
+                self.spin_for(1.2)  # the diagnostics come once a second
+            count = int(self.diagnostics["rejected_clock"])
+        return count
+
     def clock_until(self, sec: int, predicate, what: str, timeout: float = 20.0) -> None:
         """Publish a good /clock at ``sec`` every 50 ms until ``predicate`` holds (/clock is
         best effort at the node: one may be lost on a loaded machine)."""
@@ -143,7 +159,7 @@ def _stop(sim, probe) -> None:
     assert "Traceback" not in sim.output(), sim.output()
 
 
-@pytest.fixture(scope="module", params=list(MODES))
+@pytest.fixture(scope="class", params=list(MODES))
 def node(request, tmp_path_factory):
     mode = request.param
     sim, probe = _start(tmp_path_factory.mktemp(mode), f"rt_{mode}", MODES[mode])
@@ -152,57 +168,6 @@ def node(request, tmp_path_factory):
         yield mode, sim, probe
     finally:
         _stop(sim, probe)
-
-
-# -- single requests that used to kill the node --------------------------------------------
-def test_derived_overflow_requests_are_refused_named_and_counted(node):
-    mode, sim, probe = node
-    before = probe.counter("rejected_parameter")
-    cases = [("clock_rate", 5e-324), ("clock_rate", 1e-300)]
-    if mode == "master":  # outside master they are refused as master-only (next test)
-        cases += [("real_time_factor", v) for v in (5e-324, 1e-300, 1e-12)]
-    for name, value in cases:
-        result = probe.set(name, value)
-        assert not result.successful, (name, value)
-        assert f"'{name}'" in result.reason and len(result.reason) < 400, result.reason
-        assert sim.proc.poll() is None, sim.output()
-    probe.publishing(sim)
-    probe.wait_counter("rejected_parameter", before + len(cases))
-    assert probe.get("clock_rate") == 0.0 and probe.get("real_time_factor") == 1.0
-
-
-def test_master_only_parameters_are_refused_at_run_time_outside_master(node):
-    mode, _, probe = node
-    if mode == "master":
-        assert probe.set("clock_rate", 10.0).successful  # it means something here
-        assert probe.set("clock_rate", 0.0).successful
-        return
-    before = probe.counter("rejected_parameter")
-    for name, value in (("real_time_factor", 2.0), ("clock_rate", 10.0)):
-        result = probe.set(name, value)
-        assert not result.successful and "only in clock_mode master" in result.reason
-    probe.wait_counter("rejected_parameter", before + 2)
-    assert probe.get("real_time_factor") == 1.0
-
-
-def test_use_sim_time_at_run_time_is_refused_and_publication_goes_on(node):
-    # realtime: it used to be accepted and drop the pose rate to 0 Hz with status OK
-    _, sim, probe = node
-    before = probe.counter("rejected_parameter")
-    result = probe.set("use_sim_time", True)
-    assert not result.successful and "use_sim_time" in result.reason, result.reason
-    assert probe.get("use_sim_time") is False
-    probe.publishing(sim, n=10)
-    stamps = [stamp_ns(p) for p in probe.poses]
-    assert stamps == sorted(stamps) and stamps[-1] > stamps[0]
-    probe.wait_counter("rejected_parameter", before + 1)
-
-
-def test_a_good_runtime_change_still_applies(node):
-    _, _, probe = node
-    assert probe.set("command_timeout", 0.5).successful
-    assert probe.get("command_timeout") == 0.5
-    assert probe.set("command_timeout", 0.0).successful
 
 
 # -- the runtime fuzz ----------------------------------------------------------------------
@@ -223,31 +188,82 @@ FUZZ = settings(max_examples=40, deadline=None, database=None,
                                        HealthCheck.too_slow])
 
 
-def test_random_runtime_changes_never_kill_the_node_and_refusals_are_counted(node):
-    _, sim, probe = node
-    before = probe.counter("rejected_parameter")
-    refused = [0]
+class TestRuntimeChanges:
+    """One realtime and one master node, gone before the /clock tests (a master's /clock
+    would reach their followers)."""
 
-    @FUZZ
-    @given(st.sampled_from(RUNTIME), values)
-    def one_change(name, value):
-        result = probe.set(name, value)  # answered (call() fails on no answer)
-        assert sim.proc.poll() is None, (name, value, sim.output()[-2000:])
-        assert len(result.reason) < 400, result.reason
-        if result.successful:
-            got = probe.get(name)
-            assert got == value, (name, value, got)
-            assert probe.set(name, GOOD[name]).successful  # back to the known good one
-        else:
-            refused[0] += 1
-            assert probe.get(name) == GOOD[name]  # a refused change changes nothing
-        probe.publishing(sim, n=2)
+    # single requests that used to kill the node --------------------------------------------
+    def test_derived_overflow_requests_are_refused_named_and_counted(self, node):
+        mode, sim, probe = node
+        before = probe.counter("rejected_parameter")
+        cases = [("clock_rate", 5e-324), ("clock_rate", 1e-300)]
+        if mode == "master":  # outside master they are refused as master-only (next test)
+            cases += [("real_time_factor", v) for v in (5e-324, 1e-300, 1e-12)]
+        for name, value in cases:
+            result = probe.set(name, value)
+            assert not result.successful, (name, value)
+            assert f"'{name}'" in result.reason and len(result.reason) < 400, result.reason
+            assert sim.proc.poll() is None, sim.output()
+        probe.publishing(sim)
+        probe.wait_counter("rejected_parameter", before + len(cases))
+        assert probe.get("clock_rate") == 0.0 and probe.get("real_time_factor") == 1.0
 
-    one_change()
-    probe.wait_counter("rejected_parameter", before + refused[0])
-    assert probe.reset().success  # a tiny max_angular_velocity may have held the state
-    probe.publishing(sim)
-    assert "Traceback" not in sim.output()
+    def test_master_only_parameters_are_refused_at_run_time_outside_master(self, node):
+        mode, _, probe = node
+        if mode == "master":
+            assert probe.set("clock_rate", 10.0).successful  # it means something here
+            assert probe.set("clock_rate", 0.0).successful
+            return
+        before = probe.counter("rejected_parameter")
+        for name, value in (("real_time_factor", 2.0), ("clock_rate", 10.0)):
+            result = probe.set(name, value)
+            assert not result.successful and "only in clock_mode master" in result.reason
+        probe.wait_counter("rejected_parameter", before + 2)
+        assert probe.get("real_time_factor") == 1.0
+
+    def test_use_sim_time_at_run_time_is_refused_and_publication_goes_on(self, node):
+        # realtime: it used to be accepted and drop the pose rate to 0 Hz with status OK
+        _, sim, probe = node
+        before = probe.counter("rejected_parameter")
+        result = probe.set("use_sim_time", True)
+        assert not result.successful and "use_sim_time" in result.reason, result.reason
+        assert probe.get("use_sim_time") is False
+        probe.publishing(sim, n=10)
+        stamps = [stamp_ns(p) for p in probe.poses]
+        assert stamps == sorted(stamps) and stamps[-1] > stamps[0]
+        probe.wait_counter("rejected_parameter", before + 1)
+
+    def test_a_good_runtime_change_still_applies(self, node):
+        _, _, probe = node
+        assert probe.set("command_timeout", 0.5).successful
+        assert probe.get("command_timeout") == 0.5
+        assert probe.set("command_timeout", 0.0).successful
+
+    def test_random_runtime_changes_never_kill_the_node_and_refusals_are_counted(self, node):
+        _, sim, probe = node
+        before = probe.counter("rejected_parameter")
+        refused = [0]
+
+        @FUZZ
+        @given(st.sampled_from(RUNTIME), values)
+        def one_change(name, value):
+            result = probe.set(name, value)  # answered (call() fails on no answer)
+            assert sim.proc.poll() is None, (name, value, sim.output()[-2000:])
+            assert len(result.reason) < 400, result.reason
+            if result.successful:
+                got = probe.get(name)
+                assert got == value, (name, value, got)
+                assert probe.set(name, GOOD[name]).successful  # back to the known good one
+            else:
+                refused[0] += 1
+                assert probe.get(name) == GOOD[name]  # a refused change changes nothing
+            probe.publishing(sim, n=2)
+
+        one_change()
+        probe.wait_counter("rejected_parameter", before + refused[0])
+        assert probe.reset().success  # a tiny max_angular_velocity may have held the state
+        probe.publishing(sim)
+        assert "Traceback" not in sim.output()
 
 
 # -- /clock that is no time ----------------------------------------------------------------
@@ -259,12 +275,7 @@ def test_sim_time_refuses_and_counts_a_clock_that_is_no_time(tmp_path):
     try:
         t = 1000  # s
         probe.clock_until(t, lambda: probe.poses, "the first pose")
-        for sec, nanosec in BAD_CLOCKS:
-            probe.publish_clock(sec, nanosec)
-            probe.spin_for(0.05)
-        probe.clock_until(t, lambda: probe.diagnostics.get("rejected_clock")
-                          == str(len(BAD_CLOCKS)), "the bad /clock messages counted")
-        assert sim.proc.poll() is None, sim.output()
+        assert probe.refuse_each(sim, BAD_CLOCKS) >= len(BAD_CLOCKS)
         assert probe.diagnostics["clock_jumps_back"] == "0"  # none reached the grid
         # good time goes on from the last good /clock; no stamp wrapped or went back
         probe.clock_until(t + 1, lambda: stamp_ns(probe.poses[-1]) == (t + 1) * 10**9,
@@ -281,11 +292,7 @@ def test_use_sim_time_node_survives_a_clock_that_is_no_time(tmp_path):
     sim, probe = _start(tmp_path, "ts_clock", {}, extra=["-p", "use_sim_time:=true"])
     try:
         probe.wait_for(lambda: "attitude_sim ready" in sim.output(), 30.0, "the node ready")
-        for sec, nanosec in BAD_CLOCKS:
-            probe.publish_clock(sec, nanosec)
-            probe.spin_for(0.05)
-        probe.wait_for(lambda: probe.diagnostics.get("rejected_clock") == str(len(BAD_CLOCKS)),
-                       20.0, "the bad /clock messages counted")
+        assert probe.refuse_each(sim, BAD_CLOCKS) >= len(BAD_CLOCKS)
         # a good /clock still drives it
         probe.clock_until(50, lambda: any(stamp_ns(p) > 0 for p in probe.poses),
                           "a pose on /clock")
