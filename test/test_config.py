@@ -237,7 +237,7 @@ _names = st.sampled_from([*(p.name for p in PARAMETERS),
                           "application_points.thruster_yaw_neg.orientation"])
 
 
-# CONFIG_FUZZ_EXAMPLES=20000 for a longer hunt (about 1 ms per example here)
+# CONFIG_FUZZ_EXAMPLES=20000 for a longer hunt (1000 took 3-13 s here, by load)
 @settings(max_examples=int(os.environ.get("CONFIG_FUZZ_EXAMPLES", "1000")), deadline=None,
           database=None)
 @given(st.dictionaries(_names, _values, max_size=5))
