@@ -16,6 +16,7 @@ from pathlib import Path
 
 import rclpy
 import yaml
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -84,8 +85,10 @@ class Probe(Node):
         self.poses: list[PoseStamped] = []
         self.twists: list[TwistStamped] = []
         ns = sim_namespace
-        self.create_subscription(PoseStamped, f"{ns}/pose", self.poses.append, RELIABLE)
-        self.create_subscription(TwistStamped, f"{ns}/twist", self.twists.append, RELIABLE)
+        self._state_subs = (
+            self.create_subscription(PoseStamped, f"{ns}/pose", self.poses.append, RELIABLE),
+            self.create_subscription(TwistStamped, f"{ns}/twist", self.twists.append, RELIABLE),
+        )
         self._wrench_pubs: dict[str, object] = {}
         self.executor_ = SingleThreadedExecutor()
         self.executor_.add_node(self)
@@ -101,6 +104,12 @@ class Probe(Node):
             if time.monotonic() > end:
                 raise AssertionError(f"timed out after {timeout} s waiting for {what}")
             self.executor_.spin_once(timeout_sec=0.02)
+
+    def wait_matched(self, timeout: float = 20.0) -> None:
+        """Wait until the simulator's pose and twist writers match this probe's readers:
+        what the node publishes before that (volatile QoS) never reaches the probe."""
+        self.wait_for(lambda: all(s.get_publisher_count() > 0 for s in self._state_subs),
+                      timeout, "the simulator's pose and twist publishers to match")
 
     def wait_for_state(self, sim: SimProcess, count: int = 5, timeout: float = 20.0) -> None:
         """Wait until ``count`` poses and twists have arrived (fails early if sim died)."""
@@ -145,6 +154,26 @@ class Probe(Node):
     def clear(self) -> None:
         self.poses.clear()
         self.twists.clear()
+
+
+class DiagnosticsProbe(Probe):
+    """Probe plus the simulator's latest ``/diagnostics`` values and level, and its
+    private services by name (``srv``)."""
+
+    def __init__(self, name: str = "probe", sim_namespace: str = "") -> None:
+        super().__init__(name, sim_namespace)
+        self.diagnostics: dict[str, str] = {}
+        self.level = None
+        self.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 10)
+
+    def _on_diag(self, msg: DiagnosticArray) -> None:
+        for s in msg.status:
+            if s.hardware_id == f"{self.sim_namespace}/attitude_sim":
+                self.diagnostics = {kv.key: kv.value for kv in s.values}
+                self.level = s.level
+
+    def srv(self, srv_type, name: str, request):
+        return self.call(srv_type, f"{self.sim_namespace}/attitude_sim/{name}", request)
 
 
 def stamp_ns(msg) -> int:

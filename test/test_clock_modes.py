@@ -8,7 +8,7 @@ import itertools
 import time
 
 import pytest
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.action import ActionClient
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -29,7 +29,7 @@ from sdf_rotation_ros.config import build_config, default_values
 from sdf_rotation_ros.core import quaternion as quat
 from sdf_rotation_ros.simulator import Simulator
 
-from ros_helpers import Probe, init_rclpy, omega, quat_wxyz, stamp_ns, start_sim
+from ros_helpers import DiagnosticsProbe, init_rclpy, omega, quat_wxyz, stamp_ns, start_sim
 
 INERTIA = [2.0, 0.0, 0.0, 0.0, 3.0, 0.0, 0.0, 0.0, 4.0]
 BASE = {"inertia": INERTIA, "physics_rate": 1000.0, "publish_rate": 100.0,
@@ -38,28 +38,16 @@ STEP = 1_000_000
 START = 5_000_000_000  # master start_time 5 s
 
 
-class ControlProbe(Probe):
+class ControlProbe(DiagnosticsProbe):
     """Probe plus /clock, /diagnostics and the simulator's control services."""
 
     def __init__(self, name: str, ns: str = "") -> None:
         super().__init__(name, sim_namespace=ns)
         self.clocks: list[int] = []
-        self.diagnostics: dict[str, str] = {}
-        self.level = None
         self.create_subscription(Clock, "/clock", lambda m: self.clocks.append(
             messages.stamp_to_ns(m.clock)), QoSProfile(depth=1000,
                                                       reliability=ReliabilityPolicy.RELIABLE))
-        self.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 10)
         self._clock_pub = None
-
-    def _on_diag(self, msg) -> None:
-        for s in msg.status:
-            if s.hardware_id == f"{self.sim_namespace}/attitude_sim":
-                self.diagnostics = {kv.key: kv.value for kv in s.values}
-                self.level = s.level
-
-    def srv(self, srv_type, name, request):
-        return self.call(srv_type, f"{self.sim_namespace}/attitude_sim/{name}", request)
 
     def step(self, n: int) -> int:
         return self.srv(StepSimulation, "step_simulation", StepSimulation.Request(steps=n)
@@ -327,6 +315,7 @@ def test_sim_time_follows_a_test_clock(tmp_path):
                        "/follow")
     try:
         t = 1000 * 1_000_000_000  # a clock that ran before the node: no slip, grid from here
+        probe.wait_matched()  # the pose at t goes out once: the probe must hear it
         # until the follower has its first /clock (its subscription may match after the
         # TimeSource's one that publish_clock waited for)
         probe.clock_until(t, lambda: probe.poses, "the first pose")

@@ -6,7 +6,6 @@ import signal
 import time
 
 import pytest
-from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
 
@@ -14,7 +13,7 @@ from sdf_rotation_ros.core import quaternion as quat
 from sdf_rotation_ros.core.inertia import Inertia
 from sdf_rotation_ros.core.propagator import Propagator
 
-from ros_helpers import Probe, init_rclpy, omega, quat_wxyz, stamp_ns, start_sim
+from ros_helpers import DiagnosticsProbe, Probe, init_rclpy, omega, quat_wxyz, stamp_ns, start_sim
 
 PUBLISH_HZ = 50.0
 PHYSICS_HZ = 1000.0
@@ -37,16 +36,9 @@ PARAMS = {
 }
 
 
-class SimProbe(Probe):
+class SimProbe(DiagnosticsProbe):
     def __init__(self):
         super().__init__("sim_probe")
-        self.diagnostics = {}
-        self.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 10)
-
-    def _on_diag(self, msg):
-        for status in msg.status:
-            if status.name.startswith("attitude_sim"):
-                self.diagnostics = {kv.key: kv.value for kv in status.values}
 
     def pairs(self):
         """(pose, twist) sharing a stamp, oldest first."""

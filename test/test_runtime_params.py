@@ -11,7 +11,6 @@ import math
 import time
 
 import pytest
-from diagnostic_msgs.msg import DiagnosticArray
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from rcl_interfaces.msg import Parameter as ParameterMsg
@@ -21,7 +20,7 @@ from rosgraph_msgs.msg import Clock
 
 from sdf_rotation_ros.config import PARAMETERS
 
-from ros_helpers import Probe, init_rclpy, stamp_ns, start_sim
+from ros_helpers import DiagnosticsProbe, init_rclpy, stamp_ns, start_sim
 
 PHYSICS_HZ = 1000.0
 PUBLISH_HZ = 50.0
@@ -64,21 +63,12 @@ def plain(msg: ParameterValue):
             ParameterType.PARAMETER_BOOL: msg.bool_value}.get(msg.type)
 
 
-class ParamProbe(Probe):
+class ParamProbe(DiagnosticsProbe):
     """Probe plus /diagnostics, parameter calls and a /clock publisher."""
 
     def __init__(self, name: str, ns: str) -> None:
         super().__init__(name, sim_namespace=ns)
-        self.diagnostics: dict[str, str] = {}
-        self.level = None
-        self.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 10)
         self._clock_pub = None
-
-    def _on_diag(self, msg) -> None:
-        for s in msg.status:
-            if s.hardware_id == f"{self.sim_namespace}/attitude_sim":
-                self.diagnostics = {kv.key: kv.value for kv in s.values}
-                self.level = s.level
 
     def set_values(self, changes: list[tuple[str, ParameterValue]]):
         req = SetParameters.Request(parameters=[ParameterMsg(name=n, value=v)

@@ -1,8 +1,9 @@
 """The Simulation Interfaces of ``clock_mode: master`` against requests from outside (issue
 11): filters and factors that overflowed or froze the node, long step requests that held
 the executor, concurrent requests, unknown reset scopes. One node (/simctl) serves every
-test over loopback DDS; it starts with ``real_time_factor`` 1e-12 (before: a raw pybind
-TypeError at start-up)."""
+test over loopback DDS. A factor too small to use (1e-12: a raw pybind TypeError at
+start-up before) is refused with one line at start-up (test_startup.py) and at run time
+(here); the tick period stays bounded for any factor that is taken."""
 
 from __future__ import annotations
 
@@ -94,7 +95,7 @@ class Node:
 def node(tmp_path_factory):
     sim, probe = start(tmp_path_factory.mktemp("simctl"), "simctl",
                        {"clock_mode": "master", "start_paused": True, "start_time": 5.0,
-                        "real_time_factor": 1e-12}, NS)
+                        "real_time_factor": 1.0}, NS)
     try:
         probe.wait_for(lambda: probe.clocks, 20.0, "the first /clock")
         yield Node(sim, probe)
@@ -111,18 +112,18 @@ def test_the_tick_period_is_bounded_whatever_the_factor(factor, period):
     assert tick_period_s(10_000_000, factor) == pytest.approx(period, rel=1e-12)
 
 
-def test_tiny_factors_at_start_and_at_runtime_keep_the_node(node):
-    # started at 1e-12 (the fixture); before: exit 1 with a pybind TypeError
-    node.alive()
+def test_tiny_factors_at_runtime_are_refused_and_keep_the_node(node):
     for factor in (5e-324, 1e-300, 1e-12):  # before: each one killed the node
-        assert node.set_factor(factor)
+        assert not node.set_factor(factor)
         node.alive()
-    # playing at 1e-12 the time stands still (3e-13 s in 0.3 s of wall time)
+    # the smallest factor taken (one publication a wall-clock day at 100 Hz: 1.16e-7)
+    # plays with a bounded tick, and the time stands nearly still
     t0 = node.time_ns()
+    assert node.set_factor(2e-7)
     assert node.set_state(SimulationState.STATE_PLAYING).result == Result.RESULT_OK
     node.probe.spin_for(0.3)
     assert node.set_state(SimulationState.STATE_PAUSED).result == Result.RESULT_OK
-    assert node.time_ns() == t0
+    assert node.time_ns() == t0  # 6e-8 s in 0.3 s: not one 1 ms step
     assert node.set_factor(1.0)
     node.alive()
 
