@@ -106,9 +106,15 @@ def test_control_plane_answers_and_publication_goes_on_under_a_command_flood(tmp
                      for i in probe.get_subscriptions_info_by_topic(t, no_mangle=True)],
                     probe.get_publishers_info_by_topic("/pose"))
 
-        probe.wait_for(lambda: all(len(e) >= n for e, n in
-                                   zip(graph(), (1, len(REQUEST_TOPICS), 1), strict=True)),
-                       20.0, "the node's endpoints in the graph")
+        # (an endpoint can be listed before its participant's node names have arrived:
+        # its node_name then reads _NODE_NAME_UNKNOWN_, seen once in CI)
+        def known() -> bool:
+            found = graph()
+            return (all(len(e) >= n for e, n in
+                        zip(found, (1, len(REQUEST_TOPICS), 1), strict=True))
+                    and all(i.node_name != "_NODE_NAME_UNKNOWN_" for e in found for i in e))
+
+        probe.wait_for(known, 20.0, "the node's endpoints and their node names in the graph")
         wrench_subs, requests, pose_pubs = graph()
         assert [s.node_name for s in wrench_subs] == ["attitude_sim_commands"]
         assert len(requests) == len(REQUEST_TOPICS), [i.topic_type for i in requests]
