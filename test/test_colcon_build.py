@@ -11,7 +11,8 @@ Where ``launch``/``launch_ros`` are importable (a ROS 2 install) the installed l
 starts the node too.
 
 Two fast checks need no build: package.xml declares every ROS (and rosdep) package the code
-imports, and ``sdf_rotation_ros.core`` imports no ROS package at all.
+imports, and ``sdf_rotation_ros.core`` (and ``models``, which builds on it) imports no ROS
+package at all.
 """
 
 from __future__ import annotations
@@ -350,17 +351,20 @@ def test_package_xml_declares_every_ros_import():
     assert {"rclpy", "geometry_msgs", "python3-numpy"} <= needed.keys()  # the scan works
 
 
-def test_core_imports_no_ros():
-    core = REPO / PACKAGE / "core"
+@pytest.mark.parametrize("sub", ["core", "models"])
+def test_core_and_models_import_no_ros(sub):
+    core = REPO / PACKAGE / sub
     for path in sorted(core.rglob("*.py")):
         names, upward = imported_modules(path)
         ros = sorted(n for n in names if is_ros_package(n))
         assert not ros, f"{path.relative_to(REPO)} imports ROS packages {ros}"
-        assert not upward, f"{path.relative_to(REPO)} imports from outside core: {upward}"
-        assert PACKAGE not in names, f"{path.relative_to(REPO)}: use relative imports in core"
-    # And at run time: the core with its package __init__ loads no ROS module.
+        # core stands alone; models build on core only
+        beyond = [u for u in upward if sub == "core" or not re.search(r"from \.\.core(\.|$)", u)]
+        assert not beyond, f"{path.relative_to(REPO)} imports from outside {sub}: {beyond}"
+        assert PACKAGE not in names, f"{path.relative_to(REPO)}: use relative imports in {sub}"
+    # And at run time: the subpackage with its package __init__ loads no ROS module.
     code = ("import importlib, pkgutil, sys\n"
-            f"import {PACKAGE}.core as core\n"
+            f"import {PACKAGE}.{sub} as core\n"
             "for m in pkgutil.walk_packages(core.__path__, core.__name__ + '.'):\n"
             "    importlib.import_module(m.name)\n"
             "print(core.__file__)\n"

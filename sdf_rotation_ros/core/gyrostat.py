@@ -30,6 +30,7 @@ from typing import Protocol
 import numpy as np
 
 from . import quaternion as quat
+from .dynamics import _quaternion_rate
 from .inertia import Inertia, InertiaError
 
 
@@ -121,13 +122,7 @@ class Gyrostat:
             dwx = k00 * rx + k01 * ry + k02 * rz
             dwy = k10 * rx + k11 * ry + k12 * rz
             dwz = k20 * rx + k21 * ry + k22 * rz
-            out = [
-                0.5 * (-qx * wx - qy * wy - qz * wz),
-                0.5 * (qw * wx + qy * wz - qz * wy),
-                0.5 * (qw * wy - qx * wz + qz * wx),
-                0.5 * (qw * wz + qx * wy - qy * wx),
-                dwx, dwy, dwz,
-            ]
+            out = [*_quaternion_rate(qw, qx, qy, qz, wx, wy, wz), dwx, dwy, dwz]
             out += [g[i] / J[i] - (axes[i][0] * dwx + axes[i][1] * dwy + axes[i][2] * dwz)
                     for i in range(n)]
             out += list(speeds)  # theta_dot = Omega
