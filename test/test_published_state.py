@@ -8,6 +8,7 @@ import itertools
 import math
 
 import pytest
+from sim_helpers import make_simulator
 
 from sdf_rotation_ros.config import build_config, default_values
 from sdf_rotation_ros.core import quaternion as quat
@@ -25,11 +26,7 @@ W_SET = (0.1, -0.2, 0.3)
 
 
 def make(**overrides) -> Simulator:
-    values = default_values()
-    values.update(overrides)
-    sim = Simulator(build_config(values))
-    sim.start(EPOCH)
-    return sim
+    return make_simulator(EPOCH, **overrides)
 
 
 def test_the_default_inertia_is_not_in_principal_axes():

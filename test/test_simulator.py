@@ -8,6 +8,7 @@ import math
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from sim_helpers import make_simulator
 
 from sdf_rotation_ros.config import build_config, default_values
 from sdf_rotation_ros.core import quaternion as quat
@@ -19,11 +20,7 @@ STEP = 1_000_000  # default physics 1 kHz, publish 100 Hz
 
 
 def make(**overrides) -> Simulator:
-    values = default_values()
-    values.update(overrides)
-    sim = Simulator(build_config(values))
-    sim.start(EPOCH)
-    return sim
+    return make_simulator(EPOCH, **overrides)
 
 
 def reference(cfg, q0=None, w0=None) -> Propagator:
