@@ -522,7 +522,7 @@ def run_costs(m: int, clock_rate: float | None) -> int:
     bare = Node("bench_costs_bare")
     bare.create_service(Trigger, "trigger", lambda _req, resp: resp)
     master = node.clock
-    spp = node.sim.clocked.steps_per_publish
+    spp = node.sim.steps_per_publish
     sample = node.sim.step(spp)[-1]
     out: dict[str, Any] = {"executor": spinning.executor_name(),
                            "fast_budget_ms": master_mod.FAST_BUDGET_S * 1e3,

@@ -59,8 +59,7 @@ from .config import (
     point_specs,
 )
 from .core.checks import clip, shown
-from .core.clocked import Sample
-from .simulator import Simulator
+from .simulator import Sample, Simulator
 
 # State out: reliable so that `ros2 bag record` and `ros2 topic echo` (both reliable by
 # default) receive it; keep-last 10, and a catch-up burst is cut to that depth.
@@ -280,7 +279,7 @@ class AttitudeSim(Node):
         for t_ns, w in self.sim.take_wrench_changes():
             messages.fill_wrench(self._wrench, t_ns, w.force_B, w.torque_B)
             self._wrench_pub.publish(self._wrench)
-        dropped = self.sim.clocked.dropped
+        dropped = self.sim.dropped
         if dropped != self._dropped_logged:
             self._log_throttled("dropped", f"fell behind the clock: {dropped} publications of "
                                 f"catch-up bursts dropped so far (a burst keeps the newest "
@@ -306,7 +305,7 @@ class AttitudeSim(Node):
             "rejected_parameter": self._rejected_parameter,
             "paused": sim.paused,
             "fault": sim.fault or "",
-            "integrator": sim.propagator.integrator.name,
+            "integrator": sim.integrator_name,
             "clock_mode": self.config.clock_mode,
             "command_timing": self.config.command_timing,
             "net_torque_B": f"[{tau[0]:.9g}, {tau[1]:.9g}, {tau[2]:.9g}]",
@@ -314,7 +313,7 @@ class AttitudeSim(Node):
         }
         values.update(self._namesakes.diagnostics())
         values.update(self._clock_guard.diagnostics())
-        seen = (sim.clocked.slips, sim.clocked.dropped)
+        seen = (sim.slips, sim.dropped)
         if sim.fault:
             level, message = DiagnosticStatus.ERROR, f"stopped: {sim.fault}"
         elif seen != self._diag_seen:

@@ -168,7 +168,7 @@ def check_schedule(config: SimConfig, path: str) -> CommandTable:
             if rejection is not None:
                 raise PropagateError(f"{path}:{line}: the simulator would reject it "
                                      f"({rejection.reason}): {rejection.message}")
-            sim.clocked.commands.update(e.t_ns)  # apply it: the queue stays one per source
+            sim.take_commands_due(e.t_ns)  # apply it: the queue stays one per source
             table.append(e.t_ns, e.topic, e.frame_id, e.force, e.torque)
     except ScheduleError as exc:
         raise PropagateError(str(exc)) from None
@@ -301,8 +301,7 @@ class Outputs:
 
 
 def _invariants(sim: Simulator) -> tuple[float, float]:
-    p = sim.propagator
-    return p.kinetic_energy(), math.hypot(*p.angular_momentum_N())
+    return sim.kinetic_energy(), math.hypot(*sim.angular_momentum_N())
 
 
 def _relative(value: float, start: float) -> float:
@@ -341,7 +340,7 @@ def run(config: SimConfig, commands: list[Command], duration_s: float, start_ns:
             c = commands[i]
             sim.command(c.t_ns, c.topic, c.frame_id, c.force, c.torque, stamp_ns=c.t_ns)
             i += 1
-        event = sim.clocked.commands.next_event_ns()
+        event = sim.next_command_event_ns()
         if i < len(commands):
             event = min(event, commands[i].t_ns)
         # steps from now until the step at which the next event acts (at least one)

@@ -249,7 +249,7 @@ class SimulationControl:
         result = SimulateSteps.Result()
         total = goal_handle.request.steps
         feedback = SimulateSteps.Feedback()
-        spp = self.master.sim.clocked.steps_per_publish
+        spp = self.master.sim.steps_per_publish
         last = [time.monotonic(), 0]  # wall time and steps of the last feedback
 
         def progress(done: int, final: bool) -> bool:
@@ -283,8 +283,8 @@ class SimulationControl:
         self.stopped = False
         master = self.master
         # about 64 steps (whole publish periods) per call, the wall clock read after each
-        chunk = master.sim.clocked.steps_per_publish * max(
-            1, 64 // master.sim.clocked.steps_per_publish)
+        spp = master.sim.steps_per_publish
+        chunk = spp * max(1, 64 // spp)
         done = 0
         self.busy = (what, 0, total)
         try:

@@ -27,6 +27,8 @@ from .config import SimConfig
 from .core import quaternion as quat
 from .core.checks import clip, finite_numbers
 from .core.clocked import ClockedSimulation, Sample
+
+__all__ = ["Rejection", "Sample", "Simulator"]
 from .core.commands import WrenchCommands
 from .core.integrators import get_integrator
 from .core.propagator import Propagator
@@ -58,7 +60,7 @@ class Simulator:
         prop = Propagator(config.inertia, config.q0_NB, config.omega0_B,
                           dt=config.step_ns / 1e9, integrator=config.integrator,
                           max_angular_velocity=config.max_angular_velocity)
-        self.clocked = ClockedSimulation(
+        self._clocked = ClockedSimulation(
             prop, WrenchCommands(config.command_timeout_ns), config.step_ns,
             config.steps_per_publish, epoch_ns, config.max_catch_up_ns, max_burst,
         )
@@ -67,43 +69,115 @@ class Simulator:
 
     # -- state and time ---------------------------------------------------------------
     @property
-    def propagator(self) -> Propagator:
-        return self.clocked.propagator
+    def _propagator(self) -> Propagator:
+        return self._clocked.propagator
+
+    @property
+    def step_ns(self) -> int:
+        """Physics step [ns]."""
+        return self._clocked.step_ns
+
+    @property
+    def steps_per_publish(self) -> int:
+        return self._clocked.steps_per_publish
+
+    @property
+    def publish_ns(self) -> int:
+        """Publication period [ns of simulation time]."""
+        return self._clocked.publish_ns
+
+    @property
+    def epoch_ns(self) -> int:
+        """Start of the grid: publication 0 [ns] (moved forward by each slip)."""
+        return self._clocked.epoch_ns
+
+    @property
+    def step_index(self) -> int:
+        """Index of the next physics step on the grid (steps since the epoch)."""
+        return self._clocked.next_step
+
+    @property
+    def max_catch_up_ns(self) -> int:
+        return self._clocked.max_catch_up_ns
+
+    @property
+    def physics_steps(self) -> int:
+        """Physics steps integrated since the last reset."""
+        return self._propagator.steps
+
+    @property
+    def integrator_name(self) -> str:
+        return self._propagator.integrator.name
+
+    @property
+    def max_angular_velocity(self) -> float:
+        return self._propagator.max_angular_velocity
+
+    @property
+    def slips(self) -> int:
+        """Times the grid moved forward instead of catching up."""
+        return self._clocked.slips
+
+    @property
+    def dropped(self) -> int:
+        """Publications of catch-up bursts beyond ``max_burst``, not returned."""
+        return self._clocked.dropped
+
+    @property
+    def queued_commands(self) -> int:
+        """Commands received and not yet acting."""
+        return self._clocked.commands.pending
+
+    def next_command_event_ns(self) -> int:
+        """Time [ns] of the next queued command or timeout (a huge number if none)."""
+        return self._clocked.commands.next_event_ns()
+
+    def take_commands_due(self, t_ns: int) -> None:
+        """Let the commands due at ``t_ns`` act now, without stepping (schedule checks)."""
+        self._clocked.commands.update(t_ns)
+
+    def kinetic_energy(self) -> float:
+        """Rotational kinetic energy now [J]."""
+        return self._propagator.kinetic_energy()
+
+    def angular_momentum_N(self) -> quat.Vec3:
+        """Angular momentum now, inertial frame [N m s]."""
+        return self._propagator.angular_momentum_N()
 
     @property
     def time_ns(self) -> int:
         """Simulation time reached: the start of the next physics step [ns]."""
-        return self.clocked.time_ns
+        return self._clocked.time_ns
 
     @property
     def fault(self) -> str | None:
         """Why integration stopped (the state envelope), or None."""
-        return self.clocked.fault
+        return self._clocked.fault
 
     @property
     def paused(self) -> bool:
-        return self.clocked.paused
+        return self._clocked.paused
 
     @paused.setter
     def paused(self, value: bool) -> None:
-        self.clocked.paused = bool(value)
+        self._clocked.paused = bool(value)
 
     @property
     def net_wrench(self) -> Wrench:
         """Net force and torque acting now (body frame, about the CoM)."""
-        return self.clocked.commands.net
+        return self._clocked.commands.net
 
     def state(self) -> tuple[quat.Quat, quat.Vec3]:
         """``(q_NB, omega_B)``: attitude (w, x, y, z) and body rate [rad/s] now."""
-        return self.propagator.state
+        return self._propagator.state
 
     def advance_to(self, now_ns: int) -> list[Sample]:
         """Every step and publication due at ``now_ns`` on the driving clock."""
-        return self.clocked.advance(now_ns)
+        return self._clocked.advance(now_ns)
 
     def step(self, n: int) -> list[Sample]:
         """``n`` physics steps; the publications falling due in them."""
-        return self.clocked.step(n)
+        return self._clocked.step(n)
 
     def set_state(self, q_NB: Sequence[float], omega_B: Sequence[float]) -> None:
         """New attitude (w, x, y, z, normalised) and ``omega_B`` [rad/s] from the next step.
@@ -112,22 +186,27 @@ class Simulator:
         rate or one outside ``max_angular_velocity``; the state is then unchanged.
         """
         w = finite_numbers(omega_B, 3, "angular velocity", ValueError)
-        if _norm(w) > self.propagator.max_angular_velocity:
+        if _norm(w) > self._propagator.max_angular_velocity:
             raise ValueError(f"|omega_B| = {_norm(w):.6g} rad/s is above max_angular_velocity "
-                             f"{self.propagator.max_angular_velocity:g} rad/s")
-        self.clocked.set_state(quat.normalize(q_NB), w)
+                             f"{self._propagator.max_angular_velocity:g} rad/s")
+        self._clocked.set_state(quat.normalize(q_NB), w)
         self.counters["state_sets"] += 1
 
     def start(self, epoch_ns: int) -> None:
         """Put the grid's origin at ``epoch_ns`` before anything ran; commands are kept."""
-        self.clocked.restart(epoch_ns, keep_commands=True)
+        self._clocked.restart(epoch_ns, keep_commands=True)
 
-    def reset(self, epoch_ns: int | None = None) -> None:
-        """Initial state, no commands; with ``epoch_ns`` also a new grid starting there."""
+    def reset(self, epoch_ns: int | None = None, keep_state: bool = False) -> None:
+        """Initial state, no commands; with ``epoch_ns`` also a new grid starting there;
+        with ``keep_state`` the state reached is kept (no envelope check: it is the
+        simulator's own)."""
+        q, w = self.state()
         if epoch_ns is None:
-            self.clocked.reset()
+            self._clocked.reset()
         else:
-            self.clocked.restart(epoch_ns)
+            self._clocked.restart(epoch_ns)
+        if keep_state:
+            self._clocked.set_state(q, w)
         self._last_stamp.clear()
         self.counters["resets"] += 1
 
@@ -173,7 +252,7 @@ class Simulator:
             if not value <= limit:  # inf and NaN (an overflowing r × F) fail too
                 return Rejection("over_limit", f"rejected {where}: |{what}| = {value:.6g} "
                                  f"exceeds max_{what.split()[0]} = {limit:g}")
-        commands = self.clocked.commands
+        commands = self._clocked.commands
         source = (topic, frame_id)
         others = [w for s, w in commands.latest.items() if s != source]
         net_f = _norm([wrench.force_B[i] + sum(w.force_B[i] for w in others) for i in range(3)])
@@ -208,18 +287,18 @@ class Simulator:
 
     def record_wrench_changes(self, on: bool = True) -> None:
         """Keep every change of the net wrench for :meth:`take_wrench_changes`."""
-        self.clocked.record_wrench = on
+        self._clocked.record_wrench = on
 
     def take_wrench_changes(self) -> list[tuple[int, Wrench]]:
         """Net wrench changes since the last call: (step time [ns] it acts from, wrench)."""
-        changes = self.clocked.wrench_changes
-        self.clocked.wrench_changes = []
+        changes = self._clocked.wrench_changes
+        self._clocked.wrench_changes = []
         return changes
 
     # -- runtime parameters -----------------------------------------------------------
     def apply_config(self, config: SimConfig) -> None:
         """Take the runtime-changeable values of a new, validated ``config``."""
-        prop, commands = self.propagator, self.clocked.commands
+        prop, commands = self._propagator, self._clocked.commands
         prop.integrator = get_integrator(config.integrator)
         commands.set_timeout(config.command_timeout_ns)
         prop.max_angular_velocity = config.max_angular_velocity
@@ -227,11 +306,11 @@ class Simulator:
 
     def snapshot(self) -> dict[str, Any]:
         """Counters and state for diagnostics (numbers and strings only)."""
-        c = self.clocked
+        c = self._clocked
         return {
             "sim_time_s": f"{c.time_ns / 1e9:.9f}",
-            "integrated_s": f"{self.propagator.t:.6f}",
-            "physics_steps": self.propagator.steps,
+            "integrated_s": f"{self._propagator.t:.6f}",
+            "physics_steps": self._propagator.steps,
             "active_sources": c.commands.active_sources,
             "queued_commands": c.commands.pending,
             "timed_out_sources": c.commands.expired,

@@ -31,10 +31,9 @@ def make(**overrides) -> Simulator:
 
 def test_the_default_inertia_is_not_in_principal_axes():
     # what makes the round trip change bits: the integration state is rotated to principal axes
-    sim = make()
-    assert not sim.propagator.body.inertia.is_diagonal
-    q, _ = sim.propagator.body.from_internal(sim.propagator.body.to_internal(quat.IDENTITY,
-                                                                             (0.0, 0.0, 0.0)))
+    body = Propagator(make().config.inertia).body  # the simulator's body, built alike
+    assert not body.inertia.is_diagonal
+    q, _ = body.from_internal(body.to_internal(quat.IDENTITY, (0.0, 0.0, 0.0)))
     assert q != quat.IDENTITY  # the 2.8e-17 of the issue; if this changes, the tests below
     # would pass without the fix
 
@@ -61,7 +60,7 @@ def test_reset_and_set_state_publish_exactly_that_state_and_stepping_is_unchange
     moved = sim.advance_to(EPOCH + 100 * STEP)[-1]
     assert moved.q_NB != quat.IDENTITY
     sim.reset()
-    (after_reset,) = sim.step(sim.clocked.steps_per_publish)[-1:]
+    (after_reset,) = sim.step(sim.steps_per_publish)[-1:]
     assert after_reset.q_NB == quat.IDENTITY and after_reset.omega_B == (0.0, 0.0, 0.0)
 
     sim.set_state(Q_SET, W_SET)
@@ -70,12 +69,12 @@ def test_reset_and_set_state_publish_exactly_that_state_and_stepping_is_unchange
     assert published is None
     # The steps after a set state are the old computation, bit for bit: body → principal
     # axes, the integrator, and back.
-    body = sim.propagator.body
+    body = Propagator(sim.config.inertia).body  # the simulator's body, built alike
     y = body.to_internal(Q_SET, W_SET)
-    rk4 = get_integrator(sim.propagator.integrator.name)
+    rk4 = get_integrator(sim.integrator_name)
     u = body.input_from_torque((0.0, 0.0, 0.0))
     for _ in range(7):
-        y = rk4.step(body.derivative, y, *u, sim.propagator.dt)
+        y = rk4.step(body.derivative, y, *u, sim.step_ns / 1e9)
     sim.step(7)
     assert sim.state() == body.from_internal(y)
     assert sim.state()[0] != Q_SET

@@ -81,8 +81,7 @@ def test_leaving_the_rate_envelope_stops_at_the_last_good_state_and_reset_recove
     held = out[-1]
     assert math.hypot(*held.omega_B) <= 100.0
     # the last good state is one step short of the envelope: the next step would leave it
-    prop = sim.propagator
-    steps_done = prop.steps
+    steps_done = sim.physics_steps
     ref = reference(sim.config)
     ref.set_torque((0, 0, 1e4))
     ref.step(steps_done)
@@ -117,7 +116,7 @@ def test_stamped_burn_lasts_exactly_its_stamps_whatever_the_receipt():
     for k in range(1, 101):  # a clock ticking at the publish rate
         sim.advance_to(EPOCH + k * 10 * STEP)
     # torque about principal z: omega_z = alpha * burn exactly to rounding
-    assert sim.propagator.omega_B[2] == pytest.approx(0.8 / 4.0 * 0.5, rel=1e-12, abs=0)
+    assert sim.state()[1][2] == pytest.approx(0.8 / 4.0 * 0.5, rel=1e-12, abs=0)
     assert sim.counters["late_commands"] == 0
 
 
@@ -138,7 +137,7 @@ def test_commands_for_one_source_and_time_coalesce_so_a_stopped_clock_keeps_memo
     sim = make()
     for i in range(20_000):
         assert sim.command(EPOCH, "wrench", "", (0, 0, 0), (0, 0, i * 1e-3)) is None
-    assert sim.clocked.commands.pending == 1
+    assert sim.queued_commands == 1
     sim.advance_to(EPOCH + 10 * STEP)
     assert sim.net_wrench.torque_B[2] == pytest.approx(19.999)
 
@@ -148,7 +147,7 @@ def test_stepping_runs_exactly_n_steps_and_returns_what_falls_due():
     sim = make()
     out = sim.step(25)  # publications 0, 1, 2 (steps 0, 10, 20) fall due
     assert [s.stamp_ns for s in out] == [EPOCH, EPOCH + 10 * STEP, EPOCH + 20 * STEP]
-    assert sim.propagator.steps == 25 and sim.time_ns == EPOCH + 25 * STEP
+    assert sim.physics_steps == 25 and sim.time_ns == EPOCH + 25 * STEP
     assert [s.stamp_ns for s in sim.step(5)] == [EPOCH + 30 * STEP]
     assert sim.step(0) == []
 

@@ -38,7 +38,7 @@ from ..config import ConfigError
 if TYPE_CHECKING:
     from ..attitude_sim import AttitudeSim
     from ..config import SimConfig
-    from ..core.clocked import Sample
+    from ..simulator import Sample
 
 CLOCK_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 MIN_TIMER_S = 0.001  # faster factors run several publications per tick
@@ -105,7 +105,7 @@ class ClockMaster:
     def _start_timer(self) -> None:
         if self._timer is not None:
             self.node.destroy_timer(self._timer)
-        self._timer = self.node.create_timer(tick_period_s(self.sim.clocked.publish_ns,
+        self._timer = self.node.create_timer(tick_period_s(self.sim.publish_ns,
                                                            self.factor), self._on_tick)
         if not self.playing:
             self._timer.cancel()
@@ -118,39 +118,39 @@ class ClockMaster:
     def _on_tick(self) -> None:
         if not self.playing:
             return
-        clocked = self.sim.clocked
+        sim = self.sim
         if self.factor == 0.0:
             end = time.monotonic() + FAST_BUDGET_S
             while time.monotonic() < end:
-                self.run_steps(clocked.steps_per_publish, final_clock=False)
+                self.run_steps(sim.steps_per_publish, final_clock=False)
             return
         target = self._sim0 + round(self.factor * (time.monotonic() - self._wall0) * 1e9)
-        if target - clocked.time_ns > clocked.max_catch_up_ns:
+        if target - sim.time_ns > sim.max_catch_up_ns:
             self.lag_resets += 1  # too slow for the factor: give up the debt, keep the pace
-            self._sim0 = target = clocked.time_ns + clocked.max_catch_up_ns
+            self._sim0 = target = sim.time_ns + sim.max_catch_up_ns
             self._wall0 = time.monotonic()
-        j_target = (target - clocked.epoch_ns) // clocked.publish_ns * clocked.steps_per_publish
-        if j_target > clocked.next_step:
-            self.run_steps(j_target - clocked.next_step, final_clock=False)
+        j_target = (target - sim.epoch_ns) // sim.publish_ns * sim.steps_per_publish
+        if j_target > sim.step_index:
+            self.run_steps(j_target - sim.step_index, final_clock=False)
 
     def run_steps(self, n: int, final_clock: bool = True) -> list[Sample]:
         """``n`` physics steps; publishes what falls due, and ``/clock`` at each step on its
         grid (every ``clock_steps`` steps from the epoch) and, with ``final_clock``, at the
         time reached."""
-        clocked = self.sim.clocked
+        sim = self.sim
         every = self.node.config.clock_steps
-        j_end = clocked.next_step + n
+        j_end = sim.step_index + n
         samples: list[Sample] = []
         while True:
             # up to the next /clock (pose and twist of a time go out before its /clock)
-            j = min(j_end, (clocked.next_step // every + 1) * every)
-            out = self.sim.step(j - clocked.next_step)
+            j = min(j_end, (sim.step_index // every + 1) * every)
+            out = sim.step(j - sim.step_index)
             if out:
                 self.node.emit(out)
                 samples += out
-            if clocked.next_step % every == 0:
-                self._publish_clock(self.sim.time_ns)
-            if clocked.next_step >= j_end:
+            if sim.step_index % every == 0:
+                self._publish_clock(sim.time_ns)
+            if sim.step_index >= j_end:
                 break
         if final_clock:
             self._publish_clock(self.sim.time_ns)
@@ -198,10 +198,7 @@ class ClockMaster:
         a running step request (``~/reset`` must always work)."""
         if self.control is not None:
             self.control.interrupt("a reset")
-        q, w = self.sim.state()
-        self.sim.reset(epoch_ns=self.node.config.start_time_ns)
-        if keep_state:  # the sim's own state: no envelope check to fail
-            self.sim.clocked.set_state(q, w)
+        self.sim.reset(epoch_ns=self.node.config.start_time_ns, keep_state=keep_state)
         self._anchor()
         self._publish_start()
         return (f"simulation reset: initial attitude and rate, no commands, time back to "
