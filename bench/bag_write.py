@@ -3,7 +3,7 @@
     .venv/bin/python bench/bag_write.py [--quick] [--messages N] [--runs R]
 
 Per run, N messages into a fresh bag (the time includes closing it): BagWriter.write_pose
-(CDR packed by bagio, MCAP by the mcap library), BagWriter.write_raw of ready CDR, and as
+(CDR packed by sdf_rotation_ros.bags, MCAP by the mcap library), BagWriter.write_raw of ready CDR, and as
 the baseline rosbags' Writer (MCAP storage) with rosbags' CDR serializer building a
 PoseStamped. Prints the median µs per message over the runs. No ROS is started.
 """
@@ -19,7 +19,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from sdf_rotation_ros import bagio
+from sdf_rotation_ros import bags
 
 STAMP0 = 1_700_000_000 * 10**9
 PERIOD = 10_000_000
@@ -31,7 +31,7 @@ def quats(n: int) -> list[tuple[float, float, float, float]]:
 
 def run_write_pose(path: Path, q: list) -> float:
     t0 = time.perf_counter()
-    with bagio.BagWriter(path) as w:
+    with bags.BagWriter(path) as w:
         write_pose = w.write_pose
         for k, qk in enumerate(q):
             write_pose("pose", STAMP0 + k * PERIOD, "inertial", qk)
@@ -39,11 +39,11 @@ def run_write_pose(path: Path, q: list) -> float:
 
 
 def run_write_raw(path: Path, q: list) -> float:
-    data = [bagio.state_cdr("pose", STAMP0 + k * PERIOD, "inertial", (0.0, 0.0, 0.0, *qk))
+    data = [bags.state_cdr("pose", STAMP0 + k * PERIOD, "inertial", (0.0, 0.0, 0.0, *qk))
             for k, qk in enumerate(q)]
     t0 = time.perf_counter()
-    with bagio.BagWriter(path) as w:
-        w.add_topic("pose", bagio.POSE_STAMPED)
+    with bags.BagWriter(path) as w:
+        w.add_topic("pose", bags.POSE_STAMPED)
         write_raw = w.write_raw
         for k, d in enumerate(data):
             write_raw("pose", STAMP0 + k * PERIOD, d)
@@ -58,15 +58,15 @@ def run_rosbags(path: Path, q: list) -> float:
     T = store.types
     t0 = time.perf_counter()
     with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
-        conn = writer.add_connection("/pose", bagio.POSE_STAMPED, typestore=store)
+        conn = writer.add_connection("/pose", bags.POSE_STAMPED, typestore=store)
         for k, (x, y, z, w) in enumerate(q):
             stamp = STAMP0 + k * PERIOD
-            msg = T[bagio.POSE_STAMPED](
+            msg = T[bags.POSE_STAMPED](
                 T["std_msgs/msg/Header"](T["builtin_interfaces/msg/Time"](*divmod(stamp, 10**9)),
                                          "inertial"),
                 T["geometry_msgs/msg/Pose"](T["geometry_msgs/msg/Point"](0.0, 0.0, 0.0),
                                             T["geometry_msgs/msg/Quaternion"](x, y, z, w)))
-            writer.write(conn, stamp, store.serialize_cdr(msg, bagio.POSE_STAMPED))
+            writer.write(conn, stamp, store.serialize_cdr(msg, bags.POSE_STAMPED))
     return time.perf_counter() - t0
 
 
@@ -90,7 +90,7 @@ def main() -> int:
                 shutil.rmtree(path)
         check = tmp / "check"
         run_write_pose(check, q[:3])
-        got = [m.msg.pose.orientation.z for m in bagio.read_messages(check)]
+        got = [m.msg.pose.orientation.z for m in bags.read_messages(check)]
         assert got == [qk[2] for qk in q[:3]], got
     finally:
         shutil.rmtree(tmp, ignore_errors=True)

@@ -18,7 +18,7 @@ machine's noise):
     this script in ``--role bare``: a minimal rclpy node with one ``create_timer`` at the
     same publish rate that stamps (``get_clock().now()``), fills and publishes a reused
     PoseStamped and TwistStamped on the same topics with the same QoS, spun the same way
-    as the node (``sdf_rotation_ros.spinning.run``: the executor ``SDF_ROTATION_EXECUTOR``
+    as the node (``sdf_rotation_ros.ros.spinning.run``: the executor ``SDF_ROTATION_EXECUTOR``
     names, EventsExecutor by default, and the same signal handling).
     With ``--flood`` it also subscribes to ``wrench`` with a callback that only counts, so
     that it takes the same command traffic as the node.
@@ -270,7 +270,7 @@ def run_bare(rate: float, wrench_sub: bool) -> int:
             self._twist_pub.publish(twist)
 
     # The same start-up, executor, spin and shutdown as attitude_sim.main().
-    from sdf_rotation_ros import spinning
+    from sdf_rotation_ros.ros import spinning
 
     t_start = time.monotonic()
     node = spinning.run(BareTimer)

@@ -49,7 +49,7 @@ def one_run(commands: Path | None, code: str | None) -> tuple[float, float]:
     args = [str(PROPAGATE), "--duration", "1", "--quiet"]
     env = None
     if code is not None:
-        args[0:1] = [sys.executable, "-m", "sdf_rotation_ros.propagate"]
+        args[0:1] = [sys.executable, "-m", "sdf_rotation_ros.tools.propagate"]
         env = {**os.environ, "PYTHONPATH": code}
     if commands is not None:
         args += ["--commands", str(commands)]

@@ -28,7 +28,7 @@ publication).
    Four conditions, one window each: ``none`` (nothing subscribes to ``/clock``, pose or
    twist: ``diag`` only), ``state`` (a pose/twist subscriber in a process of its own,
    ``node_timing.py --role subscriber``: raw takes, reliable keep-last 10, as a
-   flight-software bridge or ``sdf_rotation_ros.harness`` subscribes; no ``/clock``
+   flight-software bridge or ``sdf_rotation_ros.ros.harness`` subscribes; no ``/clock``
    reader, as the harness has none), ``clock`` (the ``/clock`` reader), ``clock+state``
    (both). Odd repeats run them in the reverse order, to spread the machine's drift over
    the conditions. Also printed: ``/clock``
@@ -45,7 +45,7 @@ publication).
    publishes one pose, one twist and one ``/clock`` before it is answered), one call at a
    time; the baseline is a bare rclpy service of the same kind (``--role bare``:
    std_srvs/Trigger answering at once, spun as the node is spun, by
-   ``sdf_rotation_ros.spinning.run``) in a process of its own. Both are called the same
+   ``sdf_rotation_ros.ros.spinning.run``) in a process of its own. Both are called the same
    lean way (``send_request`` on the client's handle, then a wait set until the response
    is taken; no executor on the harness side). A repeat is ``--calls`` calls to each,
    alternating in runs of ``--chunk`` (node first in even repeats, bare first in odd
@@ -206,7 +206,7 @@ def run_bare_service() -> int:
     from rclpy.node import Node
     from std_srvs.srv import Trigger
 
-    from sdf_rotation_ros import spinning
+    from sdf_rotation_ros.ros import spinning
 
     class BareService(Node):
         def __init__(self) -> None:
@@ -424,7 +424,7 @@ def action_part(args: argparse.Namespace, bench: Bench, emit: Callable[[str], No
 
 
 def run_harness_api(n: int, chunk: int, blind: bool = False) -> int:
-    """Part 4: the shipped client, :class:`sdf_rotation_ros.harness.Harness`, as a flight
+    """Part 4: the shipped client, :class:`sdf_rotation_ros.ros.harness.Harness`, as a flight
     software test uses it, against the node (paused) and the bare service, one call at a
     time, alternating in runs of ``chunk``; and ``rclpy.spin_until_future_complete`` (the
     usual way, one node and executor for the whole run, as a test script keeps them) for
@@ -438,7 +438,7 @@ def run_harness_api(n: int, chunk: int, blind: bool = False) -> int:
     from simulation_interfaces.srv import StepSimulation
     from std_srvs.srv import Trigger
 
-    from sdf_rotation_ros.harness import Harness
+    from sdf_rotation_ros.ros.harness import Harness
 
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     # blind: the same client without pose/twist subscriptions (nobody else has any), to
@@ -496,7 +496,7 @@ def run_costs(m: int, clock_rate: float | None) -> int:
 
     The node is built as ``attitude_sim`` builds it (master, factor 0, paused, in namespace
     ``/bench_costs``) and spun, with its input nodes, by the executor
-    ``sdf_rotation_ros.spinning`` chooses; the
+    ``sdf_rotation_ros.ros.spinning`` chooses; the
     executor's cost per callback is measured with a period-0 timer whose callback does
     nothing, on the node and on a bare node with one service.
     """
@@ -506,9 +506,9 @@ def run_costs(m: int, clock_rate: float | None) -> int:
     from rclpy.signals import SignalHandlerOptions
     from std_srvs.srv import Trigger
 
-    from sdf_rotation_ros import spinning
-    from sdf_rotation_ros.attitude_sim import AttitudeSim
-    from sdf_rotation_ros.clock_modes import master as master_mod
+    from sdf_rotation_ros.ros import spinning
+    from sdf_rotation_ros.ros.attitude_sim import AttitudeSim
+    from sdf_rotation_ros.ros.clock_modes import master as master_mod
 
     params = {"clock_mode": "master", "real_time_factor": "0.0", "start_paused": "true",
               "physics_rate": repr(PHYSICS_RATE_HZ), "publish_rate": repr(PUBLISH_RATE_HZ)}
@@ -897,7 +897,7 @@ def harness_part(args: argparse.Namespace, bench: Bench, emit: Callable[[str], N
                  out: list[dict[str, dict[str, float]]]) -> None:
     """Part 4: the shipped harness client; ``args.repeats`` child processes, one each."""
     emit("")
-    emit(f"4. the shipped client (sdf_rotation_ros.harness.Harness), one call at a time, "
+    emit(f"4. the shipped client (sdf_rotation_ros.ros.harness.Harness), one call at a time, "
          f"{args.calls} calls each way per repeat in runs of {args.chunk}; node paused; "
          "first/last: mean of the first and last tenth of the calls:")
     emit(HARNESS_HEADER)

@@ -29,7 +29,7 @@ from pathlib import Path
 
 import rclpy
 
-from sdf_rotation_ros.harness import Harness, HarnessError
+from sdf_rotation_ros.ros.harness import Harness, HarnessError
 
 
 def start_node() -> subprocess.Popen:

@@ -65,14 +65,14 @@ def finish(code: int) -> NoReturn:
 def attitude_sim() -> NoReturn:
     """``attitude_sim``: the simulator node."""
     quiet_start()
-    from .startup import StartupError, check_rmw_implementation
+    from .ros.startup import StartupError, check_rmw_implementation
 
     try:
         check_rmw_implementation()  # before rclpy loads rcl, which checks it and exits 102
     except StartupError as exc:
         print(f"[attitude_sim] {exc.heading}: {exc}", file=sys.stderr)
         finish(2)
-    from .attitude_sim import main
+    from .ros.attitude_sim import main
 
     finish(main())
 
@@ -80,7 +80,7 @@ def attitude_sim() -> NoReturn:
 def attitude_monitor() -> NoReturn:
     """``attitude_monitor``: prints what attitude_sim publishes."""
     quiet_start()
-    from .attitude_monitor import main
+    from .ros.attitude_monitor import main
 
     finish(main())
 
@@ -100,7 +100,7 @@ def _quiet_start() -> None:
 def record() -> int:
     """``record``: records topics into a rosbag2 bag (MCAP)."""
     _quiet_start()
-    from .record import main
+    from .tools.record import main
 
     return main()
 
@@ -128,7 +128,7 @@ def propagate() -> int:
     for s in SIGNALS:
         signal.signal(s, interrupt)
     try:
-        from .propagate import main
+        from .tools.propagate import main
 
         return main()
     except Interrupted as exc:
@@ -140,7 +140,7 @@ def propagate() -> int:
 def plot() -> int:
     """``plot``: PNG figures of a run (scenario CSV or bag), offline, no ROS node."""
     _quiet_start()
-    from .plot import main
+    from .tools.plot import main
 
     return main()
 
@@ -148,6 +148,6 @@ def plot() -> int:
 def reindex() -> int:
     """``reindex``: makes an unfinished MCAP bag (killed recording, full disk) readable."""
     _quiet_start()
-    from .reindex import main
+    from .tools.reindex import main
 
     return main()

@@ -1,4 +1,4 @@
-"""What the bag tests expect, read from rosidl's install (not from bagio): type hashes and
+"""What the bag tests expect, read from rosidl's install (not from sdf_rotation_ros.bags): type hashes and
 the infinite duration as rosbag2 writes it."""
 
 from __future__ import annotations

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from sdf_rotation_ros.core.inertia import Inertia
-from sdf_rotation_ros.scenario import Scenario
+from sdf_rotation_ros.tools.scenario import Scenario
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED = Path(os.environ.get("SDF_SHARED_DIR", REPO.parent / "shared"))

@@ -182,7 +182,7 @@ def test_node_runs_from_the_install_tree(install, tmp_path):
     assert "Traceback" not in out, out
     assert probe.poses[-1].header.frame_id == frames["inertial_frame_id"]
     assert probe.twists[-1].header.frame_id == frames["body_frame_id"]
-    for module in ("__init__", "attitude_sim", "config", "core/propagator", "core/clocked"):
+    for module in ("__init__", "ros/attitude_sim", "config", "core/propagator", "core/clocked"):
         parent, _, name = f"./{module}".rpartition("/")
         assert list((installed_pkg / parent / "__pycache__").glob(f"{name}.*.pyc")), (
             f"the node did not import {module}.py from {installed_pkg}")

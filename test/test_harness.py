@@ -1,4 +1,4 @@
-"""``sdf_rotation_ros.harness`` against the real node (master, started paused), driven only
+"""``sdf_rotation_ros.ros.harness`` against the real node (master, started paused), driven only
 through the harness: the states it returns equal the core's (the ROS-free Simulator,
 offline) bit for bit, after steps, ``set_state``, ``reset`` and stamped commands; nothing
 accumulates over 2000 calls, where ``rclpy.spin_until_future_complete`` does."""
@@ -17,10 +17,10 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.serialization import serialize_message
 from simulation_interfaces.srv import GetSimulationState
 
-from sdf_rotation_ros import messages
+from sdf_rotation_ros.ros import messages
 from sdf_rotation_ros.config import build_config, default_values
 from sdf_rotation_ros.core import quaternion as quat
-from sdf_rotation_ros.harness import Harness, HarnessError, State
+from sdf_rotation_ros.ros.harness import Harness, HarnessError, State
 from sdf_rotation_ros.simulator import Simulator
 
 from ros_helpers import init_rclpy, start_sim
@@ -260,7 +260,7 @@ def test_the_node_executor_serves_its_nodes_in_the_order_they_were_added():
     """spinning.run adds the node before its input nodes so that, in each wait round, its
     timers and services come before the command subscriptions; rclpy keeps the nodes in a
     set (address order: the input node came first in half of the runs)."""
-    from sdf_rotation_ros import spinning
+    from sdf_rotation_ros.ros import spinning
 
     init_rclpy()
     nodes, served = [], []
@@ -289,7 +289,7 @@ def test_the_node_executor_polls_no_parameter_event_handlers():
     """Each node's /parameter_events publisher comes with two QoS-event handlers that the
     executor adds to and polls in every wait round; the node's executor drops them (the
     publisher stays)."""
-    from sdf_rotation_ros import spinning
+    from sdf_rotation_ros.ros import spinning
 
     init_rclpy()
     node = rclpy.create_node("harness_t_param_events")

@@ -12,7 +12,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from sdf_rotation_ros import plot, scenario
+from sdf_rotation_ros.tools import plot, scenario
 from sdf_rotation_ros.core import quaternion as quat
 from sdf_rotation_ros.core.inertia import Inertia
 from sdf_rotation_ros.core.propagator import Propagator
@@ -328,8 +328,8 @@ def test_console_script_missing_file_exit_2():
 
 def write_state_bag(path: Path, states, *, wrench=None, pose="/pose", twist="/twist") -> Path:
     """A bag of pose/twist pairs ``(stamp_ns, q_wxyz, omega_B)`` (and ``(stamp_ns, torque)``
-    on /net_wrench if given), written with bagio's writer."""
-    from sdf_rotation_ros.bagio import BagWriter
+    on /net_wrench if given), written with the bags writer."""
+    from sdf_rotation_ros.bags import BagWriter
 
     with BagWriter(path) as w:
         for ns, q, omega in states:

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from sdf_rotation_ros.bagio import BagWriter, list_topics, read_messages
+from sdf_rotation_ros.bags import BagWriter, list_topics, read_messages
 from sdf_rotation_ros.config import build_config, default_values
 from sdf_rotation_ros.simulator import Simulator
 

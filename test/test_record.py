@@ -18,8 +18,8 @@ import yaml
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rosbags.highlevel import AnyReader
 
-from sdf_rotation_ros import bagio
-from sdf_rotation_ros.messages import stamp_to_ns
+from sdf_rotation_ros import bags
+from sdf_rotation_ros.ros.messages import stamp_to_ns
 
 from bag_helpers import INF, rosidl_hash
 from ros_helpers import Probe, SimProcess, init_rclpy, start_sim
@@ -105,9 +105,9 @@ def test_records_attitude_sim_and_a_late_publisher(tmp_path):
     assert bag.is_dir() and not list(tmp_path.glob(".bag.partial-*")), out
     assert sorted(p.name for p in bag.iterdir()) == ["bag_0.mcap", "metadata.yaml"]
 
-    types = {f"{NS}/pose": bagio.POSE_STAMPED, f"{NS}/twist": bagio.TWIST_STAMPED,
+    types = {f"{NS}/pose": bags.POSE_STAMPED, f"{NS}/twist": bags.TWIST_STAMPED,
              "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
-             f"{NS}/wrench": bagio.WRENCH_STAMPED}
+             f"{NS}/wrench": bags.WRENCH_STAMPED}
     net_wrench = f"{NS}/net_wrench"  # once attitude_sim publishes it
     poses, twists, diagnostics = [], [], []
     with AnyReader([bag]) as reader:  # refuses the bag if a stored hash mismatches
@@ -115,7 +115,7 @@ def test_records_attitude_sim_and_a_late_publisher(tmp_path):
         assert recorded.items() >= types.items()
         assert set(recorded) - set(types) <= {net_wrench}
         if net_wrench in recorded:
-            types[net_wrench] = bagio.WRENCH_STAMPED
+            types[net_wrench] = bags.WRENCH_STAMPED
         assert recorded == types
         assert {c.topic: c.digest for c in reader.connections} == {
             t: rosidl_hash(ty) for t, ty in types.items()}
@@ -152,7 +152,7 @@ def test_records_attitude_sim_and_a_late_publisher(tmp_path):
     assert diagnostics and diagnostics[-1].status[0].name == "attitude_sim: simulation"
 
     # The late publisher's commands, all of them, in order, with their stamps and values.
-    records = bagio.read_wrench_commands(bag, [f"{NS}/wrench"])
+    records = bags.read_wrench_commands(bag, [f"{NS}/wrench"])
     assert [(r.stamp_ns, r.frame_id, r.force, r.torque) for r in records] == sent
     assert all(r.topic == f"{NS}/wrench" for r in records)
 
@@ -172,7 +172,7 @@ def test_records_attitude_sim_and_a_late_publisher(tmp_path):
     if net_wrench in types:  # transient local: record must have asked for it too
         (offered,) = topics[net_wrench]["topic_metadata"]["offered_qos_profiles"]
         assert offered["durability"] == "transient_local"
-        nets = bagio.read_wrench_commands(bag, [net_wrench])
+        nets = bags.read_wrench_commands(bag, [net_wrench])
         assert nets and all(r.frame_id for r in nets)
 
 
@@ -204,7 +204,7 @@ def test_sigterm_and_the_default_bag_name(tmp_path):
     assert re.fullmatch(r"rosbag2_\d{4}_\d{2}_\d{2}-\d{2}_\d{2}_\d{2}", bag.name), bag.name
     assert sorted(p.name for p in bag.iterdir()) == sorted([f"{bag.name}_0.mcap",
                                                            "metadata.yaml"])
-    msgs = list(bagio.read_messages(bag))
+    msgs = list(bags.read_messages(bag))
     assert 1 <= len(msgs) <= 10
     assert [m.msg.header.frame_id for m in msgs] == [f"f{k}" for k in range(10)][-len(msgs):]
 
@@ -316,7 +316,7 @@ def test_full_disk_keeps_what_was_recorded(tmp_path):
     kept = int(errors[0].split("kept the ")[1].split()[0])
     assert bag.is_dir() and not list(tmp_path.glob(".bag.partial-*"))
     assert (bag / "bag_0.mcap").stat().st_size <= limit
-    msgs = list(bagio.read_messages(bag))
+    msgs = list(bags.read_messages(bag))
     assert len(msgs) == kept > 0
     stamps = [stamp_to_ns(m.msg.header.stamp) // 1_000_000 for m in msgs
               if m.topic == "/full/pose"]
@@ -329,7 +329,7 @@ def test_full_disk_keeps_what_was_recorded(tmp_path):
 def test_bag_of_a_killed_record_is_recovered_by_reindex(tmp_path):
     # before: the partial bag was refused by propagate and plot ("no metadata.yaml"), with no
     # way to recover it
-    from sdf_rotation_ros import plot
+    from sdf_rotation_ros.tools import plot
 
     init_rclpy()
     bag = tmp_path / "bag"
@@ -350,13 +350,13 @@ def test_bag_of_a_killed_record_is_recovered_by_reindex(tmp_path):
             rec.stop()
     (part,) = tmp_path.glob(".bag.partial-*")
     assert not bag.exists()
-    with pytest.raises(bagio.BagError, match=r"no metadata\.yaml"):
-        bagio.read_messages(part)
+    with pytest.raises(bags.BagError, match=r"no metadata\.yaml"):
+        bags.read_messages(part)
     run = subprocess.run([str(RECORD.with_name("reindex")), str(part)], capture_output=True,
                          text=True, timeout=60, check=False)
     assert run.returncode == 0, run.stderr
     assert run.stdout.startswith(f"reindexed {part}: ") and run.stdout.count("\n") == 1
-    msgs = list(bagio.read_messages(part))
+    msgs = list(bags.read_messages(part))
     poses = [m for m in msgs if m.topic == "/kill/pose"]
     stamps = [stamp_to_ns(m.msg.header.stamp) // 1_000_000 for m in poses]
     assert stamps and set(stamps) <= set(pub.sent) and stamps == sorted(stamps)

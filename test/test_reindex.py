@@ -1,7 +1,7 @@
 """reindex and the writer on a failed write: what was on disk before stays readable.
 
 Ground truth comes from outside the scanner: chunk offsets from the finished file's own
-summary (mcap's SeekingReader), messages read back with rosbags (bagio.read_messages).
+summary (mcap's SeekingReader), messages read back with rosbags (bags.read_messages).
 """
 
 from __future__ import annotations
@@ -15,8 +15,8 @@ from pathlib import Path
 import pytest
 from mcap.reader import make_reader
 
-from sdf_rotation_ros import reindex as ri
-from sdf_rotation_ros.bagio import BagError, BagWriter, read_messages
+from sdf_rotation_ros.tools import reindex as ri
+from sdf_rotation_ros.bags import BagError, BagWriter, read_messages
 
 T0 = 1_700_000_000_000_000_000
 REINDEX = Path(sys.executable).with_name("reindex")
@@ -139,7 +139,7 @@ WRITER = textwrap.dedent("""
     limit = int(sys.argv[2])
     resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
     signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
-    from sdf_rotation_ros.bagio import BagError, BagWriter
+    from sdf_rotation_ros.bags import BagError, BagWriter
     w = BagWriter(sys.argv[1], chunk_size=4096, keep_on_failure=sys.argv[3] == "keep")
     k = 0
     try:

@@ -1,4 +1,4 @@
-"""``python -m sdf_rotation_ros.scenario``: the reference CSVs' format, clear errors.
+"""``python -m sdf_rotation_ros.tools.scenario``: the reference CSVs' format, clear errors.
 
 The scenario files are written here from the cases in ``reference.py``; the run on
 ``../shared``'s own files is in ``test_shared_validation.py``.
@@ -15,7 +15,7 @@ from reference import REPO, attitude_errors, hp_reference, load_csv, write_scena
 
 def run_cli(*args):
     return subprocess.run(
-        [sys.executable, "-m", "sdf_rotation_ros.scenario", *map(str, args)],
+        [sys.executable, "-m", "sdf_rotation_ros.tools.scenario", *map(str, args)],
         check=False, capture_output=True, text=True, cwd=REPO, timeout=120,
     )
 

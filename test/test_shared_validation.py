@@ -15,7 +15,7 @@ import sys
 import numpy as np
 import pytest
 
-from sdf_rotation_ros.scenario import Scenario
+from sdf_rotation_ros.tools.scenario import Scenario
 
 from reference import (
     CASES,
@@ -109,7 +109,7 @@ def test_rk4_on_the_shared_scenario_file_matches_the_shared_reference(name):
 def test_cli_on_a_shared_scenario_writes_the_shared_reference_rows(tmp_path):
     out = tmp_path / "b.csv"
     res = subprocess.run(
-        [sys.executable, "-m", "sdf_rotation_ros.scenario",
+        [sys.executable, "-m", "sdf_rotation_ros.tools.scenario",
          str(SCENARIOS / "b_torque_spinup.json"), "--out", str(out)],
         check=False, capture_output=True, text=True, cwd=REPO, timeout=120,
     )

@@ -27,9 +27,9 @@ from simulation_interfaces.srv import (
 from std_srvs.srv import SetBool, Trigger
 from test_clock_modes import START, STEP, start, stop
 
-from sdf_rotation_ros import messages
-from sdf_rotation_ros.clock_modes.master import MAX_TIMER_S, MIN_TIMER_S, tick_period_s
-from sdf_rotation_ros.sim_control import FEEDBACK_S, MAX_FILTER_CHARS
+from sdf_rotation_ros.ros import messages
+from sdf_rotation_ros.ros.clock_modes.master import MAX_TIMER_S, MIN_TIMER_S, tick_period_s
+from sdf_rotation_ros.ros.sim_control import FEEDBACK_S, MAX_FILTER_CHARS
 
 from ros_helpers import stamp_ns
 

@@ -7,7 +7,7 @@ from __future__ import annotations
 import pytest
 from builtin_interfaces.msg import Time
 
-from sdf_rotation_ros import messages
+from sdf_rotation_ros.ros import messages
 
 
 @pytest.mark.parametrize("t_ns", [0, 1, 10**9 - 1, 10**9, 5 * 10**17, messages.MAX_STAMP_NS,

@@ -7,7 +7,7 @@ import pytest
 import yaml
 from rclpy.node import Node
 
-from sdf_rotation_ros import startup
+from sdf_rotation_ros.ros import startup
 from sdf_rotation_ros.core.checks import clip
 
 from ros_helpers import init_rclpy

@@ -66,7 +66,7 @@ class OrderedExecutor(SingleThreadedExecutor):
     node, the input node's command subscriptions came before the node's timers and
     services in half of the runs. Here the node added first is served first.
 
-    What a client may rely on (``sdf_rotation_ros.harness`` does): everything ready when a
+    What a client may rely on (``sdf_rotation_ros.ros.harness`` does): everything ready when a
     wait returns is taken (one message per subscription) before the next wait.
     """
 

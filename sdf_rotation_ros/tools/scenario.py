@@ -1,6 +1,6 @@
 """Propagate a validation scenario (``../shared/validation/scenarios/*.json``) to CSV.
 
-    python -m sdf_rotation_ros.scenario SCENARIO.json [--integrator rk4|euler]
+    python -m sdf_rotation_ros.tools.scenario SCENARIO.json [--integrator rk4|euler]
                                         [--dt DT] [--out FILE.csv]
 
 Rows ``t,qw,qx,qy,qz,wx,wy,wz`` at t = 0, sample, 2·sample, …, duration: q scalar first
@@ -17,14 +17,14 @@ from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from typing import IO
 
-from .config import ConfigError, SimConfig, build_config, default_values
-from .core import quaternion as quat
-from .core.checks import finite_numbers
-from .core.inertia import Inertia, InertiaError
-from .core.integrators import INTEGRATORS
-from .core.quaternion import QuaternionError
-from .core.wrench import WrenchError
-from .simulator import Simulator
+from ..config import ConfigError, SimConfig, build_config, default_values
+from ..core import quaternion as quat
+from ..core.checks import finite_numbers
+from ..core.inertia import Inertia, InertiaError
+from ..core.integrators import INTEGRATORS
+from ..core.quaternion import QuaternionError
+from ..core.wrench import WrenchError
+from ..simulator import Simulator
 
 CSV_HEADER = "t,qw,qx,qy,qz,wx,wy,wz"
 
@@ -150,7 +150,7 @@ def write_csv(rows: Iterator[Sequence[float]], out: IO[str]) -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     """Command line entry point; returns the exit code."""
     parser = argparse.ArgumentParser(
-        prog="python -m sdf_rotation_ros.scenario",
+        prog="python -m sdf_rotation_ros.tools.scenario",
         description="Propagate a validation scenario and write t,qw,qx,qy,qz,wx,wy,wz.",
     )
     parser.add_argument("scenario", help="scenario JSON file")

@@ -13,8 +13,8 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any, Protocol
 
 if TYPE_CHECKING:
+    from ...config import SimConfig
     from ..attitude_sim import AttitudeSim
-    from ..config import SimConfig
 
 
 class ClockMode(Protocol):

@@ -41,7 +41,7 @@ from typing import Any, NamedTuple
 import yaml
 from yaml import composer, constructor, events, resolver
 
-from .core.checks import clip, shown
+from ..core.checks import clip, shown
 
 __all__ = ["DEFAULT_TOPIC", "MAX_TIME_S", "ScheduleError", "ScheduledCommand", "iter_schedule",
            "load_schedule"]

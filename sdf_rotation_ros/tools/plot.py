@@ -289,7 +289,7 @@ def load_bag(
 ) -> RunData:
     """A bag of the node's ``pose`` / ``twist`` (and ``net_wrench``) as :class:`RunData`.
 
-    Uses ``sdf_rotation_ros.bagio.read_messages(path, topics)``, which yields records with
+    Uses ``sdf_rotation_ros.bags.read_messages(path, topics)``, which yields records with
     ``topic``, ``msgtype``, ``log_time_ns`` and ``msg`` (attribute access). Pose and twist
     are paired by their header stamp (the node gives a state's pose and twist the same
     stamp); times are stamps relative to the first pair [s]. ``pose.orientation`` is
@@ -302,10 +302,10 @@ def load_bag(
     topics = [pose_topic, twist_topic, wrench_topic]
     if reader is None:
         try:
-            from .bagio import BagError, list_topics
-            from .bagio import read_messages as reader
+            from ..bags import BagError, list_topics
+            from ..bags import read_messages as reader
         except ImportError as exc:
-            raise PlotError(f"{path}: reading bags needs sdf_rotation_ros.bagio: {exc}") from None
+            raise PlotError(f"{path}: reading bags needs sdf_rotation_ros.bags: {exc}") from None
         try:  # the torque is optional: ask for net_wrench only if the bag has it
             if wrench_topic not in list_topics(path):
                 topics.remove(wrench_topic)
@@ -484,7 +484,7 @@ def _inertia_from(args: argparse.Namespace) -> tuple[FloatArray | None, Any]:
             raise PlotError(str(exc)) from None
         return np.array(scenario.inertia.matrix), scenario
     if args.params_file:
-        from .config import ConfigError, build_config, load_params_file
+        from ..config import ConfigError, build_config, load_params_file
 
         try:
             config = build_config(load_params_file(args.params_file, args.node_name))

@@ -1,4 +1,4 @@
-"""bagio: bags written by BagWriter, checked with independent readers (rosbags for the bag,
+"""bags: bags written by BagWriter, checked with independent readers (rosbags for the bag,
 mcap-ros2-support for the MCAP file and CDR); bags written by rosbags (standing in for
 ``ros2 bag record``) read by read_wrench_commands; one clear BagError for broken bags."""
 
@@ -25,8 +25,8 @@ from rosbags.rosbag2 import StoragePlugin
 from rosbags.rosbag2 import Writer as RosbagsWriter
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-from sdf_rotation_ros import bagio
-from sdf_rotation_ros.bagio import (
+from sdf_rotation_ros import bags
+from sdf_rotation_ros.bags import (
     POSE_STAMPED,
     TWIST_STAMPED,
     WRENCH_STAMPED,
@@ -34,7 +34,7 @@ from sdf_rotation_ros.bagio import (
     BagWriter,
     WrenchRecord,
 )
-from sdf_rotation_ros.messages import stamp_to_ns
+from sdf_rotation_ros.ros.messages import stamp_to_ns
 
 from bag_helpers import INF, SHARE, rosidl_hash
 
@@ -52,10 +52,10 @@ T0 = 1_700_000_000 * 10**9  # a plausible epoch stamp [ns]
 
 @pytest.mark.parametrize("msgtype", STATE_TYPES)
 def test_type_hash_is_rosidls_and_matches_the_definition(msgtype):
-    assert bagio.type_hash(msgtype) == rosidl_hash(msgtype)
+    assert bags.type_hash(msgtype) == rosidl_hash(msgtype)
     # rosbags recomputes RIHS01 from the definition text we store: it must agree.
     store = get_typestore(Stores.EMPTY)
-    store.register(get_types_from_msg(bagio.message_definition(msgtype), msgtype))
+    store.register(get_types_from_msg(bags.message_definition(msgtype), msgtype))
     assert store.hash_rihs01(msgtype) == rosidl_hash(msgtype)
 
 
@@ -78,11 +78,11 @@ def test_message_definition_is_assembled_as_rosbag2_does(tmp_path, monkeypatch):
     expected = (files["fake_msgs", "Outer"] + sep + "MSG: fake_msgs/Inner\n"
                 + files["fake_msgs", "Inner"] + sep + "MSG: other_msgs/Leaf\n"
                 + files["other_msgs", "Leaf"])
-    assert bagio.message_definition("fake_msgs/msg/Outer") == expected
+    assert bags.message_definition("fake_msgs/msg/Outer") == expected
 
 
 def test_pose_definition_holds_the_installed_files_in_rosbag2_order():
-    text = bagio.message_definition(POSE_STAMPED)
+    text = bags.message_definition(POSE_STAMPED)
     parts = text.split("\n" + "=" * 80 + "\n")
     assert parts[0] == (SHARE / "geometry_msgs/msg/PoseStamped.msg").read_text()
     headers = [p.split("\n", 1)[0] for p in parts[1:]]
@@ -122,7 +122,7 @@ def test_state_cdr_equals_rclpys_serialization(frame_id):
     end_of_string = 4 + 4 + 4 + 4 + len(frame_id) + 1
     pad = -(end_of_string - 4) % 8
     for kind, msg, values in cases:
-        ours = bagio.state_cdr(kind, stamp, frame_id, values)
+        ours = bags.state_cdr(kind, stamp, frame_id, values)
         theirs = serialize_message(msg)
         assert len(ours) == len(theirs), kind
         assert ours[:end_of_string] == theirs[:end_of_string], kind
@@ -247,7 +247,7 @@ def test_written_mcap_file_decodes_with_mcap_ros2(tmp_path):
     assert set(schemas) == {POSE_STAMPED, TWIST_STAMPED, WRENCH_STAMPED, DIAGNOSTIC_ARRAY}
     for name, schema in schemas.items():
         assert schema.encoding == "ros2msg"
-        assert schema.data.decode() == bagio.message_definition(name)
+        assert schema.data.decode() == bags.message_definition(name)
     metadata = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     qos_by_topic = {t["topic_metadata"]["name"]: t["topic_metadata"]["offered_qos_profiles"]
                     for t in metadata["topics_with_message_count"]}
@@ -267,9 +267,9 @@ def test_messages_read_from_a_bag_are_written_again(tmp_path):
     source, copy = tmp_path / "source", tmp_path / "copy"
     write_state_bag(source, 10)
     with BagWriter(copy) as w:
-        for topic, msgtype in bagio.list_topics(source).items():
+        for topic, msgtype in bags.list_topics(source).items():
             w.add_topic(topic, msgtype)
-        for m in bagio.read_messages(source):
+        for m in bags.read_messages(source):
             w.write(m.topic, m.log_time_ns, m.msg)
     with AnyReader([source]) as a, AnyReader([copy]) as b:
         original = [(c.topic, t, raw) for c, t, raw in a.messages()]
@@ -313,7 +313,7 @@ def test_metadata_yaml_is_rosbag2_jazzy_version_9(tmp_path):
 
 
 def test_qos_specs():
-    assert bagio.qos_profiles("best_effort keep_all transient_local") == [bagio.QosProfile(
+    assert bags.qos_profiles("best_effort keep_all transient_local") == [bags.QosProfile(
         history="keep_all", depth=0, reliability="best_effort", durability="transient_local")]
     from rclpy.duration import Duration
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -322,17 +322,17 @@ def test_qos_specs():
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL,
                          deadline=Duration(seconds=1.5))
-    (p,) = bagio.qos_profiles([offered])
+    (p,) = bags.qos_profiles([offered])
     assert (p.history, p.depth, p.reliability, p.durability) == (
         "unknown", 0, "reliable", "transient_local")
     assert p.deadline_ns == 1_500_000_000
     assert p.yaml_lines()[4:7] == ["  deadline:", "    sec: 1", "    nsec: 500000000"]
     # bag version <= 8 wrote the rmw enum values: read the same
-    assert bagio.qos_profiles({"history": 3, "reliability": 2, "durability": 1}) == [
-        bagio.QosProfile(history="unknown", reliability="best_effort",
+    assert bags.qos_profiles({"history": 3, "reliability": 2, "durability": 1}) == [
+        bags.QosProfile(history="unknown", reliability="best_effort",
                          durability="transient_local")]
     with pytest.raises(BagError, match="unknown word 'reliabel'"):
-        bagio.qos_profiles("reliabel")
+        bags.qos_profiles("reliabel")
 
 
 # --- writing: atomicity and refusals -----------------------------------------------------------
@@ -361,7 +361,7 @@ def test_existing_paths(tmp_path):
         BagWriter(bag)
     with BagWriter(bag, overwrite=True) as w:
         w.write_wrench("wrench", T0 + 1, "b", (2.0, 0.0, 0.0), (0.0, 0.0, 0.0))
-    assert [r.frame_id for r in bagio.read_wrench_commands(bag)] == ["b"]
+    assert [r.frame_id for r in bags.read_wrench_commands(bag)] == ["b"]
     assert leftovers(tmp_path) == ["run"]
     precious = tmp_path / "project"
     precious.mkdir()
@@ -390,7 +390,7 @@ def test_bad_writes_are_bag_errors(tmp_path):
                 call()
             assert str(tmp_path) in str(info.value) or "no_such_msgs" in str(info.value)
     # the refused writes left the bag as it was: one pose
-    assert [m.topic for m in bagio.read_messages(tmp_path / "b")] == ["/pose"]
+    assert [m.topic for m in bags.read_messages(tmp_path / "b")] == ["/pose"]
     with pytest.raises(BagError, match="closed"):
         w.write_pose("pose", T0, "inertial", (0.0, 0.0, 0.0, 1.0))
 
@@ -444,14 +444,14 @@ def write_recorded_fixture(path: Path, storage: StoragePlugin) -> list[WrenchRec
 def test_reads_wrench_commands_of_a_recorded_bag(tmp_path, storage):
     bag = tmp_path / "recorded"
     expected = write_recorded_fixture(bag, storage)
-    assert bagio.list_topics(bag) == {"/sat/wrench": WRENCH_STAMPED, "/pose": POSE_STAMPED,
+    assert bags.list_topics(bag) == {"/sat/wrench": WRENCH_STAMPED, "/pose": POSE_STAMPED,
                                       "/sat/wrench_aux": WRENCH_STAMPED}
-    records = bagio.read_wrench_commands(bag)
+    records = bags.read_wrench_commands(bag)
     assert records == expected
     assert [r.log_time_ns for r in records] == sorted(r.log_time_ns for r in records)
-    only = bagio.read_wrench_commands(bag, ["sat/wrench_aux"])
+    only = bags.read_wrench_commands(bag, ["sat/wrench_aux"])
     assert only == [r for r in expected if r.topic == "/sat/wrench_aux"] and only
-    poses = list(bagio.read_messages(bag, ["/pose"]))
+    poses = list(bags.read_messages(bag, ["/pose"]))
     assert len(poses) == 20
     assert all(m.msgtype == POSE_STAMPED and m.msg.pose.orientation.w == 1.0 for m in poses)
 
@@ -465,7 +465,7 @@ def test_reads_a_plain_mcap_file_written_by_mcap_ros2(tmp_path):
     with open(path, "wb") as fh:
         writer = McapRos2Writer(fh)
         schema = writer.register_msgdef(WRENCH_STAMPED,
-                                        bagio.message_definition(WRENCH_STAMPED))
+                                        bags.message_definition(WRENCH_STAMPED))
         for k in range(5):
             log_time, stamp = T0 + 10 * k, T0 + 10 * k - 3
             writer.write_message(
@@ -478,7 +478,7 @@ def test_reads_a_plain_mcap_file_written_by_mcap_ros2(tmp_path):
             expected.append(WrenchRecord("/cmd", log_time, stamp, f"p{k}", (1.0 * k, 2.0, 3.0),
                                          (-1.0, 0.0, 0.5 * k)))
         writer.finish()
-    assert bagio.read_wrench_commands(path) == expected
+    assert bags.read_wrench_commands(path) == expected
 
 
 # --- broken bags: one clear BagError ------------------------------------------------------------
@@ -533,9 +533,9 @@ def test_broken_bags_give_one_clear_error(tmp_path, case):
     bag = tmp_path / "bag"
     damage, words = CORRUPTIONS[case]
     damage(bag)
-    for read in (bagio.read_wrench_commands, lambda p: list(bagio.read_messages(p)),
-                 bagio.list_topics):
-        if case == "corrupt chunk" and read is bagio.list_topics:
+    for read in (bags.read_wrench_commands, lambda p: list(bags.read_messages(p)),
+                 bags.list_topics):
+        if case == "corrupt chunk" and read is bags.list_topics:
             continue  # the metadata is intact: the damage shows when messages are read
         with pytest.raises(BagError) as info:
             read(bag)
@@ -555,11 +555,11 @@ def test_bag_without_wrench_topics(tmp_path):
         w.write_pose("pose", T0, "inertial", (0.0, 0.0, 0.0, 1.0))
     with pytest.raises(BagError, match=r"no geometry_msgs/msg/WrenchStamped topic .*"
                                        r"/pose \(geometry_msgs/msg/PoseStamped\)"):
-        bagio.read_wrench_commands(bag)
+        bags.read_wrench_commands(bag)
     with pytest.raises(BagError, match="topic /pose is geometry_msgs/msg/PoseStamped"):
-        bagio.read_wrench_commands(bag, ["pose"])
+        bags.read_wrench_commands(bag, ["pose"])
     with pytest.raises(BagError, match="no topic /wrench in the bag"):
-        bagio.read_wrench_commands(bag, ["wrench"])
+        bags.read_wrench_commands(bag, ["wrench"])
 
 
 def test_bench_script_runs():

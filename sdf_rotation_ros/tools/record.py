@@ -15,7 +15,7 @@ logs each message with its receipt time (``received_timestamp``; the node's cloc
 ``use_sim_time``) and the publisher's source time as publish time. Messages are stored as
 received (serialized CDR, raw subscriptions). Chunks go to disk every second; SIGINT or
 SIGTERM closes the bag (metadata.yaml written, exit code 0). Until then the bag is in a
-hidden directory beside DIR (see :class:`~sdf_rotation_ros.bagio.BagWriter`).
+hidden directory beside DIR (see :class:`~sdf_rotation_ros.bags.BagWriter`).
 
 When a write fails (disk full, file size limit) recording stops: the bag is cut after its
 last complete chunk, indexed and moved to DIR, and one line on stderr says how many
@@ -40,8 +40,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.utilities import remove_ros_args
 from rclpy.validate_full_topic_name import validate_full_topic_name
 
-from . import spinning
-from .bagio import BagError, BagWriter
+from ..bags import BagError, BagWriter
+from ..ros import spinning
 
 NODE_NAME = "record"
 DEFAULT_TOPICS = ("pose", "twist", "net_wrench", "/diagnostics", "wrench")

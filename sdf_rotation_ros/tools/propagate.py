@@ -33,13 +33,13 @@ from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from .bagio import BagError
-from .config import ConfigError, SimConfig, build_config, load_params_file
-from .core import quaternion as quat
-from .core.checks import shown
-from .core.integrators import INTEGRATORS
-from .core.wrench import Wrench
-from .simulator import Simulator
+from ..bags import BagError
+from ..config import ConfigError, SimConfig, build_config, load_params_file
+from ..core import quaternion as quat
+from ..core.checks import shown
+from ..core.integrators import INTEGRATORS
+from ..core.wrench import Wrench
+from ..simulator import Simulator
 
 NET_WRENCH_TOPIC = "net_wrench"
 CSV_HEADER = "t,qw,qx,qy,qz,wx,wy,wz"
@@ -108,7 +108,7 @@ class Summary:
 
 def load_config(params_file: str | None, integrator: str | None = None) -> SimConfig:
     """The node's configuration from its parameter file (defaults without one)."""
-    from .config import default_values
+    from ..config import default_values
 
     values = load_params_file(params_file) if params_file else default_values()
     if integrator is not None:
@@ -181,7 +181,7 @@ def load_commands(path: str, topics: Sequence[str] | None = None,
     :func:`check_schedule`) or a bag, sorted by time; and a line saying which."""
     p = Path(path)
     if p.is_dir() or p.suffix in (".mcap", ".db3"):
-        from .bagio import BagError, read_wrench_commands
+        from ..bags import BagError, read_wrench_commands
 
         try:
             records = read_wrench_commands(path, topics)
@@ -198,7 +198,7 @@ def load_commands(path: str, topics: Sequence[str] | None = None,
         cmds.sort(key=lambda c: c.t_ns)
         return cmds, what
     if config is None:
-        from .config import default_values
+        from ..config import default_values
 
         config = build_config(default_values())
     cmds = check_schedule(config, path)
@@ -207,7 +207,7 @@ def load_commands(path: str, topics: Sequence[str] | None = None,
 
 def first_pose_stamp(path: str) -> int | None:
     """Stamp of the first ``pose`` in a bag (the live run's grid origin), if it has one."""
-    from .bagio import read_messages
+    from ..bags import read_messages
 
     for m in read_messages(path):
         if m.msgtype == "geometry_msgs/msg/PoseStamped":
@@ -230,7 +230,7 @@ class Outputs:
         self.csv = None
         self._prev_q: quat.Quat | None = None
         if bag:
-            from .bagio import BagWriter
+            from ..bags import BagWriter
 
             self.writer = BagWriter(bag, overwrite=overwrite)
             self.writer.__enter__()
@@ -495,7 +495,7 @@ def check_paths(args: argparse.Namespace) -> None:
 def _commit(outputs: Outputs) -> None:
     """Move the finished outputs into place; a SIGINT/SIGTERM arriving meanwhile is
     ignored (the run is complete and so are its files)."""
-    from .entry import interrupt
+    from ..entry import interrupt
 
     blocked = signal.pthread_sigmask(signal.SIG_BLOCK, (signal.SIGINT, signal.SIGTERM))
     try:

@@ -58,10 +58,10 @@ from simulation_interfaces.srv import (
     StepSimulation,
 )
 
+from ..core import quaternion as quat
+from ..core.checks import clip
+from ..core.dynamics import make_body_derivative
 from . import messages, spinning
-from .core import quaternion as quat
-from .core.checks import clip
-from .core.dynamics import make_body_derivative
 
 if TYPE_CHECKING:
     from .attitude_sim import AttitudeSim

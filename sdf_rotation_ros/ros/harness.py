@@ -16,7 +16,7 @@ Calls return when what they ask for is done, with no sleeps:
   acknowledged it (reliable, ``wait_for_all_acked``: it is in the node's reader), then
   one round trip to the node's ``~/get_simulation_state``. The node's executor takes what
   is ready at the start of a wait round, one message per subscription, before it waits
-  again (:func:`sdf_rotation_ros.spinning.run`); the command was ready before that
+  again (:func:`sdf_rotation_ros.ros.spinning.run`); the command was ready before that
   request was sent, so it is taken in the round that answers the request or earlier, and
   any later request (a step) finds it in the simulator. With ``command_timing: stamp`` a
   command stamped at the time reached acts from the next step; with ``receipt`` too
@@ -76,9 +76,9 @@ from simulation_interfaces.srv import (
     StepSimulation,
 )
 
+from ..config import PARAMETERS, SimConfig, build_config, point_specs
+from ..core import quaternion as quat
 from . import messages
-from .config import PARAMETERS, SimConfig, build_config, point_specs
-from .core import quaternion as quat
 
 DEFAULT_TIMEOUT_S = 20.0  # connecting, and each call: a loaded machine, never a hang
 WAIT_S = 0.1  # the longest one wait blocks before the predicate and deadline are looked at

@@ -18,8 +18,8 @@ from geometry_msgs.msg import PoseStamped, TwistStamped
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
+from ..core import quaternion as quat
 from . import spinning
-from .core import quaternion as quat
 
 
 class AttitudeMonitor(Node):

@@ -13,7 +13,7 @@ from collections.abc import Sequence
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 
-from .core import quaternion as quat
+from ..core import quaternion as quat
 
 NS_PER_S = 1_000_000_000
 # builtin_interfaces/Time holds int32 sec: what a stamp can say, in ns. rclpy does not

@@ -42,10 +42,7 @@ from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_srvs.srv import SetBool, Trigger
 
-from . import messages, spinning, startup
-from .clock_modes import make_clock
-from .clock_modes.sim_time import TimeSourceGuard
-from .config import (
+from ..config import (
     MASTER_ONLY,
     NODE_NAME,
     PARAMETERS,
@@ -58,8 +55,11 @@ from .config import (
     describe,
     point_specs,
 )
-from .core.checks import clip, shown
-from .simulator import Sample, Simulator
+from ..core.checks import clip, shown
+from ..simulator import Sample, Simulator
+from . import messages, spinning, startup
+from .clock_modes import make_clock
+from .clock_modes.sim_time import TimeSourceGuard
 
 # State out: reliable so that `ros2 bag record` and `ros2 topic echo` (both reliable by
 # default) receive it; keep-last 10, and a catch-up burst is cut to that depth.

@@ -32,13 +32,13 @@ from rclpy.clock import ClockType
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
+from ...config import ConfigError
 from .. import messages
-from ..config import ConfigError
 
 if TYPE_CHECKING:
+    from ...config import SimConfig
+    from ...simulator import Sample
     from ..attitude_sim import AttitudeSim
-    from ..config import SimConfig
-    from ..simulator import Sample
 
 CLOCK_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 MIN_TIMER_S = 0.001  # faster factors run several publications per tick

@@ -28,8 +28,8 @@ import time
 from collections.abc import Callable, Iterable, Sequence
 from typing import Any, TypeVar
 
-from .config import NODE_NAME, ConfigError, unknown_parameters_message
-from .core.checks import clip, shown
+from ..config import NODE_NAME, ConfigError, unknown_parameters_message
+from ..core.checks import clip, shown
 
 T = TypeVar("T")
 
@@ -258,7 +258,7 @@ def warn_mode_only(node: Any, overrides: Sequence[str], clock_mode: str,
     """One WARN line naming the parameters set at start-up to other than their default that
     act only in clock_mode master, when the node runs another mode; returns them. (A shared
     params file or the launch file may set them for every node: a warning, not a refusal.)"""
-    from .config import SPECS
+    from ..config import SPECS
 
     if clock_mode == "master":
         return []
