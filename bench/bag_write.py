@@ -3,7 +3,7 @@
     .venv/bin/python bench/bag_write.py [--quick] [--messages N] [--runs R]
 
 Per run, N messages into a fresh bag (the time includes closing it): BagWriter.write_pose
-(CDR packed by sdf_rotation_ros.bags, MCAP by the mcap library), BagWriter.write_raw of ready CDR, and as
+(CDR packed by bags.cdr, MCAP by the mcap library), BagWriter.write_raw of ready CDR, and as
 the baseline rosbags' Writer (MCAP storage) with rosbags' CDR serializer building a
 PoseStamped. Prints the median µs per message over the runs. No ROS is started.
 """

@@ -539,7 +539,7 @@ def run_costs(m: int, clock_rate: float | None) -> int:
         out[name] = (statistics.median(cpu), statistics.median(wall))
 
     cost("physics", lambda: node.sim.step(spp))
-    cost("emit", lambda: node.emit([sample]))
+    cost("emit", lambda: node.sink.emit([sample]))
     cost("clock", lambda: master._publish_clock(sample.stamp_ns, again=True))
     cost("run_steps", lambda: master.run_steps(spp, final_clock=False))
     for key, which in (("callback_node", node), ("callback_bare", bare)):

@@ -148,6 +148,6 @@ def plot() -> int:
 def reindex() -> int:
     """``reindex``: makes an unfinished MCAP bag (killed recording, full disk) readable."""
     _quiet_start()
-    from .tools.reindex import main
+    from .bags.reindex import main
 
     return main()

@@ -1,5 +1,5 @@
-"""What the bag tests expect, read from rosidl's install (not from sdf_rotation_ros.bags): type hashes and
-the infinite duration as rosbag2 writes it."""
+"""What the bag tests expect, read from rosidl's install (not from sdf_rotation_ros.bags): type
+hashes and the infinite duration as rosbag2 writes it."""
 
 from __future__ import annotations
 

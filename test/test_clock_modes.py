@@ -24,9 +24,9 @@ from simulation_interfaces.srv import (
     StepSimulation,
 )
 
-from sdf_rotation_ros.ros import messages
 from sdf_rotation_ros.config import build_config, default_values
 from sdf_rotation_ros.core import quaternion as quat
+from sdf_rotation_ros.ros import messages
 from sdf_rotation_ros.simulator import Simulator
 
 from ros_helpers import DiagnosticsProbe, init_rclpy, omega, quat_wxyz, stamp_ns, start_sim

@@ -17,9 +17,9 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.serialization import serialize_message
 from simulation_interfaces.srv import GetSimulationState
 
-from sdf_rotation_ros.ros import messages
 from sdf_rotation_ros.config import build_config, default_values
 from sdf_rotation_ros.core import quaternion as quat
+from sdf_rotation_ros.ros import messages
 from sdf_rotation_ros.ros.harness import Harness, HarnessError, State
 from sdf_rotation_ros.simulator import Simulator
 

@@ -12,10 +12,10 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from sdf_rotation_ros.tools import plot, scenario
 from sdf_rotation_ros.core import quaternion as quat
 from sdf_rotation_ros.core.inertia import Inertia
 from sdf_rotation_ros.core.propagator import Propagator
+from sdf_rotation_ros.tools import plot, scenario
 
 from reference import write_scenario
 

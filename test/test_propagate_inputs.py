@@ -15,10 +15,10 @@ import pytest
 import yaml
 from test_propagate import INERTIA, PROPAGATE, params_file, run
 
-from sdf_rotation_ros.tools import propagate
 from sdf_rotation_ros.bags import BagWriter
 from sdf_rotation_ros.config import ConfigError, build_config, default_values, load_params_file
 from sdf_rotation_ros.core import quaternion as quat
+from sdf_rotation_ros.tools import propagate
 
 
 def one_line_exit_2(res: subprocess.CompletedProcess, *words: str) -> str:

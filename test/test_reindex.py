@@ -15,8 +15,8 @@ from pathlib import Path
 import pytest
 from mcap.reader import make_reader
 
-from sdf_rotation_ros.tools import reindex as ri
 from sdf_rotation_ros.bags import BagError, BagWriter, read_messages
+from sdf_rotation_ros.bags import reindex as ri
 
 T0 = 1_700_000_000_000_000_000
 REINDEX = Path(sys.executable).with_name("reindex")

@@ -17,8 +17,8 @@ from simulation_interfaces.msg import Result
 from simulation_interfaces.srv import ResetSimulation
 from test_clock_modes import ControlProbe
 
-from sdf_rotation_ros.ros import messages
 from sdf_rotation_ros.bags import read_messages
+from sdf_rotation_ros.ros import messages
 
 from ros_helpers import SimProcess, init_rclpy, start_sim
 

@@ -7,8 +7,8 @@ import pytest
 import yaml
 from rclpy.node import Node
 
-from sdf_rotation_ros.ros import startup
 from sdf_rotation_ros.core.checks import clip
+from sdf_rotation_ros.ros import startup
 
 from ros_helpers import init_rclpy
 

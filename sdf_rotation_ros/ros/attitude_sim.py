@@ -16,7 +16,10 @@ Services
     ROS 2 Simulation Interfaces (see :mod:`.sim_control`).
 
 The simulation is a :class:`~sdf_rotation_ros.simulator.Simulator`; the clock that drives
-it is one module of :mod:`.clock_modes`; message conversions are in :mod:`.messages`.
+it is one module of :mod:`.clock_modes`, given a :class:`~.clock_modes.ModeHost`; what it
+returns goes out through the one :class:`~.outputs.OutputSink`; message conversions are in
+:mod:`.messages`. The node wires these together and holds parameters, command
+subscriptions, ``~/reset``, ``~/pause`` and diagnostics.
 """
 
 from __future__ import annotations
@@ -26,7 +29,7 @@ import time
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
+from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.msg import (
     FloatingPointRange,
     ParameterDescriptor,
@@ -34,12 +37,11 @@ from rcl_interfaces.msg import (
     SetParametersResult,
 )
 from rclpy.clock import Clock, ClockType
-from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.publisher import Publisher
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_srvs.srv import SetBool, Trigger
 
 from ..config import (
@@ -56,26 +58,16 @@ from ..config import (
     point_specs,
 )
 from ..core.checks import clip, shown
-from ..simulator import Sample, Simulator
+from ..simulator import Simulator
 from . import messages, spinning, startup
-from .clock_modes import make_clock
+from .clock_modes import ModeHost, make_clock
 from .clock_modes.sim_time import TimeSourceGuard
+from .outputs import STATE_DEPTH, OutputSink, quiet_publisher
 
-# State out: reliable so that `ros2 bag record` and `ros2 topic echo` (both reliable by
-# default) receive it; keep-last 10, and a catch-up burst is cut to that depth.
-STATE_DEPTH = 10
-STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=STATE_DEPTH,
-                       reliability=ReliabilityPolicy.RELIABLE)
-# net_wrench: transient local too, so a late joiner (a translational model, a recorder)
-# gets the net in force and the grid's start (published when the grid starts).
-NET_WRENCH_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=STATE_DEPTH,
-                            reliability=ReliabilityPolicy.RELIABLE,
-                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
 # Commands in: reliable, so that a "thruster off" is not lost; keep-last 10.
 COMMAND_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                          reliability=ReliabilityPolicy.RELIABLE)
 
-QUIET_PUBLISHER = PublisherEventCallbacks(use_default_callbacks=False)
 DIAGNOSTICS_PERIOD_S = 1.0
 LOG_EVERY_S = 1.0  # at most one log line per rejection reason and second
 
@@ -119,24 +111,12 @@ class AttitudeSim(Node):
         cfg = self.config
         self.sim = Simulator(cfg, max_burst=STATE_DEPTH)
         self.sim.record_wrench_changes()
-        self.published = 0
         self._rejected_parameter = 0
         self._last_log: dict[str, float] = {}
-        self._fault_logged: str | None = None
-        self._dropped_logged = 0
         self._diag_seen = (0, 0)  # slips and dropped publications at the last diagnostics
 
-        pub = self.publisher
-        self._pose_pub = pub(PoseStamped, "pose", STATE_QOS)
-        self._twist_pub = pub(TwistStamped, "twist", STATE_QOS)
-        self._wrench_pub = pub(WrenchStamped, "net_wrench", NET_WRENCH_QOS)
-        self._diag_pub = pub(DiagnosticArray, "/diagnostics", 10)
-        self._pose = PoseStamped()
-        self._pose.header.frame_id = cfg.inertial_frame_id
-        self._twist = TwistStamped()
-        self._twist.header.frame_id = cfg.body_frame_id
-        self._wrench = WrenchStamped()
-        self._wrench.header.frame_id = cfg.body_frame_id
+        self.sink = OutputSink(self, self.sim, cfg, self._log_throttled)
+        self._diag_pub = self.publisher(DiagnosticArray, "/diagnostics", 10)
         # Commands on a DDS participant of their own, so that a command flood cannot crowd
         # out service and parameter requests (spinning.make_input_node).
         self._command_node = spinning.make_input_node(self)
@@ -153,17 +133,17 @@ class AttitudeSim(Node):
         # Diagnostics on the wall clock: a stopped /clock still shows.
         self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
-        self.clock = make_clock(cfg.clock_mode, self)
+        self._host = ModeHost(self, self.sim, self.sink, cfg, self._log_throttled)
+        self.clock = make_clock(cfg.clock_mode, self._host)
         # From here on the clock mode owns the time source (use_sim_time is refused).
-        self._clock_guard = TimeSourceGuard(self, counting=cfg.clock_mode != "sim_time")
+        self._clock_guard = TimeSourceGuard(self, self._log_throttled,
+                                            counting=cfg.clock_mode != "sim_time")
         self._namesakes = startup.NamesakeWatch(self)
         self.get_logger().info(f"attitude_sim ready: {describe(cfg)}")
 
     def publisher(self, msg_type: type, topic: str, qos: QoSProfile | int) -> Publisher:
-        """A publisher without rclpy's default event handlers (incompatible QoS or type):
-        each is a waitable the executor polls on every wait (12 of the node's 13), ~45 µs
-        per callback in all; a mismatched subscriber still logs it on its side."""
-        return self.create_publisher(msg_type, topic, qos, event_callbacks=QUIET_PUBLISHER)
+        """A publisher without rclpy's default event handlers (see :func:`.quiet_publisher`)."""
+        return quiet_publisher(self, msg_type, topic, qos)
 
     def destroy_node(self) -> None:
         """Destroy the command node (and its context), then this node."""
@@ -249,6 +229,7 @@ class AttitudeSim(Node):
         if config is None:  # none of this node's: rclpy's own (use_sim_time at start-up)
             return SetParametersResult(successful=True)
         self.sim.apply_config(config)
+        self._host.config = config
         self.clock.apply_config(config)
         self.config = config
         return SetParametersResult(successful=True)
@@ -267,37 +248,14 @@ class AttitudeSim(Node):
             self._last_log[key] = now
             self.get_logger().warn(text)
 
-    # -- output -------------------------------------------------------------------------
-    def emit(self, samples: list[Sample]) -> None:
-        """Publish samples and net-wrench changes; log a new fault once."""
-        for s in samples:
-            messages.fill_pose(self._pose, s.stamp_ns, s.q_NB)
-            messages.fill_twist(self._twist, s.stamp_ns, s.omega_B)
-            self._pose_pub.publish(self._pose)
-            self._twist_pub.publish(self._twist)
-        self.published += len(samples)
-        for t_ns, w in self.sim.take_wrench_changes():
-            messages.fill_wrench(self._wrench, t_ns, w.force_B, w.torque_B)
-            self._wrench_pub.publish(self._wrench)
-        dropped = self.sim.dropped
-        if dropped != self._dropped_logged:
-            self._log_throttled("dropped", f"fell behind the clock: {dropped} publications of "
-                                f"catch-up bursts dropped so far (a burst keeps the newest "
-                                f"{STATE_DEPTH}, what a keep-last-{STATE_DEPTH} subscriber keeps)")
-            self._dropped_logged = dropped
-        fault = self.sim.fault
-        if fault != self._fault_logged:
-            if fault is not None:
-                self.get_logger().error(f"state envelope: {fault}; ~/reset recovers")
-            self._fault_logged = fault
-
+    # -- diagnostics ------------------------------------------------------------------
     def _publish_diagnostics(self) -> None:
         sim = self.sim
         snap = sim.snapshot()
         tau = sim.net_wrench.torque_B
         values = {
             **snap,
-            "publications": self.published,
+            "publications": self.sink.published,
             "commands_accepted": snap.get("commands_accepted", 0),
             "rejected_unknown_frame": snap.get("rejected_unknown_frame", 0),
             "rejected_non_finite": snap.get("rejected_non_finite", 0),

@@ -64,7 +64,7 @@ from ..core.dynamics import make_body_derivative
 from . import messages, spinning
 
 if TYPE_CHECKING:
-    from .attitude_sim import AttitudeSim
+    from .clock_modes import ModeHost
     from .clock_modes.master import ClockMaster
 
 MAX_STEPS_PER_CALL = 1_000_000  # a StepSimulation call cannot be cancelled: the action can
@@ -104,8 +104,9 @@ class Interrupted(Exception):
 class SimulationControl:
     """Simulation Interfaces servers on top of the master clock."""
 
-    def __init__(self, node: AttitudeSim, master: ClockMaster) -> None:
-        self.node = node
+    def __init__(self, host: ModeHost, master: ClockMaster) -> None:
+        self.host = host
+        self.node = node = host.node
         self.master = master
         self.stopped = False  # STOPPED: paused and reset, until played or stepped
         # the running step request: (what, steps done, steps asked), or None
@@ -135,11 +136,11 @@ class SimulationControl:
         _result(result, code, message)
         if code != Result.RESULT_OK:
             self.rejected += 1
-            self.node._log_throttled("sim_request", f"simulation request refused: {message}")
+            self.host.warn("sim_request", f"simulation request refused: {message}")
 
     @property
     def entity(self) -> str:
-        return self.node.config.body_frame_id
+        return self.host.config.body_frame_id
 
     def state(self) -> int:
         if self.master.playing:
@@ -151,7 +152,7 @@ class SimulationControl:
         resp.features.features = list(FEATURES)
         resp.features.custom_info = (
             "sdf_rotation_ros attitude_sim: rotational dynamics of one spacecraft (entity "
-            f"{self.entity!r}); steps of {self.node.config.step_ns / 1e9:g} s")
+            f"{self.entity!r}); steps of {self.host.config.step_ns / 1e9:g} s")
         return resp
 
     def _get_state(self, _req, resp):
@@ -239,7 +240,7 @@ class SimulationControl:
         error = self._step_error(goal.steps)
         if error is not None:
             self.rejected += 1
-            self.node._log_throttled("sim_request", f"SimulateSteps goal rejected: {error}")
+            self.host.warn("sim_request", f"SimulateSteps goal rejected: {error}")
             return GoalResponse.REJECT
         # taken at once, so that a second goal sent meanwhile is rejected
         self.busy = ("a SimulateSteps goal", 0, goal.steps)
@@ -370,7 +371,7 @@ class SimulationControl:
     def _get_entity(self, req, resp):
         if not self._check_entity(req.entity, resp.result):
             return resp
-        cfg, sim = self.node.config, self.master.sim
+        cfg, sim = self.host.config, self.master.sim
         q, w_B = sim.state()
         st = resp.state
         st.header.frame_id = cfg.inertial_frame_id
@@ -393,7 +394,7 @@ class SimulationControl:
         if busy is not None:
             self._result(resp.result, Result.RESULT_INCORRECT_STATE, busy)
             return resp
-        cfg, st = self.node.config, req.state
+        cfg, st = self.host.config, req.state
         frame = st.header.frame_id
         if frame not in ("", cfg.inertial_frame_id, cfg.body_frame_id):
             self._result(resp.result, Result.RESULT_OPERATION_FAILED,

@@ -10,11 +10,29 @@ One module per mode, each a class with the same small interface (:class:`ClockMo
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Protocol
 
 if TYPE_CHECKING:
+    from rclpy.node import Node
+
     from ...config import SimConfig
-    from ..attitude_sim import AttitudeSim
+    from ...simulator import Simulator
+    from ..outputs import OutputSink, Warn
+
+
+@dataclass
+class ModeHost:
+    """What the node gives its clock mode: the rclpy node (timers, publishers, services,
+    logger), the simulator to drive, the sink its outputs go to, the configuration in
+    force (the node replaces it on a runtime change) and a throttled warning. A mode never
+    calls back into the node."""
+
+    node: Node
+    sim: Simulator
+    sink: OutputSink
+    config: SimConfig
+    warn: Warn
 
 
 class ClockMode(Protocol):
@@ -41,32 +59,32 @@ class HeldStateControls:
     reset restores the initial state on the same grid; pause holds the state while the
     publications go on."""
 
-    node: AttitudeSim
+    host: ModeHost
 
     def reset(self) -> str:
-        self.node.sim.reset()
+        self.host.sim.reset()
         return "state reset to the initial attitude and rate; held commands cleared"
 
     def pause(self, on: bool) -> str:
-        self.node.sim.paused = on
+        self.host.sim.paused = on
         return "paused: state held, publications go on" if on else "running"
 
     def apply_config(self, config: SimConfig) -> None:
         pass
 
 
-def make_clock(mode: str, node: AttitudeSim) -> ClockMode:
-    """The clock mode called ``mode``, started on ``node``."""
+def make_clock(mode: str, host: ModeHost) -> ClockMode:
+    """The clock mode called ``mode``, started on ``host``."""
     if mode == "realtime":
         from .realtime import RealtimeClock
 
-        return RealtimeClock(node)
+        return RealtimeClock(host)
     if mode == "sim_time":
         from .sim_time import SimTimeFollower
 
-        return SimTimeFollower(node)
+        return SimTimeFollower(host)
     if mode == "master":
         from .master import ClockMaster
 
-        return ClockMaster(node)
+        return ClockMaster(host)
     raise ValueError(f"unknown clock mode {mode!r}")

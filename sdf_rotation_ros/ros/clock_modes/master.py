@@ -34,11 +34,12 @@ from rosgraph_msgs.msg import Clock
 
 from ...config import ConfigError
 from .. import messages
+from ..outputs import quiet_publisher
 
 if TYPE_CHECKING:
     from ...config import SimConfig
     from ...simulator import Sample
-    from ..attitude_sim import AttitudeSim
+    from . import ModeHost
 
 CLOCK_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 MIN_TIMER_S = 0.001  # faster factors run several publications per tick
@@ -64,12 +65,13 @@ def tick_period_s(publish_ns: int, factor: float) -> float:
 class ClockMaster:
     """Runs simulation time itself, publishes it on ``/clock``."""
 
-    def __init__(self, node: AttitudeSim) -> None:
-        self.node = node
-        cfg = node.config
-        self.sim = node.sim
+    def __init__(self, host: ModeHost) -> None:
+        self.host = host
+        self.node = node = host.node
+        cfg = host.config
+        self.sim = host.sim
         self.sim.start(cfg.start_time_ns)
-        self._clock_pub = node.publisher(Clock, "/clock", CLOCK_QOS)
+        self._clock_pub = quiet_publisher(node, Clock, "/clock", CLOCK_QOS)
         self._clock = Clock()
         self._last_clock_ns: int | None = None
         self.playing = not cfg.start_paused
@@ -92,7 +94,7 @@ class ClockMaster:
                 f"clock_mode 'master' serves the ROS 2 Simulation Interfaces, which are not "
                 f"installed ({exc}); scripts/setup_env.sh builds them, a ROS install gets "
                 "ros-jazzy-simulation-interfaces") from None
-        self.control = SimulationControl(node, self)
+        self.control = SimulationControl(host, self)
 
     # -- time --------------------------------------------------------------------------
     def now_ns(self) -> int:
@@ -138,7 +140,7 @@ class ClockMaster:
         grid (every ``clock_steps`` steps from the epoch) and, with ``final_clock``, at the
         time reached."""
         sim = self.sim
-        every = self.node.config.clock_steps
+        every = self.host.config.clock_steps
         j_end = sim.step_index + n
         samples: list[Sample] = []
         while True:
@@ -146,7 +148,7 @@ class ClockMaster:
             j = min(j_end, (sim.step_index // every + 1) * every)
             out = sim.step(j - sim.step_index)
             if out:
-                self.node.emit(out)
+                self.host.sink.emit(out)
                 samples += out
             if sim.step_index % every == 0:
                 self._publish_clock(sim.time_ns)
@@ -189,7 +191,7 @@ class ClockMaster:
         ``(t, t + N dt]``."""
         out = self.sim.step(0)
         if out:
-            self.node.emit(out)
+            self.host.sink.emit(out)
         self._publish_clock(self.sim.time_ns, again=True)
 
     def reset(self, keep_state: bool = False) -> str:
@@ -198,7 +200,7 @@ class ClockMaster:
         a running step request (``~/reset`` must always work)."""
         if self.control is not None:
             self.control.interrupt("a reset")
-        self.sim.reset(epoch_ns=self.node.config.start_time_ns, keep_state=keep_state)
+        self.sim.reset(epoch_ns=self.host.config.start_time_ns, keep_state=keep_state)
         self._anchor()
         self._publish_start()
         return (f"simulation reset: initial attitude and rate, no commands, time back to "

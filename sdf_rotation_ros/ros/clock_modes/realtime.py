@@ -12,25 +12,25 @@ from typing import TYPE_CHECKING, Any
 from . import HeldStateControls
 
 if TYPE_CHECKING:
-    from ..attitude_sim import AttitudeSim
+    from . import ModeHost
 
 
 class RealtimeClock(HeldStateControls):
     """Drives the simulator from a timer on the node's clock."""
 
-    def __init__(self, node: AttitudeSim) -> None:
-        self.node = node
-        cfg = node.config
-        tick = node.create_timer(cfg.step_ns * cfg.steps_per_publish * 1e-9, self._on_tick)
+    def __init__(self, host: ModeHost) -> None:
+        self.host = host
+        self.node = host.node
+        tick = self.node.create_timer(host.sim.publish_ns * 1e-9, self._on_tick)
         # The grid starts at the timer's first due time: every tick then finds exactly one
         # publication due, however it jitters (a timer never fires early).
-        node.sim.start(self.now_ns() + tick.time_until_next_call())
+        host.sim.start(self.now_ns() + tick.time_until_next_call())
 
     def now_ns(self) -> int:
         return self.node.get_clock().now().nanoseconds
 
     def _on_tick(self) -> None:
-        self.node.emit(self.node.sim.advance_to(self.now_ns()))
+        self.host.sink.emit(self.host.sim.advance_to(self.now_ns()))
 
     def diagnostics(self) -> dict[str, Any]:
         return {}

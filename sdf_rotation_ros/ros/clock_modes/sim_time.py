@@ -25,18 +25,21 @@ from .. import messages
 from . import HeldStateControls
 
 if TYPE_CHECKING:
-    from ..attitude_sim import AttitudeSim
+    from rclpy.node import Node
+
+    from ..outputs import Warn
+    from . import ModeHost
 
 # Best effort takes /clock from any publisher (rclcpp's ClockQoS is best effort).
 CLOCK_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
 
 
-def refused_clock(node: AttitudeSim, msg: Clock) -> bool:
-    """Whether ``/clock`` message ``msg`` is no time to run on; if so it is logged (at most
-    once a second)."""
+def refused_clock(warn: Warn, msg: Clock) -> bool:
+    """Whether ``/clock`` message ``msg`` is no time to run on; if so it is logged with
+    ``warn`` (at most once a second)."""
     why = messages.time_error(msg.clock)
     if why is not None:
-        node._log_throttled("rejected_clock", f"/clock refused: {why}; it is no time to run "
+        warn("rejected_clock", f"/clock refused: {why}; it is no time to run "
                             "on, the simulation goes on from the last good /clock")
     return why is not None
 
@@ -46,7 +49,7 @@ class TimeSourceGuard:
     callback, present or future, sees only good times. ``counting``: count the refused ones
     here (not in ``sim_time`` mode, where the follower, with the deeper queue, counts)."""
 
-    def __init__(self, node: AttitudeSim, counting: bool) -> None:
+    def __init__(self, node: Node, warn: Warn, counting: bool) -> None:
         self.node = node
         self.counting = counting
         self.rejected = 0
@@ -54,7 +57,7 @@ class TimeSourceGuard:
         take = source.clock_callback
 
         def guarded(msg: Clock) -> None:
-            if refused_clock(node, msg):
+            if refused_clock(warn, msg):
                 self.rejected += self.counting
                 return
             take(msg)
@@ -70,8 +73,9 @@ class TimeSourceGuard:
 class SimTimeFollower(HeldStateControls):
     """Drives the simulator from ``/clock`` messages."""
 
-    def __init__(self, node: AttitudeSim) -> None:
-        self.node = node
+    def __init__(self, host: ModeHost) -> None:
+        self.host = host
+        self.node = node = host.node
         node.set_parameters([Parameter("use_sim_time", Parameter.Type.BOOL, True)])
         self.last_ns: int | None = None
         self.jumps_back = 0
@@ -79,14 +83,14 @@ class SimTimeFollower(HeldStateControls):
         node.create_subscription(Clock, "/clock", self._on_clock, CLOCK_QOS)
 
     def now_ns(self) -> int:
-        return self.last_ns if self.last_ns is not None else self.node.sim.time_ns
+        return self.last_ns if self.last_ns is not None else self.host.sim.time_ns
 
     def _on_clock(self, msg: Clock) -> None:
-        if refused_clock(self.node, msg):
+        if refused_clock(self.host.warn, msg):
             self.rejected += 1
             return
         t_ns = messages.stamp_to_ns(msg.clock)
-        sim = self.node.sim
+        sim = self.host.sim
         if self.last_ns is None:
             sim.start(t_ns)
             self.node.get_logger().info(f"/clock started at {t_ns / 1e9:.9f} s: grid starts there")
@@ -97,7 +101,7 @@ class SimTimeFollower(HeldStateControls):
                 f"/clock jumped back from {self.last_ns / 1e9:.9f} s to {t_ns / 1e9:.9f} s: "
                 "simulation reset to the initial state on a new grid")
         self.last_ns = t_ns
-        self.node.emit(sim.advance_to(t_ns))
+        self.host.sink.emit(sim.advance_to(t_ns))
 
     def diagnostics(self) -> dict[str, Any]:
         last = "none yet" if self.last_ns is None else f"{self.last_ns / 1e9:.9f}"
