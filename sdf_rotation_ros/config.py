@@ -19,9 +19,24 @@ from .core.checks import finite_numbers, shown
 from .core.inertia import Inertia, InertiaError
 from .core.integrators import INTEGRATORS
 from .core.wrench import ApplicationPoint, WrenchError
+from .models.imu import ImuSpec
+from .models.noise import ChannelSpec
+from .models.orbit import EARTH_MU, CircularOrbit
+from .models.reaction_wheels import WheelSpec
+from .models.star_tracker import StarTrackerSpec
 
 NODE_NAME = "attitude_sim"
 POINTS_PREFIX = "application_points"
+WHEELS_PREFIX = "wheels"
+IMUS_PREFIX = "imus"
+TRACKERS_PREFIX = "star_trackers"
+# disturbance_torques: the torque sources evaluated at every integrator stage
+DISTURBANCE_TORQUES = ("gravity_gradient",)
+# Topics the node owns: a device (whose topic and frame is its name) may not take them.
+RESERVED_TOPICS = ("pose", "twist", "wheels", "attitude_lvlh", "diagnostics", "clock", "tf",
+                   "tf_static", "rosout", "parameter_events")
+# A device's name is its topic (relative, one token) and its frame id.
+_DEVICE_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 MAX_PHYSICS_RATE_HZ = 100_000.0
 # What the node can meet per second of wall-clock time (rate x real_time_factor in master
 # mode; /clock is taken to run at about real time in sim_time mode):
@@ -184,6 +199,57 @@ PARAMETERS: tuple[ParamSpec, ...] = (
         "every publication.", "Hz", "0, or physics_rate / clock_rate a whole number",
         (0.0, MAX_PHYSICS_RATE_HZ), read_only=False,
     ),
+    ParamSpec(
+        "orbit.radius", 0.0,
+        "Radius of the circular orbit; 0 means no orbit (no LVLH frame, no gravity gradient).",
+        "m", "0, or > 0", (0.0, 1.0e12),
+    ),
+    ParamSpec(
+        "orbit.gravitational_parameter", EARTH_MU,
+        "Gravitational parameter mu of the central body (default Earth).", "m^3/s^2",
+        "> 0", (0.0, 1.0e22),
+    ),
+    ParamSpec("orbit.inclination", 0.0, "Orbit inclination.", "rad", range=(-10.0, 10.0)),
+    ParamSpec("orbit.raan", 0.0, "Right ascension of the ascending node.", "rad",
+              range=(-10.0, 10.0)),
+    ParamSpec(
+        "orbit.argument_of_latitude", 0.0,
+        "Argument of latitude at the grid's first step (the epoch); u = u0 + n t with t the "
+        "integrated time since the epoch (the last reset).", "rad", range=(-10.0, 10.0),
+    ),
+    ParamSpec(
+        "disturbance_torques", [],
+        "Torque sources evaluated at every integrator stage: gravity_gradient (needs an "
+        "orbit).", constraints="names from: " + ", ".join(DISTURBANCE_TORQUES),
+    ),
+    ParamSpec(
+        "mass", 0.0,
+        "Spacecraft mass, for the accelerometers' F/m term; 0 means unknown (only the "
+        "rotational terms).", "kg", range=(0.0, 1.0e9),
+    ),
+    ParamSpec(
+        "wheel_names", [],
+        "Names of the reaction wheels (topic-name tokens, unique among devices); each N has "
+        "wheels.N.axis, .spin_inertia and optionally .max_torque, .max_speed, "
+        ".viscous_friction, .coulomb_friction, .initial_speed.",
+    ),
+    ParamSpec(
+        "imu_names", [],
+        "Names of the IMUs (each its topic and frame id); each N has imus.N.rate and "
+        "optionally .orientation, .position, .seed, .gyro.*, .accel.*.",
+    ),
+    ParamSpec(
+        "star_tracker_names", [],
+        "Names of the star trackers (each its topic); each N has star_trackers.N.rate and "
+        "optionally .orientation, .cross_boresight_noise, .about_boresight_noise, .max_rate, "
+        ".sun_exclusion_angle, .seed.",
+    ),
+    ParamSpec(
+        "sun_direction", [0.0, 0.0, 0.0],
+        "Direction of the Sun, inertial frame (normalised on use); zero means no Sun.", "",
+        "3 finite values",
+    ),
+    ParamSpec("publish_tf", True, "Publish /tf (inertial -> body) and /tf_static (devices)."),
 )
 
 SPECS: dict[str, ParamSpec] = {p.name: p for p in PARAMETERS}
@@ -205,6 +271,113 @@ def point_specs(name: str) -> tuple[ParamSpec, ParamSpec]:
             "torques sent with this frame_id are in the point frame.",
         ),
     )
+
+
+_GYRO_WHITE, _ACCEL_WHITE = "angle_random_walk", "velocity_random_walk"
+_GYRO_RW, _ACCEL_RW = "rate_random_walk", "acceleration_random_walk"
+
+
+def wheel_specs(name: str) -> tuple[ParamSpec, ...]:
+    """The parameters of reaction wheel ``name`` (axis and spin inertia required)."""
+    p = f"{WHEELS_PREFIX}.{name}"
+    return (
+        ParamSpec(f"{p}.axis", None, f"Spin axis of wheel {name!r}, body frame (normalised "
+                  "on use; zero refused).", "", "3 finite values, not all zero"),
+        ParamSpec(f"{p}.spin_inertia", None, f"Spin inertia J of wheel {name!r} about its "
+                  "axis (inertia is the spacecraft with its wheels locked).", "kg m^2", "> 0"),
+        ParamSpec(f"{p}.max_torque", 0.0, f"Motor torque limit of {name!r} (commands are "
+                  "clipped, counted); 0 means no limit.", "N m", ">= 0"),
+        ParamSpec(f"{p}.max_speed", 0.0, f"Speed limit of {name!r}: at it, motor torque that "
+                  "would spin it faster is cut to zero (counted); 0 means no limit.", "rad/s",
+                  ">= 0"),
+        ParamSpec(f"{p}.viscous_friction", 0.0, f"Viscous friction of {name!r}.",
+                  "N m s/rad", ">= 0"),
+        ParamSpec(f"{p}.coulomb_friction", 0.0, f"Coulomb friction of {name!r}.", "N m",
+                  ">= 0"),
+        ParamSpec(f"{p}.initial_speed", 0.0, f"Initial speed of {name!r} relative to the "
+                  "body.", "rad/s", "within max_speed"),
+    )
+
+
+def _channel_specs(p: str, what: str, white: str, walk: str, unit: str
+                   ) -> tuple[ParamSpec, ...]:
+    return (
+        ParamSpec(f"{p}.{white}", 0.0, f"{what}: white noise density (Allan -1/2 slope).",
+                  f"{unit}*sqrt(s)", ">= 0"),
+        ParamSpec(f"{p}.{walk}", 0.0, f"{what}: bias random walk (Allan +1/2 slope).",
+                  f"{unit}/sqrt(s)", ">= 0"),
+        ParamSpec(f"{p}.bias_sigma", 0.0, f"{what}: Gauss-Markov bias standard deviation.",
+                  unit, ">= 0"),
+        ParamSpec(f"{p}.bias_correlation_time", 0.0, f"{what}: Gauss-Markov correlation "
+                  "time.", "s", "> 0 when bias_sigma > 0"),
+        ParamSpec(f"{p}.constant_bias", [0.0, 0.0, 0.0], f"{what}: constant bias, mount axes.",
+                  unit),
+        ParamSpec(f"{p}.scale_factor", [0.0, 0.0, 0.0], f"{what}: scale-factor errors "
+                  "(0 = exact).", "ratio", "each within (-1, 1)"),
+        ParamSpec(f"{p}.misalignment", [0.0, 0.0, 0.0], f"{what}: misalignment, 3 small "
+                  "angles.", "rad"),
+        ParamSpec(f"{p}.range", 0.0, f"{what}: saturation per axis; 0 means none.", unit,
+                  ">= 0"),
+        ParamSpec(f"{p}.resolution", 0.0, f"{what}: quantisation step; 0 means none.", unit,
+                  ">= 0"),
+    )
+
+
+def imu_specs(name: str) -> tuple[ParamSpec, ...]:
+    """The parameters of IMU ``name`` (rate required)."""
+    p = f"{IMUS_PREFIX}.{name}"
+    return (
+        ParamSpec(f"{p}.rate", None, f"Sample rate of IMU {name!r}.", "Hz",
+                  "physics_rate / rate a whole number"),
+        ParamSpec(f"{p}.orientation", [0.0, 0.0, 0.0, 1.0], f"Mount of {name!r}, mount -> "
+                  "body, x, y, z, w; its readings are in the mount axes."),
+        ParamSpec(f"{p}.position", [0.0, 0.0, 0.0], f"Position of {name!r} from the centre "
+                  "of mass, body frame.", "m"),
+        ParamSpec(f"{p}.seed", 0, f"Seed of {name!r}'s noise stream.", "",
+                  "integer >= 0, unique among the IMUs"),
+        *_channel_specs(f"{p}.gyro", f"gyro of {name!r}", _GYRO_WHITE, _GYRO_RW, "rad/s"),
+        *_channel_specs(f"{p}.accel", f"accelerometer of {name!r}", _ACCEL_WHITE, _ACCEL_RW,
+                        "m/s^2"),
+    )
+
+
+def star_tracker_specs(name: str) -> tuple[ParamSpec, ...]:
+    """The parameters of star tracker ``name`` (rate required)."""
+    p = f"{TRACKERS_PREFIX}.{name}"
+    return (
+        ParamSpec(f"{p}.rate", None, f"Sample rate of star tracker {name!r}.", "Hz",
+                  "physics_rate / rate a whole number"),
+        ParamSpec(f"{p}.orientation", [0.0, 0.0, 0.0, 1.0], f"Mount of {name!r}, sensor -> "
+                  "body, x, y, z, w; the boresight is the sensor's +z."),
+        ParamSpec(f"{p}.cross_boresight_noise", 0.0, f"Noise of {name!r} about the sensor x "
+                  "and y axes, 1 sigma.", "rad", ">= 0"),
+        ParamSpec(f"{p}.about_boresight_noise", 0.0, f"Noise of {name!r} about its "
+                  "boresight, 1 sigma.", "rad", ">= 0"),
+        ParamSpec(f"{p}.max_rate", 0.0, f"Above this |omega_B| {name!r} has no solution; 0 "
+                  "means no limit.", "rad/s", ">= 0"),
+        ParamSpec(f"{p}.sun_exclusion_angle", 0.0, f"{name!r} has no solution with the Sun "
+                  "within this angle of its boresight (see sun_direction).", "rad", "0 ... pi"),
+        ParamSpec(f"{p}.seed", 0, f"Seed of {name!r}'s noise stream.", "",
+                  "integer >= 0, unique among the star trackers"),
+    )
+
+
+NAMED_DEVICES = (("application_point_names", point_specs), ("wheel_names", wheel_specs),
+                 ("imu_names", imu_specs), ("star_tracker_names", star_tracker_specs))
+
+
+def named_specs(values: Mapping[str, Any]) -> list[ParamSpec]:
+    """The per-name parameters of every application point, wheel, IMU and star tracker
+    listed in ``values`` (what the node declares after the table's); a list that is not a
+    list of strings contributes nothing (:func:`build_config` refuses it)."""
+    out: list[ParamSpec] = []
+    for list_name, specs_of in NAMED_DEVICES:
+        names = values.get(list_name)
+        if not isinstance(names, (list, tuple)):
+            continue
+        for name in dict.fromkeys(n for n in names if isinstance(n, str)):
+            out.extend(specs_of(name))
+    return out
 
 
 @dataclass(frozen=True)
@@ -234,6 +407,27 @@ class SimConfig:
     start_paused: bool
     command_timing: str
     clock_steps: int  # master mode: physics steps from one /clock to the next
+    # devices (issue 12); the defaults are a plain rigid body
+    orbit: CircularOrbit | None = None
+    disturbance_torques: tuple[str, ...] = ()
+    mass: float = 0.0
+    wheels: tuple[WheelSpec, ...] = ()
+    imus: tuple[ImuSpec, ...] = ()
+    star_trackers: tuple[StarTrackerSpec, ...] = ()
+    sun_direction_N: tuple[float, float, float] = (0.0, 0.0, 0.0)  # unit, or zero: no Sun
+    publish_tf: bool = True
+    # physics steps per sample of each IMU and star tracker, in their order
+    imu_steps: tuple[int, ...] = ()
+    star_tracker_steps: tuple[int, ...] = ()
+
+    @property
+    def wheel_names(self) -> tuple[str, ...]:
+        return tuple(w.name for w in self.wheels)
+
+    @property
+    def has_dynamics_devices(self) -> bool:
+        """Wheels or a torque source: the gyrostat path, not the rigid body's fast path."""
+        return bool(self.wheels or self.disturbance_torques)
 
 
 def _numbers(values: Mapping[str, Any], name: str, n: int) -> list[float]:
@@ -425,6 +619,12 @@ def build_config(values: Mapping[str, Any]) -> SimConfig:
     if not isinstance(start_paused, bool):
         raise ConfigError(
             f"parameter 'start_paused' must be true or false, got {shown(start_paused)}")
+    taken = {frames["inertial_frame_id"]: "inertial_frame_id",
+             frames["body_frame_id"]: "body_frame_id",
+             **{t: "a topic of the node" for t in RESERVED_TOPICS},
+             **{t: "a wrench topic" for t in topics},
+             **{p: "an application point" for p in points}}
+    devices = _devices(values, physics_rate, inertia, taken)
     return SimConfig(
         inertia=inertia,
         q0_NB=q0,
@@ -449,7 +649,182 @@ def build_config(values: Mapping[str, Any]) -> SimConfig:
         start_paused=start_paused,
         command_timing=_choice(values, "command_timing", COMMAND_TIMINGS),
         clock_steps=clock_steps,
+        **devices,
     )
+
+
+def _named_number(values: Mapping[str, Any], name: str, lo: float = 0.0,
+                  positive: bool = False, hi: float = math.inf) -> float:
+    """A per-name number parameter: finite, ``>= lo`` (``> lo`` if ``positive``), ``<= hi``."""
+    v = values.get(name)
+    if v is None:
+        raise ConfigError(f"parameter '{name}' is required (a number)")
+    if isinstance(v, int) and not isinstance(v, bool) and abs(v) <= 2**1023:
+        v = float(v)
+    if not isinstance(v, float) or not math.isfinite(v):
+        raise ConfigError(f"parameter '{name}' must be a finite number, got {shown(v)}")
+    if (v <= lo if positive else v < lo) or v > hi:
+        bound = f"> {lo:g}" if positive else f">= {lo:g}"
+        top = f" and <= {hi:g}" if hi < math.inf else ""
+        raise ConfigError(f"parameter '{name}' = {num(v)} must be {bound}{top}")
+    return v
+
+
+def _seed(values: Mapping[str, Any], name: str) -> int:
+    v = values.get(name)
+    if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v < 2**63:
+        raise ConfigError(f"parameter '{name}' must be an integer in [0, 2^63), got {shown(v)}")
+    return v
+
+
+def _quat_param(values: Mapping[str, Any], name: str) -> quat.Quat:
+    try:
+        return quat.normalize(quat.from_xyzw(_numbers(values, name, 4)))
+    except quat.QuaternionError as exc:
+        raise ConfigError(f"parameter '{name}' (x, y, z, w): {exc}") from None
+
+
+def _steps_per_sample(values: Mapping[str, Any], name: str, physics_rate: float) -> int:
+    rate = _named_number(values, name, positive=True, hi=physics_rate)
+    return _whole(physics_rate / rate, f"parameter '{name}' = {num(rate)}: physics_rate / "
+                  "rate (a sample every whole number of physics steps)")
+
+
+def _device_names(values: Mapping[str, Any], taken: dict[str, str]) -> dict[str, list[str]]:
+    """The device name lists, each name a topic-name token unique among devices, points,
+    frames and the node's own topics (``taken``: name → what it is)."""
+    out = {}
+    for list_name in ("wheel_names", "imu_names", "star_tracker_names"):
+        names = _names(values, list_name)
+        for n in names:
+            if not _DEVICE_NAME.match(n) or "__" in n:
+                raise ConfigError(
+                    f"parameter '{list_name}': {shown(n)} is not a valid name (a device's "
+                    "name is its topic and frame id: a letter, then letters, digits or single "
+                    "underscores)")
+            if n in taken:
+                raise ConfigError(f"parameter '{list_name}': the name {shown(n)} is already "
+                                  f"{taken[n]}")
+            taken[n] = f"a device in {list_name}"
+        out[list_name] = names
+    return out
+
+
+def _channel(values: Mapping[str, Any], p: str, white: str, walk: str) -> ChannelSpec:
+    num3 = {k: tuple(_numbers(values, f"{p}.{k}", 3))
+            for k in ("constant_bias", "scale_factor", "misalignment")}
+    if any(abs(c) >= 1.0 for c in num3["scale_factor"]):
+        raise ConfigError(f"parameter '{p}.scale_factor' = {list(num3['scale_factor'])}: "
+                          "each must be within (-1, 1)")
+    sigma = _named_number(values, f"{p}.bias_sigma")
+    tc = _named_number(values, f"{p}.bias_correlation_time")
+    if sigma > 0.0 and tc <= 0.0:
+        raise ConfigError(f"parameter '{p}.bias_correlation_time' must be > 0 when "
+                          f"'{p}.bias_sigma' is > 0")
+    return ChannelSpec(
+        white=_named_number(values, f"{p}.{white}"),
+        random_walk=_named_number(values, f"{p}.{walk}"),
+        bias_sigma=sigma, bias_correlation_time=tc, range=_named_number(values, f"{p}.range"),
+        resolution=_named_number(values, f"{p}.resolution"), **num3)
+
+
+def _devices(values: Mapping[str, Any], physics_rate: float, inertia: Inertia,
+             taken: dict[str, str]) -> dict[str, Any]:
+    """The device fields of :class:`SimConfig` (issue 12), validated."""
+    radius = check_number("orbit.radius", values.get("orbit.radius"))
+    orbit = None
+    if radius > 0.0:
+        mu = check_number("orbit.gravitational_parameter",
+                          values.get("orbit.gravitational_parameter"))
+        if mu <= 0.0:
+            raise ConfigError("parameter 'orbit.gravitational_parameter' must be > 0")
+        angles = [check_number(f"orbit.{k}", values.get(f"orbit.{k}"))
+                  for k in ("inclination", "raan", "argument_of_latitude")]
+        try:
+            orbit = CircularOrbit(radius, mu, *angles)
+        except ValueError as exc:
+            raise ConfigError(f"parameter 'orbit.radius': {exc}") from None
+    torques = _names(values, "disturbance_torques")
+    for t in torques:
+        if t not in DISTURBANCE_TORQUES:
+            raise ConfigError(f"parameter 'disturbance_torques': unknown torque source "
+                              f"{shown(t)} (known: {', '.join(DISTURBANCE_TORQUES)})")
+    if "gravity_gradient" in torques and orbit is None:
+        raise ConfigError("parameter 'disturbance_torques': gravity_gradient needs an orbit "
+                          "(set orbit.radius > 0)")
+    mass = check_number("mass", values.get("mass"))
+    sun = tuple(_numbers(values, "sun_direction", 3))
+    sun_norm = math.hypot(*sun)
+    if not math.isfinite(sun_norm):
+        raise ConfigError(f"parameter 'sun_direction' is too large: {list(sun)}")
+    sun_N = tuple(c / sun_norm for c in sun) if sun_norm > 0.0 else (0.0, 0.0, 0.0)
+    publish_tf = values.get("publish_tf")
+    if not isinstance(publish_tf, bool):
+        raise ConfigError(f"parameter 'publish_tf' must be true or false, got "
+                          f"{shown(publish_tf)}")
+    names = _device_names(values, taken)
+    wheels = []
+    for n in names["wheel_names"]:
+        p = f"{WHEELS_PREFIX}.{n}"
+        axis = tuple(_numbers(values, f"{p}.axis", 3))
+        if not math.hypot(*axis) > 0.0:
+            raise ConfigError(f"parameter '{p}.axis' must not be zero")
+        if not math.isfinite(math.hypot(*axis)):
+            raise ConfigError(f"parameter '{p}.axis' is too large: {list(axis)}")
+        j = _named_number(values, f"{p}.spin_inertia", positive=True)
+        max_t = _named_number(values, f"{p}.max_torque") or math.inf
+        max_s = _named_number(values, f"{p}.max_speed") or math.inf
+        speed = _named_number(values, f"{p}.initial_speed", lo=-math.inf)
+        if abs(speed) > max_s:
+            raise ConfigError(f"parameter '{p}.initial_speed' = {num(speed)} rad/s is beyond "
+                              f"'{p}.max_speed' = {num(max_s)}")
+        wheels.append(WheelSpec(
+            n, axis, j, max_t, max_s, _named_number(values, f"{p}.viscous_friction"),
+            _named_number(values, f"{p}.coulomb_friction"), speed))
+    if wheels:
+        import numpy as np
+
+        i_w = np.array(inertia.matrix, dtype=float)
+        for w in wheels:
+            i_w -= w.spin_inertia * np.outer(w.unit_axis_B, w.unit_axis_B)
+        if np.linalg.eigvalsh(i_w).min() <= 0.0:
+            raise ConfigError("parameter 'wheel_names': the wheels' spin inertias are too large "
+                              "for 'inertia' (the spacecraft with its wheels locked): "
+                              "inertia - sum J a a^T is not positive definite")
+    imus, imu_steps = [], []
+    for n in names["imu_names"]:
+        p = f"{IMUS_PREFIX}.{n}"
+        imu_steps.append(_steps_per_sample(values, f"{p}.rate", physics_rate))
+        imus.append(ImuSpec(
+            n, float(values[f"{p}.rate"]), _quat_param(values, f"{p}.orientation"),
+            tuple(_numbers(values, f"{p}.position", 3)), _seed(values, f"{p}.seed"),
+            _channel(values, f"{p}.gyro", _GYRO_WHITE, _GYRO_RW),
+            _channel(values, f"{p}.accel", _ACCEL_WHITE, _ACCEL_RW)))
+    trackers, tracker_steps = [], []
+    for n in names["star_tracker_names"]:
+        p = f"{TRACKERS_PREFIX}.{n}"
+        tracker_steps.append(_steps_per_sample(values, f"{p}.rate", physics_rate))
+        trackers.append(StarTrackerSpec(
+            n, float(values[f"{p}.rate"]), _quat_param(values, f"{p}.orientation"),
+            _named_number(values, f"{p}.cross_boresight_noise"),
+            _named_number(values, f"{p}.about_boresight_noise"),
+            _named_number(values, f"{p}.max_rate"),
+            _named_number(values, f"{p}.sun_exclusion_angle", hi=math.pi),
+            _seed(values, f"{p}.seed")))
+    for kind, specs, prefix in (("IMUs", imus, IMUS_PREFIX),
+                                ("star trackers", trackers, TRACKERS_PREFIX)):
+        seen: dict[int, str] = {}
+        for d in specs:
+            if d.seed in seen:
+                raise ConfigError(
+                    f"parameter '{prefix}.{d.name}.seed' = {d.seed} is also "
+                    f"'{prefix}.{seen[d.seed]}.seed': two {kind} with one seed have the same "
+                    "noise")
+            seen[d.seed] = d.name
+    return dict(orbit=orbit, disturbance_torques=tuple(torques), mass=mass,
+                wheels=tuple(wheels), imus=tuple(imus), star_trackers=tuple(trackers),
+                sun_direction_N=sun_N, publish_tf=publish_tf, imu_steps=tuple(imu_steps),
+                star_tracker_steps=tuple(tracker_steps))
 
 
 def seconds_to_ns(seconds: float) -> int:
@@ -515,11 +890,15 @@ def unknown_parameters_message(unknown: Sequence[str], known: Sequence[str],
             f"{', '.join(shown_names)}{more}")
 
 
-def known_names(point_names: Any) -> list[str]:
-    """Every parameter the node declares with application points ``point_names``."""
+def known_names(point_names: Any, values: Mapping[str, Any] | None = None) -> list[str]:
+    """Every parameter the node declares with application points ``point_names`` and the
+    devices listed in ``values`` (:func:`named_specs`)."""
     names = [p.name for p in PARAMETERS]
     for name in dict.fromkeys(point_names if isinstance(point_names, list) else []):
         names.extend(spec.name for spec in point_specs(str(name)))
+    if values is not None:
+        names.extend(s.name for s in named_specs({k: v for k, v in values.items()
+                                                  if k != "application_point_names"}))
     return [*names, *ROS_OWN_PARAMETERS]
 
 
@@ -607,13 +986,12 @@ def load_params_file(path: str, node_name: str = NODE_NAME) -> dict[str, Any]:
             given.update(flatten(section["ros__parameters"]))
     values.update(given)
     names = values.get("application_point_names")
-    known = known_names(names)
+    known = known_names(names, values)
     if unknown := sorted(n for n in given if n not in set(known)):
         points = list(names) if isinstance(names, list) else []
         raise ConfigError(unknown_parameters_message(unknown, known, points, f"in {path}"))
-    for name in names if isinstance(names, list) else []:
-        for spec in point_specs(str(name)):
-            values.setdefault(spec.name, spec.default)  # as the node declares them
+    for spec in named_specs(values):
+        values.setdefault(spec.name, spec.default)  # as the node declares them
     for name in ROS_OWN_PARAMETERS:
         values.pop(name, None)
     return values
