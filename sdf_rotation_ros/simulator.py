@@ -12,6 +12,19 @@ Outputs
     [rad/s, body frame], net wrench; net-wrench changes with the step time they act from
     (:meth:`take_wrench_changes`); counters (:attr:`counters`) and :attr:`fault`.
 
+Devices (issue 12; ``models/devices.py`` has the sensor grids and readings)
+    :meth:`wheel_command`: motor torques [N m] for any subset of the reaction wheels, with
+    the wrench commands' timing and timeout rules. With wheels or a disturbance torque the
+    body steps as a gyrostat (``core/gyrostat.py``: RK4, sources at every stage, the
+    external and motor torques held over a step, the motor limits at its start); with
+    neither it steps exactly as a plain rigid body (bit for bit the same path).
+    Source and orbit time ``t_s`` = integrated seconds since the epoch (the last reset or
+    grid start: ``physics_steps · dt``; it stands still while paused or faulted), so the
+    orbit's argument of latitude is ``orbit.argument_of_latitude`` at the grid's first
+    step. Samples carry :class:`WheelsSample` and ``q_LB`` (body → LVLH) when configured.
+    :meth:`take_readings`: :class:`ImuReading` and :class:`StarTrackerReading` in time
+    order (collection on by default, bounded; :meth:`record_readings`).
+
 All times are integer nanoseconds of simulation time.
 """
 
@@ -26,13 +39,16 @@ from typing import Any
 from .config import SimConfig
 from .core import quaternion as quat
 from .core.checks import clip, finite_numbers
-from .core.clocked import ClockedSimulation, Sample
-
-__all__ = ["Rejection", "Sample", "Simulator"]
+from .core.clocked import ClockedSimulation, Sample, WheelsSample
 from .core.commands import WrenchCommands
+from .core.gyrostat import CircularGravityGradient, GyrostatPropagator, WheelSet
 from .core.integrators import get_integrator
 from .core.propagator import Propagator
 from .core.wrench import CENTRE_OF_MASS, ApplicationPoint, Wrench, WrenchError
+from .models.devices import DeviceHub, ImuReading, Reading, StarTrackerReading
+
+__all__ = ["ImuReading", "Reading", "Rejection", "Sample", "Simulator", "StarTrackerReading",
+           "WheelsSample"]
 
 # A stamp this far ahead of simulation time is taken for a wrong clock (wall time sent to
 # a simulation running from 0, say) and rejected.
@@ -57,12 +73,28 @@ class Simulator:
     def __init__(self, config: SimConfig, epoch_ns: int = 0, max_burst: int | None = None
                  ) -> None:
         self.config = config
-        prop = Propagator(config.inertia, config.q0_NB, config.omega0_B,
-                          dt=config.step_ns / 1e9, integrator=config.integrator,
-                          max_angular_velocity=config.max_angular_velocity)
+        prop: Propagator | GyrostatPropagator
+        if config.has_dynamics_devices:
+            prop = _gyrostat_propagator(config)
+            omega_dot = prop.omega_dot_B
+        else:
+            prop = Propagator(config.inertia, config.q0_NB, config.omega0_B,
+                              dt=config.step_ns / 1e9, integrator=config.integrator,
+                              max_angular_velocity=config.max_angular_velocity)
+            omega_dot = self._rigid_omega_dot
+        commands = WrenchCommands(config.command_timeout_ns)
+        self._devices: DeviceHub | None = None
+        if config.wheels or config.imus or config.star_trackers or config.orbit is not None:
+            self._devices = DeviceHub(
+                prop, commands, config.wheel_names,
+                list(zip(config.imus, config.imu_steps, strict=True)),
+                list(zip(config.star_trackers, config.star_tracker_steps, strict=True)),
+                config.mass, config.sun_direction_N, config.orbit, omega_dot,
+                config.command_timeout_ns)
         self._clocked = ClockedSimulation(
-            prop, WrenchCommands(config.command_timeout_ns), config.step_ns,
+            prop, commands, config.step_ns,
             config.steps_per_publish, epoch_ns, config.max_catch_up_ns, max_burst,
+            devices=self._devices,
         )
         self.counters: Counter[str] = Counter()
         self._last_stamp: dict[Hashable, int] = {}
@@ -71,6 +103,30 @@ class Simulator:
     @property
     def _propagator(self) -> Propagator:
         return self._clocked.propagator
+
+    def _rigid_omega_dot(self) -> quat.Vec3:
+        """``I⁻¹ (tau − ω × I ω)`` [rad/s²] with the held torque (no wheels, no sources)."""
+        prop = self._propagator
+        w = prop.omega_B
+        inertia = self.config.inertia
+        h = inertia.times(w)
+        t = prop.torque_B
+        r = (t[0] - (w[1] * h[2] - w[2] * h[1]), t[1] - (w[2] * h[0] - w[0] * h[2]),
+             t[2] - (w[0] * h[1] - w[1] * h[0]))
+        k = inertia.inverse
+        return (k[0][0] * r[0] + k[0][1] * r[1] + k[0][2] * r[2],
+                k[1][0] * r[0] + k[1][1] * r[1] + k[1][2] * r[2],
+                k[2][0] * r[0] + k[2][1] * r[1] + k[2][2] * r[2])
+
+    def omega_dot_B(self) -> quat.Vec3:
+        """``ω̇_B`` [rad/s²] now, with the torques of the step that ended now."""
+        if isinstance(self._propagator, GyrostatPropagator):
+            return self._propagator.omega_dot_B()
+        return self._rigid_omega_dot()
+
+    def wheels(self) -> WheelsSample | None:
+        """The wheels now (angles, speeds, the motor torques of the last step), or None."""
+        return self._devices.extras()[0] if self._devices is not None else None
 
     @property
     def step_ns(self) -> int:
@@ -137,11 +193,11 @@ class Simulator:
         self._clocked.commands.update(t_ns)
 
     def kinetic_energy(self) -> float:
-        """Rotational kinetic energy now [J]."""
+        """Rotational kinetic energy now [J], the wheels' included."""
         return self._propagator.kinetic_energy()
 
     def angular_momentum_N(self) -> quat.Vec3:
-        """Angular momentum now, inertial frame [N m s]."""
+        """Angular momentum now, inertial frame [N m s]: ``R_NB H_B``, wheels included."""
         return self._propagator.angular_momentum_N()
 
     @property
@@ -180,7 +236,8 @@ class Simulator:
         return self._clocked.step(n)
 
     def set_state(self, q_NB: Sequence[float], omega_B: Sequence[float]) -> None:
-        """New attitude (w, x, y, z, normalised) and ``omega_B`` [rad/s] from the next step.
+        """New attitude (w, x, y, z, normalised) and ``omega_B`` [rad/s] from the next step
+        (the wheels keep their speeds and angles).
 
         ``ValueError`` (with the reason) for a zero or non-finite quaternion, a non-finite
         rate or one outside ``max_angular_velocity``; the state is then unchanged.
@@ -199,7 +256,9 @@ class Simulator:
     def reset(self, epoch_ns: int | None = None, keep_state: bool = False) -> None:
         """Initial state, no commands; with ``epoch_ns`` also a new grid starting there;
         with ``keep_state`` the state reached is kept (no envelope check: it is the
-        simulator's own)."""
+        simulator's own). The wheels go back to their initial speeds (angles 0), wheel
+        commands are dropped and every sensor starts again from its seed, so a run after
+        ``reset(epoch_ns)`` repeats the first bit for bit; orbit time restarts at 0."""
         q, w = self.state()
         if epoch_ns is None:
             self._clocked.reset()
@@ -285,6 +344,86 @@ class Simulator:
             self._last_stamp[source] = stamp_ns
         return None
 
+    def wheel_command(self, t_ns: int, topic: str, names: Sequence[str],
+                      efforts: Sequence[float], stamp_ns: int | None = None
+                      ) -> Rejection | None:
+        """Motor torques ``efforts`` [N m] for the wheels ``names`` (any subset), received at
+        ``t_ns``; None if accepted, else why not (counted under ``rejected_<reason>``).
+
+        Each wheel holds its latest torque until replaced or, with ``command_timeout``,
+        until it is that old (then 0). Timing as :meth:`command`: from ``t_ns`` or, with
+        ``command_timing: stamp``, from ``stamp_ns``; from the first physics step at or
+        after it. The wheels' limits apply per step (counted as saturations).
+        """
+        rejection = self._check_wheels(t_ns, topic, names, efforts, stamp_ns)
+        if rejection is not None:
+            self.counters[f"rejected_{rejection.reason}"] += 1
+            self.counters["wheel_commands_rejected"] += 1
+        else:
+            self.counters["wheel_commands_accepted"] += 1
+        return rejection
+
+    def _check_wheels(self, t_ns: int, topic: str, names: Sequence[str],
+                      efforts: Sequence[float], stamp_ns: int | None) -> Rejection | None:
+        where = f"wheel command on {clip(topic)!r}"
+        dev = self._devices
+        index = dev.wheel_index if dev is not None else {}
+        names, efforts = list(names), list(efforts)
+        if len(names) != len(efforts):
+            return Rejection("wheel_length_mismatch", f"rejected {where}: {len(names)} names "
+                             f"but {len(efforts)} efforts")
+        unknown = [n for n in names if n not in index]
+        if unknown:
+            return Rejection("unknown_wheel", f"rejected {where}: unknown wheel "
+                             f"{clip(str(unknown[0]))!r} (known: {sorted(index)})")
+        if len(set(names)) != len(names):
+            return Rejection("duplicate_wheel", f"rejected {where}: a wheel named twice")
+        try:
+            values = [float(e) for e in efforts]
+        except (TypeError, ValueError):
+            return Rejection("non_finite", f"rejected {where}: efforts must be numbers")
+        if not all(math.isfinite(v) for v in values):
+            return Rejection("non_finite", f"rejected {where}: effort is not finite: {values}")
+        assert dev is not None  # names were all known
+        source = ("wheels", topic)
+        acts_ns = t_ns
+        if self.config.command_timing == "stamp":
+            if stamp_ns is None:
+                return Rejection("stamp", f"rejected {where}: command_timing is 'stamp' but "
+                                 "the command has no stamp")
+            previous = self._last_stamp.get(source)
+            if previous is not None and stamp_ns < previous:
+                return Rejection("stale_stamp", f"rejected {where}: stamp {stamp_ns / 1e9:.9f} "
+                                 f"s is older than this source's previous {previous / 1e9:.9f} s")
+            if stamp_ns - self.time_ns > MAX_STAMP_LEAD_NS:
+                return Rejection("future_stamp", f"rejected {where}: stamp {stamp_ns / 1e9:.9f} "
+                                 f"s is more than 3600 s ahead of simulation time "
+                                 f"{self.time_ns / 1e9:.9f} s (wrong clock?)")
+            acts_ns = stamp_ns
+        queue = dev.wheel_commands
+        if queue.pending + len(names) > queue.max_pending:
+            return Rejection("queue_full", f"rejected {where}: {queue.max_pending} commands "
+                             "are already queued")
+        if acts_ns < self.time_ns:
+            self.counters["late_commands"] += 1
+        for n, v in zip(names, values, strict=True):
+            queue.push(acts_ns, index[n], v)
+        if stamp_ns is not None:
+            self._last_stamp[source] = stamp_ns
+        return None
+
+    def record_readings(self, on: bool = True) -> None:
+        """Collect sensor readings for :meth:`take_readings` (on by default; off, the
+        sensors still sample, so their noise stays on the sample index, but nothing is
+        kept). At most ``models.devices.MAX_READINGS`` wait; older ones are dropped and
+        counted (``dropped_readings``)."""
+        if self._devices is not None:
+            self._devices.record = bool(on)
+
+    def take_readings(self) -> list[Reading]:
+        """Sensor readings since the last call, in time order."""
+        return self._devices.take() if self._devices is not None else []
+
     def record_wrench_changes(self, on: bool = True) -> None:
         """Keep every change of the net wrench for :meth:`take_wrench_changes`."""
         self._clocked.record_wrench = on
@@ -302,6 +441,8 @@ class Simulator:
         prop.integrator = get_integrator(config.integrator)
         commands.set_timeout(config.command_timeout_ns)
         prop.max_angular_velocity = config.max_angular_velocity
+        if self._devices is not None:
+            self._devices.wheel_commands.set_timeout(config.command_timeout_ns)
         self.config = config
 
     def snapshot(self) -> dict[str, Any]:
@@ -319,6 +460,40 @@ class Simulator:
             "dropped_publications": c.dropped,
             "slips": c.slips,
             "slipped_s": f"{c.slipped_ns / 1e9:.6f}",
+            **self._device_counters(),
             **dict(self.counters),
         }
+
+    def _device_counters(self) -> dict[str, int]:
+        """Per device ``<name>_<what>``: wheel saturations, sensor samples, invalid star
+        tracker samples per reason, IMU channel saturations; ``dropped_readings``."""
+        dev = self._devices
+        if dev is None:
+            return {}
+        out: dict[str, int] = {}
+        prop = self._propagator
+        for i, name in enumerate(self.config.wheel_names):
+            out[f"{name}_torque_clipped"] = prop.clipped[i]  # type: ignore[attr-defined]
+            out[f"{name}_speed_limited"] = prop.speed_limited[i]  # type: ignore[attr-defined]
+        for spec in self.config.star_trackers:
+            for reason in ("rate", "sun"):
+                out[f"{spec.name}_invalid_{reason}"] = 0
+        out.update(dev.snapshot())
+        return out
+
+
+def _gyrostat_propagator(config: SimConfig) -> GyrostatPropagator:
+    w = config.wheels
+    wheels = WheelSet([s.unit_axis_B for s in w], [s.spin_inertia for s in w],
+                      [s.max_torque for s in w], [s.max_speed for s in w],
+                      [s.viscous_friction for s in w], [s.coulomb_friction for s in w],
+                      [s.initial_speed for s in w])
+    gg = None
+    if "gravity_gradient" in config.disturbance_torques:
+        o = config.orbit
+        assert o is not None  # build_config refuses gravity_gradient without an orbit
+        gg = CircularGravityGradient.of_orbit(o.mu, o.radius, o.inclination, o.raan, o.u0)
+    return GyrostatPropagator(config.inertia, config.q0_NB, config.omega0_B,
+                              config.step_ns / 1e9, config.integrator,
+                              config.max_angular_velocity, wheels, gravity_gradient=gg)
 

@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Protocol
 
 from . import quaternion as quat
 from .commands import WrenchCommands
@@ -31,14 +32,40 @@ from .wrench import Wrench, WrenchError
 
 
 @dataclass(frozen=True)
+class WheelsSample:
+    """The reaction wheels at a publication, in ``wheel_names`` order: angle [rad] and
+    speed [rad/s] relative to the body, and the motor torque [N m] applied (after the
+    limits) in the step that ended at the stamp."""
+
+    angle_rad: tuple[float, ...]
+    speed_rad_s: tuple[float, ...]
+    torque_Nm: tuple[float, ...]
+
+
+@dataclass(frozen=True)
 class Sample:
     """State to publish: stamp [ns of simulation time], ``q_NB`` (w,x,y,z), ``omega_B``
-    [rad/s], and the net wrench acting during the step that ended at the stamp."""
+    [rad/s], and the net wrench acting during the step that ended at the stamp; with
+    wheels their state, with an orbit ``q_LB`` (body → LVLH, w,x,y,z)."""
 
     stamp_ns: int
     q_NB: quat.Quat
     omega_B: quat.Vec3
     wrench: Wrench
+    wheels: WheelsSample | None = None
+    q_LB: quat.Quat | None = None
+
+
+class Devices(Protocol):
+    """What :class:`ClockedSimulation` asks of the devices (wheel commands, sensors on
+    their grids, the extra publication fields); see ``models/devices.py``."""
+
+    def update(self, t_ns: int) -> None: ...  # wheel commands due at t_ns act
+    def next_event_ns(self) -> int: ...  # next wheel command or timeout
+    def next_sample_step(self) -> int: ...  # grid step index of the next sensor sample
+    def sample_due(self, j: int, t_ns: int) -> None: ...  # sensors due at step index j
+    def extras(self) -> tuple[WheelsSample | None, quat.Quat | None]: ...
+    def restart(self, next_step: int, keep_commands: bool) -> None: ...
 
 
 class ClockedSimulation:
@@ -53,6 +80,7 @@ class ClockedSimulation:
         epoch_ns: int,
         max_catch_up_ns: int,
         max_burst: int | None = None,
+        devices: Devices | None = None,
     ) -> None:
         if step_ns <= 0 or steps_per_publish < 1:
             raise ValueError("step_ns must be > 0 and steps_per_publish >= 1")
@@ -63,6 +91,7 @@ class ClockedSimulation:
         self.publish_ns = self.step_ns * self.steps_per_publish
         self.max_catch_up_ns = int(max_catch_up_ns)
         self.max_burst = max_burst
+        self.devices = devices
         self.paused = False
         self.fault: str | None = None
         # (t_ns, net wrench) each time the net wrench changes, when record_wrench is set
@@ -90,6 +119,8 @@ class ClockedSimulation:
         if keep_commands:
             self.propagator.reset()
             self.fault = None
+            if self.devices is not None:
+                self.devices.restart(0, keep_commands=True)
         else:
             self.reset()
         if self.record_wrench:  # a new grid starts with the net wrench it has
@@ -131,13 +162,21 @@ class ClockedSimulation:
             k = self.next_publish
             self._run_steps_until(k * spp)
             q, w = self.propagator.state
-            samples.append(Sample(self.epoch_ns + k * self.publish_ns, q, w, self.commands.net))
+            if self.devices is None:
+                samples.append(Sample(self.epoch_ns + k * self.publish_ns, q, w,
+                                      self.commands.net))
+            else:
+                samples.append(Sample(self.epoch_ns + k * self.publish_ns, q, w,
+                                      self.commands.net, *self.devices.extras()))
             self.next_publish = k + 1
         self._run_steps_until(j_target)
         return samples
 
     def _run_steps_until(self, j_end: int) -> None:
         """Physics steps ``next_step … j_end-1``, applying commands at their step."""
+        if self.devices is not None:
+            self._run_device_steps_until(j_end)
+            return
         j = self.next_step
         prop = self.propagator
         cmds = self.commands
@@ -169,6 +208,44 @@ class ClockedSimulation:
             j += n
         self.next_step = j
 
+    def _run_device_steps_until(self, j_end: int) -> None:
+        """As :meth:`_run_steps_until`, with wheel commands acting at their step and the
+        sensors sampled at theirs (at step index j: the state after j steps, before the
+        commands due at j act, so with the torques of the step that ended there)."""
+        j = self.next_step
+        prop, cmds, dev = self.propagator, self.commands, self.devices
+        assert dev is not None
+        dev.sample_due(j, self.epoch_ns + j * self.step_ns)
+        while j < j_end:
+            t_ns = self.epoch_ns + j * self.step_ns
+            if cmds.update(t_ns):
+                try:
+                    prop.set_torque(cmds.net.torque_B)
+                except WrenchError as exc:  # the command envelope should make this impossible
+                    self._stop(t_ns, f"net torque unusable: {exc}")
+                if self.record_wrench:
+                    self.wrench_changes.append((t_ns, cmds.net))
+            dev.update(t_ns)
+            event = min(cmds.next_event_ns(), dev.next_event_ns())
+            n = min(j_end, -((self.epoch_ns - event) // self.step_ns), dev.next_sample_step()) - j
+            n = max(n, 1)
+            if not (self.paused or self.fault):
+                try:
+                    done = prop.step(n)
+                except (ArithmeticError, ValueError) as exc:
+                    done = -1
+                    self._stop(t_ns, f"numerical failure: {exc}")
+                if 0 <= done < n:
+                    w = prop.refused_omega
+                    what = (f"|omega_B| would reach {w:.6g} rad/s, above max_angular_velocity "
+                            f"{prop.max_angular_velocity:g} rad/s" if math.isfinite(w)
+                            else "the state would become non-finite")
+                    self._stop(t_ns + done * self.step_ns, what)
+            j += n
+            self.next_step = j
+            dev.sample_due(j, self.epoch_ns + j * self.step_ns)
+        self.next_step = j
+
     def _stop(self, t_ns: int, what: str) -> None:
         self.fault = (f"{what} at t = {t_ns / 1e9:.9f} s: integration stopped at the last good "
                       "state")
@@ -184,5 +261,7 @@ class ClockedSimulation:
         self.propagator.reset()
         self.commands.clear()
         self.fault = None
+        if self.devices is not None:
+            self.devices.restart(self.next_step, keep_commands=False)
         if self.record_wrench and had != self.commands.net:
             self.wrench_changes.append((self.time_ns, self.commands.net))

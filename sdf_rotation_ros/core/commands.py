@@ -108,8 +108,32 @@ class WrenchCommands:
             return False
         # a command repeating the net it replaces changes nothing (nets are sums from +0.0,
         # never -0.0, so == is bit identity here)
-        net = net_wrench(w for _, w in self._active.values())
+        net = self._combine()
         if net == self.net:
             return False
         self.net = net
         return True
+
+    def _combine(self) -> Wrench:
+        return net_wrench(w for _, w in self._active.values())
+
+
+class WheelCommands(WrenchCommands):
+    """The same hold, queue and timeout rules for the motor torques of ``n`` reaction
+    wheels: each wheel (its index) is one source holding a torque [N m]; :attr:`net` is
+    the tuple of held torques in wheel order, 0 for a wheel with none (or timed out)."""
+
+    def __init__(self, n: int, timeout_ns: int = 0, max_pending: int = MAX_PENDING) -> None:
+        self.n = int(n)
+        super().__init__(timeout_ns, max_pending)
+        self.net = (0.0,) * self.n  # type: ignore[assignment]
+
+    def clear(self) -> None:
+        super().clear()
+        self.net = (0.0,) * self.n  # type: ignore[assignment]
+
+    def _combine(self) -> tuple[float, ...]:  # type: ignore[override]
+        held = [0.0] * self.n
+        for i, (_, u) in self._active.items():
+            held[i] = u  # type: ignore[index, call-overload]
+        return tuple(held)
