@@ -730,7 +730,10 @@ def _channel(values: Mapping[str, Any], p: str, white: str, walk: str) -> Channe
 
 def _devices(values: Mapping[str, Any], physics_rate: float, inertia: Inertia,
              taken: dict[str, str]) -> dict[str, Any]:
-    """The device fields of :class:`SimConfig` (issue 12), validated."""
+    """The device fields of :class:`SimConfig` (issue 12), validated; a per-name parameter
+    not given takes its declared default (as the node declares it)."""
+    defaults = {s.name: s.default for s in named_specs(values) if s.default is not None}
+    values = {**defaults, **{k: v for k, v in values.items() if v is not None}}
     radius = check_number("orbit.radius", values.get("orbit.radius"))
     orbit = None
     if radius > 0.0:

@@ -38,6 +38,20 @@ class ImuSpec:
     gyro: ChannelSpec = field(default_factory=ChannelSpec)
     accel: ChannelSpec = field(default_factory=ChannelSpec)
 
+    def rate_covariance(self) -> tuple[tuple[float, float, float], ...]:
+        """3×3 covariance [(rad/s)²] of one rate sample about the truth, mount axes:
+        ``ChannelSpec.variance`` at the sample interval on the diagonal (the unbounded
+        random walk and the constant errors are not in it). For ``sensor_msgs/Imu``."""
+        return _diagonal(self.gyro.variance(1.0 / self.rate))
+
+    def accel_covariance(self) -> tuple[tuple[float, float, float], ...]:
+        """3×3 covariance [(m/s²)²] of one specific-force sample, as :meth:`rate_covariance`."""
+        return _diagonal(self.accel.variance(1.0 / self.rate))
+
+
+def _diagonal(v: float) -> tuple[tuple[float, float, float], ...]:
+    return ((v, 0.0, 0.0), (0.0, v, 0.0), (0.0, 0.0, v))
+
 
 class Imu:
     """Samples of one :class:`ImuSpec` for a body of ``mass`` [kg] (0: unknown)."""
@@ -54,6 +68,14 @@ class Imu:
         self._r_bm = np.array(quat.to_rotation_matrix(quat.normalize(spec.q_BM)))
         self._r_B = np.array(spec.r_B, dtype=float)
         self.reset()
+
+    def rate_covariance(self) -> tuple[tuple[float, float, float], ...]:
+        """See :meth:`ImuSpec.rate_covariance`."""
+        return self.spec.rate_covariance()
+
+    def accel_covariance(self) -> tuple[tuple[float, float, float], ...]:
+        """See :meth:`ImuSpec.accel_covariance`."""
+        return self.spec.accel_covariance()
 
     def reset(self) -> None:
         """Back to sample 0: the stream from the seed, the biases drawn anew."""
