@@ -45,7 +45,7 @@
     orbit:
       radius: 6878137.0             # [m]
       gravitational_parameter: 3.986004418e14   # [m^3/s^2] Earth
-      inclination: 1.7000392654     # [rad] 97.4 deg
+      inclination: 1.6999506914424771  # [rad] 97.4 deg
       raan: 0.0                     # [rad]
       argument_of_latitude: 0.0     # [rad] at the grid's first step
     disturbance_torques: [gravity_gradient]
