@@ -19,6 +19,8 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
+from ..core import quaternion as quat
+
 
 @dataclass(frozen=True)
 class WheelSpec:
@@ -82,3 +84,14 @@ class MotorLimits:
                 self.speed_limited[i] += 1
             out.append(u)
         return out
+
+
+def q_BW(axis_B: Sequence[float]) -> quat.Quat:
+    """The wheel frame (spin axis = its +z) → body, w, x, y, z: the shortest rotation
+    taking body +z onto the unit axis ``axis_B`` (for ``/tf_static``)."""
+    n = math.sqrt(sum(c * c for c in axis_B))
+    ax, ay, az = (c / n for c in axis_B)
+    # q = (1 + z·a, z × a) normalised; z × a = (-ay, ax, 0)
+    if 1.0 + az < 1e-12:  # the axis is -z: half a turn about x
+        return (0.0, 1.0, 0.0, 0.0)
+    return quat.normalize((1.0 + az, -ay, ax, 0.0))

@@ -4,11 +4,10 @@ Inputs
     ``<wrench_topics>`` (geometry_msgs/WrenchStamped): force [N] and torque [N m] in the
     frame of the application point named by ``header.frame_id`` (body frame at the CoM
     when it is empty or ``body_frame_id``). Each (topic, frame_id) is one held source.
+    ``wheels/command`` (sensor_msgs/JointState, with wheels): ``name[]`` and ``effort[]`` =
+    motor torques [N m] of any subset of the wheels, each held until changed or timed out.
 Outputs
-    ``pose`` (geometry_msgs/PoseStamped): attitude body → inertial, frame ``inertial_frame_id``.
-    ``twist`` (geometry_msgs/TwistStamped): angular = omega_B [rad/s], frame ``body_frame_id``.
-    ``net_wrench`` (geometry_msgs/WrenchStamped): net force and torque applied, body frame at
-    the CoM, whenever it changes, stamped with the step it acts from.
+    ``pose``, ``twist``, ``net_wrench`` and the device topics: see :mod:`.outputs`.
     ``/diagnostics`` (diagnostic_msgs/DiagnosticArray, 1 Hz of wall time): counters, timing.
     ``/clock`` (rosgraph_msgs/Clock) in ``clock_mode: master``.
 Services
@@ -42,6 +41,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.publisher import Publisher
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
 from ..config import (
@@ -55,7 +55,7 @@ from ..config import (
     build_config,
     default_of,
     describe,
-    point_specs,
+    named_specs,
 )
 from ..core.checks import clip, shown
 from ..simulator import Simulator
@@ -64,6 +64,7 @@ from .clock_modes import ModeHost, make_clock
 from .clock_modes.sim_time import TimeSourceGuard
 from .outputs import STATE_DEPTH, OutputSink, quiet_publisher
 
+WHEEL_COMMAND_TOPIC = "wheels/command"
 # Commands in: reliable, so that a "thruster off" is not lost; keep-last 10.
 COMMAND_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                          reliability=ReliabilityPolicy.RELIABLE)
@@ -73,6 +74,7 @@ LOG_EVERY_S = 1.0  # at most one log line per rejection reason and second
 
 _PARAM_TYPES = {
     bool: ParameterType.PARAMETER_BOOL,
+    int: ParameterType.PARAMETER_INTEGER,
     float: ParameterType.PARAMETER_DOUBLE,
     str: ParameterType.PARAMETER_STRING,
 }
@@ -81,7 +83,8 @@ _PARAM_TYPES = {
 def _descriptor(spec: ParamSpec) -> ParameterDescriptor:
     d = spec.default
     if isinstance(d, list):
-        kind = (ParameterType.PARAMETER_STRING_ARRAY if d and isinstance(d[0], str)
+        # every list parameter whose default is empty is a list of names
+        kind = (ParameterType.PARAMETER_STRING_ARRAY if not d or isinstance(d[0], str)
                 else ParameterType.PARAMETER_DOUBLE_ARRAY)
     else:
         kind = _PARAM_TYPES[type(d)] if d is not None else ParameterType.PARAMETER_DOUBLE_ARRAY
@@ -90,7 +93,8 @@ def _descriptor(spec: ParamSpec) -> ParameterDescriptor:
         name=spec.name, type=kind, description=spec.description + unit,
         additional_constraints=spec.constraints, read_only=spec.read_only,
     )
-    if kind in (ParameterType.PARAMETER_DOUBLE, ParameterType.PARAMETER_DOUBLE_ARRAY):
+    if kind in (ParameterType.PARAMETER_DOUBLE, ParameterType.PARAMETER_DOUBLE_ARRAY) or (
+            isinstance(d, list) and not d):  # rclpy types an empty list as a byte array
         # Accept integers too (`-p physics_rate:=1000`, `inertia: [2, 0, 0, …]`): the type
         # stays documented as double and build_config checks and converts every value.
         desc.dynamic_typing = True
@@ -126,6 +130,10 @@ class AttitudeSim(Node):
                 WrenchStamped, spinning.resolve_input_topic(self, topic),
                 lambda msg, t=topic: self._on_wrench(t, msg), COMMAND_QOS
             )
+        if cfg.wheels:
+            self._command_node.create_subscription(
+                JointState, spinning.resolve_input_topic(self, WHEEL_COMMAND_TOPIC),
+                self._on_wheels, COMMAND_QOS)
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_service(SetBool, "~/pause", self._on_pause)
         self.add_pre_set_parameters_callback(self._count_bad_changes)
@@ -164,10 +172,10 @@ class AttitudeSim(Node):
             values: dict[str, Any] = {}
             for spec in PARAMETERS:  # a default may follow those declared before it
                 values[spec.name] = self._declare(spec, default_of(spec.name, values))
-            # ROS gives `[]` as None; a name listed twice is build_config's to refuse
-            for name in dict.fromkeys(values["application_point_names"] or []):
-                for spec in point_specs(name):
-                    values[spec.name] = self._declare(spec)
+            # per-name parameters of points and devices (ROS gives `[]` as None; a name
+            # listed twice is build_config's to refuse)
+            for spec in named_specs(values):
+                values[spec.name] = self._declare(spec)
         except (ParameterException, TypeError, ValueError) as exc:
             raise ConfigError(f"invalid parameter: {startup.one_line(exc)}") from None
         overrides = startup.check_overrides(self)
@@ -239,6 +247,13 @@ class AttitudeSim(Node):
         force, torque = messages.wrench_vectors(msg)
         rejection = self.sim.command(self.clock.now_ns(), topic, msg.header.frame_id, force,
                                      torque, messages.stamp_to_ns(msg.header.stamp))
+        if rejection is not None:
+            self._log_throttled(rejection.reason, rejection.message)
+
+    def _on_wheels(self, msg: JointState) -> None:
+        names, efforts = messages.joint_efforts(msg)
+        rejection = self.sim.wheel_command(self.clock.now_ns(), WHEEL_COMMAND_TOPIC, names,
+                                           efforts, messages.stamp_to_ns(msg.header.stamp))
         if rejection is not None:
             self._log_throttled(rejection.reason, rejection.message)
 

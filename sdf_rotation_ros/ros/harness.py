@@ -66,6 +66,7 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.parameter import parameter_value_to_python
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
 from simulation_interfaces.msg import EntityState, Result, SimulationState
 from simulation_interfaces.srv import (
     GetEntityState,
@@ -76,7 +77,7 @@ from simulation_interfaces.srv import (
     StepSimulation,
 )
 
-from ..config import PARAMETERS, SimConfig, build_config, point_specs
+from ..config import PARAMETERS, SimConfig, build_config, named_specs
 from ..core import quaternion as quat
 from . import messages
 
@@ -180,10 +181,16 @@ class Harness:
                               (GetEntityState, "get_entity_state"),
                               (SetEntityState, "set_entity_state")):
             self._client(srv_type, f"{sim}/{srv}")
+        self._wheel_pub = None
+        command_pubs = [self._wrench_pub]
+        if self.config.wheels:
+            self._wheel_pub = node.create_publisher(JointState, f"{ns}/wheels/command",
+                                                    COMMAND_QOS)
+            command_pubs.append(self._wheel_pub)
         topics = ", ".join([f"{ns}/pose", f"{ns}/twist"] * self.states
-                           + [self._wrench_pub.topic_name])
+                           + [p.topic_name for p in command_pubs])
         self._wait(lambda: (all(sub.get_publisher_count() > 0 for sub, _, _ in self._subs)
-                            and self._wrench_pub.get_subscription_count() > 0),
+                            and all(p.get_subscription_count() > 0 for p in command_pubs)),
                    f"{topics} to match")
         self.play(False)  # and reads the time reached
 
@@ -276,10 +283,9 @@ class Harness:
                     for n, v in zip(names, response.values, strict=True)}
 
         values = get([spec.name for spec in PARAMETERS])
-        names = dict.fromkeys(values.get("application_point_names") or [])
-        point_names = [spec.name for n in names for spec in point_specs(n)]
-        if point_names:
-            values.update(get(point_names))
+        named = [spec.name for spec in named_specs(values)]  # points and devices
+        if named:
+            values.update(get(named))
         return build_config({k: v for k, v in values.items() if v is not None})
 
     def sync(self) -> None:
@@ -369,6 +375,23 @@ class Harness:
         self._wrench_pub.publish(messages.make_wrench(t_ns, frame_id, force, torque))
         if not self._wrench_pub.wait_for_all_acked(Duration(seconds=self.timeout_s)):
             raise HarnessError(f"{self._wrench_pub.topic_name}: the command was not "
+                               f"acknowledged within {self.timeout_s:g} s")
+        self.call(GetSimulationState, f"{self.sim}/get_simulation_state",
+                  GetSimulationState.Request())
+
+    def wheel_command(self, torques_Nm: dict[str, float], stamp_ns: int | None = None
+                      ) -> None:
+        """Send motor torques [N m] for some wheels (``{name: torque}``) on
+        ``wheels/command``, stamped ``stamp_ns`` (default: the time reached); returns once
+        the node has taken them, as :meth:`command`."""
+        if self._wheel_pub is None:
+            raise HarnessError("the node has no wheels (wheel_names is empty)")
+        t_ns = self.time_ns if stamp_ns is None else int(stamp_ns)
+        msg = JointState(name=list(torques_Nm), effort=[float(v) for v in torques_Nm.values()])
+        messages.set_stamp(msg.header.stamp, t_ns)
+        self._wheel_pub.publish(msg)
+        if not self._wheel_pub.wait_for_all_acked(Duration(seconds=self.timeout_s)):
+            raise HarnessError(f"{self._wheel_pub.topic_name}: the command was not "
                                f"acknowledged within {self.timeout_s:g} s")
         self.call(GetSimulationState, f"{self.sim}/get_simulation_state",
                   GetSimulationState.Request())

@@ -11,7 +11,14 @@ import struct
 from collections.abc import Sequence
 
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
+from geometry_msgs.msg import (
+    PoseStamped,
+    PoseWithCovarianceStamped,
+    TransformStamped,
+    TwistStamped,
+    WrenchStamped,
+)
+from sensor_msgs.msg import Imu, JointState
 
 from ..core import quaternion as quat
 
@@ -123,3 +130,74 @@ def twist_from_cdr(data: bytes) -> tuple[int, quat.Vec3]:
     """A serialized ``TwistStamped``: stamp [ns] and ``twist.angular`` [rad/s]."""
     stamp, v = _cdr_header_doubles(data, 6)
     return stamp, (v[3], v[4], v[5])
+
+
+# -- devices ------------------------------------------------------------------------------
+UNKNOWN_POSITION_VARIANCE = 1e12  # [m²]: a star tracker measures no position
+
+
+def fill_imu(msg: Imu, t_ns: int, rate_M: Sequence[float], accel_M: Sequence[float]) -> None:
+    """``msg`` ← stamp, angular velocity [rad/s] and linear acceleration [m/s²], both in
+    the IMU's mount axes (``header.frame_id`` = the IMU's name, set once)."""
+    set_stamp(msg.header.stamp, t_ns)
+    a, b = msg.angular_velocity, msg.linear_acceleration
+    a.x, a.y, a.z = rate_M
+    b.x, b.y, b.z = accel_M
+
+
+def make_imu(frame_id: str, rate_variance: float, accel_variance: float) -> Imu:
+    """A ``sensor_msgs/Imu`` template: no orientation (``orientation_covariance[0] = -1``),
+    diagonal rate [(rad/s)²] and acceleration [(m/s²)²] covariances per axis."""
+    msg = Imu()
+    msg.header.frame_id = frame_id
+    msg.orientation_covariance[0] = -1.0
+    for i in (0, 4, 8):
+        msg.angular_velocity_covariance[i] = rate_variance
+        msg.linear_acceleration_covariance[i] = accel_variance
+    return msg
+
+
+def fill_attitude_with_covariance(msg: PoseWithCovarianceStamped, t_ns: int, q_NB: quat.Quat,
+                                  covariance_N: Sequence[Sequence[float]]) -> None:
+    """``msg`` ← stamp, measured attitude ``q_NB`` (given **w, x, y, z**) and its rotation
+    covariance [rad², about the header frame's axes]; position not measured (zero, with
+    :data:`UNKNOWN_POSITION_VARIANCE`)."""
+    set_stamp(msg.header.stamp, t_ns)
+    o = msg.pose.pose.orientation
+    o.w, o.x, o.y, o.z = q_NB
+    c = msg.pose.covariance
+    for i in range(3):
+        c[7 * i] = UNKNOWN_POSITION_VARIANCE
+        for j in range(3):
+            c[6 * (3 + i) + 3 + j] = covariance_N[i][j]
+
+
+def fill_joint_state(msg: JointState, t_ns: int, position: Sequence[float],
+                     velocity: Sequence[float], effort: Sequence[float]) -> None:
+    """``msg`` ← stamp and per-joint (``msg.name`` order) position, velocity and effort."""
+    set_stamp(msg.header.stamp, t_ns)
+    msg.position, msg.velocity, msg.effort = list(position), list(velocity), list(effort)
+
+
+def joint_efforts(msg: JointState) -> tuple[list[str], list[float]]:
+    """``(name[], effort[])`` of a JointState command, as lists (lengths unchecked)."""
+    return list(msg.name), [float(e) for e in msg.effort]
+
+
+def fill_transform(msg: TransformStamped, t_ns: int, q_PC: quat.Quat,
+                   r_P: Sequence[float] = (0.0, 0.0, 0.0)) -> None:
+    """``msg`` ← stamp, the rotation child → parent ``q_PC`` (given **w, x, y, z**) and the
+    child origin in the parent frame ``r_P`` [m]; frames set on the message."""
+    set_stamp(msg.header.stamp, t_ns)
+    r, t = msg.transform.rotation, msg.transform.translation
+    r.w, r.x, r.y, r.z = q_PC
+    t.x, t.y, t.z = r_P
+
+
+def make_transform(parent: str, child: str, t_ns: int, q_PC: quat.Quat,
+                   r_P: Sequence[float] = (0.0, 0.0, 0.0)) -> TransformStamped:
+    """A new ``TransformStamped`` parent ← child."""
+    msg = TransformStamped()
+    msg.header.frame_id, msg.child_frame_id = parent, child
+    fill_transform(msg, t_ns, q_PC, r_P)
+    return msg

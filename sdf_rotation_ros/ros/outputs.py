@@ -9,6 +9,13 @@ Publications (QoS in this module)
     ``inertial_frame_id``; ``twist`` (geometry_msgs/TwistStamped): omega_B [rad/s], frame
     ``body_frame_id``; ``net_wrench`` (geometry_msgs/WrenchStamped): net force and torque,
     body frame at the CoM, whenever it changes, stamped with the step it acts from.
+Devices (when configured)
+    ``attitude_lvlh`` (PoseStamped): body → LVLH, frame ``<body_frame_id>_lvlh``, with every
+    publication; ``wheels/state`` (sensor_msgs/JointState): angle, speed, applied motor
+    torque per wheel, with every publication; ``<imu name>`` (sensor_msgs/Imu) and
+    ``<star tracker name>`` (geometry_msgs/PoseWithCovarianceStamped) at their rates;
+    ``/tf`` (tf2_msgs/TFMessage): inertial → body (and inertial → LVLH) with every
+    publication; ``/tf_static``: body → each IMU, star tracker and wheel frame, once.
 """
 
 from __future__ import annotations
@@ -16,12 +23,16 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import TYPE_CHECKING
 
-from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
+from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, TwistStamped, WrenchStamped
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import Imu, JointState
+from tf2_msgs.msg import TFMessage
 
+from ..core import quaternion as quat
+from ..models.reaction_wheels import q_BW
 from . import messages
 
 if TYPE_CHECKING:
@@ -38,6 +49,13 @@ STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=STATE_DEPTH,
 NET_WRENCH_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=STATE_DEPTH,
                             reliability=ReliabilityPolicy.RELIABLE,
                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# /tf and /tf_static as tf2_ros's broadcasters offer them (keep-last 100; static: depth 1,
+# transient local, so that a late listener gets them).
+TF_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                    reliability=ReliabilityPolicy.RELIABLE)
+TF_STATIC_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                           reliability=ReliabilityPolicy.RELIABLE,
+                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
 QUIET_PUBLISHER = PublisherEventCallbacks(use_default_callbacks=False)
 
 Warn = Callable[[str, str], None]  # (key, text): a warning logged at most once a second
@@ -70,6 +88,7 @@ class OutputSink:
         self._twist.header.frame_id = config.body_frame_id
         self._wrench = WrenchStamped()
         self._wrench.header.frame_id = config.body_frame_id
+        self.devices = DeviceOutputs(node, config)
 
     def emit(self, samples: list[Sample]) -> None:
         """Publish ``samples`` (oldest first) and the net-wrench changes up to them."""
@@ -79,6 +98,7 @@ class OutputSink:
             self._pose_pub.publish(self._pose)
             self._twist_pub.publish(self._twist)
         self.published += len(samples)
+        self.devices.emit(samples, self.sim.take_readings())
         for t_ns, w in self.sim.take_wrench_changes():
             messages.fill_wrench(self._wrench, t_ns, w.force_B, w.torque_B)
             self._wrench_pub.publish(self._wrench)
@@ -93,3 +113,78 @@ class OutputSink:
             if fault is not None:
                 self.node.get_logger().error(f"state envelope: {fault}; ~/reset recovers")
             self._fault_logged = fault
+
+
+class DeviceOutputs:
+    """The device layer's publications (none when no device is configured)."""
+
+    def __init__(self, node: Node, config: SimConfig) -> None:
+        cfg = config
+        inertial, body = cfg.inertial_frame_id, cfg.body_frame_id
+        self._lvlh_pub = self._wheels_pub = self._tf_pub = None
+        if cfg.orbit is not None:
+            self.lvlh_frame_id = f"{body}_lvlh"
+            self._lvlh_pub = quiet_publisher(node, PoseStamped, "attitude_lvlh", STATE_QOS)
+            self._lvlh = PoseStamped()
+            self._lvlh.header.frame_id = self.lvlh_frame_id
+        if cfg.wheels:
+            self._wheels_pub = quiet_publisher(node, JointState, "wheels/state", STATE_QOS)
+            self._wheels = JointState()
+            self._wheels.name = list(cfg.wheel_names)
+        self._imus = {}
+        for spec in cfg.imus:
+            msg = messages.make_imu(spec.name, spec.rate_covariance()[0][0],
+                                    spec.accel_covariance()[0][0])
+            self._imus[spec.name] = (quiet_publisher(node, Imu, spec.name, STATE_QOS), msg)
+        self._trackers = {}
+        for spec in cfg.star_trackers:
+            msg = PoseWithCovarianceStamped()
+            msg.header.frame_id = inertial
+            self._trackers[spec.name] = (
+                quiet_publisher(node, PoseWithCovarianceStamped, spec.name, STATE_QOS), msg)
+        if cfg.publish_tf:
+            self._tf_pub = quiet_publisher(node, TFMessage, "/tf", TF_QOS)
+            self._tf_body = messages.make_transform(inertial, body, 0, quat.IDENTITY)
+            self._tf = TFMessage(transforms=[self._tf_body])
+            if self._lvlh_pub is not None:
+                self._tf_lvlh = messages.make_transform(inertial, self.lvlh_frame_id, 0,
+                                                        quat.IDENTITY)
+                self._tf.transforms.append(self._tf_lvlh)
+            static = [messages.make_transform(body, s.name, 0, s.q_BM, s.r_B)
+                      for s in cfg.imus]
+            static += [messages.make_transform(body, s.name, 0, s.q_BS)
+                       for s in cfg.star_trackers]
+            static += [messages.make_transform(body, w.name, 0, q_BW(w.unit_axis_B))
+                       for w in cfg.wheels]
+            if static:
+                # latched: published once, kept for late joiners (stamp 0: valid at all times)
+                self._tf_static_pub = quiet_publisher(node, TFMessage, "/tf_static",
+                                                      TF_STATIC_QOS)
+                self._tf_static_pub.publish(TFMessage(transforms=static))
+
+    def emit(self, samples: list[Sample], readings: list) -> None:
+        """Per sample: attitude_lvlh, wheels/state, /tf; then the sensor readings."""
+        for s in samples:
+            if self._lvlh_pub is not None and s.q_LB is not None:
+                messages.fill_pose(self._lvlh, s.stamp_ns, s.q_LB)
+                self._lvlh_pub.publish(self._lvlh)
+            if self._wheels_pub is not None and s.wheels is not None:
+                w = s.wheels
+                messages.fill_joint_state(self._wheels, s.stamp_ns, w.angle_rad,
+                                          w.speed_rad_s, w.torque_Nm)
+                self._wheels_pub.publish(self._wheels)
+            if self._tf_pub is not None:
+                messages.fill_transform(self._tf_body, s.stamp_ns, s.q_NB)
+                if self._lvlh_pub is not None and s.q_LB is not None:
+                    q_NL = quat.multiply(s.q_NB, quat.conjugate(s.q_LB))
+                    messages.fill_transform(self._tf_lvlh, s.stamp_ns, q_NL)
+                self._tf_pub.publish(self._tf)
+        for r in readings:
+            imu = self._imus.get(r.name)
+            if imu is not None:
+                messages.fill_imu(imu[1], r.stamp_ns, r.rate_M, r.accel_M)
+                imu[0].publish(imu[1])
+                continue
+            pub, msg = self._trackers[r.name]
+            messages.fill_attitude_with_covariance(msg, r.stamp_ns, r.q_NB, r.covariance_N)
+            pub.publish(msg)
