@@ -1,0 +1,326 @@
+"""A closed-loop attitude controller for ``attitude_sim`` with ``config/microsat.yaml``.
+
+It reads the gyro (``imu``) and the star tracker (``star_tracker``), estimates the
+attitude, and commands the four reaction wheels (``wheels/command``) to slew the
+microsatellite by 30° about a body axis from its initial attitude, then hold it
+(inertially). Run it next to the node::
+
+    ros2 run sdf_rotation_ros attitude_sim --ros-args --params-file config/microsat.yaml
+    .venv/bin/python examples/attitude_controller.py            # ROS_DOMAIN_ID 42 unless set
+
+or let it start a paused master node and step it itself, and plot the pointing error::
+
+    .venv/bin/python examples/attitude_controller.py --stepped --duration 200 \\
+        --plot docs/closed_loop_pointing.png
+
+The controller, in three parts:
+
+- **Estimate**: the latest star-tracker attitude, propagated with the gyro samples that
+  came after it (body rates: microsat.yaml's IMU is mounted body-aligned; ``imu_mount``
+  turns other mounts). A tracker sample is used from the first control instant *after*
+  its stamp, so the command does not depend on whether the tracker or the IMU sample of
+  the same instant arrived first.
+- **Control** at ``control_rate``: a PD law on the quaternion error
+  ``e = 2 vec(q_err)``, ``q_err = q_target* ⊗ q_est``, written as a rate command:
+  ``omega_ref = -sat(kp/kd · e, max_rate)``, ``tau = -I · kd · (omega - omega_ref)``
+  (``I (-kp e - kd omega)`` when the rate limit is not reached). ``max_rate`` bounds the
+  slew rate and so the wheel momentum; the torque is scaled down (direction kept) so no
+  wheel is asked for more than ``max_wheel_torque``.
+- **Wheels**: a wheel's motor torque ``u_i`` acts on the body as ``-u_i a_i``, so the body
+  torque ``tau`` needs ``u = -A⁺ tau`` (A: the wheel axes as columns; the pseudo-inverse
+  gives the least-norm split over the four wheels).
+"""
+
+from __future__ import annotations
+
+import os
+
+# DDS on this machine only, in the simulator's domain: before rclpy is imported.
+os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+os.environ.setdefault("ROS_DOMAIN_ID", "42")  # scripts/run_sim.sh's default
+
+import argparse
+import math
+import sys
+import time
+from collections import deque
+
+import numpy as np
+import rclpy
+from geometry_msgs.msg import PoseWithCovarianceStamped
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import Imu, JointState
+
+from sdf_rotation_ros.core import quaternion as quat
+from sdf_rotation_ros.ros import messages
+
+# config/microsat.yaml: inertia [kg m^2], the four RW-0.03 wheel axes (body), 2 mN m each
+INERTIA = [4.20, -0.05, 0.03, -0.05, 3.90, 0.02, 0.03, 0.02, 2.80]
+WHEEL_NAMES = ["rw_a", "rw_b", "rw_c", "rw_d"]
+WHEEL_AXES = [0.816496476964, 0.0, 0.577350416216,
+              0.0, 0.816496476964, 0.577350416216,
+              -0.816496476964, 0.0, 0.577350416216,
+              0.0, -0.816496476964, 0.577350416216]
+RELIABLE = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def rotation_vector_to_quat(v: np.ndarray) -> quat.Quat:
+    """exp of the rotation vector ``v`` [rad]."""
+    angle = float(np.linalg.norm(v))
+    if angle < 1e-12:
+        return quat.normalize((1.0, 0.5 * v[0], 0.5 * v[1], 0.5 * v[2]))
+    return quat.from_axis_angle(v, angle)
+
+
+class AttitudeController(Node):
+    """Star tracker + gyro attitude estimate, rate-limited quaternion PD, wheel mapping."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("attitude_controller", **kwargs)
+        p = self.declare_parameter
+        self.target_angle = math.radians(p("target_angle_deg", 30.0).value)
+        self.target_axis = list(p("target_axis", [0.0, 0.0, 1.0]).value)  # body axis
+        omega_n = p("bandwidth", 0.12).value           # [rad/s] natural frequency
+        zeta = p("damping", 0.9).value
+        self.kp, self.kd = omega_n ** 2, 2.0 * zeta * omega_n
+        self.max_rate = p("max_rate", 0.01).value       # [rad/s] slew rate limit
+        self.max_wheel_torque = p("max_wheel_torque", 0.002).value  # [N m] per wheel
+        self.control_period_ns = round(1e9 / p("control_rate", 20.0).value)
+        mount = p("imu_mount", [0.0, 0.0, 0.0, 1.0]).value  # mount -> body, x, y, z, w
+        self.q_BM = quat.from_xyzw(mount)
+        self.inertia = np.array(p("inertia", INERTIA).value).reshape(3, 3)
+        self.wheel_names = list(p("wheel_names", WHEEL_NAMES).value)
+        axes = np.array(p("wheel_axes", WHEEL_AXES).value).reshape(-1, 3).T  # 3 x n
+        self.A_pinv = np.linalg.pinv(axes)
+
+        self.trackers: deque[tuple[int, quat.Quat]] = deque(maxlen=4)  # (stamp, q_NB)
+        self.gyro: deque[tuple[int, np.ndarray]] = deque(maxlen=400)   # (stamp, omega_B)
+        self.q_target: quat.Quat | None = None  # set from the first tracker sample
+        self.next_control_ns: int | None = None
+        self.last_imu_ns = self.last_tracker_ns = -1  # stamps of the latest samples
+        self.error_deg = math.nan  # estimated pointing error at the last control instant
+        self.last_command: tuple[int, list[float]] | None = None
+        self.log: list[tuple[float, float]] = []  # (t [s], estimated error [deg])
+
+        self.pub = self.create_publisher(JointState, "wheels/command", RELIABLE)
+        self.send = self.pub.publish  # run_stepped sends through the harness instead
+        self.create_subscription(Imu, "imu", self.on_imu, RELIABLE)
+        self.create_subscription(PoseWithCovarianceStamped, "star_tracker",
+                                 self.on_tracker, RELIABLE)
+
+    # -- sensors -------------------------------------------------------------------------
+    def on_tracker(self, msg: PoseWithCovarianceStamped) -> None:
+        o = msg.pose.pose.orientation
+        q_NB = quat.normalize((o.w, o.x, o.y, o.z))
+        self.last_tracker_ns = messages.stamp_to_ns(msg.header.stamp)
+        self.trackers.append((self.last_tracker_ns, q_NB))
+        if self.q_target is None:  # slew from the first attitude seen
+            turn = quat.from_axis_angle(self.target_axis, self.target_angle)
+            self.q_target = quat.multiply(q_NB, turn)  # about the body axis
+            self.get_logger().info(f"target: {math.degrees(self.target_angle):g} deg about "
+                                   f"body {self.target_axis}")
+
+    def on_imu(self, msg: Imu) -> None:
+        t_ns = self.last_imu_ns = messages.stamp_to_ns(msg.header.stamp)
+        w = msg.angular_velocity
+        self.gyro.append((t_ns, np.array(quat.rotate_body_to_inertial(self.q_BM,
+                                                                      (w.x, w.y, w.z)))))
+        if self.next_control_ns is None:
+            self.next_control_ns = t_ns
+        if t_ns >= self.next_control_ns:
+            self.next_control_ns += self.control_period_ns
+            self.control(t_ns)
+
+    def estimate(self, t_ns: int) -> tuple[quat.Quat, np.ndarray] | None:
+        """Attitude at ``t_ns`` from the latest tracker sample stamped before it and the
+        gyro samples after that; the body rate: the mean gyro rate of the last period."""
+        fixes = [f for f in self.trackers if f[0] < t_ns]
+        if not fixes or not self.gyro:
+            return None
+        t, q = fixes[-1]
+        for stamp, omega in self.gyro:  # each sample holds over the interval it ends
+            if t < stamp <= t_ns:
+                q = quat.multiply(q, rotation_vector_to_quat(omega * ((stamp - t) * 1e-9)))
+                t = stamp
+        recent = [w for s, w in self.gyro if t_ns - self.control_period_ns < s <= t_ns]
+        return quat.normalize(q), np.mean(recent, axis=0)
+
+    # -- control -------------------------------------------------------------------------
+    def control(self, t_ns: int) -> None:
+        est = self.estimate(t_ns)
+        if est is None or self.q_target is None:
+            return
+        q, omega = est
+        q_err = quat.multiply(quat.conjugate(self.q_target), q)
+        e = 2.0 * np.array(q_err[1:]) * (1.0 if q_err[0] >= 0.0 else -1.0)  # shortest way
+        omega_ref = -(self.kp / self.kd) * e
+        speed = float(np.linalg.norm(omega_ref))
+        if speed > self.max_rate:
+            omega_ref *= self.max_rate / speed
+        tau = -self.inertia @ (self.kd * (omega - omega_ref))
+        u = -self.A_pinv @ tau  # body torque -A u = tau
+        peak = float(np.max(np.abs(u)))
+        if peak > self.max_wheel_torque:
+            u *= self.max_wheel_torque / peak  # keep the torque direction
+        self.error_deg = math.degrees(quat.angle_between(q, self.q_target))
+        self.log.append((t_ns * 1e-9, self.error_deg))
+        msg = JointState(name=self.wheel_names, effort=[float(x) for x in u])
+        messages.set_stamp(msg.header.stamp, t_ns)
+        self.last_command = (t_ns, list(msg.effort))
+        self.send(msg)
+        if t_ns % 10_000_000_000 < self.control_period_ns:  # every 10 s
+            self.get_logger().info(f"t = {t_ns * 1e-9:7.2f} s  estimated pointing error "
+                                   f"{self.error_deg:.4f} deg")
+
+
+# -- running it stepped (--stepped), for the test and the plot ------------------------------
+def run_stepped(controller: AttitudeController, harness, duration_s: float,
+                chunk_steps: int) -> list[tuple[float, float]]:
+    """Step a paused master ``duration_s`` in chunks of ``chunk_steps`` (one control period
+    or a divisor of it); after each chunk spin the controller until it has every IMU and
+    tracker sample stamped in the chunk, and, when it has commanded, wait until the node
+    has taken the command before the next step (so the run is deterministic). Returns the
+    true pointing error from ``pose``: (t [s], error [deg])."""
+    from rclpy.executors import SingleThreadedExecutor
+    executor = SingleThreadedExecutor(context=controller.context)
+    executor.add_node(controller)
+    controller.send = lambda msg: None  # the command goes through the harness below
+    cfg = harness.config
+    errors: list[tuple[float, float]] = []
+    steps = round(duration_s * 1e9 / harness.step_ns)
+    imu_period, tracker_period = _device_periods(harness)
+    done = 0
+    while done < steps:
+        t0 = harness.time_ns
+        commanded = controller.last_command
+        states = harness.step(chunk_steps)
+        done += chunk_steps
+        t1 = harness.time_ns
+        due_imu = t1 - (t1 - cfg.start_time_ns) % imu_period
+        due_trk = t1 - (t1 - cfg.start_time_ns) % tracker_period
+        # the control law runs in on_imu: spin until it and on_tracker have the chunk's
+        # last samples
+        deadline = time.monotonic() + 20.0
+        while ((due_imu > t0 and controller.last_imu_ns < due_imu)
+               or (due_trk > t0 and controller.last_tracker_ns < due_trk)):
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"no IMU/tracker sample of {t1 * 1e-9:.3f} s: "
+                                   f"{controller.last_imu_ns}, {controller.last_tracker_ns}")
+            executor.spin_once(timeout_sec=1.0)
+        if controller.last_command is not commanded:  # returns once the node has it
+            stamp_ns, efforts = controller.last_command
+            harness.wheel_command(dict(zip(controller.wheel_names, efforts, strict=True)),
+                                  stamp_ns)
+        for s in states:
+            if controller.q_target is not None:
+                errors.append((s.stamp_ns * 1e-9,
+                               math.degrees(quat.angle_between(s.q_NB, controller.q_target))))
+    executor.remove_node(controller)
+    return errors
+
+
+def _device_periods(harness) -> tuple[int, int]:
+    """IMU and star-tracker sample periods [ns] of the simulator (its parameters)."""
+    from rcl_interfaces.srv import GetParameters
+
+    req = GetParameters.Request(names=["imus.imu.rate", "star_trackers.star_tracker.rate"])
+    res = harness.call(GetParameters, f"{harness.sim}/get_parameters", req)
+    imu_hz, trk_hz = (v.double_value for v in res.values)
+    return round(1e9 / imu_hz), round(1e9 / trk_hz)
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--stepped", action="store_true",
+                        help="start a paused master attitude_sim and step it in lockstep")
+    parser.add_argument("--duration", type=float, default=200.0, help="[s] with --stepped")
+    parser.add_argument("--sim-log", default=os.devnull, help="with --stepped: the node's output")
+    parser.add_argument("--plot", help="with --stepped: write the pointing-error plot here")
+    args, ros_args = parser.parse_known_args()
+    rclpy.init(args=[sys.argv[0], *ros_args])
+    if not args.stepped:
+        node = AttitudeController()
+        try:
+            rclpy.spin(node)
+        except KeyboardInterrupt:
+            pass
+        finally:
+            node.destroy_node()
+            rclpy.try_shutdown()
+        return 0
+    return stepped_main(args)
+
+
+def stepped_main(args) -> int:
+    import signal
+    import subprocess
+    from pathlib import Path
+
+    from sdf_rotation_ros.ros.harness import Harness
+
+    repo = Path(__file__).resolve().parents[1]
+    exe = Path(sys.executable).with_name("attitude_sim")
+    sim = subprocess.Popen([str(exe), "--ros-args", "--params-file",
+                            str(repo / "config" / "microsat.yaml"),
+                            "-p", "clock_mode:=master", "-p", "start_paused:=true",
+                            "-p", "command_timing:=stamp"],
+                           stdout=open(args.sim_log, "w"), stderr=subprocess.STDOUT)
+    try:
+        controller = AttitudeController()
+        with Harness("/attitude_sim") as harness:
+            errors = run_stepped(controller, harness, args.duration,
+                                 controller.control_period_ns // harness.step_ns)
+        report(errors)
+        if args.plot:
+            plot(errors, controller.log, args.plot)
+    finally:
+        sim.send_signal(signal.SIGINT)
+        sim.wait(10)
+        rclpy.try_shutdown()
+    return 0
+
+
+def settling(errors: list[tuple[float, float]], bound_deg: float) -> float:
+    """First time after which the error stays below ``bound_deg``."""
+    t_settle = errors[0][0]
+    for t, e in errors:
+        if e >= bound_deg:
+            t_settle = t
+    return t_settle
+
+
+def report(errors: list[tuple[float, float]]) -> None:
+    t0 = errors[0][0]
+    for bound in (1.0, 0.1, 0.01):
+        print(f"settled below {bound:g} deg at t = {settling(errors, bound) - t0:.2f} s")
+    tail = [e for t, e in errors if t - t0 > errors[-1][0] - t0 - 50.0]
+    print(f"last 50 s: max {max(tail):.5f} deg, rms {math.sqrt(np.mean(np.square(tail))):.5f}"
+          " deg")
+
+
+def plot(errors, estimated, path: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t0 = errors[0][0]
+    t, e = np.array(errors).T
+    fig, ax = plt.subplots(figsize=(8, 4))
+    ax.semilogy(t - t0, e, label="true (pose)")
+    if estimated:
+        te, ee = np.array(estimated).T
+        ax.semilogy(te - t0, ee, lw=0.6, alpha=0.7, label="estimated (controller)")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("pointing error [deg]")
+    ax.set_title("30 deg slew and hold: microsat.yaml, star tracker + gyro, 4 wheels")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    print(f"wrote {path}")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
