@@ -191,7 +191,7 @@ def test_a_wrench_schema_without_header_is_one_line(tmp_path):
 # -- parameters: the node's meaning -------------------------------------------------------
 @pytest.mark.parametrize(("params", "words"), [
     ({"comand_timeout": 1.0}, "'comand_timeout' (did you mean 'command_timeout'?)"),
-    ({"orbit": {"radius": 7.0e+6}}, "'orbit.radius'"),
+    ({"orbiter": {"radius": 7.0e+6}}, "'orbiter.radius'"),  # orbit.radius is known (issue 12)
     ({"application_points": {"nozzle": {"position": [1.0, 0.0, 0.0]}}},
      "application point 'nozzle' is not in application_point_names"),
 ])
