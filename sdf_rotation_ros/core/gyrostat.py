@@ -253,6 +253,7 @@ class GyrostatPropagator:
         for ax, j in zip(wheels.axes, wheels.J, strict=True):
             a += j * np.outer(ax, ax)
         self._A = tuple(float(v) for v in a.ravel())
+        self._sources_now = self._all_sources()
         self.reset()
 
     # -- state -------------------------------------------------------------------------
@@ -328,10 +329,32 @@ class GyrostatPropagator:
 
     def omega_dot_B(self) -> quat.Vec3:
         """``ω̇_B`` [rad/s²] now, with the held torques of the last step (the motor torques
-        applied in it) and the sources at this time."""
-        f = self.gyrostat.derivative(self.applied, self.torque_B, self._all_sources())
-        d = f(self.t, [*self.q, *self.w, *self.speeds, *self.angles])
-        return (d[4], d[5], d[6])
+        applied in it) and the sources at this time (the equations of
+        :meth:`Gyrostat.derivative`, in plain floats)."""
+        q, w = self.q, self.w
+        wx, wy, wz = w
+        tx, ty, tz = self.torque_B
+        for src in self._sources_now:
+            sx, sy, sz = src.torque_B(self.t, q, w)
+            tx, ty, tz = tx + sx, ty + sy, tz + sz
+        i00, i01, i02, i10, i11, i12, i20, i21, i22 = self._I
+        hx = i00 * wx + i01 * wy + i02 * wz
+        hy = i10 * wx + i11 * wy + i12 * wz
+        hz = i20 * wx + i21 * wy + i22 * wz
+        wh = self.wheels
+        for i, a in enumerate(wh.axes):
+            s = self.speeds[i]
+            c = wh.J[i] * s
+            hx, hy, hz = hx + c * a[0], hy + c * a[1], hz + c * a[2]
+            g = self.applied[i] - wh.viscous[i] * s - (math.copysign(wh.coulomb[i], s)
+                                                        if s else 0.0)
+            tx, ty, tz = tx - g * a[0], ty - g * a[1], tz - g * a[2]
+        rx = tx - (wy * hz - wz * hy)
+        ry = ty - (wz * hx - wx * hz)
+        rz = tz - (wx * hy - wy * hx)
+        k00, k01, k02, k10, k11, k12, k20, k21, k22 = self._K
+        return (k00 * rx + k01 * ry + k02 * rz, k10 * rx + k11 * ry + k12 * rz,
+                k20 * rx + k21 * ry + k22 * rz)
 
     def _all_sources(self) -> list[TorqueSource]:
         srcs = list(self.sources)
@@ -378,14 +401,16 @@ class GyrostatPropagator:
         self.angles = list(y[7 + nw:7 + 2 * nw])
         self.steps += done
 
-    def _step_fused(self, n: int) -> int:
+    def _step_fused(self, n: int) -> int:  # the hot loop
+        """RK4 steps, no friction: stages written out in plain floats (generated, see the
+        class text); the wheels' speeds and angles in closed form per run of steps with
+        constant motor torques (from the sums of the stage rates)."""
         i00, i01, i02, i10, i11, i12, i20, i21, i22 = self._I
         k00, k01, k02, k10, k11, k12, k20, k21, k22 = self._K
         a00, a01, a02, a10, a11, a12, a20, a21, a22 = self._A
         t0x, t0y, t0z = self.torque_B
         gg = self.gg
         kg = gn = gu0 = px = py = pz = qx_ = qy_ = qz_ = 0.0
-        r1 = r2 = r4 = None
         if gg is not None:
             kg, gn, gu0 = gg.k, gg.n, gg.u0
             px, py, pz = gg.P
@@ -393,24 +418,20 @@ class GyrostatPropagator:
         nw = self.n
         wh = self.wheels
         axes, J = wh.axes, wh.J
-        inv_j = [1.0 / j for j in J]
+        max_speed = wh.max_speed
         limit_sq = self.max_angular_velocity * self.max_angular_velocity
         dt = self.dt
         h2 = 0.5 * dt
         h6 = dt / 6.0
-        dt2 = 0.5 * dt * dt
-        dt6 = dt * dt / 6.0
         qw, qx, qy, qz = self.q
         wx, wy, wz = self.w
-        speeds = list(self.speeds)
-        angles = list(self.angles)
+        speeds = self.speeds
         hx = hy = hz = 0.0
         for i in range(nw):
             a, c = axes[i], J[i] * speeds[i]
             hx += c * a[0]
             hy += c * a[1]
             hz += c * a[2]
-        # per-step motor torques: clipping is constant over the burst, the speed cut is not
         clipped_cmd = []
         for i in range(nw):
             u = self.commanded[i]
@@ -418,127 +439,321 @@ class GyrostatPropagator:
                 u = math.copysign(wh.max_torque[i], u)
             clipped_cmd.append(u)
         clipping = [i for i in range(nw) if clipped_cmd[i] != self.commanded[i]]
-        watch = [i for i in range(nw) if clipped_cmd[i] != 0.0 and wh.max_speed[i] < math.inf]
-        def f(qw, qx, qy, qz, wx, wy, wz, hx, hy, hz, tx, ty, tz, r, gx, gy, gz):
-            if r is not None:
-                # r̂_B = q* ⊗ r̂_N ⊗ q (as quat.rotate_inertial_to_body)
-                vx, vy, vz = r
-                ux_, uy_, uz_ = -qx, -qy, -qz
-                cx = 2.0 * (uy_ * vz - uz_ * vy)
-                cy = 2.0 * (uz_ * vx - ux_ * vz)
-                cz = 2.0 * (ux_ * vy - uy_ * vx)
-                bx = vx + qw * cx + (uy_ * cz - uz_ * cy)
-                by = vy + qw * cy + (uz_ * cx - ux_ * cz)
-                bz = vz + qw * cz + (ux_ * cy - uy_ * cx)
-                jx = i00 * bx + i01 * by + i02 * bz
-                jy = i10 * bx + i11 * by + i12 * bz
-                jz = i20 * bx + i21 * by + i22 * bz
-                tx += kg * (by * jz - bz * jy)
-                ty += kg * (bz * jx - bx * jz)
-                tz += kg * (bx * jy - by * jx)
-            Hx = i00 * wx + i01 * wy + i02 * wz + hx
-            Hy = i10 * wx + i11 * wy + i12 * wz + hy
-            Hz = i20 * wx + i21 * wy + i22 * wz + hz
-            rx = tx - (wy * Hz - wz * Hy)
-            ry = ty - (wz * Hx - wx * Hz)
-            rz = tz - (wx * Hy - wy * Hx)
-            dwx = k00 * rx + k01 * ry + k02 * rz
-            dwy = k10 * rx + k11 * ry + k12 * rz
-            dwz = k20 * rx + k21 * ry + k22 * rz
-            ox, oy, oz = 0.5 * wx, 0.5 * wy, 0.5 * wz
-            return (-qx * ox - qy * oy - qz * oz, qw * ox + qy * oz - qz * oy,
-                    qw * oy - qx * oz + qz * ox, qw * oz + qx * oy - qy * ox,
-                    dwx, dwy, dwz,
-                    gx - (a00 * dwx + a01 * dwy + a02 * dwz),
-                    gy - (a10 * dwx + a11 * dwy + a12 * dwz),
-                    gz - (a20 * dwx + a21 * dwy + a22 * dwz))
-
-        u = None
+        watch = [i for i in range(nw) if clipped_cmd[i] != 0.0 and max_speed[i] < math.inf]
+        # the wheels since the last materialisation (m steps with the motor torques u):
+        # Omega_i = S0_i + m dt u_i/J_i − a_i·(ω − ω0); angles from the sums below
+        u: list[float] | None = None
+        acc: list[float] = []
         gx = gy = gz = 0.0
+        m = 0
+        w0x, w0y, w0z = wx, wy, wz
+        dwsx = dwsy = dwsz = 0.0  # Σ (ω_k − ω0) at the steps' starts
+        ssx = ssy = ssz = 0.0  # Σ (ω̇1 + ω̇2 + ω̇3) of the steps' stages
+
         step0 = self.steps
         done = n
         for k in range(n):
             if u is None or watch:
                 u_new = list(clipped_cmd)
                 for i in watch:
-                    s = speeds[i]
-                    if abs(s) >= wh.max_speed[i] and u_new[i] * s > 0.0:
+                    a = axes[i]
+                    s = (speeds[i] + m * dt * acc[i] - (a[0] * (wx - w0x) + a[1] * (wy - w0y)
+                                                         + a[2] * (wz - w0z))
+                         if u is not None else speeds[i])
+                    if abs(s) >= max_speed[i] and u_new[i] * s > 0.0:
                         u_new[i] = 0.0
                         self.speed_limited[i] += 1
                 if u_new != u:
+                    if u is not None:
+                        self._materialise(acc, m, (dwsx, dwsy, dwsz), (ssx, ssy, ssz),
+                                          (wx - w0x, wy - w0y, wz - w0z))
+                        m = 0
+                        w0x, w0y, w0z = wx, wy, wz
+                        dwsx = dwsy = dwsz = ssx = ssy = ssz = 0.0
                     u = u_new
+                    acc = [u[i] / J[i] for i in range(nw)]
                     gx = gy = gz = 0.0
                     for i in range(nw):
                         a = axes[i]
                         gx += u[i] * a[0]
                         gy += u[i] * a[1]
                         gz += u[i] * a[2]
-            # external torque at the stage times t, t + dt/2, t + dt
-            tx1 = tx2 = tx4 = t0x - gx
-            ty1 = ty2 = ty4 = t0y - gy
-            tz1 = tz2 = tz4 = t0z - gz
+                    tbx, tby, tbz = t0x - gx, t0y - gy, t0z - gz
             if gg is not None:
                 t = (step0 + k) * dt
                 ua = gu0 + gn * t
                 ub = ua + gn * h2
                 uc = ua + gn * dt
-                c1, s1 = math.cos(ua), math.sin(ua)
-                c2, s2 = math.cos(ub), math.sin(ub)
-                c4, s4 = math.cos(uc), math.sin(uc)
-                r1 = (c1 * px + s1 * qx_, c1 * py + s1 * qy_, c1 * pz + s1 * qz_)
-                r2 = (c2 * px + s2 * qx_, c2 * py + s2 * qy_, c2 * pz + s2 * qz_)
-                r4 = (c4 * px + s4 * qx_, c4 * py + s4 * qy_, c4 * pz + s4 * qz_)
-
-            a0, a1, a2, a3, a4, a5, a6, a7, a8, a9 = f(
-                qw, qx, qy, qz, wx, wy, wz, hx, hy, hz, tx1, ty1, tz1, r1, gx, gy, gz)
-            b0, b1, b2, b3, b4, b5, b6, b7, b8, b9 = f(
-                qw + h2 * a0, qx + h2 * a1, qy + h2 * a2, qz + h2 * a3,
-                wx + h2 * a4, wy + h2 * a5, wz + h2 * a6,
-                hx + h2 * a7, hy + h2 * a8, hz + h2 * a9, tx2, ty2, tz2, r2, gx, gy, gz)
-            c0, c1_, c2_, c3, c4_, c5, c6, c7, c8, c9 = f(
-                qw + h2 * b0, qx + h2 * b1, qy + h2 * b2, qz + h2 * b3,
-                wx + h2 * b4, wy + h2 * b5, wz + h2 * b6,
-                hx + h2 * b7, hy + h2 * b8, hz + h2 * b9, tx2, ty2, tz2, r2, gx, gy, gz)
-            d0, d1, d2, d3, d4, d5, d6, d7, d8, d9 = f(
-                qw + dt * c0, qx + dt * c1_, qy + dt * c2_, qz + dt * c3,
-                wx + dt * c4_, wy + dt * c5, wz + dt * c6,
-                hx + dt * c7, hy + dt * c8, hz + dt * c9, tx4, ty4, tz4, r4, gx, gy, gz)
+                cu1, su1 = math.cos(ua), math.sin(ua)
+                cu2, su2 = math.cos(ub), math.sin(ub)
+                cu4, su4 = math.cos(uc), math.sin(uc)
+                r1x, r1y, r1z = cu1 * px + su1 * qx_, cu1 * py + su1 * qy_, cu1 * pz + su1 * qz_
+                r2x, r2y, r2z = cu2 * px + su2 * qx_, cu2 * py + su2 * qy_, cu2 * pz + su2 * qz_
+                r4x, r4y, r4z = cu4 * px + su4 * qx_, cu4 * py + su4 * qy_, cu4 * pz + su4 * qz_
+            if gg is not None:
+                sw, sx, sy, sz = qw, qx, qy, qz
+                vx, vy, vz = wx, wy, wz
+                ex, ey, ez = hx, hy, hz
+                cx = 2.0 * (sz * r1y - sy * r1z)
+                cy = 2.0 * (sx * r1z - sz * r1x)
+                cz = 2.0 * (sy * r1x - sx * r1y)
+                bx = r1x + sw * cx + (sz * cy - sy * cz)
+                by = r1y + sw * cy + (sx * cz - sz * cx)
+                bz = r1z + sw * cz + (sy * cx - sx * cy)
+                jx = i00 * bx + i01 * by + i02 * bz
+                jy = i10 * bx + i11 * by + i12 * bz
+                jz = i20 * bx + i21 * by + i22 * bz
+                tx = tbx + kg * (by * jz - bz * jy)
+                ty = tby + kg * (bz * jx - bx * jz)
+                tz = tbz + kg * (bx * jy - by * jx)
+                Hx = i00 * vx + i01 * vy + i02 * vz + ex
+                Hy = i10 * vx + i11 * vy + i12 * vz + ey
+                Hz = i20 * vx + i21 * vy + i22 * vz + ez
+                rx = tx - (vy * Hz - vz * Hy)
+                ry = ty - (vz * Hx - vx * Hz)
+                rz = tz - (vx * Hy - vy * Hx)
+                a4 = k00 * rx + k01 * ry + k02 * rz
+                a5 = k10 * rx + k11 * ry + k12 * rz
+                a6 = k20 * rx + k21 * ry + k22 * rz
+                ox, oy, oz = 0.5 * vx, 0.5 * vy, 0.5 * vz
+                a0 = -sx * ox - sy * oy - sz * oz
+                a1 = sw * ox + sy * oz - sz * oy
+                a2 = sw * oy - sx * oz + sz * ox
+                a3 = sw * oz + sx * oy - sy * ox
+                a7 = gx - (a00 * a4 + a01 * a5 + a02 * a6)
+                a8 = gy - (a10 * a4 + a11 * a5 + a12 * a6)
+                a9 = gz - (a20 * a4 + a21 * a5 + a22 * a6)
+                sw, sx, sy, sz = qw + h2 * a0, qx + h2 * a1, qy + h2 * a2, qz + h2 * a3
+                vx, vy, vz = wx + h2 * a4, wy + h2 * a5, wz + h2 * a6
+                ex, ey, ez = hx + h2 * a7, hy + h2 * a8, hz + h2 * a9
+                cx = 2.0 * (sz * r2y - sy * r2z)
+                cy = 2.0 * (sx * r2z - sz * r2x)
+                cz = 2.0 * (sy * r2x - sx * r2y)
+                bx = r2x + sw * cx + (sz * cy - sy * cz)
+                by = r2y + sw * cy + (sx * cz - sz * cx)
+                bz = r2z + sw * cz + (sy * cx - sx * cy)
+                jx = i00 * bx + i01 * by + i02 * bz
+                jy = i10 * bx + i11 * by + i12 * bz
+                jz = i20 * bx + i21 * by + i22 * bz
+                tx = tbx + kg * (by * jz - bz * jy)
+                ty = tby + kg * (bz * jx - bx * jz)
+                tz = tbz + kg * (bx * jy - by * jx)
+                Hx = i00 * vx + i01 * vy + i02 * vz + ex
+                Hy = i10 * vx + i11 * vy + i12 * vz + ey
+                Hz = i20 * vx + i21 * vy + i22 * vz + ez
+                rx = tx - (vy * Hz - vz * Hy)
+                ry = ty - (vz * Hx - vx * Hz)
+                rz = tz - (vx * Hy - vy * Hx)
+                b4 = k00 * rx + k01 * ry + k02 * rz
+                b5 = k10 * rx + k11 * ry + k12 * rz
+                b6 = k20 * rx + k21 * ry + k22 * rz
+                ox, oy, oz = 0.5 * vx, 0.5 * vy, 0.5 * vz
+                b0 = -sx * ox - sy * oy - sz * oz
+                b1 = sw * ox + sy * oz - sz * oy
+                b2 = sw * oy - sx * oz + sz * ox
+                b3 = sw * oz + sx * oy - sy * ox
+                b7 = gx - (a00 * b4 + a01 * b5 + a02 * b6)
+                b8 = gy - (a10 * b4 + a11 * b5 + a12 * b6)
+                b9 = gz - (a20 * b4 + a21 * b5 + a22 * b6)
+                sw, sx, sy, sz = qw + h2 * b0, qx + h2 * b1, qy + h2 * b2, qz + h2 * b3
+                vx, vy, vz = wx + h2 * b4, wy + h2 * b5, wz + h2 * b6
+                ex, ey, ez = hx + h2 * b7, hy + h2 * b8, hz + h2 * b9
+                cx = 2.0 * (sz * r2y - sy * r2z)
+                cy = 2.0 * (sx * r2z - sz * r2x)
+                cz = 2.0 * (sy * r2x - sx * r2y)
+                bx = r2x + sw * cx + (sz * cy - sy * cz)
+                by = r2y + sw * cy + (sx * cz - sz * cx)
+                bz = r2z + sw * cz + (sy * cx - sx * cy)
+                jx = i00 * bx + i01 * by + i02 * bz
+                jy = i10 * bx + i11 * by + i12 * bz
+                jz = i20 * bx + i21 * by + i22 * bz
+                tx = tbx + kg * (by * jz - bz * jy)
+                ty = tby + kg * (bz * jx - bx * jz)
+                tz = tbz + kg * (bx * jy - by * jx)
+                Hx = i00 * vx + i01 * vy + i02 * vz + ex
+                Hy = i10 * vx + i11 * vy + i12 * vz + ey
+                Hz = i20 * vx + i21 * vy + i22 * vz + ez
+                rx = tx - (vy * Hz - vz * Hy)
+                ry = ty - (vz * Hx - vx * Hz)
+                rz = tz - (vx * Hy - vy * Hx)
+                c4 = k00 * rx + k01 * ry + k02 * rz
+                c5 = k10 * rx + k11 * ry + k12 * rz
+                c6 = k20 * rx + k21 * ry + k22 * rz
+                ox, oy, oz = 0.5 * vx, 0.5 * vy, 0.5 * vz
+                c0 = -sx * ox - sy * oy - sz * oz
+                c1 = sw * ox + sy * oz - sz * oy
+                c2 = sw * oy - sx * oz + sz * ox
+                c3 = sw * oz + sx * oy - sy * ox
+                c7 = gx - (a00 * c4 + a01 * c5 + a02 * c6)
+                c8 = gy - (a10 * c4 + a11 * c5 + a12 * c6)
+                c9 = gz - (a20 * c4 + a21 * c5 + a22 * c6)
+                sw, sx, sy, sz = qw + dt * c0, qx + dt * c1, qy + dt * c2, qz + dt * c3
+                vx, vy, vz = wx + dt * c4, wy + dt * c5, wz + dt * c6
+                ex, ey, ez = hx + dt * c7, hy + dt * c8, hz + dt * c9
+                cx = 2.0 * (sz * r4y - sy * r4z)
+                cy = 2.0 * (sx * r4z - sz * r4x)
+                cz = 2.0 * (sy * r4x - sx * r4y)
+                bx = r4x + sw * cx + (sz * cy - sy * cz)
+                by = r4y + sw * cy + (sx * cz - sz * cx)
+                bz = r4z + sw * cz + (sy * cx - sx * cy)
+                jx = i00 * bx + i01 * by + i02 * bz
+                jy = i10 * bx + i11 * by + i12 * bz
+                jz = i20 * bx + i21 * by + i22 * bz
+                tx = tbx + kg * (by * jz - bz * jy)
+                ty = tby + kg * (bz * jx - bx * jz)
+                tz = tbz + kg * (bx * jy - by * jx)
+                Hx = i00 * vx + i01 * vy + i02 * vz + ex
+                Hy = i10 * vx + i11 * vy + i12 * vz + ey
+                Hz = i20 * vx + i21 * vy + i22 * vz + ez
+                rx = tx - (vy * Hz - vz * Hy)
+                ry = ty - (vz * Hx - vx * Hz)
+                rz = tz - (vx * Hy - vy * Hx)
+                d4 = k00 * rx + k01 * ry + k02 * rz
+                d5 = k10 * rx + k11 * ry + k12 * rz
+                d6 = k20 * rx + k21 * ry + k22 * rz
+                ox, oy, oz = 0.5 * vx, 0.5 * vy, 0.5 * vz
+                d0 = -sx * ox - sy * oy - sz * oz
+                d1 = sw * ox + sy * oz - sz * oy
+                d2 = sw * oy - sx * oz + sz * ox
+                d3 = sw * oz + sx * oy - sy * ox
+                d7 = gx - (a00 * d4 + a01 * d5 + a02 * d6)
+                d8 = gy - (a10 * d4 + a11 * d5 + a12 * d6)
+                d9 = gz - (a20 * d4 + a21 * d5 + a22 * d6)
+            else:
+                sw, sx, sy, sz = qw, qx, qy, qz
+                vx, vy, vz = wx, wy, wz
+                ex, ey, ez = hx, hy, hz
+                tx, ty, tz = tbx, tby, tbz
+                Hx = i00 * vx + i01 * vy + i02 * vz + ex
+                Hy = i10 * vx + i11 * vy + i12 * vz + ey
+                Hz = i20 * vx + i21 * vy + i22 * vz + ez
+                rx = tx - (vy * Hz - vz * Hy)
+                ry = ty - (vz * Hx - vx * Hz)
+                rz = tz - (vx * Hy - vy * Hx)
+                a4 = k00 * rx + k01 * ry + k02 * rz
+                a5 = k10 * rx + k11 * ry + k12 * rz
+                a6 = k20 * rx + k21 * ry + k22 * rz
+                ox, oy, oz = 0.5 * vx, 0.5 * vy, 0.5 * vz
+                a0 = -sx * ox - sy * oy - sz * oz
+                a1 = sw * ox + sy * oz - sz * oy
+                a2 = sw * oy - sx * oz + sz * ox
+                a3 = sw * oz + sx * oy - sy * ox
+                a7 = gx - (a00 * a4 + a01 * a5 + a02 * a6)
+                a8 = gy - (a10 * a4 + a11 * a5 + a12 * a6)
+                a9 = gz - (a20 * a4 + a21 * a5 + a22 * a6)
+                sw, sx, sy, sz = qw + h2 * a0, qx + h2 * a1, qy + h2 * a2, qz + h2 * a3
+                vx, vy, vz = wx + h2 * a4, wy + h2 * a5, wz + h2 * a6
+                ex, ey, ez = hx + h2 * a7, hy + h2 * a8, hz + h2 * a9
+                tx, ty, tz = tbx, tby, tbz
+                Hx = i00 * vx + i01 * vy + i02 * vz + ex
+                Hy = i10 * vx + i11 * vy + i12 * vz + ey
+                Hz = i20 * vx + i21 * vy + i22 * vz + ez
+                rx = tx - (vy * Hz - vz * Hy)
+                ry = ty - (vz * Hx - vx * Hz)
+                rz = tz - (vx * Hy - vy * Hx)
+                b4 = k00 * rx + k01 * ry + k02 * rz
+                b5 = k10 * rx + k11 * ry + k12 * rz
+                b6 = k20 * rx + k21 * ry + k22 * rz
+                ox, oy, oz = 0.5 * vx, 0.5 * vy, 0.5 * vz
+                b0 = -sx * ox - sy * oy - sz * oz
+                b1 = sw * ox + sy * oz - sz * oy
+                b2 = sw * oy - sx * oz + sz * ox
+                b3 = sw * oz + sx * oy - sy * ox
+                b7 = gx - (a00 * b4 + a01 * b5 + a02 * b6)
+                b8 = gy - (a10 * b4 + a11 * b5 + a12 * b6)
+                b9 = gz - (a20 * b4 + a21 * b5 + a22 * b6)
+                sw, sx, sy, sz = qw + h2 * b0, qx + h2 * b1, qy + h2 * b2, qz + h2 * b3
+                vx, vy, vz = wx + h2 * b4, wy + h2 * b5, wz + h2 * b6
+                ex, ey, ez = hx + h2 * b7, hy + h2 * b8, hz + h2 * b9
+                tx, ty, tz = tbx, tby, tbz
+                Hx = i00 * vx + i01 * vy + i02 * vz + ex
+                Hy = i10 * vx + i11 * vy + i12 * vz + ey
+                Hz = i20 * vx + i21 * vy + i22 * vz + ez
+                rx = tx - (vy * Hz - vz * Hy)
+                ry = ty - (vz * Hx - vx * Hz)
+                rz = tz - (vx * Hy - vy * Hx)
+                c4 = k00 * rx + k01 * ry + k02 * rz
+                c5 = k10 * rx + k11 * ry + k12 * rz
+                c6 = k20 * rx + k21 * ry + k22 * rz
+                ox, oy, oz = 0.5 * vx, 0.5 * vy, 0.5 * vz
+                c0 = -sx * ox - sy * oy - sz * oz
+                c1 = sw * ox + sy * oz - sz * oy
+                c2 = sw * oy - sx * oz + sz * ox
+                c3 = sw * oz + sx * oy - sy * ox
+                c7 = gx - (a00 * c4 + a01 * c5 + a02 * c6)
+                c8 = gy - (a10 * c4 + a11 * c5 + a12 * c6)
+                c9 = gz - (a20 * c4 + a21 * c5 + a22 * c6)
+                sw, sx, sy, sz = qw + dt * c0, qx + dt * c1, qy + dt * c2, qz + dt * c3
+                vx, vy, vz = wx + dt * c4, wy + dt * c5, wz + dt * c6
+                ex, ey, ez = hx + dt * c7, hy + dt * c8, hz + dt * c9
+                tx, ty, tz = tbx, tby, tbz
+                Hx = i00 * vx + i01 * vy + i02 * vz + ex
+                Hy = i10 * vx + i11 * vy + i12 * vz + ey
+                Hz = i20 * vx + i21 * vy + i22 * vz + ez
+                rx = tx - (vy * Hz - vz * Hy)
+                ry = ty - (vz * Hx - vx * Hz)
+                rz = tz - (vx * Hy - vy * Hx)
+                d4 = k00 * rx + k01 * ry + k02 * rz
+                d5 = k10 * rx + k11 * ry + k12 * rz
+                d6 = k20 * rx + k21 * ry + k22 * rz
+                ox, oy, oz = 0.5 * vx, 0.5 * vy, 0.5 * vz
+                d0 = -sx * ox - sy * oy - sz * oz
+                d1 = sw * ox + sy * oz - sz * oy
+                d2 = sw * oy - sx * oz + sz * ox
+                d3 = sw * oz + sx * oy - sy * ox
+                d7 = gx - (a00 * d4 + a01 * d5 + a02 * d6)
+                d8 = gy - (a10 * d4 + a11 * d5 + a12 * d6)
+                d9 = gz - (a20 * d4 + a21 * d5 + a22 * d6)
             nqw = qw + h6 * (a0 + 2.0 * (b0 + c0) + d0)
-            nqx = qx + h6 * (a1 + 2.0 * (b1 + c1_) + d1)
-            nqy = qy + h6 * (a2 + 2.0 * (b2 + c2_) + d2)
+            nqx = qx + h6 * (a1 + 2.0 * (b1 + c1) + d1)
+            nqy = qy + h6 * (a2 + 2.0 * (b2 + c2) + d2)
             nqz = qz + h6 * (a3 + 2.0 * (b3 + c3) + d3)
-            dwx = h6 * (a4 + 2.0 * (b4 + c4_) + d4)
-            dwy = h6 * (a5 + 2.0 * (b5 + c5) + d5)
-            dwz = h6 * (a6 + 2.0 * (b6 + c6) + d6)
-            nwx, nwy, nwz = wx + dwx, wy + dwy, wz + dwz
+            nwx = wx + h6 * (a4 + 2.0 * (b4 + c4) + d4)
+            nwy = wy + h6 * (a5 + 2.0 * (b5 + c5) + d5)
+            nwz = wz + h6 * (a6 + 2.0 * (b6 + c6) + d6)
             if not nwx * nwx + nwy * nwy + nwz * nwz <= limit_sq:
                 self._refuse((nwx, nwy, nwz))
                 done = k
                 break
+            dwsx += wx - w0x
+            dwsy += wy - w0y
+            dwsz += wz - w0z
+            ssx += a4 + b4 + c4
+            ssy += a5 + b5 + c5
+            ssz += a6 + b6 + c6
+            m += 1
             inv = 1.0 / math.sqrt(nqw * nqw + nqx * nqx + nqy * nqy + nqz * nqz)
             qw, qx, qy, qz = nqw * inv, nqx * inv, nqy * inv, nqz * inv
             wx, wy, wz = nwx, nwy, nwz
             hx += h6 * (a7 + 2.0 * (b7 + c7) + d7)
             hy += h6 * (a8 + 2.0 * (b8 + c8) + d8)
             hz += h6 * (a9 + 2.0 * (b9 + c9) + d9)
-            # wheels: Omegȧ_i = u_i/J_i − a_i·ω̇ at every stage, θ̇_i = Omega_i
-            sx, sy, sz = a4 + b4 + c4_, a5 + b5 + c5, a6 + b6 + c6
-            for i in range(nw):
-                a = axes[i]
-                acc = u[i] * inv_j[i]
-                s = speeds[i]
-                angles[i] += dt * s + dt2 * acc - dt6 * (a[0] * sx + a[1] * sy + a[2] * sz)
-                speeds[i] = s + dt * acc - (a[0] * dwx + a[1] * dwy + a[2] * dwz)
+        if u is not None:
+            self._materialise(acc, m, (dwsx, dwsy, dwsz), (ssx, ssy, ssz),
+                              (wx - w0x, wy - w0y, wz - w0z))
         for i in clipping:
             self.clipped[i] += done
         if u is not None and done:
             self.applied = u
         self.q = (qw, qx, qy, qz)
         self.w = (wx, wy, wz)
-        self.speeds = speeds
-        self.angles = angles
         self.steps += done
         return done
+
+    def _materialise(self, acc: Sequence[float], m: int, dws: Sequence[float],
+                     ss: Sequence[float], dw: Sequence[float]) -> None:
+        """The wheels after ``m`` fused steps with constant motor accelerations ``acc``
+        (``u_i / J_i``): ``dws`` = Σ (ω_k − ω0) over the steps' starts, ``ss`` = Σ of the
+        first three stage ``ω̇`` of each step, ``dw`` = ω_m − ω0."""
+        dt = self.dt
+        dt2, dt6 = 0.5 * dt * dt, dt * dt / 6.0
+        speeds, angles = self.speeds, self.angles
+        for i, a in enumerate(self.wheels.axes):
+            s0 = speeds[i]
+            angles[i] += (dt * (m * s0 + dt * acc[i] * (m * (m - 1) // 2)
+                                - (a[0] * dws[0] + a[1] * dws[1] + a[2] * dws[2]))
+                          + m * dt2 * acc[i] - dt6 * (a[0] * ss[0] + a[1] * ss[1] + a[2] * ss[2]))
+            speeds[i] = s0 + m * dt * acc[i] - (a[0] * dw[0] + a[1] * dw[1] + a[2] * dw[2])
 
 
 class _GGSource:

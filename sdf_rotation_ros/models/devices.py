@@ -18,6 +18,7 @@ noise streams stay on the sample index) but the readings are discarded.
 
 from __future__ import annotations
 
+import math
 from collections import Counter, deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -90,6 +91,9 @@ class DeviceHub:
         self.imus = [_ImuStream(s, n, mass) for s, n in imus]
         self.trackers = [_TrackerStream(s, n, sun_N) for s, n in trackers]
         self.orbit = orbit
+        if orbit is not None:
+            self._n = orbit.mean_motion
+            self._q_LN0 = quat.conjugate(orbit.q_NL(0.0))
         self.omega_dot = omega_dot
         self.record = True
         self.readings: deque[tuple[int, int, Reading]] = deque()
@@ -141,8 +145,11 @@ class DeviceHub:
             wheels = WheelsSample(tuple(p.angles), tuple(p.speeds), tuple(p.applied))
         q_LB = None
         if self.orbit is not None:
-            q_LB = quat.multiply(quat.conjugate(self.orbit.q_NL(self.prop.t)),
-                                 self.prop.state[0])
+            # L turns uniformly about y_L at −n: q_NL(t) = q_NL(0) ⊗ (cos(nt/2), 0,
+            # −sin(nt/2), 0), so q_LB = (cos(nt/2), 0, sin(nt/2), 0) ⊗ q_NL(0)* ⊗ q_NB
+            half = 0.5 * self._n * self.prop.t
+            turn = (math.cos(half), 0.0, math.sin(half), 0.0)
+            q_LB = quat.multiply(turn, quat.multiply(self._q_LN0, self.prop.state[0]))
         return wheels, q_LB
 
     def restart(self, next_step: int, keep_commands: bool) -> None:

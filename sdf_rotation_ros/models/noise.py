@@ -97,22 +97,29 @@ class Channel:
 
     def errors(self, draws: np.ndarray) -> np.ndarray:
         """Additive errors of ``len(draws)`` samples from their ``(n, 9)`` standard normals."""
-        n = len(draws)
         out = self._white * draws[:, 0:3]
         if self._rw_step:
             steps = np.concatenate([self._rw[None, :], self._rw_step * draws[:, 3:6]])
             walk = np.cumsum(steps, axis=0)  # sequential sums: as one sample at a time
             out += walk[:-1]
             self._rw = walk[-1]
-        if self._a:
-            gm = np.empty((n, 3))
-            b = self._gm
-            for k in range(n):
-                b = (self.spec.bias_sigma * draws[k, 6:9] if b is None
-                     else self._a * b + self._gm_step * draws[k, 6:9])
-                gm[k] = b
-            self._gm = b
-            out += gm
+        if self._a and len(draws):
+            # the recursion in plain floats (numpy per row costs ~10x): the same IEEE
+            # operations, so the same bits
+            a, step, sigma = self._a, self._gm_step, self.spec.bias_sigma
+            rows = draws[:, 6:9].tolist()
+            gm = []
+            if self._gm is None:
+                bx, by, bz = (sigma * v for v in rows[0])
+                gm.append((bx, by, bz))
+                rows = rows[1:]
+            else:
+                bx, by, bz = self._gm.tolist()
+            for dx, dy, dz in rows:
+                bx, by, bz = a * bx + step * dx, a * by + step * dy, a * bz + step * dz
+                gm.append((bx, by, bz))
+            self._gm = np.array((bx, by, bz))
+            out += np.array(gm)
         return out + self._bias_c
 
     def measure(self, truth: np.ndarray, draws: np.ndarray) -> np.ndarray:
