@@ -76,7 +76,7 @@ class Simulator:
         prop: Propagator | GyrostatPropagator
         if config.has_dynamics_devices:
             prop = _gyrostat_propagator(config)
-            omega_dot = prop.omega_dot_B
+            omega_dot = prop.omega_dot_B  # of its own state, the w passed in
         else:
             prop = Propagator(config.inertia, config.q0_NB, config.omega0_B,
                               dt=config.step_ns / 1e9, integrator=config.integrator,
@@ -104,10 +104,12 @@ class Simulator:
     def _propagator(self) -> Propagator:
         return self._clocked.propagator
 
-    def _rigid_omega_dot(self) -> quat.Vec3:
-        """``I⁻¹ (tau − ω × I ω)`` [rad/s²] with the held torque (no wheels, no sources)."""
+    def _rigid_omega_dot(self, w: Sequence[float] | None = None) -> quat.Vec3:
+        """``I⁻¹ (tau − ω × I ω)`` [rad/s²] with the held torque (no wheels, no sources), at
+        the rate ``w`` (the state's, which it is, when given)."""
         prop = self._propagator
-        w = prop.omega_B
+        if w is None:
+            w = prop.omega_B
         inertia = self.config.inertia
         h = inertia.times(w)
         t = prop.torque_B

@@ -358,3 +358,36 @@ def test_the_fused_step_equals_the_general_rk4_of_the_gyrostat():
     assert quat.angle_between(a.q_NB, b.q_NB) < 1e-13
     assert np.abs(np.array(a.omega_B) - b.omega_B).max() < 1e-14
     assert np.abs(np.array(a.wheels.speed_rad_s) - b.wheels.speed_rad_s).max() < 1e-10
+
+
+def test_q_lb_and_omega_dot_with_gravity_gradient_match_the_models():
+    """Sample.q_LB against models.orbit.q_LB; Simulator.omega_dot_B (what an IMU reads)
+    against the block system solved here with the models' GravityGradient."""
+    from sdf_rotation_ros.models.orbit import q_LB
+
+    names = ["rw_a", "rw_b", "rw_c", "rw_d"]
+    js = [0.02, 0.02, 0.025, 0.018]
+    sim = make_simulator(0, inertia=INERTIA, physics_rate=100.0, publish_rate=10.0,
+                         initial_angular_velocity=[0.01, -0.02, 0.015],
+                         **orbit_values(1.2, 0.3, 0.7),
+                         **wheel_values(names, PYRAMID, js, initial_speed=[50.0, 0, -30.0, 5.0],
+                                        viscous_friction=1e-4))
+    sim.wheel_command(0, "c", names, [1e-3, -2e-3, 0.0, 5e-4])
+    sim.command(0, "wrench", "", (0, 0, 0), (1e-4, 0.0, -2e-4))
+    orbit = CircularOrbit(R_500, inclination=1.2, raan=0.3, u0=0.7)
+    gg = GravityGradient(orbit, build_config(default_values() | {"inertia": INERTIA}).inertia)
+    i_b = np.array(INERTIA).reshape(3, 3)
+    a = np.array(PYRAMID).T
+    jd = np.diag(js)
+    m = np.block([[i_b, a @ jd], [jd @ a.T, jd]])
+    for s in sim.step(300)[1:]:
+        t = s.stamp_ns * 1e-9
+        assert quat.angle_between(s.q_LB, q_LB(orbit, t, s.q_NB)) < 1e-14
+    t = sim.physics_steps * 0.01
+    q, w = sim.state()
+    speeds = np.array(sim.wheels().speed_rad_s)
+    h = i_b @ np.array(w) + a @ (np.array(js) * speeds)
+    tau = np.array((1e-4, 0.0, -2e-4)) + np.array(gg.torque_B(t, q, w))
+    motor = np.array(sim.wheels().torque_Nm) - 1e-4 * speeds
+    acc = np.linalg.solve(m, np.concatenate([tau - np.cross(w, h), motor]))
+    assert np.abs(np.array(sim.omega_dot_B()) - acc[:3]).max() < 1e-15

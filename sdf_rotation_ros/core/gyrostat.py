@@ -253,7 +253,6 @@ class GyrostatPropagator:
         for ax, j in zip(wheels.axes, wheels.J, strict=True):
             a += j * np.outer(ax, ax)
         self._A = tuple(float(v) for v in a.ravel())
-        self._sources_now = self._all_sources()
         self.reset()
 
     # -- state -------------------------------------------------------------------------
@@ -327,17 +326,34 @@ class GyrostatPropagator:
             out.append(u)
         return out
 
-    def omega_dot_B(self) -> quat.Vec3:
-        """``ω̇_B`` [rad/s²] now, with the held torques of the last step (the motor torques
-        applied in it) and the sources at this time (the equations of
-        :meth:`Gyrostat.derivative`, in plain floats)."""
+    def omega_dot_B(self, _w: Sequence[float] | None = None) -> quat.Vec3:
+        """``ω̇_B`` [rad/s²] now (``_w``, the state's rate, is ignored), with the held
+        torques of the last step (the motor torques applied in it) and the sources at this
+        time (the equations of :meth:`Gyrostat.derivative`, in plain floats)."""
         q, w = self.q, self.w
         wx, wy, wz = w
         tx, ty, tz = self.torque_B
-        for src in self._sources_now:
+        for src in self.sources:
             sx, sy, sz = src.torque_B(self.t, q, w)
             tx, ty, tz = tx + sx, ty + sy, tz + sz
         i00, i01, i02, i10, i11, i12, i20, i21, i22 = self._I
+        gg = self.gg
+        if gg is not None:  # as _GGSource, written out
+            vx, vy, vz = gg.unit_position_N(self.t)
+            sw, sx, sy, sz = q
+            cx = 2.0 * (sz * vy - sy * vz)
+            cy = 2.0 * (sx * vz - sz * vx)
+            cz = 2.0 * (sy * vx - sx * vy)
+            bx = vx + sw * cx + (sz * cy - sy * cz)
+            by = vy + sw * cy + (sx * cz - sz * cx)
+            bz = vz + sw * cz + (sy * cx - sx * cy)
+            jx = i00 * bx + i01 * by + i02 * bz
+            jy = i10 * bx + i11 * by + i12 * bz
+            jz = i20 * bx + i21 * by + i22 * bz
+            k = gg.k
+            tx += k * (by * jz - bz * jy)
+            ty += k * (bz * jx - bx * jz)
+            tz += k * (bx * jy - by * jx)
         hx = i00 * wx + i01 * wy + i02 * wz
         hy = i10 * wx + i11 * wy + i12 * wz
         hz = i20 * wx + i21 * wy + i22 * wz

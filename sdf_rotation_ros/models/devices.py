@@ -65,6 +65,7 @@ class _ImuStream:
         self.imu = Imu(spec, mass)
         self.steps = steps
         self.next_k = 0
+        self.samples = 0  # taken since the start (across resets)
         self.pending: list[tuple[int, quat.Vec3, quat.Vec3, quat.Vec3]] = []
 
 
@@ -82,7 +83,7 @@ class DeviceHub:
                  imus: Sequence[tuple[ImuSpec, int]],
                  trackers: Sequence[tuple[StarTrackerSpec, int]],
                  mass: float, sun_N: Sequence[float], orbit: CircularOrbit | None,
-                 omega_dot: Callable[[], quat.Vec3], command_timeout_ns: int) -> None:
+                 omega_dot: Callable[[quat.Vec3], quat.Vec3], command_timeout_ns: int) -> None:
         self.prop = propagator
         self.commands = commands  # the wrench commands: the net force for accelerometers
         self.wheel_names = tuple(wheel_names)
@@ -115,8 +116,12 @@ class DeviceHub:
         return self._next_sample
 
     def _update_next(self) -> None:
-        steps = [s.next_k * s.steps for s in (*self.imus, *self.trackers)]
-        self._next_sample = min(steps) if steps else NEVER
+        nxt = NEVER
+        for s in self.imus:
+            nxt = min(nxt, s.next_k * s.steps)
+        for t in self.trackers:
+            nxt = min(nxt, t.next_k * t.steps)
+        self._next_sample = nxt
 
     def sample_due(self, j: int, t_ns: int) -> None:
         if j < self._next_sample:
@@ -126,10 +131,10 @@ class DeviceHub:
         for s in self.imus:
             if s.next_k * s.steps == j:
                 if wd is None:
-                    wd = self.omega_dot()
+                    wd = self.omega_dot(w)
                 s.pending.append((t_ns, w, wd, self.commands.net.force_B))
                 s.next_k += 1
-                self.counters[f"{s.imu.spec.name}_samples"] += 1
+                s.samples += 1
                 if len(s.pending) >= IMU_BATCH:
                     self._flush_imu(s)
         for s in self.trackers:
@@ -232,7 +237,10 @@ class DeviceHub:
     def snapshot(self) -> dict[str, int]:
         for s in self.imus:
             self._count_imu(s)
-        return dict(self.counters)
+        out = dict(self.counters)
+        for s in self.imus:
+            out[f"{s.imu.spec.name}_samples"] = s.samples
+        return out
 
     # -- wheel commands ----------------------------------------------------------------
     @property
