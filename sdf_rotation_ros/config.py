@@ -1012,4 +1012,19 @@ def describe(config: SimConfig) -> str:
         f"command_timeout={config.command_timeout_ns / 1e9:g} s "
         f"max_angular_velocity={config.max_angular_velocity:g} rad/s "
         f"clock_mode={config.clock_mode} command_timing={config.command_timing}"
+        + _describe_devices(config)
     )
+
+
+def _describe_devices(config: SimConfig) -> str:
+    """`` orbit=… wheels=…`` for what is configured; '' for a plain rigid body."""
+    parts = []
+    if config.orbit is not None:
+        parts.append(f"orbit={config.orbit.radius:g} m ({config.orbit.period:.1f} s)")
+    if config.disturbance_torques:
+        parts.append(f"disturbance_torques={list(config.disturbance_torques)}")
+    for what, specs in (("wheels", config.wheels), ("imus", config.imus),
+                        ("star_trackers", config.star_trackers)):
+        if specs:
+            parts.append(f"{what}={[d.name for d in specs]}")
+    return "".join(f" {p}" for p in parts)

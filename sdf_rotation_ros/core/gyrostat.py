@@ -266,6 +266,8 @@ class GyrostatPropagator:
         self.torque_B = (0.0, 0.0, 0.0)
         self.commanded = [0.0] * self.n
         self.applied = [0.0] * self.n
+        self._hw: tuple[float, float, float] | None = None  # Σ J_i Omega_i a_i, carried
+        self._plan: tuple | None = None
 
     def set_state(self, q_NB: Sequence[float], omega_B: Sequence[float]) -> None:
         """New attitude and body rate; the wheels keep their speeds and angles."""
@@ -281,6 +283,7 @@ class GyrostatPropagator:
     def set_motor_commands(self, commanded: Sequence[float]) -> None:
         """Commanded motor torques [N m], wheel order, held (limits apply per step)."""
         self.commanded = [float(c) for c in commanded]
+        self._plan = None
 
     @property
     def t(self) -> float:
@@ -411,6 +414,7 @@ class GyrostatPropagator:
 
     def _store(self, y: Sequence[float], done: int) -> None:
         nw = self.n
+        self._hw = None
         self.q = (y[0], y[1], y[2], y[3])
         self.w = (y[4], y[5], y[6])
         self.speeds = list(y[7:7 + nw])
@@ -442,25 +446,19 @@ class GyrostatPropagator:
         qw, qx, qy, qz = self.q
         wx, wy, wz = self.w
         speeds = self.speeds
-        hx = hy = hz = 0.0
-        for i in range(nw):
-            a, c = axes[i], J[i] * speeds[i]
-            hx += c * a[0]
-            hy += c * a[1]
-            hz += c * a[2]
-        clipped_cmd = []
-        for i in range(nw):
-            u = self.commanded[i]
-            if abs(u) > wh.max_torque[i]:
-                u = math.copysign(wh.max_torque[i], u)
-            clipped_cmd.append(u)
-        clipping = [i for i in range(nw) if clipped_cmd[i] != self.commanded[i]]
-        watch = [i for i in range(nw) if clipped_cmd[i] != 0.0 and max_speed[i] < math.inf]
+        hw = self._hw
+        if hw is None:
+            hw = self.gyrostat.momentum_B((0.0, 0.0, 0.0), speeds)
+        hx, hy, hz = hw
+        plan = self._plan
+        if plan is None:
+            plan = self._plan = self._make_plan()
+        clipping, watch, clipped_cmd, u, acc, (gx, gy, gz) = plan
+        if watch:
+            u = None  # decided per step
+        tbx, tby, tbz = t0x - gx, t0y - gy, t0z - gz
         # the wheels since the last materialisation (m steps with the motor torques u):
         # Omega_i = S0_i + m dt u_i/J_i − a_i·(ω − ω0); angles from the sums below
-        u: list[float] | None = None
-        acc: list[float] = []
-        gx = gy = gz = 0.0
         m = 0
         w0x, w0y, w0z = wx, wy, wz
         dwsx = dwsy = dwsz = 0.0  # Σ (ω_k − ω0) at the steps' starts
@@ -753,8 +751,24 @@ class GyrostatPropagator:
             self.applied = u
         self.q = (qw, qx, qy, qz)
         self.w = (wx, wy, wz)
+        self._hw = (hx, hy, hz)
         self.steps += done
         return done
+
+    def _make_plan(self) -> tuple:
+        """What the held commands give for every fused step: the wheels clipped, those to
+        watch for the speed limit, and (without a watch) the motor torques, ``u_i / J_i``
+        and ``Σ u_i a_i``."""
+        wh = self.wheels
+        clipped = [math.copysign(wh.max_torque[i], c) if abs(c) > wh.max_torque[i] else c
+                   for i, c in enumerate(self.commanded)]
+        clipping = [i for i, c in enumerate(self.commanded) if clipped[i] != c]
+        watch = [i for i in range(self.n) if clipped[i] != 0.0 and wh.max_speed[i] < math.inf]
+        acc = [c / j for c, j in zip(clipped, wh.J, strict=True)]
+        g = [0.0, 0.0, 0.0]
+        for c, a in zip(clipped, wh.axes, strict=True):
+            g = [g[0] + c * a[0], g[1] + c * a[1], g[2] + c * a[2]]
+        return clipping, watch, clipped, clipped, acc, tuple(g)
 
     def _materialise(self, acc: Sequence[float], m: int, dws: Sequence[float],
                      ss: Sequence[float], dw: Sequence[float]) -> None:
