@@ -18,6 +18,7 @@ noise streams stay on the sample index) but the readings are discarded.
 
 from __future__ import annotations
 
+import math
 from collections import Counter, deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -64,6 +65,7 @@ class _ImuStream:
         self.imu = Imu(spec, mass)
         self.steps = steps
         self.next_k = 0
+        self.samples = 0  # taken since the start (across resets)
         self.pending: list[tuple[int, quat.Vec3, quat.Vec3, quat.Vec3]] = []
 
 
@@ -81,7 +83,7 @@ class DeviceHub:
                  imus: Sequence[tuple[ImuSpec, int]],
                  trackers: Sequence[tuple[StarTrackerSpec, int]],
                  mass: float, sun_N: Sequence[float], orbit: CircularOrbit | None,
-                 omega_dot: Callable[[], quat.Vec3], command_timeout_ns: int) -> None:
+                 omega_dot: Callable[[quat.Vec3], quat.Vec3], command_timeout_ns: int) -> None:
         self.prop = propagator
         self.commands = commands  # the wrench commands: the net force for accelerometers
         self.wheel_names = tuple(wheel_names)
@@ -90,6 +92,9 @@ class DeviceHub:
         self.imus = [_ImuStream(s, n, mass) for s, n in imus]
         self.trackers = [_TrackerStream(s, n, sun_N) for s, n in trackers]
         self.orbit = orbit
+        if orbit is not None:
+            self._n = orbit.mean_motion
+            self._q_LN0 = quat.conjugate(orbit.q_NL(0.0))
         self.omega_dot = omega_dot
         self.record = True
         self.readings: deque[tuple[int, int, Reading]] = deque()
@@ -111,8 +116,12 @@ class DeviceHub:
         return self._next_sample
 
     def _update_next(self) -> None:
-        steps = [s.next_k * s.steps for s in (*self.imus, *self.trackers)]
-        self._next_sample = min(steps) if steps else NEVER
+        nxt = NEVER
+        for s in self.imus:
+            nxt = min(nxt, s.next_k * s.steps)
+        for t in self.trackers:
+            nxt = min(nxt, t.next_k * t.steps)
+        self._next_sample = nxt
 
     def sample_due(self, j: int, t_ns: int) -> None:
         if j < self._next_sample:
@@ -122,10 +131,10 @@ class DeviceHub:
         for s in self.imus:
             if s.next_k * s.steps == j:
                 if wd is None:
-                    wd = self.omega_dot()
+                    wd = self.omega_dot(w)
                 s.pending.append((t_ns, w, wd, self.commands.net.force_B))
                 s.next_k += 1
-                self.counters[f"{s.imu.spec.name}_samples"] += 1
+                s.samples += 1
                 if len(s.pending) >= IMU_BATCH:
                     self._flush_imu(s)
         for s in self.trackers:
@@ -141,8 +150,11 @@ class DeviceHub:
             wheels = WheelsSample(tuple(p.angles), tuple(p.speeds), tuple(p.applied))
         q_LB = None
         if self.orbit is not None:
-            q_LB = quat.multiply(quat.conjugate(self.orbit.q_NL(self.prop.t)),
-                                 self.prop.state[0])
+            # L turns uniformly about y_L at −n: q_NL(t) = q_NL(0) ⊗ (cos(nt/2), 0,
+            # −sin(nt/2), 0), so q_LB = (cos(nt/2), 0, sin(nt/2), 0) ⊗ q_NL(0)* ⊗ q_NB
+            half = 0.5 * self._n * self.prop.t
+            turn = (math.cos(half), 0.0, math.sin(half), 0.0)
+            q_LB = quat.multiply(turn, quat.multiply(self._q_LN0, self.prop.state[0]))
         return wheels, q_LB
 
     def restart(self, next_step: int, keep_commands: bool) -> None:
@@ -225,7 +237,10 @@ class DeviceHub:
     def snapshot(self) -> dict[str, int]:
         for s in self.imus:
             self._count_imu(s)
-        return dict(self.counters)
+        out = dict(self.counters)
+        for s in self.imus:
+            out[f"{s.imu.spec.name}_samples"] = s.samples
+        return out
 
     # -- wheel commands ----------------------------------------------------------------
     @property
