@@ -189,8 +189,11 @@ class Simulator:
         return self._clocked.commands.next_event_ns()
 
     def take_commands_due(self, t_ns: int) -> None:
-        """Let the commands due at ``t_ns`` act now, without stepping (schedule checks)."""
+        """Let the commands due at ``t_ns`` act now, without stepping (schedule checks);
+        wheel commands too, so that a long schedule's queue stays one per wheel."""
         self._clocked.commands.update(t_ns)
+        if self._devices is not None:
+            self._devices.update(t_ns)
 
     def kinetic_energy(self) -> float:
         """Rotational kinetic energy now [J], the wheels' included."""

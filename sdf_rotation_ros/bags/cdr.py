@@ -31,3 +31,160 @@ def state_cdr(kind: str, stamp_ns: int, frame_id: str, values: Sequence[float]) 
     frame = frame_id.encode()
     sec, nsec = divmod(stamp_ns, _NS)
     return _state_struct(k, frame).pack(1, sec, nsec, len(frame) + 1, frame, *values)
+
+
+# -- device messages (issue 12): each topic's layout is fixed once its frame names and
+# wheel names are known, so each packs with one precomputed struct.Struct. ------------
+JOINT_STATE = "sensor_msgs/msg/JointState"
+IMU = "sensor_msgs/msg/Imu"
+POSE_WITH_COVARIANCE_STAMPED = "geometry_msgs/msg/PoseWithCovarianceStamped"
+TF_MESSAGE = "tf2_msgs/msg/TFMessage"
+
+
+class _Layout:
+    """A CDR layout built field by field: struct format and the offset (alignment counts
+    from after the 4-byte encapsulation)."""
+
+    def __init__(self) -> None:
+        self.fmt = ["<xBxx"]
+        self.pos = 0
+
+    def _align(self, n: int) -> None:
+        pad = -self.pos % n
+        if pad:
+            self.fmt.append(f"{pad}x")
+            self.pos += pad
+
+    def u32(self, code: str = "I") -> None:
+        self._align(4)
+        self.fmt.append(code)
+        self.pos += 4
+
+    def string(self, text: bytes) -> None:
+        """A string: uint32 length (with NUL), bytes, NUL; args: length, bytes."""
+        self.u32()
+        self.fmt.append(f"{len(text) + 1}s")
+        self.pos += len(text) + 1
+
+    def header(self, frame: bytes) -> None:
+        """std_msgs/Header: stamp (int32 sec, uint32 nanosec), frame_id."""
+        self.u32("i")
+        self.u32()
+        self.string(frame)
+
+    def doubles(self, n: int) -> None:
+        if n:
+            self._align(8)
+            self.fmt.append(f"{n}d")
+            self.pos += 8 * n
+
+    def struct(self) -> struct.Struct:
+        return struct.Struct("".join(self.fmt))
+
+
+def _str_args(text: bytes) -> tuple[int, bytes]:
+    return (len(text) + 1, text)
+
+
+class JointStatePacker:
+    """``sensor_msgs/JointState`` of fixed joint names (frame_id ``frame_id``)."""
+
+    def __init__(self, names: Sequence[str], frame_id: str = "") -> None:
+        frame = frame_id.encode()
+        lay = _Layout()
+        lay.header(frame)
+        self._prefix: tuple = (*_str_args(frame), len(names))
+        lay.u32()
+        for n in names:
+            b = n.encode()
+            lay.string(b)
+            self._prefix += _str_args(b)
+        self._n = n = len(names)
+        for _ in range(3):
+            lay.u32()
+            lay.doubles(n)
+        self._struct = lay.struct()
+
+    def pack(self, stamp_ns: int, position: Sequence[float], velocity: Sequence[float],
+             effort: Sequence[float]) -> bytes:
+        sec, nsec = divmod(stamp_ns, _NS)
+        n = self._n
+        return self._struct.pack(1, sec, nsec, *self._prefix, n, *position, n, *velocity, n,
+                                 *effort)
+
+
+class ImuPacker:
+    """``sensor_msgs/Imu`` as the node fills it (``messages.make_imu``): no orientation
+    (identity, ``orientation_covariance[0] = -1``), diagonal covariances."""
+
+    def __init__(self, frame_id: str, rate_variance: float, accel_variance: float) -> None:
+        frame = frame_id.encode()
+        lay = _Layout()
+        lay.header(frame)
+        lay.doubles(4 + 9 + 3 + 9 + 3 + 9)
+        self._struct = lay.struct()
+        self._frame = _str_args(frame)
+        self._orientation = (0.0, 0.0, 0.0, 1.0, -1.0, *(0.0,) * 8)
+
+        def diagonal(v: float) -> tuple[float, ...]:
+            return (v, 0.0, 0.0, 0.0, v, 0.0, 0.0, 0.0, v)
+
+        self._rate_cov, self._accel_cov = diagonal(rate_variance), diagonal(accel_variance)
+
+    def pack(self, stamp_ns: int, rate_M: Sequence[float], accel_M: Sequence[float]) -> bytes:
+        sec, nsec = divmod(stamp_ns, _NS)
+        return self._struct.pack(1, sec, nsec, *self._frame, *self._orientation, *rate_M,
+                                 *self._rate_cov, *accel_M, *self._accel_cov)
+
+
+class AttitudeCovariancePacker:
+    """``geometry_msgs/PoseWithCovarianceStamped`` as ``messages.fill_attitude_with_covariance``
+    fills it: position zero with variance ``UNKNOWN_POSITION_VARIANCE``, attitude and its
+    rotation covariance."""
+
+    def __init__(self, frame_id: str, position_variance: float) -> None:
+        frame = frame_id.encode()
+        lay = _Layout()
+        lay.header(frame)
+        lay.doubles(7 + 36)
+        self._struct = lay.struct()
+        self._frame = _str_args(frame)
+        self._pv = position_variance
+
+    def pack(self, stamp_ns: int, q_NB_wxyz: Sequence[float],
+             covariance_N: Sequence[Sequence[float]]) -> bytes:
+        sec, nsec = divmod(stamp_ns, _NS)
+        c = [0.0] * 36
+        for i in range(3):
+            c[7 * i] = self._pv
+            row = covariance_N[i]
+            for j in range(3):
+                c[21 + 6 * i + j] = row[j]
+        w, x, y, z = q_NB_wxyz
+        return self._struct.pack(1, sec, nsec, *self._frame, 0.0, 0.0, 0.0, x, y, z, w, *c)
+
+
+class TfPacker:
+    """``tf2_msgs/TFMessage`` of fixed (parent, child) frame pairs, one stamp for all."""
+
+    def __init__(self, pairs: Sequence[tuple[str, str]]) -> None:
+        lay = _Layout()
+        lay.u32()
+        self._frames = []
+        for parent, child in pairs:
+            p, c = parent.encode(), child.encode()
+            lay.header(p)
+            lay.string(c)
+            lay.doubles(7)
+            self._frames.append((_str_args(p), _str_args(c)))
+        self._struct = lay.struct()
+        self._n = len(pairs)
+
+    def pack(self, stamps_ns: Sequence[int], rotations_wxyz: Sequence[Sequence[float]],
+             translations: Sequence[Sequence[float]]) -> bytes:
+        args: list = [1, self._n]
+        for (p, c), t_ns, q, r in zip(self._frames, stamps_ns, rotations_wxyz, translations,
+                                      strict=True):
+            sec, nsec = divmod(t_ns, _NS)
+            args += (sec, nsec, *p, *c, *r, q[1], q[2], q[3], q[0])
+        return self._struct.pack(*args)

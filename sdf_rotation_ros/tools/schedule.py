@@ -1,4 +1,5 @@
-"""The wrench command schedule of an offline run: what to send, when, from which file.
+"""The command schedule of an offline run (wrenches, reaction-wheel motor torques): what
+to send, when, from which file.
 
 ROS-free. Two formats, chosen by the file's extension:
 
@@ -7,10 +8,21 @@ YAML (``.yaml``, ``.yml``): a list of commands ::
     - {t: 0.0, frame_id: thruster_yaw_pos, force: [1.0, 0.0, 0.0]}
     - {t: 2.5, frame_id: thruster_yaw_pos}                   # force, torque: zeros
     - {t: 3.0, frame_id: body, torque: [0, 0, 0.1], topic: wrench}
+    - {t: 20.0, wheels: {rw_a: 0.05, rw_b: -0.01}}           # wheel motor torques [N m]
 
-CSV (``.csv``): a header ``t,frame_id,fx,fy,fz,tx,ty,tz`` (columns in any order, an
-optional ``topic`` column), one command a row; blank lines and lines starting with ``#``
-are skipped.
+A wheel row has ``t``, ``wheels`` (a mapping wheel name → motor torque [N m], any subset
+of the wheels) and optionally ``topic`` (default ``wheels/command``); it is one
+``wheels/command`` message (JointState ``name[]`` / ``effort[]``) and takes none of the
+wrench keys.
+
+CSV (``.csv``): a header with ``t`` and the wrench columns ``frame_id,fx,fy,fz,tx,ty,tz``
+and/or the wheel columns ``wheel,effort`` (columns in any order, an optional ``topic``
+column), one command a row; blank lines and lines starting with ``#`` are skipped. A row
+whose ``wheel`` cell is not empty is a wheel command (one wheel: its name in ``wheel``,
+its motor torque [N m] in ``effort``; the wrench cells must then be empty); any other row
+is a wrench command (its ``effort`` cell empty). Several wheels at one time are several
+rows with the same ``t``. ``topic`` defaults to ``wrench`` for wrench rows and
+``wheels/command`` for wheel rows.
 
 ``t`` is in seconds from the start of the run (converted to integer ns, rounded to the
 nearest ns, ties to even), ``force`` [N] and ``torque`` [N m] are x, y, z in the frame
@@ -43,8 +55,8 @@ from yaml import composer, constructor, events, resolver
 
 from ..core.checks import clip, shown
 
-__all__ = ["DEFAULT_TOPIC", "MAX_TIME_S", "ScheduleError", "ScheduledCommand", "iter_schedule",
-           "load_schedule"]
+__all__ = ["DEFAULT_TOPIC", "DEFAULT_WHEEL_TOPIC", "MAX_TIME_S", "ScheduleError",
+           "ScheduledCommand", "ScheduledWheelCommand", "iter_schedule", "load_schedule"]
 
 # The latest t [s]: a ROS stamp holds int32 seconds, so no run reaches further.
 MAX_TIME_S = 2**31 - 1
@@ -58,8 +70,11 @@ _INT_DIGITS = re.compile(r"Exceeds the limit \((\d+) digits\)")
 _EXPONENT = re.compile(r"\s*([-+]?)([0-9_]*\.?[0-9_]*)[eE]([-+]?)([0-9]+)\s*")
 
 DEFAULT_TOPIC = "wrench"
+DEFAULT_WHEEL_TOPIC = "wheels/command"
 CSV_COLUMNS = ("t", "frame_id", "fx", "fy", "fz", "tx", "ty", "tz")
-YAML_KEYS = ("t", "frame_id", "force", "torque", "topic")
+CSV_WRENCH_COLUMNS = CSV_COLUMNS[1:]
+CSV_WHEEL_COLUMNS = ("wheel", "effort")
+YAML_KEYS = ("t", "frame_id", "force", "torque", "topic", "wheels")
 _NS = Decimal(1_000_000_000)
 _ZERO3 = (0.0, 0.0, 0.0)
 
@@ -77,6 +92,16 @@ class ScheduledCommand(NamedTuple):
     frame_id: str
     force: tuple[float, float, float]
     torque: tuple[float, float, float]
+
+
+class ScheduledWheelCommand(NamedTuple):
+    """One wheel command: at ``t_ns`` [ns from the start] send the motor torques
+    ``efforts`` [N m] for the wheels ``names`` on ``topic`` (a JointState)."""
+
+    t_ns: int
+    topic: str
+    names: tuple[str, ...]
+    efforts: tuple[float, ...]
 
 
 _REPR = reprlib.Repr()
@@ -195,7 +220,8 @@ def _yaml_line(exc: yaml.YAMLError) -> int:
     return mark.line + 1 if mark else 1
 
 
-def _iter_yaml(path: Path) -> Iterator[tuple[int, ScheduledCommand]]:
+def _iter_yaml(path: Path
+               ) -> Iterator[tuple[int, ScheduledCommand | ScheduledWheelCommand]]:
     try:
         fh = open(path, "rb")
     except OSError as exc:
@@ -221,7 +247,7 @@ def _iter_yaml(path: Path) -> Iterator[tuple[int, ScheduledCommand]]:
 
 
 def _yaml_items(path: Path, loader: Any, builder: _ItemBuilder
-                ) -> Iterator[tuple[int, ScheduledCommand]]:
+                ) -> Iterator[tuple[int, ScheduledCommand | ScheduledWheelCommand]]:
     loader.get_event()  # StreamStart
     if loader.check_event(events.StreamEndEvent):
         raise ScheduleError(f"{path}:1: the file is empty (expected a list of commands)")
@@ -277,13 +303,42 @@ def _item_events(path: Path, line: int, loader: Any) -> list:
                                 "parts (a command has t, frame_id, force, torque, topic)")
 
 
-def _yaml_command(data: Any) -> ScheduledCommand:
+def _yaml_wheels(data: dict) -> ScheduledWheelCommand:
+    if extra := [k for k in data if k in ("frame_id", "force", "torque")]:
+        raise _Bad(f"a wheel command (wheels: …) takes no {', '.join(extra)} (put the wrench "
+                   "in a row of its own)")
+    if "t" not in data:
+        raise _Bad("missing key 't'")
+    wheels = data["wheels"]
+    if not isinstance(wheels, dict) or not wheels:
+        raise _Bad("wheels must be a mapping {wheel name: motor torque [N m]}, got "
+                   f"{_brief(wheels)}")
+    names, efforts = [], []
+    for name, value in wheels.items():
+        if not isinstance(name, str) or not name:
+            raise _Bad(f"a wheel name must be a non-empty string, got {_brief(name)}")
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise _Bad(f"wheels.{clip(name)} must be a number [N m], got {_brief(value)}"
+                       f"{_text_hint(value)}")
+        if not math.isfinite(value):
+            raise _Bad(f"wheels.{clip(name)} is not finite: {value}")
+        names.append(name)
+        efforts.append(float(value))
+    return ScheduledWheelCommand(
+        t_ns=_yaml_time(data["t"]),
+        topic=_string(data.get("topic", DEFAULT_WHEEL_TOPIC), "topic", allow_empty=False),
+        names=tuple(names), efforts=tuple(efforts))
+
+
+def _yaml_command(data: Any) -> ScheduledCommand | ScheduledWheelCommand:
     if not isinstance(data, dict):
-        raise _Bad("a command must be a mapping {t, frame_id, force, torque}, got "
-                   f"{_brief(data)}")
+        raise _Bad("a command must be a mapping {t, frame_id, force, torque} or "
+                   f"{{t, wheels}}, got {_brief(data)}")
     if unknown := [k for k in data if k not in YAML_KEYS]:
         raise _Bad(f"unknown key {', '.join(map(_brief, unknown[:5]))} "
                    f"(known: {', '.join(YAML_KEYS)})")
+    if "wheels" in data:
+        return _yaml_wheels(data)
     for key in ("t", "frame_id"):
         if key not in data:
             raise _Bad(f"missing key {key!r}")
@@ -306,7 +361,20 @@ def _csv_number(cell: str, what: str) -> float:
     return v
 
 
-def _iter_csv(path: Path) -> Iterator[tuple[int, ScheduledCommand]]:
+def _csv_wheel_row(t: Decimal, cells: dict[str, str]) -> ScheduledWheelCommand:
+    if filled := [c for c in CSV_WRENCH_COLUMNS if cells.get(c, "").strip()]:
+        raise _Bad(f"a wheel row (wheel {shown(cells['wheel'].strip())}) has wrench cells "
+                   f"{', '.join(filled)}: put the wrench in a row of its own")
+    if not cells["effort"].strip():
+        raise _Bad("effort is empty (the wheel's motor torque [N m])")
+    return ScheduledWheelCommand(
+        t_ns=_seconds_to_ns(t),
+        topic=_string(cells.get("topic", "").strip() or DEFAULT_WHEEL_TOPIC, "topic",
+                      allow_empty=False),
+        names=(cells["wheel"].strip(),), efforts=(_csv_number(cells["effort"], "effort"),))
+
+
+def _iter_csv(path: Path) -> Iterator[tuple[int, ScheduledCommand | ScheduledWheelCommand]]:
     try:
         fh = open(path, encoding="utf-8", newline="")
     except OSError as exc:
@@ -320,11 +388,17 @@ def _iter_csv(path: Path) -> Iterator[tuple[int, ScheduledCommand]]:
                 continue
             if header is None:
                 header = [c.strip() for c in row]
-                if missing := [c for c in CSV_COLUMNS if c not in header]:
+                has_wheels = any(c in header for c in CSV_WHEEL_COLUMNS)
+                has_wrench = any(c in header for c in CSV_WRENCH_COLUMNS) or not has_wheels
+                need = ["t", *(CSV_WRENCH_COLUMNS if has_wrench else ()),
+                        *(CSV_WHEEL_COLUMNS if has_wheels else ())]
+                if missing := [c for c in need if c not in header]:
                     raise ScheduleError(
                         f"{path}:{line}: missing column {', '.join(missing)} (the header "
-                        f"must have {','.join(CSV_COLUMNS)} and may have topic)")
-                if unknown := [c for c in header if c not in (*CSV_COLUMNS, "topic")]:
+                        f"must have {','.join(CSV_COLUMNS)} and/or t,wheel,effort, and may "
+                        "have topic)")
+                known = (*CSV_COLUMNS, *CSV_WHEEL_COLUMNS, "topic")
+                if unknown := [c for c in header if c not in known]:
                     raise ScheduleError(f"{path}:{line}: unknown column "
                                         f"{', '.join(map(repr, unknown))}")
                 if len(set(header)) != len(header):
@@ -338,6 +412,13 @@ def _iter_csv(path: Path) -> Iterator[tuple[int, ScheduledCommand]]:
                     t = Decimal(cells["t"].strip())
                 except InvalidOperation:
                     raise _Bad(f"t is not a number: {shown(cells['t'])}") from None
+                if cells.get("wheel", "").strip():
+                    yield line, _csv_wheel_row(t, cells)
+                    continue
+                if "frame_id" not in cells:
+                    raise _Bad("the wheel cell is empty (a wheel row names its wheel)")
+                if cells.get("effort", "").strip():
+                    raise _Bad("a wrench row (no wheel) has an effort: name the wheel")
                 yield line, ScheduledCommand(
                     t_ns=_seconds_to_ns(t),
                     topic=_string(cells.get("topic", DEFAULT_TOPIC).strip() or DEFAULT_TOPIC,
@@ -362,9 +443,10 @@ def _iter_csv(path: Path) -> Iterator[tuple[int, ScheduledCommand]]:
                             f"{','.join(CSV_COLUMNS)})")
 
 
-def iter_schedule(path: str | os.PathLike[str]) -> Iterator[tuple[int, ScheduledCommand]]:
-    """``(line, command)`` of a YAML or CSV schedule, one at a time, in file order; the
-    times are checked not to decrease as they come."""
+def iter_schedule(path: str | os.PathLike[str]
+                  ) -> Iterator[tuple[int, ScheduledCommand | ScheduledWheelCommand]]:
+    """``(line, command)`` of a YAML or CSV schedule, one at a time, in file order (wrench
+    and wheel commands interleaved); the times are checked not to decrease as they come."""
     p = Path(path)
     suffix = p.suffix.lower()
     if suffix not in (".yaml", ".yml", ".csv"):
@@ -386,6 +468,7 @@ def _seconds(t_ns: int) -> str:
     return f"{Decimal(t_ns) / _NS:g}"
 
 
-def load_schedule(path: str | os.PathLike[str]) -> list[ScheduledCommand]:
+def load_schedule(path: str | os.PathLike[str]
+                  ) -> list[ScheduledCommand | ScheduledWheelCommand]:
     """Read a YAML or CSV schedule; commands in file order (times non-decreasing)."""
     return [cmd for _, cmd in iter_schedule(path)]
