@@ -68,7 +68,8 @@ def test_bag_output_has_the_live_topics_types_and_stamps(tmp_path):
     assert res.returncode == 0, res.stderr
     assert list_topics(bag) == {"/pose": "geometry_msgs/msg/PoseStamped",
                                 "/twist": "geometry_msgs/msg/TwistStamped",
-                                "/net_wrench": "geometry_msgs/msg/WrenchStamped"}
+                                "/net_wrench": "geometry_msgs/msg/WrenchStamped",
+                                "/tf": "tf2_msgs/msg/TFMessage"}  # publish_tf: true, as live
     msgs = list(read_messages(bag))
     poses = [m.msg for m in msgs if m.topic == "/pose"]
     stamps = [p.header.stamp.sec * 10**9 + p.header.stamp.nanosec for p in poses]

@@ -23,7 +23,15 @@ from __future__ import annotations
 from .cdr import POSE_STAMPED, TWIST_STAMPED, WRENCH_STAMPED, state_cdr
 from .errors import BagError
 from .qos import QosProfile, qos_profiles
-from .reader import BagMessage, WrenchRecord, list_topics, read_messages, read_wrench_commands
+from .reader import (
+    BagMessage,
+    WheelRecord,
+    WrenchRecord,
+    list_topics,
+    read_messages,
+    read_wheel_commands,
+    read_wrench_commands,
+)
 from .typehash import message_definition, type_hash
 from .writer import BagWriter
 
@@ -35,11 +43,13 @@ __all__ = [
     "BagMessage",
     "BagWriter",
     "QosProfile",
+    "WheelRecord",
     "WrenchRecord",
     "list_topics",
     "message_definition",
     "qos_profiles",
     "read_messages",
+    "read_wheel_commands",
     "read_wrench_commands",
     "state_cdr",
     "type_hash",

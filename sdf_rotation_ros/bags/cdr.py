@@ -39,6 +39,7 @@ JOINT_STATE = "sensor_msgs/msg/JointState"
 IMU = "sensor_msgs/msg/Imu"
 POSE_WITH_COVARIANCE_STAMPED = "geometry_msgs/msg/PoseWithCovarianceStamped"
 TF_MESSAGE = "tf2_msgs/msg/TFMessage"
+UNKNOWN_POSITION_VARIANCE = 1e12  # [m²]: as ros/messages.py (a star tracker measures no position)
 
 
 class _Layout:
@@ -142,7 +143,8 @@ class AttitudeCovariancePacker:
     fills it: position zero with variance ``UNKNOWN_POSITION_VARIANCE``, attitude and its
     rotation covariance."""
 
-    def __init__(self, frame_id: str, position_variance: float) -> None:
+    def __init__(self, frame_id: str,
+                 position_variance: float = UNKNOWN_POSITION_VARIANCE) -> None:
         frame = frame_id.encode()
         lay = _Layout()
         lay.header(frame)

@@ -7,7 +7,7 @@ from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any, NamedTuple
 
-from .cdr import _NS, WRENCH_STAMPED
+from .cdr import _NS, JOINT_STATE, WRENCH_STAMPED
 from .errors import BagError, _describe
 from .typehash import _DELIMITER, _jazzy_store
 from .writer import _absolute
@@ -31,6 +31,20 @@ class WrenchRecord(NamedTuple):
     frame_id: str
     force: tuple[float, float, float]
     torque: tuple[float, float, float]
+
+
+class WheelRecord(NamedTuple):
+    """One ``wheels/command`` JointState from a bag: motor torques ``efforts`` [N m] for
+    the wheels ``names`` (lengths as recorded, unchecked)."""
+
+    topic: str
+    log_time_ns: int
+    stamp_ns: int
+    names: tuple[str, ...]
+    efforts: tuple[float, ...]
+
+
+WHEEL_COMMAND_TOPIC = "wheels/command"
 
 
 def _open_reader(path: str | os.PathLike[str]) -> Any:
@@ -175,5 +189,37 @@ def read_wrench_commands(path: str | os.PathLike[str], topics: Iterable[str] | N
             raise BagError(f"{p}: topic {m.topic}: its {WRENCH_STAMPED} definition in the "
                            f"bag is not the ROS 2 one ({_describe(exc)}; needs header.stamp, "
                            "header.frame_id, wrench.force, wrench.torque)") from None
+    records.sort(key=lambda r: r.log_time_ns)
+    return records
+
+
+def read_wheel_commands(path: str | os.PathLike[str], topics: Iterable[str] | None = None
+                        ) -> list[WheelRecord]:
+    """Every ``sensor_msgs/msg/JointState`` wheel command of the bag, sorted by log time
+    (stable): of ``topics``, else of each topic named ``wheels/command`` (in any
+    namespace). An empty list when there is none."""
+    p = Path(path)
+    available = list_topics(p)
+    if topics is None:
+        selected = sorted(t for t, ty in available.items()
+                          if ty == JOINT_STATE and t.endswith("/" + WHEEL_COMMAND_TOPIC))
+    else:
+        selected = [_absolute(t) for t in ([topics] if isinstance(topics, str) else topics)]
+        for t in selected:
+            if t in available and available[t] != JOINT_STATE:
+                raise BagError(f"{p}: topic {t} is {available[t]}, not {JOINT_STATE}")
+    if not selected:
+        return []
+    records = []
+    for m in read_messages(p, selected):
+        try:
+            h = m.msg.header
+            records.append(WheelRecord(
+                m.topic, m.log_time_ns, h.stamp.sec * _NS + h.stamp.nanosec,
+                tuple(m.msg.name), tuple(float(e) for e in m.msg.effort)))
+        except AttributeError as exc:
+            raise BagError(f"{p}: topic {m.topic}: its {JOINT_STATE} definition in the bag "
+                           f"is not the ROS 2 one ({_describe(exc)}; needs header.stamp, "
+                           "name, effort)") from None
     records.sort(key=lambda r: r.log_time_ns)
     return records

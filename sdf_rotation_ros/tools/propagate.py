@@ -9,15 +9,39 @@ as the node, and writes what the live node would publish: ``pose``, ``twist`` an
 ``net_wrench`` into a rosbag2 bag (MCAP) and/or the scenario runner's CSV columns
 ``t,qw,qx,qy,qz,wx,wy,wz`` (q scalar first, sign-continuous; t [s] of simulation time).
 
-Commands: a schedule (YAML or CSV, see :mod:`.schedule`) whose entries act from the first
-physics step at or after their ``t``; or a rosbag2 bag with ``WrenchStamped`` topics, each
-acting from its ``header.stamp`` (the node's ``command_timing: stamp`` rule). A bag with a
-recorded ``net_wrench`` replays that alone (the net actually applied, timeouts included):
-a live run is then reproduced bit for bit. Exit code 2 with one line on any bad input;
+Devices (when configured), in the bag exactly as the live node publishes them
+(``ros/outputs.py``: same topics, types, frames, contents and offered QoS):
+``attitude_lvlh`` (PoseStamped, frame ``<body>_lvlh``) and ``wheels/state`` (JointState:
+angle, speed, applied motor torque) with every publication; ``/tf`` (TFMessage:
+inertial → body, and inertial → ``<body>_lvlh`` with an orbit) with every publication;
+``/tf_static`` (body → each IMU, star tracker and wheel frame, stamp 0) once at the start;
+``<imu name>`` (Imu) and ``<star tracker name>`` (PoseWithCovarianceStamped) at their own
+rates. Every message's log time is its header stamp (``/tf_static``: the run's start).
+In the CSV, the publication rows get, after ``wz``, ``lvlh_qw,lvlh_qx,lvlh_qy,lvlh_qz``
+(q_LB, body → LVLH, sign-continuous) with an orbit and ``<wheel>_angle,<wheel>_speed,
+<wheel>_torque`` [rad, rad/s, N m] per wheel in ``wheel_names`` order. Sensors are on
+their own grids, so each gets a CSV of its own beside it, ``<csv>.<sensor name>.csv``:
+an IMU ``t,gx,gy,gz,ax,ay,az`` (rate [rad/s] and specific force [m/s²], mount axes), a
+star tracker ``t,qw,qx,qy,qz,cxx,cxy,cxz,cyy,cyz,czz`` (measured q_NB and its rotation
+covariance [rad², inertial axes]; invalid samples have no row). The same ``t`` [s].
+
+Commands: a schedule (YAML or CSV, see :mod:`.schedule`) whose entries (wrenches and wheel
+motor torques) act from the first physics step at or after their ``t``; or a rosbag2 bag
+with ``WrenchStamped`` topics and ``wheels/command`` JointState topics, each acting from
+its ``header.stamp`` (the node's ``command_timing: stamp`` rule). A bag with a
+recorded ``net_wrench`` replays that alone for the wrenches (the net actually applied,
+timeouts included; its wheel commands still replay from ``wheels/command``, with no
+timeout): a live run is then reproduced bit for bit. Exit code 2 with one line on any bad input;
 nothing partial is left under the output names. A schedule entry the simulator would
-reject (unknown frame, over the command envelope) is refused before the run, naming its
-file and line; a bag's commands are replayed as recorded, rejections counted. SIGINT or
-SIGTERM during the run: one line, exit code 130 / 143, nothing written.
+reject (unknown frame or wheel, over the command envelope, not finite) is refused before
+the run, naming its file and line; a bag's commands are replayed as recorded, rejections
+counted. SIGINT or SIGTERM during the run: one line, exit code 130 / 143, nothing written.
+
+Summary: steps, times, counts; energy and |H| drift over torque-free spans (no external
+torque; none with a disturbance torque). With wheels, the drift of the total angular
+momentum R_NB H_B (wheels included; motor torques are internal) as a vector,
+|H_N − H_N(span start)| / |H_N(span start)|; kinetic energy is not an invariant then
+(motor work, friction) and is not reported.
 """
 
 from __future__ import annotations
@@ -70,6 +94,16 @@ class Command:
     torque: tuple[float, float, float]
 
 
+@dataclass(frozen=True)
+class WheelCommand:
+    """Wheel motor torques ``efforts`` [N m] for ``names``: act from ``t_ns`` [ns]."""
+
+    t_ns: int
+    topic: str
+    names: tuple[str, ...]
+    efforts: tuple[float, ...]
+
+
 @dataclass
 class Summary:
     """What a run did: counts, times [s], final state, worst invariant drift."""
@@ -86,6 +120,8 @@ class Summary:
     momentum_drift: float = 0.0  # same for |H|
     torque_free_s: float = 0.0
     fault: str | None = None
+    wheels: bool = False  # configured: momentum drift is of R_NB H_B as a vector
+    wheel_commands_accepted: int = 0
 
     def lines(self) -> list[str]:
         rtf = self.simulated_s / self.wall_s if self.wall_s > 0 else math.inf
@@ -94,12 +130,16 @@ class Summary:
             f"steps: {self.steps}  simulated: {self.simulated_s:.6f} s  wall: {self.wall_s:.3f} s"
             f"  real-time factor: {rtf:.1f}  ({self.steps / max(self.wall_s, 1e-9):.0f} steps/s)",
             f"publications: {self.publications}  commands accepted: {self.commands_accepted}"
+            + (f"  wheel commands accepted: {self.wheel_commands_accepted}" if self.wheels
+               else "")
             + (f"  rejected: {self.rejected}" if self.rejected else ""),
             f"final q_NB (x, y, z, w): [{q[0]:+.12f}, {q[1]:+.12f}, {q[2]:+.12f}, {q[3]:+.12f}]",
             f"final omega_B [rad/s]: [{self.omega_B[0]:+.12e}, {self.omega_B[1]:+.12e}, "
             f"{self.omega_B[2]:+.12e}]",
             f"torque-free spans: {self.torque_free_s:.3f} s, max relative drift of energy "
-            f"{self.energy_drift:.3e}, of |H| {self.momentum_drift:.3e}",
+            f"{self.energy_drift:.3e}, of |H| {self.momentum_drift:.3e}" if not self.wheels else
+            f"torque-free spans: {self.torque_free_s:.3f} s, max relative drift of the total "
+            f"angular momentum R_NB H_B (wheels included) {self.momentum_drift:.3e}",
         ]
         if self.fault:
             out.append(f"state envelope: {self.fault}")
@@ -150,59 +190,98 @@ class CommandTable(Sequence[Command]):
         return (self[i] for i in range(len(self)))
 
 
-def check_schedule(config: SimConfig, path: str) -> CommandTable:
-    """A schedule's commands, each checked as the simulator will check it (frame, finite,
-    command envelope, the net over sources); the first it would reject is a
-    :class:`PropagateError` naming the file and line.
+def check_schedule(config: SimConfig, path: str) -> tuple[CommandTable, list[WheelCommand]]:
+    """A schedule's wrench and wheel commands, each checked as the simulator will check it
+    (frame or wheel names, finite, command envelope, the net over sources); the first it
+    would reject is a :class:`PropagateError` naming the file and line.
 
     The verdict is the run's: the simulator bounds the net by each source's newest
     command, held or timed out, which depends on the order of the commands, not on time.
     """
-    from .schedule import ScheduleError, iter_schedule
+    from .schedule import ScheduledWheelCommand, ScheduleError, iter_schedule
 
     sim = Simulator(replace(config, command_timing="receipt"))  # stamps: the run's own
     table = CommandTable()
+    wheels: list[WheelCommand] = []
     try:
         for line, e in iter_schedule(path):
-            rejection = sim.command(e.t_ns, e.topic, e.frame_id, e.force, e.torque)
+            if isinstance(e, ScheduledWheelCommand):
+                rejection = sim.wheel_command(e.t_ns, e.topic, e.names, e.efforts)
+            else:
+                rejection = sim.command(e.t_ns, e.topic, e.frame_id, e.force, e.torque)
             if rejection is not None:
                 raise PropagateError(f"{path}:{line}: the simulator would reject it "
                                      f"({rejection.reason}): {rejection.message}")
             sim.take_commands_due(e.t_ns)  # apply it: the queue stays one per source
-            table.append(e.t_ns, e.topic, e.frame_id, e.force, e.torque)
+            if isinstance(e, ScheduledWheelCommand):
+                wheels.append(WheelCommand(e.t_ns, e.topic, e.names, e.efforts))
+            else:
+                table.append(e.t_ns, e.topic, e.frame_id, e.force, e.torque)
     except ScheduleError as exc:
         raise PropagateError(str(exc)) from None
-    return table
+    return table, wheels
 
 
 def load_commands(path: str, topics: Sequence[str] | None = None,
-                  config: SimConfig | None = None) -> tuple[Sequence[Command], str]:
-    """Commands from a schedule file (checked against ``config`` when given, see
-    :func:`check_schedule`) or a bag, sorted by time; and a line saying which."""
+                  config: SimConfig | None = None
+                  ) -> tuple[Sequence[Command], list[WheelCommand], str]:
+    """Wrench and wheel commands from a schedule file (checked against ``config`` when
+    given, see :func:`check_schedule`) or a bag, each sorted by time; and a line saying
+    which."""
     p = Path(path)
     if p.is_dir() or p.suffix in (".mcap", ".db3"):
-        from ..bags import BagError, read_wrench_commands
-
-        try:
-            records = read_wrench_commands(path, topics)
-        except BagError as exc:
-            raise PropagateError(str(exc)) from None
-        if topics is None and any(r.topic.endswith(NET_WRENCH_TOPIC) for r in records):
-            records = [r for r in records if r.topic.endswith(NET_WRENCH_TOPIC)]
-            what = f"{len(records)} recorded net_wrench messages (the net applied live)"
-        else:
-            names = sorted({r.topic for r in records})
-            what = f"{len(records)} WrenchStamped commands from {names}, timed by header.stamp"
-        cmds = [Command(r.stamp_ns, r.topic, r.frame_id, tuple(r.force), tuple(r.torque))
-                for r in records]
-        cmds.sort(key=lambda c: c.t_ns)
-        return cmds, what
+        return _bag_commands(path, topics)
     if config is None:
         from ..config import default_values
 
         config = build_config(default_values())
-    cmds = check_schedule(config, path)
-    return cmds, f"{len(cmds)} scheduled commands from {path}"
+    cmds, wheels = check_schedule(config, path)
+    what = f"{len(cmds)} scheduled commands from {path}"
+    if wheels:
+        what += f" and {len(wheels)} wheel commands"
+    return cmds, wheels, what
+
+
+def _bag_commands(path: str, topics: Sequence[str] | None
+                  ) -> tuple[list[Command], list[WheelCommand], str]:
+    """A bag's WrenchStamped commands (or its recorded net_wrench) and its wheels/command
+    JointState messages, each timed by header.stamp."""
+    from ..bags import BagError, list_topics, read_wheel_commands, read_wrench_commands
+    from ..bags.cdr import JOINT_STATE, WRENCH_STAMPED
+    from ..bags.writer import _absolute
+
+    try:
+        available = list_topics(path)
+        wrench_topics = wheel_topics = None
+        if topics is not None:
+            chosen = [_absolute(t) for t in topics]
+            wheel_topics = [t for t in chosen if available.get(t) == JOINT_STATE]
+            wrench_topics = [t for t in chosen if t not in wheel_topics]
+        wheel_records = read_wheel_commands(path, wheel_topics)
+        if (wrench_topics is None and wheel_records
+                and WRENCH_STAMPED not in available.values()):
+            records = []  # a bag of wheel commands only
+        elif wrench_topics == []:
+            records = []
+        else:
+            records = read_wrench_commands(path, wrench_topics)
+    except BagError as exc:
+        raise PropagateError(str(exc)) from None
+    if topics is None and any(r.topic.endswith(NET_WRENCH_TOPIC) for r in records):
+        records = [r for r in records if r.topic.endswith(NET_WRENCH_TOPIC)]
+        what = f"{len(records)} recorded net_wrench messages (the net applied live)"
+    else:
+        names = sorted({r.topic for r in records})
+        what = f"{len(records)} WrenchStamped commands from {names}, timed by header.stamp"
+    if wheel_records:
+        names = sorted({r.topic for r in wheel_records})
+        what += f"; {len(wheel_records)} wheel commands from {names}, timed by header.stamp"
+    cmds = [Command(r.stamp_ns, r.topic, r.frame_id, tuple(r.force), tuple(r.torque))
+            for r in records]
+    cmds.sort(key=lambda c: c.t_ns)
+    wheels = [WheelCommand(r.stamp_ns, r.topic, r.names, r.efforts) for r in wheel_records]
+    wheels.sort(key=lambda c: c.t_ns)
+    return cmds, wheels, what
 
 
 def first_pose_stamp(path: str) -> int | None:
@@ -219,55 +298,146 @@ def first_pose_stamp(path: str) -> int | None:
     return None
 
 
+class _CsvFile:
+    """One CSV output written under a temporary name, moved into place on success."""
+
+    def __init__(self, path: str, header: str, flag: str) -> None:
+        self.path, self.flag = path, flag
+        self.tmp = f"{path}.partial-{os.getpid()}"
+        self.fh = None
+        try:
+            self.fh = open(self.tmp, "w", encoding="utf-8", newline="")
+            self.fh.write(header + "\n")
+        except OSError as exc:
+            raise self.error(exc) from None
+
+    def error(self, exc: OSError) -> PropagateError:
+        """A failed CSV write (a full disk, say) named by the output the user gave."""
+        return PropagateError(f"{self.flag} {self.path}: cannot write: "
+                              f"{exc.strerror or exc}")
+
+    def row(self, values: Sequence[float]) -> None:
+        try:
+            self.fh.write(",".join(repr(float(x)) for x in values) + "\n")  # type: ignore[union-attr]
+        except OSError as exc:
+            raise self.error(exc) from None
+
+    def close(self, ok: bool) -> None:
+        fh, self.fh = self.fh, None
+        if fh is None:
+            return
+        if ok:
+            try:
+                fh.close()
+            except OSError as exc:
+                os.unlink(self.tmp)
+                raise self.error(exc) from None
+            os.replace(self.tmp, self.path)
+            return
+        try:
+            fh.close()  # may fail again (the disk is still full): remove it anyway
+        except OSError:
+            pass
+        try:
+            os.unlink(self.tmp)
+        except FileNotFoundError:
+            pass
+
+
+def _continuous(q: quat.Quat, previous: quat.Quat | None) -> quat.Quat:
+    """``q`` or ``-q``, whichever is nearer ``previous`` (sign-continuous series)."""
+    p = previous
+    if p is not None and q[0] * p[0] + q[1] * p[1] + q[2] * p[2] + q[3] * p[3] < 0:
+        return (-q[0], -q[1], -q[2], -q[3])
+    return q
+
+
+def sensor_csv_path(csv: str, name: str) -> str:
+    """The CSV of the sensor ``name`` beside the ``--csv`` file."""
+    return f"{csv}.{name}.csv"
+
+
+def csv_header(config: SimConfig) -> str:
+    """The publication CSV's header: ``t,q,omega``, then q_LB and per-wheel columns."""
+    cols = [CSV_HEADER]
+    if config.orbit is not None:
+        cols.append("lvlh_qw,lvlh_qx,lvlh_qy,lvlh_qz")
+    for n in config.wheel_names:
+        cols.append(f"{n}_angle,{n}_speed,{n}_torque")
+    return ",".join(cols)
+
+
+IMU_CSV_HEADER = "t,gx,gy,gz,ax,ay,az"
+STAR_TRACKER_CSV_HEADER = "t,qw,qx,qy,qz,cxx,cxy,cxz,cyy,cyz,czz"
+
+
 class Outputs:
     """Bag and CSV writers, each into a temporary name renamed on success."""
 
     def __init__(self, config: SimConfig, bag: str | None, csv: str | None,
-                 overwrite: bool = False) -> None:
+                 overwrite: bool = False, start_ns: int = 0) -> None:
         self.config = config
         self.bag_path, self.csv_path = bag, csv
         self.writer = None
-        self.csv = None
+        self.csv: _CsvFile | None = None
+        self._sensor_csv: dict[str, _CsvFile] = {}
         self._prev_q: quat.Quat | None = None
-        if bag:
-            from ..bags import BagWriter
+        self._prev_lvlh: quat.Quat | None = None
+        self._devices = None
+        try:
+            if bag:
+                from ..bags import BagWriter
 
-            self.writer = BagWriter(bag, overwrite=overwrite)
-            self.writer.__enter__()
-            for topic, kind in (("pose", "PoseStamped"), ("twist", "TwistStamped"),
-                                (NET_WRENCH_TOPIC, "WrenchStamped")):
-                self.writer.add_topic(topic, f"geometry_msgs/msg/{kind}")
-        if csv:
-            self._csv_tmp = f"{csv}.partial-{os.getpid()}"
-            try:
-                self.csv = open(self._csv_tmp, "w", encoding="utf-8", newline="")
-                self.csv.write(CSV_HEADER + "\n")
-            except OSError as exc:
-                raise self._csv_error(exc) from None
+                self.writer = BagWriter(bag, overwrite=overwrite)
+                self.writer.__enter__()
+                for topic, kind in (("pose", "PoseStamped"), ("twist", "TwistStamped"),
+                                    (NET_WRENCH_TOPIC, "WrenchStamped")):
+                    self.writer.add_topic(topic, f"geometry_msgs/msg/{kind}")
+                self._devices = _DeviceBag(self.writer, config, start_ns)
+            if csv:
+                self.csv = _CsvFile(csv, csv_header(config), "--csv")
+                for spec, header in ([(s, IMU_CSV_HEADER) for s in config.imus]
+                                     + [(s, STAR_TRACKER_CSV_HEADER)
+                                        for s in config.star_trackers]):
+                    path = sensor_csv_path(csv, spec.name)
+                    if os.path.lexists(path) and not overwrite:
+                        raise PropagateError(f"{path} exists (use --overwrite)")
+                    self._sensor_csv[spec.name] = _CsvFile(path, header, "--csv")
+        except BaseException:
+            self.close(ok=False)
+            raise
 
-    def _csv_error(self, exc: OSError) -> PropagateError:
-        """A failed CSV write (a full disk, say) named by the output the user gave."""
-        return PropagateError(f"--csv {self.csv_path}: cannot write: "
-                              f"{exc.strerror or exc}")
-
-    def samples(self, samples: list, t0_ns: int) -> None:
+    def samples(self, samples: list, t0_ns: int, readings: Sequence = ()) -> None:
         cfg = self.config
+        writer, csv = self.writer, self.csv
         for s in samples:
-            if self.writer is not None:
-                self.writer.write_pose("pose", s.stamp_ns, cfg.inertial_frame_id,
-                                       quat.to_xyzw(s.q_NB))
-                self.writer.write_twist("twist", s.stamp_ns, cfg.body_frame_id, s.omega_B)
-            if self.csv is not None:
-                q = s.q_NB
-                p = self._prev_q
-                if p is not None and q[0] * p[0] + q[1] * p[1] + q[2] * p[2] + q[3] * p[3] < 0:
-                    q = (-q[0], -q[1], -q[2], -q[3])
-                self._prev_q = q
-                row = ((s.stamp_ns - t0_ns) / 1e9, *q, *s.omega_B)
-                try:
-                    self.csv.write(",".join(repr(float(x)) for x in row) + "\n")
-                except OSError as exc:
-                    raise self._csv_error(exc) from None
+            if writer is not None:
+                writer.write_pose("pose", s.stamp_ns, cfg.inertial_frame_id,
+                                  quat.to_xyzw(s.q_NB))
+                writer.write_twist("twist", s.stamp_ns, cfg.body_frame_id, s.omega_B)
+            if csv is not None:
+                q = self._prev_q = _continuous(s.q_NB, self._prev_q)
+                row = [(s.stamp_ns - t0_ns) / 1e9, *q, *s.omega_B]
+                if s.q_LB is not None:
+                    ql = self._prev_lvlh = _continuous(s.q_LB, self._prev_lvlh)
+                    row += ql
+                w = s.wheels
+                if w is not None:
+                    for i in range(len(w.speed_rad_s)):
+                        row += (w.angle_rad[i], w.speed_rad_s[i], w.torque_Nm[i])
+                csv.row(row)
+        if self._devices is not None:
+            self._devices.write(samples, readings)
+        if self._sensor_csv:
+            for r in readings:
+                out = self._sensor_csv[r.name]
+                t = (r.stamp_ns - t0_ns) / 1e9
+                if hasattr(r, "rate_M"):
+                    out.row((t, *r.rate_M, *r.accel_M))
+                else:
+                    c = r.covariance_N
+                    out.row((t, *r.q_NB, c[0][0], c[0][1], c[0][2], c[1][1], c[1][2],
+                             c[2][2]))
 
     def wrench(self, t_ns: int, w: Wrench) -> None:
         if self.writer is not None:
@@ -280,28 +450,111 @@ class Outputs:
             writer, self.writer = self.writer, None
             exc = None if ok else PropagateError("propagate failed")
             writer.__exit__(type(exc) if exc else None, exc, None)
-        if self.csv is not None:
-            fh, self.csv = self.csv, None
-            if ok:
-                try:
-                    fh.close()
-                except OSError as exc:
-                    os.unlink(self._csv_tmp)
-                    raise self._csv_error(exc) from None
-                os.replace(self._csv_tmp, self.csv_path)
+        files = [f for f in (self.csv, *self._sensor_csv.values()) if f is not None]
+        self.csv, self._sensor_csv = None, {}
+        failure = None
+        for f in files:
+            try:
+                f.close(ok and failure is None)
+            except PropagateError as exc:
+                failure = failure or exc
+        if failure is not None:
+            for f in files:  # the ones already moved into place go too
+                if os.path.lexists(f.path) and ok:
+                    try:
+                        os.unlink(f.path)
+                    except OSError:
+                        pass
+            raise failure
+
+
+class _DeviceBag:
+    """The device topics of ``ros/outputs.py``'s DeviceOutputs in the bag, packed as CDR
+    (``bags/cdr.py``): same names, types, frames, contents and offered QoS."""
+
+    STATE_QOS = "reliable keep_last 10 volatile"
+    TF_QOS = "reliable keep_last 100 volatile"
+    TF_STATIC_QOS = "reliable keep_last 1 transient_local"
+
+    def __init__(self, writer, config: SimConfig, start_ns: int) -> None:
+        from ..bags import cdr
+        from ..models.reaction_wheels import q_BW
+
+        cfg = config
+        self.writer = writer
+        inertial, body = cfg.inertial_frame_id, cfg.body_frame_id
+        self.lvlh = self.wheels = self.tf = None
+        lvlh_frame = f"{body}_lvlh"
+        if cfg.orbit is not None:
+            self.lvlh = writer.add_topic("attitude_lvlh", cdr.POSE_STAMPED, self.STATE_QOS)
+            self.lvlh_frame = lvlh_frame
+        if cfg.wheels:
+            self.wheels = writer.add_topic("wheels/state", cdr.JOINT_STATE, self.STATE_QOS)
+            self.wheels_packer = cdr.JointStatePacker(cfg.wheel_names)
+        self.sensors: dict[str, tuple[str, object]] = {}
+        for spec in cfg.imus:
+            self.sensors[spec.name] = (
+                writer.add_topic(spec.name, cdr.IMU, self.STATE_QOS),
+                cdr.ImuPacker(spec.name, spec.rate_covariance()[0][0],
+                              spec.accel_covariance()[0][0]))
+        for spec in cfg.star_trackers:
+            self.sensors[spec.name] = (
+                writer.add_topic(spec.name, cdr.POSE_WITH_COVARIANCE_STAMPED, self.STATE_QOS),
+                cdr.AttitudeCovariancePacker(inertial))
+        if cfg.publish_tf:
+            pairs = [(inertial, body)]
+            if self.lvlh is not None:
+                pairs.append((inertial, lvlh_frame))
+            self.tf = writer.add_topic("/tf", cdr.TF_MESSAGE, self.TF_QOS)
+            self.tf_packer = cdr.TfPacker(pairs)
+            self._zero = [(0.0, 0.0, 0.0)] * len(pairs)
+            static = ([(body, s.name, s.q_BM, s.r_B) for s in cfg.imus]
+                      + [(body, s.name, s.q_BS, (0.0, 0.0, 0.0)) for s in cfg.star_trackers]
+                      + [(body, w.name, q_BW(w.unit_axis_B), (0.0, 0.0, 0.0))
+                         for w in cfg.wheels])
+            if static:
+                topic = writer.add_topic("/tf_static", cdr.TF_MESSAGE, self.TF_STATIC_QOS)
+                packer = cdr.TfPacker([(p, c) for p, c, _, _ in static])
+                writer.write_raw(topic, start_ns, packer.pack(
+                    [0] * len(static), [q for _, _, q, _ in static],
+                    [tuple(r) for _, _, _, r in static]))
+
+    def write(self, samples: list, readings: Sequence) -> None:
+        w = self.writer
+        for s in samples:
+            t = s.stamp_ns
+            if self.lvlh is not None and s.q_LB is not None:
+                w.write_pose(self.lvlh, t, self.lvlh_frame, quat.to_xyzw(s.q_LB))
+            if self.wheels is not None and s.wheels is not None:
+                ws = s.wheels
+                w.write_raw(self.wheels, t, self.wheels_packer.pack(
+                    t, ws.angle_rad, ws.speed_rad_s, ws.torque_Nm))
+            if self.tf is not None:
+                if self.lvlh is not None and s.q_LB is not None:
+                    q_NL = quat.multiply(s.q_NB, quat.conjugate(s.q_LB))
+                    data = self.tf_packer.pack((t, t), (s.q_NB, q_NL), self._zero)
+                else:
+                    data = self.tf_packer.pack((t,), (s.q_NB,), self._zero)
+                w.write_raw(self.tf, t, data)
+        for r in readings:
+            topic, packer = self.sensors[r.name]
+            if hasattr(r, "rate_M"):
+                w.write_raw(topic, r.stamp_ns, packer.pack(r.stamp_ns, r.rate_M, r.accel_M))
             else:
-                try:
-                    fh.close()  # may fail again (the disk is still full): remove it anyway
-                except OSError:
-                    pass
-                try:
-                    os.unlink(self._csv_tmp)
-                except FileNotFoundError:
-                    pass
+                w.write_raw(topic, r.stamp_ns, packer.pack(r.stamp_ns, r.q_NB,
+                                                           r.covariance_N))
 
 
-def _invariants(sim: Simulator) -> tuple[float, float]:
-    return sim.kinetic_energy(), math.hypot(*sim.angular_momentum_N())
+def _invariants(sim: Simulator) -> tuple[float, float, quat.Vec3]:
+    h = sim.angular_momentum_N()
+    return sim.kinetic_energy(), math.hypot(*h), h
+
+
+def _vector_relative(h: quat.Vec3, start: quat.Vec3) -> float:
+    """|h − start| / |start| (absolute when it starts at zero)."""
+    d = math.hypot(h[0] - start[0], h[1] - start[1], h[2] - start[2])
+    n = math.hypot(*start)
+    return d / n if n else d
 
 
 def _relative(value: float, start: float) -> float:
@@ -309,21 +562,30 @@ def _relative(value: float, start: float) -> float:
     return abs(value - start) / start if start else abs(value - start)
 
 
-def run(config: SimConfig, commands: list[Command], duration_s: float, start_ns: int = 0,
-        outputs: Outputs | None = None, progress: bool = False) -> Summary:
-    """Propagate ``duration_s`` from ``start_ns`` applying ``commands``; write ``outputs``.
+def run(config: SimConfig, commands: Sequence[Command], duration_s: float, start_ns: int = 0,
+        outputs: Outputs | None = None, progress: bool = False,
+        wheel_commands: Sequence[WheelCommand] = ()) -> Summary:
+    """Propagate ``duration_s`` from ``start_ns`` applying ``commands`` and
+    ``wheel_commands`` (each sorted by time; both through the Simulator with
+    ``stamp_ns`` = their time); write ``outputs``.
 
     The run goes in chunks that end where the next command or timeout acts, so the net
     torque is constant over each chunk and torque-free spans are known exactly.
     """
     sim = Simulator(config)
     sim.record_wrench_changes()
+    sim.record_readings(outputs is not None)
     sim.start(start_ns)
+    has_wheels = bool(config.wheels)
+    # a disturbance torque (gravity gradient) acts always: no span is torque-free
+    never_free = bool(config.disturbance_torques)
+    wheel_cmds = wheel_commands
+    k = 0
     step_ns = config.step_ns
     total_steps = round(duration_s * 1e9) // step_ns
     max_chunk = CHUNK_PUBLICATIONS * config.steps_per_publish
     summary = Summary()
-    span: tuple[int, float, float] | None = None  # torque-free span: start [ns], E, |H|
+    span: tuple[int, float, float, quat.Vec3] | None = None  # free span: start, E, |H|, H
     free_ns = 0
     bar = None
     if progress:
@@ -340,33 +602,36 @@ def run(config: SimConfig, commands: list[Command], duration_s: float, start_ns:
             c = commands[i]
             sim.command(c.t_ns, c.topic, c.frame_id, c.force, c.torque, stamp_ns=c.t_ns)
             i += 1
+        while k < len(wheel_cmds) and wheel_cmds[k].t_ns <= now_ns:
+            wc = wheel_cmds[k]
+            sim.wheel_command(wc.t_ns, wc.topic, wc.names, wc.efforts, stamp_ns=wc.t_ns)
+            k += 1
         event = sim.next_command_event_ns()
         if i < len(commands):
             event = min(event, commands[i].t_ns)
+        if k < len(wheel_cmds):
+            event = min(event, wheel_cmds[k].t_ns)
         # steps from now until the step at which the next event acts (at least one)
         n = min(max_chunk, total_steps - done, max(1, -((now_ns - event) // step_ns)))
-        e0, h0 = _invariants(sim)
+        e0, h0, hv0 = _invariants(sim)
         samples = sim.step(n)
         done += n
-        if sim.net_wrench.torque_B == (0.0, 0.0, 0.0):
+        if not never_free and sim.net_wrench.torque_B == (0.0, 0.0, 0.0):
             if span is None:
-                span = (now_ns, e0, h0)
+                span = (now_ns, e0, h0, hv0)
         elif span is not None:
-            summary.energy_drift = max(summary.energy_drift, _relative(e0, span[1]))
-            summary.momentum_drift = max(summary.momentum_drift, _relative(h0, span[2]))
+            _close_span(summary, span, e0, h0, hv0, has_wheels)
             free_ns += now_ns - span[0]
             span = None
         if outputs is not None:
-            outputs.samples(samples, start_ns)
+            outputs.samples(samples, start_ns, sim.take_readings())
             for t_ns, w in sim.take_wrench_changes():
                 outputs.wrench(t_ns, w)
         summary.publications += len(samples)
         if bar is not None:
             bar.update(n)
     if span is not None:
-        e, h = _invariants(sim)
-        summary.energy_drift = max(summary.energy_drift, _relative(e, span[1]))
-        summary.momentum_drift = max(summary.momentum_drift, _relative(h, span[2]))
+        _close_span(summary, span, *_invariants(sim), has_wheels)
         free_ns += sim.time_ns - span[0]
     summary.wall_s = time.perf_counter() - wall0
     if bar is not None:
@@ -376,9 +641,21 @@ def run(config: SimConfig, commands: list[Command], duration_s: float, start_ns:
     summary.q_NB, summary.omega_B = sim.state()
     summary.torque_free_s = free_ns / 1e9
     summary.commands_accepted = sim.counters["commands_accepted"]
+    summary.wheels = has_wheels
+    summary.wheel_commands_accepted = sim.counters["wheel_commands_accepted"]
     summary.rejected = {k: v for k, v in sim.counters.items() if k.startswith("rejected_")}
     summary.fault = sim.fault
     return summary
+
+
+def _close_span(summary: Summary, span: tuple, e: float, h: float, hv: quat.Vec3,
+                wheels: bool) -> None:
+    """Fold a finished torque-free span into the summary's worst drifts."""
+    if wheels:
+        summary.momentum_drift = max(summary.momentum_drift, _vector_relative(hv, span[3]))
+    else:
+        summary.energy_drift = max(summary.energy_drift, _relative(e, span[1]))
+        summary.momentum_drift = max(summary.momentum_drift, _relative(h, span[2]))
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -393,7 +670,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                         "[s]; default: a recorded net_wrench's first stamp (the live grid's "
                         "start), else a bag's first pose stamp, else 0")
     parser.add_argument("--output", help="rosbag2 bag (MCAP) to write")
-    parser.add_argument("--csv", help="CSV file to write (t,qw,qx,qy,qz,wx,wy,wz)")
+    parser.add_argument("--csv", help="CSV file to write (t,qw,qx,qy,qz,wx,wy,wz; with "
+                        "devices also q_LB and wheel columns, and <csv>.<sensor>.csv per "
+                        "sensor)")
     parser.add_argument("--overwrite", action="store_true", help="replace existing outputs")
     parser.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
     args = parser.parse_args(argv)
@@ -403,8 +682,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         check_paths(args)
         config = load_config(args.params_file, args.integrator)
         check_steps(args.duration, args.start_time, config)
-        commands, what = (load_commands(args.commands, args.topics, config) if args.commands
-                          else ([], ""))
+        commands, wheel_commands, what = (
+            load_commands(args.commands, args.topics, config) if args.commands
+            else ([], [], ""))
         start_ns = 0
         if args.start_time is not None:
             start_ns = round(args.start_time * 1e9)
@@ -415,7 +695,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if "net_wrench" in what:
             # the recorded net already holds every timeout: replay it held until replaced
             config = replace(config, command_timeout_ns=0)
-        outputs = (Outputs(config, args.output, args.csv, args.overwrite)
+        outputs = (Outputs(config, args.output, args.csv, args.overwrite, start_ns)
                    if (args.output or args.csv) else None)
         if what and not args.quiet:
             print(f"commands: {what}", file=sys.stderr)
@@ -424,7 +704,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                                  f"of simulation time, beyond the {MAX_STAMP_S} s a ROS stamp "
                                  "in the bag can hold")
         summary = run(config, commands, args.duration, start_ns, outputs,
-                      progress=not args.quiet)
+                      progress=not args.quiet, wheel_commands=wheel_commands)
         if outputs is not None:
             _commit(outputs)
             outputs = None
