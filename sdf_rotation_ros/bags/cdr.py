@@ -190,3 +190,50 @@ class TfPacker:
             sec, nsec = divmod(t_ns, _NS)
             args += (sec, nsec, *p, *c, *r, q[1], q[2], q[3], q[0])
         return self._struct.pack(*args)
+
+
+def parse_joint_state(data: bytes) -> tuple[int, list[str], list[list[float]]]:
+    """A serialized ``sensor_msgs/JointState``: stamp [ns], names and the position,
+    velocity and effort sequences.
+
+    Fast DDS (and rclpy's serialize_message) sizes a message by its worst-case alignment:
+    a JointState with empty ``position`` / ``velocity`` (what a controller sends) carries
+    up to 7 unused bytes per empty sequence after its content, which ``rosbags`` refuses as
+    a size mismatch. Trailing bytes are ignored here; ValueError if the content does not
+    fit in the message."""
+    order = "<" if data[1] & 1 else ">"
+    body = memoryview(data)[4:]
+    size = len(body)
+
+    def u32(pos: int) -> tuple[int, int]:
+        pos += -pos % 4
+        return struct.unpack_from(order + "I", body, pos)[0], pos + 4
+
+    try:
+        sec, nsec = struct.unpack_from(order + "iI", body, 0)
+        n, pos = u32(8)
+        pos += n
+        count, pos = u32(pos)
+        if count > size:
+            raise ValueError(f"{count} names in {size} bytes")
+        names = []
+        for _ in range(count):
+            n, pos = u32(pos)
+            if n < 1 or pos + n > size:
+                raise ValueError("a name beyond the message")
+            names.append(bytes(body[pos:pos + n - 1]).decode())
+            pos += n
+        seqs = []
+        for _ in range(3):
+            n, pos = u32(pos)
+            if n:
+                pos += -pos % 8
+            if pos + 8 * n > size:
+                raise ValueError("a sequence beyond the message")
+            seqs.append(list(struct.unpack_from(f"{order}{n}d", body, pos)))
+            pos += 8 * n
+    except struct.error as exc:
+        raise ValueError(f"truncated: {exc}") from None
+    except UnicodeDecodeError:
+        raise ValueError("a name is not UTF-8") from None
+    return sec * _NS + nsec, names, seqs

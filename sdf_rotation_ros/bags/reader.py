@@ -197,7 +197,9 @@ def read_wheel_commands(path: str | os.PathLike[str], topics: Iterable[str] | No
                         ) -> list[WheelRecord]:
     """Every ``sensor_msgs/msg/JointState`` wheel command of the bag, sorted by log time
     (stable): of ``topics``, else of each topic named ``wheels/command`` (in any
-    namespace). An empty list when there is none."""
+    namespace). An empty list when there is none. Read from the CDR directly
+    (:func:`.cdr.parse_joint_state`): rosbags refuses Fast DDS's JointState with empty
+    ``position`` / ``velocity`` (its trailing alignment bytes), what a controller sends."""
     p = Path(path)
     available = list_topics(p)
     if topics is None:
@@ -210,16 +212,25 @@ def read_wheel_commands(path: str | os.PathLike[str], topics: Iterable[str] | No
                 raise BagError(f"{p}: topic {t} is {available[t]}, not {JOINT_STATE}")
     if not selected:
         return []
+    from .cdr import parse_joint_state
+
+    reader = _open_reader(p)
     records = []
-    for m in read_messages(p, selected):
-        try:
-            h = m.msg.header
-            records.append(WheelRecord(
-                m.topic, m.log_time_ns, h.stamp.sec * _NS + h.stamp.nanosec,
-                tuple(m.msg.name), tuple(float(e) for e in m.msg.effort)))
-        except AttributeError as exc:
-            raise BagError(f"{p}: topic {m.topic}: its {JOINT_STATE} definition in the bag "
-                           f"is not the ROS 2 one ({_describe(exc)}; needs header.stamp, "
-                           "name, effort)") from None
+    try:
+        conns = _select(reader, selected, p)
+        for conn, log_time, raw in reader.messages(connections=conns):
+            try:
+                stamp_ns, names, (_, _, effort) = parse_joint_state(raw)
+            except (ValueError, IndexError) as exc:
+                raise BagError(f"{p}: topic {conn.topic}: a {JOINT_STATE} that cannot be "
+                               f"read (log time {log_time} ns): {exc}") from None
+            records.append(WheelRecord(conn.topic, log_time, stamp_ns, tuple(names),
+                                       tuple(effort)))
+    except BagError:
+        raise
+    except Exception as exc:
+        raise BagError(f"{p}: corrupt or unreadable bag: {_describe(exc)}") from None
+    finally:
+        reader.close()
     records.sort(key=lambda r: r.log_time_ns)
     return records
