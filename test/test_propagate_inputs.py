@@ -191,7 +191,8 @@ def test_a_wrench_schema_without_header_is_one_line(tmp_path):
 # -- parameters: the node's meaning -------------------------------------------------------
 @pytest.mark.parametrize(("params", "words"), [
     ({"comand_timeout": 1.0}, "'comand_timeout' (did you mean 'command_timeout'?)"),
-    ({"orbit": {"radius": 7.0e+6}}, "'orbit.radius'"),
+    # orbit.radius is a parameter since the devices (issue 12): a misspelt nested name
+    ({"orbitt": {"radius": 7.0e+6}}, "'orbitt.radius' (did you mean 'orbit.radius'?)"),
     ({"application_points": {"nozzle": {"position": [1.0, 0.0, 0.0]}}},
      "application point 'nozzle' is not in application_point_names"),
 ])
