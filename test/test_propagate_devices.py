@@ -368,3 +368,11 @@ def test_a_bag_of_wheel_commands_only_replays(tmp_path, capsys):
     out = capsys.readouterr()
     assert "1 wheel commands from ['/wheels/command']" in out.err
     assert "wheel commands accepted: 1" in out.out
+
+
+def test_the_tf_fast_path_packs_as_the_general_one():
+    q1, q2 = (0.5, 0.5, -0.5, 0.5), (0.0, 1.0, 0.0, 0.0)
+    one = cdr.TfPacker([("inertial", "body")])
+    assert one.pack_rotations(7, q1) == one.pack([7], [q1], [(0.0, 0.0, 0.0)])
+    two = cdr.TfPacker([("inertial", "body"), ("inertial", "body_lvlh")])
+    assert two.pack_rotations(7, q1, q2) == two.pack([7, 7], [q1, q2], [(0.0,) * 3] * 2)

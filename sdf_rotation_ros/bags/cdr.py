@@ -181,6 +181,20 @@ class TfPacker:
             self._frames.append((_str_args(p), _str_args(c)))
         self._struct = lay.struct()
         self._n = len(pairs)
+        self._pack = self._struct.pack
+
+    def pack_rotations(self, stamp_ns: int, *rotations_wxyz: Sequence[float]) -> bytes:
+        """Every transform at ``stamp_ns`` with zero translation (the per-publication
+        /tf: inertial → body, → LVLH): the fast path of :meth:`pack`."""
+        sec, nsec = divmod(stamp_ns, _NS)
+        if self._n == 1:
+            (p, c), = self._frames
+            q = rotations_wxyz[0]
+            return self._pack(1, 1, sec, nsec, *p, *c, 0.0, 0.0, 0.0, q[1], q[2], q[3], q[0])
+        args: list = [1, self._n]
+        for (p, c), q in zip(self._frames, rotations_wxyz, strict=True):
+            args += (sec, nsec, *p, *c, 0.0, 0.0, 0.0, q[1], q[2], q[3], q[0])
+        return self._pack(*args)
 
     def pack(self, stamps_ns: Sequence[int], rotations_wxyz: Sequence[Sequence[float]],
              translations: Sequence[Sequence[float]]) -> bytes:

@@ -507,7 +507,6 @@ class _DeviceBag:
                 pairs.append((inertial, lvlh_frame))
             self.tf = writer.add_topic("/tf", cdr.TF_MESSAGE, self.TF_QOS)
             self.tf_packer = cdr.TfPacker(pairs)
-            self._zero = [(0.0, 0.0, 0.0)] * len(pairs)
             static = ([(body, s.name, s.q_BM, s.r_B) for s in cfg.imus]
                       + [(body, s.name, s.q_BS, (0.0, 0.0, 0.0)) for s in cfg.star_trackers]
                       + [(body, w.name, q_BW(w.unit_axis_B), (0.0, 0.0, 0.0))
@@ -532,9 +531,9 @@ class _DeviceBag:
             if self.tf is not None:
                 if self.lvlh is not None and s.q_LB is not None:
                     q_NL = quat.multiply(s.q_NB, quat.conjugate(s.q_LB))
-                    data = self.tf_packer.pack((t, t), (s.q_NB, q_NL), self._zero)
+                    data = self.tf_packer.pack_rotations(t, s.q_NB, q_NL)
                 else:
-                    data = self.tf_packer.pack((t,), (s.q_NB,), self._zero)
+                    data = self.tf_packer.pack_rotations(t, s.q_NB)
                 w.write_raw(self.tf, t, data)
         for r in readings:
             topic, packer = self.sensors[r.name]
