@@ -46,6 +46,17 @@ def test_propagate_benchmark_runs_and_prints_its_table():
         assert row in res.stdout, res.stdout
 
 
+def test_devices_benchmark_runs_and_prints_its_table():
+    res = subprocess.run(
+        [sys.executable, str(REPO / "bench" / "devices.py"), "--quick"],
+        check=False, capture_output=True, text=True, timeout=300,
+    )
+    assert res.returncode == 0, res.stdout + res.stderr
+    for row in ("devices (microsat.yaml)", "no devices (attitude_sim.yaml)",
+                "devices / no devices", "target"):
+        assert row in res.stdout, res.stdout
+
+
 def test_sim_control_benchmark_runs_all_four_parts():
     # a smoke run (about 15-40 s here): it must complete and print its tables; no figure is
     # asserted
