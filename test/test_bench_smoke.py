@@ -48,12 +48,13 @@ def test_propagate_benchmark_runs_and_prints_its_table():
 
 def test_devices_benchmark_runs_and_prints_its_table():
     res = subprocess.run(
-        [sys.executable, str(REPO / "bench" / "devices.py"), "--quick"],
+        [sys.executable, str(REPO / "bench" / "devices.py"), "--quick", "--node"],
         check=False, capture_output=True, text=True, timeout=300,
     )
     assert res.returncode == 0, res.stdout + res.stderr
     for row in ("devices (microsat.yaml)", "no devices (attitude_sim.yaml)",
-                "devices / no devices", "target"):
+                "devices / no devices", "target", "node CPU [s per simulated s]",
+                "node CPU devices / no devices"):
         assert row in res.stdout, res.stdout
 
 
