@@ -31,7 +31,7 @@ BASE = {"physics_rate": 1000.0, "publish_rate": 100.0,
 def states(bag: Path, ns: str = "") -> dict[int, tuple]:
     """{stamp: (q x,y,z,w, omega_B)} of the bag's pose/twist pairs."""
     poses, twists = {}, {}
-    for m in read_messages(bag):
+    for m in read_messages(bag, [f"{ns}/pose", f"{ns}/twist"]):  # /tf has no header
         h = m.msg.header.stamp
         t = h.sec * 1_000_000_000 + h.nanosec
         if m.topic == f"{ns}/pose":
