@@ -11,7 +11,9 @@ pyplot, no display). Plotting takes a ROS-free :class:`RunData`; loaders are sep
 Figures written to DIR (default: the current directory), named PREFIX_KIND.png:
 ``attitude`` (q_NB components, and roll/pitch/yaw as a view derived from q), ``rates``
 (omega_B), ``torque`` (tau_B, when the input has it) and ``invariants`` (relative change
-of kinetic energy, |H| and the inertial vector H_N, when the inertia is known).
+of kinetic energy, |H| and the inertial vector H_N, when the inertia is known); from a bag
+with device topics also the device figures of :mod:`.plot_devices` (gyro against truth,
+star-tracker residuals, wheels, Allan deviation).
 """
 
 from __future__ import annotations
@@ -65,6 +67,7 @@ class RunData:
     torque_B: FloatArray | None = None
     inertia_B: FloatArray | None = None
     label: str = ""
+    t0_ns: int | None = None  # a bag's first stamp [ns], what t_s counts from
 
     def __post_init__(self) -> None:
         n = self.t_s.shape[0] if self.t_s.ndim == 1 else -1
@@ -355,6 +358,7 @@ def load_bag(
         q_NB=q_NB,
         omega_B=omega_B,
         torque_t_s=t_tau, torque_B=tau, inertia_B=inertia_B, label=Path(path).name,
+        t0_ns=t0,
     )
 
 
@@ -508,6 +512,23 @@ def load_input(args: argparse.Namespace) -> RunData:
     return load_bag(str(path), inertia_B, args.pose_topic, args.twist_topic, args.wrench_topic)
 
 
+def _device_figures(args: argparse.Namespace, run: RunData, prefix: str) -> list[Path]:
+    """The device figures (:mod:`.plot_devices`) of a bag run, if its bag has devices."""
+    from .plot_devices import load_devices, plot_devices
+
+    config = None
+    if args.params_file:  # already validated by load_input
+        from ..config import build_config, load_params_file
+
+        config = build_config(load_params_file(args.params_file, args.node_name))
+    stamps = [run.t0_ns + round(t * 1e9) for t in run.t_s]
+    try:
+        data = load_devices(args.input, stamps, run.q_NB, run.omega_B, config)
+    except Exception as exc:  # whatever the bag reader raises becomes one line
+        raise PlotError(f"{args.input}: cannot read its device topics: {exc}") from None
+    return [] if data.empty else plot_devices(data, args.output, prefix)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Command line entry point; returns the exit code (2 for bad input)."""
     parser = argparse.ArgumentParser(
@@ -530,6 +551,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         run = load_input(args)
         prefix = args.prefix or Path(args.input).stem
         paths = plot_run(run, args.output, prefix)
+        if run.t0_ns is not None:  # a bag: its devices too, if it has any
+            paths += _device_figures(args, run, prefix)
     except PlotError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
