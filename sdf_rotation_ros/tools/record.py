@@ -1,11 +1,14 @@
 """``record``: record topics into a rosbag2 bag (MCAP storage) without rosbag2.
 
-    record [--output DIR] [--topics T ...] [--namespace NS] [--ros-args ...]
+    record [--output DIR] [--topics T ...] [--params-file P] [--namespace NS] [--ros-args ...]
 
 By default it records what ``attitude_sim`` publishes and the commands it takes: ``pose``,
-``twist``, ``net_wrench``, ``/diagnostics`` and ``wrench``; relative names are resolved in
-``--namespace`` (default ``/``). Without ``--output`` the bag is ``rosbag2_YYYY_MM_DD-HH_MM_SS``
-in the current directory, as with ``ros2 bag record``.
+``twist``, ``net_wrench``, ``/diagnostics``, ``wrench`` and the device topics with fixed
+names (``wheels/command``, ``wheels/state``, ``attitude_lvlh``, ``/tf``, ``/tf_static``);
+with ``--params-file`` (the node's) exactly the node's topics: its ``wrench_topics`` and
+every configured device, sensors included (each named after its sensor). Relative names
+are resolved in ``--namespace`` (default ``/``). Without ``--output`` the bag is
+``rosbag2_YYYY_MM_DD-HH_MM_SS`` in the current directory, as with ``ros2 bag record``.
 
 As rosbag2 does, it watches the ROS graph and subscribes to a topic once it has a publisher
 (topics that appear later are picked up), with the type the graph reports, a QoS every
@@ -44,7 +47,22 @@ from ..bags import BagError, BagWriter
 from ..ros import spinning
 
 NODE_NAME = "record"
-DEFAULT_TOPICS = ("pose", "twist", "net_wrench", "/diagnostics", "wrench")
+BASE_TOPICS = ("pose", "twist", "net_wrench", "/diagnostics")
+DEVICE_TOPICS = ("wheels/command", "wheels/state", "attitude_lvlh", "/tf", "/tf_static")
+DEFAULT_TOPICS = (*BASE_TOPICS, "wrench", *DEVICE_TOPICS)
+
+
+def node_topics(config: Any) -> list[str]:
+    """The topics of a node running ``config`` (a SimConfig): state, commands, devices."""
+    topics = [*BASE_TOPICS, *config.wrench_topics]
+    if config.wheels:
+        topics += ["wheels/command", "wheels/state"]
+    if config.orbit is not None:
+        topics.append("attitude_lvlh")
+    topics += [s.name for s in (*config.imus, *config.star_trackers)]
+    if config.publish_tf:
+        topics += ["/tf", "/tf_static"]
+    return topics
 # How often the graph is looked at for new topics (rosbag2's default polling interval is
 # 100 ms) and how often the chunk in progress is written out.
 POLL_PERIOD_S = 0.2
@@ -192,6 +210,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="bag directory to create (default: rosbag2_YYYY_MM_DD-HH_MM_SS)")
     p.add_argument("--topics", nargs="+", metavar="T",
                    help=f"topics to record (default: {' '.join(DEFAULT_TOPICS)})")
+    p.add_argument("--params-file", metavar="P",
+                   help="the node's parameter file: record exactly its topics (devices too)")
     p.add_argument("--namespace", default="/", metavar="NS",
                    help="namespace for relative topic names (default: /)")
     return p
@@ -201,7 +221,16 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of ``record``; returns the exit code."""
     argv = list(sys.argv if argv is None else argv)
     args = _parser().parse_args(remove_ros_args(argv)[1:])
-    topics = [resolve(t, args.namespace) for t in (args.topics or DEFAULT_TOPICS)]
+    wanted: Sequence[str] = DEFAULT_TOPICS
+    if args.params_file:
+        from ..config import ConfigError, build_config, load_params_file
+
+        try:
+            wanted = node_topics(build_config(load_params_file(args.params_file)))
+        except ConfigError as exc:
+            print(f"[record] error: {exc}", file=sys.stderr)
+            return 2
+    topics = [resolve(t, args.namespace) for t in (args.topics or wanted)]
     for t in topics:
         try:
             validate_full_topic_name(t)
