@@ -23,7 +23,7 @@ from sdf_rotation_ros.ros import messages
 from sdf_rotation_ros.ros.harness import Harness
 from sdf_rotation_ros.simulator import ImuReading, Simulator
 
-from ros_helpers import init_rclpy, start_sim
+from ros_helpers import DiagnosticsProbe, init_rclpy, start_sim
 
 REPO = Path(__file__).resolve().parents[1]
 MICROSAT = REPO / "config" / "microsat.yaml"
@@ -203,3 +203,37 @@ def test_a_wheel_command_and_a_reset_repeat_the_offline_run(node):
         assert len(common) >= len(a) - 2
         for t in common:
             assert a[t] == b[t], (topic, t)
+
+
+def test_device_counters_and_bad_wheel_commands_in_the_diagnostics(node):
+    harness, _, sim = node
+    diag = DiagnosticsProbe("device_diag_probe", NS)
+    try:
+        harness.reset()
+        harness.wheel_command({"rw_c": -0.0025})  # beyond max_torque: clipped each step
+        pub = diag.create_publisher(JointState, f"{NS}/wheels/command", 10)
+        diag.wait_for(lambda: pub.get_subscription_count() > 0, 20.0, "wheels/command")
+        bad = [JointState(name=["rw_x"], effort=[0.001]),  # unknown wheel
+               JointState(name=["rw_a"], effort=[float("nan")]),
+               JointState(name=["rw_a", "rw_b"], effort=[0.001]),  # lengths differ
+               JointState(name=["rw_a", "rw_a"], effort=[0.001, 0.001])]
+        for msg in bad:
+            pub.publish(msg)
+        harness.step(100)
+        want = {"rejected_unknown_wheel", "rejected_duplicate_wheel",
+                "rejected_wheel_length_mismatch"}
+
+        def seen() -> bool:
+            d = diag.diagnostics
+            return (all(int(d.get(k, 0)) >= 1 for k in want)
+                    and int(d.get("wheel_commands_rejected", 0)) >= 4
+                    and int(d.get("rw_c_torque_clipped", 0)) >= 100)
+
+        diag.wait_for(seen, 20.0, "the device counters")
+        d = diag.diagnostics
+        assert int(d["imu_samples"]) > 0 and int(d["star_tracker_samples"]) > 0
+        assert d["rw_a_torque_clipped"] == "0" and "rw_d_speed_limited" in d
+    finally:
+        diag.destroy_node()
+    harness.reset()  # the wheels stopped for whatever runs next
+    assert "Traceback" not in sim.output()
