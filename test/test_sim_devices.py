@@ -9,6 +9,7 @@ equations in their block-matrix form with the models' GravityGradient.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -391,3 +392,51 @@ def test_q_lb_and_omega_dot_with_gravity_gradient_match_the_models():
     motor = np.array(sim.wheels().torque_Nm) - 1e-4 * speeds
     acc = np.linalg.solve(m, np.concatenate([tau - np.cross(w, h), motor]))
     assert np.abs(np.array(sim.omega_dot_B()) - acc[:3]).max() < 1e-15
+
+
+def test_results_do_not_depend_on_how_the_steps_are_requested():
+    """The same run stepped one step at a time, in random requests and in one request:
+    every publication (wheels included) and reading equal bit for bit, through motor
+    commands, the speed-limit cut and a set state."""
+    import random
+
+    from sdf_rotation_ros.config import load_params_file
+
+    repo = Path(__file__).resolve().parents[1]
+    values = load_params_file(str(repo / "config" / "microsat.yaml"))
+    values["wheels.rw_b.initial_speed"] = 628.0  # 0.3 rad/s below its limit
+
+    events = {400: ("rw_a", 0.0015), 900: ("rw_b", 0.002), 1500: ("rw_c", -0.001)}
+
+    def run(chunks) -> tuple[list, list]:
+        sim = Simulator(build_config(values))
+        sim.start(0)
+        out, readings = sim.step(0), []
+        j = 0
+        for n in chunks:
+            end = j + n
+            while j < end:
+                if j in events:  # at the step it acts from, whatever the requests
+                    name, u = events[j]
+                    assert sim.wheel_command(sim.time_ns, "w", [name], [u]) is None
+                    if j == 1500:
+                        sim.set_state(sim.state()[0], (0.001, -0.002, 0.0005))
+                nxt = min([e for e in events if e > j] + [end])
+                out += sim.step(nxt - j)
+                readings += sim.take_readings()
+                j = nxt
+        return out, readings
+
+    rng = random.Random(5)
+    total = 2000
+    cuts = []
+    left = total
+    while left:
+        cuts.append(min(left, rng.randint(1, 37)))
+        left -= cuts[-1]
+    one_by_one = run([1] * total)
+    assert run(cuts) == one_by_one
+    assert run([total]) == one_by_one
+    samples = one_by_one[0]
+    assert samples[-1].wheels.torque_Nm[1] == 0.0  # rw_b reached its limit: cut
+    assert samples[-1].wheels.speed_rad_s[0] != 0.0

@@ -262,7 +262,7 @@ class GyrostatPropagator:
         self.q = self._q0
         self.w = self._w0
         self.speeds = [float(s) for s in self.wheels.initial_speed]
-        self.angles = [0.0] * self.n
+        self.angles = [0.0] * self.n  # (both setters: no pending run)
         self.torque_B = (0.0, 0.0, 0.0)
         self.commanded = [0.0] * self.n
         self.applied = [0.0] * self.n
@@ -271,6 +271,7 @@ class GyrostatPropagator:
 
     def set_state(self, q_NB: Sequence[float], omega_B: Sequence[float]) -> None:
         """New attitude and body rate; the wheels keep their speeds and angles."""
+        self._commit()  # the pending run's Δω is measured against the old rate
         self.q = quat.normalize(q_NB)
         self.w = tuple(float(c) for c in omega_B)
 
@@ -282,12 +283,58 @@ class GyrostatPropagator:
 
     def set_motor_commands(self, commanded: Sequence[float]) -> None:
         """Commanded motor torques [N m], wheel order, held (limits apply per step)."""
+        self._commit()  # the pending run had the old motor torques
         self.commanded = [float(c) for c in commanded]
         self._plan = None
 
     @property
     def t(self) -> float:
         return self.t0 + self.steps * self.dt
+
+    # The fused path keeps the wheels as a base state plus a pending run of steps with
+    # constant motor torques (the sums its closed form needs). The run ends only at events
+    # of simulation time (new motor torques, a speed-limit cut, a set state, the general
+    # path), never where a caller's request of steps ends: the wheels' bits do not depend
+    # on how a run was cut into requests. Reading them evaluates the run without ending it.
+    @property
+    def speeds(self) -> list[float]:
+        """Wheel speeds Omega_i [rad/s, relative to the body] now."""
+        run = self._pending
+        if run is None:
+            return list(self._speeds0)
+        m, (w0x, w0y, w0z), _, _, _, acc, _ = run
+        wx, wy, wz = self.w
+        dt = self.dt
+        return [s0 + m * dt * acc[i] - (a[0] * (wx - w0x) + a[1] * (wy - w0y)
+                                        + a[2] * (wz - w0z))
+                for i, (s0, a) in enumerate(zip(self._speeds0, self.wheels.axes,
+                                                strict=True))]
+
+    @speeds.setter
+    def speeds(self, value: Sequence[float]) -> None:
+        self._speeds0 = [float(v) for v in value]
+        self._pending = None
+
+    @property
+    def angles(self) -> list[float]:
+        """Wheel angles theta_i [rad, relative to the body] now."""
+        if self._pending is None:
+            return list(self._angles0)
+        out = list(self._angles0)
+        self._run_into(self._speeds0, out, self._pending)
+        return out
+
+    @angles.setter
+    def angles(self, value: Sequence[float]) -> None:
+        self._angles0 = [float(v) for v in value]
+        self._pending = None
+
+    def _commit(self) -> None:
+        """End the pending run: its wheels become the base state."""
+        run = self._pending
+        if run is not None:
+            speeds, angles = self.speeds, self.angles
+            self._speeds0, self._angles0, self._pending = speeds, angles, None
 
     @property
     def state(self) -> tuple[quat.Quat, quat.Vec3]:
@@ -317,12 +364,13 @@ class GyrostatPropagator:
         """The motor torques for the next step (clip, then the speed cut), counted."""
         wh = self.wheels
         out = []
+        speeds = self.speeds
         for i in range(self.n):
             u = self.commanded[i]
             if abs(u) > wh.max_torque[i]:
                 u = math.copysign(wh.max_torque[i], u)
                 self.clipped[i] += 1
-            s = self.speeds[i]
+            s = speeds[i]
             if abs(s) >= wh.max_speed[i] and u * s > 0.0:
                 u = 0.0
                 self.speed_limited[i] += 1
@@ -361,8 +409,9 @@ class GyrostatPropagator:
         hy = i10 * wx + i11 * wy + i12 * wz
         hz = i20 * wx + i21 * wy + i22 * wz
         wh = self.wheels
+        speeds = self.speeds
         for i, a in enumerate(wh.axes):
-            s = self.speeds[i]
+            s = speeds[i]
             c = wh.J[i] * s
             hx, hy, hz = hx + c * a[0], hy + c * a[1], hz + c * a[2]
             g = self.applied[i] - wh.viscous[i] * s - (math.copysign(wh.coulomb[i], s)
@@ -396,6 +445,7 @@ class GyrostatPropagator:
         srcs = self._all_sources()
         limit_sq = self.max_angular_velocity * self.max_angular_velocity
         dt, nw = self.dt, self.n
+        self._commit()
         y = [*self.q, *self.w, *self.speeds, *self.angles]
         for i in range(n):
             self.speeds = y[7:7 + nw]
@@ -445,10 +495,10 @@ class GyrostatPropagator:
         h6 = dt / 6.0
         qw, qx, qy, qz = self.q
         wx, wy, wz = self.w
-        speeds = self.speeds
+        speeds = self._speeds0  # the base state; the pending run on top (see speeds)
         hw = self._hw
         if hw is None:
-            hw = self.gyrostat.momentum_B((0.0, 0.0, 0.0), speeds)
+            hw = self.gyrostat.momentum_B((0.0, 0.0, 0.0), self.speeds)
         hx, hy, hz = hw
         plan = self._plan
         if plan is None:
@@ -456,13 +506,18 @@ class GyrostatPropagator:
         clipping, watch, clipped_cmd, u, acc, (gx, gy, gz) = plan
         if watch:
             u = None  # decided per step
-        tbx, tby, tbz = t0x - gx, t0y - gy, t0z - gz
         # the wheels since the last materialisation (m steps with the motor torques u):
         # Omega_i = S0_i + m dt u_i/J_i − a_i·(ω − ω0); angles from the sums below
-        m = 0
-        w0x, w0y, w0z = wx, wy, wz
-        dwsx = dwsy = dwsz = 0.0  # Σ (ω_k − ω0) at the steps' starts
-        ssx = ssy = ssz = 0.0  # Σ (ω̇1 + ω̇2 + ω̇3) of the steps' stages
+        run = self._pending
+        if run is not None:  # the run the last request left goes on
+            (m, (w0x, w0y, w0z), (dwsx, dwsy, dwsz), (ssx, ssy, ssz), u, acc,
+             (gx, gy, gz)) = run
+        else:
+            m = 0
+            w0x, w0y, w0z = wx, wy, wz
+            dwsx = dwsy = dwsz = 0.0  # Σ (ω_k − ω0) at the steps' starts
+            ssx = ssy = ssz = 0.0  # Σ (ω̇1 + ω̇2 + ω̇3) of the steps' stages
+        tbx, tby, tbz = t0x - gx, t0y - gy, t0z - gz
 
         step0 = self.steps
         done = n
@@ -742,9 +797,8 @@ class GyrostatPropagator:
             hx += h6 * (a7 + 2.0 * (b7 + c7) + d7)
             hy += h6 * (a8 + 2.0 * (b8 + c8) + d8)
             hz += h6 * (a9 + 2.0 * (b9 + c9) + d9)
-        if u is not None:
-            self._materialise(acc, m, (dwsx, dwsy, dwsz), (ssx, ssy, ssz),
-                              (wx - w0x, wy - w0y, wz - w0z))
+        self._pending = ((m, (w0x, w0y, w0z), (dwsx, dwsy, dwsz), (ssx, ssy, ssz), u, acc,
+                          (gx, gy, gz)) if u is not None and m else None)
         for i in clipping:
             self.clipped[i] += done
         if u is not None and done:
@@ -770,6 +824,18 @@ class GyrostatPropagator:
             g = [g[0] + c * a[0], g[1] + c * a[1], g[2] + c * a[2]]
         return clipping, watch, clipped, clipped, acc, tuple(g)
 
+    def _run_into(self, speeds0: Sequence[float], angles: list[float], run: tuple) -> None:
+        """``angles`` (the base angles) moved on by the pending ``run`` (as
+        :meth:`_materialise` does, without ending it)."""
+        m, _, dws, ss, _, acc, _ = run
+        dt = self.dt
+        dt2, dt6 = 0.5 * dt * dt, dt * dt / 6.0
+        for i, a in enumerate(self.wheels.axes):
+            s0 = speeds0[i]
+            angles[i] += (dt * (m * s0 + dt * acc[i] * (m * (m - 1) // 2)
+                                - (a[0] * dws[0] + a[1] * dws[1] + a[2] * dws[2]))
+                          + m * dt2 * acc[i] - dt6 * (a[0] * ss[0] + a[1] * ss[1] + a[2] * ss[2]))
+
     def _materialise(self, acc: Sequence[float], m: int, dws: Sequence[float],
                      ss: Sequence[float], dw: Sequence[float]) -> None:
         """The wheels after ``m`` fused steps with constant motor accelerations ``acc``
@@ -777,7 +843,7 @@ class GyrostatPropagator:
         first three stage ``ω̇`` of each step, ``dw`` = ω_m − ω0."""
         dt = self.dt
         dt2, dt6 = 0.5 * dt * dt, dt * dt / 6.0
-        speeds, angles = self.speeds, self.angles
+        speeds, angles = self._speeds0, self._angles0
         for i, a in enumerate(self.wheels.axes):
             s0 = speeds[i]
             angles[i] += (dt * (m * s0 + dt * acc[i] * (m * (m - 1) // 2)
