@@ -186,12 +186,14 @@ def test_rotation_preserves_norms_composes_and_ignores_the_sign(a, b, n, s):
 @FAST
 @given(unit_quaternions)
 def test_matrix_and_ros_order_round_trips(q):
+    # 16 EPS: the worst of 2e5 random unit quaternions (half with |w| < 1e-6) was 10 EPS,
+    # for q = (1.1e-7, 0.577, 0.577, 0.577) hypothesis found det − 1 = −10 EPS
     back = quat.from_rotation_matrix(quat.to_rotation_matrix(q))
     sign = 1.0 if sum(x * y for x, y in zip(back, q, strict=True)) >= 0 else -1.0
-    assert np.allclose([sign * x for x in back], q, rtol=0, atol=8 * EPS)
+    assert np.allclose([sign * x for x in back], q, rtol=0, atol=16 * EPS)
     r = rotation_matrix(q)
-    assert np.allclose(r @ r.T, np.eye(3), rtol=0, atol=8 * EPS)
-    assert np.linalg.det(r) == pytest.approx(1.0, abs=8 * EPS)
+    assert np.allclose(r @ r.T, np.eye(3), rtol=0, atol=16 * EPS)
+    assert np.linalg.det(r) == pytest.approx(1.0, abs=16 * EPS)
     # ROS order (x, y, z, w) and back: exact, and the scalar goes last
     xyzw = quat.to_xyzw(q)
     assert xyzw == (q[1], q[2], q[3], q[0])
