@@ -19,11 +19,12 @@
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>simulation_interfaces</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>tf2_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
-  <!-- Bags (bagio): rosbags reads them; the Python mcap package writes them. mcap has no
+  <!-- Bags (sdf_rotation_ros.bags): rosbags reads them; the Python mcap package writes them. mcap has no
        rosdep key of its own: mcap-ros2-support (pip) depends on it and brings it. -->
   <exec_depend>python3-rosbags-pip</exec_depend>
   <exec_depend>mcap-ros2-support</exec_depend>

@@ -107,7 +107,8 @@ def test_records_attitude_sim_and_a_late_publisher(tmp_path):
 
     types = {f"{NS}/pose": bags.POSE_STAMPED, f"{NS}/twist": bags.TWIST_STAMPED,
              "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
-             f"{NS}/wrench": bags.WRENCH_STAMPED}
+             f"{NS}/wrench": bags.WRENCH_STAMPED,
+             "/tf": "tf2_msgs/msg/TFMessage"}  # publish_tf: true by default (issue 12)
     net_wrench = f"{NS}/net_wrench"  # once attitude_sim publishes it
     poses, twists, diagnostics = [], [], []
     with AnyReader([bag]) as reader:  # refuses the bag if a stored hash mismatches

@@ -127,6 +127,20 @@ REFUSED: list[tuple[Case, str]] = [
     (Case("rate_just_above", ros("-p", "physics_rate:=100.0",
                                  "-p", "publish_rate:=100.0000001")),
      "publish_rate (100.0000001 Hz) must not exceed physics_rate (100.0 Hz)"),
+    # issue 12: device parameters, through the node (declared per name like points)
+    (Case("wheel_zero_axis", ros(*F), files={"p.yaml": (
+        "/**:\n  ros__parameters:\n    wheel_names: [rw_a]\n    wheels:\n      rw_a:\n"
+        "        axis: [0.0, 0.0, 0.0]\n        spin_inertia: 1.0e-4\n")}),
+     "parameter 'wheels.rw_a.axis' must not be zero"),
+    (Case("imu_rate_not_dividing", ros("-p", "imu_names:=[imu]", "-p", "imus.imu.rate:=300.0")),
+     "parameter 'imus.imu.rate' = 300.0: physics_rate / rate"),
+    (Case("gravity_gradient_without_orbit", ros("-p", "disturbance_torques:=[gravity_gradient]")),
+     "gravity_gradient needs an orbit"),
+    (Case("unknown_device_parameter", ros("-p", "wheel_names:=[rw_a]",
+                                          "-p", "wheels.rw_a.axis:=[0.0, 0.0, 1.0]",
+                                          "-p", "wheels.rw_a.spin_inertia:=1.0e-4",
+                                          "-p", "wheels.rw_a.max_torqe:=0.1")),
+     "wheels.rw_a.max_torqe"),
 ]
 
 
