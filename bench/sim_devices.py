@@ -1,7 +1,10 @@
-"""Steps per second of the Simulator with config/microsat.yaml's devices against the same
-spacecraft with none (issue 12's benchmark target: >= 100 000 physics steps/s end to end
-with all devices). Prints its figures (run with -s); no timing is asserted, since a
-shared machine's load moves them by 2x."""
+"""Steps per second of the ROS-free Simulator with config/microsat.yaml's devices against
+the same spacecraft with none, and with each group of devices alone, in the same run
+(where the time of issue 12's device layer goes; bench/devices.py measures propagate end
+to end). Best of 2 interleaved rounds of a median of 3.
+
+    .venv/bin/python bench/sim_devices.py
+"""
 
 from __future__ import annotations
 
@@ -29,7 +32,7 @@ def _rate(values: dict) -> float:
     return STEPS / statistics.median(times)
 
 
-def test_print_steps_per_second_with_and_without_devices():
+def main() -> None:
     full = load_params_file(str(MICROSAT))
     none = {**full, "wheel_names": [], "imu_names": [], "star_tracker_names": [],
             "disturbance_torques": [], "orbit.radius": 0.0}
@@ -47,4 +50,7 @@ def test_print_steps_per_second_with_and_without_devices():
     print()
     for name, rate in rates.items():
         print(f"  {name:36s} {rate:9.0f} steps/s  ({base / rate:4.2f}x the time per step)")
-    assert all(r > 0 for r in rates.values())
+
+
+if __name__ == "__main__":
+    main()
