@@ -1,7 +1,7 @@
 """``propagate`` with every device against the same with none, in the same run (issue 12).
 
     .venv/bin/python bench/devices.py             # 1 h simulated at 1 kHz, median of 3
-    .venv/bin/python bench/devices.py --quick     # 60 s simulated, one repeat (smoke test)
+    .venv/bin/python bench/devices.py --quick     # 20 s simulated, one repeat (smoke test)
     .venv/bin/python bench/devices.py --duration 300 --before ''   # no "before" column
     .venv/bin/python bench/devices.py --node       # also part b: node CPU per simulated s
 
@@ -161,7 +161,7 @@ def node_part(args: argparse.Namespace, microsat: Path, plain: Path) -> None:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--quick", action="store_true", help="60 s simulated, one repeat")
+    ap.add_argument("--quick", action="store_true", help="20 s simulated, one repeat")
     ap.add_argument("--duration", type=int, help="simulated seconds (default 3600)")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--before", default=BEFORE,
@@ -176,7 +176,7 @@ def main() -> int:
     args = ap.parse_args()
     if args.role == "node":
         return run_node_cpu(args.params, args.node_seconds)
-    duration = args.duration or (60 if args.quick else 3600)
+    duration = args.duration or (20 if args.quick else 3600)
     repeats = 1 if args.quick else args.repeats
     microsat, plain = REPO / "config" / "microsat.yaml", REPO / "config" / "attitude_sim.yaml"
     if args.node_only:

@@ -27,7 +27,7 @@ MICROSAT = REPO / "config" / "microsat.yaml"
 NS = "/loop_t"
 FAST = {"clock_mode": "master", "start_paused": True, "command_timing": "stamp",
         "physics_rate": 200.0, "publish_rate": 10.0, "imus": {"imu": {"rate": 100.0}}}
-DURATION_S = 160.0
+DURATION_S = 130.0  # 30 s held after SETTLE_S
 # Measured (this configuration, deterministic): below 0.1 deg from 78 s, below 0.05 deg
 # from 81 s, at most 0.017 deg after 100 s. What is left is noise: the gyro's angle random
 # walk through the rate term gives about ARW * sqrt(zeta / omega_n) = 4.4e-5 * sqrt(0.9 /
