@@ -178,33 +178,17 @@ class ClockedSimulation:
             self._run_device_steps_until(j_end)
             return
         j = self.next_step
-        prop = self.propagator
         cmds = self.commands
         while j < j_end:
             t_ns = self.epoch_ns + j * self.step_ns
             if cmds.update(t_ns):
-                try:
-                    prop.set_torque(cmds.net.torque_B)
-                except WrenchError as exc:  # the command envelope should make this impossible
-                    self._stop(t_ns, f"net torque unusable: {exc}")
-                if self.record_wrench:
-                    self.wrench_changes.append((t_ns, cmds.net))
+                self._net_changed(t_ns)
             # run in one burst up to the step at which the next command or timeout falls
             event = cmds.next_event_ns()
             n = min(j_end, -((self.epoch_ns - event) // self.step_ns)) - j  # ceil division
             n = max(n, 1)
             if not (self.paused or self.fault):
-                try:
-                    done = prop.step(n)
-                except (ArithmeticError, ValueError) as exc:
-                    done = -1
-                    self._stop(t_ns, f"numerical failure: {exc}")
-                if 0 <= done < n:
-                    w = prop.refused_omega
-                    what = (f"|omega_B| would reach {w:.6g} rad/s, above max_angular_velocity "
-                            f"{prop.max_angular_velocity:g} rad/s" if math.isfinite(w)
-                            else "the state would become non-finite")
-                    self._stop(t_ns + done * self.step_ns, what)
+                self._burst(t_ns, n)
             j += n
         self.next_step = j
 
@@ -213,38 +197,48 @@ class ClockedSimulation:
         sensors sampled at theirs (at step index j: the state after j steps, before the
         commands due at j act, so with the torques of the step that ended there)."""
         j = self.next_step
-        prop, cmds, dev = self.propagator, self.commands, self.devices
+        cmds, dev = self.commands, self.devices
         assert dev is not None
         dev.sample_due(j, self.epoch_ns + j * self.step_ns)
         while j < j_end:
             t_ns = self.epoch_ns + j * self.step_ns
             if cmds.update(t_ns):
-                try:
-                    prop.set_torque(cmds.net.torque_B)
-                except WrenchError as exc:  # the command envelope should make this impossible
-                    self._stop(t_ns, f"net torque unusable: {exc}")
-                if self.record_wrench:
-                    self.wrench_changes.append((t_ns, cmds.net))
+                self._net_changed(t_ns)
             dev.update(t_ns)
             event = min(cmds.next_event_ns(), dev.next_event_ns())
             n = min(j_end, -((self.epoch_ns - event) // self.step_ns), dev.next_sample_step()) - j
             n = max(n, 1)
             if not (self.paused or self.fault):
-                try:
-                    done = prop.step(n)
-                except (ArithmeticError, ValueError) as exc:
-                    done = -1
-                    self._stop(t_ns, f"numerical failure: {exc}")
-                if 0 <= done < n:
-                    w = prop.refused_omega
-                    what = (f"|omega_B| would reach {w:.6g} rad/s, above max_angular_velocity "
-                            f"{prop.max_angular_velocity:g} rad/s" if math.isfinite(w)
-                            else "the state would become non-finite")
-                    self._stop(t_ns + done * self.step_ns, what)
+                self._burst(t_ns, n)
             j += n
             self.next_step = j
             dev.sample_due(j, self.epoch_ns + j * self.step_ns)
         self.next_step = j
+
+    def _net_changed(self, t_ns: int) -> None:
+        """The net wrench changed at ``t_ns``: the propagator holds its torque from now."""
+        cmds = self.commands
+        try:
+            self.propagator.set_torque(cmds.net.torque_B)
+        except WrenchError as exc:  # the command envelope should make this impossible
+            self._stop(t_ns, f"net torque unusable: {exc}")
+        if self.record_wrench:
+            self.wrench_changes.append((t_ns, cmds.net))
+
+    def _burst(self, t_ns: int, n: int) -> None:
+        """``n`` physics steps from ``t_ns``; a step the envelope refuses stops there."""
+        prop = self.propagator
+        try:
+            done = prop.step(n)
+        except (ArithmeticError, ValueError) as exc:
+            done = -1
+            self._stop(t_ns, f"numerical failure: {exc}")
+        if 0 <= done < n:
+            w = prop.refused_omega
+            what = (f"|omega_B| would reach {w:.6g} rad/s, above max_angular_velocity "
+                    f"{prop.max_angular_velocity:g} rad/s" if math.isfinite(w)
+                    else "the state would become non-finite")
+            self._stop(t_ns + done * self.step_ns, what)
 
     def _stop(self, t_ns: int, what: str) -> None:
         self.fault = (f"{what} at t = {t_ns / 1e9:.9f} s: integration stopped at the last good "
