@@ -13,6 +13,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 from sim_helpers import make_simulator
 
@@ -440,3 +442,31 @@ def test_results_do_not_depend_on_how_the_steps_are_requested():
     samples = one_by_one[0]
     assert samples[-1].wheels.torque_Nm[1] == 0.0  # rw_b reached its limit: cut
     assert samples[-1].wheels.speed_rad_s[0] != 0.0
+
+
+# -- random wheel commands never raise (property test, as the wrench commands') -----------
+_floats = st.floats(allow_nan=True, allow_infinity=True, width=64)
+_names = st.one_of(st.sampled_from(["rw_a", "rw_b", "rw_c", "rw_d"]), st.text(max_size=20))
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.lists(_names, max_size=5), st.lists(_floats, max_size=5),
+                          st.one_of(st.none(), st.integers(-2**63, 2**63 - 1))),
+                min_size=1, max_size=6))
+def test_random_wheel_commands_are_applied_or_counted_never_raised(commands):
+    from sdf_rotation_ros.config import load_params_file
+
+    repo = Path(__file__).resolve().parents[1]
+    values = load_params_file(str(repo / "config" / "microsat.yaml"))
+    values["command_timing"] = "stamp"
+    sim = Simulator(build_config(values))
+    sim.start(0)
+    for i, (names, efforts, stamp) in enumerate(commands):
+        sim.wheel_command(i * 1_000_000, "wheels/command", names, efforts, stamp_ns=stamp)
+    out = sim.step(300)
+    c = sim.counters
+    assert c["wheel_commands_accepted"] + c["wheel_commands_rejected"] == len(commands)
+    for s in out:  # whatever was accepted, the state and the wheels stay finite and bounded
+        assert all(math.isfinite(x) for x in (*s.q_NB, *s.omega_B, *s.wheels.speed_rad_s))
+        assert all(abs(u) <= 0.002 for u in s.wheels.torque_Nm)  # max_torque holds
+    assert sim.fault is None
