@@ -10,4 +10,6 @@ scripts/setup_env.sh dev
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 export ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-$(( 10 + $$ % 90 ))}
 .venv/bin/ruff check sdf_rotation_ros test bench launch
-exec .venv/bin/python -m pytest -q test "$@"
+# Two workers (pytest-xdist), one test file each at a time, so module fixtures stay in one
+# worker; PYTEST_WORKERS=0 runs the suite in this process.
+exec .venv/bin/python -m pytest -q -n "${PYTEST_WORKERS:-2}" --dist loadfile test "$@"

@@ -23,10 +23,19 @@ import pytest
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 # One domain per run (0..101 are the valid ids with the default port mapping); CI can pin it.
 os.environ.setdefault("ROS_DOMAIN_ID", str(10 + os.getpid() % 90))
+# pytest-xdist (scripts/run_tests.sh runs two workers): a domain per worker, next to the
+# run's, so that one worker's nodes never meet the other's (two nodes of one name refuse)
+# (once: a pytest started by a test, as colcon test is, inherits both variables)
+_worker = os.environ.get("PYTEST_XDIST_WORKER", "")
+if (_worker.startswith("gw") and _worker[2:].isdigit()
+        and os.environ.get("SDF_TEST_WORKER_DOMAIN") != _worker):
+    _base = int(os.environ["ROS_DOMAIN_ID"])
+    os.environ["ROS_DOMAIN_ID"] = str(10 + (_base - 10 + 1 + int(_worker[2:])) % 92)
+    os.environ["SDF_TEST_WORKER_DOMAIN"] = _worker
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from reference import SHARED  # after the path is set
+from reference import SHARED  # noqa: E402 (after the path and the domain are set)
 
 CROSS_CHECK = "shared_cross_check"
 # Audit events whose first argument is a file or directory to read (or enter).
