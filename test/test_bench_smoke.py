@@ -1,15 +1,21 @@
 """The benchmark scripts run and their built-in cross-checks hold (no timing asserted)."""
 
+import os
 import subprocess
 import sys
 
 from reference import REPO
 
+# The benchmarks pick a ROS domain of their own from their pid when run by hand; here they
+# take this test process's (conftest's, one per xdist worker), so that they never meet
+# the nodes of the tests in the other worker.
+BENCH_ENV = {**os.environ, "NODE_TIMING_DOMAIN": os.environ["ROS_DOMAIN_ID"]}
+
 
 def test_core_step_benchmark_runs_and_its_numpy_baseline_agrees_with_the_core():
     res = subprocess.run(
         [sys.executable, str(REPO / "bench" / "core_step.py"), "--quick"],
-        check=False, capture_output=True, text=True, timeout=300,
+        check=False, capture_output=True, text=True, timeout=300, env=BENCH_ENV,
     )
     # the script exits 1 if the numpy baseline and the core disagree beyond 1e-12
     assert res.returncode == 0, res.stdout + res.stderr
@@ -22,7 +28,7 @@ def test_flood_benchmark_runs_and_prints_its_tables():
     # phase would add ~10 s; its timer is node_timing's). No time is asserted.
     res = subprocess.run(
         [sys.executable, str(REPO / "bench" / "flood.py"), "--quick", "--no-bare"],
-        check=False, capture_output=True, text=True, timeout=300,
+        check=False, capture_output=True, text=True, timeout=300, env=BENCH_ENV,
     )
     assert res.returncode == 0, res.stdout + res.stderr
     out = res.stdout
@@ -39,7 +45,7 @@ def test_flood_benchmark_runs_and_prints_its_tables():
 def test_propagate_benchmark_runs_and_prints_its_table():
     res = subprocess.run(
         [sys.executable, str(REPO / "bench" / "propagate_run.py"), "--quick"],
-        check=False, capture_output=True, text=True, timeout=300,
+        check=False, capture_output=True, text=True, timeout=300, env=BENCH_ENV,
     )
     assert res.returncode == 0, res.stdout + res.stderr
     for row in ("end to end [steps/s]", "core Propagator.step", "peak RSS", "target"):
@@ -49,7 +55,7 @@ def test_propagate_benchmark_runs_and_prints_its_table():
 def test_devices_benchmark_runs_and_prints_its_table():
     res = subprocess.run(
         [sys.executable, str(REPO / "bench" / "devices.py"), "--quick", "--node"],
-        check=False, capture_output=True, text=True, timeout=300,
+        check=False, capture_output=True, text=True, timeout=300, env=BENCH_ENV,
     )
     assert res.returncode == 0, res.stdout + res.stderr
     for row in ("devices (microsat.yaml)", "no devices (attitude_sim.yaml)",
@@ -63,7 +69,7 @@ def test_sim_control_benchmark_runs_all_four_parts():
     # asserted
     res = subprocess.run(
         [sys.executable, str(REPO / "bench" / "sim_control.py"), "--quick"],
-        check=False, capture_output=True, text=True, timeout=300,
+        check=False, capture_output=True, text=True, timeout=300, env=BENCH_ENV,
     )
     assert res.returncode == 0, res.stdout + res.stderr
     out = res.stdout
