@@ -10,6 +10,7 @@ scripts/setup_env.sh dev
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 export ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-$(( 10 + $$ % 90 ))}
 .venv/bin/ruff check sdf_rotation_ros test bench launch
-# Two workers (pytest-xdist), one test file each at a time, so module fixtures stay in one
-# worker; PYTEST_WORKERS=0 runs the suite in this process.
-exec .venv/bin/python -m pytest -q -n "${PYTEST_WORKERS:-2}" --dist loadfile test "$@"
+# Two workers (pytest-xdist): the tests that start nodes run one after another in one, the
+# ROS-free ones in the other (test/conftest.py, CPU_ONLY_FILES); PYTEST_WORKERS=0 runs the
+# whole suite in this process.
+exec .venv/bin/python -m pytest -q -n "${PYTEST_WORKERS:-2}" --dist loadgroup test "$@"

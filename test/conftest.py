@@ -24,7 +24,7 @@ os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 # One domain per run (0..101 are the valid ids with the default port mapping); CI can pin it.
 os.environ.setdefault("ROS_DOMAIN_ID", str(10 + os.getpid() % 90))
 # pytest-xdist (scripts/run_tests.sh runs two workers): a domain per worker, next to the
-# run's, so that one worker's nodes never meet the other's (two nodes of one name refuse)
+# run's, so that nothing of one worker ever meets the other's
 # (once: a pytest started by a test, as colcon test is, inherits both variables)
 _worker = os.environ.get("PYTEST_XDIST_WORKER", "")
 if (_worker.startswith("gw") and _worker[2:].isdigit()
@@ -112,6 +112,28 @@ def _guarded(item: pytest.Item):
         raise SharedAccessError(f"{item.nodeid} read ../shared: {GUARD.seen[0]} (not marked "
                                 f"@pytest.mark.{CROSS_CHECK})")
     return result
+
+
+# Test files that start no ROS node, no DDS participant and no subprocess that does. Under
+# pytest-xdist (scripts/run_tests.sh: -n 2 --dist loadgroup) they share one worker; every
+# other test runs in the other worker, one after another as in a single process, so no two
+# node tests ever run at once (their timing and their graph stay as without xdist).
+CPU_ONLY_FILES = frozenset({
+    "test_batch.py", "test_clocked.py", "test_config.py", "test_gyrostat.py",
+    "test_inertia.py", "test_models_gravity_gradient.py", "test_models_imu.py",
+    "test_models_star_tracker.py", "test_plot.py", "test_plot_devices.py",
+    "test_propagate.py", "test_propagate_devices.py", "test_propagate_inputs.py",
+    "test_propagation.py", "test_properties_core.py", "test_quaternion.py",
+    "test_reindex.py", "test_scenario_cli.py", "test_schedule.py", "test_sim_config.py",
+    "test_sim_devices.py", "test_sim_sensors.py", "test_simulator.py", "test_stamps.py",
+    "test_tf2_msgs.py", "test_wrench.py",
+})
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    for item in items:
+        group = "cpu" if item.path.name in CPU_ONLY_FILES else "dds"
+        item.add_marker(pytest.mark.xdist_group(group))
 
 
 @pytest.hookimpl(wrapper=True)
