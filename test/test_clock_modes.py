@@ -367,12 +367,20 @@ def test_two_spacecraft_one_master_one_follower(tmp_path):
     try:
         p1.wait_for_state(master, count=5)
         p2.wait_for_state(follower, count=5)
-        p1.spin_for(0.5)
-        p2.spin_for(0.5)
-        # the follower's stamps are on the master's /clock: both grids share times
-        s1 = {stamp_ns(p) for p in p1.poses}
-        s2 = {stamp_ns(p) for p in p2.poses}
-        assert len(s1 & s2) >= 3
+
+        # the follower's stamps are on the master's /clock: both grids share times. Both
+        # probes spin until they do (a loaded machine delays the follower's first /clocks;
+        # a fixed half second of spinning saw only its first stamps in 3 of ~10 runs)
+        def shared() -> set[int]:
+            return {stamp_ns(p) for p in p1.poses} & {stamp_ns(p) for p in p2.poses}
+
+        end = time.monotonic() + 20.0
+        while len(shared()) < 3 and time.monotonic() < end:
+            p1.spin_for(0.1)
+            p2.spin_for(0.1)
+        s2 = sorted(stamp_ns(p) for p in p2.poses)
+        assert len(shared()) >= 3, (f"master from {min(stamp_ns(p) for p in p1.poses)}, "
+                                    f"follower {s2[:3]} … {s2[-3:]}")
     finally:
         p2.destroy_node()
         stop(master, p1)
