@@ -14,6 +14,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from .buses.specs import CcsdsUdpSpec, UartSpec
 from .core import quaternion as quat
 from .core.checks import finite_numbers, shown
 from .core.inertia import Inertia, InertiaError
@@ -30,6 +31,11 @@ POINTS_PREFIX = "application_points"
 WHEELS_PREFIX = "wheels"
 IMUS_PREFIX = "imus"
 TRACKERS_PREFIX = "star_trackers"
+UART_PREFIX = "uart"
+UART_WHEELS = "wheels"  # the name in uart_devices of the wheel set's UART
+BYTE_ORDERS = ("little", "big")
+CCSDS_HEADERS = ("cfe7", "cfe6")
+MIN_BAUD, MAX_BAUD = 1200, 4_000_000
 # disturbance_torques: the torque sources evaluated at every integrator stage
 DISTURBANCE_TORQUES = ("gravity_gradient",)
 # Topics the node owns: a device (whose topic and frame is its name) may not take them.
@@ -250,6 +256,27 @@ PARAMETERS: tuple[ParamSpec, ...] = (
         "3 finite values",
     ),
     ParamSpec("publish_tf", True, "Publish /tf (inertial -> body) and /tf_static (devices)."),
+    # buses (issue 13): off by default
+    ParamSpec("ccsds_udp.enabled", False,
+              "Serve CCSDS Space Packets over UDP (cFS conventions): telecommands in, "
+              "telemetry out."),
+    ParamSpec("ccsds_udp.listen_address", "127.0.0.1",
+              "IPv4 address the telecommand socket binds to.", "", "an IPv4 address"),
+    ParamSpec("ccsds_udp.listen_port", 47000, "UDP port of the telecommands in; 0: the OS "
+              "picks one (logged and in the diagnostics).", "", "0 to 65535"),
+    ParamSpec("ccsds_udp.telemetry_address", "127.0.0.1",
+              "IPv4 address telemetry is sent to (only there).", "", "an IPv4 address"),
+    ParamSpec("ccsds_udp.telemetry_port", 47001, "UDP port telemetry is sent to.", "",
+              "1 to 65535"),
+    ParamSpec("ccsds_udp.header", "cfe7", "cFE header layout: cfe7 (16-byte telemetry "
+              "header, 4 spare bytes after the time) or cfe6 (12 bytes).", "", "cfe7 or cfe6"),
+    ParamSpec("ccsds_udp.byte_order", "little", "Byte order of the packet payloads (the "
+              "CCSDS headers are always big-endian).", "", "little or big"),
+    ParamSpec("uart_devices", [],
+              "Devices with a UART over a pseudo-terminal: IMU or star tracker names, or "
+              "'wheels'; each N has optionally uart.N.path and uart.N.baud."),
+    ParamSpec("uart.byte_order", "little", "Byte order of the UART frame payloads (the "
+              "CRC is always big-endian).", "", "little or big"),
 )
 
 SPECS: dict[str, ParamSpec] = {p.name: p for p in PARAMETERS}
@@ -362,8 +389,21 @@ def star_tracker_specs(name: str) -> tuple[ParamSpec, ...]:
     )
 
 
+def uart_specs(name: str) -> tuple[ParamSpec, ...]:
+    """The parameters of device ``name``'s UART (``uart_devices``)."""
+    p = f"{UART_PREFIX}.{name}"
+    return (
+        ParamSpec(f"{p}.path", "", f"Symlink the node creates to {name!r}'s pty (removed at "
+                  f"exit); empty: /tmp/sdf_rotation_ros/<node name>/{name}."),
+        ParamSpec(f"{p}.baud", 115200, f"Line rate of {name!r}'s UART, 8N1 (baud / 10 bytes "
+                  "per second, enforced: a frame that does not fit is an overrun).", "bit/s",
+                  "integer, 1200 to 4000000"),
+    )
+
+
 NAMED_DEVICES = (("application_point_names", point_specs), ("wheel_names", wheel_specs),
-                 ("imu_names", imu_specs), ("star_tracker_names", star_tracker_specs))
+                 ("imu_names", imu_specs), ("star_tracker_names", star_tracker_specs),
+                 ("uart_devices", uart_specs))
 
 
 def named_specs(values: Mapping[str, Any]) -> list[ParamSpec]:
@@ -419,6 +459,9 @@ class SimConfig:
     # physics steps per sample of each IMU and star tracker, in their order
     imu_steps: tuple[int, ...] = ()
     star_tracker_steps: tuple[int, ...] = ()
+    # buses (issue 13): None / () when off
+    ccsds_udp: CcsdsUdpSpec | None = None
+    uarts: tuple[UartSpec, ...] = ()
 
     @property
     def wheel_names(self) -> tuple[str, ...]:
@@ -625,6 +668,7 @@ def build_config(values: Mapping[str, Any]) -> SimConfig:
              **{t: "a wrench topic" for t in topics},
              **{p: "an application point" for p in points}}
     devices = _devices(values, physics_rate, inertia, taken)
+    devices.update(_buses(values, devices))
     return SimConfig(
         inertia=inertia,
         q0_NB=q0,
@@ -828,6 +872,63 @@ def _devices(values: Mapping[str, Any], physics_rate: float, inertia: Inertia,
                 wheels=tuple(wheels), imus=tuple(imus), star_trackers=tuple(trackers),
                 sun_direction_N=sun_N, publish_tf=publish_tf, imu_steps=tuple(imu_steps),
                 star_tracker_steps=tuple(tracker_steps))
+
+
+def _integer(values: Mapping[str, Any], name: str, lo: int, hi: int) -> int:
+    v = values.get(name)
+    if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
+        raise ConfigError(f"parameter '{name}' must be an integer from {lo} to {hi}, got "
+                          f"{shown(v)}")
+    return v
+
+
+def _ipv4(values: Mapping[str, Any], name: str) -> str:
+    import ipaddress
+
+    v = values.get(name)
+    try:
+        return str(ipaddress.IPv4Address(v if isinstance(v, str) else ""))
+    except ValueError:
+        raise ConfigError(f"parameter '{name}' must be an IPv4 address (such as 127.0.0.1), "
+                          f"got {shown(v)}") from None
+
+
+def _buses(values: Mapping[str, Any], devices: Mapping[str, Any]) -> dict[str, Any]:
+    """The bus fields of :class:`SimConfig` (issue 13), validated."""
+    defaults = {s.name: s.default for s in named_specs(values)}
+    values = {**defaults, **{k: v for k, v in values.items() if v is not None}}
+    enabled = values.get("ccsds_udp.enabled")
+    if not isinstance(enabled, bool):
+        raise ConfigError(f"parameter 'ccsds_udp.enabled' must be true or false, got "
+                          f"{shown(enabled)}")
+    ccsds = None
+    if enabled:
+        ccsds = CcsdsUdpSpec(
+            listen_address=_ipv4(values, "ccsds_udp.listen_address"),
+            listen_port=_integer(values, "ccsds_udp.listen_port", 0, 65535),
+            telemetry_address=_ipv4(values, "ccsds_udp.telemetry_address"),
+            telemetry_port=_integer(values, "ccsds_udp.telemetry_port", 1, 65535),
+            header=_choice(values, "ccsds_udp.header", CCSDS_HEADERS),
+            byte_order=_choice(values, "ccsds_udp.byte_order", BYTE_ORDERS))
+    order = _choice(values, "uart.byte_order", BYTE_ORDERS)
+    known = [s.name for s in devices["imus"]] + [s.name for s in devices["star_trackers"]]
+    if devices["wheels"]:
+        known.append(UART_WHEELS)
+    uarts = []
+    for n in _names(values, "uart_devices"):
+        if n not in known:
+            raise ConfigError(f"parameter 'uart_devices': {shown(n)} is not a configured IMU, "
+                              f"star tracker or 'wheels' (with wheels); known: {shown(known)}")
+        path = values.get(f"{UART_PREFIX}.{n}.path")
+        if not isinstance(path, str) or "\0" in path:
+            raise ConfigError(f"parameter '{UART_PREFIX}.{n}.path' must be a path, got "
+                              f"{shown(path)}")
+        baud = _integer(values, f"{UART_PREFIX}.{n}.baud", MIN_BAUD, MAX_BAUD)
+        uarts.append(UartSpec(n, path, baud, order))
+    paths = [u.path for u in uarts if u.path]
+    if len(set(paths)) != len(paths):
+        raise ConfigError(f"parameters 'uart.*.path': two devices share a path: {shown(paths)}")
+    return dict(ccsds_udp=ccsds, uarts=tuple(uarts))
 
 
 def seconds_to_ns(seconds: float) -> int:

@@ -10,6 +10,8 @@ Outputs
     ``pose``, ``twist``, ``net_wrench`` and the device topics: see :mod:`.outputs`.
     ``/diagnostics`` (diagnostic_msgs/DiagnosticArray, 1 Hz of wall time): counters, timing.
     ``/clock`` (rosgraph_msgs/Clock) in ``clock_mode: master``.
+Buses (off by default)
+    CCSDS Space Packets over UDP and device UARTs over ptys: :mod:`sdf_rotation_ros.buses`.
 Services
     ``~/reset`` (std_srvs/Trigger), ``~/pause`` (std_srvs/SetBool); in master mode also the
     ROS 2 Simulation Interfaces (see :mod:`.sim_control`).
@@ -44,6 +46,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
+from ..buses import open_buses
 from ..config import (
     MASTER_ONLY,
     NODE_NAME,
@@ -69,6 +72,7 @@ WHEEL_COMMAND_TOPIC = "wheels/command"
 COMMAND_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                          reliability=ReliabilityPolicy.RELIABLE)
 
+RUN_DIR = "/tmp/sdf_rotation_ros"  # the default pty symlinks: RUN_DIR/<node name>/<device>
 DIAGNOSTICS_PERIOD_S = 1.0
 LOG_EVERY_S = 1.0  # at most one log line per rejection reason and second
 
@@ -119,7 +123,10 @@ class AttitudeSim(Node):
         self._last_log: dict[str, float] = {}
         self._diag_seen = (0, 0)  # slips and dropped publications at the last diagnostics
 
-        self.sink = OutputSink(self, self.sim, cfg, self._log_throttled)
+        # Buses first: a port that cannot open (in use) is a start-up error.
+        self.buses = open_buses(cfg, self.sim, self._log_throttled,
+                                run_dir=f"{RUN_DIR}/{self.get_name()}")
+        self.sink = OutputSink(self, self.sim, cfg, self._log_throttled, self.buses)
         self._diag_pub = self.publisher(DiagnosticArray, "/diagnostics", 10)
         # Commands on a DDS participant of their own, so that a command flood cannot crowd
         # out service and parameter requests (spinning.make_input_node).
@@ -141,7 +148,8 @@ class AttitudeSim(Node):
         # Diagnostics on the wall clock: a stopped /clock still shows.
         self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
-        self._host = ModeHost(self, self.sim, self.sink, cfg, self._log_throttled)
+        self._host = ModeHost(self, self.sim, self.sink, cfg, self._log_throttled,
+                              self.buses)
         self.clock = make_clock(cfg.clock_mode, self._host)
         # From here on the clock mode owns the time source (use_sim_time is refused).
         self._clock_guard = TimeSourceGuard(self, self._log_throttled,
@@ -158,6 +166,9 @@ class AttitudeSim(Node):
         for node in getattr(self, "input_nodes", []):
             spinning.destroy_input_node(node)
         self.input_nodes = []
+        buses = getattr(self, "buses", None)
+        if buses is not None:
+            buses.close()
         super().destroy_node()
 
     # -- parameters ---------------------------------------------------------------------
@@ -284,6 +295,7 @@ class AttitudeSim(Node):
             "net_torque_B": f"[{tau[0]:.9g}, {tau[1]:.9g}, {tau[2]:.9g}]",
             **self.clock.diagnostics(),
         }
+        values.update(self.buses.snapshot())
         values.update(self._namesakes.diagnostics())
         values.update(self._clock_guard.diagnostics())
         seen = (sim.slips, sim.dropped)

@@ -16,6 +16,9 @@ Devices (when configured)
     ``<star tracker name>`` (geometry_msgs/PoseWithCovarianceStamped) at their rates;
     ``/tf`` (tf2_msgs/TFMessage): inertial → body (and inertial → LVLH) with every
     publication; ``/tf_static``: body → each IMU, star tracker and wheel frame, once.
+Buses (when configured)
+    the same samples and readings go to :class:`~sdf_rotation_ros.buses.BusSet` after the
+    ROS publications.
 """
 
 from __future__ import annotations
@@ -31,6 +34,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from sensor_msgs.msg import Imu, JointState
 from tf2_msgs.msg import TFMessage
 
+from ..buses import BusSet
 from ..core import quaternion as quat
 from ..models.reaction_wheels import q_BW
 from . import messages
@@ -72,8 +76,10 @@ def quiet_publisher(node: Node, msg_type: type, topic: str, qos: QoSProfile | in
 class OutputSink:
     """Publishes the simulator's samples and net-wrench changes; logs a new fault once."""
 
-    def __init__(self, node: Node, sim: Simulator, config: SimConfig, warn: Warn) -> None:
+    def __init__(self, node: Node, sim: Simulator, config: SimConfig, warn: Warn,
+                 buses: BusSet | None = None) -> None:
         self.node = node
+        self.buses = buses if buses is not None else BusSet()
         self.sim = sim
         self.warn = warn
         self.published = 0
@@ -98,7 +104,9 @@ class OutputSink:
             self._pose_pub.publish(self._pose)
             self._twist_pub.publish(self._twist)
         self.published += len(samples)
-        self.devices.emit(samples, self.sim.take_readings())
+        readings = self.sim.take_readings()
+        self.devices.emit(samples, readings)
+        self.buses.emit(samples, readings)
         for t_ns, w in self.sim.take_wrench_changes():
             messages.fill_wrench(self._wrench, t_ns, w.force_B, w.torque_B)
             self._wrench_pub.publish(self._wrench)

@@ -10,8 +10,10 @@ One module per mode, each a class with the same small interface (:class:`ClockMo
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Protocol
+
+from ...buses import BusSet
 
 if TYPE_CHECKING:
     from rclpy.node import Node
@@ -25,14 +27,16 @@ if TYPE_CHECKING:
 class ModeHost:
     """What the node gives its clock mode: the rclpy node (timers, publishers, services,
     logger), the simulator to drive, the sink its outputs go to, the configuration in
-    force (the node replaces it on a runtime change) and a throttled warning. A mode never
-    calls back into the node."""
+    force (the node replaces it on a runtime change), a throttled warning and the buses
+    (polled before every step, :mod:`sdf_rotation_ros.buses`). A mode never calls back into
+    the node."""
 
     node: Node
     sim: Simulator
     sink: OutputSink
     config: SimConfig
     warn: Warn
+    buses: BusSet = field(default_factory=BusSet)
 
 
 class ClockMode(Protocol):

@@ -143,6 +143,7 @@ class ClockMaster:
         every = self.host.config.clock_steps
         j_end = sim.step_index + n
         samples: list[Sample] = []
+        self.host.buses.poll(sim.time_ns)  # what a bus received acts from this step on
         while True:
             # up to the next /clock (pose and twist of a time go out before its /clock)
             j = min(j_end, (sim.step_index // every + 1) * every)

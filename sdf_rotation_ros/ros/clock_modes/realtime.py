@@ -30,7 +30,9 @@ class RealtimeClock(HeldStateControls):
         return self.node.get_clock().now().nanoseconds
 
     def _on_tick(self) -> None:
-        self.host.sink.emit(self.host.sim.advance_to(self.now_ns()))
+        now = self.now_ns()
+        self.host.buses.poll(now)
+        self.host.sink.emit(self.host.sim.advance_to(now))
 
     def diagnostics(self) -> dict[str, Any]:
         return {}

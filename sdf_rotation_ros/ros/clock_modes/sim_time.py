@@ -101,6 +101,7 @@ class SimTimeFollower(HeldStateControls):
                 f"/clock jumped back from {self.last_ns / 1e9:.9f} s to {t_ns / 1e9:.9f} s: "
                 "simulation reset to the initial state on a new grid")
         self.last_ns = t_ns
+        self.host.buses.poll(sim.time_ns)
         self.host.sink.emit(sim.advance_to(t_ns))
 
     def diagnostics(self) -> dict[str, Any]:
