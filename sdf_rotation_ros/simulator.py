@@ -425,6 +425,12 @@ class Simulator:
         if self._devices is not None:
             self._devices.record = bool(on)
 
+    def record_invalid_readings(self, on: bool = True) -> None:
+        """Also keep the star trackers' invalid samples (``valid`` false), which the buses
+        report; off by default (ROS has no invalid pose: nothing is published then)."""
+        if self._devices is not None:
+            self._devices.keep_invalid = bool(on)
+
     def take_readings(self) -> list[Reading]:
         """Sensor readings since the last call, in time order."""
         return self._devices.take() if self._devices is not None else []

@@ -48,13 +48,17 @@ class ImuReading:
 
 @dataclass(frozen=True)
 class StarTrackerReading:
-    """One valid star-tracker sample: measured ``q_NB`` (w, x, y, z) and its rotation
-    covariance [rad², inertial axes, 3×3 rows]."""
+    """One star-tracker sample: measured ``q_NB`` (w, x, y, z) and its rotation covariance
+    [rad², inertial axes, 3×3 rows]. An invalid one (``valid`` false, kept only with
+    ``DeviceHub.keep_invalid``: the buses report them) has ``q_NB`` all zero and the
+    ``reason`` (``rate`` or ``sun``)."""
 
     name: str
     stamp_ns: int
     q_NB: quat.Quat
     covariance_N: tuple[quat.Vec3, quat.Vec3, quat.Vec3]
+    valid: bool = True
+    reason: str = ""
 
 
 Reading = ImuReading | StarTrackerReading
@@ -97,6 +101,7 @@ class DeviceHub:
             self._q_LN0 = quat.conjugate(orbit.q_NL(0.0))
         self.omega_dot = omega_dot
         self.record = True
+        self.keep_invalid = False
         self.readings: deque[tuple[int, int, Reading]] = deque()
         self.counters: Counter[str] = Counter()
         self._order = {**{s.imu.spec.name: i for i, s in enumerate(self.imus)},
@@ -190,6 +195,10 @@ class DeviceHub:
         name = tr.spec.name
         if out.q_NB is None:
             self.counters[f"{name}_invalid_{out.reason}"] += 1
+            if self.record and self.keep_invalid:
+                zero = (0.0, 0.0, 0.0)
+                self._keep(StarTrackerReading(name, t_ns, (0.0, 0.0, 0.0, 0.0),
+                                              (zero, zero, zero), False, out.reason))
             return
         self.counters[f"{name}_samples"] += 1
         if self.record:

@@ -193,6 +193,8 @@ class DeviceOutputs:
                 messages.fill_imu(imu[1], r.stamp_ns, r.rate_M, r.accel_M)
                 imu[0].publish(imu[1])
                 continue
+            if not r.valid:  # kept for the buses; ROS has no invalid pose
+                continue
             pub, msg = self._trackers[r.name]
             messages.fill_attitude_with_covariance(msg, r.stamp_ns, r.q_NB, r.covariance_N)
             pub.publish(msg)
