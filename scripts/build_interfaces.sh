@@ -55,8 +55,7 @@ if [ ${#missing[@]} -gt 0 ]; then
   fi
 fi
 
-"$venv/bin/python" -m pip install -q --disable-pip-version-check -r requirements-interfaces.txt \
-  2> >(grep -v '^WARNING: Location' >&2)
+scripts/pip_install.sh -r requirements-interfaces.txt
 
 # The wheels' exported CMake files name the include directories of the Python that built
 # them (/opt/python/cp3XX-cp3XX/...); point them at this venv's Python and numpy instead.

@@ -44,8 +44,8 @@ if [ "$kind" = runtime ] && [ "$(cat .venv/.installed-dev 2>/dev/null)" = "$want
   :
 elif [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
   echo "setting up .venv ($kind dependencies; the first time takes about a minute)" >&2
-  .venv/bin/python -m pip install -q --disable-pip-version-check -r "$req" 2> >(grep -v '^WARNING: Location' >&2)
-  .venv/bin/python -m pip install -q --disable-pip-version-check --no-deps -e . 2> >(grep -v '^WARNING: Location' >&2)
+  scripts/pip_install.sh -r "$req"
+  scripts/pip_install.sh --no-deps -e .
   echo "$want" > "$stamp"
 fi
 # simulation_interfaces and tf2_msgs have no wheel: generate them into .venv (cached by their
