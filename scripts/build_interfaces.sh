@@ -17,9 +17,9 @@ if [ ! -x "$venv/bin/python" ]; then
   echo "no .venv: run scripts/setup_env.sh first" >&2
   exit 1
 fi
-# One set-up at a time: take .venv/.lock unless the caller (setup_env.sh) holds it on fd 9.
+# One set-up at a time: take .venv/.setup-lock unless the caller (setup_env.sh) holds it on fd 9.
 if ! { true >&9; } 2>/dev/null; then
-  exec 9> "$venv/.lock"
+  exec 9> "$venv/.setup-lock"
 fi
 flock 9
 

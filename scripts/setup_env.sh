@@ -35,7 +35,7 @@ if [ ! -x .venv/bin/python ]; then
 fi
 
 # One set-up at a time (run_sim.sh and monitor.sh may start together).
-exec 9> .venv/.lock
+exec 9> .venv/.setup-lock  # not .venv/.lock: uv locks that one itself
 flock 9
 want=$(cat requirements*.txt setup.py | sha256sum | cut -c1-16)
 stamp=.venv/.installed-$kind
