@@ -190,6 +190,15 @@ class Simulator:
         """Time [ns] of the next queued command or timeout (a huge number if none)."""
         return self._clocked.commands.next_event_ns()
 
+    def next_wheel_event_ns(self) -> int:
+        """Time [ns] of the next queued wheel command or wheel timeout (huge if none)."""
+        return self._devices.next_event_ns() if self._devices is not None else 2**63 - 1
+
+    @property
+    def held_motor_commands(self) -> tuple[float, ...]:
+        """The wheels' held commanded motor torques [N m], wheel order, before the limits."""
+        return self._devices.net_motor_commands if self._devices is not None else ()
+
     def take_commands_due(self, t_ns: int) -> None:
         """Let the commands due at ``t_ns`` act now, without stepping (schedule checks);
         wheel commands too, so that a long schedule's queue stays one per wheel."""
