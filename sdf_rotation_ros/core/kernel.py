@@ -755,9 +755,12 @@ def _numpy_gyro(state, speeds, ev, tau, mot, mi, mk, ma, axes, J, max_torque,
 
 def momentum_N(model: BatchModel, q_NB: np.ndarray, omega_B: np.ndarray,
                wheel_speed: np.ndarray) -> np.ndarray:
-    """Total angular momentum ``R_NB (I_B ω + Σ J_i Omega_i a_i)`` (N, 3) [N m s]."""
-    h = np.einsum("nij,nj->ni", model.inertia_B, omega_B)
-    h = h + np.einsum("nw,nwi->ni", model.wheel_J * wheel_speed, model.wheel_axes_B)
+    """Total angular momentum ``R_NB (I_B ω + Σ J_i Omega_i a_i)`` [N m s], inertial:
+    (N, 3) from final states, (N, S, 3) from samples."""
+    extra = (1,) * (np.ndim(omega_B) - 2)
+    h = np.einsum("nij,n...j->n...i", model.inertia_B, omega_B)
+    j = model.wheel_J.reshape(model.n_runs, *extra, model.n_wheels)
+    h = h + np.einsum("n...w,nwi->n...i", j * wheel_speed, model.wheel_axes_B)
     return _rotate(q_NB, h)
 
 
