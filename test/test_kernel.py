@@ -18,13 +18,14 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from reference import REPO
 
 from sdf_rotation_ros.config import build_config, default_values, load_params_file
 from sdf_rotation_ros.core import kernel
 from sdf_rotation_ros.core import quaternion as quat
 from sdf_rotation_ros.simulator import Simulator
 from sdf_rotation_ros.tools.propagate import Command, WheelCommand, run
+
+from reference import REPO
 
 NEVER = 2**63 - 1
 BACKENDS = ["numpy", pytest.param("numba", marks=pytest.mark.skipif(
@@ -213,9 +214,11 @@ def test_torque_free_runs_conserve_the_total_angular_momentum(backend):
 def _final_error(model, backend, dt, t_end, reference):
     m = replace(model, dt=dt)
     n = round(t_end / dt)
+    # motor torques that keep the wheels below their speed limit (the cut is a
+    # discontinuity: first order in dt)
     inputs = kernel.BatchInputs(np.zeros((1, 1), dtype=np.int64),
                                 np.array([[[2e-4, -1e-4, 3e-4]]]),
-                                np.array([[[0.0005, -0.0003, 0.0002, 0.0]]]))  # below the speed limit
+                                np.array([[[0.0005, -0.0003, 0.0002, 0.0]]]))
     q0 = np.array([quat.from_axis_angle((1.0, 2.0, 3.0), 0.7)])
     w0, s0 = np.array([[0.4, -0.3, 0.5]]), np.array([[50.0, -20.0, 10.0, 0.0]])
     res = kernel.run_batch(m, q0, w0, s0, inputs, n, backend=backend)
@@ -267,8 +270,7 @@ def test_held_inputs_resolve_timing_timeouts_and_rejections_as_the_simulator():
     # and what the kernel makes of them is the Simulator's run
     sim, _ = simulate(config, commands, wheel_cmds, 6000)
     q0, w0, s0 = kernel.initial_state([config])
-    res = kernel.run_batch(kernel.batch_model([config]), q0, w0, s0, inp, 6000,
-                           backend="numpy")
+    res = kernel.run_batch(kernel.batch_model([config]), q0, w0, s0, inp, 6000)
     assert quat.angle_between(sim.state()[0], res.q_NB[0]) < 1e-13
     assert sim.counters["rejected_over_limit"] == sim.counters["rejected_unknown_wheel"] == 1
 
