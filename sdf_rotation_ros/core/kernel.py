@@ -117,6 +117,20 @@ def _gyro_step(qw, qx, qy, qz, wx, wy, wz, hx, hy, hz, r1, r2, r4, gg, mi, mk, m
             a4 + b4 + c4, a5 + b5 + c5, a6 + b6 + c6)
 
 
+def _orbit_positions(t, dt, h2, gn, gu0, px, py, pz, qx, qy, qz):
+    """Unit orbit positions (inertial) at a step's three stage times ``t``, ``t + dt/2``,
+    ``t + dt`` [s] (``CircularGravityGradient.unit_position_N``, as the fused step)."""
+    ua = gu0 + gn * t
+    ub = ua + gn * h2
+    uc = ua + gn * dt
+    cu1, su1 = np.cos(ua), np.sin(ua)
+    cu2, su2 = np.cos(ub), np.sin(ub)
+    cu4, su4 = np.cos(uc), np.sin(uc)
+    return ((cu1 * px + su1 * qx, cu1 * py + su1 * qy, cu1 * pz + su1 * qz),
+            (cu2 * px + su2 * qx, cu2 * py + su2 * qy, cu2 * pz + su2 * qz),
+            (cu4 * px + su4 * qx, cu4 * py + su4 * qy, cu4 * pz + su4 * qz))
+
+
 def _principal_rates(qw, qx, qy, qz, wx, wy, wz, u1, u2, u3, k1, k2, k3):
     """:func:`~.dynamics.make_principal_derivative`'s ``f``."""
     hx = 0.5 * wx
@@ -712,16 +726,7 @@ def _numpy_gyro(state, speeds, ev, tau, mot, mi, mk, ma, axes, J, max_torque,
                 has_u = has_u | chg
         tb = (t0[:, 0] - g[:, 0], t0[:, 1] - g[:, 1], t0[:, 2] - g[:, 2])
         if any_gg:
-            t = j * dt
-            ua = gu0 + gn * t
-            ub = ua + gn * h2
-            uc = ua + gn * dt
-            cu1, su1 = np.cos(ua), np.sin(ua)
-            cu2, su2 = np.cos(ub), np.sin(ub)
-            cu4, su4 = np.cos(uc), np.sin(uc)
-            r1 = (cu1 * px + su1 * qx_, cu1 * py + su1 * qy_, cu1 * pz + su1 * qz_)
-            r2 = (cu2 * px + su2 * qx_, cu2 * py + su2 * qy_, cu2 * pz + su2 * qz_)
-            r4 = (cu4 * px + su4 * qx_, cu4 * py + su4 * qy_, cu4 * pz + su4 * qz_)
+            r1, r2, r4 = _orbit_positions(j * dt, dt, h2, gn, gu0, px, py, pz, qx_, qy_, qz_)
         else:
             r1 = r2 = r4 = (0.0, 0.0, 0.0)
         (nqw, nqx, nqy, nqz, nwx, nwy, nwz, nhx, nhy, nhz, sx_, sy_, sz_) = _gyro_step(

@@ -7,13 +7,16 @@ fused multiply-add), so the bits follow the source's operation order.
 
 ``cache=True`` keeps the machine code in ``__pycache__`` (or numba's user-wide cache when
 the install is read-only); where no cache location is writable the functions compile at
-each import instead. numba's cache does not notice edits of :mod:`.kernel`'s formulas
-(it watches this file only): delete the cache after changing them.
+each import instead. numba's cache watches this file only, not the formulas it compiles
+from :mod:`.kernel`: :func:`_refresh_cache` drops the cached code when kernel.py changed.
 """
 
 from __future__ import annotations
 
+import hashlib
+import inspect
 import math
+import os
 import types
 
 import numpy as np
@@ -38,6 +41,7 @@ def _compiled(fn, **deps):
 
 _gyro_rates = _compiled(kernel._gyro_rates)
 _gyro_step = _compiled(kernel._gyro_step, _gyro_rates=_gyro_rates)
+_orbit_positions = _compiled(kernel._orbit_positions)
 _principal_rates = _compiled(kernel._principal_rates)
 _rigid_step = _compiled(kernel._rigid_step, _principal_rates=_principal_rates)
 
@@ -214,16 +218,8 @@ def run_gyro(state, speeds, ev, tau, mot, mi, mk, ma, axes, wj, max_torque,
                     has_u = True
             tb = (t0x - gx, t0y - gy, t0z - gz)
             if gq:
-                t = j * dt
-                ua = gu0 + gn * t
-                ub = ua + gn * h2
-                uc = ua + gn * dt
-                cu1, su1 = math.cos(ua), math.sin(ua)
-                cu2, su2 = math.cos(ub), math.sin(ub)
-                cu4, su4 = math.cos(uc), math.sin(uc)
-                r1 = (cu1 * px + su1 * qx_, cu1 * py + su1 * qy_, cu1 * pz + su1 * qz_)
-                r2 = (cu2 * px + su2 * qx_, cu2 * py + su2 * qy_, cu2 * pz + su2 * qz_)
-                r4 = (cu4 * px + su4 * qx_, cu4 * py + su4 * qy_, cu4 * pz + su4 * qz_)
+                r1, r2, r4 = _orbit_positions(j * dt, dt, h2, gn, gu0, px, py, pz, qx_, qy_,
+                                              qz_)
             (nqw, nqx, nqy, nqz, nwx, nwy, nwz, nhx, nhy, nhz, sx_, sy_, sz_) = _gyro_step(
                 qw, qx, qy, qz, wx, wy, wz, hx, hy, hz, r1, r2, r4, gq, im, km, am, tb, kg,
                 (gx, gy, gz), dt, h2, h6)
@@ -258,3 +254,28 @@ def run_gyro(state, speeds, ev, tau, mot, mi, mk, ma, axes, wj, max_torque,
         state[b, 0], state[b, 1], state[b, 2], state[b, 3] = qw, qx, qy, qz
         state[b, 4], state[b, 5], state[b, 6] = wx, wy, wz
         state[b, 7], state[b, 8], state[b, 9] = hx, hy, hz
+
+
+def _refresh_cache(*dispatchers) -> None:
+    """Empty the dispatchers' cache indices when kernel.py's source differs from the one
+    their code was compiled from (a stamp file beside the cache; numba internals, so
+    any failure leaves the cache as it is)."""
+    digest = hashlib.sha256(inspect.getsource(kernel).encode()).hexdigest()
+    for d in dispatchers:
+        try:
+            cache = d._cache
+            stamp = os.path.join(cache._cache_path, f"kernel_numba.{d.__name__}.src")
+            try:
+                with open(stamp, encoding="ascii") as fh:
+                    same = fh.read() == digest
+            except OSError:
+                same = False
+            if not same:
+                cache.flush()
+                with open(stamp, "w", encoding="ascii") as fh:
+                    fh.write(digest)
+        except (AttributeError, OSError):
+            pass
+
+
+_refresh_cache(run_rigid, run_gyro)
