@@ -238,10 +238,14 @@ def test_convergence_order_is_four(backend):
     assert 3.6 < order < 4.4, (e1, e2, order)
 
 
+@pytest.mark.parametrize("gyrostat", [True, False], ids=["gyrostat", "rigid"])
 @pytest.mark.parametrize("backend", BACKENDS)
-def test_the_state_envelope_stops_a_run_where_the_simulator_stops(backend):
-    config = microsat(max_angular_velocity=0.05, max_torque=1.0)
-    schedule = ([wrench(0, (0.2, 0.0, 0.0))], [])  # 0.05 rad/s² about x: out at ~1 s
+def test_the_state_envelope_stops_a_run_where_the_simulator_stops(backend, gyrostat):
+    overrides = {"max_angular_velocity": 0.05, "max_torque": 1.0}
+    config = (microsat(**overrides) if gyrostat else
+              build_config({**default_values(), "inertia": FULL_I, **overrides,
+                            "physics_rate": 1000.0, "publish_rate": 100.0}))
+    schedule = ([wrench(0, (0.5, 0.0, 0.0))], [])  # 0.06-0.12 rad/s² about x: out in 1 s
     sim, _ = simulate(config, *schedule, 2000)
     assert sim.fault is not None
     inputs = kernel.held_inputs([config], [schedule], 2000)
