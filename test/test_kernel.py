@@ -315,3 +315,33 @@ def test_benchmark_runs_and_its_backends_agree():
         assert row in res.stdout, res.stdout
     if kernel.compiled_available():
         assert "check: numba and numpy backends agree" in res.stdout
+
+
+@pytest.mark.skipif(not kernel.compiled_available(), reason="numba is not installed")
+def test_the_compiled_backend_runs_from_a_read_only_install(tmp_path):
+    """No writable cache location (numba's locators refused, as on a read-only install
+    with a read-only home): kernel_numba compiles without a cache and gives the bits."""
+    script = tmp_path / "ro.py"
+    script.write_text(
+        "from numba.core import caching\n"
+        "def refuse(self):\n"
+        "    raise PermissionError('read-only')\n"
+        "caching._CacheLocator.ensure_cache_path = refuse\n"
+        "import numpy as np\n"
+        "from sdf_rotation_ros.config import build_config, default_values\n"
+        "from sdf_rotation_ros.core import kernel, kernel_numba\n"
+        "assert type(kernel_numba.run_rigid._cache).__name__ == 'NullCache'\n"
+        "cfg = build_config(default_values())\n"
+        "m = kernel.batch_model([cfg])\n"
+        "q0, w0, s0 = kernel.initial_state([cfg])\n"
+        "inp = kernel.BatchInputs(np.zeros((1, 1), dtype=np.int64),\n"
+        "                         np.array([[[0.1, 0.0, 0.0]]]), np.zeros((1, 1, 0)))\n"
+        "a = kernel.run_batch(m, q0, w0, s0, inp, 100, backend='numba')\n"
+        "b = kernel.run_batch(m, q0, w0, s0, inp, 100, backend='numpy')\n"
+        "assert (a.q_NB == b.q_NB).all() and a.backend == 'numba'\n"
+        "print('read-only ok')\n")
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    res = subprocess.run([sys.executable, "-B", str(script)], check=False,
+                         capture_output=True, text=True, timeout=300, env=env)
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert "read-only ok" in res.stdout
