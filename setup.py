@@ -35,6 +35,9 @@ setup(
         (f"share/{PACKAGE}/launch", glob("launch/*.launch.py")),
     ],
     install_requires=["setuptools"],
+    # the compiled batch kernel of Monte Carlo campaigns (core/kernel_numba.py); without
+    # it the kernel runs its numpy backend, same results
+    extras_require={"compiled": ["numba>=0.59"]},
     zip_safe=True,
     maintainer="sdf_rotation_ros developers",
     maintainer_email="dev@sdf-rotation-ros.invalid",
