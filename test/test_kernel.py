@@ -196,10 +196,10 @@ def test_torque_free_runs_conserve_the_total_angular_momentum(backend):
     config = microsat(disturbance_torques=[], initial_angular_velocity=[0.3, -0.2, 0.4])
     schedule = ([], [wheels(0, ["rw_a", "rw_b", "rw_c"], [0.0015, 0.003, -0.002]),
                      wheels(3_000_000_000, ["rw_d"], [-0.001])])
-    inputs = kernel.held_inputs([config], [schedule], N_STEPS)
+    inputs = kernel.held_inputs([config], [schedule], 4000)
     model = kernel.batch_model([config])
     q0, w0, s0 = kernel.initial_state([config])
-    res = kernel.run_batch(model, q0, w0, s0, inputs, N_STEPS, sample_every=1000,
+    res = kernel.run_batch(model, q0, w0, s0, inputs, 4000, sample_every=400,
                            backend=backend)
     h = kernel.momentum_N(model, res.q_samples, res.omega_samples,
                           res.wheel_speed_samples)[0]
