@@ -444,6 +444,8 @@ def _check_inputs(model: BatchModel, q0_NB, omega0_B, wheel_speed0, inputs: Batc
         raise ValueError("event_step must be sorted per run")
     tau = np.asarray(inputs.torque_B, dtype=float).reshape(n, ev.shape[1], 3)
     mot = np.asarray(inputs.motor_Nm, dtype=float).reshape(n, ev.shape[1], nw)
+    if not (np.all(np.isfinite(tau)) and np.all(np.isfinite(mot))):
+        raise ValueError("the held torques or motor torques are not finite")
     if n_steps < 0 or sample_every < 0:
         raise ValueError("n_steps and sample_every must be >= 0")
     # a padding column beyond every step: the kernels look one event ahead
@@ -473,6 +475,7 @@ def run_batch(model: BatchModel, q0_NB, omega0_B, wheel_speed0, inputs: BatchInp
         raise ValueError(f"unknown backend {backend!r} (known: auto, numba, numpy)")
     if backend == "auto":
         backend = "numba" if compiled_available() else "numpy"
+    n_steps, sample_every = int(n_steps), int(sample_every)
     q0, w0, s0, ev, tau, mot = _check_inputs(model, q0_NB, omega0_B, wheel_speed0, inputs,
                                              n_steps, sample_every)
     steps = sample_steps_of(n_steps, sample_every)
