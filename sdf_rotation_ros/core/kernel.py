@@ -429,7 +429,8 @@ def _check_inputs(model: BatchModel, q0_NB, omega0_B, wheel_speed0, inputs: Batc
     n, nw = model.n_runs, model.n_wheels
     q0 = np.array(q0_NB, dtype=float).reshape(-1, 4)
     w0 = np.array(omega0_B, dtype=float).reshape(-1, 3)
-    s0 = np.array(wheel_speed0, dtype=float).reshape(n, nw) if nw else np.zeros((n, 0))
+    s0 = (np.array(wheel_speed0, dtype=float).reshape(n, nw)
+          if nw and wheel_speed0 is not None else np.zeros((n, nw)))
     if q0.shape[0] != n or w0.shape[0] != n:
         raise ValueError(f"q0_NB and omega0_B need {n} rows (one per run)")
     if not (np.all(np.isfinite(q0)) and np.all(np.isfinite(w0)) and np.all(np.isfinite(s0))):
@@ -469,7 +470,8 @@ def run_batch(model: BatchModel, q0_NB, omega0_B, wheel_speed0, inputs: BatchInp
 
     ``backend``: "numba" (compiled, ``ImportError`` without numba), "numpy" or "auto"
     (numba when installed). ``q0_NB`` (N, 4) scalar first, ``omega0_B`` (N, 3) [rad/s],
-    ``wheel_speed0`` (N, W) [rad/s]. Samples every ``sample_every`` steps (0: none).
+    ``wheel_speed0`` (N, W) [rad/s] (None: at rest). Samples every ``sample_every`` steps
+    (0: none).
     """
     if backend not in ("auto", "numba", "numpy"):
         raise ValueError(f"unknown backend {backend!r} (known: auto, numba, numpy)")
