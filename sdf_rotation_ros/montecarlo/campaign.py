@@ -1,0 +1,387 @@
+"""A campaign file, read and checked into a :class:`Campaign` (no ROS import).
+
+Keys (paths relative to the campaign file)::
+
+    params_file: microsat.yaml      # the node's parameter file (default: built-in defaults)
+    commands: wheels.yaml           # a schedule as propagate takes it (YAML or CSV; optional)
+    duration: 60.0                  # [s] of simulation time per run
+    runs: 100
+    seed: 2026                      # campaign seed (integer >= 0)
+    dispersions:                    # applied in this order
+      - {parameter: inertia, distribution: normal, sigma: 0.02, relative: true}
+      - {parameter: initial_angular_velocity, distribution: normal, sigma: [0.01, 0.01, 0.01]}
+      - {parameter: initial_orientation, distribution: random_rotation, max_angle: 0.1}
+      - {parameter: commands.scale, distribution: uniform, low: -0.05, high: 0.05}
+      - {parameter: commands.time, distribution: uniform, low: -0.01, high: 0.01}
+    # optional: target_orientation [x, y, z, w], sample_rate [Hz], propagator
+    # auto|simulator|compiled, batch_size, max_redraws, sensor_seeds random|fixed,
+    # trajectories true|false
+
+A bad file is a :class:`CampaignError`: one line naming the file and the key.
+"""
+
+from __future__ import annotations
+
+import difflib
+import hashlib
+import math
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ..config import (
+    SPECS,
+    ConfigError,
+    SimConfig,
+    build_config,
+    default_values,
+    load_params_file,
+    named_specs,
+)
+from ..core import quaternion as quat
+from ..core.checks import shown
+
+KEYS = ("params_file", "commands", "duration", "runs", "seed", "dispersions",
+        "target_orientation", "sample_rate", "propagator", "batch_size", "max_redraws",
+        "sensor_seeds", "trajectories")
+REQUIRED = ("duration", "runs", "seed")
+DISPERSION_KEYS = ("parameter", "distribution", "sigma", "low", "high", "relative",
+                   "max_angle")
+DISTRIBUTIONS = ("normal", "uniform", "random_rotation")
+PROPAGATORS = ("auto", "simulator", "compiled")
+SCALE = "commands.scale"  # one factor per run on every force, torque and wheel effort
+TIME = "commands.time"    # one offset [s] per command, kept on integer ns
+# Parameters a dispersion may not touch: the grid (the sample period and the run's length
+# in steps follow it), frames, names and seeds (sensor_seeds draws those).
+FIXED = ("physics_rate", "publish_rate", "clock_rate", "start_time", "real_time_factor",
+         "command_timeout", "max_catch_up")
+MAX_RUNS = 10**7
+DEFAULT_SAMPLE_HZ = 10.0
+DEFAULT_MAX_REDRAWS = 100
+
+
+class CampaignError(ValueError):
+    """A campaign file that cannot be used: one line naming the file and the key."""
+
+
+@dataclass(frozen=True)
+class Dispersion:
+    """One dispersion: ``parameter`` drawn as ``nominal + offset`` (``nominal * (1 +
+    offset)`` when ``relative``); normal: offset ~ N(0, sigma), uniform: offset ~ U(low,
+    high), per component; random_rotation: the nominal attitude turned about a uniformly
+    random body axis by an angle uniform in [0, max_angle] [rad]."""
+
+    parameter: str
+    distribution: str
+    sigma: tuple[float, ...] = ()
+    low: tuple[float, ...] = ()
+    high: tuple[float, ...] = ()
+    relative: bool = False
+    max_angle: float = 0.0
+
+
+@dataclass(frozen=True)
+class Campaign:
+    """A resolved campaign: the base parameter values (flat names), the nominal schedule
+    (``schedule``: rows of :func:`schedule_rows`), the dispersions and the options. Holds
+    no path a worker would need: it is shipped to Dask workers as it is."""
+
+    name: str
+    values: dict[str, Any]
+    schedule: tuple[tuple, ...]
+    duration_s: float
+    runs: int
+    seed: int
+    dispersions: tuple[Dispersion, ...]
+    target_q_NB: quat.Quat | None
+    sample_steps: int  # physics steps between two metric samples
+    propagator: str
+    batch_size: int | None
+    max_redraws: int
+    sensor_seeds: str
+    trajectories: bool
+    n_steps: int
+    resolved: dict[str, Any] = field(default_factory=dict)  # what campaign.yaml holds
+
+    @property
+    def nominal(self) -> SimConfig:
+        """The undispersed configuration."""
+        return build_config(self.values)
+
+
+def _sha256(path: str) -> str:
+    with open(path, "rb") as fh:
+        return hashlib.sha256(fh.read()).hexdigest()
+
+
+def _number(where: str, v: Any, lo: float = -math.inf, positive: bool = False) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise CampaignError(f"{where} must be a finite number, got {shown(v)}")
+    if v < lo or (positive and v <= 0):
+        raise CampaignError(f"{where} must be {'> 0' if positive else f'>= {lo:g}'}, "
+                            f"got {shown(v)}")
+    return float(v)
+
+
+def _integer(where: str, v: Any, lo: int, hi: int) -> int:
+    if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
+        raise CampaignError(f"{where} must be an integer in [{lo}, {hi}], got {shown(v)}")
+    return v
+
+
+def _numbers(where: str, v: Any, n: int) -> tuple[float, ...]:
+    """A scalar (the same for every component) or a list of ``n`` numbers."""
+    if isinstance(v, (list, tuple)):
+        if len(v) != n:
+            raise CampaignError(f"{where} must be one number or {n} numbers, got "
+                                f"{len(v)}: {shown(v)}")
+        return tuple(_number(f"{where}[{k}]", x) for k, x in enumerate(v))
+    return (_number(where, v),) * n
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def nominal_size(values: Mapping[str, Any], name: str) -> int:
+    """Number of components of a dispersible parameter (1 for a scalar)."""
+    v = values[name]
+    return len(v) if isinstance(v, (list, tuple)) else 1
+
+
+def _check_parameter(where: str, name: Any, values: Mapping[str, Any]) -> str:
+    if not isinstance(name, str) or not name:
+        raise CampaignError(f"{where}.parameter must be a parameter name, got {shown(name)}")
+    if name in (SCALE, TIME):
+        return name
+    known = [*SPECS, *(s.name for s in named_specs(values))]
+    if name not in known:
+        close = difflib.get_close_matches(name, [*known, SCALE, TIME], n=1, cutoff=0.6)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise CampaignError(f"{where}.parameter: unknown parameter {shown(name)}{hint}")
+    v = values.get(name)
+    if name in FIXED or name.endswith(".seed") or name.endswith(".rate"):
+        raise CampaignError(f"{where}.parameter: {name!r} cannot be dispersed (the grid, "
+                            "rates and seeds are fixed; sensor seeds: key sensor_seeds)")
+    if v is None:
+        raise CampaignError(f"{where}.parameter: {name!r} has no value in the parameter "
+                            "file (it follows other parameters): set it there to disperse it")
+    ok = _is_number(v) or (isinstance(v, (list, tuple)) and v and all(map(_is_number, v)))
+    if not ok:
+        raise CampaignError(f"{where}.parameter: {name!r} is not numeric ({shown(v)})")
+    return name
+
+
+def _dispersion(where: str, d: Any, values: Mapping[str, Any]) -> Dispersion:
+    if not isinstance(d, Mapping):
+        raise CampaignError(f"{where} must be a mapping {{parameter, distribution, ...}}, "
+                            f"got {shown(d)}")
+    if unknown := [k for k in d if k not in DISPERSION_KEYS]:
+        raise CampaignError(f"{where}: unknown key {shown(unknown[0])} (known: "
+                            f"{', '.join(DISPERSION_KEYS)})")
+    name = _check_parameter(where, d.get("parameter"), values)
+    dist = d.get("distribution")
+    if dist not in DISTRIBUTIONS:
+        raise CampaignError(f"{where}.distribution must be one of {', '.join(DISTRIBUTIONS)}"
+                            f", got {shown(dist)}")
+    relative = d.get("relative", False)
+    if not isinstance(relative, bool):
+        raise CampaignError(f"{where}.relative must be true or false, got {shown(relative)}")
+    needs = {"normal": ("sigma",), "uniform": ("low", "high"),
+             "random_rotation": ("max_angle",)}[dist]
+    for key in ("sigma", "low", "high", "max_angle"):
+        if key in d and key not in needs:
+            raise CampaignError(f"{where}.{key}: not a key of distribution {dist!r} (it takes "
+                                f"{', '.join(needs)})")
+        if key in needs and key not in d:
+            raise CampaignError(f"{where}.{key} is required for distribution {dist!r}")
+    if (name == "initial_orientation") != (dist == "random_rotation"):
+        raise CampaignError(f"{where}.distribution: initial_orientation takes random_rotation "
+                            "and random_rotation only initial_orientation")
+    if dist == "random_rotation":
+        if relative:
+            raise CampaignError(f"{where}.relative: not for random_rotation")
+        angle = _number(f"{where}.max_angle", d["max_angle"], lo=0.0)
+        if angle > math.pi:
+            raise CampaignError(f"{where}.max_angle must be at most pi rad, got {angle!r}")
+        return Dispersion(name, dist, max_angle=angle)
+    if name == TIME and relative:
+        raise CampaignError(f"{where}.relative: commands.time offsets are absolute [s]")
+    n = 1 if name in (SCALE, TIME) else nominal_size(values, name)
+    if dist == "normal":
+        sigma = _numbers(f"{where}.sigma", d["sigma"], n)
+        if any(s < 0 for s in sigma):
+            raise CampaignError(f"{where}.sigma must be >= 0, got {shown(d['sigma'])}")
+        return Dispersion(name, dist, sigma=sigma, relative=relative)
+    low = _numbers(f"{where}.low", d["low"], n)
+    high = _numbers(f"{where}.high", d["high"], n)
+    if any(lo > hi for lo, hi in zip(low, high)):
+        raise CampaignError(f"{where}: low must not exceed high ({shown(d['low'])} > "
+                            f"{shown(d['high'])})")
+    return Dispersion(name, dist, low=low, high=high, relative=relative)
+
+
+def schedule_rows(path: str, config: SimConfig) -> tuple[tuple, ...]:
+    """The nominal schedule, checked as propagate checks it, in file order: ``("w", t_ns,
+    topic, frame_id, force, torque)`` and ``("m", t_ns, topic, names, efforts)`` rows."""
+    from ..tools.propagate import PropagateError, check_schedule
+    from ..tools.schedule import ScheduledWheelCommand, ScheduleError, load_schedule
+
+    try:
+        check_schedule(config, path)
+        entries = load_schedule(path)
+    except (PropagateError, ScheduleError) as exc:
+        raise CampaignError(f"commands: {exc}") from None
+    rows = []
+    for e in entries:
+        if isinstance(e, ScheduledWheelCommand):
+            rows.append(("m", e.t_ns, e.topic, tuple(e.names), tuple(e.efforts)))
+        else:
+            rows.append(("w", e.t_ns, e.topic, e.frame_id, tuple(e.force), tuple(e.torque)))
+    return tuple(rows)
+
+
+def load_campaign(path: str, runs: int | None = None, propagator: str | None = None,
+                  batch_size: int | None = None) -> Campaign:
+    """Read and check campaign file ``path`` (command-line values override its keys)."""
+    import yaml
+
+    where = shown(path)
+    try:
+        with open(path, encoding="utf-8") as fh:
+            doc = yaml.safe_load(fh)
+    except OSError as exc:
+        raise CampaignError(f"{where}: cannot read: {exc.strerror}") from None
+    except yaml.YAMLError as exc:
+        raise CampaignError(f"{where}: not valid YAML: {str(exc).splitlines()[0]}") from None
+    try:
+        return _resolve(path, doc, runs, propagator, batch_size)
+    except CampaignError as exc:
+        raise CampaignError(f"{where}: {exc}") from None
+
+
+def _resolve(path: str, doc: Any, runs_override: int | None, prop_override: str | None,
+             batch_override: int | None) -> Campaign:
+    if not isinstance(doc, Mapping):
+        raise CampaignError("expected a mapping of campaign keys at the top level")
+    if unknown := [k for k in doc if k not in KEYS]:
+        close = difflib.get_close_matches(str(unknown[0]), KEYS, n=1, cutoff=0.6)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise CampaignError(f"unknown key {shown(unknown[0])}{hint}")
+    for key in REQUIRED:
+        if key not in doc:
+            raise CampaignError(f"key {key!r} is required")
+    base = Path(path).resolve().parent
+    resolved: dict[str, Any] = {}
+
+    def _path(key: str) -> str | None:
+        v = doc.get(key)
+        if v is None:
+            return None
+        if not isinstance(v, str) or not v:
+            raise CampaignError(f"{key} must be a file name, got {shown(v)}")
+        p = (base / v).resolve()
+        if not p.is_file():
+            raise CampaignError(f"{key}: {shown(str(p))}: no such file")
+        resolved[key] = str(p)
+        resolved[f"{key}_sha256"] = _sha256(str(p))
+        return str(p)
+
+    params = _path("params_file")
+    try:
+        values = load_params_file(params) if params else default_values()
+        nominal = build_config(values)
+    except ConfigError as exc:
+        raise CampaignError(f"params_file: {exc}") from None
+    commands = _path("commands")
+    rows = schedule_rows(commands, nominal) if commands else ()
+    duration = _number("duration", doc["duration"], positive=True)
+    n_steps = round(duration * 1e9) // nominal.step_ns
+    if not 1 <= n_steps <= 10**10:
+        raise CampaignError(f"duration: {duration!r} s is {n_steps} physics steps at "
+                            f"{nominal.physics_rate:g} Hz (1 ... 1e10)")
+    runs = _integer("runs", doc["runs"] if runs_override is None else runs_override,
+                    1, MAX_RUNS)
+    seed = _integer("seed", doc["seed"], 0, 2**128)
+    disp = doc.get("dispersions", [])
+    if not isinstance(disp, list):
+        raise CampaignError(f"dispersions must be a list, got {shown(disp)}")
+    dispersions = tuple(_dispersion(f"dispersions[{k}]", d, values)
+                        for k, d in enumerate(disp))
+    if (SCALE in (d.parameter for d in dispersions)
+            or TIME in (d.parameter for d in dispersions)) and not rows:
+        raise CampaignError("dispersions: commands.scale / commands.time need a 'commands' "
+                            "schedule")
+    names = [d.parameter for d in dispersions]
+    if dup := sorted({n for n in names if names.count(n) > 1}):
+        raise CampaignError(f"dispersions: {dup[0]!r} is dispersed twice")
+    target = doc.get("target_orientation")
+    target_q = None
+    if target is not None:
+        xyzw = _numbers("target_orientation", target, 4) if isinstance(target, list) else None
+        if xyzw is None:
+            raise CampaignError(f"target_orientation must be [x, y, z, w], got {shown(target)}")
+        try:
+            target_q = quat.normalize(quat.from_xyzw(xyzw))
+        except quat.QuaternionError as exc:
+            raise CampaignError(f"target_orientation: {exc}") from None
+    rate = doc.get("sample_rate")
+    pub_ns = nominal.step_ns * nominal.steps_per_publish
+    if rate is None:
+        ratio = nominal.publish_rate / DEFAULT_SAMPLE_HZ
+        k = round(ratio) if abs(ratio - round(ratio)) < 1e-9 and ratio >= 1 else 1
+        sample_steps = k * nominal.steps_per_publish
+    else:
+        rate = _number("sample_rate", rate, positive=True)
+        period_ns = 1e9 / rate
+        k = period_ns / pub_ns
+        if abs(k - round(k)) > 1e-9 or round(k) < 1:
+            raise CampaignError(f"sample_rate: {rate:g} Hz: publish_rate / sample_rate "
+                                f"({nominal.publish_rate:g} / {rate:g}) must be a whole number")
+        sample_steps = round(k) * nominal.steps_per_publish
+    prop = doc.get("propagator", "auto") if prop_override is None else prop_override
+    if prop not in PROPAGATORS:
+        raise CampaignError(f"propagator must be one of {', '.join(PROPAGATORS)}, got "
+                            f"{shown(prop)}")
+    bs = doc.get("batch_size") if batch_override is None else batch_override
+    if bs is not None:
+        bs = _integer("batch_size", bs, 1, MAX_RUNS)
+    redraws = _integer("max_redraws", doc.get("max_redraws", DEFAULT_MAX_REDRAWS), 0, 10**6)
+    seeds = doc.get("sensor_seeds", "random")
+    if seeds not in ("random", "fixed"):
+        raise CampaignError(f"sensor_seeds must be random or fixed, got {shown(seeds)}")
+    traj = doc.get("trajectories", False)
+    if not isinstance(traj, bool):
+        raise CampaignError(f"trajectories must be true or false, got {shown(traj)}")
+    resolved.update({
+        "duration": duration, "seed": seed, "dispersions": disp,
+        "target_orientation": list(target) if target is not None else None,
+        "sample_steps": sample_steps, "propagator": prop, "max_redraws": redraws,
+        "sensor_seeds": seeds, "trajectories": traj,
+    })
+    return Campaign(name=Path(path).stem, values=values, schedule=rows, duration_s=duration,
+                    runs=runs, seed=seed, dispersions=dispersions, target_q_NB=target_q,
+                    sample_steps=sample_steps, propagator=prop, batch_size=bs,
+                    max_redraws=redraws, sensor_seeds=seeds, trajectories=traj,
+                    n_steps=n_steps, resolved=resolved)
+
+
+def same_campaign(a: Mapping[str, Any], b: Mapping[str, Any]) -> list[str]:
+    """The keys in which two resolved campaigns differ (``runs`` and ``batch_size`` may:
+    a run's result depends on neither)."""
+    keys = sorted(set(a) | set(b))
+    return [k for k in keys if k not in ("runs", "batch_size") and a.get(k) != b.get(k)]
+
+
+def relative_to(path: str, start: str) -> str:
+    """``path`` relative to ``start`` when below it (for messages)."""
+    try:
+        return os.path.relpath(path, start)
+    except ValueError:
+        return path
+
+
+__all__ = ["Campaign", "CampaignError", "Dispersion", "load_campaign", "same_campaign",
+           "schedule_rows", "Sequence"]

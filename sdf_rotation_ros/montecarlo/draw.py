@@ -1,0 +1,251 @@
+"""Run ``i``'s dispersed configuration and commands, from the campaign seed and ``i`` alone.
+
+Run ``i`` draws from ``SeedSequence(seed, spawn_key=(i,))``: the ``i``-th child of
+``SeedSequence(seed).spawn(n)`` for any ``n > i``, so a run gives the same draw wherever
+and in whatever order it runs. Within a run the draws come in a fixed order: the
+dispersions in the file's order, then the sensor seeds (unless ``sensor_seeds: fixed``),
+then the command scale and the per-command time offsets. A draw the validator refuses
+(``build_config``, or the schedule check propagate makes) is drawn again from the same
+stream, at most ``max_redraws`` times; the redraws are counted in the run's row.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from collections.abc import Sequence
+from dataclasses import dataclass
+from decimal import Decimal
+from typing import Any
+
+import numpy as np
+
+from ..config import IMUS_PREFIX, TRACKERS_PREFIX, ConfigError, SimConfig, build_config
+from ..core import quaternion as quat
+from .campaign import SCALE, TIME, Campaign, CampaignError, Dispersion
+
+SEED_RANGE = 2**31  # sensor seeds drawn in [0, 2^31)
+
+
+class DrawError(CampaignError):
+    """No valid draw for a run within ``max_redraws``: the campaign fails."""
+
+
+@dataclass(frozen=True)
+class RunDraw:
+    """One run's inputs: flat parameter values, their config, the schedule file's text
+    (propagate's YAML), the parsed commands, the dispersed values (row columns) and the
+    number of refused draws before this one."""
+
+    index: int
+    values: dict[str, Any]
+    config: SimConfig
+    commands_yaml: str
+    commands: Sequence  # propagate.Command table
+    wheel_commands: Sequence
+    dispersed: dict[str, float]
+    redraws: int
+
+
+def run_seed_sequence(seed: int, index: int) -> np.random.SeedSequence:
+    """Run ``index``'s seed sequence: ``SeedSequence(seed).spawn(n)[index]``."""
+    return np.random.SeedSequence(seed, spawn_key=(index,))
+
+
+def run_rng(seed: int, index: int) -> np.random.Generator:
+    """Run ``index``'s random stream."""
+    return np.random.default_rng(run_seed_sequence(seed, index))
+
+
+def _offsets(d: Dispersion, rng: np.random.Generator, n: int) -> np.ndarray:
+    if d.distribution == "normal":
+        return rng.standard_normal(n) * np.asarray(d.sigma)
+    return rng.uniform(np.asarray(d.low), np.asarray(d.high), n) if n else np.zeros(0)
+
+
+def _apply(nominal: np.ndarray, off: np.ndarray, relative: bool) -> np.ndarray:
+    return nominal * (1.0 + off) if relative else nominal + off
+
+
+UPPER = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))  # the 6 unique inertia entries
+
+
+def _inertia(d: Dispersion, nominal: Sequence[float], rng: np.random.Generator
+             ) -> list[float]:
+    """The 6 unique entries (xx, yy, zz, xy, xz, yz) dispersed, mirrored: symmetric."""
+    m = np.asarray(nominal, dtype=float).reshape(3, 3)
+    idx = [3 * r + c for r, c in UPPER]
+    sub = Dispersion(d.parameter, d.distribution, tuple(d.sigma[k] for k in idx) if d.sigma
+                     else (), tuple(d.low[k] for k in idx) if d.low else (),
+                     tuple(d.high[k] for k in idx) if d.high else (), d.relative)
+    vals = _apply(np.array([m[r, c] for r, c in UPPER]), _offsets(sub, rng, 6), d.relative)
+    out = np.empty((3, 3))
+    for (r, c), v in zip(UPPER, vals):
+        out[r, c] = out[c, r] = v
+    return [float(x) for x in out.ravel()]
+
+
+def random_rotation(rng: np.random.Generator, max_angle: float) -> tuple[quat.Quat, float]:
+    """A rotation (w, x, y, z) about a uniformly random axis by an angle uniform in
+    [0, max_angle] [rad]; and that angle."""
+    axis = rng.standard_normal(3)
+    while not np.linalg.norm(axis) > 1e-12:
+        axis = rng.standard_normal(3)
+    angle = float(rng.uniform(0.0, max_angle))
+    return quat.from_axis_angle(axis.tolist(), angle), angle
+
+
+def _draw_once(c: Campaign, rng: np.random.Generator
+               ) -> tuple[dict[str, Any], tuple[tuple, ...], dict[str, float]]:
+    values = dict(c.values)
+    dispersed: dict[str, float] = {}
+    scale, times = 1.0, None
+    for d in c.dispersions:
+        name = d.parameter
+        if name == SCALE:
+            scale = float(_apply(np.ones(1), _offsets(d, rng, 1), d.relative)[0])
+            dispersed[SCALE] = scale
+        elif name == TIME:
+            off = _offsets(Dispersion(name, d.distribution, d.sigma * len(c.schedule),
+                                      d.low * len(c.schedule), d.high * len(c.schedule)),
+                           rng, len(c.schedule))
+            times = [round(float(x) * 1e9) for x in off]
+            dispersed["commands.time.max_abs"] = max((abs(t) for t in times), default=0) / 1e9
+        elif d.distribution == "random_rotation":
+            dq, angle = random_rotation(rng, d.max_angle)
+            q0 = quat.normalize(quat.from_xyzw(values[name]))
+            xyzw = [float(x) for x in quat.to_xyzw(quat.multiply(q0, dq))]
+            values[name] = xyzw
+            dispersed[f"{name}.angle"] = angle
+            for k, x in enumerate(xyzw):
+                dispersed[f"{name}[{k}]"] = x
+        elif name == "inertia":
+            values[name] = _inertia(d, values[name], rng)
+            for k, x in enumerate(values[name]):
+                dispersed[f"inertia[{k}]"] = x
+        else:
+            nom = values[name]
+            scalar = not isinstance(nom, (list, tuple))
+            arr = np.atleast_1d(np.asarray(nom, dtype=float))
+            new = [float(x) for x in _apply(arr, _offsets(d, rng, arr.size), d.relative)]
+            values[name] = new[0] if scalar else new
+            if scalar:
+                dispersed[name] = new[0]
+            else:
+                for k, x in enumerate(new):
+                    dispersed[f"{name}[{k}]"] = x
+    if c.sensor_seeds == "random":
+        for prefix, list_name in ((IMUS_PREFIX, "imu_names"),
+                                  (TRACKERS_PREFIX, "star_tracker_names")):
+            names = list(values.get(list_name) or [])
+            if names:
+                seeds = rng.choice(SEED_RANGE, size=len(names), replace=False)
+                for n, s in zip(names, seeds):
+                    values[f"{prefix}.{n}.seed"] = int(s)
+                    dispersed[f"{prefix}.{n}.seed"] = int(s)
+    rows = c.schedule
+    if scale != 1.0 or times is not None:
+        rows = _scaled(rows, scale, times)
+    return values, rows, dispersed
+
+
+def _scaled(rows: tuple[tuple, ...], scale: float, times: list[int] | None
+            ) -> tuple[tuple, ...]:
+    """Rows with forces, torques and wheel efforts times ``scale`` and each time moved by
+    its offset [ns] (no earlier than 0), sorted stably by the new times."""
+    out = []
+    for k, r in enumerate(rows):
+        t = r[1] if times is None else max(0, r[1] + times[k])
+        if r[0] == "w":
+            out.append(("w", t, r[2], r[3], tuple(x * scale for x in r[4]),
+                        tuple(x * scale for x in r[5])))
+        else:
+            out.append(("m", t, r[2], r[3], tuple(x * scale for x in r[4])))
+    out.sort(key=lambda row: row[1])
+    return tuple(out)
+
+
+def _seconds(t_ns: int) -> str:
+    """An exact decimal of ``t_ns`` [ns] in seconds (the schedule reads it back exactly)."""
+    return format(Decimal(t_ns).scaleb(-9), "f")
+
+
+def schedule_yaml(rows: Sequence[tuple]) -> str:
+    """``rows`` as a propagate schedule (YAML): floats as repr, times exact decimals."""
+    lines = ["# montecarlo: one run's commands (propagate --commands)"]
+    for r in rows:
+        if r[0] == "w":
+            f = ", ".join(repr(float(x)) for x in r[4])
+            m = ", ".join(repr(float(x)) for x in r[5])
+            lines.append(f"- {{t: {_seconds(r[1])}, topic: {_q(r[2])}, frame_id: {_q(r[3])}, "
+                         f"force: [{f}], torque: [{m}]}}")
+        else:
+            wheels = ", ".join(f"{_q(n)}: {float(e)!r}" for n, e in zip(r[3], r[4]))
+            lines.append(f"- {{t: {_seconds(r[1])}, topic: {_q(r[2])}, wheels: {{{wheels}}}}}")
+    return "\n".join(lines) + "\n" if rows else "[]\n"
+
+
+def _q(s: str) -> str:
+    import json
+
+    return json.dumps(s)  # a JSON string is a YAML double-quoted scalar
+
+
+def _floats(v: Any) -> Any:
+    """Numbers of a dispersed list all floats (rcl refuses a list mixing 2 and 2.0)."""
+    if isinstance(v, list) and any(isinstance(x, float) for x in v):
+        return [float(x) for x in v]
+    return v
+
+
+def params_yaml(values: dict[str, Any]) -> str:
+    """``values`` as the node's parameter file (``attitude_sim: ros__parameters``)."""
+    import yaml
+
+    params = {k: _floats(v) for k, v in values.items() if v is not None}
+    return yaml.safe_dump({"attitude_sim": {"ros__parameters": params}}, sort_keys=False,
+                          default_flow_style=None, width=1000)
+
+
+def _check_commands(config: SimConfig, text: str) -> tuple[Sequence, Sequence]:
+    """The schedule text through propagate's own reader and check (a file, as propagate
+    reads one): what runs is exactly what ``--export-run`` writes."""
+    from ..tools.propagate import check_schedule
+
+    fd, path = tempfile.mkstemp(suffix=".yaml", prefix="montecarlo-")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        return check_schedule(config, path)
+    finally:
+        os.unlink(path)
+
+
+def draw_run(c: Campaign, index: int) -> RunDraw:
+    """Run ``index``'s inputs; :class:`DrawError` when ``max_redraws`` redraws all fail."""
+    from ..tools.propagate import PropagateError
+
+    rng = run_rng(c.seed, index)
+    last = ""
+    for attempt in range(c.max_redraws + 1):
+        values, rows, dispersed = _draw_once(c, rng)
+        try:
+            config = build_config(values)
+            text = schedule_yaml(rows)
+            table, wheels = _check_commands(config, text) if rows else ((), ())
+        except (ConfigError, PropagateError) as exc:
+            last = str(exc)
+            continue
+        return RunDraw(index, values, config, text, table, wheels, dispersed, attempt)
+    raise DrawError(f"run {index}: no valid draw in {c.max_redraws + 1} tries "
+                    f"(max_redraws {c.max_redraws}); the last was refused: {last}")
+
+
+def rotation_angle(a: quat.Quat, b: quat.Quat) -> float:
+    """Angle [rad] between two attitudes (w, x, y, z)."""
+    return quat.angle_between(a, b)
+
+
+__all__ = ["DrawError", "RunDraw", "draw_run", "params_yaml", "random_rotation", "run_rng",
+           "run_seed_sequence", "schedule_yaml", "math"]

@@ -1,0 +1,78 @@
+"""Batches of runs spread over Dask distributed (or run in this process).
+
+- ``workers == 0`` and no scheduler: in this process, batch after batch;
+- no scheduler: an embedded ``LocalCluster`` of ``workers`` single-threaded worker
+  processes on 127.0.0.1 (no dashboard), started and stopped here;
+- ``scheduler``: an existing cluster (``tcp://HOST:PORT`` or a scheduler file).
+
+A task is a batch of runs (:func:`.runner.run_batch`); its rows come back to this client,
+which writes them (workers need no shared disk). A worker that dies costs its batch only:
+Dask runs it again on another worker, and a row that arrives twice is kept once.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import uuid
+from collections.abc import Callable, Sequence
+
+from . import runner
+from .campaign import Campaign
+from .runner import RunResult
+
+TASK_STEPS = 600_000  # physics steps per task: a few seconds at ~200 000 steps/s
+
+
+def batch_size(c: Campaign, pending: int, workers: int) -> int:
+    """Runs per task: ``c.batch_size``, else about :data:`TASK_STEPS` physics steps, and
+    at least two tasks per worker while there are enough runs."""
+    if c.batch_size is not None:
+        return c.batch_size
+    size = max(1, TASK_STEPS // max(1, c.n_steps))
+    if workers > 0:
+        size = min(size, max(1, math.ceil(pending / (2 * workers))))
+    return size
+
+
+def batches(pending: Sequence[int], size: int) -> list[list[int]]:
+    """``pending`` run indices cut into consecutive batches of ``size``."""
+    return [list(pending[k:k + size]) for k in range(0, len(pending), size)]
+
+
+def _run_batch(c: Campaign, indices: list[int]) -> list[RunResult]:
+    return runner.run_batch(c, indices)
+
+
+def execute(c: Campaign, pending: Sequence[int], on_batch: Callable[[list[RunResult]], None],
+            workers: int, scheduler: str | None = None, size: int | None = None) -> None:
+    """Run ``pending`` in batches, calling ``on_batch`` with each finished batch's results
+    (in the order they finish)."""
+    if scheduler is None and workers == 0:
+        for b in batches(pending, size or batch_size(c, len(pending), 0)):
+            on_batch(runner.run_batch(c, b))  # looked up per call: tests wrap it
+        return
+    from dask.distributed import Client, LocalCluster, as_completed
+
+    cluster = None
+    if scheduler is None:
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                               host="127.0.0.1", dashboard_address=None)
+        client = Client(cluster)
+    elif os.path.isfile(scheduler):
+        client = Client(scheduler_file=scheduler)
+    else:
+        client = Client(scheduler)
+    try:
+        n = workers or max(1, len(client.scheduler_info().get("workers", {})))
+        parts = batches(pending, size or batch_size(c, len(pending), n))
+        tag = uuid.uuid4().hex[:12]
+        futures = [client.submit(_run_batch, c, b, pure=False,
+                                 key=f"montecarlo-{tag}-{b[0]}-{b[-1]}") for b in parts]
+        for fut in as_completed(futures):
+            on_batch(fut.result())
+            fut.release()
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
