@@ -1,0 +1,477 @@
+"""Monte Carlo campaigns (issue 14): draws, validation, export, Parquet, resume, Dask.
+
+ROS-free. The campaigns are tiny (the default spacecraft at 100 Hz, seconds of
+simulated time); the Dask tests start their clusters on 127.0.0.1 with OS-chosen ports.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import struct
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sdf_rotation_ros.config import build_config
+from sdf_rotation_ros.core import quaternion as quat
+from sdf_rotation_ros.montecarlo import engine, runner
+from sdf_rotation_ros.montecarlo.campaign import CampaignError, load_campaign
+from sdf_rotation_ros.montecarlo.draw import DrawError, draw_run, run_rng, run_seed_sequence
+from sdf_rotation_ros.montecarlo.store import read_runs
+from sdf_rotation_ros.tools import montecarlo, propagate
+
+pytest.importorskip("pyarrow")
+
+REPO = Path(__file__).resolve().parents[1]
+PARAMS = """\
+/**:
+  ros__parameters:
+    physics_rate: 100.0
+    publish_rate: 10.0
+    inertia: {inertia}
+"""
+COMMANDS = """\
+- {t: 0.5, frame_id: thruster_yaw_pos, force: [1.0, 0.0, 0.0]}
+- {t: 1.0, frame_id: thruster_yaw_pos, force: [0.0, 0.0, 0.0]}
+- {t: 1.2, frame_id: body, torque: [0.0, 0.2, -0.1]}
+- {t: 1.7, frame_id: body, torque: [0.0, 0.0, 0.0]}
+"""
+INERTIA = [8.2, -0.35, 0.12, -0.35, 9.6, 0.21, 0.12, 0.21, 6.4]
+DISPERSIONS = """\
+  - {parameter: inertia, distribution: normal, sigma: 0.02, relative: true}
+  - {parameter: initial_angular_velocity, distribution: normal, sigma: [0.01, 0.02, 0.03]}
+  - {parameter: initial_orientation, distribution: random_rotation, max_angle: 0.3}
+  - {parameter: application_points.thruster_yaw_pos.position, distribution: uniform,
+     low: [-0.01, -0.02, 0.0], high: [0.01, 0.02, 0.05]}
+  - {parameter: commands.scale, distribution: normal, sigma: 0.1}
+  - {parameter: commands.time, distribution: uniform, low: -0.05, high: 0.05}
+"""
+
+
+def write_campaign(tmp: Path, body: str = "", *, duration: float = 2.0, runs: int = 6,
+                   dispersions: str = DISPERSIONS, inertia=INERTIA, name="c.yaml") -> Path:
+    """A tiny campaign in ``tmp``: its params file, schedule and campaign file."""
+    (tmp / "params.yaml").write_text(PARAMS.format(inertia=list(inertia)))
+    (tmp / "cmds.yaml").write_text(COMMANDS)
+    path = tmp / name
+    path.write_text(f"params_file: params.yaml\ncommands: cmds.yaml\nduration: {duration}\n"
+                    f"runs: {runs}\nseed: 1234\n"
+                    "target_orientation: [0.0, 0.0, 0.0, 1.0]\n"
+                    f"{body}dispersions:\n{dispersions}")
+    return path
+
+
+def bits(v):
+    """A value compared bit for bit (NaN equal to itself)."""
+    return struct.pack("<d", v) if isinstance(v, float) else v
+
+
+def same_rows(a: list[dict], b: list[dict]) -> bool:
+    return [{k: bits(v) for k, v in r.items()} for r in a] == \
+        [{k: bits(v) for k, v in r.items()} for r in b]
+
+
+# ---------------------------------------------------------------- seeds and draws
+
+def test_run_streams_are_spawned_children_and_independent_of_order(tmp_path):
+    c = load_campaign(str(write_campaign(tmp_path)))
+    children = np.random.SeedSequence(1234).spawn(50)
+    for i in (0, 7, 49):
+        assert (run_seed_sequence(1234, i).generate_state(4)
+                == children[i].generate_state(4)).all()
+    forward = [draw_run(c, i).dispersed for i in range(6)]
+    backward = [draw_run(c, i).dispersed for i in reversed(range(6))][::-1]
+    assert forward == backward
+    assert forward[0] != forward[1]  # runs differ
+    # a batch's rows do not depend on its companions or their order
+    together = runner.run_batch(c, [4, 1, 3])
+    alone = [runner.run_batch(c, [i])[0] for i in (4, 1, 3)]
+    assert same_rows([r.row for r in together], [r.row for r in alone])
+    # the number of runs does not change run i
+    c100 = load_campaign(str(tmp_path / "c.yaml"), runs=100)
+    assert draw_run(c100, 3).dispersed == forward[3]
+
+
+def test_dispersion_statistics(tmp_path):
+    n = 2000
+    c = load_campaign(str(write_campaign(tmp_path, runs=n)))
+    draws = [draw_run(c, i) for i in range(n)]
+    w = np.array([d.config.omega0_B for d in draws])
+    sigma = np.array([0.01, 0.02, 0.03])
+    # mean of n normal draws: sigma / sqrt(n) standard error; 4.5 of them
+    assert np.all(np.abs(w.mean(axis=0)) < 4.5 * sigma / math.sqrt(n))
+    # sample sigma: standard error sigma / sqrt(2 n)
+    assert np.all(np.abs(w.std(axis=0, ddof=1) - sigma) < 4.5 * sigma / math.sqrt(2 * n))
+    # inertia: symmetric, each unique entry nominal * (1 + N(0, 0.02))
+    inertia = np.array([d.values["inertia"] for d in draws]).reshape(n, 3, 3)
+    assert np.array_equal(inertia, inertia.transpose(0, 2, 1))
+    nom = np.array(INERTIA).reshape(3, 3)
+    for r, col in ((0, 0), (1, 1), (2, 2), (0, 1), (1, 2)):
+        rel = inertia[:, r, col] / nom[r, col] - 1.0
+        assert abs(rel.mean()) < 4.5 * 0.02 / math.sqrt(n)
+        assert abs(rel.std(ddof=1) - 0.02) < 4.5 * 0.02 / math.sqrt(2 * n)
+    # off-diagonal draws independent of each other (their correlation ~ N(0, 1/n))
+    assert abs(np.corrcoef(inertia[:, 0, 1], inertia[:, 0, 2])[0, 1]) < 4.5 / math.sqrt(n)
+    # uniform offsets on a position: within bounds, mean (lo+hi)/2, variance (hi-lo)^2/12
+    lo, hi = np.array([-0.01, -0.02, 0.0]), np.array([0.01, 0.02, 0.05])
+    p = np.array([d.config.points["thruster_yaw_pos"].r_B for d in draws])
+    off = p - np.array([0.5, 0.4, 0.0])
+    assert np.all(off >= lo - 1e-15) and np.all(off <= hi + 1e-15)
+    half = (hi - lo) / math.sqrt(12)
+    assert np.all(np.abs(off.mean(axis=0) - (lo + hi) / 2) < 4.5 * half / math.sqrt(n))
+    assert np.all(np.abs(off.std(axis=0) - half) < 0.05 * half)
+    # random rotation: angle from the nominal (identity) at most max_angle, uniform in it,
+    # axis isotropic
+    angles = np.array([quat.angle_between(quat.IDENTITY, d.config.q0_NB) for d in draws])
+    assert angles.max() <= 0.3 + 1e-12 and angles.max() > 0.29
+    assert abs(angles.mean() - 0.15) < 4.5 * (0.3 / math.sqrt(12)) / math.sqrt(n)
+    axes = np.array([d.config.q0_NB[1:] for d in draws])
+    axes = axes / np.linalg.norm(axes, axis=1)[:, None]
+    assert np.all(np.abs(axes.mean(axis=0)) < 4.5 * math.sqrt(1 / 3) / math.sqrt(n))
+    np.testing.assert_allclose(angles, [d.dispersed["initial_orientation.angle"]
+                                        for d in draws], atol=1e-12)
+    # command scale 1 + N(0, 0.1) on every force and torque; times moved by U(-50, 50) ms
+    scale = np.array([d.dispersed["commands.scale"] for d in draws])
+    assert abs(scale.mean() - 1.0) < 4.5 * 0.1 / math.sqrt(n)
+    first = [d.commands[0] for d in draws]
+    np.testing.assert_allclose([f.force[0] for f in first], scale, rtol=1e-15)
+    t = np.array([f.t_ns for f in first])
+    assert np.all(np.abs(t - 500_000_000) <= 50_000_000)
+    assert abs(t.mean() - 5e8) < 4.5 * (1e8 / math.sqrt(12)) / math.sqrt(n)
+    # sensor seeds: none here (no IMU); every run validated
+    assert all(d.redraws == 0 for d in draws)
+
+
+def test_redraws_are_counted_and_bounded(tmp_path):
+    # principal moments 1, 1, 1.98: a +-2 % draw of zz breaks the triangle inequality
+    # (Izz <= Ixx + Iyy) about a third of the time; the validator refuses it
+    inertia = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.98]
+    disp = "  - {parameter: inertia, distribution: normal, sigma: 0.02, relative: true}\n"
+    c = load_campaign(str(write_campaign(tmp_path, dispersions=disp, inertia=inertia,
+                                         runs=300)))
+    draws = [draw_run(c, i) for i in range(300)]
+    total = 0
+    for d in draws:
+        m = np.array(d.values["inertia"]).reshape(3, 3)
+        ev = np.linalg.eigvalsh(m)
+        assert ev[2] <= ev[0] + ev[1] + 1e-12  # the accepted draws are physical
+        # an independent count: the same stream, drawn and judged here
+        rng, refused = run_rng(1234, d.index), 0
+        while True:  # xx, yy, zz, xy, xz, yz; the products stay 0
+            e = np.sort(np.array([1.0, 1.0, 1.98]) * (1 + 0.02 * rng.standard_normal(6)[:3]))
+            if e[2] <= e[0] + e[1]:
+                break
+            refused += 1
+        assert d.redraws == refused
+        total += refused
+    assert 0.2 < total / (total + 300) < 0.5
+    # a draw that can never pass: the campaign fails with one line (exit 2)
+    bad = "  - {parameter: inertia, distribution: uniform, low: 0.0, high: 0.0}\n" \
+          "  - {parameter: initial_angular_velocity, distribution: uniform, low: 200.0, " \
+          "high: 300.0}\n"
+    path = write_campaign(tmp_path, "max_redraws: 3\n", dispersions=bad, name="bad.yaml")
+    with pytest.raises(DrawError, match="no valid draw in 4 tries"):
+        draw_run(load_campaign(str(path)), 0)
+
+
+def test_export_run_reproduces_the_row_bit_for_bit_through_propagate(tmp_path, capsys):
+    path = write_campaign(tmp_path, "trajectories: true\n", duration=3.0, runs=4)
+    out = tmp_path / "out"
+    assert montecarlo.main([str(path), "--workers", "0", "--output", str(out),
+                            "--quiet"]) == 0
+    rows = read_runs(out / "runs.parquet")
+    row = rows[2]
+    assert row["propagator"] == "simulator"
+    exp = tmp_path / "run2"
+    assert montecarlo.main([str(path), "--export-run", "2", str(exp)]) == 0
+    csv = tmp_path / "run2.csv"
+    assert propagate.main(["--params-file", str(exp / "params.yaml"), "--commands",
+                           str(exp / "commands.yaml"), "--duration", "3.0", "--csv", str(csv),
+                           "--quiet"]) == 0
+    table = np.loadtxt(csv, delimiter=",", skiprows=1)
+    last = table[-1]
+    assert last[0] == 3.0  # the last publication is the end of the run
+    q = quat.from_xyzw([row["final_qx"], row["final_qy"], row["final_qz"], row["final_qw"]])
+    got = (tuple(last[1:5]), tuple(last[5:8]))
+    # the same bits (the CSV's quaternion may be the other sign: sign-continuous)
+    sign = 1.0 if np.dot(last[1:5], q) > 0 else -1.0
+    assert [bits(float(sign * x)) for x in got[0]] == [bits(x) for x in q]
+    assert [bits(float(x)) for x in got[1]] == [bits(row[k]) for k in
+                                                ("final_wx", "final_wy", "final_wz")]
+    # the saved trajectory is propagate's publications at the sample times, bit for bit
+    import pyarrow.parquet as pq
+
+    tr = pq.read_table(out / "trajectories" / "run_000002.parquet").to_pydict()
+    by_t = {round(r[0] * 1e9): r for r in table}
+    for k, t in enumerate(tr["t"]):
+        ref = by_t[round(t * 1e9)]
+        s = 1.0 if np.dot(ref[1:5], [tr["qw"][k], tr["qx"][k], tr["qy"][k], tr["qz"][k]]) > 0 \
+            else -1.0
+        assert [tr[c][k] for c in ("qw", "qx", "qy", "qz")] == list(s * ref[1:5])
+        assert [tr[c][k] for c in ("wx", "wy", "wz")] == list(ref[5:8])
+    # and propagate.run on the same files gives the row's final state exactly
+    cfg = propagate.load_config(str(exp / "params.yaml"))
+    cmds, wheels, _ = propagate.load_commands(str(exp / "commands.yaml"), config=cfg)
+    s = propagate.run(cfg, cmds, 3.0, wheel_commands=wheels)
+    assert s.q_NB == q and list(s.omega_B) == [row["final_wx"], row["final_wy"],
+                                                row["final_wz"]]
+
+
+def test_parquet_columns_and_metrics(tmp_path):
+    path = write_campaign(tmp_path, runs=5)
+    out = tmp_path / "out"
+    assert montecarlo.main([str(path), "--workers", "0", "--output", str(out),
+                            "--quiet"]) == 0
+    rows = read_runs(out / "runs.parquet")
+    assert [r["run"] for r in rows] == list(range(5))
+    need = {"run", "final_qx", "final_qy", "final_qz", "final_qw", "final_wx", "final_wy",
+            "final_wz", "propagator", "redraws", "max_rate", "pointing_error_final",
+            "pointing_error_mean", "pointing_error_max", "energy_drift", "momentum_drift",
+            "inertia[0]", "initial_angular_velocity[2]", "initial_orientation.angle",
+            "commands.scale", "commands.time.max_abs",
+            "application_points.thruster_yaw_pos.position[1]"}
+    assert need <= set(rows[0])
+    c = load_campaign(str(path))
+    for r in rows:
+        d = draw_run(c, r["run"])
+        q = quat.from_xyzw([r[f"final_q{a}"] for a in "xyzw"])
+        assert abs(quat.norm(q) - 1.0) < 1e-12
+        # pointing error to the identity target: the final attitude's rotation angle
+        assert r["pointing_error_final"] == pytest.approx(
+            quat.angle_between(quat.IDENTITY, q), abs=1e-12)
+        assert r["pointing_error_max"] >= r["pointing_error_mean"] >= 0.0
+        # max rate is at least the initial and the final rate
+        assert r["max_rate"] >= math.hypot(*d.config.omega0_B) - 1e-15
+        assert r["max_rate"] >= math.hypot(r["final_wx"], r["final_wy"], r["final_wz"])
+        # the run's commands end by t = 1.75 s: the rest is torque-free, energy conserved
+        assert r["torque_free_s"] > 0.2 and r["energy_drift"] < 1e-9
+        assert r["inertia[1]"] == r["inertia[3]"]
+    meta = (out / "campaign.yaml").read_text()
+    assert "params_file_sha256" in meta
+
+
+def test_resume_after_an_interruption_recomputes_nothing_finished(tmp_path, monkeypatch):
+    path = write_campaign(tmp_path, "batch_size: 2\n", runs=9)
+    ref = tmp_path / "ref"
+    assert montecarlo.main([str(path), "--workers", "0", "--output", str(ref),
+                            "--quiet"]) == 0
+    computed: list[int] = []
+    real = runner.run_batch
+
+    def interrupted(c, indices):
+        if len(computed) >= 4:
+            raise KeyboardInterrupt  # Ctrl-C (or a kill) in the third batch
+        computed.extend(indices)
+        return real(c, indices)
+
+    out = tmp_path / "out"
+    monkeypatch.setattr(runner, "run_batch", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        montecarlo.main([str(path), "--workers", "0", "--output", str(out), "--quiet"])
+    assert [r["run"] for r in read_runs(out / "runs.parquet")] == [0, 1, 2, 3]
+    assert not [p for p in out.iterdir() if p.name.startswith(".")]  # no torn file left
+    # without --resume the directory is refused
+    assert montecarlo.main([str(path), "--workers", "0", "--output", str(out),
+                            "--quiet"]) == 2
+    computed.clear()
+
+    def counting(c, indices):
+        computed.extend(indices)
+        return real(c, indices)
+
+    monkeypatch.setattr(runner, "run_batch", counting)
+    assert montecarlo.main([str(path), "--workers", "0", "--output", str(out), "--resume",
+                            "--quiet"]) == 0
+    assert sorted(computed) == [4, 5, 6, 7, 8]
+    assert same_rows(read_runs(out / "runs.parquet"), read_runs(ref / "runs.parquet"))
+    # a resume with more runs computes only the new ones
+    computed.clear()
+    assert montecarlo.main([str(path), "--workers", "0", "--output", str(out), "--resume",
+                            "--runs", "11", "--quiet"]) == 0
+    assert sorted(computed) == [9, 10]
+    # a changed campaign is refused
+    (tmp_path / "params.yaml").write_text(PARAMS.format(inertia=[8.0, 0.0, 0.0, 0.0, 9.0,
+                                                                 0.0, 0.0, 0.0, 7.0]))
+    assert montecarlo.main([str(path), "--workers", "0", "--output", str(out), "--resume",
+                            "--quiet"]) == 2
+
+
+def test_the_cli_killed_mid_campaign_resumes(tmp_path):
+    path = write_campaign(tmp_path, "batch_size: 1\n", duration=40.0, runs=30)
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "sdf_rotation_ros.tools.montecarlo", str(path), "--workers",
+           "0", "--output", str(out), "--quiet"]
+    proc = subprocess.Popen(cmd, cwd=REPO)
+    try:
+        deadline = time.monotonic() + 60
+        while not (out / "runs.parquet").exists() and time.monotonic() < deadline:
+            time.sleep(0.02)
+        proc.send_signal(signal.SIGKILL)
+    finally:
+        proc.wait(timeout=30)
+    before = read_runs(out / "runs.parquet")
+    assert 0 < len(before) < 30
+    assert subprocess.run([*cmd, "--resume"], cwd=REPO, timeout=120).returncode == 0
+    after = read_runs(out / "runs.parquet")
+    assert [r["run"] for r in after] == list(range(30))
+    assert same_rows(after[:len(before)], before)
+
+
+# ---------------------------------------------------------------- bad campaign files
+
+@pytest.mark.parametrize("edit, key", [
+    (("dispersions:", "dispersion:"), "unknown key 'dispersion' (did you mean 'dispersions'?)"),
+    (("seed: 1234\n", ""), "key 'seed' is required"),
+    (("distribution: normal, sigma: [0.01", "distribution: gaussian, sigma: [0.01"),
+     "dispersions[1].distribution"),
+    (("parameter: inertia,", "parameter: inertai,"), "did you mean 'inertia'"),
+    (("sigma: [0.01, 0.02, 0.03]", "sigma: [0.01, 0.02]"), "dispersions[1].sigma"),
+    (("high: [0.01, 0.02, 0.05]", "high: [0.01, -0.03, 0.05]"), "dispersions[3]: low"),
+    (("params_file: params.yaml", "params_file: nowhere.yaml"), "params_file"),
+    (("parameter: inertia,", "parameter: physics_rate,"), "cannot be dispersed"),
+    (("max_angle: 0.3", "max_angle: -0.3"), "dispersions[2].max_angle"),
+    (("duration: 2.0", "duration: -1"), "duration"),
+    (("runs: 6", "runs: 1.5"), "runs"),
+    (("duration: 2.0", "duration: [2.0"), "not valid YAML"),
+])
+def test_bad_campaign_files(tmp_path, capsys, edit, key):
+    path = write_campaign(tmp_path)
+    path.write_text(path.read_text().replace(*edit))
+    assert montecarlo.main([str(path), "--workers", "0", "--output",
+                            str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("montecarlo: error: ")
+    assert key in err
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_bad_schedule_names_its_line(tmp_path, capsys):
+    path = write_campaign(tmp_path)
+    (tmp_path / "cmds.yaml").write_text(COMMANDS + "- {t: 1.9, frame_id: nowhere}\n")
+    with pytest.raises(CampaignError, match=r"cmds.yaml:5: the simulator would reject it"):
+        load_campaign(str(path))
+
+
+# ---------------------------------------------------------------- Dask
+
+def _in_process_rows(path: Path, tmp: Path) -> list[dict]:
+    out = tmp / "inproc"
+    assert montecarlo.main([str(path), "--workers", "0", "--output", str(out),
+                            "--quiet"]) == 0
+    return read_runs(out / "runs.parquet")
+
+
+def test_local_cluster_of_two_workers_gives_the_in_process_rows(tmp_path):
+    pytest.importorskip("distributed")
+    path = write_campaign(tmp_path, "batch_size: 3\n", runs=10)
+    out = tmp_path / "lc"
+    assert montecarlo.main([str(path), "--workers", "2", "--output", str(out),
+                            "--quiet"]) == 0
+    assert same_rows(read_runs(out / "runs.parquet"), _in_process_rows(path, tmp_path))
+
+
+@pytest.fixture
+def dask_cluster(tmp_path):
+    """``dask scheduler`` and two ``dask worker`` processes (no nanny: a SIGKILL is a lost
+    worker) on 127.0.0.1, OS-chosen ports; killed at the end, even on failure."""
+    pytest.importorskip("distributed")
+    dask = Path(sys.executable).with_name("dask")
+    if not dask.exists():
+        pytest.skip("no dask command beside the interpreter")
+    sched_file = tmp_path / "scheduler.json"
+    procs = [subprocess.Popen([str(dask), "scheduler", "--host", "127.0.0.1", "--port", "0",
+                               "--scheduler-file", str(sched_file), "--no-dashboard"],
+                              cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    try:
+        deadline = time.monotonic() + 60
+        while not sched_file.exists() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        for _ in range(2):
+            procs.append(subprocess.Popen(
+                [str(dask), "worker", "--nthreads", "1", "--scheduler-file", str(sched_file),
+                 "--host", "127.0.0.1", "--no-dashboard", "--no-nanny"],
+                cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        from dask.distributed import Client
+
+        with Client(scheduler_file=str(sched_file), timeout=60) as client:
+            client.wait_for_workers(2, timeout=60)
+            addr = client.scheduler.address
+        assert addr.startswith("tcp://127.0.0.1:")
+        yield sched_file, procs[1:]
+    finally:
+        for p in reversed(procs):
+            if p.poll() is None:
+                p.kill()
+            p.wait(timeout=30)
+
+
+def test_external_scheduler_and_a_killed_worker(tmp_path, dask_cluster):
+    sched_file, workers = dask_cluster
+    # first: the external cluster gives the in-process rows
+    path = write_campaign(tmp_path, "batch_size: 2\n", runs=8)
+    out = tmp_path / "ext"
+    assert montecarlo.main([str(path), "--scheduler", str(sched_file), "--output", str(out),
+                            "--quiet"]) == 0
+    assert same_rows(read_runs(out / "runs.parquet"), _in_process_rows(path, tmp_path))
+    # then: one worker SIGKILLed mid-campaign; its batch is run again by the other
+    long = write_campaign(tmp_path, "batch_size: 1\n", duration=60.0, runs=16,
+                          name="long.yaml")
+    out2 = tmp_path / "killed"
+    proc = subprocess.Popen([sys.executable, "-m", "sdf_rotation_ros.tools.montecarlo",
+                             str(long), "--scheduler", str(sched_file), "--output", str(out2),
+                             "--quiet"], cwd=REPO)
+    try:
+        deadline = time.monotonic() + 60
+        while not (out2 / "runs.parquet").exists() and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert proc.poll() is None, "the campaign ended before a worker could be killed"
+        os.kill(workers[0].pid, signal.SIGKILL)
+        assert proc.wait(timeout=120) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    rows = read_runs(out2 / "runs.parquet")
+    assert [r["run"] for r in rows] == list(range(16))  # every run exactly once
+    ref = tmp_path / "long_ref"
+    assert montecarlo.main([str(long), "--workers", "0", "--output", str(ref),
+                            "--quiet"]) == 0
+    assert same_rows(rows, read_runs(ref / "runs.parquet"))
+
+
+def test_batches_cover_every_run_once():
+    parts = engine.batches(list(range(3, 20)), 4)
+    assert [i for b in parts for i in b] == list(range(3, 20))
+    assert max(map(len, parts)) == 4
+
+
+# ---------------------------------------------------------------- compiled kernel
+
+def test_compiled_rows_match_the_simulator(tmp_path):
+    kernel = pytest.importorskip("sdf_rotation_ros.core.kernel")
+    if not kernel.compiled_available():
+        pytest.skip("numba not importable")
+    path = write_campaign(tmp_path, runs=6)
+    sim = runner.run_batch(load_campaign(str(path), propagator="simulator"), range(6))
+    comp = runner.run_batch(load_campaign(str(path), propagator="compiled"), range(6))
+    assert {r.row["propagator"] for r in comp} == {"compiled"}
+    for a, b in zip(sim, comp):
+        qa = quat.from_xyzw([a.row[f"final_q{x}"] for x in "xyzw"])
+        qb = quat.from_xyzw([b.row[f"final_q{x}"] for x in "xyzw"])
+        assert quat.angle_between(qa, qb) < 1e-12
+        for k in ("final_wx", "final_wy", "final_wz"):
+            assert abs(a.row[k] - b.row[k]) < 1e-12
+        assert abs(a.row["max_rate"] - b.row["max_rate"]) < 1e-12
+        assert abs(a.row["pointing_error_max"] - b.row["pointing_error_max"]) < 1e-12
+
+
+def test_the_nominal_campaign_config_is_the_params_file(tmp_path):
+    c = load_campaign(str(write_campaign(tmp_path)))
+    assert c.nominal == build_config(c.values)
+    assert c.sample_steps == 10  # publish rate 10 Hz = the default 10 Hz sample rate
