@@ -30,6 +30,10 @@
   <exec_depend>mcap-ros2-support</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-regex</exec_depend>
+  <!-- montecarlo: Dask distributed runs the campaign's batches. pyarrow (runs.parquet) has
+       no Debian/Ubuntu package and no rosdep key: pip install pyarrow (README). -->
+  <exec_depend>python3-dask</exec_depend>
+  <exec_depend>python3-distributed</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-scipy</test_depend>

@@ -32,6 +32,7 @@ setup(
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", glob("config/*.yaml")),
         (f"share/{PACKAGE}/examples", glob("examples/*.yaml")),
+        (f"share/{PACKAGE}/examples/campaign", glob("examples/campaign/*.yaml")),
         (f"share/{PACKAGE}/launch", glob("launch/*.launch.py")),
     ],
     install_requires=["setuptools"],
@@ -52,6 +53,7 @@ setup(
             f"propagate = {PACKAGE}.entry:propagate",
             f"plot = {PACKAGE}.entry:plot",
             f"reindex = {PACKAGE}.entry:reindex",
+            f"montecarlo = {PACKAGE}.entry:montecarlo",
         ],
     },
 )

@@ -145,6 +145,14 @@ def plot() -> int:
     return main()
 
 
+def montecarlo() -> int:
+    """``montecarlo``: a Monte Carlo campaign of offline runs (Dask distributed)."""
+    _quiet_start()
+    from .tools.montecarlo import main
+
+    return main()
+
+
 def reindex() -> int:
     """``reindex``: makes an unfinished MCAP bag (killed recording, full disk) readable."""
     _quiet_start()

@@ -317,7 +317,7 @@ def test_the_cli_killed_mid_campaign_resumes(tmp_path):
         proc.wait(timeout=30)
     before = read_runs(out / "runs.parquet")
     assert 0 < len(before) < 30
-    assert subprocess.run([*cmd, "--resume"], cwd=REPO, timeout=120).returncode == 0
+    assert subprocess.run([*cmd, "--resume"], cwd=REPO, timeout=120, check=False).returncode == 0
     after = read_runs(out / "runs.parquet")
     assert [r["run"] for r in after] == list(range(30))
     assert same_rows(after[:len(before)], before)
@@ -420,7 +420,7 @@ def test_external_scheduler_and_a_killed_worker(tmp_path, dask_cluster):
                             "--quiet"]) == 0
     assert same_rows(read_runs(out / "runs.parquet"), _in_process_rows(path, tmp_path))
     # then: one worker SIGKILLed mid-campaign; its batch is run again by the other
-    long = write_campaign(tmp_path, "batch_size: 1\n", duration=60.0, runs=16,
+    long = write_campaign(tmp_path, "batch_size: 1\n", duration=200.0, runs=16,
                           name="long.yaml")
     out2 = tmp_path / "killed"
     proc = subprocess.Popen([sys.executable, "-m", "sdf_rotation_ros.tools.montecarlo",
@@ -461,7 +461,7 @@ def test_compiled_rows_match_the_simulator(tmp_path):
     sim = runner.run_batch(load_campaign(str(path), propagator="simulator"), range(6))
     comp = runner.run_batch(load_campaign(str(path), propagator="compiled"), range(6))
     assert {r.row["propagator"] for r in comp} == {"compiled"}
-    for a, b in zip(sim, comp):
+    for a, b in zip(sim, comp, strict=True):
         qa = quat.from_xyzw([a.row[f"final_q{x}"] for x in "xyzw"])
         qb = quat.from_xyzw([b.row[f"final_q{x}"] for x in "xyzw"])
         assert quat.angle_between(qa, qb) < 1e-12

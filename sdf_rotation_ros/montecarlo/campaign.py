@@ -25,8 +25,7 @@ from __future__ import annotations
 import difflib
 import hashlib
 import math
-import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -217,7 +216,7 @@ def _dispersion(where: str, d: Any, values: Mapping[str, Any]) -> Dispersion:
         return Dispersion(name, dist, sigma=sigma, relative=relative)
     low = _numbers(f"{where}.low", d["low"], n)
     high = _numbers(f"{where}.high", d["high"], n)
-    if any(lo > hi for lo, hi in zip(low, high)):
+    if any(lo > hi for lo, hi in zip(low, high, strict=True)):
         raise CampaignError(f"{where}: low must not exceed high ({shown(d['low'])} > "
                             f"{shown(d['high'])})")
     return Dispersion(name, dist, low=low, high=high, relative=relative)
@@ -375,13 +374,3 @@ def same_campaign(a: Mapping[str, Any], b: Mapping[str, Any]) -> list[str]:
     return [k for k in keys if k not in ("runs", "batch_size") and a.get(k) != b.get(k)]
 
 
-def relative_to(path: str, start: str) -> str:
-    """``path`` relative to ``start`` when below it (for messages)."""
-    try:
-        return os.path.relpath(path, start)
-    except ValueError:
-        return path
-
-
-__all__ = ["Campaign", "CampaignError", "Dispersion", "load_campaign", "same_campaign",
-           "schedule_rows", "Sequence"]

@@ -11,7 +11,6 @@ stream, at most ``max_redraws`` times; the redraws are counted in the run's row.
 
 from __future__ import annotations
 
-import math
 import os
 import tempfile
 from collections.abc import Sequence
@@ -81,7 +80,7 @@ def _inertia(d: Dispersion, nominal: Sequence[float], rng: np.random.Generator
                      tuple(d.high[k] for k in idx) if d.high else (), d.relative)
     vals = _apply(np.array([m[r, c] for r, c in UPPER]), _offsets(sub, rng, 6), d.relative)
     out = np.empty((3, 3))
-    for (r, c), v in zip(UPPER, vals):
+    for (r, c), v in zip(UPPER, vals, strict=True):
         out[r, c] = out[c, r] = v
     return [float(x) for x in out.ravel()]
 
@@ -141,7 +140,7 @@ def _draw_once(c: Campaign, rng: np.random.Generator
             names = list(values.get(list_name) or [])
             if names:
                 seeds = rng.choice(SEED_RANGE, size=len(names), replace=False)
-                for n, s in zip(names, seeds):
+                for n, s in zip(names, seeds, strict=True):
                     values[f"{prefix}.{n}.seed"] = int(s)
                     dispersed[f"{prefix}.{n}.seed"] = int(s)
     rows = c.schedule
@@ -181,7 +180,7 @@ def schedule_yaml(rows: Sequence[tuple]) -> str:
             lines.append(f"- {{t: {_seconds(r[1])}, topic: {_q(r[2])}, frame_id: {_q(r[3])}, "
                          f"force: [{f}], torque: [{m}]}}")
         else:
-            wheels = ", ".join(f"{_q(n)}: {float(e)!r}" for n, e in zip(r[3], r[4]))
+            wheels = ", ".join(f"{_q(n)}: {float(e)!r}" for n, e in zip(r[3], r[4], strict=True))
             lines.append(f"- {{t: {_seconds(r[1])}, topic: {_q(r[2])}, wheels: {{{wheels}}}}}")
     return "\n".join(lines) + "\n" if rows else "[]\n"
 
@@ -240,12 +239,3 @@ def draw_run(c: Campaign, index: int) -> RunDraw:
         return RunDraw(index, values, config, text, table, wheels, dispersed, attempt)
     raise DrawError(f"run {index}: no valid draw in {c.max_redraws + 1} tries "
                     f"(max_redraws {c.max_redraws}); the last was refused: {last}")
-
-
-def rotation_angle(a: quat.Quat, b: quat.Quat) -> float:
-    """Angle [rad] between two attitudes (w, x, y, z)."""
-    return quat.angle_between(a, b)
-
-
-__all__ = ["DrawError", "RunDraw", "draw_run", "params_yaml", "random_rotation", "run_rng",
-           "run_seed_sequence", "schedule_yaml", "math"]

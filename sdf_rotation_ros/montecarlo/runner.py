@@ -93,7 +93,7 @@ def _metrics(c: Campaign, config: SimConfig, t_ns: np.ndarray, q: np.ndarray,
 
 def _final_columns(q: Sequence[float], w: Sequence[float]) -> dict[str, float]:
     x, y, z, qw = quat.to_xyzw(q)
-    return dict(zip(FINAL_COLUMNS, map(float, (x, y, z, qw, w[0], w[1], w[2]))))
+    return dict(zip(FINAL_COLUMNS, map(float, (x, y, z, qw, w[0], w[1], w[2])), strict=True))
 
 
 def _simulator_run(c: Campaign, d: RunDraw) -> RunResult:
@@ -153,7 +153,7 @@ def _compiled(c: Campaign, draws: Sequence[RunDraw]) -> list[RunResult] | None:
     steps = np.asarray(res.sample_steps)
     keep = steps < c.n_steps
     out = []
-    for k, (d, cfg) in enumerate(zip(draws, configs)):
+    for k, (d, cfg) in enumerate(zip(draws, configs, strict=True)):
         t = np.append(steps[keep] * cfg.step_ns, c.n_steps * cfg.step_ns)
         q = np.vstack([np.asarray(res.q_samples[k])[keep], res.q_NB[k]])
         w = np.vstack([np.asarray(res.omega_samples[k])[keep], res.omega_B[k]])
