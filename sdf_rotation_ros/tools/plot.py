@@ -13,7 +13,8 @@ Figures written to DIR (default: the current directory), named PREFIX_KIND.png:
 (omega_B), ``torque`` (tau_B, when the input has it) and ``invariants`` (relative change
 of kinetic energy, |H| and the inertial vector H_N, when the inertia is known); from a bag
 with device topics also the device figures of :mod:`.plot_devices` (gyro against truth,
-star-tracker residuals, wheels, Allan deviation).
+star-tracker residuals, wheels, Allan deviation). A campaign's ``runs.parquet`` (or
+``--campaign DIR``) goes to :mod:`.plot_campaign`.
 """
 
 from __future__ import annotations
@@ -531,6 +532,10 @@ def _device_figures(args: argparse.Namespace, run: RunData, prefix: str) -> list
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Command line entry point; returns the exit code (2 for bad input)."""
+    from . import plot_campaign
+
+    if plot_campaign.wants_campaign(sys.argv[1:] if argv is None else argv):  # montecarlo
+        return plot_campaign.main(argv)
     parser = argparse.ArgumentParser(
         prog="plot",
         description="PNG figures of a run: attitude, body rates, torque, energy and |H| drift.",
