@@ -80,3 +80,17 @@ def test_sim_control_benchmark_runs_all_four_parts():
         assert any(line.split()[:2] == [condition, "1"] for line in out.splitlines()), out
     assert "RESULT rtf with a pose/twist subscriber" in out and "RESULT step" in out, out
     assert "RESULT harness.step(10)" in out and "RESULT rtf as a harness subscribes" in out, out
+
+
+def test_campaign_benchmark_runs_and_its_rows_agree():
+    # a tiny campaign (4 runs x 2 s) on a LocalCluster of 2 workers and in-process: the
+    # script exits 1 if their rows differ; no speed-up is asserted
+    res = subprocess.run(
+        [sys.executable, str(REPO / "bench" / "campaign.py"), "--runs", "4", "--duration",
+         "2", "--repeats", "1"],
+        check=False, capture_output=True, text=True, timeout=300, env=BENCH_ENV,
+    )
+    assert res.returncode == 0, res.stdout + res.stderr
+    for row in ("LocalCluster, 2 workers", "--workers 0 (baseline)", "speed-up",
+                "identical bit for bit", "compiled kernel"):
+        assert row in res.stdout, res.stdout
