@@ -146,11 +146,20 @@ def plot() -> int:
 
 
 def montecarlo() -> int:
-    """``montecarlo``: a Monte Carlo campaign of offline runs (Dask distributed)."""
-    _quiet_start()
-    from .tools.montecarlo import main
+    """``montecarlo``: a Monte Carlo campaign of offline runs (Dask distributed); SIGINT /
+    SIGTERM stop it with one line and exit code 130 / 143, the finished batches' rows kept
+    (``--resume`` continues)."""
+    for s in SIGNALS:
+        signal.signal(s, interrupt)
+    try:
+        from .tools.montecarlo import main
 
-    return main()
+        return main()
+    except (Interrupted, KeyboardInterrupt) as exc:
+        signum = getattr(exc, "signum", signal.SIGINT)
+        print(f"montecarlo: interrupted by {signal.Signals(signum).name}: the finished "
+              "batches are in runs.parquet (--resume continues)", file=sys.stderr)
+        return 128 + signum
 
 
 def reindex() -> int:

@@ -1,11 +1,11 @@
 # Example Monte Carlo campaign (README "Monte Carlo campaigns"):
 #   montecarlo examples/campaign/campaign.yaml --output /tmp/campaign_out
 # The microsatellite of config/microsat.yaml (gravity gradient, four wheels, IMU, star
-# tracker), 30 s of a wheel slew, 200 runs.
+# tracker), 30 s of a wheel slew, 100 runs.
 params_file: ../../config/microsat.yaml
 commands: commands.yaml
 duration: 30.0
-runs: 200
+runs: 100
 seed: 20261217
 sample_rate: 10.0                       # [Hz] metric samples (publish_rate / 10)
 # the nominal initial attitude (x, y, z, w): the pointing error is measured from it

@@ -21,15 +21,23 @@ from . import runner
 from .campaign import Campaign
 from .runner import RunResult
 
-TASK_STEPS = 600_000  # physics steps per task: a few seconds at ~200 000 steps/s
+# Physics steps per task, about 3 s here: a rigid body runs ~200 000 steps/s through
+# propagate.run; with wheels, a disturbance torque or sensors (the gyrostat path and the
+# device models) about 4 times fewer.
+TASK_STEPS = 600_000
+DEVICE_COST = 4
 
 
 def batch_size(c: Campaign, pending: int, workers: int) -> int:
-    """Runs per task: ``c.batch_size``, else about :data:`TASK_STEPS` physics steps, and
-    at least two tasks per worker while there are enough runs."""
+    """Runs per task: ``c.batch_size``, else about :data:`TASK_STEPS` physics steps
+    (:data:`DEVICE_COST` times fewer with devices), and at least two tasks per worker
+    while there are enough runs."""
     if c.batch_size is not None:
         return c.batch_size
-    size = max(1, TASK_STEPS // max(1, c.n_steps))
+    nominal = c.nominal
+    cost = DEVICE_COST if (nominal.has_dynamics_devices or nominal.imus
+                           or nominal.star_trackers) else 1
+    size = max(1, TASK_STEPS // (cost * max(1, c.n_steps)))
     if workers > 0:
         size = min(size, max(1, math.ceil(pending / (2 * workers))))
     return size
