@@ -18,10 +18,10 @@ def _table(path, n=50, target=True):
             "final_qx": [0.0] * n, "final_qy": [0.0] * n, "final_qz": [0.0] * n,
             "final_qw": [1.0] * n, "final_wx": list(0.1 * x), "final_wy": [0.0] * n,
             "final_wz": [0.0] * n, "max_rate": list(np.abs(x)), "fault": [""] * n,
-            "inertia[0]": list(8.0 + x)}
+            "inertia[0]": list(8.0 + x), "inertia[4]": list(rng.normal(size=n))}
     if target:
         cols["pointing_error_final"] = list(np.abs(x) * 1e-3)
-        cols["pointing_error_max"] = list(np.abs(x) * 2e-3)
+        cols["pointing_error_max"] = list(1e-3 * (x + 4.0))  # grows with inertia[0]
     pq.write_table(pa.table(cols), path)
 
 
@@ -38,7 +38,10 @@ def test_plot_draws_a_campaign_table(tmp_path, capsys):
     assert plot.main(["--campaign", str(tmp_path), "--output", str(tmp_path / "g"),
                       "--metric", "max_rate"]) == 0
     cols = plot_campaign.load(str(tmp_path))
-    assert plot_campaign.dispersed_columns(cols) == ["inertia[0]"]
+    assert plot_campaign.dispersed_columns(cols) == ["inertia[0]", "inertia[4]"]
+    # the default x is the dispersed column that explains the metric
+    assert plot_campaign.most_correlated(cols, "final_wx", ["inertia[4]", "inertia[0]"]) \
+        == "inertia[0]"
 
 
 def test_plot_campaign_bad_input(tmp_path, capsys):

@@ -6,8 +6,8 @@
 Writes ``PREFIX_pointing_error.png`` (histogram of the final pointing error [deg], with
 its mean and 99th percentile; without a target attitude in the campaign: of the final
 |omega_B| [rad/s]) and ``PREFIX_<metric>_vs_<column>.png`` (scatter of a metric against a
-dispersed value; default ``pointing_error_max`` or ``max_rate`` against the first
-dispersed column). Bad input: one ``error: …`` line, exit code 2.
+dispersed value; default ``pointing_error_max`` or ``max_rate`` against the dispersed
+column that correlates most with it). Bad input: one ``error: …`` line, exit code 2.
 """
 
 from __future__ import annotations
@@ -53,6 +53,21 @@ def load(path: str) -> dict[str, np.ndarray]:
 def dispersed_columns(cols: dict[str, np.ndarray]) -> list[str]:
     """The dispersed-value columns (numeric, not the row's own)."""
     return [c for c in cols if c not in OWN and cols[c].dtype.kind in "fi"]
+
+
+def most_correlated(cols: dict[str, np.ndarray], metric: str, names: list[str]) -> str:
+    """The column of ``names`` whose values correlate most (in absolute value) with
+    ``metric`` over the runs where both are finite (the first if none varies)."""
+    best, best_r = names[0], -1.0
+    y = cols[metric].astype(float) if metric in cols else None
+    for n in names if y is not None else ():
+        x = cols[n].astype(float)
+        ok = np.isfinite(x) & np.isfinite(y)
+        if ok.sum() > 2 and np.std(x[ok]) > 0 and np.std(y[ok]) > 0:
+            r = abs(float(np.corrcoef(x[ok], y[ok])[0, 1]))
+            if r > best_r:
+                best, best_r = n, r
+    return best
 
 
 def _figure():
@@ -129,8 +144,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--prefix", default="campaign", help="file name prefix")
     parser.add_argument("--metric", help="the scatter's y column (default "
                         "pointing_error_max, or max_rate without a target)")
-    parser.add_argument("--against", help="the scatter's x column (default: the first "
-                        "dispersed column)")
+    parser.add_argument("--against", help="the scatter's x column (default: the "
+                        "dispersed column most correlated with the metric)")
     args = parser.parse_args(argv)
     try:
         source = args.campaign or args.input
@@ -146,7 +161,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             disp = dispersed_columns(cols)
             if not disp:
                 raise CampaignPlotError("the campaign has no dispersed column (--against)")
-            against = disp[0]
+            against = most_correlated(cols, metric, disp)
         paths = [histogram(cols, out / f"{args.prefix}_pointing_error.png"),
                  scatter(cols, metric, against,
                          out / f"{args.prefix}_{_safe(metric)}_vs_{_safe(against)}.png")]
