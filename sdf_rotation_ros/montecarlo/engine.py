@@ -56,6 +56,8 @@ def execute(c: Campaign, pending: Sequence[int], on_batch: Callable[[list[RunRes
             workers: int, scheduler: str | None = None, size: int | None = None) -> None:
     """Run ``pending`` in batches, calling ``on_batch`` with each finished batch's results
     (in the order they finish)."""
+    if not pending:
+        return
     if scheduler is None and workers == 0:
         for b in batches(pending, size or batch_size(c, len(pending), 0)):
             on_batch(runner.run_batch(c, b))  # looked up per call: tests wrap it
