@@ -423,17 +423,30 @@ def test_external_scheduler_and_a_killed_worker(tmp_path, dask_cluster):
     long = write_campaign(tmp_path, "batch_size: 1\n", duration=200.0, runs=16,
                           name="long.yaml")
     out2 = tmp_path / "killed"
+    from dask.distributed import Client
+
+    watch = Client(scheduler_file=str(sched_file), timeout=60)
+    pids = watch.run(os.getpid)  # worker address -> pid (no nanny: the dask worker's)
+    assert sorted(pids.values()) == sorted(p.pid for p in workers)
     proc = subprocess.Popen([sys.executable, "-m", "sdf_rotation_ros.tools.montecarlo",
                              str(long), "--scheduler", str(sched_file), "--output", str(out2),
                              "--quiet"], cwd=REPO)
     try:
         deadline = time.monotonic() + 60
-        while not (out2 / "runs.parquet").exists() and time.monotonic() < deadline:
+        busy: dict = {}
+        while time.monotonic() < deadline and proc.poll() is None:
+            if (out2 / "runs.parquet").exists():  # mid-campaign: some rows are in
+                busy = {a: ks for a, ks in watch.processing().items()
+                        if any(str(k).startswith("montecarlo-") for k in ks)}
+                if busy:
+                    break
             time.sleep(0.02)
-        assert proc.poll() is None, "the campaign ended before a worker could be killed"
-        os.kill(workers[0].pid, signal.SIGKILL)
+        assert busy, "no worker was running a batch while the campaign ran"
+        victim = next(iter(busy))
+        os.kill(pids[victim], signal.SIGKILL)  # its batch in progress is lost
         assert proc.wait(timeout=120) == 0
     finally:
+        watch.close()
         if proc.poll() is None:
             proc.kill()
             proc.wait()
