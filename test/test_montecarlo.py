@@ -148,7 +148,7 @@ def test_dispersion_statistics(tmp_path):
     assert all(d.redraws == 0 for d in draws)
 
 
-def test_redraws_are_counted_and_bounded(tmp_path):
+def test_redraws_are_counted_and_bounded(tmp_path, capsys):
     # principal moments 1, 1, 1.98: a +-2 % draw of zz breaks the triangle inequality
     # (Izz <= Ixx + Iyy) about a third of the time; the validator refuses it
     inertia = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.98]
@@ -178,6 +178,11 @@ def test_redraws_are_counted_and_bounded(tmp_path):
     path = write_campaign(tmp_path, "max_redraws: 3\n", dispersions=bad, name="bad.yaml")
     with pytest.raises(DrawError, match="no valid draw in 4 tries"):
         draw_run(load_campaign(str(path)), 0)
+    assert montecarlo.main([str(path), "--workers", "0", "--output", str(tmp_path / "o"),
+                            "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("montecarlo: error: run 0: no valid draw in 4 tries")
+    assert "max_angular_velocity" in err and err.count("\n") == 1
 
 
 def test_export_run_reproduces_the_row_bit_for_bit_through_propagate(tmp_path, capsys):
@@ -488,3 +493,40 @@ def test_the_nominal_campaign_config_is_the_params_file(tmp_path):
     c = load_campaign(str(write_campaign(tmp_path)))
     assert c.nominal == build_config(c.values)
     assert c.sample_steps == 10  # publish rate 10 Hz = the default 10 Hz sample rate
+
+
+def test_device_parameters_and_sensor_seeds(tmp_path):
+    micro = REPO / "config" / "microsat.yaml"
+    disp = ("dispersions:\n"
+            "  - {parameter: wheels.rw_a.spin_inertia, distribution: uniform, low: -0.1, "
+            "high: 0.1, relative: true}\n"
+            "  - {parameter: imus.imu.gyro.bias_sigma, distribution: normal, sigma: 0.1, "
+            "relative: true}\n"
+            "  - {parameter: wheels.rw_a.initial_speed, distribution: uniform, low: 100.0, "
+            "high: 200.0}\n")
+    path = tmp_path / "m.yaml"
+    path.write_text(f"params_file: {micro}\nduration: 0.2\nruns: 300\nseed: 9\n{disp}")
+    c = load_campaign(str(path))
+    draws = [draw_run(c, i) for i in range(300)]
+    j = np.array([d.config.wheels[0].spin_inertia for d in draws])
+    assert np.all(np.abs(j / 4.77e-5 - 1.0) <= 0.1 + 1e-12)
+    assert abs(j.mean() / 4.77e-5 - 1.0) < 4.5 * (0.2 / math.sqrt(12)) / math.sqrt(300)
+    assert all(d.config.wheels[1].spin_inertia == 4.77e-5 for d in draws)  # rw_b nominal
+    b = np.array([d.config.imus[0].gyro.bias_sigma for d in draws]) / 2.35e-6 - 1.0
+    assert abs(b.std(ddof=1) - 0.1) < 4.5 * 0.1 / math.sqrt(600)
+    # every sensor seed drawn from the run's stream: in range, per run, not the file's
+    imu = [d.config.imus[0].seed for d in draws]
+    st = [d.config.star_trackers[0].seed for d in draws]
+    assert all(0 <= s < 2**31 for s in imu + st)
+    assert len(set(imu)) == 300 and imu != st
+    assert [d.dispersed["imus.imu.seed"] for d in draws] == imu
+    # sensor_seeds: fixed keeps the parameter file's (1 and 2)
+    path.write_text(path.read_text() + "sensor_seeds: fixed\n")
+    fixed = draw_run(load_campaign(str(path)), 5)
+    assert (fixed.config.imus[0].seed, fixed.config.star_trackers[0].seed) == (1, 2)
+    # a run: no motor torque, so the wheel momentum is rw_a's J * Omega_0 along its axis
+    # (its speed relative to the body moves only by a . omega_B change, ~1e-6 here)
+    res = runner.run_batch(c, [3])[0].row
+    h = draws[3].config.wheels[0].spin_inertia * draws[3].config.wheels[0].initial_speed
+    assert 100.0 <= draws[3].config.wheels[0].initial_speed <= 200.0
+    assert res["wheel_momentum_peak"] == pytest.approx(h, rel=1e-4)
