@@ -530,3 +530,60 @@ def test_device_parameters_and_sensor_seeds(tmp_path):
     h = draws[3].config.wheels[0].spin_inertia * draws[3].config.wheels[0].initial_speed
     assert 100.0 <= draws[3].config.wheels[0].initial_speed <= 200.0
     assert res["wheel_momentum_peak"] == pytest.approx(h, rel=1e-4)
+
+
+def test_the_compiled_path_through_a_stand_in_kernel(tmp_path, monkeypatch):
+    """The batch path against the kernel's contract (``core.kernel``, another branch):
+    a stand-in that propagates each run with propagate.run must give the simulator's
+    rows; a ValueError from the kernel sends the batch through the simulator."""
+    import types
+
+    from sdf_rotation_ros.montecarlo.runner import _Samples
+
+    calls = []
+
+    def run_batch(model, q0, w0, s0, inputs, n_steps, sample_every=0, backend="auto"):
+        calls.append((q0.shape, w0.shape, s0.shape, n_steps, sample_every))
+        qs, ws, ss, qf, wf, sf = [], [], [], [], [], []
+        for cfg, (cmds, wheels) in zip(model, inputs, strict=True):
+            rec = _Samples(0, sample_every * cfg.step_ns, bool(cfg.wheels))
+            s = propagate.run(cfg, cmds, n_steps * cfg.step_ns / 1e9, 0, rec,
+                              wheel_commands=wheels)
+            qs.append(rec.q)
+            ws.append(rec.w)
+            ss.append(rec.ws or [[]] * len(rec.q))
+            qf.append(s.q_NB)
+            wf.append(s.omega_B)
+            sf.append(ss[-1][-1])
+        steps = np.arange(len(qs[0])) * sample_every
+        return types.SimpleNamespace(q_NB=np.array(qf), omega_B=np.array(wf),
+                                     wheel_speed=np.array(sf), sample_steps=steps,
+                                     q_samples=np.array(qs), omega_samples=np.array(ws),
+                                     wheel_speed_samples=np.array(ss))
+
+    def batch_model(configs):
+        if any(c.inertia.matrix[0][0] > 8.3 for c in configs):
+            raise ValueError("cannot run this batch compiled")
+        return list(configs)
+
+    fake = types.SimpleNamespace(compiled_available=lambda: True, batch_model=batch_model,
+                                 held_inputs=lambda configs, schedules, n: list(schedules),
+                                 run_batch=run_batch)
+    monkeypatch.setitem(sys.modules, "sdf_rotation_ros.core.kernel", fake)
+    path = write_campaign(tmp_path, runs=8)
+    sim = runner.run_batch(load_campaign(str(path), propagator="simulator"), range(8))
+    comp_c = load_campaign(str(path), propagator="auto")
+    batches = [runner.run_batch(comp_c, [i]) for i in range(8)]
+    assert calls and all(c[3] == 200 and c[4] == 10 for c in calls)
+    same = ("final_qx", "final_qy", "final_qz", "final_qw", "final_wx", "final_wy",
+            "final_wz", "max_rate", "pointing_error_final", "pointing_error_mean",
+            "pointing_error_max", "pointing_error_mean_last_half", "inertia[0]", "redraws")
+    kinds = set()
+    for a, (b,) in zip(sim, batches, strict=True):
+        kinds.add(b.row["propagator"])
+        assert [bits(a.row[k]) for k in same] == [bits(b.row[k]) for k in same]
+        if b.row["propagator"] == "compiled":
+            assert math.isnan(b.row["energy_drift"])
+        else:  # the stand-in refused it: the simulator ran it, and says so
+            assert a.row["inertia[0]"] > 8.3 and same_rows([a.row], [b.row])
+    assert kinds == {"compiled", "simulator"}
