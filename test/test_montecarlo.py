@@ -179,7 +179,7 @@ def test_redraws_are_counted_and_bounded(tmp_path, capsys):
     with pytest.raises(DrawError, match="no valid draw in 4 tries"):
         draw_run(load_campaign(str(path)), 0)
     assert montecarlo.main([str(path), "--workers", "0", "--output", str(tmp_path / "o"),
-                            "--quiet"]) == 2
+                            "--quiet", "--no-figures"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("montecarlo: error: run 0: no valid draw in 4 tries")
     assert "max_angular_velocity" in err and err.count("\n") == 1
@@ -189,7 +189,7 @@ def test_export_run_reproduces_the_row_bit_for_bit_through_propagate(tmp_path, c
     path = write_campaign(tmp_path, "trajectories: true\n", duration=3.0, runs=4)
     out = tmp_path / "out"
     assert montecarlo.main([str(path), "--workers", "0", "--output", str(out),
-                            "--quiet"]) == 0
+                            "--quiet", "--no-figures"]) == 0
     rows = read_runs(out / "runs.parquet")
     row = rows[2]
     assert row["propagator"] == "simulator"
@@ -233,6 +233,9 @@ def test_parquet_columns_and_metrics(tmp_path):
     out = tmp_path / "out"
     assert montecarlo.main([str(path), "--workers", "0", "--output", str(out),
                             "--quiet"]) == 0
+    # one command: the table and the figures
+    assert (out / "campaign_pointing_error.png").read_bytes()[:4] == b"\x89PNG"
+    assert len(list(out.glob("campaign_pointing_error_max_vs_*.png"))) == 1
     rows = read_runs(out / "runs.parquet")
     assert [r["run"] for r in rows] == list(range(5))
     need = {"run", "final_qx", "final_qy", "final_qz", "final_qw", "final_wx", "final_wy",
@@ -265,7 +268,7 @@ def test_resume_after_an_interruption_recomputes_nothing_finished(tmp_path, monk
     path = write_campaign(tmp_path, "batch_size: 2\n", runs=9)
     ref = tmp_path / "ref"
     assert montecarlo.main([str(path), "--workers", "0", "--output", str(ref),
-                            "--quiet"]) == 0
+                            "--quiet", "--no-figures"]) == 0
     computed: list[int] = []
     real = runner.run_batch
 
@@ -278,12 +281,13 @@ def test_resume_after_an_interruption_recomputes_nothing_finished(tmp_path, monk
     out = tmp_path / "out"
     monkeypatch.setattr(runner, "run_batch", interrupted)
     with pytest.raises(KeyboardInterrupt):
-        montecarlo.main([str(path), "--workers", "0", "--output", str(out), "--quiet"])
+        montecarlo.main([str(path), "--workers", "0", "--output", str(out), "--quiet",
+                         "--no-figures"])
     assert [r["run"] for r in read_runs(out / "runs.parquet")] == [0, 1, 2, 3]
     assert not [p for p in out.iterdir() if p.name.startswith(".")]  # no torn file left
     # without --resume the directory is refused
     assert montecarlo.main([str(path), "--workers", "0", "--output", str(out),
-                            "--quiet"]) == 2
+                            "--quiet", "--no-figures"]) == 2
     computed.clear()
 
     def counting(c, indices):
@@ -292,26 +296,26 @@ def test_resume_after_an_interruption_recomputes_nothing_finished(tmp_path, monk
 
     monkeypatch.setattr(runner, "run_batch", counting)
     assert montecarlo.main([str(path), "--workers", "0", "--output", str(out), "--resume",
-                            "--quiet"]) == 0
+                            "--quiet", "--no-figures"]) == 0
     assert sorted(computed) == [4, 5, 6, 7, 8]
     assert same_rows(read_runs(out / "runs.parquet"), read_runs(ref / "runs.parquet"))
     # a resume with more runs computes only the new ones
     computed.clear()
     assert montecarlo.main([str(path), "--workers", "0", "--output", str(out), "--resume",
-                            "--runs", "11", "--quiet"]) == 0
+                            "--runs", "11", "--quiet", "--no-figures"]) == 0
     assert sorted(computed) == [9, 10]
     # a changed campaign is refused
     (tmp_path / "params.yaml").write_text(PARAMS.format(inertia=[8.0, 0.0, 0.0, 0.0, 9.0,
                                                                  0.0, 0.0, 0.0, 7.0]))
     assert montecarlo.main([str(path), "--workers", "0", "--output", str(out), "--resume",
-                            "--quiet"]) == 2
+                            "--quiet", "--no-figures"]) == 2
 
 
 def test_the_cli_killed_mid_campaign_resumes(tmp_path):
     path = write_campaign(tmp_path, "batch_size: 1\n", duration=40.0, runs=30)
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "sdf_rotation_ros.tools.montecarlo", str(path), "--workers",
-           "0", "--output", str(out), "--quiet"]
+           "0", "--output", str(out), "--quiet", "--no-figures"]
     proc = subprocess.Popen(cmd, cwd=REPO)
     try:
         deadline = time.monotonic() + 60
@@ -368,7 +372,7 @@ def test_a_bad_schedule_names_its_line(tmp_path, capsys):
 def _in_process_rows(path: Path, tmp: Path) -> list[dict]:
     out = tmp / "inproc"
     assert montecarlo.main([str(path), "--workers", "0", "--output", str(out),
-                            "--quiet"]) == 0
+                            "--quiet", "--no-figures"]) == 0
     return read_runs(out / "runs.parquet")
 
 
@@ -377,7 +381,7 @@ def test_local_cluster_of_two_workers_gives_the_in_process_rows(tmp_path):
     path = write_campaign(tmp_path, "batch_size: 3\n", runs=10)
     out = tmp_path / "lc"
     assert montecarlo.main([str(path), "--workers", "2", "--output", str(out),
-                            "--quiet"]) == 0
+                            "--quiet", "--no-figures"]) == 0
     assert same_rows(read_runs(out / "runs.parquet"), _in_process_rows(path, tmp_path))
 
 
@@ -422,7 +426,7 @@ def test_external_scheduler_and_a_killed_worker(tmp_path, dask_cluster):
     path = write_campaign(tmp_path, "batch_size: 2\n", runs=8)
     out = tmp_path / "ext"
     assert montecarlo.main([str(path), "--scheduler", str(sched_file), "--output", str(out),
-                            "--quiet"]) == 0
+                            "--quiet", "--no-figures"]) == 0
     assert same_rows(read_runs(out / "runs.parquet"), _in_process_rows(path, tmp_path))
     # then: one worker SIGKILLed mid-campaign; its batch is run again by the other
     long = write_campaign(tmp_path, "batch_size: 1\n", duration=200.0, runs=16,
@@ -435,7 +439,7 @@ def test_external_scheduler_and_a_killed_worker(tmp_path, dask_cluster):
     assert sorted(pids.values()) == sorted(p.pid for p in workers)
     proc = subprocess.Popen([sys.executable, "-m", "sdf_rotation_ros.tools.montecarlo",
                              str(long), "--scheduler", str(sched_file), "--output", str(out2),
-                             "--quiet"], cwd=REPO)
+                             "--quiet", "--no-figures"], cwd=REPO)
     try:
         deadline = time.monotonic() + 60
         busy: dict = {}
@@ -459,7 +463,7 @@ def test_external_scheduler_and_a_killed_worker(tmp_path, dask_cluster):
     assert [r["run"] for r in rows] == list(range(16))  # every run exactly once
     ref = tmp_path / "long_ref"
     assert montecarlo.main([str(long), "--workers", "0", "--output", str(ref),
-                            "--quiet"]) == 0
+                            "--quiet", "--no-figures"]) == 0
     assert same_rows(rows, read_runs(ref / "runs.parquet"))
 
 

@@ -2,14 +2,15 @@
 
     montecarlo CAMPAIGN.yaml [--runs N] [--scheduler ADDRESS] [--workers N]
                [--output DIR] [--resume] [--propagator auto|simulator|compiled]
-               [--batch-size N]
+               [--batch-size N] [--no-figures] [--quiet]
     montecarlo CAMPAIGN.yaml --export-run I DIR
 
 Runs the campaign's scenario ``runs`` times with dispersed parameters and commands
 (``sdf_rotation_ros.montecarlo``), each run the same wherever it runs, and writes
 ``OUTPUT/runs.parquet`` (one row per run: final state q_NB x, y, z, w and omega_B
 [rad/s], the dispersed values, metrics), rewritten atomically after every batch, so that
-``--resume`` continues an interrupted campaign without recomputing its finished runs.
+``--resume`` continues an interrupted campaign without recomputing its finished runs; at
+the end, the campaign's figures (``plot_campaign``) in OUTPUT.
 ``--export-run I DIR`` writes run I's ``DIR/params.yaml`` and ``DIR/commands.yaml``:
 ``propagate`` with them reproduces run I. Bad input: one line, exit code 2.
 """
@@ -70,6 +71,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--batch-size", type=int, help="runs per Dask task")
     parser.add_argument("--export-run", nargs=2, metavar=("I", "DIR"),
                         help="write run I's params.yaml and commands.yaml into DIR")
+    parser.add_argument("--no-figures", action="store_true", help="no campaign figures in "
+                        "OUTPUT at the end (plot draws them from runs.parquet at any time)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
     args = parser.parse_args(argv)
     try:
@@ -136,7 +139,26 @@ def _campaign(c, args: argparse.Namespace) -> int:
         print(f"runs: {len(store.rows)} of {c.runs} in {Path(output) / 'runs.parquet'}; "
               f"computed now: {computed} in {wall:.2f} s ({computed / max(wall, 1e-9):.2f} "
               f"runs/s); redraws: {redraws}; propagator: {', '.join(props)}")
+    if not args.no_figures and len(store.rows) == c.runs:
+        _figures(output, args.quiet)
     return 0
+
+
+def _figures(output: str, quiet: bool) -> None:
+    """The campaign's figures (``plot_campaign``) into ``output``; a failure is a note,
+    not a failed campaign (the table is complete)."""
+    import contextlib
+    import io
+
+    from . import plot_campaign
+
+    text = io.StringIO()
+    with contextlib.redirect_stdout(text), contextlib.redirect_stderr(text):
+        code = plot_campaign.main([str(Path(output) / "runs.parquet"), "--output", output])
+    if code != 0:
+        print(f"montecarlo: note: no figures: {text.getvalue().strip()}", file=sys.stderr)
+    elif not quiet:
+        print("figures: " + ", ".join(text.getvalue().split()))
 
 
 if __name__ == "__main__":
