@@ -332,6 +332,31 @@ def test_the_cli_killed_mid_campaign_resumes(tmp_path):
     assert same_rows(after[:len(before)], before)
 
 
+def test_sigterm_stops_the_console_script_with_one_line(tmp_path):
+    path = write_campaign(tmp_path, "batch_size: 1\n", duration=40.0, runs=30)
+    out = tmp_path / "out"
+    entry = ("import sys; from sdf_rotation_ros.entry import montecarlo; "
+             "sys.argv[0] = 'montecarlo'; sys.exit(montecarlo())")
+    proc = subprocess.Popen([sys.executable, "-c", entry, str(path), "--workers", "0",
+                             "--output", str(out), "--quiet", "--no-figures"], cwd=REPO,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        while not (out / "runs.parquet").exists() and time.monotonic() < deadline:
+            time.sleep(0.02)
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 143, err
+    assert err.strip().splitlines() == [
+        "montecarlo: interrupted by SIGTERM: the finished batches are in runs.parquet "
+        "(--resume continues)"]
+    assert 0 < len(read_runs(out / "runs.parquet")) < 30
+
+
 # ---------------------------------------------------------------- bad campaign files
 
 @pytest.mark.parametrize("edit, key", [
