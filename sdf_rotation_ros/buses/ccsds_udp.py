@@ -1,0 +1,245 @@
+"""The CCSDS/UDP bus: telecommands in on one UDP socket, telemetry out to one address
+(cFS conventions; packets in :mod:`.ccsds`, the byte layouts in the README's interface
+control document "CCSDS Space Packets over UDP").
+
+- :meth:`CcsdsUdpPort.poll` takes at most ``MAX_DATAGRAMS_PER_POLL`` datagrams (the rest
+  wait in the socket for the next poll, so a flood cannot hold a tick) and hands each
+  valid command to the simulator at the poll time, through the same checks, frames,
+  timeouts and counters as a ROS command; a bus command has no stamp: it acts on receipt
+  (the poll time) in both ``command_timing`` modes.
+- :meth:`CcsdsUdpPort.emit` sends, in time order, one packet per sensor reading, a truth
+  and a wheels packet per publication and housekeeping at the first publication of each
+  second of simulation time.
+
+Counters and sequence counts live as long as the port (the node): a ResetSimulation
+changes neither (sequence counts run on, as a ground system expects of a stream), only
+RESET_COUNTERS zeroes the counters; housekeeping restarts its 1 Hz grid when the stamps go
+back.
+"""
+
+from __future__ import annotations
+
+import errno
+import socket
+import struct
+from collections.abc import Sequence
+from typing import Any
+
+from ..config import ConfigError, SimConfig
+from ..core.checks import clip
+from ..simulator import ImuReading, Reading, Sample, Simulator
+from . import Warn, ccsds
+from .specs import CcsdsUdpSpec
+
+NAME = "ccsds_udp"
+MAX_DATAGRAMS_PER_POLL = 256
+RECV_BUFFER = 1 << 20  # [bytes] socket receive buffer asked for (the kernel may cap it)
+HEX_BYTES = 32  # bytes of a bad datagram shown in the log
+HK_PERIOD_NS = 1_000_000_000
+# housekeeping uint32 counters, in packet order (after command and error counters)
+HK_COUNTERS = ("datagrams", "bad_length", "bad_checksum", "unknown_id", "bad_function_code",
+               "rejected")
+
+
+class CcsdsUdpPort:
+    """CCSDS Space Packets over UDP on a :class:`Simulator` (see the module doc)."""
+
+    name = NAME
+
+    def __init__(self, spec: CcsdsUdpSpec, sim: Simulator, warn: Warn) -> None:
+        """Bind ``spec.listen_address:listen_port`` (0: a port the OS picks, see
+        :attr:`listen_port`); ``ConfigError`` (one line) if it cannot be bound."""
+        self.spec = spec
+        self.sim = sim
+        self.warn = warn
+        self.header = spec.header
+        self.order = ccsds.ORDER[spec.byte_order]
+        self.destination = (spec.telemetry_address, spec.telemetry_port)
+        cfg: SimConfig = sim.config
+        self.wheel_names = cfg.wheel_names
+        self.point_names = list(cfg.points)
+        self.imu_index = {s.name: k for k, s in enumerate(cfg.imus)}
+        self.tracker_index = {s.name: k for k, s in enumerate(cfg.star_trackers)}
+        o = self.order
+        self._wrench = struct.Struct(f"{o}B7x6d")
+        self._wheel_cmd = struct.Struct(f"{o}{len(self.wheel_names)}d")
+        self._hk = struct.Struct(f"{o}BBH6I")
+        self._truth = struct.Struct(f"{o}7d")
+        self._imu = struct.Struct(f"{o}6d")
+        self._tracker = struct.Struct(f"{o}4dB7x")
+        self._wheels = struct.Struct(f"{o}{2 * len(self.wheel_names)}d")
+        self._payload_len = {ccsds.FC_NOOP: 0, ccsds.FC_RESET_COUNTERS: 0,
+                             ccsds.FC_WRENCH: self._wrench.size}
+        if self.wheel_names:
+            self._payload_len[ccsds.FC_WHEEL_TORQUE] = self._wheel_cmd.size
+        self._max_len = ccsds.TC_HEADER_LEN + max(self._payload_len.values())
+        self.seq: dict[int, int] = {}  # APID -> next sequence count
+        self.command_count = 0
+        self.error_count = 0
+        self.counts = dict.fromkeys(HK_COUNTERS, 0)
+        self.sent = 0
+        self.send_errors = 0
+        self._next_hk_ns: int | None = None
+        self._last_stamp_ns: int | None = None
+        self._buf = bytearray(65536)
+        sim.record_invalid_readings(True)  # the tracker packet has a valid flag
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECV_BUFFER)
+            self.sock.bind((spec.listen_address, spec.listen_port))
+        except OSError as exc:
+            self.sock.close()
+            why = "in use" if exc.errno == errno.EADDRINUSE else exc.strerror
+            raise ConfigError(f"ccsds_udp: cannot listen on {spec.listen_address}:"
+                              f"{spec.listen_port}: {why}") from None
+        self.sock.setblocking(False)
+        self.listen_port: int = self.sock.getsockname()[1]
+        warn("ccsds_udp_start", f"ccsds_udp: telecommands on {spec.listen_address}:"
+             f"{self.listen_port}, telemetry to {spec.telemetry_address}:"
+             f"{spec.telemetry_port} ({spec.header}, {spec.byte_order}-endian payloads)")
+
+    # -- telecommands -----------------------------------------------------------------
+    def poll(self, now_ns: int) -> None:
+        """Take up to ``MAX_DATAGRAMS_PER_POLL`` datagrams; commands act from ``now_ns``."""
+        buf = self._buf
+        for _ in range(MAX_DATAGRAMS_PER_POLL):
+            try:
+                n, addr = self.sock.recvfrom_into(buf)
+            except (BlockingIOError, InterruptedError):
+                return
+            except OSError as exc:  # e.g. an ICMP error queued on the socket
+                self.warn("ccsds_udp_recv", f"ccsds_udp: receive error: {exc}")
+                return
+            self.handle(bytes(buf[:n]), now_ns, addr)
+
+    def handle(self, data: bytes, now_ns: int, source: Any = None) -> None:
+        """Check and carry out one datagram received at ``now_ns``; a bad one changes
+        nothing but its counters."""
+        self.counts["datagrams"] += 1
+        try:
+            tc = ccsds.decode_command(data, self._max_len)
+            want = self._payload_len.get(tc.function_code)
+            if want is None:
+                raise ccsds.PacketError("bad_function_code",
+                                        f"unknown function code {tc.function_code}")
+            if len(tc.payload) != want:
+                raise ccsds.PacketError("bad_length", f"function code {tc.function_code} "
+                                        f"takes {want} payload bytes, got {len(tc.payload)}")
+        except ccsds.PacketError as exc:
+            self._error(exc.kind, str(exc), data, source)
+            return
+        self._execute(tc, now_ns)
+
+    def _execute(self, tc: ccsds.Telecommand, now_ns: int) -> None:
+        fc = tc.function_code
+        if fc == ccsds.FC_NOOP:
+            self.command_count += 1
+            return
+        if fc == ccsds.FC_RESET_COUNTERS:
+            self.command_count = self.error_count = 0
+            self.counts = dict.fromkeys(HK_COUNTERS, 0)
+            return
+        if fc == ccsds.FC_WHEEL_TORQUE:
+            efforts = self._wheel_cmd.unpack(tc.payload)
+            rejection = self.sim.wheel_command(now_ns, f"{NAME}/wheel_torque",
+                                               self.wheel_names, efforts, now_ns)
+        else:
+            index, *values = self._wrench.unpack(tc.payload)
+            if index > len(self.point_names):
+                self._reject(f"rejected wrench on '{NAME}/wrench': point index {index}, "
+                             f"there are {len(self.point_names)} application points")
+                return
+            frame = "" if index == 0 else self.point_names[index - 1]
+            rejection = self.sim.command(now_ns, f"{NAME}/wrench", frame, values[:3],
+                                         values[3:], now_ns)
+        if rejection is not None:
+            self._reject(rejection.message)
+        else:
+            self.command_count += 1
+
+    def _reject(self, message: str) -> None:
+        self.counts["rejected"] += 1
+        self.error_count += 1
+        self.warn("ccsds_udp_rejected", f"ccsds_udp: {message}")
+
+    def _error(self, kind: str, why: str, data: bytes, source: Any) -> None:
+        self.counts[kind] += 1
+        self.error_count += 1
+        where = f" from {source[0]}:{source[1]}" if isinstance(source, tuple) else ""
+        self.warn("ccsds_udp_bad_datagram",
+                  f"ccsds_udp: bad datagram{where} ({kind}): {why}; {len(data)} bytes: "
+                  f"{clip(data[:HEX_BYTES + 1].hex(), 2 * HEX_BYTES)}")
+
+    # -- telemetry --------------------------------------------------------------------
+    def emit(self, samples: Sequence[Sample], readings: Sequence[Reading]) -> None:
+        """Send the packets of ``readings`` and ``samples``, in time order (at one stamp:
+        sensors, truth, wheels, housekeeping)."""
+        events: list[tuple[int, int, Any]] = [(r.stamp_ns, 0, r) for r in readings]
+        events += [(s.stamp_ns, 1, s) for s in samples]
+        events.sort(key=lambda e: (e[0], e[1]))
+        for _stamp, kind, item in events:
+            if kind == 0:
+                self._send_reading(item)
+            else:
+                self._send_sample(item)
+
+    def _send_reading(self, r: Reading) -> None:
+        if isinstance(r, ImuReading):
+            k = self.imu_index.get(r.name)
+            if k is not None:
+                self._send(ccsds.IMU_MID + k, r.stamp_ns, self._imu.pack(*r.rate_M, *r.accel_M))
+            return
+        k = self.tracker_index.get(r.name)
+        if k is None:
+            return
+        w, x, y, z = r.q_NB if r.valid else (0.0, 0.0, 0.0, 0.0)
+        self._send(ccsds.TRACKER_MID + k, r.stamp_ns,
+                   self._tracker.pack(x, y, z, w, 1 if r.valid else 0))
+
+    def _send_sample(self, s: Sample) -> None:
+        t = s.stamp_ns
+        w, x, y, z = s.q_NB
+        self._send(ccsds.TRUTH_MID, t, self._truth.pack(x, y, z, w, *s.omega_B))
+        if s.wheels is not None and self.wheel_names:
+            self._send(ccsds.WHEELS_MID, t,
+                       self._wheels.pack(*s.wheels.speed_rad_s, *s.wheels.torque_Nm))
+        if self._last_stamp_ns is not None and t < self._last_stamp_ns:
+            self._next_hk_ns = None  # a reset to an earlier time: a new 1 Hz grid
+        self._last_stamp_ns = t
+        if self._next_hk_ns is None or t >= self._next_hk_ns:
+            self._send(ccsds.HK_MID, t, self.housekeeping())
+            self._next_hk_ns = (t // HK_PERIOD_NS + 1) * HK_PERIOD_NS
+
+    def housekeeping(self) -> bytes:
+        """The housekeeping payload (counters as uint8 / uint32 wrap)."""
+        c = self.counts
+        return self._hk.pack(self.command_count & 0xFF, self.error_count & 0xFF, 0,
+                             *(c[k] & 0xFFFFFFFF for k in HK_COUNTERS))
+
+    def _send(self, msg_id: int, t_ns: int, payload: bytes) -> None:
+        apid = ccsds.apid_of(msg_id)
+        count = self.seq.get(apid, 0)
+        self.seq[apid] = (count + 1) % ccsds.SEQ_MODULO
+        packet = ccsds.encode_telemetry(msg_id, count, t_ns, payload, self.header)
+        try:
+            self.sock.sendto(packet, self.destination)
+            self.sent += 1
+        except OSError as exc:  # a full send buffer (EAGAIN, ENOBUFS): drop, go on
+            self.send_errors += 1
+            self.warn("ccsds_udp_send", f"ccsds_udp: telemetry to {self.destination[0]}:"
+                      f"{self.destination[1]} not sent: {exc}")
+
+    # -- port -------------------------------------------------------------------------
+    def snapshot(self) -> dict[str, Any]:
+        """Counters for the diagnostics, keys ``ccsds_udp_*``."""
+        out: dict[str, Any] = {f"{NAME}_listen_port": self.listen_port,
+                               f"{NAME}_commands": self.command_count,
+                               f"{NAME}_command_errors": self.error_count,
+                               f"{NAME}_telemetry_sent": self.sent,
+                               f"{NAME}_telemetry_send_errors": self.send_errors}
+        out.update({f"{NAME}_{k}": v for k, v in self.counts.items()})
+        return out
+
+    def close(self) -> None:
+        """Close the socket (idempotent)."""
+        self.sock.close()
