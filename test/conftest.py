@@ -119,7 +119,7 @@ def _guarded(item: pytest.Item):
 # other test runs in the other worker, one after another as in a single process, so no two
 # node tests ever run at once (their timing and their graph stay as without xdist).
 CPU_ONLY_FILES = frozenset({
-    "test_batch.py", "test_clocked.py", "test_config.py", "test_gyrostat.py",
+    "test_batch.py", "test_bus_ccsds.py", "test_clocked.py", "test_config.py", "test_gyrostat.py",
     "test_inertia.py", "test_models_gravity_gradient.py", "test_models_imu.py",
     "test_models_star_tracker.py", "test_plot.py", "test_plot_devices.py",
     "test_propagate.py", "test_propagate_devices.py", "test_propagate_inputs.py",
