@@ -149,6 +149,7 @@ class PdController:
         self.next_control_ns: int | None = None
         self.commands = 0
         self.last_truth_ns = -1
+        self.housekeeping: tuple[int, ...] | None = None  # the node's latest 0x0890
         self.errors: list[tuple[float, float]] = []     # true (truth packet): (t [s], deg)
         self.estimated: list[tuple[float, float]] = []  # at each control instant
 
@@ -170,6 +171,8 @@ class PdController:
             if t_ns > self.next_control_ns - CFE_TICK_NS:
                 self.next_control_ns += self.period_ns
                 self.control(t_ns)
+        elif mid == HK_MID:
+            self.housekeeping = struct.unpack(o + "BBH6I", payload[:28])
         elif mid == TRUTH_MID:
             self.last_truth_ns = t_ns
             if self.q_target is not None:
