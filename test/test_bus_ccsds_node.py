@@ -7,7 +7,8 @@ bound here first.
   offline Simulator bit for bit; a UDP WHEEL_TORQUE sent before a step acts from that
   step, exactly as the same command over ROS does after a ResetSimulation;
 - a second node, run through the same script, sends identical bytes;
-- a flood of garbage while stepping does not stop the stepping and is counted;
+- a flood of garbage while stepping does not stop the stepping and is counted (in the
+  housekeeping packet and in ``/diagnostics``);
 - a command port in use: exit 2, one line on stderr.
 """
 
@@ -28,7 +29,7 @@ from sdf_rotation_ros.config import build_config, load_params_file
 from sdf_rotation_ros.ros.harness import Harness
 from sdf_rotation_ros.simulator import Simulator
 
-from ros_helpers import init_rclpy, start_sim
+from ros_helpers import DiagnosticsProbe, init_rclpy, start_sim
 from startup_helpers import Case, run_all
 
 REPO = Path(__file__).resolve().parents[1]
@@ -204,6 +205,18 @@ def test_two_stepped_runs_give_identical_bytes_and_a_flood_does_not_stop_steppin
         assert datagrams > 1000 and bad_length > 0 and cmd == 1  # the earlier command
         assert err == datagrams - 1 & 0xFF  # every garbage datagram is an error
         assert "bad datagram" in second.proc.output()
+        # the port's counters are in /diagnostics, with the port the OS chose
+        probe = DiagnosticsProbe("ccsds_diag_probe", "/ccsds_b")
+        try:
+            probe.wait_for(lambda: int(probe.diagnostics.get("ccsds_udp_datagrams", 0))
+                           >= datagrams, 20.0, "the bus counters in /diagnostics")
+            d = probe.diagnostics
+            assert int(d["ccsds_udp_listen_port"]) == second.cmd[1]
+            assert int(d["ccsds_udp_commands"]) == 1
+            assert int(d["ccsds_udp_bad_length"]) >= bad_length
+            assert int(d["ccsds_udp_telemetry_sent"]) >= len(pkts) + len(flooded)
+        finally:
+            probe.destroy_node()
     finally:
         second.close()
 
