@@ -233,8 +233,8 @@ def test_command_port_in_use_is_exit_2_one_line(tmp_path):
         taken.close()
     assert result.code == 2, result.stderr
     assert "Traceback" not in result.stderr
-    # the node logs the parameters set (one INFO line) before it opens the buses
-    errors = [line for line in result.lines if not line.startswith("[INFO]")]
+    # one line: the buses open before the node logs the parameters set
+    errors = result.lines
     assert len(errors) == 1, result.stderr
     assert errors[0].startswith("[attitude_sim] configuration error: ccsds_udp: ")
     assert "in use" in errors[0] and str(port) in errors[0], result.stderr

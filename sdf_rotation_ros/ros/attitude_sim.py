@@ -126,6 +126,8 @@ class AttitudeSim(Node):
         # Buses first: a port that cannot open (in use) is a start-up error.
         self.buses = open_buses(cfg, self.sim, self._log_throttled,
                                 run_dir=f"{RUN_DIR}/{self.get_name()}")
+        startup.log_overrides(self, self._overrides)
+        startup.warn_mode_only(self, self._overrides, cfg.clock_mode, MASTER_ONLY)
         self.sink = OutputSink(self, self.sim, cfg, self._log_throttled, self.buses)
         self._diag_pub = self.publisher(DiagnosticArray, "/diagnostics", 10)
         # Commands on a DDS participant of their own, so that a command flood cannot crowd
@@ -192,8 +194,7 @@ class AttitudeSim(Node):
         overrides = startup.check_overrides(self)
         config = build_config(values)
         startup.check_wrench_topics(self, config.wrench_topics)
-        startup.log_overrides(self, overrides)
-        startup.warn_mode_only(self, overrides, config.clock_mode, MASTER_ONLY)
+        self._overrides = overrides  # logged once the buses are open (a start-up error is one line)
         return config
 
     def _change_error(self, params: list[Parameter]) -> tuple[str | None, SimConfig | None]:
