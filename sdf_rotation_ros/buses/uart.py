@@ -1,0 +1,327 @@
+"""Device UARTs over pseudo-terminals (issue 13): one :class:`UartPort` per device in
+``uart_devices`` (an IMU, a star tracker, or ``wheels``), no ROS.
+
+Each port owns a pty (slave in raw mode, no echo; master non-blocking) and a symlink to
+its slave at ``uart.<name>.path`` (default ``<run_dir>/<name>``), removed at close and at
+interpreter exit. Out: the device's frames (:mod:`.uart_frames`) for every reading or
+publication, sent when due in simulation time and within the line's byte budget (8N1:
+``baud / 10`` bytes per second of simulation time; a frame due while the one before is
+still on the line is an overrun, dropped and counted). In, on ``wheels``: wheel torque
+commands, taken at :meth:`UartPort.poll` and acting from the next step, through
+:meth:`~sdf_rotation_ros.simulator.Simulator.wheel_command` (source ``uart/wheels``).
+The node never blocks on a pty and no client (absent, closing, reopening, writing
+garbage) stops it.
+"""
+
+from __future__ import annotations
+
+import atexit
+import contextlib
+import errno
+import fcntl
+import hashlib
+import os
+import socket
+import struct
+import termios
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
+
+from ..config import UART_WHEELS, ConfigError
+from ..core.checks import clip, shown
+from ..models.devices import ImuReading, StarTrackerReading
+from . import uart_frames as uf
+
+if TYPE_CHECKING:
+    from ..simulator import Reading, Sample, Simulator
+    from . import Warn
+    from .specs import UartSpec
+
+COMMAND_TOPIC = f"uart/{UART_WHEELS}"  # the Simulator's source of the wheel commands
+# Input read per poll (and per diagnostics): more waits in the kernel (the writer blocks).
+MAX_READ_BYTES = 16384
+# Frames are not written while this much waits unread at the device end (no client, or
+# one that does not read): a late client finds at most this much of old frames.
+MAX_UNREAD_BYTES = 4000
+PARTIAL_TIMEOUT_NS = 100_000_000  # + the longest accepted frame's time on the line
+NS_PER_S = 1_000_000_000
+BITS_PER_BYTE = 10  # 8N1: start, 8 data, stop
+
+
+def _make_raw(fd: int, baud: int) -> None:
+    """``cfmakeraw`` on the tty ``fd`` (8 bits, no echo, no line editing, no signals, no
+    translation); its speed set to ``baud`` when that is a standard rate (a pty ignores
+    it; clients may read it)."""
+    attrs = termios.tcgetattr(fd)
+    attrs[0] &= ~(termios.IGNBRK | termios.BRKINT | termios.PARMRK | termios.ISTRIP
+                  | termios.INLCR | termios.IGNCR | termios.ICRNL | termios.IXON)
+    attrs[1] &= ~termios.OPOST
+    attrs[2] &= ~(termios.CSIZE | termios.PARENB)
+    attrs[2] |= termios.CS8
+    attrs[3] &= ~(termios.ECHO | termios.ECHONL | termios.ICANON | termios.ISIG
+                  | termios.IEXTEN)
+    attrs[6][termios.VMIN] = 1
+    attrs[6][termios.VTIME] = 0
+    speed = getattr(termios, f"B{baud}", None)
+    if speed is not None:
+        attrs[4] = attrs[5] = speed
+    termios.tcsetattr(fd, termios.TCSANOW, attrs)
+
+
+def _unread(fd: int) -> int:
+    """Bytes waiting to be read at the tty ``fd``."""
+    return struct.unpack("i", fcntl.ioctl(fd, termios.FIONREAD, b"\0\0\0\0"))[0]
+
+
+def _claim(path: str) -> socket.socket:
+    """A lock on ``path`` held while this process lives (a Linux abstract-namespace
+    socket: released by the kernel when the process dies, so a killed node leaves no
+    lock); ``OSError`` (EADDRINUSE) if a live process holds it."""
+    key = hashlib.sha256(os.path.abspath(path).encode()).hexdigest()[:40]
+    sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
+    try:
+        sock.bind(f"\0sdf_rotation_ros/uart/{key}")
+    except OSError:
+        sock.close()
+        raise
+    return sock
+
+
+class UartPort:
+    """One device's UART on a pty: frames out, wheel torque commands in (``wheels``)."""
+
+    def __init__(self, spec: UartSpec, sim: Simulator, warn: Warn, run_dir: str) -> None:
+        cfg = sim.config
+        self.spec = spec
+        self.device = spec.name
+        self.name = f"uart_{spec.name}"
+        self.sim = sim
+        self.warn = warn
+        self.byte_order = spec.byte_order
+        self.wheel_names = tuple(cfg.wheel_names)
+        if spec.name == UART_WHEELS:
+            self.kind = "wheels"
+        elif spec.name in {s.name for s in cfg.imus}:
+            self.kind = "imu"
+        elif spec.name in {s.name for s in cfg.star_trackers}:
+            self.kind = "star_tracker"
+        else:
+            raise ConfigError(f"parameter 'uart_devices': {shown(spec.name)} is not a "
+                              "configured device")
+        accept = {uf.TYPE_WHEEL_TORQUE: 4 * len(self.wheel_names)} if self.kind == "wheels" \
+            else {}
+        longest = max(accept.values(), default=0) + uf.OVERHEAD_BYTES
+        self.decoder = uf.FrameDecoder(
+            accept, PARTIAL_TIMEOUT_NS + longest * BITS_PER_BYTE * NS_PER_S // spec.baud)
+        # the line, in units of ns·baud (exact integers): free from line_free / baud ns
+        self._line_free = 0
+        self._last_stamp: int | None = None
+        self._count = 0  # the device's samples since the start (or the last reset)
+        self._rx = bytearray()
+        self._tx = bytearray()  # written in part when the pty was full: finished first
+        self.counters = dict.fromkeys(
+            ("frames_sent", "bytes_out", "overruns", "blocked", "bytes_in", "frames_in",
+             "bad_crc", "partial", "bad_header", "garbage_bytes", "commands", "rejected",
+             "io_errors"), 0)
+        self._reported = 0  # refused input frames already warned about
+        self._closed = False
+        self._master = self._slave = -1
+        self._link: str | None = None
+        self.path = spec.path or os.path.join(run_dir, spec.name)
+        self._lock = self._claim_path()
+        try:
+            self._open()
+        except BaseException:
+            self.close()
+            raise
+        atexit.register(self.close)
+        if self.kind == "star_tracker":
+            sim.record_invalid_readings(True)  # the frame has a valid flag
+
+    # -- set-up --------------------------------------------------------------------------
+    def _error(self, what: str) -> ConfigError:
+        return ConfigError(f"parameter 'uart.{self.device}.path': {clip(self.path)!r} {what}")
+
+    def _claim_path(self) -> socket.socket:
+        try:
+            return _claim(self.path)
+        except OSError as exc:
+            if exc.errno == errno.EADDRINUSE:
+                raise self._error("is in use by another running node") from None
+            raise self._error(f"cannot be locked: {exc.strerror}") from None
+
+    def _open(self) -> None:
+        parent = os.path.dirname(os.path.abspath(self.path))
+        try:
+            os.makedirs(parent, exist_ok=True)
+        except OSError as exc:
+            raise self._error(f"cannot be made: {exc.strerror} ({clip(parent)!r})") from None
+        if os.path.lexists(self.path):
+            # We hold the path's lock, so a symlink to a pty is one a killed node left.
+            target = os.readlink(self.path) if os.path.islink(self.path) else None
+            if target is None or not target.startswith("/dev/pts/"):
+                raise self._error("exists and is not a symlink to a pty: not replaced")
+            try:
+                os.unlink(self.path)
+            except OSError as exc:
+                raise self._error(f"stale symlink cannot be removed: {exc.strerror}") from None
+        self._master, self._slave = os.openpty()
+        os.set_blocking(self._master, False)
+        _make_raw(self._slave, self.spec.baud)
+        self.pty = os.ttyname(self._slave)
+        try:
+            os.symlink(self.pty, self.path)
+        except OSError as exc:
+            raise self._error(f"cannot be made: {exc.strerror}") from None
+        self._link = self.pty
+
+    def close(self) -> None:
+        """Remove the symlink (if still ours), close the pty and release the path."""
+        if self._closed:
+            return
+        self._closed = True
+        atexit.unregister(self.close)
+        if self._link is not None:
+            with contextlib.suppress(OSError):
+                if os.readlink(self.path) == self._link:
+                    os.unlink(self.path)
+            self._link = None
+        for fd in (self._master, self._slave):
+            if fd >= 0:
+                with contextlib.suppress(OSError):
+                    os.close(fd)
+        self._master = self._slave = -1
+        self._lock.close()
+
+    # -- out -----------------------------------------------------------------------------
+    def emit(self, samples: Sequence[Sample], readings: Sequence[Reading]) -> None:
+        """The device's frames due with ``samples`` / ``readings``, in time order."""
+        if self._closed:
+            return
+        order = self.byte_order
+        if self.kind == "wheels":
+            for s in samples:
+                if s.wheels is not None and self._due(s.stamp_ns):
+                    self._send(s.stamp_ns, uf.encode_frame(
+                        uf.TYPE_WHEELS, uf.wheels_payload(s.wheels.speed_rad_s, order)))
+            return
+        for r in readings:
+            if r.name != self.device or not self._due(r.stamp_ns):
+                continue
+            count = self._count
+            self._count += 1
+            if isinstance(r, ImuReading):
+                frame = uf.encode_frame(uf.TYPE_IMU,
+                                        uf.imu_payload(count, r.rate_M, r.accel_M, order))
+            elif isinstance(r, StarTrackerReading):
+                w, x, y, z = r.q_NB
+                frame = uf.encode_frame(uf.TYPE_STAR_TRACKER, uf.star_tracker_payload(
+                    count, (x, y, z, w), r.valid, order))
+            else:
+                continue
+            self._send(r.stamp_ns, frame)
+
+    def _due(self, t_ns: int) -> bool:
+        """Note a sample at ``t_ns``; a time not after the last one is a reset (of the
+        simulation): the sample count and the line start again."""
+        if self._last_stamp is not None and t_ns <= self._last_stamp:
+            self._count = 0
+            self._line_free = 0
+        self._last_stamp = t_ns
+        return True
+
+    def _send(self, t_ns: int, frame: bytes) -> None:
+        """``frame`` on the line at ``t_ns`` if the line is free then (else an overrun),
+        to the pty unless too much waits unread there (then ``blocked``)."""
+        c = self.counters
+        baud = self.spec.baud
+        if self._line_free > t_ns * baud:
+            c["overruns"] += 1
+            return
+        try:
+            waiting = _unread(self._slave)
+        except OSError:
+            waiting = 0
+        if waiting + len(self._tx) + len(frame) > MAX_UNREAD_BYTES:
+            c["blocked"] += 1
+            return
+        self._tx += frame
+        self._flush()
+        self._line_free = t_ns * baud + len(frame) * BITS_PER_BYTE * NS_PER_S
+        c["frames_sent"] += 1
+        c["bytes_out"] += len(frame)
+
+    def _flush(self) -> None:
+        while self._tx:
+            try:
+                n = os.write(self._master, self._tx)
+            except BlockingIOError:
+                return  # the rest goes with the next frame
+            except OSError:
+                self.counters["io_errors"] += 1
+                return
+            del self._tx[:n]
+
+    # -- in ------------------------------------------------------------------------------
+    def _drain(self) -> None:
+        """Read what the client wrote (up to :data:`MAX_READ_BYTES` waiting here)."""
+        if self._closed:
+            return
+        while len(self._rx) < MAX_READ_BYTES:
+            try:
+                data = os.read(self._master, MAX_READ_BYTES - len(self._rx))
+            except BlockingIOError:
+                return
+            except OSError:  # EIO: no slave open (we keep one; a hang-up): reopen ours
+                self.counters["io_errors"] += 1
+                self._reopen_slave()
+                return
+            if not data:
+                return
+            self._rx += data
+            self.counters["bytes_in"] += len(data)
+
+    def _reopen_slave(self) -> None:
+        with contextlib.suppress(OSError):
+            fd = os.open(self.pty, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
+            os.close(self._slave)
+            self._slave = fd
+
+    def poll(self, now_ns: int) -> None:
+        """Take the frames received so far; commands act from ``now_ns`` (the next
+        step), stamped ``now_ns`` (a UART frame has no stamp)."""
+        if self._closed:
+            return
+        self._flush()
+        self._drain()
+        dec = self.decoder
+        frames = dec.feed(bytes(self._rx), now_ns) + dec.expire(now_ns)
+        self._rx.clear()
+        c = self.counters
+        c["frames_in"], c["bad_crc"], c["partial"] = dec.frames, dec.bad_crc, dec.partial
+        c["bad_header"], c["garbage_bytes"] = dec.bad_header, dec.garbage_bytes
+        for _frame_type, payload in frames:  # the decoder takes only wheel torques
+            efforts = uf.decode_floats(payload, self.byte_order)
+            rejection = self.sim.wheel_command(now_ns, COMMAND_TOPIC, self.wheel_names,
+                                               efforts, stamp_ns=now_ns)
+            c["commands"] += 1
+            if rejection is not None:
+                c["rejected"] += 1
+                self.warn(f"{self.name}_rejected", f"{self.name}: {rejection.message}")
+        refused = dec.bad_crc + dec.partial + dec.bad_header
+        if refused > self._reported:
+            self._reported = refused
+            self.warn(f"{self.name}_input", (
+                f"{self.name}: input frames refused (so far {dec.bad_crc} bad CRC, "
+                f"{dec.partial} partial, {dec.bad_header} bad header, {dec.garbage_bytes} "
+                f"bytes outside frames); last: {clip(dec.last_bad.hex(' '), 96)}"))
+
+    def snapshot(self) -> dict[str, Any]:
+        """Counters (``uart_<name>_<what>``) and the pty; reads what waits on the pty
+        first, so that ``bytes_in`` counts what a client wrote before the diagnostics
+        (the frames are still taken at the next poll)."""
+        self._drain()
+        out: dict[str, Any] = {f"{self.name}_{k}": v for k, v in self.counters.items()}
+        out[f"{self.name}_path"] = self.path
+        out[f"{self.name}_pty"] = getattr(self, "pty", "")
+        return out
