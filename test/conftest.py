@@ -127,6 +127,7 @@ CPU_ONLY_FILES = frozenset({
     "test_reindex.py", "test_scenario_cli.py", "test_schedule.py", "test_sim_config.py",
     "test_sim_devices.py", "test_sim_sensors.py", "test_simulator.py", "test_stamps.py",
     "test_tf2_msgs.py", "test_wrench.py",
+    "test_bus_uart.py",  # ptys and a plain Python subprocess, no node
 })
 
 
