@@ -12,7 +12,6 @@ straight into the Simulator (bit for bit), the symlink's life, and pyserial as a
 
 from __future__ import annotations
 
-import binascii
 import os
 import random
 import signal
@@ -25,6 +24,7 @@ from fractions import Fraction
 from pathlib import Path
 
 import pytest
+from uart_helpers import client, crc, f32, frame, parse, read_all, torque_frame
 
 from sdf_rotation_ros.buses import open_buses
 from sdf_rotation_ros.buses import uart_frames as uf
@@ -35,39 +35,6 @@ from sdf_rotation_ros.simulator import ImuReading, Simulator, StarTrackerReading
 REPO = Path(__file__).resolve().parents[1]
 MICROSAT = REPO / "config" / "microsat.yaml"
 WHEELS = ("rw_a", "rw_b", "rw_c", "rw_d")
-
-
-# -- an independent decoder (the ICD, nothing of the package) ---------------------------
-def crc(data: bytes) -> int:
-    return binascii.crc_hqx(data, 0xFFFF)
-
-
-def parse(stream: bytes) -> list[tuple[int, bytes]]:
-    """Every frame of a clean stream (asserts that nothing else is in it)."""
-    out, i = [], 0
-    while i < len(stream):
-        assert stream[i:i + 2] == b"\xeb\x90", (i, stream[i:i + 8].hex())
-        ftype, n = stream[i + 2], stream[i + 3]
-        end = i + 4 + n + 2
-        assert end <= len(stream), "a frame cut off"
-        (got,) = struct.unpack(">H", stream[end - 2:end])
-        assert got == crc(stream[i + 2:end - 2])
-        out.append((ftype, stream[i + 4:end - 2]))
-        i = end
-    return out
-
-
-def f32(x: float) -> float:
-    return struct.unpack("<f", struct.pack("<f", x))[0]
-
-
-def frame(ftype: int, payload: bytes) -> bytes:
-    body = bytes((ftype, len(payload))) + payload
-    return b"\xeb\x90" + body + struct.pack(">H", crc(body))
-
-
-def torque_frame(torques, order: str = "<") -> bytes:
-    return frame(0x10, struct.pack(f"{order}{len(torques)}f", *torques))
 
 
 # -- set-up -----------------------------------------------------------------------------
@@ -108,24 +75,6 @@ class Rig:
         for fd in self.fds.values():
             os.close(fd)
         self.buses.close()
-
-
-def client(path: str) -> int:
-    """The pty as a C client opens it: O_NOCTTY, raw, non-blocking here."""
-    fd = os.open(path, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
-    return fd
-
-
-def read_all(fd: int) -> bytes:
-    out = bytearray()
-    while True:
-        try:
-            data = os.read(fd, 65536)
-        except BlockingIOError:
-            return bytes(out)
-        if not data:
-            return bytes(out)
-        out += data
 
 
 def poll_until(port: UartPort, sim: Simulator, done, what: str) -> None:

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from test_bus_uart import client, crc, f32, parse, read_all, torque_frame
+from uart_helpers import client, crc, f32, parse, read_all, torque_frame
 
 from sdf_rotation_ros.config import build_config, load_params_file
 from sdf_rotation_ros.ros.harness import Harness
