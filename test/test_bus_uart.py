@@ -24,7 +24,17 @@ from fractions import Fraction
 from pathlib import Path
 
 import pytest
-from uart_helpers import client, crc, f32, frame, parse, read_all, torque_frame
+from uart_helpers import (
+    client,
+    crc,
+    f32,
+    frame,
+    parse,
+    read_all,
+    sync_frame,
+    torque_frame,
+    wait_sync,
+)
 
 from sdf_rotation_ros.buses import open_buses
 from sdf_rotation_ros.buses import uart_frames as uf
@@ -263,6 +273,36 @@ def test_a_command_written_before_a_poll_acts_from_the_next_step(rig):
     assert rig.sim.wheels().torque_Nm == (f32(0.001), 0.0, 0.0, 0.0)
 
 
+def test_a_command_followed_by_a_sync_acts_from_the_next_step_without_waiting(rig):
+    # the lockstep loop of a flight software on the UART: command, sync, step
+    port = rig.ports["wheels"]
+    fd = rig.fds["wheels"]
+    rig.step(0)  # the start-time publication: one wheels frame
+    for k in range(20):
+        torque = f32(5e-5 * (k + 1))
+        os.write(fd, torque_frame([torque, 0.0, 0.0, 0.0]) + sync_frame(k))
+        # the echo comes after the frames of the last step, and once the command is taken
+        assert [f[0] for f in wait_sync(fd, k)] == [0x03]
+        rig.step(1)  # one poll, no waiting: the command acts from this step
+        assert rig.sim.wheels().torque_Nm[0] == torque, k
+        rig.step(9)
+    c = port.counters
+    assert (c["commands"], c["syncs"], c["bad_header"], c["bad_crc"]) == (20, 20, 0, 0)
+    # a sync on a sensor's UART is echoed too, and is no command
+    imu = rig.fds["imu"]
+    os.write(imu, sync_frame(0xDEADBEEF))
+    assert {f[0] for f in wait_sync(imu, 0xDEADBEEF)} == {0x01}
+    assert rig.ports["imu"].counters["syncs"] == 1
+
+
+def test_the_reader_threads_end_at_close(tmp_path):
+    r = Rig(tmp_path)
+    threads = [p._thread for p in r.buses.ports]
+    assert all(t.is_alive() for t in threads)
+    r.close()
+    assert not any(t.is_alive() for t in threads)
+
+
 def test_bad_commands_are_counted_warned_about_and_change_nothing(rig):
     ref = microsat()
     ref.step(50)
@@ -355,7 +395,9 @@ def test_no_client_and_a_client_that_does_not_read_never_block_the_node(tmp_path
         assert time.monotonic() - t0 < 60  # (it returns: a blocking write would hang)
         c = port.counters
         assert c["frames_sent"] + c["blocked"] == 2001 and c["blocked"] > 1800
-        assert c["bytes_out"] <= MAX_UNREAD_BYTES
+        # bounded (the pty would take ~18 kB): what the kernel still moves to the reader's
+        # side is not yet counted as unread, so a little more than the bound goes out
+        assert c["bytes_out"] <= 2 * MAX_UNREAD_BYTES
         fd = client(port.path)
         termios.tcflush(fd, termios.TCIFLUSH)  # what a late client should do
         assert read_all(fd) == b""

@@ -42,6 +42,27 @@ def torque_frame(torques, order: str = "<") -> bytes:
     return frame(0x10, struct.pack(f"{order}{len(torques)}f", *torques))
 
 
+def sync_frame(token: int) -> bytes:
+    """A sync request (type 0x7F, a uint32 token), which the node echoes."""
+    return frame(0x7F, struct.pack("<I", token))
+
+
+def wait_sync(fd: int, token: int, timeout_s: float = 10.0) -> list[tuple[int, bytes]]:
+    """Read from ``fd`` until the echo of sync ``token``; the frames before it."""
+    import time
+
+    data = b""
+    want = sync_frame(token)
+    end = time.monotonic() + timeout_s
+    while want not in data:
+        assert time.monotonic() < end, f"no echo of sync {token}"
+        data += read_all(fd)
+        time.sleep(0.0002)
+    before, _, after = data.partition(want)
+    assert after == b"", "bytes after the echo"
+    return parse(before)
+
+
 def client(path: str) -> int:
     """The pty as a C client opens it: O_NOCTTY, raw, non-blocking here."""
     fd = os.open(path, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)

@@ -9,8 +9,11 @@ publication, sent when due in simulation time and within the line's byte budget 
 still on the line is an overrun, dropped and counted). In, on ``wheels``: wheel torque
 commands, taken at :meth:`UartPort.poll` and acting from the next step, through
 :meth:`~sdf_rotation_ros.simulator.Simulator.wheel_command` (source ``uart/wheels``).
-The node never blocks on a pty and no client (absent, closing, reopening, writing
-garbage) stops it.
+A reader thread per port takes the client's bytes as they arrive and answers a sync
+request (type 0x7F) at once, after every frame before it has been taken: a lockstep
+client that has its answer knows that its commands act from the next step. The node
+never blocks on a pty and no client (absent, closing, reopening, writing garbage) stops
+it.
 """
 
 from __future__ import annotations
@@ -21,9 +24,12 @@ import errno
 import fcntl
 import hashlib
 import os
+import select
 import socket
 import struct
 import termios
+import threading
+from collections import deque
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
@@ -38,8 +44,10 @@ if TYPE_CHECKING:
     from .specs import UartSpec
 
 COMMAND_TOPIC = f"uart/{UART_WHEELS}"  # the Simulator's source of the wheel commands
-# Input read per poll (and per diagnostics): more waits in the kernel (the writer blocks).
+# Input read between two polls: more waits in the kernel (the writer blocks), so that a
+# flood costs the node a bounded amount of work per step.
 MAX_READ_BYTES = 16384
+SYNC_PAYLOAD = 4  # a sync request's token, echoed
 # Frames are not written while this much waits unread at the device end (no client, or
 # one that does not read): a late client finds at most this much of old frames.
 MAX_UNREAD_BYTES = 4000
@@ -108,8 +116,9 @@ class UartPort:
         else:
             raise ConfigError(f"parameter 'uart_devices': {shown(spec.name)} is not a "
                               "configured device")
-        accept = {uf.TYPE_WHEEL_TORQUE: 4 * len(self.wheel_names)} if self.kind == "wheels" \
-            else {}
+        accept = {uf.TYPE_SYNC: SYNC_PAYLOAD}
+        if self.kind == "wheels":
+            accept[uf.TYPE_WHEEL_TORQUE] = 4 * len(self.wheel_names)
         longest = max(accept.values(), default=0) + uf.OVERHEAD_BYTES
         self.decoder = uf.FrameDecoder(
             accept, PARTIAL_TIMEOUT_NS + longest * BITS_PER_BYTE * NS_PER_S // spec.baud)
@@ -117,20 +126,32 @@ class UartPort:
         self._line_free = 0
         self._last_stamp: int | None = None
         self._count = 0  # the device's samples since the start (or the last reset)
-        self._rx = bytearray()
+        # the reader thread decodes; poll takes the commands (under _lock, as all writes)
+        self._lock = threading.Lock()
+        self._commands: deque[bytes] = deque()
+        self._read_budget = MAX_READ_BYTES
+        self._may_read = threading.Event()
+        self._may_read.set()
+        self._now_ns = 0  # the simulation time of the last poll (the receiver's clock)
+        self._thread: threading.Thread | None = None
+        self._wake_r = self._wake_w = -1
         self._tx = bytearray()  # written in part when the pty was full: finished first
         self.counters = dict.fromkeys(
             ("frames_sent", "bytes_out", "overruns", "blocked", "bytes_in", "frames_in",
              "bad_crc", "partial", "bad_header", "garbage_bytes", "commands", "rejected",
-             "io_errors"), 0)
+             "syncs", "io_errors"), 0)
         self._reported = 0  # refused input frames already warned about
         self._closed = False
         self._master = self._slave = -1
         self._link: str | None = None
         self.path = spec.path or os.path.join(run_dir, spec.name)
-        self._lock = self._claim_path()
+        self._path_lock = self._claim_path()
         try:
             self._open()
+            self._wake_r, self._wake_w = os.pipe()
+            self._thread = threading.Thread(target=self._read_loop, name=f"{self.name}_rx",
+                                            daemon=True)
+            self._thread.start()
         except BaseException:
             self.close()
             raise
@@ -181,6 +202,13 @@ class UartPort:
             return
         self._closed = True
         atexit.unregister(self.close)
+        if self._thread is not None:
+            os.write(self._wake_w, b"x")
+            self._may_read.set()
+            self._thread.join(5.0)
+        for fd in (self._wake_r, self._wake_w):
+            if fd >= 0:
+                os.close(fd)
         if self._link is not None:
             with contextlib.suppress(OSError):
                 if os.readlink(self.path) == self._link:
@@ -191,13 +219,17 @@ class UartPort:
                 with contextlib.suppress(OSError):
                     os.close(fd)
         self._master = self._slave = -1
-        self._lock.close()
+        self._path_lock.close()
 
     # -- out -----------------------------------------------------------------------------
     def emit(self, samples: Sequence[Sample], readings: Sequence[Reading]) -> None:
         """The device's frames due with ``samples`` / ``readings``, in time order."""
         if self._closed:
             return
+        with self._lock:
+            self._emit(samples, readings)
+
+    def _emit(self, samples: Sequence[Sample], readings: Sequence[Reading]) -> None:
         order = self.byte_order
         if self.kind == "wheels":
             for s in samples:
@@ -238,15 +270,8 @@ class UartPort:
         if self._line_free > t_ns * baud:
             c["overruns"] += 1
             return
-        try:
-            waiting = _unread(self._slave)
-        except OSError:
-            waiting = 0
-        if waiting + len(self._tx) + len(frame) > MAX_UNREAD_BYTES:
-            c["blocked"] += 1
+        if not self._write(frame):
             return
-        self._tx += frame
-        self._flush()
         self._line_free = t_ns * baud + len(frame) * BITS_PER_BYTE * NS_PER_S
         c["frames_sent"] += 1
         c["bytes_out"] += len(frame)
@@ -263,23 +288,71 @@ class UartPort:
             del self._tx[:n]
 
     # -- in ------------------------------------------------------------------------------
-    def _drain(self) -> None:
-        """Read what the client wrote (up to :data:`MAX_READ_BYTES` waiting here)."""
-        if self._closed:
-            return
-        while len(self._rx) < MAX_READ_BYTES:
+    def _read_loop(self) -> None:
+        """The reader thread: wait for bytes, decode them (commands queued for poll, sync
+        requests answered), at most ``MAX_READ_BYTES`` between two polls."""
+        while True:
+            self._may_read.wait()
+            if self._closed:
+                return
             try:
-                data = os.read(self._master, MAX_READ_BYTES - len(self._rx))
-            except BlockingIOError:
+                ready, _, _ = select.select([self._master, self._wake_r], [], [])
+            except (OSError, ValueError):
                 return
-            except OSError:  # EIO: no slave open (we keep one; a hang-up): reopen ours
-                self.counters["io_errors"] += 1
-                self._reopen_slave()
+            if self._wake_r in ready or self._closed:
                 return
-            if not data:
-                return
-            self._rx += data
-            self.counters["bytes_in"] += len(data)
+            with self._lock:
+                if self._closed:
+                    return
+                if not self._drain_locked():
+                    self._wait_after_error()
+
+    def _wait_after_error(self) -> None:
+        """After EIO (no slave open: ours was hung up) the master stays readable: do not
+        spin."""
+        with contextlib.suppress(OSError, ValueError):
+            select.select([self._wake_r], [], [], 0.1)
+
+    def _drain_locked(self) -> bool:
+        """Read and decode what waits (within the budget); False after an I/O error."""
+        try:
+            data = os.read(self._master, max(self._read_budget, 0))
+        except BlockingIOError:
+            return True
+        except OSError:  # EIO: no slave open (we keep one; a hang-up): reopen ours
+            self.counters["io_errors"] += 1
+            self._reopen_slave()
+            return False
+        self.counters["bytes_in"] += len(data)
+        self._read_budget -= len(data)
+        if self._read_budget <= 0:
+            self._may_read.clear()  # until the next poll
+        self._take(self.decoder.feed(data, self._now_ns))
+        return True
+
+    def _take(self, frames: list[tuple[int, bytes]]) -> None:
+        for frame_type, payload in frames:
+            if frame_type == uf.TYPE_SYNC:
+                self.counters["syncs"] += 1
+                self._write(uf.encode_frame(uf.TYPE_SYNC, payload))
+            else:
+                self._commands.append(payload)
+        dec, c = self.decoder, self.counters
+        c["frames_in"], c["bad_crc"], c["partial"] = dec.frames, dec.bad_crc, dec.partial
+        c["bad_header"], c["garbage_bytes"] = dec.bad_header, dec.garbage_bytes
+
+    def _write(self, frame: bytes) -> bool:
+        """``frame`` to the pty unless too much waits unread there (then ``blocked``)."""
+        try:
+            waiting = _unread(self._slave)
+        except OSError:
+            waiting = 0
+        if waiting + len(self._tx) + len(frame) > MAX_UNREAD_BYTES:
+            self.counters["blocked"] += 1
+            return False
+        self._tx += frame
+        self._flush()
+        return True
 
     def _reopen_slave(self) -> None:
         with contextlib.suppress(OSError):
@@ -288,19 +361,26 @@ class UartPort:
             self._slave = fd
 
     def poll(self, now_ns: int) -> None:
-        """Take the frames received so far; commands act from ``now_ns`` (the next
-        step), stamped ``now_ns`` (a UART frame has no stamp)."""
+        """Take the commands received so far; they act from ``now_ns`` (the next step),
+        stamped ``now_ns`` (a UART frame has no stamp)."""
         if self._closed:
             return
-        self._flush()
-        self._drain()
-        dec = self.decoder
-        frames = dec.feed(bytes(self._rx), now_ns) + dec.expire(now_ns)
-        self._rx.clear()
+        with self._lock:
+            self._now_ns = now_ns
+            self._flush()
+            self._drain_locked()  # what arrived just now (the thread may not have woken)
+            self._take(self.decoder.expire(now_ns))
+            commands = list(self._commands)
+            self._commands.clear()
+            self._read_budget = MAX_READ_BYTES
+            self._may_read.set()
+            dec = self.decoder
+            refused = dec.bad_crc + dec.partial + dec.bad_header
+            report = refused > self._reported
+            self._reported = refused
+            last = dec.last_bad
         c = self.counters
-        c["frames_in"], c["bad_crc"], c["partial"] = dec.frames, dec.bad_crc, dec.partial
-        c["bad_header"], c["garbage_bytes"] = dec.bad_header, dec.garbage_bytes
-        for _frame_type, payload in frames:  # the decoder takes only wheel torques
+        for payload in commands:  # the decoder takes only wheel torques besides syncs
             efforts = uf.decode_floats(payload, self.byte_order)
             rejection = self.sim.wheel_command(now_ns, COMMAND_TOPIC, self.wheel_names,
                                                efforts, stamp_ns=now_ns)
@@ -308,20 +388,16 @@ class UartPort:
             if rejection is not None:
                 c["rejected"] += 1
                 self.warn(f"{self.name}_rejected", f"{self.name}: {rejection.message}")
-        refused = dec.bad_crc + dec.partial + dec.bad_header
-        if refused > self._reported:
-            self._reported = refused
+        if report:
             self.warn(f"{self.name}_input", (
                 f"{self.name}: input frames refused (so far {dec.bad_crc} bad CRC, "
                 f"{dec.partial} partial, {dec.bad_header} bad header, {dec.garbage_bytes} "
-                f"bytes outside frames); last: {clip(dec.last_bad.hex(' '), 96)}"))
+                f"bytes outside frames); last: {clip(last.hex(' '), 96)}"))
 
     def snapshot(self) -> dict[str, Any]:
-        """Counters (``uart_<name>_<what>``) and the pty; reads what waits on the pty
-        first, so that ``bytes_in`` counts what a client wrote before the diagnostics
-        (the frames are still taken at the next poll)."""
-        self._drain()
-        out: dict[str, Any] = {f"{self.name}_{k}": v for k, v in self.counters.items()}
+        """Counters (``uart_<name>_<what>``) and the pty."""
+        with self._lock:
+            out: dict[str, Any] = {f"{self.name}_{k}": v for k, v in self.counters.items()}
         out[f"{self.name}_path"] = self.path
         out[f"{self.name}_pty"] = getattr(self, "pty", "")
         return out

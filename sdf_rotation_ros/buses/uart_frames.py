@@ -23,6 +23,7 @@ TYPE_IMU = 0x01  # uint32 sample count, float32 rate[3] [rad/s], float32 acceler
 TYPE_STAR_TRACKER = 0x02  # uint32 sample count, float64 q (x, y, z, w), uint8 valid
 TYPE_WHEELS = 0x03  # float32 speed[N] [rad/s]
 TYPE_WHEEL_TORQUE = 0x10  # in: float32 motor torque[N] [N m]
+TYPE_SYNC = 0x7F  # in: a 4-byte token; echoed at once, after every frame before it is taken
 
 IMU_PAYLOAD = 4 + 6 * 4
 STAR_TRACKER_PAYLOAD = 4 + 4 * 8 + 1
