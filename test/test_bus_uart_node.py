@@ -21,7 +21,17 @@ from pathlib import Path
 
 import pytest
 import yaml
-from uart_helpers import client, crc, f32, parse, read_all, torque_frame
+from uart_helpers import (
+    client,
+    crc,
+    f32,
+    frame,
+    parse,
+    read_all,
+    sync_frame,
+    torque_frame,
+    wait_sync,
+)
 
 from sdf_rotation_ros.config import build_config, load_params_file
 from sdf_rotation_ros.ros.harness import Harness
@@ -82,10 +92,12 @@ def _restart(harness: Harness, fds: dict[str, int]) -> None:
     harness.reset()
 
 
-def _read(fds: dict[str, int], want: dict[str, int]) -> dict[str, bytes]:
-    """``want[name]`` frames from each pty (written before the step's answer; the pty
-    hands them over asynchronously, so wait, bounded)."""
+def _read(fds: dict[str, int], want: dict[str, int], early: dict[str, bytes] | None = None
+          ) -> dict[str, bytes]:
+    """``want[name]`` frames from each pty, after ``early[name]`` read already (written
+    before the step's answer; the pty hands them over asynchronously, so wait, bounded)."""
     got = {n: b"" for n in fds}
+    got.update(early or {})
     end = time.monotonic() + 20.0
     while any(len(got[n]) < want[n] * FRAME_BYTES[n] for n in fds):
         assert time.monotonic() < end, {n: len(b) for n, b in got.items()}
@@ -97,6 +109,10 @@ def _read(fds: dict[str, int], want: dict[str, int]) -> dict[str, bytes]:
         got[n] += read_all(fd)
         assert len(got[n]) == want[n] * FRAME_BYTES[n], n  # not one frame more
     return got
+
+
+def uf_frame(f: tuple[int, bytes]) -> bytes:
+    return frame(*f)
 
 
 def _expect(sim: Simulator, n: int) -> tuple[list, list]:
@@ -152,7 +168,7 @@ def test_a_torque_command_over_the_pty_acts_from_the_next_step_as_over_ros(node)
     assert s[0].wheels.torque_Nm[0] == torques["rw_a"]  # from the first step on
     ref_samples += s
     runs = {}
-    for via in ("uart", "ros", "uart"):
+    for via in ("uart", "ros", "uart_sync"):
         _restart(harness, fds)
         states = harness.step(50)
         if via == "uart":
@@ -160,14 +176,16 @@ def test_a_torque_command_over_the_pty_acts_from_the_next_step_as_over_ros(node)
             before = int(diag.diagnostics["uart_wheels_bytes_in"])
             os.write(fds["wheels"], torque_frame(list(torques.values())))
             _wait_bytes_in(diag, before + 22)  # the node has the bytes: now step
+        elif via == "uart_sync":  # the fast way: a sync request after the command
+            os.write(fds["wheels"], torque_frame(list(torques.values())) + sync_frame(7))
+            early = {"wheels": b"".join(uf_frame(f) for f in wait_sync(fds["wheels"], 7))}
         else:
             harness.wheel_command(torques)
         states += harness.step(250)
-        got = _read(fds, want)
-        if via in runs:
-            assert (states, got) == runs[via]  # and a second run gives the same bytes
+        got = _read(fds, want, early if via == "uart_sync" else None)
         runs[via] = (states, got)
     assert runs["uart"] == runs["ros"]  # bit for bit: every state and every UART byte
+    assert runs["uart_sync"] == runs["uart"]  # and with the sync instead of the wait
     states, got = runs["uart"]
     assert [(s.stamp_ns, s.q_NB, s.omega_B) for s in states] == \
         [(s.stamp_ns, s.q_NB, s.omega_B) for s in ref_samples[1:]]

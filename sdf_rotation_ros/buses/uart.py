@@ -29,6 +29,7 @@ import socket
 import struct
 import termios
 import threading
+import time
 from collections import deque
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
@@ -291,27 +292,25 @@ class UartPort:
     def _read_loop(self) -> None:
         """The reader thread: wait for bytes, decode them (commands queued for poll, sync
         requests answered), at most ``MAX_READ_BYTES`` between two polls."""
+        waiter = select.poll()  # any fd number (select.select stops at 1024)
+        waiter.register(self._master, select.POLLIN)
+        waiter.register(self._wake_r, select.POLLIN)
         while True:
             self._may_read.wait()
             if self._closed:
                 return
             try:
-                ready, _, _ = select.select([self._master, self._wake_r], [], [])
-            except (OSError, ValueError):
+                ready = {fd for fd, _ in waiter.poll()}
+            except OSError:
                 return
             if self._wake_r in ready or self._closed:
                 return
             with self._lock:
                 if self._closed:
                     return
-                if not self._drain_locked():
-                    self._wait_after_error()
-
-    def _wait_after_error(self) -> None:
-        """After EIO (no slave open: ours was hung up) the master stays readable: do not
-        spin."""
-        with contextlib.suppress(OSError, ValueError):
-            select.select([self._wake_r], [], [], 0.1)
+                ok = self._drain_locked()
+            if not ok:  # the master stays readable after EIO or at EOF: do not spin
+                time.sleep(0.1)
 
     def _drain_locked(self) -> bool:
         """Read and decode what waits (within the budget); False after an I/O error."""
@@ -323,6 +322,8 @@ class UartPort:
             self.counters["io_errors"] += 1
             self._reopen_slave()
             return False
+        if not data:
+            return self._read_budget <= 0  # b"" with budget left: EOF
         self.counters["bytes_in"] += len(data)
         self._read_budget -= len(data)
         if self._read_budget <= 0:
