@@ -137,6 +137,7 @@ class UartPort:
         self._thread: threading.Thread | None = None
         self._wake_r = self._wake_w = -1
         self._tx = bytearray()  # written in part when the pty was full: finished first
+        self._waiting = 0  # unread bytes at the pty when the current emit began
         self.counters = dict.fromkeys(
             ("frames_sent", "bytes_out", "overruns", "blocked", "bytes_in", "frames_in",
              "bad_crc", "partial", "bad_header", "garbage_bytes", "commands", "rejected",
@@ -231,6 +232,13 @@ class UartPort:
             self._emit(samples, readings)
 
     def _emit(self, samples: Sequence[Sample], readings: Sequence[Reading]) -> None:
+        # the frames of one call go out in one write (a syscall per frame cost more than
+        # the frame); the unread bytes at the pty are read once
+        self._waiting = self._pty_unread()
+        self._emit_frames(samples, readings)
+        self._flush()
+
+    def _emit_frames(self, samples: Sequence[Sample], readings: Sequence[Reading]) -> None:
         order = self.byte_order
         if self.kind == "wheels":
             for s in samples:
@@ -271,7 +279,7 @@ class UartPort:
         if self._line_free > t_ns * baud:
             c["overruns"] += 1
             return
-        if not self._write(frame):
+        if not self._write(frame, self._waiting, flush=False):
             return
         self._line_free = t_ns * baud + len(frame) * BITS_PER_BYTE * NS_PER_S
         c["frames_sent"] += 1
@@ -342,17 +350,23 @@ class UartPort:
         c["frames_in"], c["bad_crc"], c["partial"] = dec.frames, dec.bad_crc, dec.partial
         c["bad_header"], c["garbage_bytes"] = dec.bad_header, dec.garbage_bytes
 
-    def _write(self, frame: bytes) -> bool:
-        """``frame`` to the pty unless too much waits unread there (then ``blocked``)."""
+    def _pty_unread(self) -> int:
         try:
-            waiting = _unread(self._slave)
+            return _unread(self._slave)
         except OSError:
-            waiting = 0
+            return 0
+
+    def _write(self, frame: bytes, waiting: int | None = None, flush: bool = True) -> bool:
+        """``frame`` to the pty (queued, with ``flush`` written) unless too much waits
+        unread there (``waiting``, read now if None; then ``blocked``)."""
+        if waiting is None:
+            waiting = self._pty_unread()
         if waiting + len(self._tx) + len(frame) > MAX_UNREAD_BYTES:
             self.counters["blocked"] += 1
             return False
         self._tx += frame
-        self._flush()
+        if flush:
+            self._flush()
         return True
 
     def _reopen_slave(self) -> None:
@@ -374,7 +388,8 @@ class UartPort:
             commands = list(self._commands)
             self._commands.clear()
             self._read_budget = MAX_READ_BYTES
-            self._may_read.set()
+            if not self._may_read.is_set():
+                self._may_read.set()
             dec = self.decoder
             refused = dec.bad_crc + dec.partial + dec.bad_header
             report = refused > self._reported
