@@ -5,10 +5,11 @@ What the ptys carry equals the offline Simulator's readings (float32 where the I
 so); a wheel torque command written on the ``wheels`` pty before a step request acts from
 that step, and the run is bit for bit the run with the same command over ROS (states and
 every UART byte). Pty writes reach the node asynchronously (the kernel's flip buffer):
-before stepping, the test waits until the node's ``/diagnostics`` count the bytes
-(``uart_wheels_bytes_in``; the node reads its ptys for every diagnostics message), the
-deterministic way README.md gives users. The symlinks go when the node exits; a path that
-cannot be made is one line and exit code 2.
+before stepping, the test waits until the node has the bytes, the two deterministic ways
+README.md gives users: the echo of a sync request (0x7F) written after the command, or
+``/diagnostics`` counting them (``uart_wheels_bytes_in``). The symlinks go when the node
+exits; a path that cannot be made, or that a running node holds, is refused at start-up,
+exit code 2.
 """
 
 from __future__ import annotations
