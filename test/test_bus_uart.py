@@ -344,6 +344,7 @@ def test_64_kib_of_garbage_and_a_command_after_it(rig):
     assert writer.wait(10) == 0
     assert port.counters["garbage_bytes"] == 65536 and port.counters["bad_crc"] == 0
     assert polls >= 65536 // 16384  # read in bounded slices, one per poll
+    assert [k for k, _ in rig.warnings] and {k for k, _ in rig.warnings} == {"uart_wheels_input"}
     rig.step(1)
     assert rig.sim.wheels().torque_Nm[2] == f32(0.001)
 

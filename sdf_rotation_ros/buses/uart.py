@@ -391,7 +391,7 @@ class UartPort:
             if not self._may_read.is_set():
                 self._may_read.set()
             dec = self.decoder
-            refused = dec.bad_crc + dec.partial + dec.bad_header
+            refused = dec.bad_crc + dec.partial + dec.bad_header + dec.garbage_bytes
             report = refused > self._reported
             self._reported = refused
             last = dec.last_bad
@@ -408,7 +408,7 @@ class UartPort:
             self.warn(f"{self.name}_input", (
                 f"{self.name}: input frames refused (so far {dec.bad_crc} bad CRC, "
                 f"{dec.partial} partial, {dec.bad_header} bad header, {dec.garbage_bytes} "
-                f"bytes outside frames); last: {clip(last.hex(' '), 96)}"))
+                f"bytes outside frames); last refused: {clip(last.hex(' '), 96) or '-'}"))
 
     def snapshot(self) -> dict[str, Any]:
         """Counters (``uart_<name>_<what>``) and the pty."""
