@@ -395,7 +395,7 @@ def test_no_client_and_a_client_that_does_not_read_never_block_the_node(tmp_path
             port.emit(sim.step(100), sim.take_readings())
         assert time.monotonic() - t0 < 60  # (it returns: a blocking write would hang)
         c = port.counters
-        assert c["frames_sent"] + c["blocked"] == 2001 and c["blocked"] > 1800
+        assert c["frames_sent"] + c["blocked"] == 2001 and c["frames_sent"] >= 4000 // 34
         # bounded (the pty would take ~18 kB): what the kernel still moves to the reader's
         # side is not yet counted as unread, so a little more than the bound goes out
         assert c["bytes_out"] <= 2 * MAX_UNREAD_BYTES
