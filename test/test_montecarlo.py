@@ -23,6 +23,7 @@ from sdf_rotation_ros.core import quaternion as quat
 from sdf_rotation_ros.montecarlo import engine, runner
 from sdf_rotation_ros.montecarlo.campaign import CampaignError, load_campaign
 from sdf_rotation_ros.montecarlo.draw import DrawError, draw_run, run_rng, run_seed_sequence
+from sdf_rotation_ros.montecarlo.runner import FINAL_COLUMNS
 from sdf_rotation_ros.montecarlo.store import read_runs
 from sdf_rotation_ros.tools import montecarlo, propagate
 
@@ -75,6 +76,21 @@ def bits(v):
 def same_rows(a: list[dict], b: list[dict]) -> bool:
     return [{k: bits(v) for k, v in r.items()} for r in a] == \
         [{k: bits(v) for k, v in r.items()} for r in b]
+
+
+def same_bits(a, b) -> bool:
+    return [bits(float(x)) for x in a] == [bits(float(x)) for x in b]
+
+
+def within_1e12(a, b) -> bool:
+    return bool(np.max(np.abs(np.subtract(a, b))) <= 1e-12)
+
+
+def _kernel_backend() -> str:
+    """The kernel backend a ``compiled`` campaign runs here."""
+    from sdf_rotation_ros.core import kernel
+
+    return "numba" if kernel.compiled_available() else "numpy"
 
 
 # ---------------------------------------------------------------- seeds and draws
@@ -185,14 +201,21 @@ def test_redraws_are_counted_and_bounded(tmp_path, capsys):
     assert "max_angular_velocity" in err and err.count("\n") == 1
 
 
-def test_export_run_reproduces_the_row_bit_for_bit_through_propagate(tmp_path, capsys):
+@pytest.mark.parametrize("propagator", ["simulator", "compiled"])
+def test_export_run_reproduces_the_row_bit_for_bit_through_propagate(tmp_path, capsys,
+                                                                     propagator):
+    """The issue: bit for bit with the same propagator, to 1e-12 rad and rad/s with the
+    compiled kernel; measured bit for bit with numba (its tests assert equality), so
+    that is asserted; the numpy backend (no numba) to 1e-12."""
+    exact = propagator == "simulator" or _kernel_backend() == "numba"
     path = write_campaign(tmp_path, "trajectories: true\n", duration=3.0, runs=4)
     out = tmp_path / "out"
     assert montecarlo.main([str(path), "--workers", "0", "--output", str(out),
-                            "--quiet", "--no-figures"]) == 0
+                            "--quiet", "--no-figures", "--propagator", propagator]) == 0
     rows = read_runs(out / "runs.parquet")
     row = rows[2]
-    assert row["propagator"] == "simulator"
+    assert row["propagator"] == propagator
+    close = same_bits if exact else within_1e12
     exp = tmp_path / "run2"
     assert montecarlo.main([str(path), "--export-run", "2", str(exp)]) == 0
     csv = tmp_path / "run2.csv"
@@ -206,9 +229,9 @@ def test_export_run_reproduces_the_row_bit_for_bit_through_propagate(tmp_path, c
     got = (tuple(last[1:5]), tuple(last[5:8]))
     # the same bits (the CSV's quaternion may be the other sign: sign-continuous)
     sign = 1.0 if np.dot(last[1:5], q) > 0 else -1.0
-    assert [bits(float(sign * x)) for x in got[0]] == [bits(x) for x in q]
-    assert [bits(float(x)) for x in got[1]] == [bits(row[k]) for k in
-                                                ("final_wx", "final_wy", "final_wz")]
+    assert close([float(sign * x) for x in got[0]], q)
+    assert close([float(x) for x in got[1]], [row[k] for k in
+                                              ("final_wx", "final_wy", "final_wz")])
     # the saved trajectory is propagate's publications at the sample times, bit for bit
     import pyarrow.parquet as pq
 
@@ -218,14 +241,14 @@ def test_export_run_reproduces_the_row_bit_for_bit_through_propagate(tmp_path, c
         ref = by_t[round(t * 1e9)]
         s = 1.0 if np.dot(ref[1:5], [tr["qw"][k], tr["qx"][k], tr["qy"][k], tr["qz"][k]]) > 0 \
             else -1.0
-        assert [tr[c][k] for c in ("qw", "qx", "qy", "qz")] == list(s * ref[1:5])
-        assert [tr[c][k] for c in ("wx", "wy", "wz")] == list(ref[5:8])
+        assert close([tr[c][k] for c in ("qw", "qx", "qy", "qz")], list(s * ref[1:5]))
+        assert close([tr[c][k] for c in ("wx", "wy", "wz")], list(ref[5:8]))
     # and propagate.run on the same files gives the row's final state exactly
     cfg = propagate.load_config(str(exp / "params.yaml"))
     cmds, wheels, _ = propagate.load_commands(str(exp / "commands.yaml"), config=cfg)
     s = propagate.run(cfg, cmds, 3.0, wheel_commands=wheels)
-    assert s.q_NB == q and list(s.omega_B) == [row["final_wx"], row["final_wy"],
-                                                row["final_wz"]]
+    assert close(s.q_NB, q) and close(s.omega_B, [row["final_wx"], row["final_wy"],
+                                                  row["final_wz"]])
 
 
 def test_parquet_columns_and_metrics(tmp_path):
@@ -259,7 +282,12 @@ def test_parquet_columns_and_metrics(tmp_path):
         assert r["max_rate"] >= math.hypot(r["final_wx"], r["final_wy"], r["final_wz"])
         # the run's commands end by t = 1.75 s: the rest is torque-free, energy conserved
         assert r["torque_free_s"] > 0.2 and r["energy_drift"] < 1e-9
+        assert r["momentum_drift"] < 1e-9
+        # the schedule's 4 commands all act before the end and are valid: none rejected
+        assert (r["commands_accepted"], r["commands_rejected"], r["fault"]) == (4, 0, "")
         assert r["inertia[1]"] == r["inertia[3]"]
+        assert r["propagator"] == ("compiled" if _kernel_backend() == "numba"
+                                   else "simulator")  # what auto picks
     meta = (out / "campaign.yaml").read_text()
     assert "params_file_sha256" in meta
 
@@ -500,22 +528,119 @@ def test_batches_cover_every_run_once():
 
 # ---------------------------------------------------------------- compiled kernel
 
-def test_compiled_rows_match_the_simulator(tmp_path):
-    kernel = pytest.importorskip("sdf_rotation_ros.core.kernel")
-    if not kernel.compiled_available():
-        pytest.skip("numba not importable")
-    path = write_campaign(tmp_path, runs=6)
+WHEELS = """\
+    wheel_names: [rw_a, rw_b]
+    wheels:
+      rw_a: {axis: [1.0, 0.0, 0.0], spin_inertia: 0.01, max_torque: 0.05, max_speed: 300.0,
+             initial_speed: 10.0}
+      rw_b: {axis: [0.0, 0.6, 0.8], spin_inertia: 0.01, max_torque: 0.05}
+"""
+WHEEL_COMMANDS = """\
+- {t: 0.3, wheels: {rw_a: 0.04, rw_b: -0.02}}
+- {t: 0.5, frame_id: thruster_yaw_pos, force: [1.0, 0.0, 0.0]}
+- {t: 1.0, frame_id: thruster_yaw_pos, force: [0.0, 0.0, 0.0]}
+- {t: 1.25, wheels: {rw_a: -0.08, rw_b: 0.01}}
+- {t: 1.6, wheels: {rw_a: 0.0, rw_b: 0.0}}
+- {t: 1.995, frame_id: body, torque: [0.0, 0.0, 0.01]}
+"""
+# 3 N m about y from 0.5 s to 1.7 s: |omega_B| passes 0.2 rad/s in every run (a fault)
+FAULT_COMMANDS = """\
+- {t: 0.5, frame_id: body, torque: [0.0, 3.0, 0.0]}
+- {t: 1.7, frame_id: body, torque: [0.0, 0.0, 0.0]}
+"""
+CASES = {"rigid": ("", COMMANDS), "wheels": (WHEELS, WHEEL_COMMANDS),
+         "fault": ("    max_angular_velocity: 0.2\n", FAULT_COMMANDS)}
+DRIFT_TOL = 1e-14  # the drifts here are ~1e-16 .. 2e-15; a torque inside a span gives > 1e-4
+
+
+def case_campaign(tmp: Path, case: str, runs: int = 6) -> Path:
+    extra, commands = CASES[case]
+    path = write_campaign(tmp, runs=runs)
+    (tmp / "params.yaml").write_text(PARAMS.format(inertia=INERTIA) + extra)
+    (tmp / "cmds.yaml").write_text(commands)
+    return path
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_compiled_rows_match_the_simulator_on_every_column(tmp_path, case):
+    """Compiled and simulator rows of the same runs: every column but ``propagator``;
+    floats to 1e-12 (drifts to DRIFT_TOL: the compiled ones are measured between samples,
+    the simulator's at the spans' exact ends), the fault's time and limit exactly."""
+    path = case_campaign(tmp_path, case)
     sim = runner.run_batch(load_campaign(str(path), propagator="simulator"), range(6))
     comp = runner.run_batch(load_campaign(str(path), propagator="compiled"), range(6))
     assert {r.row["propagator"] for r in comp} == {"compiled"}
+    assert {r.row["propagator"] for r in sim} == {"simulator"}
     for a, b in zip(sim, comp, strict=True):
-        qa = quat.from_xyzw([a.row[f"final_q{x}"] for x in "xyzw"])
-        qb = quat.from_xyzw([b.row[f"final_q{x}"] for x in "xyzw"])
-        assert quat.angle_between(qa, qb) < 1e-12
-        for k in ("final_wx", "final_wy", "final_wz"):
-            assert abs(a.row[k] - b.row[k]) < 1e-12
-        assert abs(a.row["max_rate"] - b.row["max_rate"]) < 1e-12
-        assert abs(a.row["pointing_error_max"] - b.row["pointing_error_max"]) < 1e-12
+        assert set(a.row) == set(b.row)
+        for k, va in a.row.items():
+            vb = b.row[k]
+            if k == "propagator":
+                continue
+            if k == "fault":
+                # the simulator names the refused rate, the kernel only the step
+                assert (va == "") == (vb == "")
+                assert va.split(" rad/s at ")[-1] == vb.split(" rad/s at ")[-1]
+                assert va.split(", above ")[-1] == vb.split(" exceed ")[-1]
+            elif k in ("energy_drift", "momentum_drift"):
+                assert (math.isnan(va) and math.isnan(vb)) or abs(va - vb) <= DRIFT_TOL, k
+            elif isinstance(va, float) and not math.isnan(va):
+                assert abs(va - vb) <= 1e-12, (k, va, vb)
+            else:
+                assert bits(va) == bits(vb), (k, va, vb)
+    rows = [r.row for r in comp]
+    if case == "fault":
+        assert all(r["fault"].startswith("|omega_B| would exceed max_angular_velocity 0.2 "
+                                         "rad/s at t = ") for r in rows)
+        # stopped at the last good state, below the limit
+        assert all(math.hypot(r["final_wx"], r["final_wy"], r["final_wz"]) <= 0.2
+                   for r in rows)
+    else:
+        assert all(r["fault"] == "" for r in rows)
+    if case == "wheels":
+        # the motors act inside the torque-free spans (internal): the total inertial
+        # momentum is kept; energy is no invariant
+        assert all(math.isnan(r["energy_drift"]) and r["momentum_drift"] < 1e-13
+                   for r in rows)
+        # a command counts if it acts before the end (the last step starts at 1.99 s):
+        # the torque at 1.995 +- 0.05 s does in some runs only
+        c = load_campaign(str(path))
+        acts = [sum(x.t_ns <= 1_990_000_000 for x in (*d.commands, *d.wheel_commands))
+                for d in (draw_run(c, r["run"]) for r in rows)]
+        assert [r["commands_accepted"] for r in rows] == acts and set(acts) == {5, 6}
+        # spans [0, 0.5 + dt) and [1.0 + dt, 2.0): dt the time offset of the command
+        assert all(1.3 < r["torque_free_s"] < 1.7 for r in rows)
+
+
+def test_compiled_drift_sees_a_torque_inside_a_span(tmp_path, monkeypatch):
+    """The drift metric is not vacuous: counted as torque-free, the thrust span drifts."""
+    path = case_campaign(tmp_path, "rigid", runs=2)
+    c = load_campaign(str(path), propagator="compiled")
+    honest = runner.run_batch(c, [0])[0].row
+    monkeypatch.setattr(runner, "_spans", lambda c, cfg, ev, tau: [(0, c.n_steps)])
+    broken = runner.run_batch(c, [0])[0].row
+    assert honest["energy_drift"] < 1e-14 and broken["energy_drift"] > 1e-4
+
+
+def test_compiled_without_numba_runs_the_numpy_backend(tmp_path, monkeypatch):
+    """``compiled`` without numba: the kernel's numpy backend (rows say compiled, equal to
+    the simulator's to 1e-12); ``auto`` without numba: the simulator."""
+    kernel = pytest.importorskip("sdf_rotation_ros.core.kernel")
+    path = case_campaign(tmp_path, "wheels", runs=3)
+    sim = runner.run_batch(load_campaign(str(path), propagator="simulator"), range(3))
+    monkeypatch.setattr(kernel, "compiled_available", lambda: False)
+    used = []
+    real = kernel.run_batch
+    monkeypatch.setattr(kernel, "run_batch",
+                        lambda *a, **k: used.append(k["backend"]) or real(*a, **k))
+    comp = runner.run_batch(load_campaign(str(path), propagator="compiled"), range(3))
+    assert used == ["numpy"]
+    for a, b in zip(sim, comp, strict=True):
+        assert b.row["propagator"] == "compiled"
+        for k in (*FINAL_COLUMNS, "max_rate", "pointing_error_max"):
+            assert abs(a.row[k] - b.row[k]) <= 1e-12
+    auto = runner.run_batch(load_campaign(str(path), propagator="auto"), range(3))
+    assert used == ["numpy"] and same_rows([r.row for r in auto], [r.row for r in sim])
 
 
 def test_the_nominal_campaign_config_is_the_params_file(tmp_path):
@@ -561,58 +686,43 @@ def test_device_parameters_and_sensor_seeds(tmp_path):
     assert res["wheel_momentum_peak"] == pytest.approx(h, rel=1e-4)
 
 
-def test_the_compiled_path_through_a_stand_in_kernel(tmp_path, monkeypatch):
-    """The batch path against the kernel's contract (``core.kernel``, another branch):
-    a stand-in that propagates each run with propagate.run must give the simulator's
-    rows; a ValueError from the kernel sends the batch through the simulator."""
-    import types
+@pytest.mark.parametrize("edit", ["integrator: euler", "friction"])
+def test_a_batch_the_kernel_refuses(tmp_path, capsys, edit):
+    """The real kernel refuses an euler integrator and wheel friction: under auto the
+    batch runs through the simulator (and the rows say so), under compiled the campaign
+    stops with one line naming the run and why, exit code 2."""
+    path = case_campaign(tmp_path, "wheels", runs=3)
+    if edit == "friction":  # the nominal has none: refused only once dispersed
+        path.write_text(path.read_text() + "  - {parameter: wheels.rw_b.viscous_friction, "
+                        "distribution: uniform, low: 1.0e-6, high: 2.0e-6}\n")
+    else:
+        params = tmp_path / "params.yaml"
+        params.write_text(params.read_text() + "    integrator: euler\n")
+    sim = runner.run_batch(load_campaign(str(path), propagator="simulator"), range(3))
+    auto = runner.run_batch(load_campaign(str(path), propagator="auto"), range(3))
+    assert same_rows([r.row for r in auto], [r.row for r in sim])
+    capsys.readouterr()
+    code = montecarlo.main([str(path), "--workers", "0", "--propagator", "compiled",
+                            "--output", str(tmp_path / "out"), "--quiet", "--no-figures"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "propagator compiled" in err
+    assert ("friction" in err and "run 0:" in err) if edit == "friction" else "euler" in err
 
-    from sdf_rotation_ros.montecarlo.runner import _Samples
 
-    calls = []
-
-    def run_batch(model, q0, w0, s0, inputs, n_steps, sample_every=0, backend="auto"):
-        calls.append((q0.shape, w0.shape, s0.shape, n_steps, sample_every))
-        qs, ws, ss, qf, wf, sf = [], [], [], [], [], []
-        for cfg, (cmds, wheels) in zip(model, inputs, strict=True):
-            rec = _Samples(0, sample_every * cfg.step_ns, bool(cfg.wheels))
-            s = propagate.run(cfg, cmds, n_steps * cfg.step_ns / 1e9, 0, rec,
-                              wheel_commands=wheels)
-            qs.append(rec.q)
-            ws.append(rec.w)
-            ss.append(rec.ws or [[]] * len(rec.q))
-            qf.append(s.q_NB)
-            wf.append(s.omega_B)
-            sf.append(ss[-1][-1])
-        steps = np.arange(len(qs[0])) * sample_every
-        return types.SimpleNamespace(q_NB=np.array(qf), omega_B=np.array(wf),
-                                     wheel_speed=np.array(sf), sample_steps=steps,
-                                     q_samples=np.array(qs), omega_samples=np.array(ws),
-                                     wheel_speed_samples=np.array(ss))
-
-    def batch_model(configs):
-        if any(c.inertia.matrix[0][0] > 8.3 for c in configs):
-            raise ValueError("cannot run this batch compiled")
-        return list(configs)
-
-    fake = types.SimpleNamespace(compiled_available=lambda: True, batch_model=batch_model,
-                                 held_inputs=lambda configs, schedules, n: list(schedules),
-                                 run_batch=run_batch)
-    monkeypatch.setitem(sys.modules, "sdf_rotation_ros.core.kernel", fake)
-    path = write_campaign(tmp_path, runs=8)
-    sim = runner.run_batch(load_campaign(str(path), propagator="simulator"), range(8))
-    comp_c = load_campaign(str(path), propagator="auto")
-    batches = [runner.run_batch(comp_c, [i]) for i in range(8)]
-    assert calls and all(c[3] == 200 and c[4] == 10 for c in calls)
-    same = ("final_qx", "final_qy", "final_qz", "final_qw", "final_wx", "final_wy",
-            "final_wz", "max_rate", "pointing_error_final", "pointing_error_mean",
-            "pointing_error_max", "pointing_error_mean_last_half", "inertia[0]", "redraws")
-    kinds = set()
-    for a, (b,) in zip(sim, batches, strict=True):
-        kinds.add(b.row["propagator"])
-        assert [bits(a.row[k]) for k in same] == [bits(b.row[k]) for k in same]
-        if b.row["propagator"] == "compiled":
-            assert math.isnan(b.row["energy_drift"])
-        else:  # the stand-in refused it: the simulator ran it, and says so
-            assert a.row["inertia[0]"] > 8.3 and same_rows([a.row], [b.row])
-    assert kinds == {"compiled", "simulator"}
+def test_a_batch_mixing_rigid_bodies_and_gyrostats_is_grouped(tmp_path):
+    """The kernel refuses a batch mixing the paths: the runner runs each group through
+    it and keeps the runs' order (rows as each group's alone, bit for bit)."""
+    (tmp_path / "r").mkdir()
+    (tmp_path / "w").mkdir()
+    cr = load_campaign(str(case_campaign(tmp_path / "r", "rigid", runs=4)),
+                       propagator="compiled")
+    cw = load_campaign(str(case_campaign(tmp_path / "w", "wheels", runs=4)),
+                       propagator="compiled")
+    rigid = [draw_run(cr, i) for i in range(4)]
+    wheels = [draw_run(cw, i) for i in range(4)]
+    mixed = [rigid[0], wheels[1], wheels[2], rigid[3]]
+    got = runner.run_draws(cr, mixed)
+    want = runner.run_draws(cr, [rigid[0], rigid[3]]) + runner.run_draws(cr, wheels[1:3])
+    want = [want[0], want[2], want[3], want[1]]
+    assert {r.row["propagator"] for r in got} == {"compiled"}
+    assert same_rows([r.row for r in got], [r.row for r in want])

@@ -4,18 +4,25 @@ Two propagators:
 
 - ``simulator``: each run through ``tools/propagate.run`` (the :class:`Simulator`), the
   code ``propagate`` runs, so ``--export-run`` + ``propagate`` reproduce it bit for bit;
-- ``compiled``: the whole batch through ``core.kernel`` (another module's contract:
-  ``batch_model``, ``held_inputs``, ``run_batch``), when importable and when it accepts
-  the batch (``ValueError`` otherwise: the batch then goes through the simulator).
+- ``compiled``: the whole batch through ``core.kernel`` (``batch_model``,
+  ``held_inputs``, ``run_batch``), its runs grouped by the kernel's path.
+
+``auto`` is ``compiled`` with numba and ``simulator`` without; a group the kernel
+refuses (``ValueError``: an euler integrator, wheel friction, ...) goes through the
+simulator. ``compiled`` uses the kernel's numpy backend without numba, and a run the
+kernel refuses is a :class:`CompiledRefused` (one line, naming it).
 
 Both sample the state every ``campaign.sample_steps`` physics steps from step 0 (the
 publications of the simulator at that period; the kernel's ``sample_every``), and the
 metrics come from those samples and the final state, so the rows of both are comparable.
+The compiled rows' drift metrics are measured from the samples (between the first and
+the last sample of each torque-free span); the simulator's at the spans' exact ends.
 """
 
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -24,7 +31,7 @@ import numpy as np
 
 from ..config import SimConfig
 from ..core import quaternion as quat
-from .campaign import Campaign
+from .campaign import Campaign, CampaignError
 from .draw import RunDraw, draw_run
 
 FINAL_COLUMNS = ("final_qx", "final_qy", "final_qz", "final_qw", "final_wx", "final_wy",
@@ -128,51 +135,172 @@ def _trajectory(c: Campaign, t: np.ndarray, q: np.ndarray, w: np.ndarray
     return {"t": t / 1e9, "q": q, "omega": w}
 
 
-def _compiled(c: Campaign, draws: Sequence[RunDraw]) -> list[RunResult] | None:
-    """The batch through the compiled kernel; None when it cannot run it."""
+class CompiledRefused(CampaignError):
+    """``propagator: compiled`` and the kernel cannot run a run (one line, naming why)."""
+
+
+def _backend(c: Campaign) -> str | None:
+    """The kernel backend for ``c``'s batches, None for the simulator: ``auto`` takes
+    the compiled kernel when numba imports; ``compiled`` takes it, or its numpy backend
+    without numba."""
+    if c.propagator == "simulator":
+        return None
     try:
-        from ..core import kernel  # type: ignore[attr-defined]
+        from ..core import kernel
     except ImportError:
+        if c.propagator == "compiled":
+            raise CompiledRefused("propagator compiled: sdf_rotation_ros.core.kernel is not "
+                                  "available (use auto or simulator)") from None
         return None
-    if not kernel.compiled_available():
-        return None
+    if kernel.compiled_available():
+        return "numba"
+    return "numpy" if c.propagator == "compiled" else None
+
+
+def refusal(configs: Sequence[SimConfig]) -> tuple[int, str] | None:
+    """The first configuration the kernel refuses on its own, as (position, why), or
+    None: what names the run when ``propagator: compiled`` cannot be honoured."""
+    from ..core import kernel
+
+    for k, cfg in enumerate(configs):
+        try:
+            kernel.batch_model([cfg])
+        except ValueError as exc:
+            return k, re.sub(r"^run \d+: ", "", str(exc))
+    return None
+
+
+def _spans(c: Campaign, cfg: SimConfig, ev: np.ndarray, tau: np.ndarray
+           ) -> list[tuple[int, int]]:
+    """The maximal torque-free spans ``[a, b)`` [steps] of one run's held inputs (none
+    with a disturbance torque: it always acts), as ``propagate.run`` delimits them."""
+    if cfg.disturbance_torques:
+        return []
+    out: list[tuple[int, int]] = []
+    n = c.n_steps
+    for e in range(len(ev)):
+        a = int(ev[e])
+        if a >= n:
+            break
+        b = min(int(ev[e + 1]), n) if e + 1 < len(ev) else n
+        if b <= a or np.any(tau[e] != 0.0):
+            continue
+        if out and out[-1][1] == a:
+            out[-1] = (out[-1][0], b)
+        else:
+            out.append((a, b))
+    return out
+
+
+def _relative(value: float, start: float) -> float:
+    return abs(value - start) / start if start else abs(value - start)
+
+
+def _drifts(spans: list[tuple[int, int]], steps: np.ndarray, energy: np.ndarray | None,
+            h: np.ndarray) -> tuple[float, float]:
+    """Worst relative drift of energy and |H| (``energy`` None: of the vector ``h``,
+    inertial) between the first and the last sample inside each span."""
+    e_drift = h_drift = 0.0
+    for a, b in spans:
+        idx = np.nonzero((steps >= a) & (steps <= b))[0]
+        if len(idx) < 2:
+            continue
+        i, j = idx[0], idx[-1]
+        if energy is None:
+            n0 = math.hypot(*h[i])
+            d = math.hypot(*(h[j] - h[i]))
+            h_drift = max(h_drift, d / n0 if n0 else d)
+        else:
+            e_drift = max(e_drift, _relative(float(energy[j]), float(energy[i])))
+            h_drift = max(h_drift, _relative(math.hypot(*h[j]), math.hypot(*h[i])))
+    return e_drift, h_drift
+
+
+def _fault(cfg: SimConfig, step: int) -> str:
+    """The Simulator's fault text for a run the kernel stopped at ``step`` (the refused
+    rate itself is not known here)."""
+    m = cfg.max_angular_velocity
+    what = (f"|omega_B| would exceed max_angular_velocity {m:g} rad/s" if math.isfinite(m)
+            else "the state would become non-finite")
+    return (f"{what} at t = {step * cfg.step_ns / 1e9:.9f} s: integration stopped at the "
+            "last good state")
+
+
+def _compiled(c: Campaign, draws: Sequence[RunDraw], backend: str) -> list[RunResult]:
+    """The batch through the kernel (``ValueError`` when it refuses it). Drift metrics
+    from the samples: between the first and the last sample of each torque-free span."""
+    from ..core import kernel
+
     configs = [d.config for d in draws]
-    try:
-        model = kernel.batch_model(configs)
-        inputs = kernel.held_inputs(configs, [(d.commands, d.wheel_commands) for d in draws],
-                                    c.n_steps)
-        n_w = len(configs[0].wheels)
-        q0 = np.array([cfg.q0_NB for cfg in configs])
-        w0 = np.array([cfg.omega0_B for cfg in configs])
-        s0 = np.array([[wh.initial_speed for wh in cfg.wheels] for cfg in configs]
-                      ).reshape(len(configs), n_w)
-        res = kernel.run_batch(model, q0, w0, s0, inputs, c.n_steps,
-                               sample_every=c.sample_steps)
-    except ValueError:
-        return None
+    model = kernel.batch_model(configs)
+    inputs = kernel.held_inputs(configs, [(d.commands, d.wheel_commands) for d in draws],
+                                c.n_steps)
+    q0, w0, s0 = kernel.initial_state(configs)
+    res = kernel.run_batch(model, q0, w0, s0, inputs, c.n_steps,
+                           sample_every=c.sample_steps, backend=backend)
     steps = np.asarray(res.sample_steps)
     keep = steps < c.n_steps
+    grid = np.append(steps[keep], c.n_steps)
+    q_all = np.concatenate([np.asarray(res.q_samples)[:, keep], res.q_NB[:, None]], axis=1)
+    w_all = np.concatenate([np.asarray(res.omega_samples)[:, keep], res.omega_B[:, None]],
+                           axis=1)
+    s_all = np.concatenate([np.asarray(res.wheel_speed_samples)[:, keep],
+                            res.wheel_speed[:, None]], axis=1)
+    h_all = kernel.momentum_N(model, q_all, w_all, s_all)  # (N, S, 3) inertial
+    i_w = np.einsum("nij,nsj->nsi", model.inertia_B, w_all)
+    energy = 0.5 * np.einsum("nsi,nsi->ns", w_all, i_w)
+    rejected = (np.zeros(len(draws), dtype=np.int64) if inputs.rejected is None
+                else np.asarray(inputs.rejected))
     out = []
     for k, (d, cfg) in enumerate(zip(draws, configs, strict=True)):
-        t = np.append(steps[keep] * cfg.step_ns, c.n_steps * cfg.step_ns)
-        q = np.vstack([np.asarray(res.q_samples[k])[keep], res.q_NB[k]])
-        w = np.vstack([np.asarray(res.omega_samples[k])[keep], res.omega_B[k]])
-        ws = np.asarray(res.wheel_speed_samples[k])[keep] if cfg.wheels else None
+        t = grid * cfg.step_ns
+        q, w = q_all[k], w_all[k]
+        ws = s_all[k, :-1] if cfg.wheels else None
+        spans = _spans(c, cfg, np.asarray(inputs.event_step[k]), np.asarray(inputs.torque_B[k]))
+        e_drift, h_drift = _drifts(spans, grid, None if cfg.wheels else energy[k], h_all[k])
+        last_ns = (c.n_steps - 1) * cfg.step_ns  # commands acting before the end are pushed
+        pushed = (sum(1 for x in d.commands if x.t_ns <= last_ns)
+                  + sum(1 for x in d.wheel_commands if x.t_ns <= last_ns))
+        fault_step = int(res.fault_step[k])
         row = {"run": d.index, "propagator": "compiled", "redraws": d.redraws,
                **_final_columns(tuple(res.q_NB[k]), tuple(res.omega_B[k])),
                **_metrics(c, cfg, t, q, w, ws),
-               "energy_drift": math.nan, "momentum_drift": math.nan,
-               "torque_free_s": math.nan, "commands_accepted": -1, "commands_rejected": -1,
-               "fault": "", **d.dispersed}
+               "energy_drift": math.nan if cfg.wheels else e_drift, "momentum_drift": h_drift,
+               "torque_free_s": sum(b - a for a, b in spans) * cfg.step_ns / 1e9,
+               "commands_accepted": pushed - int(rejected[k]),
+               "commands_rejected": int(rejected[k]),
+               "fault": _fault(cfg, fault_step) if fault_step >= 0 else "", **d.dispersed}
         out.append(RunResult(row, _trajectory(c, t, q, w)))
     return out
 
 
+def run_draws(c: Campaign, draws: Sequence[RunDraw]) -> list[RunResult]:
+    """The rows of ``draws`` (in their order) by ``c.propagator``. The compiled path
+    groups the runs the kernel runs on one path (plain rigid bodies, bodies with wheels
+    or gravity gradient); a group it refuses runs through the simulator under ``auto``
+    and is a :class:`CompiledRefused` under ``compiled``."""
+    backend = _backend(c)
+    if backend is None:
+        return [_simulator_run(c, d) for d in draws]
+    groups: dict[bool, list[int]] = {}
+    for k, d in enumerate(draws):
+        groups.setdefault(d.config.has_dynamics_devices, []).append(k)
+    rows: dict[int, RunResult] = {}
+    for members in groups.values():
+        group = [draws[k] for k in members]
+        try:
+            results = _compiled(c, group, backend)
+        except ValueError as exc:
+            if c.propagator == "compiled":
+                why = refusal([d.config for d in group])
+                k, text = why if why is not None else (0, str(exc))
+                raise CompiledRefused(f"run {group[k].index}: propagator compiled: {text} "
+                                      "(use auto or simulator)") from None
+            results = [_simulator_run(c, d) for d in group]
+        rows.update(zip(members, results, strict=True))
+    return [rows[k] for k in range(len(draws))]
+
+
 def run_batch(c: Campaign, indices: Sequence[int]) -> list[RunResult]:
     """Runs ``indices`` of campaign ``c``: a pure function of ``(c, indices)``."""
-    draws = [draw_run(c, i) for i in indices]
-    if c.propagator in ("auto", "compiled"):
-        results = _compiled(c, draws)
-        if results is not None:
-            return results
-    return [_simulator_run(c, d) for d in draws]
+    return run_draws(c, [draw_run(c, i) for i in indices])

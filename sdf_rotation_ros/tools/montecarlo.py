@@ -43,16 +43,17 @@ def _export(c, index: int, out: str) -> None:
 
 
 def _check_compiled(c) -> None:
+    """``propagator: compiled``: the kernel importable and running the nominal
+    configuration (one line otherwise, before any worker starts). Without numba the
+    kernel's numpy backend runs the batches."""
     if c.propagator != "compiled":
         return
-    try:
-        from ..core import kernel  # type: ignore[attr-defined]
-    except ImportError:
-        raise CampaignError("propagator compiled: sdf_rotation_ros.core.kernel is not "
-                            "available (use auto or simulator)") from None
-    if not kernel.compiled_available():
-        raise CampaignError("propagator compiled: numba is not importable (use auto or "
-                            "simulator)")
+    from ..montecarlo.runner import _backend, refusal
+
+    _backend(c)
+    why = refusal([c.nominal])
+    if why is not None:
+        raise CampaignError(f"propagator compiled: {why[1]} (use auto or simulator)")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
