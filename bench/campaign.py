@@ -8,12 +8,13 @@ The case (the issue's): the shipped spacecraft (full inertia tensor) at physics 
 publications 10 Hz, metric samples at 10 Hz, a thruster command schedule; dispersed
 inertia (6 entries, 2 %), initial rate, initial attitude (up to 0.1 rad), command scale
 and times. Each repeat runs the campaign through ``montecarlo.main`` (as the command
-line runs it: cluster start and stop included) with ``--workers 2`` and, as the
+line runs it: cluster start and stop included, figures off) with ``--workers 2`` and, as the
 baseline, ``--workers 0`` (in this process), each into a fresh output directory.
 Prints wall times, runs/s and the speed-up (medians of the repeats); target >= 1.7x on 2
 cores. Checks that both give the same rows bit for bit (exit 1 otherwise). With the
-compiled kernel (``core.kernel``, numba) it also runs the campaign compiled and prints
-the largest difference of its final states from the single-body RK4's.
+compiled kernel (``core.kernel``; its numpy backend without numba) it also runs the
+campaign compiled, in this process and on the cluster, and prints the largest
+differences of its rows (final states, metrics, drifts) from the single-body RK4's.
 No ROS communication; Dask on 127.0.0.1 only.
 """
 
@@ -71,7 +72,7 @@ def write_campaign(folder: Path, runs: int, duration: float) -> Path:
 
 def timed(argv: list[str]) -> float:
     t0 = time.perf_counter()
-    code = montecarlo.main([*argv, "--quiet"])
+    code = montecarlo.main([*argv, "--quiet", "--no-figures"])  # the runs, not matplotlib
     if code != 0:
         sys.exit(f"montecarlo {' '.join(argv)} exited {code}")
     return time.perf_counter() - t0
@@ -82,27 +83,44 @@ def _bits(rows: list[dict]) -> list[dict]:
             for r in rows]
 
 
-def compiled_accuracy(campaign: Path, folder: Path, reference: list[dict]) -> str:
+def compiled_accuracy(campaign: Path, folder: Path, reference: list[dict],
+                      workers: int) -> list[str]:
+    """The campaign with ``--propagator compiled`` in this process and on the cluster:
+    wall times, and the largest differences of its rows from the single-body RK4's."""
     try:
-        from sdf_rotation_ros.core import kernel  # type: ignore[attr-defined]
+        from sdf_rotation_ros.core import kernel
     except ImportError:
-        return "compiled kernel: sdf_rotation_ros.core.kernel not available (skipped)"
-    if not kernel.compiled_available():
-        return "compiled kernel: numba not importable (skipped)"
-    out = folder / "compiled"
+        return ["compiled kernel: sdf_rotation_ros.core.kernel not available (skipped)"]
+    backend = "numba" if kernel.compiled_available() else "numpy (no numba)"
+    out, lines = folder / "compiled", []
     wall = timed([str(campaign), "--workers", "0", "--propagator", "compiled", "--output",
                   str(out)])
+    wall_c = timed([str(campaign), "--workers", str(workers), "--propagator", "compiled",
+                    "--output", str(folder / "compiled_cluster")])
     rows = read_runs(out / "runs.parquet")
-    dq = dw = 0.0
+    dq = dw = dm = dd = 0.0
+    final = [f"final_q{x}" for x in "xyzw"] + [f"final_w{x}" for x in "xyz"]
+    same = sum(_bits([{k: a[k] for k in final}]) == _bits([{k: b[k] for k in final}])
+               for a, b in zip(reference, rows, strict=True))
     for a, b in zip(reference, rows, strict=True):
         qa = quat.from_xyzw([a[f"final_q{x}"] for x in "xyzw"])
         qb = quat.from_xyzw([b[f"final_q{x}"] for x in "xyzw"])
         dq = max(dq, quat.angle_between(qa, qb))
         dw = max(dw, *(abs(a[k] - b[k]) for k in ("final_wx", "final_wy", "final_wz")))
+        dm = max(dm, *(abs(a[k] - b[k]) for k in ("max_rate", "pointing_error_max",
+                                                  "pointing_error_mean")))
+        dd = max(dd, *(abs(a[k] - b[k]) for k in ("energy_drift", "momentum_drift")
+                       if not (math.isnan(a[k]) and math.isnan(b[k]))))
     props = sorted({r["propagator"] for r in rows})
-    return (f"compiled kernel ({', '.join(props)}, --workers 0): {wall:.2f} s, "
-            f"{len(rows) / wall:.2f} runs/s; vs single-body RK4: max attitude difference "
-            f"{dq:.3e} rad, max rate difference {dw:.3e} rad/s")
+    lines.append(f"compiled kernel, backend {backend} (rows: {', '.join(props)}): "
+                 f"--workers 0 {wall:.2f} s, {len(rows) / wall:.2f} runs/s; LocalCluster "
+                 f"{workers} workers {wall_c:.2f} s, {len(rows) / wall_c:.2f} runs/s "
+                 "(one run each)")
+    lines.append(f"compiled vs single-body RK4, same runs: max attitude difference {dq:.3e} "
+                 f"rad, max rate difference {dw:.3e} rad/s, max metric difference {dm:.3e}, "
+                 f"max drift-metric difference {dd:.3e}; final states bit for bit in "
+                 f"{same} of {len(rows)} runs")
+    return lines
 
 
 def main() -> int:
@@ -141,7 +159,8 @@ def main() -> int:
         print(f"physics steps/s per run stream (--workers 0): {steps / ts:.3g}")
         print("rows: LocalCluster and --workers 0 identical bit for bit" if ok
               else "rows: FAILED: LocalCluster and --workers 0 differ")
-        print(compiled_accuracy(campaign, folder, reference or []))
+        for line in compiled_accuracy(campaign, folder, reference or [], args.workers):
+            print(line)
     return 0 if ok and math.isfinite(tc) else 1
 
 

@@ -83,8 +83,12 @@ def _metrics(c: Campaign, config: SimConfig, t_ns: np.ndarray, q: np.ndarray,
         d = np.abs(qn @ tq)
         # |vector part of target* ⊗ q| without forming the product: sqrt(1 - d²) is
         # imprecise near 0, the product's vector part is not
-        v = np.array([quat.multiply(quat.conjugate(c.target_q_NB), tuple(x))[1:]
-                      for x in qn])
+        aw, ax, ay, az = quat.conjugate(c.target_q_NB)
+        bw, bx, by, bz = qn.T
+        # quat.multiply's vector part, vectorised in its operation order (the same bits)
+        v = np.column_stack([aw * bx + ax * bw + ay * bz - az * by,
+                             aw * by - ax * bz + ay * bw + az * bx,
+                             aw * bz + ax * by - ay * bx + az * bw])
         err = 2.0 * np.arctan2(np.linalg.norm(v, axis=1), d)
         half = err[t_ns >= t_ns[-1] / 2]
         out.update(pointing_error_final=float(err[-1]), pointing_error_mean=float(err.mean()),
