@@ -707,6 +707,11 @@ def test_a_batch_the_kernel_refuses(tmp_path, capsys, edit):
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1 and "propagator compiled" in err
     assert ("friction" in err and "run 0:" in err) if edit == "friction" else "euler" in err
+    # refused in a batch on a worker (after the checks of the nominal and run 0): the
+    # batch's error names its first refused run
+    with pytest.raises(runner.CompiledRefused, match=r"^run 1: propagator compiled: .*"
+                       + ("friction" if edit == "friction" else "euler")):
+        runner.run_batch(load_campaign(str(path), propagator="compiled"), [1, 2])
 
 
 def test_a_batch_mixing_rigid_bodies_and_gyrostats_is_grouped(tmp_path):

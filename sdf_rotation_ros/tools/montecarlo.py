@@ -44,16 +44,23 @@ def _export(c, index: int, out: str) -> None:
 
 def _check_compiled(c) -> None:
     """``propagator: compiled``: the kernel importable and running the nominal
-    configuration (one line otherwise, before any worker starts). Without numba the
-    kernel's numpy backend runs the batches."""
+    configuration and run 0's (one line otherwise, before any worker starts: a dispersed
+    wheel friction is refused in nearly every run). Without numba the kernel's numpy
+    backend runs the batches."""
     if c.propagator != "compiled":
         return
+    from ..montecarlo.draw import draw_run
     from ..montecarlo.runner import _backend, refusal
 
     _backend(c)
     why = refusal([c.nominal])
     if why is not None:
         raise CampaignError(f"propagator compiled: {why[1]} (use auto or simulator)")
+    if c.runs > 0:
+        why = refusal([draw_run(c, 0).config])
+        if why is not None:
+            raise CampaignError(f"run 0: propagator compiled: {why[1]} (use auto or "
+                                "simulator)")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
