@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import signal
 import struct
 import subprocess
@@ -565,7 +566,7 @@ def case_campaign(tmp: Path, case: str, runs: int = 6) -> Path:
 def test_compiled_rows_match_the_simulator_on_every_column(tmp_path, case):
     """Compiled and simulator rows of the same runs: every column but ``propagator``;
     floats to 1e-12 (drifts to DRIFT_TOL: the compiled ones are measured between samples,
-    the simulator's at the spans' exact ends), the fault's time and limit exactly."""
+    the simulator's at the spans' exact ends), the rest (the fault's text) exactly."""
     path = case_campaign(tmp_path, case)
     sim = runner.run_batch(load_campaign(str(path), propagator="simulator"), range(6))
     comp = runner.run_batch(load_campaign(str(path), propagator="compiled"), range(6))
@@ -577,12 +578,7 @@ def test_compiled_rows_match_the_simulator_on_every_column(tmp_path, case):
             vb = b.row[k]
             if k == "propagator":
                 continue
-            if k == "fault":
-                # the simulator names the refused rate, the kernel only the step
-                assert (va == "") == (vb == "")
-                assert va.split(" rad/s at ")[-1] == vb.split(" rad/s at ")[-1]
-                assert va.split(", above ")[-1] == vb.split(" exceed ")[-1]
-            elif k in ("energy_drift", "momentum_drift"):
+            if k in ("energy_drift", "momentum_drift"):
                 assert (math.isnan(va) and math.isnan(vb)) or abs(va - vb) <= DRIFT_TOL, k
             elif isinstance(va, float) and not math.isnan(va):
                 assert abs(va - vb) <= 1e-12, (k, va, vb)
@@ -590,8 +586,10 @@ def test_compiled_rows_match_the_simulator_on_every_column(tmp_path, case):
                 assert bits(va) == bits(vb), (k, va, vb)
     rows = [r.row for r in comp]
     if case == "fault":
-        assert all(r["fault"].startswith("|omega_B| would exceed max_angular_velocity 0.2 "
-                                         "rad/s at t = ") for r in rows)
+        assert all(re.fullmatch(r"\|omega_B\| would reach 0\.20\d+ rad/s, above "
+                                r"max_angular_velocity 0\.2 rad/s at t = 1\.\d{9} s: "
+                                "integration stopped at the last good state", r["fault"])
+                   for r in rows)
         # stopped at the last good state, below the limit
         assert all(math.hypot(r["final_wx"], r["final_wy"], r["final_wz"]) <= 0.2
                    for r in rows)

@@ -17,6 +17,8 @@ publications of the simulator at that period; the kernel's ``sample_every``), an
 metrics come from those samples and the final state, so the rows of both are comparable.
 The compiled rows' drift metrics are measured from the samples (between the first and
 the last sample of each torque-free span); the simulator's at the spans' exact ends.
+A compiled run the state envelope stops is run again to the refused step, so that its
+fault names the refused rate as the Simulator's does.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -220,11 +222,20 @@ def _drifts(spans: list[tuple[int, int]], steps: np.ndarray, energy: np.ndarray 
     return e_drift, h_drift
 
 
-def _fault(cfg: SimConfig, step: int) -> str:
-    """The Simulator's fault text for a run the kernel stopped at ``step`` (the refused
-    rate itself is not known here)."""
-    m = cfg.max_angular_velocity
-    what = (f"|omega_B| would exceed max_angular_velocity {m:g} rad/s" if math.isfinite(m)
+def _fault(cfg: SimConfig, inputs: Any, k: int, step: int, backend: str) -> str:
+    """The Simulator's fault text for run ``k`` of the batch, which the kernel stopped at
+    ``step``: the refused step's rate from a rerun of that run to ``step + 1`` without
+    the envelope (the kernel is the Simulator's arithmetic)."""
+    from ..core import kernel
+
+    free = replace(cfg, max_angular_velocity=math.inf)
+    one = kernel.BatchInputs(inputs.event_step[k:k + 1], inputs.torque_B[k:k + 1],
+                             inputs.motor_Nm[k:k + 1])
+    r = kernel.run_batch(kernel.batch_model([free]), *kernel.initial_state([free]), one,
+                         step + 1, backend=backend)
+    w = math.hypot(*r.omega_B[0]) if r.fault_step[0] < 0 else math.nan
+    what = (f"|omega_B| would reach {w:.6g} rad/s, above max_angular_velocity "
+            f"{cfg.max_angular_velocity:g} rad/s" if math.isfinite(w)
             else "the state would become non-finite")
     return (f"{what} at t = {step * cfg.step_ns / 1e9:.9f} s: integration stopped at the "
             "last good state")
@@ -273,7 +284,8 @@ def _compiled(c: Campaign, draws: Sequence[RunDraw], backend: str) -> list[RunRe
                "torque_free_s": sum(b - a for a, b in spans) * cfg.step_ns / 1e9,
                "commands_accepted": pushed - int(rejected[k]),
                "commands_rejected": int(rejected[k]),
-               "fault": _fault(cfg, fault_step) if fault_step >= 0 else "", **d.dispersed}
+               "fault": _fault(cfg, inputs, k, fault_step, backend) if fault_step >= 0
+               else "", **d.dispersed}
         out.append(RunResult(row, _trajectory(c, t, q, w)))
     return out
 
