@@ -241,9 +241,9 @@ def _fault(cfg: SimConfig, inputs: Any, k: int, step: int, backend: str) -> str:
             "last good state")
 
 
-def _compiled(c: Campaign, draws: Sequence[RunDraw], backend: str) -> list[RunResult]:
-    """The batch through the kernel (``ValueError`` when it refuses it). Drift metrics
-    from the samples: between the first and the last sample of each torque-free span."""
+def _kernel_run(c: Campaign, draws: Sequence[RunDraw], backend: str) -> tuple[Any, Any, Any]:
+    """``(model, inputs, result)`` of the batch through the kernel; ``ValueError`` when it
+    refuses the batch."""
     from ..core import kernel
 
     configs = [d.config for d in draws]
@@ -253,6 +253,16 @@ def _compiled(c: Campaign, draws: Sequence[RunDraw], backend: str) -> list[RunRe
     q0, w0, s0 = kernel.initial_state(configs)
     res = kernel.run_batch(model, q0, w0, s0, inputs, c.n_steps,
                            sample_every=c.sample_steps, backend=backend)
+    return model, inputs, res
+
+
+def _compiled(c: Campaign, draws: Sequence[RunDraw], backend: str, model: Any, inputs: Any,
+              res: Any) -> list[RunResult]:
+    """The rows of a batch the kernel ran. Drift metrics from the samples: between the
+    first and the last sample of each torque-free span."""
+    from ..core import kernel
+
+    configs = [d.config for d in draws]
     steps = np.asarray(res.sample_steps)
     keep = steps < c.n_steps
     grid = np.append(steps[keep], c.n_steps)
@@ -305,7 +315,7 @@ def run_draws(c: Campaign, draws: Sequence[RunDraw]) -> list[RunResult]:
     for members in groups.values():
         group = [draws[k] for k in members]
         try:
-            results = _compiled(c, group, backend)
+            ran = _kernel_run(c, group, backend)
         except ValueError as exc:
             if c.propagator == "compiled":
                 why = refusal([d.config for d in group])
@@ -313,6 +323,8 @@ def run_draws(c: Campaign, draws: Sequence[RunDraw]) -> list[RunResult]:
                 raise CompiledRefused(f"run {group[k].index}: propagator compiled: {text} "
                                       "(use auto or simulator)") from None
             results = [_simulator_run(c, d) for d in group]
+        else:
+            results = _compiled(c, group, backend, *ran)
         rows.update(zip(members, results, strict=True))
     return [rows[k] for k in range(len(draws))]
 

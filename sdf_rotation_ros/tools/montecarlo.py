@@ -75,7 +75,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--output", help="output directory (default: <campaign>_mc)")
     parser.add_argument("--resume", action="store_true", help="continue an interrupted "
                         "campaign in --output, skipping its finished runs")
-    parser.add_argument("--propagator", choices=("auto", "simulator", "compiled"))
+    parser.add_argument("--propagator", choices=("auto", "simulator", "compiled"),
+                        help="auto (default): the compiled kernel with numba, else the "
+                        "simulator; compiled: the kernel (numpy backend without numba)")
     parser.add_argument("--batch-size", type=int, help="runs per Dask task")
     parser.add_argument("--export-run", nargs=2, metavar=("I", "DIR"),
                         help="write run I's params.yaml and commands.yaml into DIR")
