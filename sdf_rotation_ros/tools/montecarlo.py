@@ -43,16 +43,24 @@ def _export(c, index: int, out: str) -> None:
 
 
 def _check_compiled(c) -> None:
+    """``propagator: compiled``: the kernel importable and running the nominal
+    configuration and run 0's (one line otherwise, before any worker starts: a dispersed
+    wheel friction is refused in nearly every run). Without numba the kernel's numpy
+    backend runs the batches."""
     if c.propagator != "compiled":
         return
-    try:
-        from ..core import kernel  # type: ignore[attr-defined]
-    except ImportError:
-        raise CampaignError("propagator compiled: sdf_rotation_ros.core.kernel is not "
-                            "available (use auto or simulator)") from None
-    if not kernel.compiled_available():
-        raise CampaignError("propagator compiled: numba is not importable (use auto or "
-                            "simulator)")
+    from ..montecarlo.draw import draw_run
+    from ..montecarlo.runner import _backend, refusal
+
+    _backend(c)
+    why = refusal([c.nominal])
+    if why is not None:
+        raise CampaignError(f"propagator compiled: {why[1]} (use auto or simulator)")
+    if c.runs > 0:
+        why = refusal([draw_run(c, 0).config])
+        if why is not None:
+            raise CampaignError(f"run 0: propagator compiled: {why[1]} (use auto or "
+                                "simulator)")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -67,7 +75,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--output", help="output directory (default: <campaign>_mc)")
     parser.add_argument("--resume", action="store_true", help="continue an interrupted "
                         "campaign in --output, skipping its finished runs")
-    parser.add_argument("--propagator", choices=("auto", "simulator", "compiled"))
+    parser.add_argument("--propagator", choices=("auto", "simulator", "compiled"),
+                        help="auto (default): the compiled kernel with numba, else the "
+                        "simulator; compiled: the kernel (numpy backend without numba)")
     parser.add_argument("--batch-size", type=int, help="runs per Dask task")
     parser.add_argument("--export-run", nargs=2, metavar=("I", "DIR"),
                         help="write run I's params.yaml and commands.yaml into DIR")
