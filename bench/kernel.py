@@ -38,6 +38,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))  # run from a plain checkout
 
+from sdf_rotation_ros import batch_runs  # noqa: E402
 from sdf_rotation_ros.config import build_config, default_values, load_params_file  # noqa: E402
 from sdf_rotation_ros.core import kernel  # noqa: E402
 from sdf_rotation_ros.core.batch import BatchPropagator  # noqa: E402
@@ -107,10 +108,10 @@ def main() -> int:
     for case in ("rigid", "gyro0", "wheels+gg"):
         wheels = case == "wheels+gg"
         cfgs = configs(n, wheels)
-        model = kernel.batch_model(cfgs)
+        model = batch_runs.batch_model(cfgs)
         if case == "gyro0":
             model = replace(model, gyrostat=True)
-        q0, w0, s0 = kernel.initial_state(cfgs)
+        q0, w0, s0 = batch_runs.initial_state(cfgs)
         inp = inputs_for(model, n, wheels)
         res = {}
         for be in (("numba", "numpy") if compiled else ("numpy",)):

@@ -50,7 +50,12 @@ BUILD_TIMEOUT = 300.0
 ROSDEP_KEYS = {"yaml": "python3-yaml", "numpy": "python3-numpy",
                "rosbags": "python3-rosbags-pip", "mcap": "mcap-ros2-support",
                "tqdm": "python3-tqdm", "matplotlib": "python3-matplotlib",
-               "regex": "python3-regex"}
+               "regex": "python3-regex", "dask": "python3-dask",
+               "distributed": "python3-distributed"}
+# Imported, but with no rosdep key: a ROS user installs them with pip (README, "With a ROS 2
+# Jazzy install"); each must be in requirements.txt, or setup.py's extras when optional.
+PIP_ONLY = {"spacepackets": "requirements.txt", "pyarrow": "requirements.txt",
+            "numba": "setup.py"}
 # ROS packages by name, also for ones this venv lacks (tf2_ros, launch_ros, ...).
 ROS_NAME = re.compile(r"^(rclpy|rcl_.*|rmw.*|rosidl.*|ament_.*|launch.*|tf2.*|.*_msgs|.*_srvs"
                       r"|.*_interfaces)$")
@@ -341,6 +346,11 @@ def test_package_xml_declares_every_ros_import():
                 continue
             if is_ros_package(module):
                 key = module
+            elif module in PIP_ONLY:
+                assert module in (REPO / PIP_ONLY[module]).read_text(), (
+                    f"{path.relative_to(REPO)} imports {module}, which has no rosdep key: "
+                    f"name it in {PIP_ONLY[module]}")
+                continue
             else:
                 key = ROSDEP_KEYS.get(module)
                 assert key, (f"{path.relative_to(REPO)} imports {module}: add its rosdep key "

@@ -19,6 +19,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from sdf_rotation_ros import batch_runs
 from sdf_rotation_ros.config import build_config, default_values, load_params_file
 from sdf_rotation_ros.core import kernel
 from sdf_rotation_ros.core import quaternion as quat
@@ -102,8 +103,8 @@ def gyro_reference():
 @pytest.fixture(scope="module")
 def gyro_batch():
     configs = [c for c, _, _ in GYRO_RUNS]
-    inputs = kernel.held_inputs(configs, [(w, wc) for _, w, wc in GYRO_RUNS], N_STEPS)
-    return kernel.batch_model(configs), kernel.initial_state(configs), inputs
+    inputs = batch_runs.held_inputs(configs, [(w, wc) for _, w, wc in GYRO_RUNS], N_STEPS)
+    return batch_runs.batch_model(configs), batch_runs.initial_state(configs), inputs
 
 
 _results: dict = {}
@@ -173,10 +174,10 @@ def test_rigid_kernel_reproduces_propagate_bit_for_bit(backend):
     v0 = {**default_values(), **RIGID_VALUES}
     configs = [build_config(v0), build_config({**v0, "inertia": [2.0, 0, 0, 0, 3.0, 0, 0, 0, 4.0],
                                                "command_timeout": 0.0})]
-    inputs = kernel.held_inputs(configs, [(s, []) for s in RIGID_SCHEDULES], N_STEPS)
-    model = kernel.batch_model(configs)
+    inputs = batch_runs.held_inputs(configs, [(s, []) for s in RIGID_SCHEDULES], N_STEPS)
+    model = batch_runs.batch_model(configs)
     assert not model.gyrostat
-    q0, w0, s0 = kernel.initial_state(configs)
+    q0, w0, s0 = batch_runs.initial_state(configs)
     res = kernel.run_batch(model, q0, w0, s0, inputs, N_STEPS, sample_every=10,
                            backend=backend)
     for r, (config, schedule) in enumerate(zip(configs, RIGID_SCHEDULES, strict=True)):
@@ -196,9 +197,9 @@ def test_torque_free_runs_conserve_the_total_angular_momentum(backend):
     config = microsat(disturbance_torques=[], initial_angular_velocity=[0.3, -0.2, 0.4])
     schedule = ([], [wheels(0, ["rw_a", "rw_b", "rw_c"], [0.0015, 0.003, -0.002]),
                      wheels(3_000_000_000, ["rw_d"], [-0.001])])
-    inputs = kernel.held_inputs([config], [schedule], 4000)
-    model = kernel.batch_model([config])
-    q0, w0, s0 = kernel.initial_state([config])
+    inputs = batch_runs.held_inputs([config], [schedule], 4000)
+    model = batch_runs.batch_model([config])
+    q0, w0, s0 = batch_runs.initial_state([config])
     res = kernel.run_batch(model, q0, w0, s0, inputs, 4000, sample_every=400,
                            backend=backend)
     h = kernel.momentum_N(model, res.q_samples, res.omega_samples,
@@ -230,7 +231,7 @@ def _final_error(model, backend, dt, t_end, reference):
 def test_convergence_order_is_four(backend):
     """Halving dt divides the error by ~16 (RK4 with the gravity gradient at its stage
     times): a first-order scheme (2) or a stage at the wrong time (2-3) fails."""
-    model = kernel.batch_model([microsat()])
+    model = batch_runs.batch_model([microsat()])
     ref = _final_error(model, backend, 0.00625, 20.0, None)
     e1 = _final_error(model, backend, 0.1, 20.0, ref)
     e2 = _final_error(model, backend, 0.05, 20.0, ref)
@@ -248,9 +249,9 @@ def test_the_state_envelope_stops_a_run_where_the_simulator_stops(backend, gyros
     schedule = ([wrench(0, (0.5, 0.0, 0.0))], [])  # 0.06-0.12 rad/s² about x: out in 1 s
     sim, _ = simulate(config, *schedule, 2000)
     assert sim.fault is not None
-    inputs = kernel.held_inputs([config], [schedule], 2000)
-    q0, w0, s0 = kernel.initial_state([config])
-    res = kernel.run_batch(kernel.batch_model([config]), q0, w0, s0, inputs, 2000,
+    inputs = batch_runs.held_inputs([config], [schedule], 2000)
+    q0, w0, s0 = batch_runs.initial_state([config])
+    res = kernel.run_batch(batch_runs.batch_model([config]), q0, w0, s0, inputs, 2000,
                            sample_every=500, backend=backend)
     assert res.fault_step[0] == sim.physics_steps
     q, w = sim.state()
@@ -265,7 +266,7 @@ def test_held_inputs_resolve_timing_timeouts_and_rejections_as_the_simulator():
                 wrench(2_000_000_000, (0.0, 2e-4, 0.0))]  # times out at 4.5 s
     wheel_cmds = [wheels(200_000_000, ["rw_c"], [0.001]),  # times out at 2.7 s
                   wheels(300_000_000, ["rw_x"], [0.001])]  # unknown wheel: rejected
-    inp = kernel.held_inputs([config], [(commands, wheel_cmds)], 6000)
+    inp = batch_runs.held_inputs([config], [(commands, wheel_cmds)], 6000)
     assert inp.event_step[0].tolist() == [0, 200, 1001, 2000, 2700, 4500]
     assert inp.torque_B[0].tolist() == [[0, 0, 0], [0, 0, 0], [1e-4, 0, 0], [0, 2e-4, 0],
                                         [0, 2e-4, 0], [0, 0, 0]]
@@ -273,8 +274,8 @@ def test_held_inputs_resolve_timing_timeouts_and_rejections_as_the_simulator():
     assert inp.rejected.tolist() == [2]
     # and what the kernel makes of them is the Simulator's run
     sim, _ = simulate(config, commands, wheel_cmds, 6000)
-    q0, w0, s0 = kernel.initial_state([config])
-    res = kernel.run_batch(kernel.batch_model([config]), q0, w0, s0, inp, 6000)
+    q0, w0, s0 = batch_runs.initial_state([config])
+    res = kernel.run_batch(batch_runs.batch_model([config]), q0, w0, s0, inp, 6000)
     assert quat.angle_between(sim.state()[0], res.q_NB[0]) < 1e-13
     assert sim.counters["rejected_over_limit"] == sim.counters["rejected_unknown_wheel"] == 1
 
@@ -292,7 +293,7 @@ def test_what_the_kernel_cannot_run_is_a_value_error_naming_it(change, named):
                   or k.startswith("wheels.rw_a.")}
     values.update(change)
     with pytest.raises(ValueError, match=named):
-        kernel.batch_model([microsat(), build_config(values)])
+        batch_runs.batch_model([microsat(), build_config(values)])
 
 
 def test_a_batch_mixing_rigid_bodies_and_gyrostats_is_a_value_error():
@@ -301,8 +302,8 @@ def test_a_batch_mixing_rigid_bodies_and_gyrostats_is_a_value_error():
     with_gg = build_config({**values, "orbit.radius": 6_878_137.0,
                             "disturbance_torques": ["gravity_gradient"]})
     with pytest.raises(ValueError, match="mixes plain rigid bodies"):
-        kernel.batch_model([rigid, with_gg])
-    kernel.batch_model([with_gg, with_gg])  # a gyrostat without wheels runs
+        batch_runs.batch_model([rigid, with_gg])
+    batch_runs.batch_model([with_gg, with_gg])  # a gyrostat without wheels runs
 
 
 def test_benchmark_runs_and_its_backends_agree():
@@ -329,11 +330,12 @@ def test_the_compiled_backend_runs_from_a_read_only_install(tmp_path):
         "caching._CacheLocator.ensure_cache_path = refuse\n"
         "import numpy as np\n"
         "from sdf_rotation_ros.config import build_config, default_values\n"
+        "from sdf_rotation_ros import batch_runs\n"
         "from sdf_rotation_ros.core import kernel, kernel_numba\n"
         "assert type(kernel_numba.run_rigid._cache).__name__ == 'NullCache'\n"
         "cfg = build_config(default_values())\n"
-        "m = kernel.batch_model([cfg])\n"
-        "q0, w0, s0 = kernel.initial_state([cfg])\n"
+        "m = batch_runs.batch_model([cfg])\n"
+        "q0, w0, s0 = batch_runs.initial_state([cfg])\n"
         "inp = kernel.BatchInputs(np.zeros((1, 1), dtype=np.int64),\n"
         "                         np.array([[[0.1, 0.0, 0.0]]]), np.zeros((1, 1, 0)))\n"
         "a = kernel.run_batch(m, q0, w0, s0, inp, 100, backend='numba')\n"

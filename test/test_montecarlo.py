@@ -483,8 +483,10 @@ def test_external_scheduler_and_a_killed_worker(tmp_path, dask_cluster):
                             "--quiet", "--no-figures"]) == 0
     assert same_rows(read_runs(out / "runs.parquet"), _in_process_rows(path, tmp_path))
     # then: one worker SIGKILLed mid-campaign; its batch is run again by the other
-    long = write_campaign(tmp_path, "batch_size: 1\n", duration=200.0, runs=16,
-                          name="long.yaml")
+    # through the simulator: a compiled batch of one run is over in milliseconds, before
+    # the watcher could see it running
+    long = write_campaign(tmp_path, "batch_size: 1\npropagator: simulator\n", duration=200.0,
+                          runs=16, name="long.yaml")
     out2 = tmp_path / "killed"
     from dask.distributed import Client
 

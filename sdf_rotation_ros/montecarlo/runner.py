@@ -4,8 +4,8 @@ Two propagators:
 
 - ``simulator``: each run through ``tools/propagate.run`` (the :class:`Simulator`), the
   code ``propagate`` runs, so ``--export-run`` + ``propagate`` reproduce it bit for bit;
-- ``compiled``: the whole batch through ``core.kernel`` (``batch_model``,
-  ``held_inputs``, ``run_batch``), its runs grouped by the kernel's path.
+- ``compiled``: the whole batch through ``core.kernel`` (``run_batch``, its arrays from
+  ``batch_runs``: ``batch_model``, ``held_inputs``), its runs grouped by the kernel's path.
 
 ``auto`` is ``compiled`` with numba and ``simulator`` without; a group the kernel
 refuses (``ValueError``: an euler integrator, wheel friction, ...) goes through the
@@ -166,11 +166,11 @@ def _backend(c: Campaign) -> str | None:
 def refusal(configs: Sequence[SimConfig]) -> tuple[int, str] | None:
     """The first configuration the kernel refuses on its own, as (position, why), or
     None: what names the run when ``propagator: compiled`` cannot be honoured."""
-    from ..core import kernel
+    from .. import batch_runs
 
     for k, cfg in enumerate(configs):
         try:
-            kernel.batch_model([cfg])
+            batch_runs.batch_model([cfg])
         except ValueError as exc:
             return k, re.sub(r"^run \d+: ", "", str(exc))
     return None
@@ -226,12 +226,13 @@ def _fault(cfg: SimConfig, inputs: Any, k: int, step: int, backend: str) -> str:
     """The Simulator's fault text for run ``k`` of the batch, which the kernel stopped at
     ``step``: the refused step's rate from a rerun of that run to ``step + 1`` without
     the envelope (the kernel is the Simulator's arithmetic)."""
+    from .. import batch_runs
     from ..core import kernel
 
     free = replace(cfg, max_angular_velocity=math.inf)
     one = kernel.BatchInputs(inputs.event_step[k:k + 1], inputs.torque_B[k:k + 1],
                              inputs.motor_Nm[k:k + 1])
-    r = kernel.run_batch(kernel.batch_model([free]), *kernel.initial_state([free]), one,
+    r = kernel.run_batch(batch_runs.batch_model([free]), *batch_runs.initial_state([free]), one,
                          step + 1, backend=backend)
     w = math.hypot(*r.omega_B[0]) if r.fault_step[0] < 0 else math.nan
     what = (f"|omega_B| would reach {w:.6g} rad/s, above max_angular_velocity "
@@ -244,13 +245,14 @@ def _fault(cfg: SimConfig, inputs: Any, k: int, step: int, backend: str) -> str:
 def _kernel_run(c: Campaign, draws: Sequence[RunDraw], backend: str) -> tuple[Any, Any, Any]:
     """``(model, inputs, result)`` of the batch through the kernel; ``ValueError`` when it
     refuses the batch."""
+    from .. import batch_runs
     from ..core import kernel
 
     configs = [d.config for d in draws]
-    model = kernel.batch_model(configs)
-    inputs = kernel.held_inputs(configs, [(d.commands, d.wheel_commands) for d in draws],
+    model = batch_runs.batch_model(configs)
+    inputs = batch_runs.held_inputs(configs, [(d.commands, d.wheel_commands) for d in draws],
                                 c.n_steps)
-    q0, w0, s0 = kernel.initial_state(configs)
+    q0, w0, s0 = batch_runs.initial_state(configs)
     res = kernel.run_batch(model, q0, w0, s0, inputs, c.n_steps,
                            sample_every=c.sample_steps, backend=backend)
     return model, inputs, res
