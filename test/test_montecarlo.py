@@ -529,6 +529,17 @@ def test_batches_cover_every_run_once():
     assert max(map(len, parts)) == 4
 
 
+def test_compiled_tasks_take_ten_times_the_runs(tmp_path):
+    path = write_campaign(tmp_path, duration=60.0, runs=10_000)
+    sim = engine.batch_size(load_campaign(str(path), propagator="simulator"), 10_000, 0)
+    # compiled without numba runs the kernel's numpy backend: the kernel either way
+    comp = engine.batch_size(load_campaign(str(path), propagator="compiled"), 10_000, 0)
+    assert sim >= 1 and comp == engine.KERNEL_GAIN * sim
+    # at least two tasks per worker still
+    two = engine.batch_size(load_campaign(str(path), propagator="compiled"), 40, 2)
+    assert two == 10
+
+
 # ---------------------------------------------------------------- compiled kernel
 
 WHEELS = """\

@@ -26,18 +26,23 @@ from .runner import RunResult
 # device models) about 4 times fewer.
 TASK_STEPS = 600_000
 DEVICE_COST = 4
+# A run through the compiled kernel costs about a tenth of one through the simulator
+# (bench/campaign.py: 13.5x at 1000 x 600 s, the draw included): ten times the runs a task.
+KERNEL_GAIN = 10
 
 
 def batch_size(c: Campaign, pending: int, workers: int) -> int:
     """Runs per task: ``c.batch_size``, else about :data:`TASK_STEPS` physics steps
-    (:data:`DEVICE_COST` times fewer with devices), and at least two tasks per worker
-    while there are enough runs."""
+    through the simulator (:data:`DEVICE_COST` times fewer with devices;
+    :data:`KERNEL_GAIN` times more when the compiled kernel runs the campaign), and at
+    least two tasks per worker while there are enough runs."""
     if c.batch_size is not None:
         return c.batch_size
     nominal = c.nominal
     cost = DEVICE_COST if (nominal.has_dynamics_devices or nominal.imus
                            or nominal.star_trackers) else 1
-    size = max(1, TASK_STEPS // (cost * max(1, c.n_steps)))
+    gain = KERNEL_GAIN if runner.uses_kernel(c) else 1
+    size = max(1, gain * TASK_STEPS // (cost * max(1, c.n_steps)))
     if workers > 0:
         size = min(size, max(1, math.ceil(pending / (2 * workers))))
     return size

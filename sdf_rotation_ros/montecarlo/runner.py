@@ -163,6 +163,15 @@ def _backend(c: Campaign) -> str | None:
     return "numpy" if c.propagator == "compiled" else None
 
 
+def uses_kernel(c: Campaign) -> bool:
+    """Whether ``c``'s batches go through the kernel (as far as its nominal configuration
+    tells: a dispersed draw the kernel refuses still falls back per batch)."""
+    try:
+        return _backend(c) is not None and refusal([c.nominal]) is None
+    except CompiledRefused:
+        return False
+
+
 def refusal(configs: Sequence[SimConfig]) -> tuple[int, str] | None:
     """The first configuration the kernel refuses on its own, as (position, why), or
     None: what names the run when ``propagator: compiled`` cannot be honoured."""
