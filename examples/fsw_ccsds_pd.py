@@ -244,7 +244,10 @@ def run_lockstep(ctl: PdController, step: Callable[[], int], steps: int,
 
 
 def settling(errors: list[tuple[float, float]], bound_deg: float) -> float:
-    """First time [s] after which the error stays below ``bound_deg``."""
+    """First time [s] after which the error stays below ``bound_deg``; inf when the last
+    sample is not below it (not settled)."""
+    if errors[-1][1] >= bound_deg:
+        return math.inf
     t_settle = errors[0][0]
     for t, e in errors:
         if e >= bound_deg:
@@ -277,7 +280,9 @@ def plot(ctl: PdController, path: str) -> None:
 def report(ctl: PdController) -> None:
     t0 = ctl.errors[0][0]
     for bound in (1.0, 0.1, 0.05):
-        print(f"below {bound:g} deg from t = {settling(ctl.errors, bound) - t0:.1f} s")
+        t = settling(ctl.errors, bound)
+        print(f"below {bound:g} deg from t = {t - t0:.1f} s" if math.isfinite(t)
+              else f"not below {bound:g} deg at the end")
     tail = [e for t, e in ctl.errors if t - t0 > ctl.errors[-1][0] - t0 - 30.0]
     print(f"last 30 s: max {max(tail):.4f} deg; {ctl.commands} commands")
 
