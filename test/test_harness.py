@@ -235,6 +235,38 @@ def test_2000_calls_leave_nothing_behind_and_stay_exact(harness):
         node.destroy_node()
 
 
+def test_commands_wait_for_the_simulators_own_subscription_not_any(harness):
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+
+    from sdf_rotation_ros.ros.harness import simulator_subscribed
+
+    node, sim = harness.node, harness.sim
+    # the harness's command publisher reaches the running simulator
+    assert simulator_subscribed(node, harness._wrench_pub, sim)
+    topic = f"{NS}/decoy_commands"
+    pub = node.create_publisher(JointState, topic, 10)
+    decoy = Node("record", namespace=NS)  # a recorder listening to the commands
+    own = None
+    try:
+        decoy.create_subscription(JointState, topic, lambda _m: None, 10)
+        deadline = time.monotonic() + 20.0
+        while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert pub.get_subscription_count() > 0  # the count alone would say "matched"
+        assert not simulator_subscribed(node, pub, sim)
+        own = Node("attitude_sim_commands", namespace=NS)  # the simulator's input node
+        own.create_subscription(JointState, topic, lambda _m: None, 10)
+        while not simulator_subscribed(node, pub, sim) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert simulator_subscribed(node, pub, sim)
+    finally:
+        decoy.destroy_node()
+        if own is not None:
+            own.destroy_node()
+        node.destroy_publisher(pub)
+
+
 def test_a_node_that_is_not_there_is_one_clear_error():
     init_rclpy()
     with pytest.raises(HarnessError, match="timed out after 1 s waiting for"):

@@ -13,7 +13,9 @@ Calls return when what they ask for is done, with no sleeps:
   before the call), after both their ``pose`` and ``twist`` have arrived.
 - :meth:`Harness.command` publishes a ``WrenchStamped`` stamped with the simulation time
   reached (or the given one) and returns once **the node has taken it**: DDS has
-  acknowledged it (reliable, ``wait_for_all_acked``: it is in the node's reader), then
+  acknowledged it (reliable, ``wait_for_all_acked``: it is in the node's reader; the
+  harness connects only once the simulator's own subscription matched, see
+  :func:`simulator_subscribed`), then
   one round trip to the node's ``~/get_simulation_state``. The node's executor takes what
   is ready at the start of a wait round, one message per subscription, before it waits
   again (:func:`sdf_rotation_ros.ros.spinning.run`); the command was ready before that
@@ -79,7 +81,7 @@ from simulation_interfaces.srv import (
 
 from ..config import PARAMETERS, SimConfig, build_config, named_specs
 from ..core import quaternion as quat
-from . import messages
+from . import messages, spinning
 
 DEFAULT_TIMEOUT_S = 20.0  # connecting, and each call: a loaded machine, never a hang
 WAIT_S = 0.1  # the longest one wait blocks before the predicate and deadline are looked at
@@ -96,6 +98,18 @@ COMMAND_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
 
 def _unused(_msg: Any) -> None:
     """Subscription callback never called: the harness takes its messages itself."""
+
+
+def simulator_subscribed(node: Node, pub: Any, sim: str) -> bool:
+    """Whether ``pub`` (a command publisher of ``node``) reaches the simulator of full name
+    ``sim``: its command subscriptions are on its input node (``<name>_commands``, same
+    namespace). A count > 0 alone is not enough: another subscriber (a recorder) makes
+    it, and the first command is then acknowledged by that one alone."""
+    ns, name = sim.rsplit("/", 1)
+    want = (name + spinning.INPUT_NODE_SUFFIX, ns or "/")
+    return pub.get_subscription_count() > 0 and any(
+        (i.node_name, i.node_namespace) == want
+        for i in node.get_subscriptions_info_by_topic(pub.topic_name))
 
 
 class HarnessError(RuntimeError):
@@ -190,7 +204,7 @@ class Harness:
         topics = ", ".join([f"{ns}/pose", f"{ns}/twist"] * self.states
                            + [p.topic_name for p in command_pubs])
         self._wait(lambda: (all(sub.get_publisher_count() > 0 for sub, _, _ in self._subs)
-                            and all(p.get_subscription_count() > 0 for p in command_pubs)),
+                            and all(simulator_subscribed(node, p, sim) for p in command_pubs)),
                    f"{topics} to match")
         self.play(False)  # and reads the time reached
 

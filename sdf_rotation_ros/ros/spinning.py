@@ -116,7 +116,10 @@ def executor_name() -> str:
     return os.environ.get("SDF_ROTATION_EXECUTOR", "single")
 
 
-def make_input_node(owner: Node, suffix: str = "_commands") -> Node:
+INPUT_NODE_SUFFIX = "_commands"  # the input node of ``attitude_sim``: attitude_sim_commands
+
+
+def make_input_node(owner: Node, suffix: str = INPUT_NODE_SUFFIX) -> Node:
     """A node ``<owner's name><suffix>`` in ``owner``'s namespace, on a DDS participant of its own.
 
     Create the owner's command subscriptions on it, with the names the owner resolves
