@@ -450,6 +450,17 @@ def _euler_coefficients(moments: np.ndarray) -> np.ndarray:
 
 # -- the numpy backend: the same steps vectorised over the runs ----------------------------
 
+def _advance_events(ev: np.ndarray, rows: np.ndarray, e: np.ndarray, j: int):
+    """Move each run's event index ``e`` (in place) past the events acting at or before
+    step ``j``, one event a round; yields each round's runs that moved (numpy backend)."""
+    while True:
+        adv = ev[rows, e + 1] <= j
+        if not adv.any():
+            return
+        e[adv] += 1
+        yield adv
+
+
 def _numpy_rigid(y, ev, u, k, limit_sq, dt, n_steps, se, ys, fault) -> None:
     n = y.shape[0]
     rows = np.arange(n)
@@ -466,11 +477,8 @@ def _numpy_rigid(y, ev, u, k, limit_sq, dt, n_steps, se, ys, fault) -> None:
             ys[:, si] = np.column_stack(st)
             si += 1
         if j in change_steps:
-            while True:
-                adv = ev[rows, e + 1] <= j
-                if not adv.any():
-                    break
-                e[adv] += 1
+            for _ in _advance_events(ev, rows, e, j):
+                pass
             cur = u[rows, e]
         nxt = _rigid_step(*st, cur[:, 0], cur[:, 1], cur[:, 2], k1, k2, k3, dt, h2, h6)
         ok = nxt[4] * nxt[4] + nxt[5] * nxt[5] + nxt[6] * nxt[6] <= limit_sq
@@ -564,11 +572,7 @@ def _numpy_gyro(state, speeds, ev, tau, mot, mi, mk, ma, axes, J, max_torque,
             ss[:, si] = wheel_speeds()
             si += 1
         if j in change_steps:
-            while True:
-                adv = ev[rows, e + 1] <= j
-                if not adv.any():
-                    break
-                e[adv] += 1
+            for adv in _advance_events(ev, rows, e, j):
                 apply(adv)
         decide = (~has_u | watch.any(axis=1)) & alive
         if decide.any():
