@@ -715,10 +715,7 @@ def _named_number(values: Mapping[str, Any], name: str, lo: float = 0.0,
 
 
 def _seed(values: Mapping[str, Any], name: str) -> int:
-    v = values.get(name)
-    if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v < 2**63:
-        raise ConfigError(f"parameter '{name}' must be an integer in [0, 2^63), got {shown(v)}")
-    return v
+    return _integer(values, name, 0, 2**63 - 1)
 
 
 def _quat_param(values: Mapping[str, Any], name: str) -> quat.Quat:
