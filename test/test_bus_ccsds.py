@@ -370,6 +370,18 @@ def test_port_in_use_is_a_one_line_config_error(bus):
     assert "\n" not in msg and "in use" in msg and str(taken) in msg
 
 
+def test_more_imus_than_telemetry_ids_is_a_one_line_config_error():
+    names = [f"imu{k}" for k in range(15)]  # 0x0892 + 14 would be the first tracker's id
+    extra = {"imu_names": names, **{f"imus.{n}.rate": 100.0 for n in names},
+             **{f"imus.{n}.seed": k for k, n in enumerate(names)}}
+    config_ = config(**extra)
+    with pytest.raises(ConfigError) as info:
+        CcsdsUdpPort(config_.ccsds_udp, Simulator(config_), lambda k, t: None)
+    assert "\n" not in str(info.value) and "15 IMUs" in str(info.value)
+    config_ = config(**{**extra, "imu_names": names[:14]})
+    CcsdsUdpPort(config_.ccsds_udp, Simulator(config_), lambda k, t: None).close()
+
+
 def test_telemetry_goes_only_to_the_configured_address(bus):
     other = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     other.bind((LOOPBACK, 0))

@@ -33,9 +33,11 @@ MAX_PACKET_LEN = PRIMARY_LEN + 65536  # the 16-bit length field's largest packet
 CMD_MID = 0x1890
 HK_MID = 0x0890
 TRUTH_MID = 0x0891
-IMU_MID = 0x0892  # + k for the k-th IMU (imu_names order), k < 14
-TRACKER_MID = 0x08A0  # + k for the k-th star tracker, k < 16
+IMU_MID = 0x0892  # + k for the k-th IMU (imu_names order), k < MAX_IMUS
+TRACKER_MID = 0x08A0  # + k for the k-th star tracker, k < MAX_TRACKERS
 WHEELS_MID = 0x08B0
+MAX_IMUS = TRACKER_MID - IMU_MID  # 14: one more would take the first tracker's id
+MAX_TRACKERS = WHEELS_MID - TRACKER_MID  # 16
 
 # Function codes of CMD_MID
 FC_NOOP = 0

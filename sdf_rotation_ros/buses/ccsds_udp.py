@@ -56,6 +56,11 @@ class CcsdsUdpPort:
         self.order = ccsds.ORDER[spec.byte_order]
         self.destination = (spec.telemetry_address, spec.telemetry_port)
         cfg: SimConfig = sim.config
+        for what, n, most in (("IMUs", len(cfg.imus), ccsds.MAX_IMUS),
+                              ("star trackers", len(cfg.star_trackers), ccsds.MAX_TRACKERS)):
+            if n > most:
+                raise ConfigError(f"ccsds_udp: {n} {what}, but the telemetry ids have room for "
+                                  f"{most}")
         self.wheel_names = cfg.wheel_names
         self.point_names = list(cfg.points)
         self.imu_index = {s.name: k for k, s in enumerate(cfg.imus)}
