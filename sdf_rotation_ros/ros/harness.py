@@ -86,6 +86,10 @@ from . import messages, spinning
 DEFAULT_TIMEOUT_S = 20.0  # connecting, and each call: a loaded machine, never a hang
 WAIT_S = 0.1  # the longest one wait blocks before the predicate and deadline are looked at
 POLL_S = 0.01  # discovery (matches, servers) polled this often when there is nothing to wait on
+# A read-only query unanswered this long is sent again: a request sent just after the server
+# matched can have its answer dropped while the server's reply writer has not yet matched
+# this client's reader (seen once in CI: get_parameters unanswered for 20 s).
+RESEND_S = 2.0
 # The node's pose/twist writers keep the last 10 (attitude_sim.STATE_DEPTH): one request
 # publishes at most 9 (10 with a pending start-time publication), so a lost sample is
 # still in the writer's history for DDS to resend.
@@ -152,6 +156,7 @@ class Harness:
         self.states = states
         self.calls = 0  # service round trips so far
         self.waits = 0  # waits on the wait set so far
+        self.resends = 0  # read-only requests sent again (RESEND_S)
         self.node = Node(name or f"sim_harness_{os.getpid()}", context=context,
                          start_parameter_services=False, enable_rosout=False)
         try:
@@ -210,19 +215,27 @@ class Harness:
 
     # -- the machinery ------------------------------------------------------------------
     def _wait(self, done: Callable[[], bool], what: str,
-              pending: tuple[Any, int, list[Any]] | None = None) -> None:
-        """Wait until ``done()``: on ``pending`` (a client, the sequence number of its
-        request and a list for the response) when given, else on the harness's
+              pending: tuple[Any, set[int], list[Any]] | None = None,
+              resend: Callable[[], None] | None = None) -> None:
+        """Wait until ``done()``: on ``pending`` (a client, the sequence numbers of its
+        requests and a list for the response) when given, else on the harness's
         subscriptions, taking what arrives; ``HarnessError`` after ``timeout_s``.
+        ``resend`` is called every :data:`RESEND_S` while ``pending`` has no answer.
 
         A call waits on its client alone: the states it publishes are taken after its
         answer (:meth:`step`), in one pass, instead of one wake-up per message."""
         deadline = time.monotonic() + self.timeout_s
+        next_send = time.monotonic() + RESEND_S
         ws = self._wait_set
         while not done():
-            left = deadline - time.monotonic()
+            now = time.monotonic()
+            left = deadline - now
             if left <= 0:
                 raise HarnessError(f"timed out after {self.timeout_s:g} s waiting for {what}")
+            if resend is not None and now >= next_send:
+                resend()
+                self.resends += 1
+                next_send = now + RESEND_S
             if pending is None and not self._subs:
                 time.sleep(POLL_S)  # only discovery to wait for: nothing to wait on
                 continue
@@ -240,7 +253,7 @@ class Harness:
                 client, seq, box = pending
                 with client.handle:
                     header, response = client.handle.take_response(client.srv_type.Response)
-                if header is not None and header.request_id.sequence_number == seq:
+                if header is not None and header.request_id.sequence_number in seq and not box:
                     box.append(response)  # others: answers to requests that timed out
 
     def _take_ready(self, ready: Any = None) -> None:
@@ -268,19 +281,29 @@ class Harness:
             self._wait(client.service_is_ready, f"service {srv_name}")
         return client
 
-    def call(self, srv_type: Any, srv_name: str, request: Any) -> Any:
-        """One round trip to ``srv_name``; the response (``HarnessError`` on timeout)."""
+    def call(self, srv_type: Any, srv_name: str, request: Any, query: bool = False) -> Any:
+        """One round trip to ``srv_name``; the response (``HarnessError`` on timeout).
+
+        ``query``: the service only reads (parameters, state), so an unanswered request is
+        sent again every :data:`RESEND_S` and the first answer to any of them is taken."""
         client = self._client(srv_type, srv_name)
-        with client.handle:
-            seq = client.handle.send_request(request)
+        seqs: set[int] = set()
         box: list[Any] = []
-        self._wait(lambda: bool(box), f"the answer of {srv_name}", (client, seq, box))
+
+        def send() -> None:
+            with client.handle:
+                seqs.add(client.handle.send_request(request))
+
+        send()
+        self._wait(lambda: bool(box), f"the answer of {srv_name}", (client, seqs, box),
+                   resend=send if query else None)
         self.calls += 1
         return box[0]
 
-    def _call_ok(self, srv_type: Any, name: str, request: Any, ok: Sequence[int] = ()) -> Any:
+    def _call_ok(self, srv_type: Any, name: str, request: Any, ok: Sequence[int] = (),
+                 query: bool = False) -> Any:
         """A Simulation Interfaces call whose ``result`` must be OK (or in ``ok``)."""
-        response = self.call(srv_type, f"{self.sim}/{name}", request)
+        response = self.call(srv_type, f"{self.sim}/{name}", request, query)
         result = response.result
         if result.result != Result.RESULT_OK and result.result not in ok:
             raise HarnessError(f"{self.sim}/{name} refused ({result.result}): "
@@ -292,7 +315,8 @@ class Harness:
         srv = f"{self.sim}/get_parameters"
 
         def get(names: list[str]) -> dict[str, Any]:
-            response = self.call(GetParameters, srv, GetParameters.Request(names=names))
+            response = self.call(GetParameters, srv, GetParameters.Request(names=names),
+                                 query=True)
             return {n: parameter_value_to_python(v)
                     for n, v in zip(names, response.values, strict=True)}
 
@@ -306,7 +330,8 @@ class Harness:
         """Read the simulation time reached from the node (``GetEntityState``'s stamp):
         after another client has stepped it."""
         response = self._call_ok(GetEntityState, "get_entity_state",
-                                 GetEntityState.Request(entity=self.config.body_frame_id))
+                                 GetEntityState.Request(entity=self.config.body_frame_id),
+                                 query=True)
         self.time_ns = messages.stamp_to_ns(response.state.header.stamp)
         self._forget(self.time_ns)
 
@@ -391,7 +416,7 @@ class Harness:
             raise HarnessError(f"{self._wrench_pub.topic_name}: the command was not "
                                f"acknowledged within {self.timeout_s:g} s")
         self.call(GetSimulationState, f"{self.sim}/get_simulation_state",
-                  GetSimulationState.Request())
+                  GetSimulationState.Request(), query=True)
 
     def wheel_command(self, torques_Nm: dict[str, float], stamp_ns: int | None = None
                       ) -> None:
@@ -408,7 +433,7 @@ class Harness:
             raise HarnessError(f"{self._wheel_pub.topic_name}: the command was not "
                                f"acknowledged within {self.timeout_s:g} s")
         self.call(GetSimulationState, f"{self.sim}/get_simulation_state",
-                  GetSimulationState.Request())
+                  GetSimulationState.Request(), query=True)
 
     def set_state(self, q_NB: Sequence[float], omega_B: Sequence[float]) -> None:
         """Attitude ``q_NB`` (w, x, y, z, body → inertial; the node normalises it) and
@@ -425,7 +450,8 @@ class Harness:
     def state(self) -> State:
         """The state now (``GetEntityState``; its twist is in inertial axes, turned back)."""
         st = self._call_ok(GetEntityState, "get_entity_state",
-                           GetEntityState.Request(entity=self.config.body_frame_id)).state
+                           GetEntityState.Request(entity=self.config.body_frame_id),
+                           query=True).state
         o, a = st.pose.orientation, st.twist.angular
         q = (o.w, o.x, o.y, o.z)
         return State(messages.stamp_to_ns(st.header.stamp), q,
