@@ -18,6 +18,7 @@ import random
 import re
 import signal
 import subprocess
+import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -133,3 +134,40 @@ def test_signal_at_any_instant_ends_the_node_with_exit_code_0(tmp_path):
     assert len(trials) >= 20, summary  # enough trials to mean something
     # the trials covered the whole start-up, not only a running node
     assert sum(t.delay_s < 0.05 for t in trials) >= 5, summary
+
+
+STUCK_NODE = """
+import sys, threading
+from rclpy.node import Node
+from sdf_rotation_ros.ros import spinning
+
+class Stuck(Node):
+    def __init__(self):
+        super().__init__("stuck_node")
+        print("ready", flush=True)
+
+    def destroy_node(self):  # as a DDS participant that never finishes its clean-up
+        threading.Event().wait()
+
+spinning.run(Stuck, sys.argv[1:], shutdown_grace_s=float(sys.argv[1]))
+"""
+
+
+def test_a_shutdown_that_hangs_ends_the_process_after_the_grace(tmp_path):
+    """The watchdog: a node whose clean-up never returns still ends, exit code 0, with one
+    line naming the stage it was stuck in."""
+    grace = 1.0
+    proc = subprocess.Popen([sys.executable, "-c", STUCK_NODE, str(grace)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout.readline().strip() == "ready"
+        proc.send_signal(signal.SIGINT)
+        code = proc.wait(EXIT_BOUND_S + grace)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+        raise AssertionError("still running: the watchdog did not end it") from None
+    err = proc.stderr.read()
+    assert code == 0, err
+    assert "SIGINT: shutdown still in 'destroying the node' after 1 s" in err, err
+    assert "Traceback" not in err

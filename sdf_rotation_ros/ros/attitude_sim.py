@@ -75,6 +75,8 @@ COMMAND_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
 RUN_DIR = "/tmp/sdf_rotation_ros"  # the default pty symlinks: RUN_DIR/<node name>/<device>
 DIAGNOSTICS_PERIOD_S = 1.0
 LOG_EVERY_S = 1.0  # at most one log line per rejection reason and second
+# A node still shutting down this long after SIGINT/SIGTERM ends itself (spinning.ShutdownWatchdog).
+SHUTDOWN_GRACE_S = 5.0
 
 _PARAM_TYPES = {
     bool: ParameterType.PARAMETER_BOOL,
@@ -337,7 +339,7 @@ def main(args: list[str] | None = None) -> int:
     try:
         startup.check_environment(spinning.EXECUTORS)
         startup.check_argv(sys.argv if args is None else args)
-        spinning.run(startup.guarded(AttitudeSim), args)
+        spinning.run(startup.guarded(AttitudeSim), args, shutdown_grace_s=SHUTDOWN_GRACE_S)
     except (ConfigError, startup.StartupError) as exc:
         print(f"[attitude_sim] {startup.heading(exc)}: {exc}", file=sys.stderr)
         return 2

@@ -14,6 +14,9 @@ from __future__ import annotations
 
 import os
 import signal
+import sys
+import threading
+import time
 from collections.abc import Callable
 
 import rclpy
@@ -168,12 +171,64 @@ def destroy_input_node(node: Node) -> None:
     context.try_shutdown()
 
 
-def run(make_node: Callable[[], Node], args: list[str] | None = None) -> Node | None:
+class ShutdownWatchdog:
+    """Ends the process ``grace_s`` after SIGINT or SIGTERM if it is still running then.
+
+    The signal's byte reaches a thread of its own through ``signal.set_wakeup_fd`` (written
+    by the C-level handler, so it arrives even while the main thread is stuck inside rcl or
+    DDS and no Python handler can run). After the grace the watchdog says in one line on
+    stderr which stage did not finish (:attr:`stage`) and ends the process with exit code 0:
+    the stop was asked for and the simulation has stopped; only DDS's clean-up is skipped.
+    Once in ~400 signal trials in CI a node just started never ended after SIGINT.
+    """
+
+    def __init__(self, name: str, grace_s: float) -> None:
+        self.name = name
+        self.grace_s = grace_s
+        self.stage = "starting"
+        self._read, self._write = os.pipe()
+        os.set_blocking(self._write, False)
+        self._previous_fd = signal.set_wakeup_fd(self._write, warn_on_full_buffer=False)
+        self._closed = False
+        threading.Thread(target=self._watch, name="shutdown-watchdog", daemon=True).start()
+
+    def _watch(self) -> None:
+        wanted = {int(signal.SIGINT), int(signal.SIGTERM)}
+        while True:
+            data = os.read(self._read, 64)
+            if not data or self._closed:
+                os.close(self._read)
+                return
+            hit = [b for b in data if b in wanted]
+            if hit:
+                break
+        time.sleep(self.grace_s)
+        if self._closed:
+            return
+        name = signal.Signals(hit[0]).name
+        try:
+            sys.stderr.write(f"[{self.name}] {name}: shutdown still in '{self.stage}' after "
+                             f"{self.grace_s:g} s: exiting without finishing it\n")
+            sys.stderr.flush()
+        finally:
+            os._exit(0)
+
+    def close(self) -> None:
+        """Stop watching (the process goes on, as after an in-process run)."""
+        self._closed = True
+        signal.set_wakeup_fd(self._previous_fd)
+        os.close(self._write)  # the thread's read returns b"": it closes its end and ends
+
+
+def run(make_node: Callable[[], Node], args: list[str] | None = None,
+        shutdown_grace_s: float | None = None) -> Node | None:
     """Init rclpy, build the node, spin until SIGINT/SIGTERM, shut down; returns the node.
 
     Exceptions from ``make_node`` propagate after rclpy has been shut down; one from
     ``rclpy.init`` (the ROS arguments, a params file rcl cannot parse, the environment)
-    becomes a one-line :class:`~.startup.StartupError`.
+    becomes a one-line :class:`~.startup.StartupError`. With ``shutdown_grace_s`` (main
+    thread only) a :class:`ShutdownWatchdog` ends the process that long after a signal if
+    the shutdown has not finished by then.
     """
     stop: list[int] = []  # a plain flag: a handler may run at any point, even in another one
 
@@ -181,14 +236,24 @@ def run(make_node: Callable[[], Node], args: list[str] | None = None) -> Node | 
         stop.append(signum)
 
     previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM)}
+    watchdog = None
+    if shutdown_grace_s is not None and threading.current_thread() is threading.main_thread():
+        watchdog = ShutdownWatchdog(os.path.basename(sys.argv[0]) or "node", shutdown_grace_s)
+
+    def stage(what: str) -> None:
+        if watchdog is not None:
+            watchdog.stage = what
+
     node = None
     try:
         try:
+            stage("rclpy.init")
             rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
         except Exception as exc:  # rcl's RCLError, UnknownROSArgsError, ...
             raise StartupError(one_line(exc)) from None
         if stop:  # a signal during rclpy.init: nothing to start
             return None
+        stage("building the node")
         node = make_node()
         executor = make_executor(executor_name())
         # The node first: in each wait round its timers and services come before the
@@ -196,15 +261,22 @@ def run(make_node: Callable[[], Node], args: list[str] | None = None) -> Node | 
         nodes = [node, *getattr(node, "input_nodes", ())]
         for n in nodes:
             executor.add_node(n)
+        stage("spinning")
         while not stop and rclpy.ok():
             executor.spin_once(timeout_sec=POLL_S)
+        stage("removing the nodes from the executor")
         for n in nodes:
             executor.remove_node(n)
     finally:
         if node is not None:
+            stage("destroying the node")
             node.destroy_node()
         if rclpy.ok():
+            stage("rclpy.shutdown")
             rclpy.shutdown()
+        stage("done")
         for s, handler in previous.items():
             signal.signal(s, handler)
+        if watchdog is not None:
+            watchdog.close()
     return node
