@@ -15,80 +15,50 @@ before the request's response.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import TYPE_CHECKING
+
+from .base import BusPort, BusSet, Warn
+from .private import RunDir, default_run_dir
 
 if TYPE_CHECKING:
     from ..config import SimConfig
-    from ..simulator import Reading, Sample, Simulator
+    from ..simulator import Simulator
 
-Warn = Callable[[str, str], None]  # (key, text): a warning logged at most once a second
-
-
-class BusPort(Protocol):
-    """What a bus offers its driver."""
-
-    name: str
-
-    def poll(self, now_ns: int) -> None:
-        """Take everything received so far; commands act from ``now_ns`` (the simulation
-        time reached: the next step)."""
-
-    def emit(self, samples: Sequence[Sample], readings: Sequence[Reading]) -> None:
-        """Send what falls due with ``samples`` (publications, oldest first) and
-        ``readings`` (sensor samples in time order)."""
-
-    def snapshot(self) -> dict[str, Any]:
-        """Counters for the diagnostics (keys prefixed with the bus name)."""
-
-    def close(self) -> None:
-        """Release sockets, ptys and files (idempotent)."""
+__all__ = ["BusPort", "BusSet", "RunDir", "Warn", "default_run_dir", "open_buses"]
 
 
-class BusSet:
-    """All configured ports, driven as one (empty: every call costs a loop over nothing)."""
-
-    def __init__(self, ports: Sequence[BusPort] = ()) -> None:
-        self.ports = list(ports)
-
-    def __bool__(self) -> bool:
-        return bool(self.ports)
-
-    def poll(self, now_ns: int) -> None:
-        for p in self.ports:
-            p.poll(now_ns)
-
-    def emit(self, samples: Sequence[Sample], readings: Sequence[Reading]) -> None:
-        for p in self.ports:
-            p.emit(samples, readings)
-
-    def snapshot(self) -> dict[str, Any]:
-        out: dict[str, Any] = {}
-        for p in self.ports:
-            out.update(p.snapshot())
-        return out
-
-    def close(self) -> None:
-        for p in self.ports:
-            p.close()
-        self.ports = []
-
-
-def open_buses(config: SimConfig, sim: Simulator, warn: Warn, run_dir: str) -> BusSet:
+def open_buses(config: SimConfig, sim: Simulator, warn: Warn,
+               run_dir: str | RunDir) -> BusSet:
     """The ports ``config`` enables, open (sockets bound, ptys created) on ``sim``;
-    ``run_dir`` holds the default pty symlinks. ``ConfigError`` (one line) if one cannot
-    open (a port in use, a path that cannot be made); the ports opened are closed again."""
+    ``run_dir`` holds the default pty symlinks (made private: :mod:`.private`).
+    ``ConfigError`` (one line) if one cannot open (a port in use, a path that cannot be
+    made or is not safe, two devices on one file); the ports opened are closed again."""
+    # The ports are imported here, not above: config imports .specs, which runs this file
+    # first, and the ports import config.
+    from ..config import ConfigError
+    from ..core.checks import clip
+    from .ccsds_udp import CcsdsUdpPort
+    from .private import real_link_path
+    from .uart import UartPort, link_path
+
+    taken: dict[str, tuple[str, str]] = {}  # real file of a link -> (device, its path)
+    for spec in config.uarts:
+        path = link_path(spec, run_dir)
+        real = real_link_path(path)
+        if real in taken:
+            other, other_path = taken[real]
+            raise ConfigError(f"parameter 'uart.{spec.name}.path': {clip(path, 120)!r} is the "
+                              f"same file as uart.{other}.path {clip(other_path, 120)!r} "
+                              f"({clip(real, 120)!r}): one link per device")
+        taken[real] = (spec.name, path)
     ports: list[BusPort] = []
     try:
         if config.ccsds_udp is not None:
-            from .ccsds_udp import CcsdsUdpPort
-
             ports.append(CcsdsUdpPort(config.ccsds_udp, sim, warn))
         if config.uarts:
-            from .uart import UartPort
-
             ports.extend(UartPort(spec, sim, warn, run_dir) for spec in config.uarts)
     except BaseException:
         BusSet(ports).close()
         raise
     return BusSet(ports)
+

@@ -28,7 +28,28 @@ from typing import Any
 from ..config import ConfigError, SimConfig
 from ..core.checks import clip
 from ..simulator import ImuReading, Reading, Sample, Simulator
-from . import Warn, ccsds
+from .base import Warn
+from .ccsds import (
+    FC_NOOP,
+    FC_RESET_COUNTERS,
+    FC_WHEEL_TORQUE,
+    FC_WRENCH,
+    HK_MID,
+    IMU_MID,
+    MAX_IMUS,
+    MAX_TRACKERS,
+    ORDER,
+    SEQ_MODULO,
+    TC_HEADER_LEN,
+    TRACKER_MID,
+    TRUTH_MID,
+    WHEELS_MID,
+    PacketError,
+    Telecommand,
+    apid_of,
+    decode_command,
+    encode_telemetry,
+)
 from .specs import CcsdsUdpSpec
 
 NAME = "ccsds_udp"
@@ -53,11 +74,11 @@ class CcsdsUdpPort:
         self.sim = sim
         self.warn = warn
         self.header = spec.header
-        self.order = ccsds.ORDER[spec.byte_order]
+        self.order = ORDER[spec.byte_order]
         self.destination = (spec.telemetry_address, spec.telemetry_port)
         cfg: SimConfig = sim.config
-        for what, n, most in (("IMUs", len(cfg.imus), ccsds.MAX_IMUS),
-                              ("star trackers", len(cfg.star_trackers), ccsds.MAX_TRACKERS)):
+        for what, n, most in (("IMUs", len(cfg.imus), MAX_IMUS),
+                              ("star trackers", len(cfg.star_trackers), MAX_TRACKERS)):
             if n > most:
                 raise ConfigError(f"ccsds_udp: {n} {what}, but the telemetry ids have room for "
                                   f"{most}")
@@ -73,11 +94,11 @@ class CcsdsUdpPort:
         self._imu = struct.Struct(f"{o}6d")
         self._tracker = struct.Struct(f"{o}4dB7x")
         self._wheels = struct.Struct(f"{o}{2 * len(self.wheel_names)}d")
-        self._payload_len = {ccsds.FC_NOOP: 0, ccsds.FC_RESET_COUNTERS: 0,
-                             ccsds.FC_WRENCH: self._wrench.size}
+        self._payload_len = {FC_NOOP: 0, FC_RESET_COUNTERS: 0,
+                             FC_WRENCH: self._wrench.size}
         if self.wheel_names:
-            self._payload_len[ccsds.FC_WHEEL_TORQUE] = self._wheel_cmd.size
-        self._max_len = ccsds.TC_HEADER_LEN + max(self._payload_len.values())
+            self._payload_len[FC_WHEEL_TORQUE] = self._wheel_cmd.size
+        self._max_len = TC_HEADER_LEN + max(self._payload_len.values())
         self.seq: dict[int, int] = {}  # APID -> next sequence count
         self.command_count = 0
         self.error_count = 0
@@ -99,9 +120,11 @@ class CcsdsUdpPort:
                               f"{spec.listen_port}: {why}") from None
         self.sock.setblocking(False)
         self.listen_port: int = self.sock.getsockname()[1]
-        warn("ccsds_udp_start", f"ccsds_udp: telecommands on {spec.listen_address}:"
-             f"{self.listen_port}, telemetry to {spec.telemetry_address}:"
-             f"{spec.telemetry_port} ({spec.header}, {spec.byte_order}-endian payloads)")
+        # the normal start-up line: logged at INFO by the node (BusSet.start_lines)
+        self.start_line = (f"ccsds_udp: telecommands on {spec.listen_address}:"
+                           f"{self.listen_port}, telemetry to {spec.telemetry_address}:"
+                           f"{spec.telemetry_port} ({spec.header}, {spec.byte_order}-endian "
+                           "payloads)")
 
     # -- telecommands -----------------------------------------------------------------
     def poll(self, now_ns: int) -> None:
@@ -122,29 +145,29 @@ class CcsdsUdpPort:
         nothing but its counters."""
         self.counts["datagrams"] += 1
         try:
-            tc = ccsds.decode_command(data, self._max_len)
+            tc = decode_command(data, self._max_len)
             want = self._payload_len.get(tc.function_code)
             if want is None:
-                raise ccsds.PacketError("bad_function_code",
+                raise PacketError("bad_function_code",
                                         f"unknown function code {tc.function_code}")
             if len(tc.payload) != want:
-                raise ccsds.PacketError("bad_length", f"function code {tc.function_code} "
+                raise PacketError("bad_length", f"function code {tc.function_code} "
                                         f"takes {want} payload bytes, got {len(tc.payload)}")
-        except ccsds.PacketError as exc:
+        except PacketError as exc:
             self._error(exc.kind, str(exc), data, source)
             return
         self._execute(tc, now_ns)
 
-    def _execute(self, tc: ccsds.Telecommand, now_ns: int) -> None:
+    def _execute(self, tc: Telecommand, now_ns: int) -> None:
         fc = tc.function_code
-        if fc == ccsds.FC_NOOP:
+        if fc == FC_NOOP:
             self.command_count += 1
             return
-        if fc == ccsds.FC_RESET_COUNTERS:
+        if fc == FC_RESET_COUNTERS:
             self.command_count = self.error_count = 0
             self.counts = dict.fromkeys(HK_COUNTERS, 0)
             return
-        if fc == ccsds.FC_WHEEL_TORQUE:
+        if fc == FC_WHEEL_TORQUE:
             efforts = self._wheel_cmd.unpack(tc.payload)
             rejection = self.sim.wheel_command(now_ns, f"{NAME}/wheel_torque",
                                                self.wheel_names, efforts, now_ns)
@@ -192,27 +215,27 @@ class CcsdsUdpPort:
         if isinstance(r, ImuReading):
             k = self.imu_index.get(r.name)
             if k is not None:
-                self._send(ccsds.IMU_MID + k, r.stamp_ns, self._imu.pack(*r.rate_M, *r.accel_M))
+                self._send(IMU_MID + k, r.stamp_ns, self._imu.pack(*r.rate_M, *r.accel_M))
             return
         k = self.tracker_index.get(r.name)
         if k is None:
             return
         w, x, y, z = r.q_NB if r.valid else (0.0, 0.0, 0.0, 0.0)
-        self._send(ccsds.TRACKER_MID + k, r.stamp_ns,
+        self._send(TRACKER_MID + k, r.stamp_ns,
                    self._tracker.pack(x, y, z, w, 1 if r.valid else 0))
 
     def _send_sample(self, s: Sample) -> None:
         t = s.stamp_ns
         w, x, y, z = s.q_NB
-        self._send(ccsds.TRUTH_MID, t, self._truth.pack(x, y, z, w, *s.omega_B))
+        self._send(TRUTH_MID, t, self._truth.pack(x, y, z, w, *s.omega_B))
         if s.wheels is not None and self.wheel_names:
-            self._send(ccsds.WHEELS_MID, t,
+            self._send(WHEELS_MID, t,
                        self._wheels.pack(*s.wheels.speed_rad_s, *s.wheels.torque_Nm))
         if self._last_stamp_ns is not None and t < self._last_stamp_ns:
             self._next_hk_ns = None  # a reset to an earlier time: a new 1 Hz grid
         self._last_stamp_ns = t
         if self._next_hk_ns is None or t >= self._next_hk_ns:
-            self._send(ccsds.HK_MID, t, self.housekeeping())
+            self._send(HK_MID, t, self.housekeeping())
             self._next_hk_ns = (t // HK_PERIOD_NS + 1) * HK_PERIOD_NS
 
     def housekeeping(self) -> bytes:
@@ -222,10 +245,10 @@ class CcsdsUdpPort:
                              *(c[k] & 0xFFFFFFFF for k in HK_COUNTERS))
 
     def _send(self, msg_id: int, t_ns: int, payload: bytes) -> None:
-        apid = ccsds.apid_of(msg_id)
+        apid = apid_of(msg_id)
         count = self.seq.get(apid, 0)
-        self.seq[apid] = (count + 1) % ccsds.SEQ_MODULO
-        packet = ccsds.encode_telemetry(msg_id, count, t_ns, payload, self.header)
+        self.seq[apid] = (count + 1) % SEQ_MODULO
+        packet = encode_telemetry(msg_id, count, t_ns, payload, self.header)
         try:
             self.sock.sendto(packet, self.destination)
             self.sent += 1

@@ -3,9 +3,13 @@
 
 Each port owns a pty (slave in raw mode, no echo; master non-blocking) and a symlink to
 its slave at ``uart.<name>.path`` (default ``<run_dir>/<name>``), removed at close and at
-interpreter exit. Out: the device's frames (:mod:`.uart_frames`) for every reading or
-publication, sent when due in simulation time and within the line's byte budget (8N1:
-``baud / 10`` bytes per second of simulation time; a frame due while the one before is
+interpreter exit. The run directory is private and a user's directory checked safe; the
+port holds an ``flock`` on ``.<name>.lock`` beside the link, in its real directory, as
+long as it lives (:mod:`.private`).
+
+Out: the device's frames (:mod:`.uart_frames`) for every reading or publication, sent
+when due in simulation time and within the line's byte budget (8N1: ``baud / 10`` bytes
+per second of simulation time; a frame due while the one before is
 still on the line is an overrun, dropped and counted). In, on ``wheels``: wheel torque
 commands, taken at :meth:`UartPort.poll` and acting from the next step, through
 :meth:`~sdf_rotation_ros.simulator.Simulator.wheel_command` (source ``uart/wheels``).
@@ -20,12 +24,10 @@ from __future__ import annotations
 
 import atexit
 import contextlib
-import errno
 import fcntl
-import hashlib
 import os
 import select
-import socket
+import stat
 import struct
 import termios
 import threading
@@ -37,11 +39,25 @@ from typing import TYPE_CHECKING, Any
 from ..config import UART_WHEELS, ConfigError
 from ..core.checks import clip, shown
 from ..models.devices import ImuReading, StarTrackerReading
-from . import uart_frames as uf
+from .private import PathError, PathLock, RunDir, ensure_dir
+from .uart_frames import (
+    OVERHEAD_BYTES,
+    TYPE_IMU,
+    TYPE_STAR_TRACKER,
+    TYPE_SYNC,
+    TYPE_WHEEL_TORQUE,
+    TYPE_WHEELS,
+    FrameDecoder,
+    decode_floats,
+    encode_frame,
+    imu_payload,
+    star_tracker_payload,
+    wheels_payload,
+)
 
 if TYPE_CHECKING:
     from ..simulator import Reading, Sample, Simulator
-    from . import Warn
+    from .base import Warn
     from .specs import UartSpec
 
 COMMAND_TOPIC = f"uart/{UART_WHEELS}"  # the Simulator's source of the wheel commands
@@ -82,24 +98,19 @@ def _unread(fd: int) -> int:
     return struct.unpack("i", fcntl.ioctl(fd, termios.FIONREAD, b"\0\0\0\0"))[0]
 
 
-def _claim(path: str) -> socket.socket:
-    """A lock on ``path`` held while this process lives (a Linux abstract-namespace
-    socket: released by the kernel when the process dies, so a killed node leaves no
-    lock); ``OSError`` (EADDRINUSE) if a live process holds it."""
-    key = hashlib.sha256(os.path.abspath(path).encode()).hexdigest()[:40]
-    sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
-    try:
-        sock.bind(f"\0sdf_rotation_ros/uart/{key}")
-    except OSError:
-        sock.close()
-        raise
-    return sock
+def link_path(spec: UartSpec, run_dir: str | RunDir) -> str:
+    """The symlink of ``spec``'s pty: ``uart.<name>.path``, or ``<run_dir>/<name>``."""
+    return spec.path or os.path.join(str(run_dir), spec.name)
 
 
 class UartPort:
     """One device's UART on a pty: frames out, wheel torque commands in (``wheels``)."""
 
-    def __init__(self, spec: UartSpec, sim: Simulator, warn: Warn, run_dir: str) -> None:
+    def __init__(self, spec: UartSpec, sim: Simulator, warn: Warn,
+                 run_dir: str | RunDir) -> None:
+        """The pty and its link (``run_dir``: where the default link goes, made private;
+        see :mod:`.private`); ``ConfigError`` (one line) if the path is unsafe, in use by
+        another node, or cannot be made."""
         cfg = sim.config
         self.spec = spec
         self.device = spec.name
@@ -117,11 +128,11 @@ class UartPort:
         else:
             raise ConfigError(f"parameter 'uart_devices': {shown(spec.name)} is not a "
                               "configured device")
-        accept = {uf.TYPE_SYNC: SYNC_PAYLOAD}
+        accept = {TYPE_SYNC: SYNC_PAYLOAD}
         if self.kind == "wheels":
-            accept[uf.TYPE_WHEEL_TORQUE] = 4 * len(self.wheel_names)
-        longest = max(accept.values(), default=0) + uf.OVERHEAD_BYTES
-        self.decoder = uf.FrameDecoder(
+            accept[TYPE_WHEEL_TORQUE] = 4 * len(self.wheel_names)
+        longest = max(accept.values(), default=0) + OVERHEAD_BYTES
+        self.decoder = FrameDecoder(
             accept, PARTIAL_TIMEOUT_NS + longest * BITS_PER_BYTE * NS_PER_S // spec.baud)
         # the line, in units of ns·baud (exact integers): free from line_free / baud ns
         self._line_free = 0
@@ -146,7 +157,9 @@ class UartPort:
         self._closed = False
         self._master = self._slave = -1
         self._link: str | None = None
-        self.path = spec.path or os.path.join(run_dir, spec.name)
+        self._path_lock: PathLock | None = None
+        self.path = link_path(spec, run_dir)
+        self._real = os.path.join(self._prepare_dir(run_dir), os.path.basename(self.path))
         self._path_lock = self._claim_path()
         try:
             self._open()
@@ -165,27 +178,49 @@ class UartPort:
     def _error(self, what: str) -> ConfigError:
         return ConfigError(f"parameter 'uart.{self.device}.path': {clip(self.path)!r} {what}")
 
-    def _claim_path(self) -> socket.socket:
+    def _prepare_dir(self, run_dir: str | RunDir) -> str:
+        """The link's directory made and checked (:func:`.private.ensure_dir`): the run
+        directory private, a user's directory safe; its real path."""
+        if self.spec.path:
+            where, directory, depth = "", os.path.dirname(os.path.abspath(self.path)), 0
+        else:
+            rd = run_dir if isinstance(run_dir, RunDir) else RunDir(str(run_dir))
+            where, directory, depth = " in the run directory", rd.path, rd.private_depth
         try:
-            return _claim(self.path)
+            return ensure_dir(directory, depth)
+        except PathError as exc:
+            raise self._error(f"cannot be made{where}: {exc}") from None
+
+    def _claim_path(self) -> PathLock:
+        """The lock beside the link, in its real directory: one node per file, whatever
+        name reaches it and whatever network namespace it runs in."""
+        try:
+            return PathLock(os.path.dirname(self._real), os.path.basename(self._real))
+        except BlockingIOError:
+            raise self._error("is in use by another running node") from None
+        except PathError as exc:
+            raise self._error(f"cannot be locked: {exc}") from None
         except OSError as exc:
-            if exc.errno == errno.EADDRINUSE:
-                raise self._error("is in use by another running node") from None
             raise self._error(f"cannot be locked: {exc.strerror}") from None
 
     def _open(self) -> None:
-        parent = os.path.dirname(os.path.abspath(self.path))
+        real, euid = self._real, os.geteuid()
         try:
-            os.makedirs(parent, exist_ok=True)
+            st: os.stat_result | None = os.lstat(real)
+        except FileNotFoundError:
+            st = None
         except OSError as exc:
-            raise self._error(f"cannot be made: {exc.strerror} ({clip(parent)!r})") from None
-        if os.path.lexists(self.path):
-            # We hold the path's lock, so a symlink to a pty is one a killed node left.
-            target = os.readlink(self.path) if os.path.islink(self.path) else None
+            raise self._error(f"cannot be checked: {exc.strerror}") from None
+        if st is not None:
+            # We hold the path's lock, so a symlink of ours to a pty is one a killed node
+            # left; another user's is never replaced.
+            target = os.readlink(real) if stat.S_ISLNK(st.st_mode) else None
             if target is None or not target.startswith("/dev/pts/"):
                 raise self._error("exists and is not a symlink to a pty: not replaced")
+            if st.st_uid != euid:
+                raise self._error(f"exists and belongs to uid {st.st_uid}: not replaced")
             try:
-                os.unlink(self.path)
+                os.unlink(real)
             except OSError as exc:
                 raise self._error(f"stale symlink cannot be removed: {exc.strerror}") from None
         self._master, self._slave = os.openpty()
@@ -193,13 +228,20 @@ class UartPort:
         _make_raw(self._slave, self.spec.baud)
         self.pty = os.ttyname(self._slave)
         try:
-            os.symlink(self.pty, self.path)
+            os.symlink(self.pty, real)
+            st = os.lstat(real)
+            ours = (stat.S_ISLNK(st.st_mode) and st.st_uid == euid
+                    and os.readlink(real) == self.pty)
         except OSError as exc:
             raise self._error(f"cannot be made: {exc.strerror}") from None
+        if not ours:  # in a sticky directory only its owner could have replaced it
+            raise self._error("was replaced as it was made: not used")
         self._link = self.pty
+        self.start_line = (f"{self.name}: {self.path} -> {self.pty} ({self.spec.baud} baud "
+                           "8N1)")
 
     def close(self) -> None:
-        """Remove the symlink (if still ours), close the pty and release the path."""
+        """Remove the symlink (if still ours), close the pty, release the path's lock."""
         if self._closed:
             return
         self._closed = True
@@ -213,15 +255,17 @@ class UartPort:
                 os.close(fd)
         if self._link is not None:
             with contextlib.suppress(OSError):
-                if os.readlink(self.path) == self._link:
-                    os.unlink(self.path)
+                if (os.readlink(self._real) == self._link
+                        and os.lstat(self._real).st_uid == os.geteuid()):
+                    os.unlink(self._real)
             self._link = None
         for fd in (self._master, self._slave):
             if fd >= 0:
                 with contextlib.suppress(OSError):
                     os.close(fd)
         self._master = self._slave = -1
-        self._path_lock.close()
+        if self._path_lock is not None:
+            self._path_lock.release()
 
     # -- out -----------------------------------------------------------------------------
     def emit(self, samples: Sequence[Sample], readings: Sequence[Reading]) -> None:
@@ -243,8 +287,8 @@ class UartPort:
         if self.kind == "wheels":
             for s in samples:
                 if s.wheels is not None and self._due(s.stamp_ns):
-                    self._send(s.stamp_ns, uf.encode_frame(
-                        uf.TYPE_WHEELS, uf.wheels_payload(s.wheels.speed_rad_s, order)))
+                    self._send(s.stamp_ns, encode_frame(
+                        TYPE_WHEELS, wheels_payload(s.wheels.speed_rad_s, order)))
             return
         for r in readings:
             if r.name != self.device or not self._due(r.stamp_ns):
@@ -252,11 +296,11 @@ class UartPort:
             count = self._count
             self._count += 1
             if isinstance(r, ImuReading):
-                frame = uf.encode_frame(uf.TYPE_IMU,
-                                        uf.imu_payload(count, r.rate_M, r.accel_M, order))
+                frame = encode_frame(TYPE_IMU,
+                                        imu_payload(count, r.rate_M, r.accel_M, order))
             elif isinstance(r, StarTrackerReading):
                 w, x, y, z = r.q_NB
-                frame = uf.encode_frame(uf.TYPE_STAR_TRACKER, uf.star_tracker_payload(
+                frame = encode_frame(TYPE_STAR_TRACKER, star_tracker_payload(
                     count, (x, y, z, w), r.valid, order))
             else:
                 continue
@@ -341,9 +385,9 @@ class UartPort:
 
     def _take(self, frames: list[tuple[int, bytes]]) -> None:
         for frame_type, payload in frames:
-            if frame_type == uf.TYPE_SYNC:
+            if frame_type == TYPE_SYNC:
                 self.counters["syncs"] += 1
-                self._write(uf.encode_frame(uf.TYPE_SYNC, payload))
+                self._write(encode_frame(TYPE_SYNC, payload))
             else:
                 self._commands.append(payload)
         dec, c = self.decoder, self.counters
@@ -397,7 +441,7 @@ class UartPort:
             last = dec.last_bad
         c = self.counters
         for payload in commands:  # the decoder takes only wheel torques besides syncs
-            efforts = uf.decode_floats(payload, self.byte_order)
+            efforts = decode_floats(payload, self.byte_order)
             rejection = self.sim.wheel_command(now_ns, COMMAND_TOPIC, self.wheel_names,
                                                efforts, stamp_ns=now_ns)
             c["commands"] += 1

@@ -46,7 +46,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
-from ..buses import open_buses
+from ..buses import default_run_dir, open_buses
 from ..config import (
     MASTER_ONLY,
     NODE_NAME,
@@ -72,7 +72,6 @@ WHEEL_COMMAND_TOPIC = "wheels/command"
 COMMAND_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                          reliability=ReliabilityPolicy.RELIABLE)
 
-RUN_DIR = "/tmp/sdf_rotation_ros"  # the default pty symlinks: RUN_DIR/<node name>/<device>
 DIAGNOSTICS_PERIOD_S = 1.0
 LOG_EVERY_S = 1.0  # at most one log line per rejection reason and second
 
@@ -125,7 +124,9 @@ class AttitudeSim(Node):
 
         # Buses first: a port that cannot open (in use) is a start-up error.
         self.buses = open_buses(cfg, self.sim, self._log_throttled,
-                                run_dir=f"{RUN_DIR}/{self.get_name()}")
+                                run_dir=default_run_dir(self.get_name()))
+        for line in self.buses.start_lines():
+            self.get_logger().info(line)
         startup.log_overrides(self, self._overrides)
         startup.warn_mode_only(self, self._overrides, cfg.clock_mode, MASTER_ONLY)
         self.sink = OutputSink(self, self.sim, cfg, self._log_throttled, self.buses)
