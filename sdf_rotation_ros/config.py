@@ -394,7 +394,8 @@ def uart_specs(name: str) -> tuple[ParamSpec, ...]:
     p = f"{UART_PREFIX}.{name}"
     return (
         ParamSpec(f"{p}.path", "", f"Symlink the node creates to {name!r}'s pty (removed at "
-                  f"exit); empty: /tmp/sdf_rotation_ros/<node name>/{name}."),
+                  f"exit); empty: $XDG_RUNTIME_DIR/sdf_rotation_ros/<node name>/{name} if that "
+                  f"is private, else /tmp/sdf_rotation_ros-<uid>/<node name>/{name}."),
         ParamSpec(f"{p}.baud", 115200, f"Line rate of {name!r}'s UART, 8N1 (baud / 10 bytes "
                   "per second, enforced: a frame that does not fit is an overrun).", "bit/s",
                   "integer, 1200 to 4000000"),

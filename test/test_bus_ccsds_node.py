@@ -158,6 +158,12 @@ def test_telemetry_equals_ros_and_offline_and_udp_command_acts_from_that_step(no
     assert hk == [(0,) * 9]  # with the start publication at 2 s, before the command
 
 
+def test_the_start_up_line_is_info_not_a_warning(node):
+    """The bus's normal start-up line is information (issue 19), and said once."""
+    lines = [x for x in node.proc.output().splitlines() if "ccsds_udp: telecommands on" in x]
+    assert len(lines) == 1 and lines[0].startswith("[INFO]"), lines
+
+
 def test_the_same_command_over_ros_gives_the_same_telemetry(node):
     node.harness.reset()
     _, pkts = node.script(over_udp=False)

@@ -15,6 +15,7 @@ exit code 2.
 from __future__ import annotations
 
 import os
+import stat
 import struct
 import termios
 import time
@@ -244,3 +245,47 @@ def test_the_symlinks_go_when_the_node_exits_and_a_bad_path_is_one_line(node, tm
     assert sim.stop() == 0
     assert not any(os.path.lexists(p) for p in paths.values())
     assert crc(b"123456789") == 0x29B1
+
+
+def test_the_default_run_dir_is_private_and_an_unsafe_one_is_exit_2(tmp_path):
+    """The default links go under ``$XDG_RUNTIME_DIR`` when it is private, made 0700, and
+    the start-up INFO line says where; a run directory others can open, or a user path in
+    a directory others can write, is one line on stderr, exit 2 (issue 19)."""
+    good = tmp_path / "xdg_good"
+    good.mkdir(mode=0o700)
+    opened = tmp_path / "xdg_opened"
+    (opened / "sdf_rotation_ros").mkdir(parents=True)
+    opened.chmod(0o700)
+    (opened / "sdf_rotation_ros").chmod(0o777)  # made by someone else first
+    shared = tmp_path / "shared"
+    shared.mkdir()
+    shared.chmod(0o777)
+    imu = {"uart_devices": ["imu"]}
+    default = yaml.safe_dump({"/**": {"ros__parameters": imu}})
+    in_shared = yaml.safe_dump({"/**": {"ros__parameters": {
+        **imu, "uart.imu.path": str(shared / "imu")}}})
+    args = ["--ros-args", "--params-file", str(MICROSAT), "--params-file", "p.yaml"]
+    results = run_all([
+        Case("uart_default_run_dir", args, env={"XDG_RUNTIME_DIR": str(good)},
+             files={"p.yaml": default}, stop_after="attitude_sim ready"),
+        Case("uart_run_dir_opened", args, env={"XDG_RUNTIME_DIR": str(opened)},
+             files={"p.yaml": default}),
+        Case("uart_path_in_a_shared_dir", args, files={"p.yaml": in_shared})], tmp_path)
+    r = results["uart_default_run_dir"]
+    run_dir = good / "sdf_rotation_ros" / "attitude_sim"
+    assert r.code == 0, r.stderr
+    line = next(x for x in r.lines if "uart_imu: " in x)
+    assert line.startswith("[INFO]") and f"uart_imu: {run_dir / 'imu'} -> /dev/pts/" in line
+    assert all(stat.S_IMODE(os.lstat(p).st_mode) == 0o700 for p in (run_dir.parent, run_dir))
+    assert not os.path.lexists(run_dir / "imu")  # removed at exit
+    for name, words in (("uart_run_dir_opened", f"{str(opened / 'sdf_rotation_ros')!r} has "
+                                                "mode 0777"),
+                        ("uart_path_in_a_shared_dir", f"{str(shared)!r} has mode 0777: "
+                                                      "writable by other users")):
+        r = results[name]
+        errors = r.lines
+        assert r.code == 2 and len(errors) == 1, (r.code, r.stderr)
+        assert errors[0].startswith("[attitude_sim] configuration error: parameter "
+                                    "'uart.imu.path'") and words in errors[0], errors
+        assert "Traceback" not in r.stderr
+    assert os.listdir(shared) == []
