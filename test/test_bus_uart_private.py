@@ -85,6 +85,24 @@ def entries(root: Path) -> dict[Path, os.stat_result]:
     return out
 
 
+def own_unix_socket_names() -> list[str]:
+    """The names of this process's Unix sockets (``@…``: abstract), from ``/proc``."""
+    mine = set()
+    for fd in os.listdir("/proc/self/fd"):
+        try:
+            target = os.readlink(f"/proc/self/fd/{fd}")
+        except OSError:
+            continue
+        if target.startswith("socket:["):
+            mine.add(target[8:-1])
+    names = []
+    for line in Path("/proc/net/unix").read_text().splitlines()[1:]:
+        fields = line.split()
+        if len(fields) > 7 and fields[6] in mine:
+            names.append(fields[7])
+    return sorted(names)
+
+
 # -- the run directory ------------------------------------------------------------------
 def test_the_run_dir_is_xdg_runtime_dir_when_private_else_per_user_under_tmp(tmp_path):
     uid = os.geteuid()
@@ -108,7 +126,7 @@ def test_the_run_dir_is_xdg_runtime_dir_when_private_else_per_user_under_tmp(tmp
 def test_what_the_buses_make_is_private_and_goes_at_close(tmp_path):
     run_dir = tmp_path / "run" / "attitude_sim"  # both made by the node
     cfg = config(**{"ccsds_udp.enabled": True, "ccsds_udp.listen_port": 0})
-    before = Path("/proc/net/unix").read_text()
+    before = own_unix_socket_names()
     buses = open_buses(cfg, Simulator(cfg), lambda k, t: None, str(run_dir))
     try:
         made = entries(tmp_path / "run")
@@ -126,8 +144,7 @@ def test_what_the_buses_make_is_private_and_goes_at_close(tmp_path):
         ptys = {p.path: p.pty for p in buses.ports if isinstance(p, UartPort)}
         assert {str(p): os.readlink(p) for p in links} == ptys
         # the old lock, an abstract socket, had no owner or mode: anyone could bind it first
-        assert Path("/proc/net/unix").read_text().count("sdf_rotation_ros") == \
-            before.count("sdf_rotation_ros") == 0
+        assert own_unix_socket_names() == before
     finally:
         buses.close()
     assert set(entries(tmp_path / "run")) == {tmp_path / "run", run_dir}
