@@ -144,10 +144,9 @@ def ensure_dir(path: str, private_depth: int = 0) -> str:
     """Make (missing components with mode 0700) and check the directory ``path``; its last
     ``private_depth`` components must be private (see the module doc), every other
     directory on the way safe. The real path; ``PathError`` (one line) if unsafe."""
-    parts = [c for c in os.path.abspath(path).split("/") if c]
-    if private_depth > len(parts) or any(c in (".", "..") for c in parts[len(parts)
-                                                                       - private_depth:]):
-        raise PathError(f"{_q(path)}: no private components")
+    parts = [c for c in os.path.abspath(path).split("/") if c]  # no "." or ".." left
+    if private_depth > len(parts):
+        raise PathError(f"{_q(path)} has fewer than {private_depth} components")
     head = _walk("/" + "/".join(parts[:len(parts) - private_depth]))
     for c in parts[len(parts) - private_depth:]:
         head = os.path.join(head, c)
