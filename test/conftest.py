@@ -129,7 +129,7 @@ CPU_ONLY_FILES = frozenset({
     "test_sim_devices.py", "test_sim_sensors.py", "test_simulator.py", "test_stamps.py",
     "test_tf2_msgs.py", "test_wrench.py",
     "test_montecarlo.py", "test_plot_campaign.py",  # issue 14
-    "test_bus_uart.py",  # ptys and a plain Python subprocess, no node
+    "test_bus_uart.py", "test_bus_uart_private.py",  # ptys and plain Python subprocesses, no node
 })
 
 
