@@ -111,3 +111,112 @@ def test_the_loaded_device_data_carry_the_configured_noise(microsat_bag):
     names, _, speed, torque = data.wheels
     assert names == list(cfg.wheel_names)
     assert speed[-1, 0] > 0.0 > speed[-1, 1] and torque[-1, 0] == 0.001
+
+
+# ------------------------------------------ device topics that cannot be drawn (issue 19)
+
+T0 = 1_700_000_000_000_000_000
+N_STATES = 6
+
+
+def _stamp(msg, ns: int):
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, 1_000_000_000)
+    return msg
+
+
+def write_device_bag(path: Path, edit=None) -> Path:
+    """A bag of a spin about z (pose/twist every 0.1 s) with an IMU ``/imu``, a star
+    tracker ``/st`` and ``/wheels/state`` (2 wheels) at the same stamps; ``edit(topic, k,
+    msg)`` may change the k-th message of a device topic before it is written."""
+    from geometry_msgs.msg import PoseWithCovarianceStamped
+    from sensor_msgs.msg import Imu, JointState
+
+    from sdf_rotation_ros.bags import BagWriter
+
+    with BagWriter(path) as w:
+        w.add_topic("/imu", "sensor_msgs/msg/Imu")
+        w.add_topic("/st", "geometry_msgs/msg/PoseWithCovarianceStamped")
+        w.add_topic("/wheels/state", "sensor_msgs/msg/JointState")
+        for k in range(N_STATES):
+            ns = T0 + k * 100_000_000
+            q = quat.from_axis_angle((0, 0, 1), 0.03 * k)
+            w.write_pose("/pose", ns, "inertial", (q[1], q[2], q[3], q[0]))
+            w.write_twist("/twist", ns, "body", (0.0, 0.0, 0.3))
+            imu = _stamp(Imu(), ns)
+            imu.angular_velocity.z = 0.3
+            imu.linear_acceleration.x = 0.01
+            st = _stamp(PoseWithCovarianceStamped(), ns)
+            o = st.pose.pose.orientation
+            o.w, o.x, o.y, o.z = q
+            wheels = _stamp(JointState(name=["rw_a", "rw_b"], velocity=[10.0 + k, -10.0],
+                                       effort=[0.001, 0.0]), ns)
+            for topic, msg in (("/imu", imu), ("/st", st), ("/wheels/state", wheels)):
+                if edit is not None:
+                    edit(topic, k, msg)
+                w.write(topic, ns, msg)
+    return path
+
+
+def _on(topic: str, index: int, change):
+    def edit(t, k, msg):
+        if t == topic and k == index:
+            change(msg)
+    return edit
+
+
+def _set(obj, **fields):
+    for name, value in fields.items():
+        setattr(obj, name, value)
+
+
+BAD_DEVICE_MESSAGES = [  # (topic, index, change, words)
+    ("/wheels/state", 2, lambda m: _set(m, name=["rw_a", "rw_b", "rw_c", "rw_d"]),
+     "4 names but 2 velocities"),
+    ("/wheels/state", 3, lambda m: _set(m, name=["rw_b", "rw_a"]),
+     "the wheel names changed from [rw_a, rw_b] to [rw_b, rw_a]"),
+    ("/wheels/state", 1, lambda m: _set(m, name=["rw_a"], velocity=[1.0], effort=[0.0]),
+     "the wheel names changed"),
+    ("/wheels/state", 4, lambda m: _set(m, velocity=[math.nan, 1.0]), "non-finite wheel"),
+    ("/wheels/state", 0, lambda m: _set(m, effort=[0.001]), "2 names but 2 velocities and "
+     "1 efforts"),
+    ("/imu", 2, lambda m: _set(m.angular_velocity, y=math.nan), "non-finite angular"),
+    ("/imu", 5, lambda m: _set(m.angular_velocity, x=-math.inf), "non-finite angular"),
+    ("/imu", 1, lambda m: _set(m.linear_acceleration, z=math.inf), "linear acceleration"),
+    ("/imu", 3, lambda m: _set(m.angular_velocity, z=1e300), "beyond ±1e+06 rad/s"),
+    ("/st", 2, lambda m: _set(m.pose.pose.orientation, w=0.0, x=0.0, y=0.0, z=0.0),
+     "a zero quaternion"),
+    ("/st", 4, lambda m: _set(m.pose.pose.orientation, x=math.nan), "non-finite quaternion"),
+    ("/st", 1, lambda m: _set(m.pose.pose.orientation, w=1e-200, x=0.0, y=0.0, z=0.0),
+     "norm 1e-200"),
+]
+
+
+@pytest.mark.parametrize("topic, index, change, words", BAD_DEVICE_MESSAGES)
+def test_a_device_message_that_cannot_be_drawn_is_one_line_and_no_figure(
+        tmp_path, capsys, topic, index, change, words):
+    bag = write_device_bag(tmp_path / "bag", _on(topic, index, change))
+    out = tmp_path / "figs"
+    assert plot.main([str(bag), "--output", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1, err
+    assert err.startswith(f"error: {bag}: {topic} message {index} (t = {index * 0.1:g} s): "), err
+    assert words in err, err
+    assert not list(out.glob("*.png")) if out.exists() else True  # nothing left behind
+
+
+def test_the_same_device_bag_unedited_is_drawn(tmp_path, capsys):
+    bag = write_device_bag(tmp_path / "bag")
+    out = tmp_path / "figs"
+    assert plot.main([str(bag), "--output", str(out)]) == 0, capsys.readouterr().err
+    assert sorted(p.name for p in out.glob("*.png")) == [
+        "bag_attitude.png", "bag_gyro_imu.png", "bag_rates.png", "bag_star_tracker_st.png",
+        "bag_wheels.png"]
+    run = plot.load_bag(str(bag))
+    data = load_devices(str(bag), [run.t0_ns + round(t * 1e9) for t in run.t_s], run.q_NB,
+                        run.omega_B)
+    names, t, speed, _torque = data.wheels
+    assert names == ["rw_a", "rw_b"] and np.allclose(t, 0.1 * np.arange(N_STATES))
+    assert speed[:, 0].tolist() == [10.0 + k for k in range(N_STATES)]
+    # the tracker measured the truth exactly: no residual
+    _, q_st = data.trackers["st"]
+    assert np.allclose(residual_B(run.q_NB, q_st), 0.0, atol=1e-15)

@@ -234,3 +234,43 @@ def read_wheel_commands(path: str | os.PathLike[str], topics: Iterable[str] | No
         reader.close()
     records.sort(key=lambda r: r.log_time_ns)
     return records
+
+
+class JointStateRecord(NamedTuple):
+    """One ``sensor_msgs/msg/JointState`` from a bag, its sequences as recorded (lengths
+    unchecked): ``position``, ``velocity``, ``effort`` per name."""
+
+    topic: str
+    log_time_ns: int
+    stamp_ns: int
+    names: tuple[str, ...]
+    position: tuple[float, ...]
+    velocity: tuple[float, ...]
+    effort: tuple[float, ...]
+
+
+def read_joint_states(path: str | os.PathLike[str], topics: Iterable[str]
+                      ) -> Iterator[JointStateRecord]:
+    """The JointStates of ``topics`` in log-time order, read from the CDR directly
+    (:func:`.cdr.parse_joint_state`, as :func:`read_wheel_commands`: rosbags refuses some
+    that rclpy and Fast DDS serialize). BagError for one that cannot be read."""
+    from .cdr import parse_joint_state
+
+    p = Path(path)
+    reader = _open_reader(p)
+    try:
+        conns = _select(reader, topics, p)
+        for conn, log_time, raw in reader.messages(connections=conns):
+            try:
+                stamp_ns, names, (pos, vel, eff) = parse_joint_state(raw)
+            except (ValueError, IndexError) as exc:
+                raise BagError(f"{p}: topic {conn.topic}: a {JOINT_STATE} that cannot be "
+                               f"read (log time {log_time} ns): {exc}") from None
+            yield JointStateRecord(conn.topic, log_time, stamp_ns, tuple(names), tuple(pos),
+                                   tuple(vel), tuple(eff))
+    except BagError:
+        raise
+    except Exception as exc:
+        raise BagError(f"{p}: corrupt or unreadable bag: {_describe(exc)}") from None
+    finally:
+        reader.close()

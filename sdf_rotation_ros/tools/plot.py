@@ -30,24 +30,23 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..figures import (
+    MAX_RATE,
+    MAX_TIME,
+    MAX_TORQUE,
+    Q_NORM_RANGE,
+    PlotError,
+    legend,
+    new_figure,
+    save,
+)
+
 FloatArray = NDArray[np.float64]
 
 CSV_COLUMNS = ("t", "qw", "qx", "qy", "qz", "wx", "wy", "wz")
 POSE_TOPIC = "/pose"
 TWIST_TOPIC = "/twist"
 WRENCH_TOPIC = "/net_wrench"
-# The largest values drawn, per axis. The node never exceeds |ω| = 0.5 × its highest
-# physics rate (5e4 rad/s); far beyond, norms, energies and matplotlib's tick arithmetic
-# overflow float64 (±1e308 rad/s ended in a traceback from numpy.arange).
-MAX_RATE = 1e6  # rad/s
-MAX_TORQUE = 1e9  # N m
-MAX_TIME = 1e12  # s, about 30 000 years
-# A quaternion is normalised before use: |q|² must neither underflow nor overflow.
-Q_NORM_RANGE = (1e-100, 1e100)
-
-
-class PlotError(ValueError):
-    """An input that cannot be plotted (missing, malformed); the message says where."""
 
 
 @dataclass(frozen=True)
@@ -376,14 +375,6 @@ def _broken_at_wraps(t: FloatArray, angle_deg: FloatArray) -> tuple[FloatArray, 
     return np.insert(t.astype(float), idx, t_mid), np.insert(angle_deg, idx, np.nan)
 
 
-def _new_figure(rows: int, title: str) -> tuple[Any, Any]:
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(11, 3.2 * rows + 0.6), layout="constrained")
-    fig.suptitle(title, fontsize=12)
-    return fig, fig.subplots(rows, 1, sharex=True, squeeze=False)[:, 0]
-
-
 def plot_run(run: RunData, output_dir: str | Path, prefix: str) -> list[Path]:
     """Write the PNG figures of ``run`` into ``output_dir``; return their paths."""
     out = Path(output_dir)
@@ -392,7 +383,7 @@ def plot_run(run: RunData, output_dir: str | Path, prefix: str) -> list[Path]:
     t = run.t_s
     written: list[Path] = []
 
-    fig, (ax_q, ax_e) = _new_figure(2, f"Attitude q_NB (body → inertial){name}")
+    fig, (ax_q, ax_e) = new_figure(2, f"Attitude q_NB (body → inertial){name}")
     q_shown = sign_continuous(run.q_NB)
     for k, comp in ((1, "x"), (2, "y"), (3, "z")):
         ax_q.plot(t, q_shown[:, k], label=f"q{comp}")
@@ -409,23 +400,23 @@ def plot_run(run: RunData, output_dir: str | Path, prefix: str) -> list[Path]:
     ax_e.set_yticks(range(-180, 181, 90))
     ax_e.set_title("roll / pitch / yaw (ZYX, body → inertial): a view derived from q, "
                    "not state; ill-defined near pitch = ±90°", fontsize=10)
-    _legend(ax_q)
-    _legend(ax_e)
+    legend(ax_q)
+    legend(ax_e)
     ax_e.set_xlabel("t [s]")
-    written.append(_save(fig, out / f"{prefix}_attitude.png"))
+    written.append(save(fig, out / f"{prefix}_attitude.png"))
 
-    fig, (ax_w,) = _new_figure(1, f"Body rates ω_B{name}")
+    fig, (ax_w,) = new_figure(1, f"Body rates ω_B{name}")
     for k, comp in enumerate("xyz"):
         ax_w.plot(t, run.omega_B[:, k], label=f"ω_{comp}")
     ax_w.plot(t, np.linalg.norm(run.omega_B, axis=1), "k:", label="|ω|")
     ax_w.set_ylabel("ω_B [rad/s]")
     ax_w.set_xlabel("t [s]")
     ax_w.set_title("angular velocity of the body relative to inertial, body axes", fontsize=10)
-    _legend(ax_w)
-    written.append(_save(fig, out / f"{prefix}_rates.png"))
+    legend(ax_w)
+    written.append(save(fig, out / f"{prefix}_rates.png"))
 
     if run.torque_B is not None and len(run.torque_B):
-        fig, (ax_t,) = _new_figure(1, f"Commanded net torque τ_B{name}")
+        fig, (ax_t,) = new_figure(1, f"Commanded net torque τ_B{name}")
         t_tau = np.append(run.torque_t_s, max(float(t[-1]), float(run.torque_t_s[-1])))
         for k, comp in enumerate("xyz"):
             ax_t.stairs(run.torque_B[:, k], t_tau, baseline=None, linewidth=2, label=f"τ_{comp}")
@@ -433,13 +424,13 @@ def plot_run(run: RunData, output_dir: str | Path, prefix: str) -> list[Path]:
         ax_t.set_xlabel("t [s]")
         ax_t.set_title("net torque about the centre of mass, body axes, held between "
                        "commands", fontsize=10)
-        _legend(ax_t)
-        written.append(_save(fig, out / f"{prefix}_torque.png"))
+        legend(ax_t)
+        written.append(save(fig, out / f"{prefix}_torque.png"))
 
     if run.inertia_B is not None:
         inv = invariants(run)
         torqued = run.torque_B is not None and bool(np.any(run.torque_B != 0.0))
-        fig, (ax_s, ax_v) = _new_figure(
+        fig, (ax_s, ax_v) = new_figure(
             2, f"Kinetic energy and angular momentum, change from t = {t[0]:g} s{name}"
         )
         e_ref, h_ref = ("E₀", "|H₀|") if inv.scale == "initial" else ("max E", "max |H|")
@@ -458,21 +449,9 @@ def plot_run(run: RunData, output_dir: str | Path, prefix: str) -> list[Path]:
         ax_v.set_xlabel("t [s]")
         for ax in (ax_s, ax_v):
             ax.ticklabel_format(axis="y", style="sci", scilimits=(-2, 3), useMathText=True)
-            _legend(ax)
-        written.append(_save(fig, out / f"{prefix}_invariants.png"))
+            legend(ax)
+        written.append(save(fig, out / f"{prefix}_invariants.png"))
     return written
-
-
-def _legend(ax: Any) -> None:
-    """Legend to the right of the axes, where it never covers a line."""
-    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=9, frameon=False)
-
-
-def _save(fig: Any, path: Path) -> Path:
-    for ax in fig.axes:
-        ax.grid(True, alpha=0.3)
-    fig.savefig(path, dpi=100)
-    return path
 
 
 # ---------------------------------------------------------------------- command line
@@ -513,9 +492,10 @@ def load_input(args: argparse.Namespace) -> RunData:
     return load_bag(str(path), inertia_B, args.pose_topic, args.twist_topic, args.wrench_topic)
 
 
-def _device_figures(args: argparse.Namespace, run: RunData, prefix: str) -> list[Path]:
-    """The device figures (:mod:`.plot_devices`) of a bag run, if its bag has devices."""
-    from .plot_devices import load_devices, plot_devices
+def _device_data(args: argparse.Namespace, run: RunData) -> Any:
+    """The devices (:mod:`.plot_devices`) of a bag run, read and checked, or None when
+    its bag has none."""
+    from .plot_devices import load_devices
 
     config = None
     if args.params_file:  # already validated by load_input
@@ -525,9 +505,12 @@ def _device_figures(args: argparse.Namespace, run: RunData, prefix: str) -> list
     stamps = [run.t0_ns + round(t * 1e9) for t in run.t_s]
     try:
         data = load_devices(args.input, stamps, run.q_NB, run.omega_B, config)
+    except PlotError:
+        raise
     except Exception as exc:  # whatever the bag reader raises becomes one line
-        raise PlotError(f"{args.input}: cannot read its device topics: {exc}") from None
-    return [] if data.empty else plot_devices(data, args.output, prefix)
+        text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise PlotError(f"{args.input}: cannot read its device topics: {text}") from None
+    return None if data.empty else data
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -554,10 +537,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         run = load_input(args)
+        # a bag: its devices too, if it has any; every input is read and checked before
+        # the first figure is written, so a refused input leaves no figure behind
+        devices = _device_data(args, run) if run.t0_ns is not None else None
         prefix = args.prefix or Path(args.input).stem
         paths = plot_run(run, args.output, prefix)
-        if run.t0_ns is not None:  # a bag: its devices too, if it has any
-            paths += _device_figures(args, run, prefix)
+        if devices is not None:
+            from .plot_devices import plot_devices
+
+            paths += plot_devices(devices, args.output, prefix)
     except PlotError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -26,6 +26,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ..figures import MAX_RATE, Q_NORM_RANGE, PlotError, legend, new_figure, save
+
 FloatArray = NDArray[np.float64]
 
 IMU_TYPE = "sensor_msgs/msg/Imu"
@@ -106,10 +108,47 @@ def _common(t_a: FloatArray, t_b: FloatArray) -> tuple[NDArray[np.intp], NDArray
     return ia, ib
 
 
+def _names(names: Sequence[str]) -> str:
+    text = "[" + ", ".join(names) + "]"
+    return text if len(text) <= 80 else text[:77] + "...]"
+
+
+def _imu_fault(rate: Sequence[float], accel: Sequence[float]) -> str | None:
+    """Why an IMU sample cannot be drawn (non-finite, or a rate beyond ``MAX_RATE``)."""
+    if not all(math.isfinite(v) for v in (*rate, *accel)):
+        return "non-finite angular velocity or linear acceleration"
+    if max(abs(v) for v in rate) > MAX_RATE:
+        return f"angular velocity beyond ±{MAX_RATE:g} rad/s"
+    return None
+
+
+def _quaternion_fault(q: Sequence[float]) -> str | None:
+    """Why a measured attitude cannot be drawn: non-finite, zero, or a norm outside
+    ``Q_NORM_RANGE`` (a published star-tracker attitude is a unit quaternion)."""
+    if not all(math.isfinite(v) for v in q):
+        return "a non-finite quaternion"
+    if not any(q):
+        return "a zero quaternion"
+    n = math.hypot(*q)
+    if not Q_NORM_RANGE[0] <= n <= Q_NORM_RANGE[1]:
+        return f"a quaternion of norm {n:g}, outside {Q_NORM_RANGE[0]:g} … {Q_NORM_RANGE[1]:g}"
+    return None
+
+
+def _check(path: str, topic: str, index: int, t: float, fault: str | None) -> None:
+    """A :class:`PlotError` naming the topic and the message's index in it."""
+    if fault is not None:
+        raise PlotError(f"{path}: {topic} message {index} (t = {t:g} s): {fault}")
+
+
 def load_devices(path: str, truth_t_ns: Sequence[int], q_NB: FloatArray,
                  omega_B: FloatArray, config: Any = None) -> DeviceData:
     """The device topics of bag ``path`` (found by type), with the truth of its pose/twist
-    (stamps [ns], arrays as :class:`~.plot.RunData`) and the mounts of ``config``."""
+    (stamps [ns], arrays as :class:`~.plot.RunData`) and the mounts of ``config``. Every
+    message is checked before anything is drawn: a :class:`PlotError` names the topic and
+    the message's index in it (from 0) for a non-finite or out-of-range IMU sample, a
+    star-tracker attitude that is not a quaternion, or a ``wheels/state`` whose names
+    change or whose velocities and efforts are not one per name."""
     from ..bags import list_topics, read_messages
 
     t0 = int(truth_t_ns[0])
@@ -126,27 +165,49 @@ def load_devices(path: str, truth_t_ns: Sequence[int], q_NB: FloatArray,
     imu: dict[str, list] = {}
     trk: dict[str, list] = {}
     wheels: list = []
-    names: list[str] = []
-    for rec in read_messages(path, topics=list(kinds)):
+    names: list[str] | None = None
+    seen: dict[str, int] = {}  # messages read per topic: the index a refusal names
+    sensors = [t for t, ty in kinds.items() if ty != WHEELS_TYPE]
+    for rec in read_messages(path, topics=sensors) if sensors else ():
         m = rec.msg
         t = (m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec - t0) * 1e-9
+        k = seen[rec.topic] = seen.get(rec.topic, -1) + 1
         name = rec.topic.rsplit("/", 1)[-1]
         if rec.msgtype == IMU_TYPE:
             a, b = m.angular_velocity, m.linear_acceleration
-            imu.setdefault(name, []).append((t, a.x, a.y, a.z, b.x, b.y, b.z))
-        elif rec.msgtype == TRACKER_TYPE:
-            o = m.pose.pose.orientation
-            trk.setdefault(name, []).append((t, o.w, o.x, o.y, o.z))
+            row = (t, a.x, a.y, a.z, b.x, b.y, b.z)
+            _check(path, rec.topic, k, t, _imu_fault(row[1:4], row[4:7]))
+            imu.setdefault(name, []).append(row)
         else:
-            names = list(m.name)
-            wheels.append((t, *m.velocity, *m.effort))
+            o = m.pose.pose.orientation
+            row = (t, o.w, o.x, o.y, o.z)
+            _check(path, rec.topic, k, t, _quaternion_fault(row[1:5]))
+            trk.setdefault(name, []).append(row)
+    if WHEELS_TOPIC in kinds:
+        from ..bags.reader import read_joint_states
+
+        for k, js in enumerate(read_joint_states(path, [WHEELS_TOPIC])):
+            t = (js.stamp_ns - t0) * 1e-9
+            now = list(js.names)
+            vel, eff = js.velocity, js.effort
+            if len(vel) != len(now) or len(eff) != len(now):
+                _check(path, js.topic, k, t, f"{len(now)} names but {len(vel)} velocities "
+                       f"and {len(eff)} efforts")
+            if names is None:
+                names = now
+            elif now != names:
+                _check(path, js.topic, k, t, f"the wheel names changed from {_names(names)} "
+                       f"to {_names(now)}")
+            if not all(math.isfinite(v) for v in (*vel, *eff)):
+                _check(path, js.topic, k, t, "a non-finite wheel speed or effort")
+            wheels.append((t, *vel, *eff))
     for name, rows in imu.items():
         a = np.array(sorted(rows))
         data.imus[name] = (a[:, 0], a[:, 1:4], a[:, 4:7])
     for name, rows in trk.items():
         a = np.array(sorted(rows))
         data.trackers[name] = (a[:, 0], a[:, 1:5])
-    if wheels:
+    if wheels and names is not None:
         k = len(names)
         a = np.array(sorted(wheels))
         data.wheels = (names, a[:, 0], a[:, 1:1 + k], a[:, 1 + k:1 + 2 * k])
@@ -155,8 +216,6 @@ def load_devices(path: str, truth_t_ns: Sequence[int], q_NB: FloatArray,
 
 def plot_devices(data: DeviceData, output_dir: str | Path, prefix: str) -> list[Path]:
     """Every device figure of ``data`` into ``output_dir``; the paths written."""
-    from .plot import _legend, _new_figure, _save
-
     out = Path(output_dir)
     paths: list[Path] = []
     t_true, q_true, w_true = data.truth
@@ -166,7 +225,7 @@ def plot_devices(data: DeviceData, output_dir: str | Path, prefix: str) -> list[
         rate_B = rate_M @ r_bm.T
         ia, ib = _common(t, t_true)
         err = rate_B[ia] - w_true[ib]
-        fig, (ax1, ax2) = _new_figure(2, f"{prefix}: gyro {name} against truth (body axes)")
+        fig, (ax1, ax2) = new_figure(2, f"{prefix}: gyro {name} against truth (body axes)")
         for i in range(3):
             ax1.plot(t, rate_B[:, i], lw=0.6, label=f"gyro ω{axes[i]}")
             ax1.plot(t_true, w_true[:, i], lw=1.2, ls="--", label=f"true ω{axes[i]}")
@@ -174,24 +233,24 @@ def plot_devices(data: DeviceData, output_dir: str | Path, prefix: str) -> list[
         ax1.set_ylabel("rate [rad/s]")
         ax2.set_ylabel("gyro − true [rad/s]")
         ax2.set_xlabel("time [s]")
-        _legend(ax1)
-        _legend(ax2)
-        paths.append(_save(fig, out / f"{prefix}_gyro_{name}.png"))
+        legend(ax1)
+        legend(ax2)
+        paths.append(save(fig, out / f"{prefix}_gyro_{name}.png"))
         if len(ia) >= 8:
             dt = float(np.median(np.diff(t[ia])))
-            fig, (ax,) = _new_figure(1, f"{prefix}: Allan deviation of gyro {name}'s error "
+            fig, (ax,) = new_figure(1, f"{prefix}: Allan deviation of gyro {name}'s error "
                                         f"({len(ia)} samples, {dt * 1e3:g} ms)")
             for i in range(3):
                 tau, adev = allan_deviation(err[:, i], dt)
                 ax.loglog(tau, adev, marker=".", label=f"axis {axes[i]}")
             ax.set_xlabel("τ [s]")
             ax.set_ylabel("Allan deviation [rad/s]")
-            _legend(ax)
-            paths.append(_save(fig, out / f"{prefix}_allan_{name}.png"))
+            legend(ax)
+            paths.append(save(fig, out / f"{prefix}_allan_{name}.png"))
     for name, (t, q_meas) in data.trackers.items():
         ia, ib = _common(t, t_true)
         res = residual_B(q_true[ib], q_meas[ia]) / ARCSEC
-        fig, (ax,) = _new_figure(1, f"{prefix}: star tracker {name} residual "
+        fig, (ax,) = new_figure(1, f"{prefix}: star tracker {name} residual "
                                     "(q_true⁻¹ ⊗ q_meas, body axes)")
         for i in range(3):
             sd = float(np.std(res[:, i])) if len(res) else float("nan")
@@ -199,13 +258,13 @@ def plot_devices(data: DeviceData, output_dir: str | Path, prefix: str) -> list[
                     label=f"{axes[i]} (σ {sd:.3g}″)")
         ax.set_xlabel("time [s]")
         ax.set_ylabel("residual [arcsec]")
-        _legend(ax)
-        paths.append(_save(fig, out / f"{prefix}_star_tracker_{name}.png"))
+        legend(ax)
+        paths.append(save(fig, out / f"{prefix}_star_tracker_{name}.png"))
     if data.wheels is not None:
         names, t, speed, torque = data.wheels
         j = [data.spin_inertia.get(n) for n in names]
         rows = 3 if all(v is not None for v in j) else 2
-        fig, axs = _new_figure(rows, f"{prefix}: reaction wheels")
+        fig, axs = new_figure(rows, f"{prefix}: reaction wheels")
         for i, n in enumerate(names):
             axs[0].plot(t, speed[:, i], label=n)
             axs[1].plot(t, torque[:, i] * 1e3, label=n)
@@ -217,6 +276,6 @@ def plot_devices(data: DeviceData, output_dir: str | Path, prefix: str) -> list[
             axs[2].set_ylabel("momentum J Ω [N m s]")
         axs[-1].set_xlabel("time [s]")
         for ax in axs:
-            _legend(ax)
-        paths.append(_save(fig, out / f"{prefix}_wheels.png"))
+            legend(ax)
+        paths.append(save(fig, out / f"{prefix}_wheels.png"))
     return paths
