@@ -99,16 +99,16 @@ def compiled_accuracy(campaign: Path, folder: Path, reference: list[dict],
                     "--output", str(folder / "compiled_cluster")])
     rows = read_runs(out / "runs.parquet")
     dq = dw = dm = dd = 0.0
-    final = [f"final_q{x}" for x in "xyzw"] + [f"final_w{x}" for x in "xyz"]
+    final = [f"final_q{x}" for x in "xyzw"] + [f"final_w{x}_rad_s" for x in "xyz"]
     same = sum(_bits([{k: a[k] for k in final}]) == _bits([{k: b[k] for k in final}])
                for a, b in zip(reference, rows, strict=True))
     for a, b in zip(reference, rows, strict=True):
         qa = quat.from_xyzw([a[f"final_q{x}"] for x in "xyzw"])
         qb = quat.from_xyzw([b[f"final_q{x}"] for x in "xyzw"])
         dq = max(dq, quat.angle_between(qa, qb))
-        dw = max(dw, *(abs(a[k] - b[k]) for k in ("final_wx", "final_wy", "final_wz")))
-        dm = max(dm, *(abs(a[k] - b[k]) for k in ("max_rate", "pointing_error_max",
-                                                  "pointing_error_mean")))
+        dw = max(dw, *(abs(a[k] - b[k]) for k in final[4:]))
+        dm = max(dm, *(abs(a[k] - b[k]) for k in ("max_rate_rad_s", "pointing_error_max_rad",
+                                                  "pointing_error_mean_rad")))
         dd = max(dd, *(abs(a[k] - b[k]) for k in ("energy_drift", "momentum_drift")
                        if not (math.isnan(a[k]) and math.isnan(b[k]))))
     props = sorted({r["propagator"] for r in rows})

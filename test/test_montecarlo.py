@@ -30,6 +30,8 @@ from sdf_rotation_ros.tools import montecarlo, propagate
 
 pytest.importorskip("pyarrow")
 
+W_COLUMNS = ("final_wx_rad_s", "final_wy_rad_s", "final_wz_rad_s")  # final omega_B [rad/s]
+
 REPO = Path(__file__).resolve().parents[1]
 PARAMS = """\
 /**:
@@ -151,7 +153,7 @@ def test_dispersion_statistics(tmp_path):
     axes = np.array([d.config.q0_NB[1:] for d in draws])
     axes = axes / np.linalg.norm(axes, axis=1)[:, None]
     assert np.all(np.abs(axes.mean(axis=0)) < 4.5 * math.sqrt(1 / 3) / math.sqrt(n))
-    np.testing.assert_allclose(angles, [d.dispersed["initial_orientation.angle"]
+    np.testing.assert_allclose(angles, [d.dispersed["initial_orientation.angle_rad"]
                                         for d in draws], atol=1e-12)
     # command scale 1 + N(0, 0.1) on every force and torque; times moved by U(-50, 50) ms
     scale = np.array([d.dispersed["commands.scale"] for d in draws])
@@ -231,8 +233,7 @@ def test_export_run_reproduces_the_row_bit_for_bit_through_propagate(tmp_path, c
     # the same bits (the CSV's quaternion may be the other sign: sign-continuous)
     sign = 1.0 if np.dot(last[1:5], q) > 0 else -1.0
     assert close([float(sign * x) for x in got[0]], q)
-    assert close([float(x) for x in got[1]], [row[k] for k in
-                                              ("final_wx", "final_wy", "final_wz")])
+    assert close([float(x) for x in got[1]], [row[k] for k in W_COLUMNS])
     # the saved trajectory is propagate's publications at the sample times, bit for bit
     import pyarrow.parquet as pq
 
@@ -248,8 +249,7 @@ def test_export_run_reproduces_the_row_bit_for_bit_through_propagate(tmp_path, c
     cfg = propagate.load_config(str(exp / "params.yaml"))
     cmds, wheels, _ = propagate.load_commands(str(exp / "commands.yaml"), config=cfg)
     s = propagate.run(cfg, cmds, 3.0, wheel_commands=wheels)
-    assert close(s.q_NB, q) and close(s.omega_B, [row["final_wx"], row["final_wy"],
-                                                  row["final_wz"]])
+    assert close(s.q_NB, q) and close(s.omega_B, [row[k] for k in W_COLUMNS])
 
 
 def test_parquet_columns_and_metrics(tmp_path):
@@ -259,14 +259,14 @@ def test_parquet_columns_and_metrics(tmp_path):
                             "--quiet"]) == 0
     # one command: the table and the figures
     assert (out / "campaign_pointing_error.png").read_bytes()[:4] == b"\x89PNG"
-    assert len(list(out.glob("campaign_pointing_error_max_vs_*.png"))) == 1
+    assert len(list(out.glob("campaign_pointing_error_max_rad_vs_*.png"))) == 1
     rows = read_runs(out / "runs.parquet")
     assert [r["run"] for r in rows] == list(range(5))
-    need = {"run", "final_qx", "final_qy", "final_qz", "final_qw", "final_wx", "final_wy",
-            "final_wz", "propagator", "redraws", "max_rate", "pointing_error_final",
-            "pointing_error_mean", "pointing_error_max", "energy_drift", "momentum_drift",
-            "inertia[0]", "initial_angular_velocity[2]", "initial_orientation.angle",
-            "commands.scale", "commands.time.max_abs",
+    need = {"run", "final_qx", "final_qy", "final_qz", "final_qw", *W_COLUMNS,
+            "propagator", "redraws", "max_rate_rad_s", "pointing_error_final_rad",
+            "pointing_error_mean_rad", "pointing_error_max_rad", "energy_drift", "momentum_drift",
+            "inertia[0]", "initial_angular_velocity[2]", "initial_orientation.angle_rad",
+            "commands.scale", "commands.time.max_abs_s",
             "application_points.thruster_yaw_pos.position[1]"}
     assert need <= set(rows[0])
     c = load_campaign(str(path))
@@ -275,12 +275,12 @@ def test_parquet_columns_and_metrics(tmp_path):
         q = quat.from_xyzw([r[f"final_q{a}"] for a in "xyzw"])
         assert abs(quat.norm(q) - 1.0) < 1e-12
         # pointing error to the identity target: the final attitude's rotation angle
-        assert r["pointing_error_final"] == pytest.approx(
+        assert r["pointing_error_final_rad"] == pytest.approx(
             quat.angle_between(quat.IDENTITY, q), abs=1e-12)
-        assert r["pointing_error_max"] >= r["pointing_error_mean"] >= 0.0
+        assert r["pointing_error_max_rad"] >= r["pointing_error_mean_rad"] >= 0.0
         # max rate is at least the initial and the final rate
-        assert r["max_rate"] >= math.hypot(*d.config.omega0_B) - 1e-15
-        assert r["max_rate"] >= math.hypot(r["final_wx"], r["final_wy"], r["final_wz"])
+        assert r["max_rate_rad_s"] >= math.hypot(*d.config.omega0_B) - 1e-15
+        assert r["max_rate_rad_s"] >= math.hypot(*(r[k] for k in W_COLUMNS))
         # the run's commands end by t = 1.75 s: the rest is torque-free, energy conserved
         assert r["torque_free_s"] > 0.2 and r["energy_drift"] < 1e-9
         assert r["momentum_drift"] < 1e-9
@@ -402,6 +402,9 @@ def test_sigterm_stops_the_console_script_with_one_line(tmp_path):
     (("duration: 2.0", "duration: -1"), "duration"),
     (("runs: 6", "runs: 1.5"), "runs"),
     (("duration: 2.0", "duration: [2.0"), "not valid YAML"),
+    (("runs: 6", "runs: 6\nsample_rate: 1.0e-300"), "sample_rate: 1e-300 Hz is below one "
+     "sample in 1e+10 physics steps"),  # was an OverflowError (issue 19)
+    (("runs: 6", "runs: 6\nsample_rate: 5.0e-324"), "sample_rate"),
 ])
 def test_bad_campaign_files(tmp_path, capsys, edit, key):
     path = write_campaign(tmp_path)
@@ -604,7 +607,7 @@ def test_compiled_rows_match_the_simulator_on_every_column(tmp_path, case):
                                 "integration stopped at the last good state", r["fault"])
                    for r in rows)
         # stopped at the last good state, below the limit
-        assert all(math.hypot(r["final_wx"], r["final_wy"], r["final_wz"]) <= 0.2
+        assert all(math.hypot(*(r[k] for k in W_COLUMNS)) <= 0.2
                    for r in rows)
     else:
         assert all(r["fault"] == "" for r in rows)
@@ -648,7 +651,7 @@ def test_compiled_without_numba_runs_the_numpy_backend(tmp_path, monkeypatch):
     assert used == ["numpy"]
     for a, b in zip(sim, comp, strict=True):
         assert b.row["propagator"] == "compiled"
-        for k in (*FINAL_COLUMNS, "max_rate", "pointing_error_max"):
+        for k in (*FINAL_COLUMNS, "max_rate_rad_s", "pointing_error_max_rad"):
             assert abs(a.row[k] - b.row[k]) <= 1e-12
     auto = runner.run_batch(load_campaign(str(path), propagator="auto"), range(3))
     assert used == ["numpy"] and same_rows([r.row for r in auto], [r.row for r in sim])
@@ -694,7 +697,7 @@ def test_device_parameters_and_sensor_seeds(tmp_path):
     res = runner.run_batch(c, [3])[0].row
     h = draws[3].config.wheels[0].spin_inertia * draws[3].config.wheels[0].initial_speed
     assert 100.0 <= draws[3].config.wheels[0].initial_speed <= 200.0
-    assert res["wheel_momentum_peak"] == pytest.approx(h, rel=1e-4)
+    assert res["wheel_momentum_peak_Nms"] == pytest.approx(h, rel=1e-4)
 
 
 @pytest.mark.parametrize("edit", ["integrator: euler", "friction"])
@@ -742,3 +745,241 @@ def test_a_batch_mixing_rigid_bodies_and_gyrostats_is_grouped(tmp_path):
     want = [want[0], want[2], want[3], want[1]]
     assert {r.row["propagator"] for r in got} == {"compiled"}
     assert same_rows([r.row for r in got], [r.row for r in want])
+
+
+# ---------------------------------------------- what --resume trusts (issue 19)
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory):
+    """A finished 4-run campaign (its file, its OUTPUT)."""
+    tmp = tmp_path_factory.mktemp("finished")
+    path = write_campaign(tmp, runs=4, duration=1.0)
+    out = tmp / "out"
+    assert montecarlo.main([str(path), "--workers", "0", "--output", str(out), "--quiet",
+                            "--no-figures"]) == 0
+    return path, out
+
+
+def _rewrite(out: Path, edit) -> None:
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(out / "runs.parquet")
+    pq.write_table(edit(table), out / "runs.parquet")
+
+
+def _column(name, values):
+    def edit(t):
+        import pyarrow as pa
+
+        i = t.column_names.index(name)
+        return t.set_column(i, t.schema.field(i), pa.array(values, t.schema.field(i).type))
+    return edit
+
+
+def _scaled_row(name, row, factor):
+    def edit(t):
+        v = t.column(name).to_pylist()
+        v[row] *= factor
+        return _column(name, v)(t)
+    return edit
+
+
+def _cast(name, to):
+    def edit(t):
+        import pyarrow as pa
+
+        i = t.column_names.index(name)
+        return t.set_column(i, pa.field(name, getattr(pa, to)()), t.column(i).cast(to))
+    return edit
+
+
+def _unitless(t):
+    """The table as montecarlo wrote it before issue 19: no units in the names, no
+    schema metadata."""
+    old = {"final_wx_rad_s": "final_wx", "final_wy_rad_s": "final_wy",
+           "final_wz_rad_s": "final_wz", "max_rate_rad_s": "max_rate",
+           "pointing_error_final_rad": "pointing_error_final"}
+    t = t.rename_columns([old.get(n, n) for n in t.column_names])
+    return t.replace_schema_metadata(None)
+
+
+def _concat(t):
+    import pyarrow as pa
+
+    return pa.concat_tables([t, t.slice(2, 1)])
+
+
+def _bytes(data):
+    return lambda out: (out / "runs.parquet").write_bytes(data(out))
+
+
+TABLE_FAULTS = [  # (what is done to OUTPUT, words of the one-line refusal)
+    ("duplicated row", lambda o: _rewrite(o, _concat), "run 2 appears 2 times"),
+    ("run 4 of 4", lambda o: _rewrite(o, _column("run", [0, 1, 2, 4])),
+     "run 4 is outside 0 ... 3 (runs: 4)"),
+    ("run -1", lambda o: _rewrite(o, _column("run", [-1, 1, 2, 3])), "run -1 is outside"),
+    ("NaN result", lambda o: _rewrite(o, _column("max_rate_rad_s", [0.1, math.nan, 0.1,
+                                                                      0.1])),
+     "column 'max_rate_rad_s' is nan in the row of run 1"),
+    ("inf dispersed value", lambda o: _rewrite(o, _column("inertia[0]", [8.0, 8.0, 8.0,
+                                                                          math.inf])),
+     "column 'inertia[0]' is inf in the row of run 3"),
+    ("dropped column", lambda o: _rewrite(o, lambda t: t.drop_columns(["torque_free_s"])),
+     "column 'torque_free_s' is missing"),
+    ("extra column", lambda o: _rewrite(o, lambda t: t.append_column("x", t.column("run"))),
+     "column 'x' is not one of this campaign's"),
+    ("int as float", lambda o: _rewrite(o, _cast("redraws", "float64")),
+     "column 'redraws' is double, expected int64"),
+    ("float as int32", lambda o: _rewrite(o, _cast("commands_rejected", "int32")),
+     "column 'commands_rejected' is int32, expected int64"),
+    ("unit-less names (before issue 19)", lambda o: _rewrite(o, _unitless),
+     "a table of schema version '1'"),
+    ("not a unit quaternion", lambda o: _rewrite(o, _scaled_row("final_qw", 1, 1.001)),
+     "the final attitude of run 1 is not a unit quaternion"),
+    ("unknown propagator", lambda o: _rewrite(o, _column("propagator", ["x"] * 4)),
+     "propagator 'x'"),
+    ("negative count", lambda o: _rewrite(o, _column("commands_accepted", [4, -1, 4, 4])),
+     "column 'commands_accepted' holds -1"),
+    ("truncated", _bytes(lambda o: (o / "runs.parquet").read_bytes()[:300]),
+     "not a readable Parquet file"),
+    ("empty", _bytes(lambda o: b""), "not a readable Parquet file"),
+    ("random bytes", _bytes(lambda o: np.random.default_rng(5).bytes(4096)),
+     "not a readable Parquet file"),
+]
+
+
+@pytest.mark.parametrize("what, damage, words", TABLE_FAULTS, ids=[f[0] for f in TABLE_FAULTS])
+def test_resume_refuses_a_table_that_is_not_the_campaigns(tmp_path, capsys, finished, what,
+                                                         damage, words):
+    import shutil
+
+    path, done = finished
+    out = tmp_path / "out"
+    shutil.copytree(done, out)
+    if what.startswith("run 4"):  # a consistent table with a run the campaign does not have
+        q = [read_runs(out / "runs.parquet")[3][f"final_q{a}"] for a in "xyzw"]
+        assert abs(math.hypot(*q) - 1.0) < 1e-12
+    damage(out)
+    before = (out / "runs.parquet").read_bytes()
+    assert montecarlo.main([str(path), "--workers", "0", "--output", str(out), "--resume",
+                            "--quiet", "--no-figures"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1, err
+    assert err.startswith(f"montecarlo: error: --resume: {out / 'runs.parquet'}: "), err
+    assert words in err, err
+    assert err.endswith("not this campaign's table (remove it to compute every run again, "
+                        "or give a fresh --output)\n"), err
+    assert (out / "runs.parquet").read_bytes() == before  # refused, not repaired
+
+
+@pytest.mark.parametrize("text, words", [
+    (b"dispersions: [a\n", "while parsing a flow sequence"),
+    (bytes(range(128, 256)), "can't decode"),
+    (b"- 1\n- 2\n", "a list, not a mapping"),
+    (b"just text\n", "a str, not a mapping"),
+])
+def test_resume_refuses_a_garbage_campaign_yaml(tmp_path, capsys, finished, text, words):
+    import shutil
+
+    path, done = finished
+    out = tmp_path / "out"
+    shutil.copytree(done, out)
+    (out / "campaign.yaml").write_bytes(text)
+    assert montecarlo.main([str(path), "--workers", "0", "--output", str(out), "--resume",
+                            "--quiet", "--no-figures"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and words in err, err
+    assert err.startswith(f"montecarlo: error: --resume: {out / 'campaign.yaml'}: not a "
+                          "campaign written by montecarlo ("), err
+
+
+def test_resume_of_a_valid_table_computes_only_the_new_runs(tmp_path, finished, monkeypatch):
+    import shutil
+
+    path, done = finished
+    out = tmp_path / "out"
+    shutil.copytree(done, out)
+    computed: list[int] = []
+    real = runner.run_batch
+    monkeypatch.setattr(runner, "run_batch",
+                        lambda c, idx: computed.extend(idx) or real(c, idx))
+    assert montecarlo.main([str(path), "--workers", "0", "--output", str(out), "--resume",
+                            "--runs", "6", "--quiet", "--no-figures"]) == 0
+    assert computed == [4, 5]
+    assert same_rows(read_runs(out / "runs.parquet")[:4], read_runs(done / "runs.parquet"))
+
+
+def test_the_table_schema_carries_every_unit(finished):
+    """Own columns: the unit in the name (``_rad``, ``_rad_s``, ``_s``, ``_Nms``) and in
+    the field metadata; dispersed values: the parameter table's unit in the metadata."""
+    import pyarrow.parquet as pq
+
+    from sdf_rotation_ros.config import SPECS, named_specs
+
+    path, out = finished
+    c = load_campaign(str(path))
+    schema = pq.read_schema(out / "runs.parquet")
+    assert schema.metadata[b"sdf_rotation_ros.runs_schema"] == b"2"
+    units = {f.name: f.metadata[b"unit"].decode() for f in schema}
+    assert list(units) == [col.name for col in runner.columns(c)]
+    suffix = {"rad": "_rad", "rad/s": "_rad_s", "s": "_s", "N m s": "_Nms"}
+    specs = {s.name: s for s in (*SPECS.values(), *named_specs(c.values))}
+    last_own = list(units).index("fault")
+    for k, (name, unit) in enumerate(units.items()):
+        if k <= last_own:
+            if unit in suffix:
+                assert name.endswith(suffix[unit]), (name, unit)
+            else:
+                assert unit in ("", "1"), (name, unit)
+        elif name.endswith(".angle_rad"):
+            assert unit == "rad"
+        elif name == "commands.time.max_abs_s":
+            assert unit == "s"
+        elif name == "commands.scale" or name.startswith("initial_orientation["):
+            assert unit == "1"
+        else:
+            assert unit == specs[name.split("[")[0]].unit, name
+    assert units["inertia[0]"] == "kg m^2" and units["initial_angular_velocity[2]"] == "rad/s"
+    assert units["application_points.thruster_yaw_pos.position[1]"] == "m"
+    assert units["pointing_error_max_rad"] == "rad" and units["max_rate_rad_s"] == "rad/s"
+
+
+# ---------------------------------------------- options refused in one line (issue 19)
+
+@pytest.mark.parametrize("scheduler, words", [
+    ("not an address", "--scheduler 'not an address': neither a scheduler address "
+     "(tcp://HOST:PORT) nor a scheduler file"),
+    ("tcp://127.0.0.1", "neither a scheduler address"),
+    ("tcp://127.0.0.1:99999", "port outside 1 ... 65535"),
+    ("{tmp}/nowhere/scheduler.json", "no such scheduler file"),
+    ("{tmp}/junk.json", "not a scheduler file (JSON with an 'address')"),
+    ("{tmp}/list.json", "no 'address' string"),
+    ("{tmp}/bad_address.json", "the scheduler file's address 'garbage' is not usable"),
+    ("{tmp}", "not a scheduler file (a directory?)"),
+])
+def test_a_bad_scheduler_is_one_line_naming_the_option(tmp_path, capsys, scheduler, words):
+    path = write_campaign(tmp_path, runs=2)
+    (tmp_path / "junk.json").write_text('{"address": "tcp://127.0.0.1:1", ')
+    (tmp_path / "list.json").write_text('["tcp://127.0.0.1:8786"]')
+    (tmp_path / "bad_address.json").write_text('{"address": "garbage"}')
+    scheduler = scheduler.format(tmp=tmp_path)
+    assert montecarlo.main([str(path), "--scheduler", scheduler, "--output",
+                            str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("montecarlo: error: --scheduler "), err
+    assert words in err, err
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("index", ["4", str(10**20)])
+def test_export_run_beyond_the_campaign_is_refused(tmp_path, capsys, index):
+    path = write_campaign(tmp_path, runs=4)
+    assert montecarlo.main([str(path), "--export-run", index, str(tmp_path / "e")]) == 2
+    err = capsys.readouterr().err
+    assert err == (f"montecarlo: error: --export-run {index}: the campaign's runs are 0 ... 3 "
+                   "(runs: 4; --runs N takes more)\n")
+    assert not (tmp_path / "e").exists()
+    # the last run is exported, and --runs extends the campaign
+    assert montecarlo.main([str(path), "--export-run", "3", str(tmp_path / "e3")]) == 0
+    assert montecarlo.main([str(path), "--runs", "5", "--export-run", "4",
+                            str(tmp_path / "e4")]) == 0

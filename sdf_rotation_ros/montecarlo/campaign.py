@@ -57,6 +57,8 @@ TIME = "commands.time"    # one offset [s] per command, kept on integer ns
 FIXED = ("physics_rate", "publish_rate", "clock_rate", "start_time", "real_time_factor",
          "command_timeout", "max_catch_up")
 MAX_RUNS = 10**7
+MAX_STEPS = 10**10  # physics steps of a run
+MAX_SAMPLE_STEPS = MAX_STEPS  # physics steps between two samples
 DEFAULT_SAMPLE_HZ = 10.0
 DEFAULT_MAX_REDRAWS = 100
 
@@ -298,7 +300,7 @@ def _resolve(path: str, doc: Any, runs_override: int | None, prop_override: str 
     rows = schedule_rows(commands, nominal) if commands else ()
     duration = _number("duration", doc["duration"], positive=True)
     n_steps = round(duration * 1e9) // nominal.step_ns
-    if not 1 <= n_steps <= 10**10:
+    if not 1 <= n_steps <= MAX_STEPS:
         raise CampaignError(f"duration: {duration!r} s is {n_steps} physics steps at "
                             f"{nominal.physics_rate:g} Hz (1 ... 1e10)")
     runs = _integer("runs", doc["runs"] if runs_override is None else runs_override,
@@ -336,6 +338,10 @@ def _resolve(path: str, doc: Any, runs_override: int | None, prop_override: str 
         rate = _number("sample_rate", rate, positive=True)
         period_ns = 1e9 / rate
         k = period_ns / pub_ns
+        if not k * nominal.steps_per_publish <= MAX_SAMPLE_STEPS:  # inf for 1e-300 Hz
+            raise CampaignError(f"sample_rate: {rate:g} Hz is below one sample in "
+                                f"{MAX_SAMPLE_STEPS:g} physics steps ("
+                                f"{nominal.physics_rate / MAX_SAMPLE_STEPS:g} Hz)")
         if abs(k - round(k)) > 1e-9 or round(k) < 1:
             raise CampaignError(f"sample_rate: {rate:g} Hz: publish_rate / sample_rate "
                                 f"({nominal.publish_rate:g} / {rate:g}) must be a whole number")

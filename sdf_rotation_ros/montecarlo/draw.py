@@ -110,13 +110,13 @@ def _draw_once(c: Campaign, rng: np.random.Generator
                                       d.low * len(c.schedule), d.high * len(c.schedule)),
                            rng, len(c.schedule))
             times = [round(float(x) * 1e9) for x in off]
-            dispersed["commands.time.max_abs"] = max((abs(t) for t in times), default=0) / 1e9
+            dispersed["commands.time.max_abs_s"] = max((abs(t) for t in times), default=0) / 1e9
         elif d.distribution == "random_rotation":
             dq, angle = random_rotation(rng, d.max_angle)
             q0 = quat.normalize(quat.from_xyzw(values[name]))
             xyzw = [float(x) for x in quat.to_xyzw(quat.multiply(q0, dq))]
             values[name] = xyzw
-            dispersed[f"{name}.angle"] = angle
+            dispersed[f"{name}.angle_rad"] = angle
             for k, x in enumerate(xyzw):
                 dispersed[f"{name}[{k}]"] = x
         elif name == "inertia":
@@ -147,6 +147,30 @@ def _draw_once(c: Campaign, rng: np.random.Generator
     if scale != 1.0 or times is not None:
         rows = _scaled(rows, scale, times)
     return values, rows, dispersed
+
+
+def dispersed_columns(c: Campaign) -> list[tuple[str, str, str]]:
+    """The dispersed-value columns of ``c``'s rows as ``(name, arrow type, unit)``, in
+    the rows' order: the keys of a draw (the same for every run: they follow the
+    dispersions and the device names, not the random values), each with the parameter
+    table's unit (``"1"`` for a dimensionless number, ``""`` for a seed)."""
+    from ..config import SPECS, named_specs
+
+    units = {s.name: s.unit for s in (*SPECS.values(), *named_specs(c.values))}
+    own = {SCALE: "1", "commands.time.max_abs_s": "s"}
+    out = []
+    for key, value in _draw_once(c, run_rng(c.seed, 0))[2].items():
+        base = key.split("[", 1)[0]
+        if key in own:
+            unit = own[key]
+        elif key.endswith(".seed"):
+            unit = ""
+        elif key.endswith(".angle_rad"):
+            unit = "rad"
+        else:
+            unit = units.get(base) or "1"
+        out.append((key, "int64" if isinstance(value, int) else "double", unit))
+    return out
 
 
 def _scaled(rows: tuple[tuple, ...], scale: float, times: list[int] | None

@@ -17,9 +17,12 @@ import os
 import uuid
 from collections.abc import Callable, Sequence
 
+from ..core.checks import shown
 from . import runner
-from .campaign import Campaign
+from .campaign import Campaign, CampaignError
 from .runner import RunResult
+
+MAX_SCHEDULER_FILE = 1 << 20  # bytes: a scheduler file is a small JSON object
 
 # Physics steps per task, about 3 s here: a rigid body runs ~200 000 steps/s through
 # propagate.run; with wheels, a disturbance torque or sensors (the gyrostat path and the
@@ -53,6 +56,61 @@ def batches(pending: Sequence[int], size: int) -> list[list[int]]:
     return [list(pending[k:k + size]) for k in range(0, len(pending), size)]
 
 
+def _address(text: str) -> str | None:
+    """Why ``text`` is not a Dask address (``tcp://HOST:PORT``, ``HOST:PORT``, another
+    protocol's ``PROTO://...``), or None."""
+    from distributed.comm.addressing import parse_address, parse_host_port
+
+    try:
+        proto, loc = parse_address(text, strict=False)
+        if proto in ("tcp", "tls", "ucx"):
+            host, port = parse_host_port(loc)
+            if not host or not 0 < int(port) < 65536:
+                return "no host or a port outside 1 ... 65535"
+    except (ValueError, TypeError) as exc:
+        return str(exc).splitlines()[0] if str(exc) else "not an address"
+    return None
+
+
+def scheduler_address(scheduler: str) -> str:
+    """The address ``--scheduler`` names: an address (``tcp://HOST:PORT``) as given, or a
+    scheduler file's (the JSON a ``dask scheduler --scheduler-file`` writes, its
+    ``address``); a :class:`CampaignError` naming the option otherwise."""
+    import json
+
+    where = f"--scheduler {shown(scheduler)}"
+    if os.path.exists(scheduler):
+        if not os.path.isfile(scheduler):
+            raise CampaignError(f"{where}: not a scheduler file (a directory?)")
+        try:
+            with open(scheduler, "rb") as fh:
+                raw = fh.read(MAX_SCHEDULER_FILE + 1)
+        except OSError as exc:
+            raise CampaignError(f"{where}: cannot read the scheduler file: "
+                                f"{exc.strerror}") from None
+        try:
+            if len(raw) > MAX_SCHEDULER_FILE:
+                raise ValueError(f"over {MAX_SCHEDULER_FILE} bytes")
+            doc = json.loads(raw.decode("utf-8"))
+        except (ValueError, UnicodeDecodeError) as exc:
+            raise CampaignError(f"{where}: not a scheduler file (JSON with an 'address'): "
+                                f"{str(exc).splitlines()[0][:120]}") from None
+        address = doc.get("address") if isinstance(doc, dict) else None
+        if not isinstance(address, str):
+            raise CampaignError(f"{where}: not a scheduler file: no 'address' string in "
+                                "its JSON object")
+        if (why := _address(address)) is not None:
+            raise CampaignError(f"{where}: the scheduler file's address {shown(address)} "
+                                f"is not usable: {why}")
+        return address
+    if "://" not in scheduler and ("/" in scheduler or scheduler.endswith(".json")):
+        raise CampaignError(f"{where}: no such scheduler file")
+    if (why := _address(scheduler)) is not None:
+        raise CampaignError(f"{where}: neither a scheduler address (tcp://HOST:PORT) nor a "
+                            f"scheduler file ({why})")
+    return scheduler
+
+
 def _run_batch(c: Campaign, indices: list[int]) -> list[RunResult]:
     return runner.run_batch(c, indices)
 
@@ -74,10 +132,14 @@ def execute(c: Campaign, pending: Sequence[int], on_batch: Callable[[list[RunRes
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                host="127.0.0.1", dashboard_address=None)
         client = Client(cluster)
-    elif os.path.isfile(scheduler):
-        client = Client(scheduler_file=scheduler)
     else:
-        client = Client(scheduler)
+        address = scheduler_address(scheduler)
+        try:
+            client = Client(address)
+        except (OSError, TimeoutError, ValueError) as exc:
+            first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            raise CampaignError(f"--scheduler {shown(scheduler)}: cannot connect to "
+                                f"{shown(address)}: {first[:200]}") from None
     try:
         n = workers or max(1, len(client.scheduler_info().get("workers", {})))
         parts = batches(pending, size or batch_size(c, len(pending), n))

@@ -36,8 +36,61 @@ from ..core import quaternion as quat
 from .campaign import Campaign, CampaignError
 from .draw import RunDraw, draw_run
 
-FINAL_COLUMNS = ("final_qx", "final_qy", "final_qz", "final_qw", "final_wx", "final_wy",
-                 "final_wz")
+# The unit of each column is in its name (SI: angles in rad, rates in rad/s, times in s,
+# momenta in N m s) and in the schema's field metadata (``unit``): see :func:`columns`.
+FINAL_COLUMNS = ("final_qx", "final_qy", "final_qz", "final_qw", "final_wx_rad_s",
+                 "final_wy_rad_s", "final_wz_rad_s")
+POINTING_COLUMNS = ("pointing_error_final_rad", "pointing_error_mean_rad",
+                    "pointing_error_max_rad", "pointing_error_mean_last_half_rad")
+SCHEMA_VERSION = "2"  # 1: the unitless names before issue 19 (max_rate, final_wx, ...)
+SCHEMA_KEY = b"sdf_rotation_ros.runs_schema"
+
+
+@dataclass(frozen=True)
+class Column:
+    """One column of ``runs.parquet``: its name, Arrow type (``int64``, ``double`` or
+    ``string``), unit (``"1"`` dimensionless, ``""`` none: an index, a count, a text) and
+    whether NaN is a value it may hold (otherwise every double is finite)."""
+
+    name: str
+    kind: str
+    unit: str
+    nan: bool = False
+
+
+def columns(c: Campaign) -> list[Column]:
+    """The columns of campaign ``c``'s rows, in order: the row's own, then the dispersed
+    values (:func:`.draw.dispersed_columns`). The pointing errors only with a
+    ``target_orientation``, the wheel momentum only with wheels (energy drift then NaN)."""
+    from .draw import dispersed_columns
+
+    wheels = bool(c.nominal.wheels)
+    out = [Column("run", "int64", ""), Column("propagator", "string", ""),
+           Column("redraws", "int64", "")]
+    out += [Column(n, "double", "1") for n in FINAL_COLUMNS[:4]]
+    out += [Column(n, "double", "rad/s") for n in FINAL_COLUMNS[4:]]
+    out.append(Column("max_rate_rad_s", "double", "rad/s"))
+    if c.target_q_NB is not None:
+        out += [Column(n, "double", "rad") for n in POINTING_COLUMNS]
+    if wheels:
+        out.append(Column("wheel_momentum_peak_Nms", "double", "N m s"))
+    out += [Column("energy_drift", "double", "1", nan=wheels),
+            Column("momentum_drift", "double", "1"), Column("torque_free_s", "double", "s"),
+            Column("commands_accepted", "int64", ""), Column("commands_rejected", "int64", ""),
+            Column("fault", "string", "")]
+    return out + [Column(n, k, u) for n, k, u in dispersed_columns(c)]
+
+
+def arrow_schema(c: Campaign) -> Any:
+    """The ``pyarrow.Schema`` of campaign ``c``'s table: :func:`columns`, each field's
+    unit in its metadata (``unit``), the schema's version in the table's
+    (``sdf_rotation_ros.runs_schema``)."""
+    import pyarrow as pa
+
+    types = {"int64": pa.int64(), "double": pa.float64(), "string": pa.string()}
+    return pa.schema([pa.field(col.name, types[col.kind], nullable=False,
+                               metadata={"unit": col.unit}) for col in columns(c)],
+                     metadata={SCHEMA_KEY: SCHEMA_VERSION.encode()})
 
 
 @dataclass
@@ -78,7 +131,7 @@ def _metrics(c: Campaign, config: SimConfig, t_ns: np.ndarray, q: np.ndarray,
     [rad/s], pointing error to the target [rad] (final, mean, max, mean over the last
     half), peak |sum J_i Omega_i a_i| of the wheels [N m s] (body frame, speeds relative
     to the body; over the samples before the end: ``ws`` has no final row)."""
-    out: dict[str, float] = {"max_rate": float(np.max(np.linalg.norm(w, axis=1)))}
+    out: dict[str, float] = {"max_rate_rad_s": float(np.max(np.linalg.norm(w, axis=1)))}
     if c.target_q_NB is not None:
         tq = np.asarray(c.target_q_NB)
         qn = q / np.linalg.norm(q, axis=1)[:, None]
@@ -93,14 +146,13 @@ def _metrics(c: Campaign, config: SimConfig, t_ns: np.ndarray, q: np.ndarray,
                              aw * bz + ax * by - ay * bx + az * bw])
         err = 2.0 * np.arctan2(np.linalg.norm(v, axis=1), d)
         half = err[t_ns >= t_ns[-1] / 2]
-        out.update(pointing_error_final=float(err[-1]), pointing_error_mean=float(err.mean()),
-                   pointing_error_max=float(err.max()),
-                   pointing_error_mean_last_half=float(half.mean()))
+        out.update(zip(POINTING_COLUMNS, (float(err[-1]), float(err.mean()),
+                                          float(err.max()), float(half.mean())), strict=True))
     if ws is not None and config.wheels:
         a = np.array([wh.unit_axis_B for wh in config.wheels])  # (W, 3)
         j = np.array([wh.spin_inertia for wh in config.wheels])
         h = (ws * j) @ a
-        out["wheel_momentum_peak"] = float(np.max(np.linalg.norm(h, axis=1)))
+        out["wheel_momentum_peak_Nms"] = float(np.max(np.linalg.norm(h, axis=1)))
     return out
 
 

@@ -10,7 +10,7 @@ Runs the campaign's scenario ``runs`` times with dispersed parameters and comman
 ``OUTPUT/runs.parquet`` (one row per run: final state q_NB x, y, z, w and omega_B
 [rad/s], the dispersed values, metrics), rewritten atomically after every batch, so that
 ``--resume`` continues an interrupted campaign without recomputing its finished runs; at
-the end, the campaign's figures (``plot_campaign``) in OUTPUT.
+the end, the campaign's figures (``montecarlo.figures``, as ``plot`` draws them) in OUTPUT.
 ``--export-run I DIR`` writes run I's ``DIR/params.yaml`` and ``DIR/commands.yaml``:
 ``propagate`` with them reproduces run I. Bad input: one line, exit code 2.
 """
@@ -24,14 +24,16 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
+from ..core.checks import shown
 from ..montecarlo.campaign import CampaignError, load_campaign
 
 
 def _export(c, index: int, out: str) -> None:
     from ..montecarlo.draw import draw_run, params_yaml
 
-    if not 0 <= index:
-        raise CampaignError(f"--export-run {index}: a run index is >= 0")
+    if not 0 <= index < c.runs:
+        raise CampaignError(f"--export-run {shown(index)}: the campaign's runs are 0 ... "
+                            f"{c.runs - 1} (runs: {c.runs}; --runs N takes more)")
     d = draw_run(c, index)
     Path(out).mkdir(parents=True, exist_ok=True)
     (Path(out) / "params.yaml").write_text(
@@ -91,6 +93,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.workers is not None and args.scheduler:
             raise CampaignError("--workers and --scheduler: the scheduler's cluster has its "
                                 "own workers")
+        if args.scheduler is not None:
+            from ..montecarlo.engine import scheduler_address
+
+            scheduler_address(args.scheduler)  # refused in one line before any work
         c = load_campaign(args.campaign, args.runs, args.propagator, args.batch_size)
         if args.export_run:
             try:
@@ -155,20 +161,17 @@ def _campaign(c, args: argparse.Namespace) -> int:
 
 
 def _figures(output: str, quiet: bool) -> None:
-    """The campaign's figures (``plot_campaign``) into ``output``; a failure is a note,
-    not a failed campaign (the table is complete)."""
-    import contextlib
-    import io
+    """The campaign's figures (:mod:`..montecarlo.figures`, what ``plot`` draws) into
+    ``output``; a failure is a note, not a failed campaign (the table is complete)."""
+    from ..montecarlo.figures import CampaignPlotError, draw
 
-    from . import plot_campaign
-
-    text = io.StringIO()
-    with contextlib.redirect_stdout(text), contextlib.redirect_stderr(text):
-        code = plot_campaign.main([str(Path(output) / "runs.parquet"), "--output", output])
-    if code != 0:
-        print(f"montecarlo: note: no figures: {text.getvalue().strip()}", file=sys.stderr)
-    elif not quiet:
-        print("figures: " + ", ".join(text.getvalue().split()))
+    try:
+        paths = draw(str(Path(output) / "runs.parquet"), output)
+    except (CampaignPlotError, OSError) as exc:
+        print(f"montecarlo: note: no figures: {exc}", file=sys.stderr)
+        return
+    if not quiet:
+        print("figures: " + ", ".join(map(str, paths)))
 
 
 if __name__ == "__main__":
