@@ -983,3 +983,42 @@ def test_export_run_beyond_the_campaign_is_refused(tmp_path, capsys, index):
     assert montecarlo.main([str(path), "--export-run", "3", str(tmp_path / "e3")]) == 0
     assert montecarlo.main([str(path), "--runs", "5", "--export-run", "4",
                             str(tmp_path / "e4")]) == 0
+
+
+def _readme_block(after: str) -> str:
+    """The first ```python block of README.md after the line ``after``."""
+    text = (REPO / "README.md").read_text(encoding="utf-8")
+    start = text.index(after)
+    block = text.index("```python\n", start) + len("```python\n")
+    return text[block:text.index("```", block)]
+
+
+def test_the_readme_reads_the_table_without_pandas(tmp_path, finished, monkeypatch):
+    """The README's way to read runs.parquet (issue 19: ``to_pandas()`` failed, pandas is
+    not installed) runs as written and gives the table's rows, units and statistics."""
+    import builtins
+
+    _, out = finished
+    code = _readme_block("**Reading the table.**")
+    assert '"/tmp/campaign_out/runs.parquet"' in code and "pandas" not in code
+    real_import = builtins.__import__
+
+    def no_pandas(name, *a, **k):  # the snippet must not need it, installed or not
+        if name.split(".")[0] in ("pandas", "polars"):
+            raise ImportError(name)
+        return real_import(name, *a, **k)
+
+    monkeypatch.setattr(builtins, "__import__", no_pandas)
+    ns: dict = {}
+    exec(compile(code.replace("/tmp/campaign_out", str(out)), "README", "exec"), ns)
+    monkeypatch.undo()
+    rows = read_runs(out / "runs.parquet")
+    assert same_rows(ns["rows"], rows)
+    assert ns["units"]["pointing_error_max_rad"] == "rad"
+    assert ns["units"]["final_wx_rad_s"] == "rad/s" and ns["units"]["run"] == ""
+    errs = [r["pointing_error_max_rad"] for r in rows]
+    assert ns["worst"]["run"] == rows[int(np.argmax(errs))]["run"]
+    finals = [r["pointing_error_final_rad"] for r in rows]
+    assert ns["p99"] == pytest.approx(float(np.percentile(finals, 99)), rel=1e-12)
+    assert ns["stopped"].num_rows == sum(1 for r in rows if r["fault"])
+    assert ns["columns"]["run"] == [r["run"] for r in rows]
