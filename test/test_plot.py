@@ -423,3 +423,65 @@ def test_run_data_refuses_what_cannot_be_drawn():
         plot.RunData(t, np.zeros((2, 4)), np.zeros((2, 3)))
     # the bounds themselves are drawn
     plot.RunData(t, q * 1e-100, np.array([[0.0, 0, 0], [plot.MAX_RATE, 0, 0]]))
+
+
+# ------------------------------------------------ where the figures sit (issue 20, item 6)
+
+def package_imports() -> dict[str, set[str]]:
+    """``{module: the package's modules it imports}`` for every module of the package,
+    from its source (ast: nothing imported; relative imports resolved)."""
+    import ast
+
+    root = Path(__file__).resolve().parents[1] / "sdf_rotation_ros"
+    files = {}
+    for f in root.rglob("*.py"):
+        parts = list(f.relative_to(root.parent).with_suffix("").parts)
+        if parts[-1] == "__init__":
+            parts = parts[:-1]
+        files[".".join(parts)] = f
+    graph: dict[str, set[str]] = {}
+    for mod, f in files.items():
+        pkg = mod if f.name == "__init__.py" else mod.rsplit(".", 1)[0]
+        out = set()
+        for node in ast.walk(ast.parse(f.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                base = pkg.split(".")[:len(pkg.split(".")) - (node.level - 1)] \
+                    if node.level else []
+                head = ".".join([*base, *([node.module] if node.module else [])])
+                names = [head, *(f"{head}.{a.name}" for a in node.names)]
+            else:
+                continue
+            for name in names:
+                n = name
+                while n and n not in files:  # the longest module the name names
+                    n = n.rsplit(".", 1)[0] if "." in n else ""
+                if n and n != mod:
+                    out.add(n)
+        graph[mod] = out
+    return graph
+
+
+def test_the_figures_sit_below_the_command_line_tools():
+    """tools/plot and tools/plot_devices imported each other (issue 20): the device and
+    campaign figures are now modules below the tools, which import no tool, and only
+    entry.py imports tools/plot (whose one tool import is the scenario reader)."""
+    graph = package_imports()
+    below = ["sdf_rotation_ros.figures", "sdf_rotation_ros.figures.common",
+             "sdf_rotation_ros.figures.devices", "sdf_rotation_ros.montecarlo.figures"]
+    for mod in below:
+        assert mod in graph, mod
+        assert not [m for m in graph[mod] if m.startswith("sdf_rotation_ros.tools")], mod
+    plot_tools = {m for m in graph["sdf_rotation_ros.tools.plot"]
+                  if m.startswith("sdf_rotation_ros.tools.")}
+    assert plot_tools == {"sdf_rotation_ros.tools.scenario"}
+    assert sorted(m for m, imports in graph.items()
+                  if "sdf_rotation_ros.tools.plot" in imports) == ["sdf_rotation_ros.entry"]
+    assert {m for m in graph["sdf_rotation_ros.tools.montecarlo"]
+            if m.startswith("sdf_rotation_ros.tools.")} == set()
+    # the plot modules are in no import circle with one another
+    plotting = ["sdf_rotation_ros.tools.plot", *below]
+    for a in plotting:
+        for b in plotting:
+            assert not (b in graph[a] and a in graph[b]), (a, b)

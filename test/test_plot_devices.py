@@ -15,13 +15,13 @@ import yaml
 
 from sdf_rotation_ros.config import build_config, load_params_file
 from sdf_rotation_ros.core import quaternion as quat
-from sdf_rotation_ros.tools import plot, propagate
-from sdf_rotation_ros.tools.plot_devices import (
+from sdf_rotation_ros.figures.devices import (
     ARCSEC,
     allan_deviation,
     load_devices,
     residual_B,
 )
+from sdf_rotation_ros.tools import plot, propagate
 
 REPO = Path(__file__).resolve().parents[1]
 MICROSAT = REPO / "config" / "microsat.yaml"

@@ -7,7 +7,8 @@ value (default ``pointing_error_max_rad``, or ``max_rate_rad_s`` without a targe
 against the dispersed column that correlates most with it). One unit per quantity, the
 table's (SI: angles rad, rates rad/s): every axis is labelled with the unit its column
 carries in the table's schema (field metadata ``unit``, also in the own columns' names).
-Used by ``montecarlo`` at the end of a campaign and by ``plot`` (``tools/plot_campaign``).
+Used by ``montecarlo`` at the end of a campaign and by ``plot`` (``campaign_main`` in
+``tools/plot.py``).
 """
 
 from __future__ import annotations

@@ -12,9 +12,10 @@ Figures written to DIR (default: the current directory), named PREFIX_KIND.png:
 ``attitude`` (q_NB components, and roll/pitch/yaw as a view derived from q), ``rates``
 (omega_B), ``torque`` (tau_B, when the input has it) and ``invariants`` (relative change
 of kinetic energy, |H| and the inertial vector H_N, when the inertia is known); from a bag
-with device topics also the device figures of :mod:`.plot_devices` (gyro against truth,
-star-tracker residuals, wheels, Allan deviation). A campaign's ``runs.parquet`` (or
-``--campaign DIR``) goes to :mod:`.plot_campaign`.
+with device topics also the device figures of :mod:`sdf_rotation_ros.figures.devices`
+(gyro against truth, star-tracker residuals, wheels, Allan deviation). A campaign's
+``runs.parquet`` (or ``--campaign DIR``) gives the campaign's figures
+(:func:`campaign_main`).
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..figures import (
+from ..figures.common import (
     MAX_RATE,
     MAX_TIME,
     MAX_TORQUE,
@@ -493,9 +494,9 @@ def load_input(args: argparse.Namespace) -> RunData:
 
 
 def _device_data(args: argparse.Namespace, run: RunData) -> Any:
-    """The devices (:mod:`.plot_devices`) of a bag run, read and checked, or None when
-    its bag has none."""
-    from .plot_devices import load_devices
+    """The devices (:mod:`sdf_rotation_ros.figures.devices`) of a bag run, read and
+    checked, or None when its bag has none."""
+    from ..figures.devices import load_devices
 
     config = None
     if args.params_file:  # already validated by load_input
@@ -513,12 +514,49 @@ def _device_data(args: argparse.Namespace, run: RunData) -> Any:
     return None if data.empty else data
 
 
+def wants_campaign(argv: Sequence[str]) -> bool:
+    """Whether ``plot``'s arguments name a campaign (a .parquet input or --campaign)."""
+    return any(a == "--campaign" or a.startswith("--campaign=") or a.endswith(".parquet")
+               for a in argv)
+
+
+def campaign_main(argv: Sequence[str] | None = None) -> int:
+    """``plot`` of a Monte Carlo campaign's table (:mod:`sdf_rotation_ros.montecarlo.figures`:
+    the pointing-error histogram and a metric's scatter, each axis in its column's unit);
+    exit code, 2 with one ``error: …`` line for bad input."""
+    from ..montecarlo.figures import CampaignPlotError, draw
+
+    parser = argparse.ArgumentParser(prog="plot", description="Figures of a Monte Carlo "
+                                     "campaign: pointing-error histogram, metric scatter.")
+    parser.add_argument("input", nargs="?", help="runs.parquet")
+    parser.add_argument("--campaign", help="a montecarlo output directory")
+    parser.add_argument("--output", default=".", help="directory for the PNGs (default: .)")
+    parser.add_argument("--prefix", default="campaign", help="file name prefix")
+    parser.add_argument("--metric", help="the scatter's y column (default "
+                        "pointing_error_max_rad, or max_rate_rad_s without a target)")
+    parser.add_argument("--against", help="the scatter's x column (default: the "
+                        "dispersed column most correlated with the metric)")
+    args = parser.parse_args(argv)
+    try:
+        source = args.campaign or args.input
+        if not source:
+            raise CampaignPlotError("give runs.parquet or --campaign DIR")
+        paths = draw(source, args.output, args.prefix, args.metric, args.against)
+    except CampaignPlotError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"error: cannot write to {args.output}: {exc.strerror}", file=sys.stderr)
+        return 2
+    for p in paths:
+        print(p)
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Command line entry point; returns the exit code (2 for bad input)."""
-    from . import plot_campaign
-
-    if plot_campaign.wants_campaign(sys.argv[1:] if argv is None else argv):  # montecarlo
-        return plot_campaign.main(argv)
+    if wants_campaign(sys.argv[1:] if argv is None else argv):  # montecarlo's runs.parquet
+        return campaign_main(argv)
     parser = argparse.ArgumentParser(
         prog="plot",
         description="PNG figures of a run: attitude, body rates, torque, energy and |H| drift.",
@@ -543,7 +581,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         prefix = args.prefix or Path(args.input).stem
         paths = plot_run(run, args.output, prefix)
         if devices is not None:
-            from .plot_devices import plot_devices
+            from ..figures.devices import plot_devices
 
             paths += plot_devices(devices, args.output, prefix)
     except PlotError as exc:

@@ -1,8 +1,6 @@
-"""What ``plot``'s run figures (``tools/plot``) and device figures (``tools/plot_devices``)
+"""What ``plot``'s run figures (``tools/plot``) and device figures (:mod:`.devices`)
 share: the error they refuse input with, the largest values they draw, and the headless
-figure, legend and PNG writer
-(matplotlib's Agg canvas, no pyplot, no display). No ROS import; below the tools, so the
-two import it and not each other."""
+figure, legend and PNG writer (matplotlib's Agg canvas, no pyplot, no display)."""
 
 from __future__ import annotations
 

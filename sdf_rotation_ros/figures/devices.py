@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..figures import MAX_RATE, Q_NORM_RANGE, PlotError, legend, new_figure, save
+from .common import MAX_RATE, Q_NORM_RANGE, PlotError, legend, new_figure, save
 
 FloatArray = NDArray[np.float64]
 
@@ -144,7 +144,7 @@ def _check(path: str, topic: str, index: int, t: float, fault: str | None) -> No
 def load_devices(path: str, truth_t_ns: Sequence[int], q_NB: FloatArray,
                  omega_B: FloatArray, config: Any = None) -> DeviceData:
     """The device topics of bag ``path`` (found by type), with the truth of its pose/twist
-    (stamps [ns], arrays as :class:`~.plot.RunData`) and the mounts of ``config``. Every
+    (stamps [ns], arrays as ``tools/plot``'s ``RunData``) and the mounts of ``config``. Every
     message is checked before anything is drawn: a :class:`PlotError` names the topic and
     the message's index in it (from 0) for a non-finite or out-of-range IMU sample, a
     star-tracker attitude that is not a quaternion, or a ``wheels/state`` whose names
