@@ -1,0 +1,19 @@
+#!/usr/bin/env bash
+# Build the documentation site (docs/, Sphinx + MyST) into docs/_build/html, installing
+# what it needs into .venv first (scripts/setup_env.sh dev: Sphinx, myst-parser and the
+# theme are in requirements-dev.txt). Warnings are errors and every cross-reference must
+# resolve (-W -n), as in the test suite (test/test_docs.py).
+#
+# Usage: scripts/build_docs.sh [sphinx-build options...]
+#   SDF_DOCS_SKIP_SETUP=1  use .venv as it is (the test suite; a shared .venv)
+#   SDF_DOCS_OUT=DIR       write the site into DIR instead of docs/_build/html
+set -euo pipefail
+cd "$(dirname "$0")/.."
+if [ -z "${SDF_DOCS_SKIP_SETUP:-}" ]; then
+  scripts/setup_env.sh dev
+fi
+out=${SDF_DOCS_OUT:-docs/_build/html}
+# The doctrees beside the site, so that a build into a temporary directory leaves nothing
+# in the work tree; -E: read every page again (the generated ones come from the code).
+exec .venv/bin/python -m sphinx -b html -W --keep-going -n -E -q \
+  -d "$out/.doctrees" docs "$out" "$@"
