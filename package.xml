@@ -40,5 +40,7 @@
 
   <export>
     <build_type>ament_python</build_type>
+    <!-- docs.ros.org: rosdoc2 builds docs/ (rosdoc2.yaml) -->
+    <rosdoc2>rosdoc2.yaml</rosdoc2>
   </export>
 </package>

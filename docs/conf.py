@@ -41,8 +41,28 @@ if (_ROOT / "sdf_rotation_ros" / "__init__.py").is_file():
 
 project = "sdf_rotation_ros"
 author = "sdf_rotation_ros developers"
-copyright = "sdf_rotation_ros developers, Apache-2.0"  # noqa: A001 (Sphinx's name)
-release = version = "0.1.0"  # package.xml's <version>; checked by test_docs.py
+copyright = "sdf_rotation_ros developers, Apache-2.0"
+
+
+def _package_version() -> str:
+    """package.xml's <version> (the one version of the package)."""
+    import re
+
+    xml = _ROOT / "package.xml"
+    if xml.is_file():
+        found = re.search(r"<version>\s*([^<\s]+)\s*</version>", xml.read_text("utf-8"))
+        if found:
+            return found.group(1)
+    from importlib.metadata import PackageNotFoundError
+    from importlib.metadata import version as installed
+
+    try:
+        return installed("sdf_rotation_ros")
+    except PackageNotFoundError:
+        return "unknown"
+
+
+release = version = _package_version()
 
 extensions = [
     "myst_parser",
@@ -55,6 +75,10 @@ extensions = [
 root_doc = "index"
 source_suffix = {".md": "markdown"}
 exclude_patterns = ["_build", "_ext", "Thumbs.db", ".DS_Store"]
+
+# No typographic quotes and dashes: option names (--help) and quoted values must read as
+# they are typed.
+smartquotes = False
 
 # MyST: Markdown with the directives and roles of Sphinx.
 myst_enable_extensions = ["colon_fence", "deflist"]
@@ -96,7 +120,8 @@ autodoc_class_signature = "separated"
 html_theme = "sphinx_rtd_theme"  # rosdoc2's theme (it overrides html_theme with it)
 html_theme_options = {"navigation_depth": 3, "collapse_navigation": False}
 html_title = "sdf_rotation_ros"
-html_static_path: list[str] = []
+html_static_path = [str(DOCS_DIR / "_static")]  # absolute: rosdoc2 runs us from elsewhere
+html_css_files = ["sdf_docs.css"]
 
 # rosdoc2: keep our two extensions (it drops extensions it does not know unless allowed),
 # and do not add its own sphinx-apidoc pages beside reference/api.md (rosdoc2.yaml).

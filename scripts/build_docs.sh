@@ -7,6 +7,7 @@
 # Usage: scripts/build_docs.sh [sphinx-build options...]
 #   SDF_DOCS_SKIP_SETUP=1  use .venv as it is (the test suite; a shared .venv)
 #   SDF_DOCS_OUT=DIR       write the site into DIR instead of docs/_build/html
+#   SDF_DOCS_SRC=DIR       build the pages and conf.py of DIR instead of docs/ (the tests)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 if [ -z "${SDF_DOCS_SKIP_SETUP:-}" ]; then
@@ -16,4 +17,4 @@ out=${SDF_DOCS_OUT:-docs/_build/html}
 # The doctrees beside the site, so that a build into a temporary directory leaves nothing
 # in the work tree; -E: read every page again (the generated ones come from the code).
 exec .venv/bin/python -m sphinx -b html -W --keep-going -n -E -q \
-  -d "$out/.doctrees" docs "$out" "$@"
+  -d "$out/.doctrees" "${SDF_DOCS_SRC:-docs}" "$out" "$@"

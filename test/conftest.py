@@ -130,6 +130,7 @@ CPU_ONLY_FILES = frozenset({
     "test_tf2_msgs.py", "test_wrench.py",
     "test_montecarlo.py", "test_plot_campaign.py",  # issue 14
     "test_bus_uart.py",  # ptys and a plain Python subprocess, no node
+    "test_docs.py",  # Sphinx; each console script's --help stops before rclpy.init
 })
 
 

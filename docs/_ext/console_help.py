@@ -124,7 +124,8 @@ def run_help(name: str, target: str, args: list[str]) -> str | None:
     if root is not None:
         env["PYTHONPATH"] = os.pathsep.join(
             [str(root), *filter(None, [os.environ.get("PYTHONPATH")])])
-    proc = subprocess.run([sys.executable, "-c", _CHILD, name, target, *args], env=env,
+    proc = subprocess.run([sys.executable, "-c", _CHILD, name, target, *args], check=False,
+                          env=env,
                           stdin=subprocess.DEVNULL, capture_output=True, text=True,
                           timeout=HELP_TIMEOUT_S)
     if proc.returncode != 0:
@@ -142,6 +143,15 @@ def summary(target: str) -> str:
     doc = inspect.getdoc(getattr(importlib.import_module(module), func)) or ""
     first = " ".join(doc.split("\n\n")[0].split())
     return re.sub(r"^``[^`]+``:\s*", "", first)
+
+
+def inline(text: str) -> nodes.paragraph:
+    """A paragraph of ``text`` whose ````code```` and ```code``` spans are literals (no
+    typographic dashes in option names)."""
+    para = nodes.paragraph()
+    for i, part in enumerate(re.split(r"``?([^`]+)``?", text)):
+        para += nodes.literal(text=part) if i % 2 else nodes.Text(part)
+    return para
 
 
 class ConsoleScriptsDirective(SphinxDirective):
@@ -163,7 +173,7 @@ class ConsoleScriptsDirective(SphinxDirective):
             except (RuntimeError, subprocess.TimeoutExpired) as exc:
                 raise self.error(f"sdf-console-scripts: {exc}") from None
         helps: dict[str, list[tuple[list[str], str | None]]] = {}
-        for (name, _target, args), out in zip(jobs, outputs):
+        for (name, _target, args), out in zip(jobs, outputs, strict=True):
             helps.setdefault(name, []).append((args, out))
         return [self.section(name, target, helps[name]) for name, target in scripts]
 
@@ -173,14 +183,15 @@ class ConsoleScriptsDirective(SphinxDirective):
         section = nodes.section(ids=[sid], names=[nodes.fully_normalize_name(sid)])
         section += nodes.title("", "", nodes.literal(text=name))
         self.env.get_domain("std").note_hyperlink_target(sid, self.env.docname, sid, name)
-        section += nodes.paragraph(text=summary(target))
+        text = summary(target)
+        section += inline(text[:1].upper() + text[1:])
         for args, out in outputs:
             if out is None:
-                section += nodes.paragraph(
-                    text=f"A ROS 2 node: it has no options of its own (`{name} --help` "
-                    "starts it). Its command line is ROS arguments: --ros-args -p "
-                    "NAME:=VALUE, --params-file FILE, -r __ns:=/NAMESPACE; its parameters "
-                    "are in the parameter reference.")
+                section += inline(
+                    f"A ROS 2 node: it has no options of its own (`{name} --help` starts "
+                    "it). Its command line is ROS arguments: `--ros-args`, then `-p "
+                    "NAME:=VALUE`, `--params-file FILE`, `-r __ns:=/NAMESPACE`; its "
+                    "parameters are in the parameter reference.")
                 continue
             section += nodes.paragraph("", "", nodes.literal(text=f"{name} {' '.join(args)}"))
             block = nodes.literal_block(out, out, language="text")

@@ -14,7 +14,7 @@ Each row is a link target ``param-NAME`` (``{ref}`param-physics_rate```,
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, ClassVar
 
 from docutils import nodes
 from docutils.parsers.rst import directives
@@ -104,7 +104,7 @@ class ParametersDirective(SphinxDirective):
     """``{sdf-parameters} [GROUP]`` or ``:device: KIND``: a generated parameter table."""
 
     optional_arguments = 1
-    option_spec = {"device": directives.unchanged}
+    option_spec: ClassVar[dict[str, Any]] = {"device": directives.unchanged}
 
     def run(self) -> list[nodes.Node]:
         from sdf_rotation_ros import config
