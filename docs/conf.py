@@ -13,7 +13,6 @@ The reference pages are generated at build time from the code (``_ext/``): the p
 tables from ``sdf_rotation_ros.config``, each console script's ``--help`` by running it.
 """
 
-import os
 import sys
 from pathlib import Path
 
@@ -35,9 +34,7 @@ sys.path.insert(0, str(DOCS_DIR / "_ext"))
 # from a work tree documents that tree and not another editable install.
 _ROOT = DOCS_DIR.parent
 if (_ROOT / "sdf_rotation_ros" / "__init__.py").is_file():
-    sys.path.insert(0, str(_ROOT))
-    os.environ["PYTHONPATH"] = os.pathsep.join(
-        [str(_ROOT), *filter(None, [os.environ.get("PYTHONPATH")])])  # --help subprocesses
+    sys.path.insert(0, str(_ROOT))  # (console_help gives it to its subprocesses too)
 
 project = "sdf_rotation_ros"
 author = "sdf_rotation_ros developers"
@@ -73,8 +70,10 @@ extensions = [
 ]
 
 root_doc = "index"
-source_suffix = {".md": "markdown"}
-exclude_patterns = ["_build", "_ext", "Thumbs.db", ".DS_Store"]
+# The pages are Markdown; reST too, for rosdoc2's own index.rst, which includes docs/index
+# when rosdoc2 builds the site inside its own tree.
+source_suffix = {".md": "markdown", ".rst": "restructuredtext"}
+exclude_patterns = ["_build", "_ext", "**/_build", "**/_ext", "Thumbs.db", ".DS_Store"]
 
 # No typographic quotes and dashes: option names (--help) and quoted values must read as
 # they are typed.

@@ -14,7 +14,8 @@ if [ -z "${SDF_DOCS_SKIP_SETUP:-}" ]; then
   scripts/setup_env.sh dev
 fi
 out=${SDF_DOCS_OUT:-docs/_build/html}
-# The doctrees beside the site, so that a build into a temporary directory leaves nothing
-# in the work tree; -E: read every page again (the generated ones come from the code).
+# The doctrees beside the site, not in it (they are not published), and not in the work
+# tree when the site goes elsewhere; -E: read every page again (the generated pages come
+# from the code, which Sphinx does not watch).
 exec .venv/bin/python -m sphinx -b html -W --keep-going -n -E -q \
-  -d "$out/.doctrees" "${SDF_DOCS_SRC:-docs}" "$out" "$@"
+  -d "$out.doctrees" "${SDF_DOCS_SRC:-docs}" "$out" "$@"
