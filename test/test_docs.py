@@ -223,7 +223,6 @@ def test_every_parameter_is_in_the_generated_reference(site: Path) -> None:
 
 def test_the_reference_types_are_those_the_node_declares() -> None:
     """The Type column is the ROS type attitude_sim declares each parameter with."""
-    pytest.importorskip("rclpy")
     from rcl_interfaces.msg import ParameterType
 
     from sdf_rotation_ros.ros.attitude_sim import _descriptor
