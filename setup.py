@@ -33,6 +33,7 @@ setup(
         (f"share/{PACKAGE}/config", glob("config/*.yaml")),
         (f"share/{PACKAGE}/examples", glob("examples/*.yaml")),
         (f"share/{PACKAGE}/examples/campaign", glob("examples/campaign/*.yaml")),
+        (f"share/{PACKAGE}/examples/scenarios", glob("examples/scenarios/*.json")),
         (f"share/{PACKAGE}/launch", glob("launch/*.launch.py")),
     ],
     install_requires=["setuptools"],
