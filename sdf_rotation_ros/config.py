@@ -8,6 +8,7 @@ holds them scalar first (w, x, y, z), like the core.
 
 from __future__ import annotations
 
+import functools
 import math
 import re
 from collections.abc import Mapping, Sequence
@@ -16,7 +17,7 @@ from typing import Any
 
 from .buses.specs import CcsdsUdpSpec, UartSpec
 from .core import quaternion as quat
-from .core.checks import finite_numbers, shown
+from .core.checks import clip, finite_numbers, shown
 from .core.inertia import Inertia, InertiaError
 from .core.integrators import INTEGRATORS
 from .core.wrench import ApplicationPoint, WrenchError
@@ -39,8 +40,10 @@ MIN_BAUD, MAX_BAUD = 1200, 4_000_000
 # disturbance_torques: the torque sources evaluated at every integrator stage
 DISTURBANCE_TORQUES = ("gravity_gradient",)
 # Topics the node owns: a device (whose topic and frame is its name) may not take them.
-RESERVED_TOPICS = ("pose", "twist", "wheels", "attitude_lvlh", "diagnostics", "clock", "tf",
-                   "tf_static", "rosout", "parameter_events")
+RESERVED_TOPICS = ("pose", "twist", "net_wrench", "wheels", "attitude_lvlh", "diagnostics",
+                   "clock", "tf", "tf_static", "rosout", "parameter_events")
+# The frame the node publishes for the LVLH frame (with an orbit): <body_frame_id> + this.
+LVLH_SUFFIX = "_lvlh"
 # A device's name is its topic (relative, one token) and its frame id.
 _DEVICE_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 MAX_PHYSICS_RATE_HZ = 100_000.0
@@ -66,6 +69,37 @@ DEFAULT_MAX_ANGULAR_VELOCITY = 100.0
 # in the other modes).
 MASTER_ONLY = ("real_time_factor", "start_time", "start_paused", "clock_rate")
 CLOCK_MODES = ("realtime", "sim_time", "master")
+# Physical bounds of the device parameters (issue 19): generous (far beyond any real
+# spacecraft or sensor) but far below overflow, so that every quantity derived from them
+# (noise x sqrt(rate), rotation angles, lever arm x omega^2, F / m, variances) is finite.
+# Each is in the parameter's ParamSpec.range (a vector's: each component) and its README row.
+MAX_LENGTH_M = 1.0e4  # a position from the CoM, each component (the ISS is 109 m across)
+MIN_MASS_KG = 1.0e-3  # a mass > 0 is at least this: F / m <= max_force / 1e-3 is finite
+MIN_ORBIT_RADIUS_M = 1.0e2  # an orbit > 0 is at least this (Bennu's radius is 245 m)
+MAX_ANGLE_NOISE_RAD = 0.1  # a star tracker's 1 sigma (5.7 deg; real ones: 1e-5 rad)
+MAX_MISALIGNMENT_RAD = 0.1  # a small-angle misalignment (the model is I + [d x])
+MAX_CORRELATION_TIME_S = 1.0e9  # ~32 years
+MAX_WHEEL_SPEED = 1.0e5  # rad/s, ~10^6 rpm: beyond any rotor's burst speed
+MAX_WHEEL_TORQUE = 1.0e6  # N m: a large CMG gives ~1e4
+MAX_SPIN_INERTIA = 1.0e4  # kg m^2; and > 0 at least:
+MIN_SPIN_INERTIA = 1.0e-9
+MAX_FRICTION = 1.0e3  # N m (Coulomb) and N m s/rad (viscous)
+MAX_TRACKER_RATE_LIMIT = 1.0e3  # rad/s, star_trackers.S.max_rate (real: ~0.1)
+# a direction given as a vector (wheel axis, sun_direction): components at most this and a
+# norm at least 1 / this, so that its squared norm neither overflows nor underflows
+MAX_DIRECTION_COMPONENT = 1.0e150
+# gyro and accelerometer: (white, random walk, bias_sigma, constant_bias, range, resolution)
+GYRO_BOUNDS = (1.0, 1.0, 100.0, 100.0, 1.0e4, 100.0)  # rad/s-based units
+ACCEL_BOUNDS = (10.0, 10.0, 1.0e3, 1.0e3, 1.0e6, 1.0e3)  # m/s^2-based units
+# The largest specific force an IMU may have to read (its truth, before its errors): finite
+# with room for the errors. A bound, not a physical value: it refuses only what overflows.
+MAX_SPECIFIC_FORCE = 1.0e300
+# Device counts: what the node serves at its wall-clock ceilings (README "Device counts"):
+# a physics step with 16 wheels costs 14 us here (8 us with none, 156 us with 1000), so at
+# the 20 kHz ceiling 16 wheels take ~28 % of a core; 1000 wheels dropped the pose rate to
+# 20/s. The bus has its own, smaller limits (14 IMUs, 16 star trackers).
+MAX_DEVICES = {"application_point_names": 64, "wheel_names": 16, "imu_names": 16,
+               "star_tracker_names": 16}
 COMMAND_TIMINGS = ("receipt", "stamp")
 
 
@@ -138,6 +172,7 @@ PARAMETERS: tuple[ParamSpec, ...] = (
         "application_point_names", list(DEFAULT_POINTS),
         "Names of the force application points; each N has application_points.N.position "
         "and optionally application_points.N.orientation.",
+        constraints=f"at most {MAX_DEVICES['application_point_names']}",
     ),
     ParamSpec(
         "wrench_topics", ["wrench"],
@@ -208,7 +243,8 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec(
         "orbit.radius", 0.0,
         "Radius of the circular orbit; 0 means no orbit (no LVLH frame, no gravity gradient).",
-        "m", "0, or > 0", (0.0, 1.0e12),
+        "m", f"0, or {MIN_ORBIT_RADIUS_M:g} ... 1e12 with a mean motion sqrt(mu / R^3) at "
+        "most max_angular_velocity", (0.0, 1.0e12),
     ),
     ParamSpec(
         "orbit.gravitational_parameter", EARTH_MU,
@@ -231,29 +267,33 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec(
         "mass", 0.0,
         "Spacecraft mass, for the accelerometers' F/m term; 0 means unknown (only the "
-        "rotational terms).", "kg", range=(0.0, 1.0e9),
+        "rotational terms).", "kg", f"0, or {MIN_MASS_KG:g} ... 1e9", (0.0, 1.0e9),
     ),
     ParamSpec(
         "wheel_names", [],
         "Names of the reaction wheels (topic-name tokens, unique among devices); each N has "
         "wheels.N.axis, .spin_inertia and optionally .max_torque, .max_speed, "
         ".viscous_friction, .coulomb_friction, .initial_speed.",
+        constraints=f"at most {MAX_DEVICES['wheel_names']}",
     ),
     ParamSpec(
         "imu_names", [],
         "Names of the IMUs (each its topic and frame id); each N has imus.N.rate and "
         "optionally .orientation, .position, .seed, .gyro.*, .accel.*.",
+        constraints=f"at most {MAX_DEVICES['imu_names']}",
     ),
     ParamSpec(
         "star_tracker_names", [],
         "Names of the star trackers (each its topic); each N has star_trackers.N.rate and "
         "optionally .orientation, .cross_boresight_noise, .about_boresight_noise, .max_rate, "
         ".sun_exclusion_angle, .seed.",
+        constraints=f"at most {MAX_DEVICES['star_tracker_names']}",
     ),
     ParamSpec(
         "sun_direction", [0.0, 0.0, 0.0],
         "Direction of the Sun, inertial frame (normalised on use); zero means no Sun.", "",
-        "3 finite values",
+        f"3 finite values, zero or each within ±{MAX_DIRECTION_COMPONENT:g} with a norm of "
+        f"at least {1 / MAX_DIRECTION_COMPONENT:g}",
     ),
     ParamSpec("publish_tf", True, "Publish /tf (inertial -> body) and /tf_static (devices)."),
     # buses (issue 13): off by default
@@ -261,13 +301,15 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               "Serve CCSDS Space Packets over UDP (cFS conventions): telecommands in, "
               "telemetry out."),
     ParamSpec("ccsds_udp.listen_address", "127.0.0.1",
-              "IPv4 address the telecommand socket binds to.", "", "an IPv4 address"),
+              "IPv4 address the telecommand socket binds to.", "",
+              "a unicast IPv4 address, or 0.0.0.0 (every local address)"),
     ParamSpec("ccsds_udp.listen_port", 47000, "UDP port of the telecommands in; 0: the OS "
               "picks one (logged and in the diagnostics).", "", "0 to 65535"),
     ParamSpec("ccsds_udp.telemetry_address", "127.0.0.1",
-              "IPv4 address telemetry is sent to (only there).", "", "an IPv4 address"),
+              "IPv4 address telemetry is sent to (only there).", "",
+              "a unicast IPv4 address (not multicast, broadcast, reserved or 0.0.0.0)"),
     ParamSpec("ccsds_udp.telemetry_port", 47001, "UDP port telemetry is sent to.", "",
-              "1 to 65535"),
+              "1 to 65535; not listen_port on the listen address or a loopback address"),
     ParamSpec("ccsds_udp.header", "cfe7", "cFE header layout: cfe7 (16-byte telemetry "
               "header, 4 spare bytes after the time) or cfe6 (12 bytes).", "", "cfe7 or cfe6"),
     ParamSpec("ccsds_udp.byte_order", "little", "Byte order of the packet payloads (the "
@@ -290,7 +332,7 @@ def point_specs(name: str) -> tuple[ParamSpec, ParamSpec]:
         ParamSpec(
             f"{POINTS_PREFIX}.{name}.position", default.get("position"),
             f"Position of application point {name!r} from the centre of mass, body frame.",
-            "m",
+            "m", f"each within ±{MAX_LENGTH_M:g}", (-MAX_LENGTH_M, MAX_LENGTH_M),
         ),
         ParamSpec(
             f"{POINTS_PREFIX}.{name}.orientation", default.get("orientation", [0.0, 0.0, 0.0, 1.0]),
@@ -309,44 +351,54 @@ def wheel_specs(name: str) -> tuple[ParamSpec, ...]:
     p = f"{WHEELS_PREFIX}.{name}"
     return (
         ParamSpec(f"{p}.axis", None, f"Spin axis of wheel {name!r}, body frame (normalised "
-                  "on use; zero refused).", "", "3 finite values, not all zero"),
+                  "on use; zero refused).", "", f"3 finite values, not all zero, each within "
+                  f"±{MAX_DIRECTION_COMPONENT:g}, norm at least {1 / MAX_DIRECTION_COMPONENT:g}"),
         ParamSpec(f"{p}.spin_inertia", None, f"Spin inertia J of wheel {name!r} about its "
-                  "axis (inertia is the spacecraft with its wheels locked).", "kg m^2", "> 0"),
+                  "axis (inertia is the spacecraft with its wheels locked).", "kg m^2",
+                  f"{MIN_SPIN_INERTIA:g} ... {MAX_SPIN_INERTIA:g}",
+                  (MIN_SPIN_INERTIA, MAX_SPIN_INERTIA)),
         ParamSpec(f"{p}.max_torque", 0.0, f"Motor torque limit of {name!r} (commands are "
-                  "clipped, counted); 0 means no limit.", "N m", ">= 0"),
+                  "clipped, counted); 0 means no limit.", "N m", f"0 ... {MAX_WHEEL_TORQUE:g}",
+                  (0.0, MAX_WHEEL_TORQUE)),
         ParamSpec(f"{p}.max_speed", 0.0, f"Speed limit of {name!r}: at it, motor torque that "
                   "would spin it faster is cut to zero (counted); 0 means no limit.", "rad/s",
-                  ">= 0"),
+                  f"0 ... {MAX_WHEEL_SPEED:g}", (0.0, MAX_WHEEL_SPEED)),
         ParamSpec(f"{p}.viscous_friction", 0.0, f"Viscous friction of {name!r}.",
-                  "N m s/rad", ">= 0"),
+                  "N m s/rad", f"0 ... {MAX_FRICTION:g}, and at most spin_inertia x "
+                  "physics_rate (its time constant J / c at least one step)",
+                  (0.0, MAX_FRICTION)),
         ParamSpec(f"{p}.coulomb_friction", 0.0, f"Coulomb friction of {name!r}.", "N m",
-                  ">= 0"),
+                  f"0 ... {MAX_FRICTION:g}", (0.0, MAX_FRICTION)),
         ParamSpec(f"{p}.initial_speed", 0.0, f"Initial speed of {name!r} relative to the "
-                  "body.", "rad/s", "within max_speed"),
+                  "body.", "rad/s", f"within max_speed and ±{MAX_WHEEL_SPEED:g}",
+                  (-MAX_WHEEL_SPEED, MAX_WHEEL_SPEED)),
     )
 
 
-def _channel_specs(p: str, what: str, white: str, walk: str, unit: str
-                   ) -> tuple[ParamSpec, ...]:
+def _channel_specs(p: str, what: str, white: str, walk: str, unit: str,
+                   bounds: tuple[float, ...]) -> tuple[ParamSpec, ...]:
+    b_white, b_walk, b_sigma, b_bias, b_range, b_res = bounds
     return (
         ParamSpec(f"{p}.{white}", 0.0, f"{what}: white noise density (Allan -1/2 slope).",
-                  f"{unit}*sqrt(s)", ">= 0"),
+                  f"{unit}*sqrt(s)", f"0 ... {b_white:g}", (0.0, b_white)),
         ParamSpec(f"{p}.{walk}", 0.0, f"{what}: bias random walk (Allan +1/2 slope).",
-                  f"{unit}/sqrt(s)", ">= 0"),
+                  f"{unit}/sqrt(s)", f"0 ... {b_walk:g}", (0.0, b_walk)),
         ParamSpec(f"{p}.bias_sigma", 0.0, f"{what}: Gauss-Markov bias standard deviation.",
-                  unit, ">= 0"),
+                  unit, f"0 ... {b_sigma:g}", (0.0, b_sigma)),
         ParamSpec(f"{p}.bias_correlation_time", 0.0, f"{what}: Gauss-Markov correlation "
-                  "time.", "s", "> 0 when bias_sigma > 0"),
+                  "time.", "s", f"0 ... {MAX_CORRELATION_TIME_S:g}; > 0 when bias_sigma > 0",
+                  (0.0, MAX_CORRELATION_TIME_S)),
         ParamSpec(f"{p}.constant_bias", [0.0, 0.0, 0.0], f"{what}: constant bias, mount axes.",
-                  unit),
+                  unit, f"each within ±{b_bias:g}", (-b_bias, b_bias)),
         ParamSpec(f"{p}.scale_factor", [0.0, 0.0, 0.0], f"{what}: scale-factor errors "
                   "(0 = exact).", "ratio", "each within (-1, 1)"),
         ParamSpec(f"{p}.misalignment", [0.0, 0.0, 0.0], f"{what}: misalignment, 3 small "
-                  "angles.", "rad"),
+                  "angles.", "rad", f"each within ±{MAX_MISALIGNMENT_RAD:g}",
+                  (-MAX_MISALIGNMENT_RAD, MAX_MISALIGNMENT_RAD)),
         ParamSpec(f"{p}.range", 0.0, f"{what}: saturation per axis; 0 means none.", unit,
-                  ">= 0"),
+                  f"0 ... {b_range:g}", (0.0, b_range)),
         ParamSpec(f"{p}.resolution", 0.0, f"{what}: quantisation step; 0 means none.", unit,
-                  ">= 0"),
+                  f"0 ... {b_res:g}", (0.0, b_res)),
     )
 
 
@@ -359,12 +411,15 @@ def imu_specs(name: str) -> tuple[ParamSpec, ...]:
         ParamSpec(f"{p}.orientation", [0.0, 0.0, 0.0, 1.0], f"Mount of {name!r}, mount -> "
                   "body, x, y, z, w; its readings are in the mount axes."),
         ParamSpec(f"{p}.position", [0.0, 0.0, 0.0], f"Position of {name!r} from the centre "
-                  "of mass, body frame.", "m"),
+                  "of mass, body frame.", "m", f"each within ±{MAX_LENGTH_M:g}; the specific "
+                  f"force it can be asked to read at most {MAX_SPECIFIC_FORCE:g} m/s^2 "
+                  "(README)", (-MAX_LENGTH_M, MAX_LENGTH_M)),
         ParamSpec(f"{p}.seed", 0, f"Seed of {name!r}'s noise stream.", "",
                   "integer >= 0, unique among the IMUs"),
-        *_channel_specs(f"{p}.gyro", f"gyro of {name!r}", _GYRO_WHITE, _GYRO_RW, "rad/s"),
+        *_channel_specs(f"{p}.gyro", f"gyro of {name!r}", _GYRO_WHITE, _GYRO_RW, "rad/s",
+                        GYRO_BOUNDS),
         *_channel_specs(f"{p}.accel", f"accelerometer of {name!r}", _ACCEL_WHITE, _ACCEL_RW,
-                        "m/s^2"),
+                        "m/s^2", ACCEL_BOUNDS),
     )
 
 
@@ -377,13 +432,17 @@ def star_tracker_specs(name: str) -> tuple[ParamSpec, ...]:
         ParamSpec(f"{p}.orientation", [0.0, 0.0, 0.0, 1.0], f"Mount of {name!r}, sensor -> "
                   "body, x, y, z, w; the boresight is the sensor's +z."),
         ParamSpec(f"{p}.cross_boresight_noise", 0.0, f"Noise of {name!r} about the sensor x "
-                  "and y axes, 1 sigma.", "rad", ">= 0"),
+                  "and y axes, 1 sigma.", "rad", f"0 ... {MAX_ANGLE_NOISE_RAD:g}",
+                  (0.0, MAX_ANGLE_NOISE_RAD)),
         ParamSpec(f"{p}.about_boresight_noise", 0.0, f"Noise of {name!r} about its "
-                  "boresight, 1 sigma.", "rad", ">= 0"),
+                  "boresight, 1 sigma.", "rad", f"0 ... {MAX_ANGLE_NOISE_RAD:g}",
+                  (0.0, MAX_ANGLE_NOISE_RAD)),
         ParamSpec(f"{p}.max_rate", 0.0, f"Above this |omega_B| {name!r} has no solution; 0 "
-                  "means no limit.", "rad/s", ">= 0"),
+                  "means no limit.", "rad/s", f"0 ... {MAX_TRACKER_RATE_LIMIT:g}",
+                  (0.0, MAX_TRACKER_RATE_LIMIT)),
         ParamSpec(f"{p}.sun_exclusion_angle", 0.0, f"{name!r} has no solution with the Sun "
-                  "within this angle of its boresight (see sun_direction).", "rad", "0 ... pi"),
+                  "within this angle of its boresight (see sun_direction).", "rad", "0 ... pi",
+                  (0.0, math.pi)),
         ParamSpec(f"{p}.seed", 0, f"Seed of {name!r}'s noise stream.", "",
                   "integer >= 0, unique among the star trackers"),
     )
@@ -616,12 +675,14 @@ def build_config(values: Mapping[str, Any]) -> SimConfig:
             "two frames"
         )
     points = {}
-    for name in _names(values, "application_point_names"):
+    point_names = _names(values, "application_point_names")
+    _check_count("application_point_names", point_names)
+    for name in point_names:
         if not name or name in frames.values():
             raise ConfigError(f"application point name {shown(name)} is empty or a frame id "
                               "(body_frame_id or inertial_frame_id)")
         pos_spec, ori_spec = point_specs(name)
-        pos = _numbers(values, pos_spec.name, 3)
+        pos = _vector(values, pos_spec.name, 3)
         ori = _numbers(values, ori_spec.name, 4)
         try:
             points[name] = ApplicationPoint(name, tuple(pos), quat.from_xyzw(ori))
@@ -664,10 +725,12 @@ def build_config(values: Mapping[str, Any]) -> SimConfig:
             f"parameter 'start_paused' must be true or false, got {shown(start_paused)}")
     taken = {frames["inertial_frame_id"]: "inertial_frame_id",
              frames["body_frame_id"]: "body_frame_id",
+             frames["body_frame_id"] + LVLH_SUFFIX: "the LVLH frame (body_frame_id + "
+             f"'{LVLH_SUFFIX}') of the node's /tf",
              **{t: "a topic of the node" for t in RESERVED_TOPICS},
              **{t: "a wrench topic" for t in topics},
              **{p: "an application point" for p in points}}
-    devices = _devices(values, physics_rate, inertia, taken)
+    devices = _devices(values, physics_rate, inertia, taken, max_w)
     devices.update(_buses(values, devices))
     return SimConfig(
         inertia=inertia,
@@ -697,9 +760,33 @@ def build_config(values: Mapping[str, Any]) -> SimConfig:
     )
 
 
+@functools.cache
+def _generic_range(prefix: str, rest: str) -> tuple[float, float] | None:
+    specs_of = {POINTS_PREFIX: point_specs, WHEELS_PREFIX: wheel_specs,
+                IMUS_PREFIX: imu_specs, TRACKERS_PREFIX: star_tracker_specs}.get(prefix)
+    if specs_of is None:
+        return None
+    for spec in specs_of("N"):
+        if spec.name == f"{prefix}.N.{rest}":
+            return spec.range
+    return None
+
+
+def named_range(name: str) -> tuple[float, float] | None:
+    """The range of per-name parameter ``name`` (``imus.I.gyro.range``) in its
+    :class:`ParamSpec` (the one table), or None; a vector's applies to each component."""
+    prefix, _, tail = name.partition(".")
+    _, _, rest = tail.partition(".")
+    return _generic_range(prefix, rest)
+
+
 def _named_number(values: Mapping[str, Any], name: str, lo: float = 0.0,
                   positive: bool = False, hi: float = math.inf) -> float:
-    """A per-name number parameter: finite, ``>= lo`` (``> lo`` if ``positive``), ``<= hi``."""
+    """A per-name number parameter: finite, ``>= lo`` (``> lo`` if ``positive``), ``<= hi``,
+    and within its range in the table (:func:`named_range`)."""
+    table = named_range(name)
+    if table is not None:
+        lo, hi = max(lo, table[0]), min(hi, table[1])
     v = values.get(name)
     if v is None:
         raise ConfigError(f"parameter '{name}' is required (a number)")
@@ -710,7 +797,53 @@ def _named_number(values: Mapping[str, Any], name: str, lo: float = 0.0,
     if (v <= lo if positive else v < lo) or v > hi:
         bound = f"> {lo:g}" if positive else f">= {lo:g}"
         top = f" and <= {hi:g}" if hi < math.inf else ""
-        raise ConfigError(f"parameter '{name}' = {num(v)} must be {bound}{top}")
+        raise ConfigError(f"parameter '{name}' = {num(v)} must be {bound}{top}"
+                          f"{_unit_of(name)}")
+    return v
+
+
+def _vector(values: Mapping[str, Any], name: str, n: int = 3) -> tuple[float, ...]:
+    """A per-name vector parameter of ``n`` finite numbers, each within its range in the
+    table (:func:`named_range`)."""
+    out = tuple(_numbers(values, name, n))
+    table = named_range(name)
+    if table is not None and not all(table[0] <= c <= table[1] for c in out):
+        unit = _unit_of(name)
+        raise ConfigError(f"parameter '{name}' = {shown(list(out))}: each component must be "
+                          f"within [{table[0]:g}, {table[1]:g}]{unit}")
+    return out
+
+
+def _unit_of(name: str) -> str:
+    prefix, _, tail = name.partition(".")
+    _, _, rest = tail.partition(".")
+    specs_of = {POINTS_PREFIX: point_specs, WHEELS_PREFIX: wheel_specs,
+                IMUS_PREFIX: imu_specs, TRACKERS_PREFIX: star_tracker_specs}.get(prefix)
+    for spec in specs_of("N") if specs_of else ():
+        if spec.name == f"{prefix}.N.{rest}" and spec.unit and spec.unit != "ratio":
+            return f" {spec.unit}"
+    return ""
+
+
+def _direction(values: Mapping[str, Any], name: str, zero_ok: bool) -> tuple[float, ...]:
+    """A direction parameter (3 numbers, normalised on use): each component within
+    ±:data:`MAX_DIRECTION_COMPONENT` and a norm of at least its inverse (or zero when
+    ``zero_ok``), so that its squared norm neither overflows nor underflows."""
+    v = tuple(_numbers(values, name, 3))
+    big = max(abs(c) for c in v)
+    if big > MAX_DIRECTION_COMPONENT:
+        raise ConfigError(f"parameter '{name}' = {shown(list(v))} is out of bounds: a "
+                          f"direction's components must be within ±{MAX_DIRECTION_COMPONENT:g} "
+                          "(its squared norm would overflow); scale it to about unit norm")
+    n = math.hypot(*v)
+    if n == 0.0:
+        if zero_ok:
+            return v
+        raise ConfigError(f"parameter '{name}' must not be zero")
+    if n < 1.0 / MAX_DIRECTION_COMPONENT:
+        raise ConfigError(f"parameter '{name}' = {shown(list(v))} is too small to normalise "
+                          f"(norm {n:g}, below {1.0 / MAX_DIRECTION_COMPONENT:g}); scale it to "
+                          "about unit norm")
     return v
 
 
@@ -737,6 +870,7 @@ def _device_names(values: Mapping[str, Any], taken: dict[str, str]) -> dict[str,
     out = {}
     for list_name in ("wheel_names", "imu_names", "star_tracker_names"):
         names = _names(values, list_name)
+        _check_count(list_name, names)
         for n in names:
             if not _DEVICE_NAME.match(n) or "__" in n:
                 raise ConfigError(
@@ -751,8 +885,15 @@ def _device_names(values: Mapping[str, Any], taken: dict[str, str]) -> dict[str,
     return out
 
 
+def _check_count(list_name: str, names: Sequence[str]) -> None:
+    most = MAX_DEVICES[list_name]
+    if len(names) > most:
+        raise ConfigError(f"parameter '{list_name}' lists {len(names)} names: at most {most} "
+                          "(what the node serves at its rates; README \"Device counts\")")
+
+
 def _channel(values: Mapping[str, Any], p: str, white: str, walk: str) -> ChannelSpec:
-    num3 = {k: tuple(_numbers(values, f"{p}.{k}", 3))
+    num3 = {k: _vector(values, f"{p}.{k}", 3)
             for k in ("constant_bias", "scale_factor", "misalignment")}
     if any(abs(c) >= 1.0 for c in num3["scale_factor"]):
         raise ConfigError(f"parameter '{p}.scale_factor' = {list(num3['scale_factor'])}: "
@@ -769,8 +910,27 @@ def _channel(values: Mapping[str, Any], p: str, white: str, walk: str) -> Channe
         resolution=_named_number(values, f"{p}.resolution"), **num3)
 
 
+def _check_specific_force(name: str, r_B: Sequence[float], values: Mapping[str, Any],
+                          inertia: Inertia, mass: float, max_w: float) -> None:
+    """Refuse an IMU position whose specific force ``F / m + omega_dot x r + omega x
+    (omega x r)`` [m/s^2] could exceed :data:`MAX_SPECIFIC_FORCE` within the envelopes:
+    ``|F| <= max_force``, ``|omega| <= max_angular_velocity``, and ``|omega_dot| <=
+    (max_torque + max_angular_velocity^2 I_max) / I_min`` (Euler's equation)."""
+    r = math.hypot(*r_B)
+    moments = inertia.principal_moments
+    f_max = check_number("max_force", values.get("max_force"))
+    t_max = check_number("max_torque", values.get("max_torque"))
+    alpha = (t_max + max_w * max_w * max(moments)) / min(moments)
+    bound = (f_max / mass if mass > 0.0 else 0.0) + (alpha + max_w * max_w) * r
+    if not bound <= MAX_SPECIFIC_FORCE:  # also inf, NaN
+        raise ConfigError(
+            f"parameter '{name}' = {shown(list(r_B))} m: the specific force it could read, "
+            f"max_force / mass + (max_torque / I_min + ...) x |r|, is {bound:.3g} m/s^2, "
+            f"above {MAX_SPECIFIC_FORCE:g} (an inertia or mass too small for the envelopes)")
+
+
 def _devices(values: Mapping[str, Any], physics_rate: float, inertia: Inertia,
-             taken: dict[str, str]) -> dict[str, Any]:
+             taken: dict[str, str], max_w: float) -> dict[str, Any]:
     """The device fields of :class:`SimConfig` (issue 12), validated; a per-name parameter
     not given takes its declared default (as the node declares it)."""
     defaults = {s.name: s.default for s in named_specs(values) if s.default is not None}
@@ -784,10 +944,18 @@ def _devices(values: Mapping[str, Any], physics_rate: float, inertia: Inertia,
             raise ConfigError("parameter 'orbit.gravitational_parameter' must be > 0")
         angles = [check_number(f"orbit.{k}", values.get(f"orbit.{k}"))
                   for k in ("inclination", "raan", "argument_of_latitude")]
+        if radius < MIN_ORBIT_RADIUS_M:
+            raise ConfigError(f"parameter 'orbit.radius' = {num(radius)} m is below "
+                              f"{MIN_ORBIT_RADIUS_M:g} m (0 means no orbit)")
         try:
             orbit = CircularOrbit(radius, mu, *angles)
         except ValueError as exc:
             raise ConfigError(f"parameter 'orbit.radius': {exc}") from None
+        if orbit.mean_motion > max_w:
+            raise ConfigError(
+                f"parameter 'orbit.radius' = {num(radius)} m: the mean motion sqrt(mu / R^3) "
+                f"= {orbit.mean_motion:.6g} rad/s is above max_angular_velocity "
+                f"({num(max_w)} rad/s)")
     torques = _names(values, "disturbance_torques")
     for t in torques:
         if t not in DISTURBANCE_TORQUES:
@@ -797,10 +965,11 @@ def _devices(values: Mapping[str, Any], physics_rate: float, inertia: Inertia,
         raise ConfigError("parameter 'disturbance_torques': gravity_gradient needs an orbit "
                           "(set orbit.radius > 0)")
     mass = check_number("mass", values.get("mass"))
-    sun = tuple(_numbers(values, "sun_direction", 3))
+    if 0.0 < mass < MIN_MASS_KG:
+        raise ConfigError(f"parameter 'mass' = {num(mass)} kg is below {MIN_MASS_KG:g} kg "
+                          "(0 means unknown): F / mass would overflow an accelerometer")
+    sun = _direction(values, "sun_direction", zero_ok=True)
     sun_norm = math.hypot(*sun)
-    if not math.isfinite(sun_norm):
-        raise ConfigError(f"parameter 'sun_direction' is too large: {list(sun)}")
     sun_N = tuple(c / sun_norm for c in sun) if sun_norm > 0.0 else (0.0, 0.0, 0.0)
     publish_tf = values.get("publish_tf")
     if not isinstance(publish_tf, bool):
@@ -810,20 +979,22 @@ def _devices(values: Mapping[str, Any], physics_rate: float, inertia: Inertia,
     wheels = []
     for n in names["wheel_names"]:
         p = f"{WHEELS_PREFIX}.{n}"
-        axis = tuple(_numbers(values, f"{p}.axis", 3))
-        if not math.hypot(*axis) > 0.0:
-            raise ConfigError(f"parameter '{p}.axis' must not be zero")
-        if not math.isfinite(math.hypot(*axis)):
-            raise ConfigError(f"parameter '{p}.axis' is too large: {list(axis)}")
-        j = _named_number(values, f"{p}.spin_inertia", positive=True)
+        axis = _direction(values, f"{p}.axis", zero_ok=False)
+        j = _named_number(values, f"{p}.spin_inertia")
         max_t = _named_number(values, f"{p}.max_torque") or math.inf
         max_s = _named_number(values, f"{p}.max_speed") or math.inf
         speed = _named_number(values, f"{p}.initial_speed", lo=-math.inf)
         if abs(speed) > max_s:
             raise ConfigError(f"parameter '{p}.initial_speed' = {num(speed)} rad/s is beyond "
                               f"'{p}.max_speed' = {num(max_s)}")
+        viscous = _named_number(values, f"{p}.viscous_friction")
+        if viscous > j * physics_rate:
+            raise ConfigError(
+                f"parameter '{p}.viscous_friction' = {num(viscous)} N m s/rad is above "
+                f"spin_inertia x physics_rate = {j * physics_rate:.6g}: the wheel's friction "
+                "time constant J / c would be shorter than one physics step (RK4 unstable)")
         wheels.append(WheelSpec(
-            n, axis, j, max_t, max_s, _named_number(values, f"{p}.viscous_friction"),
+            n, axis, j, max_t, max_s, viscous,
             _named_number(values, f"{p}.coulomb_friction"), speed))
     if wheels:
         import numpy as np
@@ -839,9 +1010,11 @@ def _devices(values: Mapping[str, Any], physics_rate: float, inertia: Inertia,
     for n in names["imu_names"]:
         p = f"{IMUS_PREFIX}.{n}"
         imu_steps.append(_steps_per_sample(values, f"{p}.rate", physics_rate))
+        position = _vector(values, f"{p}.position", 3)
+        _check_specific_force(f"{p}.position", position, values, inertia, mass, max_w)
         imus.append(ImuSpec(
             n, float(values[f"{p}.rate"]), _quat_param(values, f"{p}.orientation"),
-            tuple(_numbers(values, f"{p}.position", 3)), _seed(values, f"{p}.seed"),
+            position, _seed(values, f"{p}.seed"),
             _channel(values, f"{p}.gyro", _GYRO_WHITE, _GYRO_RW),
             _channel(values, f"{p}.accel", _ACCEL_WHITE, _ACCEL_RW)))
     trackers, tracker_steps = [], []
@@ -879,15 +1052,44 @@ def _integer(values: Mapping[str, Any], name: str, lo: int, hi: int) -> int:
     return v
 
 
-def _ipv4(values: Mapping[str, Any], name: str) -> str:
+def _ipv4(values: Mapping[str, Any], name: str, any_ok: bool = False) -> str:
+    """An IPv4 unicast address (``any_ok``: or 0.0.0.0, every local address, to bind to):
+    a multicast, broadcast (255.255.255.255), reserved (240/4) or unspecified address is
+    refused, as the bus sends without SO_BROADCAST and joins no group."""
     import ipaddress
 
     v = values.get(name)
     try:
-        return str(ipaddress.IPv4Address(v if isinstance(v, str) else ""))
+        addr = ipaddress.IPv4Address(v if isinstance(v, str) else "")
     except ValueError:
         raise ConfigError(f"parameter '{name}' must be an IPv4 address (such as 127.0.0.1), "
                           f"got {shown(v)}") from None
+    if addr.is_unspecified and any_ok:
+        return str(addr)
+    why = ("multicast" if addr.is_multicast else "the limited broadcast address"
+           if addr == ipaddress.IPv4Address("255.255.255.255") else "reserved (240.0.0.0/4)"
+           if addr.is_reserved else "unspecified" if addr.is_unspecified else None)
+    if why is not None:
+        raise ConfigError(f"parameter '{name}' = {shown(v)} is {why}: it must be a unicast "
+                          "address (such as 127.0.0.1)")
+    return str(addr)
+
+
+def _check_own_telemetry(spec: CcsdsUdpSpec) -> None:
+    """Refuse telemetry sent to the node's own telecommand socket: the same port on the
+    listen address, on a loopback address, or on any address when listening on 0.0.0.0
+    (the node would read its own telemetry as unknown-id telecommands)."""
+    import ipaddress
+
+    if spec.telemetry_port != spec.listen_port:
+        return
+    tm = ipaddress.IPv4Address(spec.telemetry_address)
+    if (spec.telemetry_address == spec.listen_address or tm.is_loopback
+            or ipaddress.IPv4Address(spec.listen_address).is_unspecified):
+        raise ConfigError(
+            f"parameter 'ccsds_udp.telemetry_port' = {spec.telemetry_port} is "
+            f"'ccsds_udp.listen_port' on {spec.telemetry_address}: the node would receive its "
+            "own telemetry as telecommands; use another port")
 
 
 def _buses(values: Mapping[str, Any], devices: Mapping[str, Any]) -> dict[str, Any]:
@@ -901,12 +1103,13 @@ def _buses(values: Mapping[str, Any], devices: Mapping[str, Any]) -> dict[str, A
     ccsds = None
     if enabled:
         ccsds = CcsdsUdpSpec(
-            listen_address=_ipv4(values, "ccsds_udp.listen_address"),
+            listen_address=_ipv4(values, "ccsds_udp.listen_address", any_ok=True),
             listen_port=_integer(values, "ccsds_udp.listen_port", 0, 65535),
             telemetry_address=_ipv4(values, "ccsds_udp.telemetry_address"),
             telemetry_port=_integer(values, "ccsds_udp.telemetry_port", 1, 65535),
             header=_choice(values, "ccsds_udp.header", CCSDS_HEADERS),
             byte_order=_choice(values, "ccsds_udp.byte_order", BYTE_ORDERS))
+        _check_own_telemetry(ccsds)
     order = _choice(values, "uart.byte_order", BYTE_ORDERS)
     known = [s.name for s in devices["imus"]] + [s.name for s in devices["star_trackers"]]
     if devices["wheels"]:
@@ -1010,10 +1213,12 @@ _RCL_FLOAT = re.compile(r"^[-+]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)[eE][-+]?[0-9]+$
 
 
 def _params_loader() -> type:
-    """PyYAML's safe loader, reading numbers as rcl does (:data:`_RCL_FLOAT`)."""
-    import yaml
+    """PyYAML's safe loader, reading numbers as rcl does (:data:`_RCL_FLOAT`), refusing
+    every alias as rcl does (:mod:`.yaml_safe`)."""
 
-    class ParamsLoader(yaml.SafeLoader):
+    from .yaml_safe import NoAliasLoader
+
+    class ParamsLoader(NoAliasLoader):  # no alias: rcl refuses every one
         pass
 
     ParamsLoader.add_implicit_resolver("tag:yaml.org,2002:float", _RCL_FLOAT,
@@ -1072,7 +1277,8 @@ def load_params_file(path: str, node_name: str = NODE_NAME) -> dict[str, Any]:
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read: {exc.strerror}") from None
     except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML: {exc}") from None
+        raise ConfigError(f"{path}: not valid YAML: {clip(' '.join(str(exc).split()), 300)}"
+                          ) from None
     if not isinstance(doc, Mapping):
         raise ConfigError(f"{path}: expected a mapping of node names at the top level")
     check_like_rcl(path, doc)

@@ -263,5 +263,7 @@ def test_an_alias_bomb_is_refused_with_a_short_message(tmp_path):
     parts = ["&a0 [1, 1, 1, 1, 1, 1, 1, 1, 1, 1]"]
     parts += [f"&a{k} [" + ", ".join([f"*a{k - 1}"] * 10) + "]" for k in range(1, 30)]
     text = "- {t: 0, frame_id: a}\n- {t: 1, frame_id: a, force: [" + ", ".join(parts) + "]}\n"
-    error = refused_at(write(tmp_path, "bomb.yaml", text), 2, "force must have 3 components")
+    # refused as it is composed (issue 19, yaml_safe.BoundedComposer), before its force is
+    # read (before: "force must have 3 components", with the bounded repr)
+    error = refused_at(write(tmp_path, "bomb.yaml", text), 2, "expands to more than")
     assert len(str(error)) < 400

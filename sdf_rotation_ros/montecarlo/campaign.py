@@ -247,10 +247,12 @@ def load_campaign(path: str, runs: int | None = None, propagator: str | None = N
     """Read and check campaign file ``path`` (command-line values override its keys)."""
     import yaml
 
+    from ..yaml_safe import safe_load
+
     where = shown(path)
     try:
         with open(path, encoding="utf-8") as fh:
-            doc = yaml.safe_load(fh)
+            doc = safe_load(fh)
     except OSError as exc:
         raise CampaignError(f"{where}: cannot read: {exc.strerror}") from None
     except yaml.YAMLError as exc:

@@ -44,6 +44,8 @@ class Store:
     def __init__(self, output: str, campaign: Campaign, resume: bool) -> None:
         import yaml
 
+        from ..yaml_safe import safe_load
+
         self.dir = Path(output)
         self.campaign = campaign
         self.rows: dict[int, dict[str, Any]] = {}
@@ -53,7 +55,7 @@ class Store:
                 raise CampaignError(f"--output {output}: holds a campaign already (--resume "
                                     "continues it; or choose another directory)")
             with open(meta, encoding="utf-8") as fh:
-                old = yaml.safe_load(fh) or {}
+                old = safe_load(fh) or {}
             if diff := same_campaign(old, campaign.resolved):
                 raise CampaignError(f"--resume: the campaign changed since {meta} was "
                                     f"written (key {diff[0]!r}): give another --output")

@@ -216,9 +216,11 @@ def unapplied_section(path: str, fqn: str, names: Iterable[str]) -> str | None:
     ``names`` and rcl applies none of them to ``fqn``; None if it does not."""
     import yaml
 
+    from ..yaml_safe import NoAliasLoader, safe_load
+
     try:
         with open(path, encoding="utf-8") as fh:
-            doc = yaml.safe_load(fh)
+            doc = safe_load(fh, NoAliasLoader)
     except (OSError, ValueError, yaml.YAMLError):
         return None  # rcl read it: its own parser decides what it holds
     if not isinstance(doc, dict):

@@ -54,6 +54,7 @@ import yaml
 from yaml import composer, constructor, events, resolver
 
 from ..core.checks import clip, shown
+from ..yaml_safe import BoundedComposer
 
 __all__ = ["DEFAULT_TOPIC", "DEFAULT_WHEEL_TOPIC", "MAX_TIME_S", "ScheduleError",
            "ScheduledCommand", "ScheduledWheelCommand", "iter_schedule", "load_schedule"]
@@ -188,7 +189,7 @@ def _text_hint(value: Any) -> str:
             f"write {sign}{mantissa}e{exp_sign}{exponent})")
 
 
-class _ItemBuilder(composer.Composer, constructor.SafeConstructor, resolver.Resolver):
+class _ItemBuilder(BoundedComposer, constructor.SafeConstructor, resolver.Resolver):
     """Builds one item from its parser events, as ``yaml.safe_load`` would (tags, anchors
     across items), without holding the rest of the document."""
 
