@@ -297,6 +297,7 @@ class AttitudeSim(Node):
             **self.clock.diagnostics(),
         }
         values.update(self.buses.snapshot())
+        values.update(self.sink.snapshot())  # the last-line guard's drops (issue 19)
         values.update(self._namesakes.diagnostics())
         values.update(self._clock_guard.diagnostics())
         seen = (sim.slips, sim.dropped)

@@ -19,12 +19,19 @@ Devices (when configured)
 Buses (when configured)
     the same samples and readings go to :class:`~sdf_rotation_ros.buses.BusSet` after the
     ROS publications.
+Last-line guard (issue 19)
+    a sample or reading with a non-finite number is published nowhere (neither ROS nor the
+    buses): it is dropped and counted (``dropped_non_finite_samples``,
+    ``dropped_non_finite_readings`` in ``/diagnostics``, :meth:`OutputSink.snapshot`), with
+    a warning at most once a second. Start-up validation (``config.py``) refuses the
+    configurations known to produce one; the guard is for what it cannot foresee.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from typing import TYPE_CHECKING
+import math
+from collections.abc import Callable, Iterable
+from typing import TYPE_CHECKING, Any
 
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, TwistStamped, WrenchStamped
 from rclpy.event_handler import PublisherEventCallbacks
@@ -73,6 +80,38 @@ def quiet_publisher(node: Node, msg_type: type, topic: str, qos: QoSProfile | in
     return node.create_publisher(msg_type, topic, qos, event_callbacks=QUIET_PUBLISHER)
 
 
+_READING_FIELDS = ("rate_M", "accel_M", "q_NB", "covariance_N")
+_SAMPLE_FIELDS = ("q_NB", "omega_B", "q_LB")
+_WHEEL_FIELDS = ("angle_rad", "speed_rad_s", "torque_Nm")
+
+
+def _numbers(v: Any) -> Iterable[float]:
+    """The numbers in ``v``: a number, or nested tuples/lists of them (None: none)."""
+    if v is None:
+        return ()
+    if isinstance(v, (int, float)):
+        return (v,)
+    out: list[float] = []
+    for x in v:
+        out.extend(_numbers(x))
+    return out
+
+
+def _finite(obj: Any, fields: tuple[str, ...]) -> bool:
+    return all(math.isfinite(x) for f in fields for x in _numbers(getattr(obj, f, None)))
+
+
+def finite_outputs(samples: list[Sample], readings: list) -> tuple[list, list, int, int]:
+    """``samples`` and ``readings`` without those holding a non-finite number (state,
+    LVLH attitude, wheel state; a reading's rate, specific force, attitude, covariance),
+    and how many of each were dropped."""
+    keep_s = [s for s in samples
+              if _finite(s, _SAMPLE_FIELDS) and _finite(getattr(s, "wheels", None) or (),
+                                                          _WHEEL_FIELDS)]
+    keep_r = [r for r in readings if _finite(r, _READING_FIELDS)]
+    return keep_s, keep_r, len(samples) - len(keep_s), len(readings) - len(keep_r)
+
+
 class OutputSink:
     """Publishes the simulator's samples and net-wrench changes; logs a new fault once."""
 
@@ -85,6 +124,8 @@ class OutputSink:
         self.published = 0
         self._fault_logged: str | None = None
         self._dropped_logged = 0
+        self.non_finite_samples = 0  # dropped by the last-line guard (finite_outputs)
+        self.non_finite_readings = 0
         self._pose_pub = quiet_publisher(node, PoseStamped, "pose", STATE_QOS)
         self._twist_pub = quiet_publisher(node, TwistStamped, "twist", STATE_QOS)
         self._wrench_pub = quiet_publisher(node, WrenchStamped, "net_wrench", NET_WRENCH_QOS)
@@ -96,15 +137,27 @@ class OutputSink:
         self._wrench.header.frame_id = config.body_frame_id
         self.devices = DeviceOutputs(node, config)
 
+    def snapshot(self) -> dict[str, int]:
+        """The guard's counters, for ``/diagnostics``."""
+        return {"dropped_non_finite_samples": self.non_finite_samples,
+                "dropped_non_finite_readings": self.non_finite_readings}
+
     def emit(self, samples: list[Sample]) -> None:
-        """Publish ``samples`` (oldest first) and the net-wrench changes up to them."""
+        """Publish ``samples`` (oldest first) and the net-wrench changes up to them; a
+        sample or reading that is not finite is dropped and counted (:func:`finite_outputs`)."""
+        samples, readings, bad_s, bad_r = finite_outputs(samples, self.sim.take_readings())
+        if bad_s or bad_r:
+            self.non_finite_samples += bad_s
+            self.non_finite_readings += bad_r
+            self.warn("non_finite", f"non-finite output dropped, not published: "
+                      f"{self.non_finite_samples} samples and {self.non_finite_readings} "
+                      "sensor readings so far (dropped_non_finite_* in /diagnostics)")
         for s in samples:
             messages.fill_pose(self._pose, s.stamp_ns, s.q_NB)
             messages.fill_twist(self._twist, s.stamp_ns, s.omega_B)
             self._pose_pub.publish(self._pose)
             self._twist_pub.publish(self._twist)
         self.published += len(samples)
-        readings = self.sim.take_readings()
         self.devices.emit(samples, readings)
         self.buses.emit(samples, readings)
         for t_ns, w in self.sim.take_wrench_changes():
