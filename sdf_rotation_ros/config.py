@@ -411,8 +411,8 @@ def imu_specs(name: str) -> tuple[ParamSpec, ...]:
         ParamSpec(f"{p}.orientation", [0.0, 0.0, 0.0, 1.0], f"Mount of {name!r}, mount -> "
                   "body, x, y, z, w; its readings are in the mount axes."),
         ParamSpec(f"{p}.position", [0.0, 0.0, 0.0], f"Position of {name!r} from the centre "
-                  "of mass, body frame.", "m", f"each within ±{MAX_LENGTH_M:g}; with the envelopes, "
-                  f"a specific force of at most {MAX_SPECIFIC_FORCE:g} m/s^2",
+                  "of mass, body frame.", "m", f"each within ±{MAX_LENGTH_M:g}; with the "
+                  f"envelopes, a specific force of at most {MAX_SPECIFIC_FORCE:g} m/s^2",
                   (-MAX_LENGTH_M, MAX_LENGTH_M)),
         ParamSpec(f"{p}.seed", 0, f"Seed of {name!r}'s noise stream.", "",
                   "integer >= 0, unique among the IMUs"),

@@ -145,8 +145,8 @@ def test_imus_at_every_bound_give_finite_readings():
     """Every gyro and accelerometer parameter at its bound at once, a far IMU, the lightest
     mass, the largest force and the fastest spin the envelopes allow: finite readings."""
     extra = {}
-    for ch, (white, walk, sigma, bias, rng, res) in (("gyro", GYRO_BOUNDS),
-                                                    ("accel", ACCEL_BOUNDS)):
+    for ch, (_, _, sigma, bias, rng, res) in (("gyro", GYRO_BOUNDS),
+                                              ("accel", ACCEL_BOUNDS)):
         p = f"imus.imu.{ch}"
         extra.update({f"{p}.bias_sigma": sigma, f"{p}.bias_correlation_time": 1e-9,
                       f"{p}.constant_bias": [bias, -bias, bias], f"{p}.range": rng,
@@ -177,7 +177,7 @@ def test_the_table_is_the_single_source_of_the_bounds():
         if s.name in unbounded:
             continue
         assert s.range is not None, s.name
-        lo, hi = s.range
+        hi = s.range[1]
         assert math.isfinite(hi) and hi <= 1e9, s.name
         assert f"{hi:g}" in s.constraints or (hi == math.pi and "pi" in s.constraints), (
             s.name, s.constraints)
@@ -190,7 +190,9 @@ def test_the_table_is_the_single_source_of_the_bounds():
             row = next((line for line in readme.splitlines()
                         if line.startswith(f"| `{s.name}` |")), None)
             assert row is not None, s.name
-            assert s.constraints in row, (s.name, s.constraints, row)
+            # the README writes units as the rest of the table does (m/s², not m/s^2)
+            text = s.constraints.replace("m/s^2", "m/s²")
+            assert text in row, (s.name, text, row)
 
 
 # -- item 3: F / m, lever arms, the inertia: refused at start-up -------------------------
@@ -263,7 +265,7 @@ def test_a_sun_direction_too_small_or_large_to_normalise_is_refused():
                                   "tf", "wheels", "wrench", "thruster_yaw_pos"])
 def test_a_device_named_like_a_frame_or_topic_is_refused(list_name, key, name):
     """body_lvlh gave the LVLH frame two parents on /tf; net_wrench a two-line RCLError."""
-    changes = {list_name: [name], **DEVICES, list_name: [name]}
+    changes = {**DEVICES, list_name: [name]}
     if key is not None:
         changes[key.format(name)] = 100.0 if list_name == "imu_names" else 10.0
     else:
