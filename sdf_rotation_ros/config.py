@@ -93,7 +93,10 @@ GYRO_BOUNDS = (1.0, 1.0, 100.0, 100.0, 1.0e4, 100.0)  # rad/s-based units
 ACCEL_BOUNDS = (10.0, 10.0, 1.0e3, 1.0e3, 1.0e6, 1.0e3)  # m/s^2-based units
 # The largest specific force an IMU may have to read (its truth, before its errors): finite
 # with room for the errors. A bound, not a physical value: it refuses only what overflows.
-MAX_SPECIFIC_FORCE = 1.0e300
+MAX_SPECIFIC_FORCE = 1.0e100
+# a quantisation step > 0 is at least this (of rad/s or m/s^2): reading / resolution must
+# not overflow (5e-324 did)
+MIN_RESOLUTION = 1.0e-12
 # Device counts: what the node serves at its wall-clock ceilings (README "Device counts"):
 # a physics step with 16 wheels costs 14 us here (8 us with none, 156 us with 1000), so at
 # the 20 kHz ceiling 16 wheels take ~28 % of a core; 1000 wheels dropped the pose rate to
@@ -398,7 +401,7 @@ def _channel_specs(p: str, what: str, white: str, walk: str, unit: str,
         ParamSpec(f"{p}.range", 0.0, f"{what}: saturation per axis; 0 means none.", unit,
                   f"0 ... {b_range:g}", (0.0, b_range)),
         ParamSpec(f"{p}.resolution", 0.0, f"{what}: quantisation step; 0 means none.", unit,
-                  f"0 ... {b_res:g}", (0.0, b_res)),
+                  f"0, or {MIN_RESOLUTION:g} ... {b_res:g}", (0.0, b_res)),
     )
 
 
@@ -903,11 +906,16 @@ def _channel(values: Mapping[str, Any], p: str, white: str, walk: str) -> Channe
     if sigma > 0.0 and tc <= 0.0:
         raise ConfigError(f"parameter '{p}.bias_correlation_time' must be > 0 when "
                           f"'{p}.bias_sigma' is > 0")
+    resolution = _named_number(values, f"{p}.resolution")
+    if 0.0 < resolution < MIN_RESOLUTION:
+        raise ConfigError(f"parameter '{p}.resolution' = {num(resolution)} is below "
+                          f"{MIN_RESOLUTION:g} (0 means none): a reading / resolution would "
+                          "overflow")
     return ChannelSpec(
         white=_named_number(values, f"{p}.{white}"),
         random_walk=_named_number(values, f"{p}.{walk}"),
         bias_sigma=sigma, bias_correlation_time=tc, range=_named_number(values, f"{p}.range"),
-        resolution=_named_number(values, f"{p}.resolution"), **num3)
+        resolution=resolution, **num3)
 
 
 def _check_specific_force(name: str, r_B: Sequence[float], values: Mapping[str, Any],
