@@ -148,6 +148,8 @@ class Store:
     def __init__(self, output: str, campaign: Campaign, resume: bool) -> None:
         import yaml
 
+        from ..yaml_safe import safe_load
+
         self.dir = Path(output)
         self.campaign = campaign
         self.rows: dict[int, dict[str, Any]] = {}
@@ -158,7 +160,7 @@ class Store:
                                     "continues it; or choose another directory)")
             try:
                 with open(meta, encoding="utf-8") as fh:
-                    old = yaml.safe_load(fh)
+                    old = safe_load(fh)
             except (yaml.YAMLError, UnicodeDecodeError) as exc:
                 first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
                 raise CampaignError(f"--resume: {meta}: not a campaign written by montecarlo "
