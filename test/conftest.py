@@ -133,6 +133,7 @@ CPU_ONLY_FILES = frozenset({
     "test_docs.py",  # Sphinx; each console script's --help stops before rclpy.init
     "test_config_bounds.py", "test_config_fuzz.py", "test_montecarlo_bounds.py",  # issue 19
     "test_output_guard.py", "test_yaml_safe.py",
+    "test_docs_commands.py",  # the docs' command blocks: propagate, plot, scenario, export
 })
 
 

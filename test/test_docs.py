@@ -296,6 +296,86 @@ def test_no_page_tells_a_user_to_read_shared(site: Path) -> None:
     assert not offenders, f"pages naming ../shared: {offenders}"
 
 
+STUB = re.compile(r"\bStub\b|moves here|\bTODO\b|\bTBD\b")
+
+
+def page_text(page: Path) -> str:
+    """A page's prose: without its title, directives' fences and link targets."""
+    lines = page.read_text(encoding="utf-8").split("\n")[1:]
+    return "\n".join(line for line in lines if line.strip()
+                     and not line.startswith(("```", ":", "(")))
+
+
+def test_no_stub_page_remains() -> None:
+    """Every page has content of its own: no "Stub ... moves here" placeholder, and prose
+    beyond its title, or a directive that writes it (a toctree, a generated table)."""
+    stubs = [str(p.relative_to(ROOT)) for p in docs_helpers.pages()
+             if STUB.search(p.read_text(encoding="utf-8"))]
+    assert not stubs, f"stub pages: {stubs}"
+    thin = [str(p.relative_to(ROOT)) for p in docs_helpers.pages()
+            if len(page_text(p)) < 200 and "```{" not in p.read_text(encoding="utf-8")]
+    assert not thin, f"pages with next to nothing on them: {thin}"
+
+
+def test_the_stub_check_finds_a_stub(tmp_path: Path) -> None:
+    """The check itself: the round-1 placeholder and a title-only page are caught."""
+    stub = tmp_path / "stub.md"
+    stub.write_text("# Topics\n\nStub (round 2): the content of README.md § \"Topics\" "
+                    "moves here.\n", encoding="utf-8")
+    assert STUB.search(stub.read_text(encoding="utf-8"))
+    bare = tmp_path / "bare.md"
+    bare.write_text("# Topics\n\n```{toctree}\n```\n", encoding="utf-8")
+    assert len(page_text(bare)) < 200
+
+
+README = ROOT / "README.md"
+README_MAX_LINES = 300
+
+
+def github_slug(heading: str) -> str:
+    """The anchor GitHub gives a Markdown heading: lower case, punctuation dropped (but
+    ``-`` and ``_``), spaces to ``-``."""
+    text = re.sub(r"[`*]", "", heading.strip().lower())
+    return re.sub(r"[^\w\- ]", "", text).replace(" ", "-")
+
+
+def test_the_readme_is_the_first_page_only() -> None:
+    """README.md is at most 300 lines and keeps what must be on the first page: the two
+    commands, the supported platforms, both install paths, where the ICDs and the
+    documentation are, how to build the site and run the tests."""
+    text = README.read_text(encoding="utf-8")
+    assert len(text.splitlines()) <= README_MAX_LINES, len(text.splitlines())
+    for fact in ("`scripts/run_sim.sh`", "`scripts/run_tests.sh`", "Debian 12",
+                 "Python 3.10–3.13", "ROS 2 Jazzy", "PyPI wheels", "colcon build",
+                 "rosdep install", "docs/reference/icd.md", "scripts/build_docs.sh",
+                 "docs/_build/html", "docs/getting_started.md", "docs/index.md"):
+        assert fact in text, f"README.md lost {fact!r}"
+    assert re.search(r"!\[[^\]]+\]\(docs/[^)]+\.png\)", text), "README.md has no picture"
+    assert "../shared" not in text
+
+
+def test_every_relative_link_of_the_readme_resolves() -> None:
+    """Each relative link of README.md names a file of the repository (so it works on
+    GitHub) and, with a #fragment into a Markdown file, one of its headings."""
+    text = README.read_text(encoding="utf-8")
+    links = re.findall(r"\]\(([^)\s]+)\)", text)
+    rel = [href for href in links if not urlsplit(href).scheme]
+    assert len(rel) > 20 and any(h.startswith("docs/guide/") for h in rel)
+    broken = []
+    for href in rel:
+        parts = urlsplit(href)
+        target = ROOT / unquote(parts.path)
+        if not target.is_file():
+            broken.append(f"{href} (no such file)")
+            continue
+        if parts.fragment and target.suffix == ".md":
+            headings = [github_slug(m) for m in re.findall(r"^#+ (.*)$",
+                                                          target.read_text("utf-8"), re.M)]
+            if parts.fragment not in headings:
+                broken.append(f"{href} (no heading {parts.fragment!r})")
+    assert not broken, "broken README links:\n" + "\n".join(broken)
+
+
 def test_every_command_block_is_run_by_a_test_or_marked_not_run() -> None:
     test_sources = "\n".join(p.read_text(encoding="utf-8")
                              for p in (ROOT / "test").glob("*.py"))

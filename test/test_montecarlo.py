@@ -985,21 +985,22 @@ def test_export_run_beyond_the_campaign_is_refused(tmp_path, capsys, index):
                             str(tmp_path / "e4")]) == 0
 
 
-def _readme_block(after: str) -> str:
-    """The first ```python block of README.md after the line ``after``."""
-    text = (REPO / "README.md").read_text(encoding="utf-8")
+def _docs_block(after: str) -> str:
+    """The first ```python block of the Monte Carlo page (docs/guide/montecarlo.md, where
+    the README's campaign section moved) after the line ``after``."""
+    text = (REPO / "docs" / "guide" / "montecarlo.md").read_text(encoding="utf-8")
     start = text.index(after)
     block = text.index("```python\n", start) + len("```python\n")
     return text[block:text.index("```", block)]
 
 
-def test_the_readme_reads_the_table_without_pandas(tmp_path, finished, monkeypatch):
-    """The README's way to read runs.parquet (issue 19: ``to_pandas()`` failed, pandas is
+def test_the_docs_read_the_table_without_pandas(tmp_path, finished, monkeypatch):
+    """The documentation's way to read runs.parquet (issue 19: ``to_pandas()`` failed, pandas is
     not installed) runs as written and gives the table's rows, units and statistics."""
     import builtins
 
     _, out = finished
-    code = _readme_block("**Reading the table.**")
+    code = _docs_block("**Reading the table.**")
     assert '"/tmp/campaign_out/runs.parquet"' in code and "pandas" not in code
     real_import = builtins.__import__
 
@@ -1010,7 +1011,7 @@ def test_the_readme_reads_the_table_without_pandas(tmp_path, finished, monkeypat
 
     monkeypatch.setattr(builtins, "__import__", no_pandas)
     ns: dict = {}
-    exec(compile(code.replace("/tmp/campaign_out", str(out)), "README", "exec"), ns)
+    exec(compile(code.replace("/tmp/campaign_out", str(out)), "montecarlo.md", "exec"), ns)
     monkeypatch.undo()
     rows = read_runs(out / "runs.parquet")
     assert same_rows(ns["rows"], rows)
