@@ -1064,7 +1064,7 @@ def load_params_file(path: str, node_name: str = NODE_NAME) -> dict[str, Any]:
     """
     import yaml  # only offline tools need it; the node gets parameters from rcl
 
-    from .ros.startup import unapplied_section
+    from .params_sections import unapplied_section
 
     try:
         with open(path, encoding="utf-8") as fh:

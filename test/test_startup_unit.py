@@ -7,6 +7,7 @@ import pytest
 import yaml
 from rclpy.node import Node
 
+from sdf_rotation_ros import params_sections as sections
 from sdf_rotation_ros.core.checks import clip
 from sdf_rotation_ros.ros import startup
 
@@ -33,21 +34,21 @@ def test_section_matching_is_rclpys(tmp_path, namespace):
     finally:
         node.destroy_node()
     assert "/**" in applied  # the test sees what rclpy applies
-    assert {k for k in KEYS if startup._section_applies(k, fqn)} == applied, fqn
+    assert {k for k in KEYS if sections._section_applies(k, fqn)} == applied, fqn
 
 
 def test_a_file_keyed_for_another_namespace_is_named_with_the_key_to_use(tmp_path):
     path = tmp_path / "p.yaml"
     path.write_text("attitude_sim:\n  ros__parameters:\n    publish_rate: 50.0\n"
                     "/**:\n  ros__parameters:\n    use_sim_time: false\n")
-    why = startup.unapplied_section(str(path), "/sat1/attitude_sim", {"attitude_sim"})
+    why = sections.unapplied_section(str(path), "/sat1/attitude_sim", {"attitude_sim"})
     assert why is not None and "key it '/sat1/attitude_sim:'" in why
-    assert startup.unapplied_section(str(path), "/attitude_sim", {"attitude_sim"}) is None
+    assert sections.unapplied_section(str(path), "/attitude_sim", {"attitude_sim"}) is None
     # a section for another node of that name does not count when one applies
     path.write_text("/sat1/attitude_sim: {ros__parameters: {a: 1}}\n"
                     "/sat2/attitude_sim: {ros__parameters: {a: 2}}\n")
-    assert startup.unapplied_section(str(path), "/sat2/attitude_sim", {"attitude_sim"}) is None
-    assert startup.unapplied_section(str(path), "/sat3/attitude_sim", {"attitude_sim"})
+    assert sections.unapplied_section(str(path), "/sat2/attitude_sim", {"attitude_sim"}) is None
+    assert sections.unapplied_section(str(path), "/sat3/attitude_sim", {"attitude_sim"})
 
 
 def test_params_files_are_read_from_every_ros_args_section():

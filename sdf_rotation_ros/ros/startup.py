@@ -25,11 +25,12 @@ import re
 import socket
 import sys
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Sequence
 from typing import Any, TypeVar
 
 from ..config import NODE_NAME, ConfigError, unknown_parameters_message
 from ..core.checks import clip, shown
+from ..params_sections import unapplied_section
 
 T = TypeVar("T")
 
@@ -201,38 +202,6 @@ def guarded(make: Callable[[], T]) -> Callable[[], T]:
 
 
 # -- parameter overrides -------------------------------------------------------------------
-def _section_applies(key: str, fqn: str) -> bool:
-    """Whether rcl applies the params-file section ``key`` to the node ``fqn``: a leading
-    '/' is implied, ``/*`` is one name token and ``/**`` any number (rclpy's node.cpp)."""
-    pattern = (key if key.startswith("/") else "/" + key).replace("/*", r"(/\w+)")
-    try:
-        return re.fullmatch(pattern, fqn, re.ASCII) is not None
-    except re.error:
-        return False
-
-
-def unapplied_section(path: str, fqn: str, names: Iterable[str]) -> str | None:
-    """Why params file ``path`` misses this node: it has sections for nodes called one of
-    ``names`` and rcl applies none of them to ``fqn``; None if it does not."""
-    import yaml
-
-    try:
-        with open(path, encoding="utf-8") as fh:
-            doc = yaml.safe_load(fh)
-    except (OSError, ValueError, yaml.YAMLError):
-        return None  # rcl read it: its own parser decides what it holds
-    if not isinstance(doc, dict):
-        return None
-    keys = [k for k in doc if isinstance(k, str)]
-    named = [k for k in keys if k.rstrip("/").rpartition("/")[2] in set(names)]
-    if not named or any(_section_applies(k, fqn) for k in named):
-        return None
-    key = named[0]
-    return (f"--params-file {shown(path)}: its section {shown(key)} is for the node "
-            f"{shown('/' + key.lstrip('/'))}, not this node {fqn}, so none of it applies; "
-            f"key it '{fqn}:' (or '/**:' for every node)")
-
-
 def check_overrides(node: Any, params_files: Sequence[str] | None = None) -> list[str]:
     """Refuse overrides that do not reach ``node``'s declared parameters; returns the names
     that were set. Call after every parameter is declared."""
