@@ -30,8 +30,8 @@ from pathlib import Path
 from typing import NamedTuple
 
 from .errors import BagError
+from .metadata import metadata_lines, write_metadata_yaml
 from .qos import QosProfile, qos_profiles
-from .writer import metadata_lines, write_metadata_yaml
 
 MAGIC = b"\x89MCAP0\r\n"
 _OP_HEADER, _OP_FOOTER, _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE = 0x01, 0x02, 0x03, 0x04, 0x05
