@@ -40,7 +40,7 @@ SetSimulationState to PLAYING or STOPPED, ResetSimulation and SetEntityState are
 from __future__ import annotations
 
 import time
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, Protocol
 
 import regex
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
@@ -64,8 +64,8 @@ from ..core.dynamics import make_body_derivative
 from . import messages, spinning
 
 if TYPE_CHECKING:
-    from .clock_modes import ModeHost
-    from .clock_modes.master import ClockMaster
+    from ..simulator import Simulator
+    from .clock_modes.base import ModeHost
 
 MAX_STEPS_PER_CALL = 1_000_000  # a StepSimulation call cannot be cancelled: the action can
 SLICE_S = 0.02  # wall time a step request runs before the executor is served again
@@ -101,10 +101,26 @@ class Interrupted(Exception):
     """A running step request was interrupted (``~/reset``, playing)."""
 
 
+class SteppedClock(Protocol):
+    """What these servers ask of the master clock (:class:`.clock_modes.master.ClockMaster`,
+    which builds them: this module does not import it)."""
+
+    sim: Simulator
+    playing: bool
+
+    def play(self, on: bool) -> None: ...
+
+    def reset(self, keep_state: bool = False) -> str: ...
+
+    def run_steps(self, n: int, final_clock: bool = True) -> list[Any]: ...
+
+    def publish_clock_now(self) -> None: ...
+
+
 class SimulationControl:
     """Simulation Interfaces servers on top of the master clock."""
 
-    def __init__(self, host: ModeHost, master: ClockMaster) -> None:
+    def __init__(self, host: ModeHost, master: SteppedClock) -> None:
         self.host = host
         self.node = node = host.node
         self.master = master

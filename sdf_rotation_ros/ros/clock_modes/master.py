@@ -39,7 +39,7 @@ from ..outputs import quiet_publisher
 if TYPE_CHECKING:
     from ...config import SimConfig
     from ...simulator import Sample
-    from . import ModeHost
+    from .base import ModeHost
 
 CLOCK_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 MIN_TIMER_S = 0.001  # faster factors run several publications per tick

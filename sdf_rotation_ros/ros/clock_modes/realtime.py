@@ -9,10 +9,10 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
-from . import HeldStateControls
+from .base import HeldStateControls
 
 if TYPE_CHECKING:
-    from . import ModeHost
+    from .base import ModeHost
 
 
 class RealtimeClock(HeldStateControls):

@@ -22,13 +22,13 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
 from .. import messages
-from . import HeldStateControls
+from .base import HeldStateControls
 
 if TYPE_CHECKING:
     from rclpy.node import Node
 
     from ..outputs import Warn
-    from . import ModeHost
+    from .base import ModeHost
 
 # Best effort takes /clock from any publisher (rclcpp's ClockQoS is best effort).
 CLOCK_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
