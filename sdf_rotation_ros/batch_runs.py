@@ -20,7 +20,7 @@ from .core.kernel import SOURCES, BatchInputs, BatchModel
 
 if TYPE_CHECKING:
     from .config import SimConfig
-    from .tools.propagate import Command, WheelCommand
+    from .schedule import Command, WheelCommand
 
 
 def batch_model(configs: Sequence[SimConfig]) -> BatchModel:

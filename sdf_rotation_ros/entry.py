@@ -30,7 +30,7 @@ import sys
 from types import FrameType
 from typing import NoReturn
 
-SIGNALS = (signal.SIGINT, signal.SIGTERM)
+from .interrupts import SIGNALS, Interrupted, interrupt
 
 
 def _exit_now(_signum: int, _frame: FrameType | None) -> NoReturn:
@@ -87,7 +87,7 @@ def attitude_monitor() -> NoReturn:
 
 # The offline tools write files (a bag, a CSV) and clean up on the way out: a signal
 # before their own handling raises SystemExit there, as it did for every entry point
-# (record, plot); propagate says it was interrupted (Interrupted, below).
+# (record, plot); propagate says it was interrupted (:class:`.interrupts.Interrupted`).
 def _exit_quietly(_signum: int, _frame: FrameType | None) -> NoReturn:
     raise SystemExit(0)
 
@@ -103,23 +103,6 @@ def record() -> int:
     from .tools.record import main
 
     return main()
-
-
-class Interrupted(BaseException):
-    """SIGINT or SIGTERM in ``propagate``: it ends with one line and exit code 128 + signal
-    number, its outputs removed (a BaseException, so no ``except Exception`` swallows it)."""
-
-    def __init__(self, signum: int) -> None:
-        super().__init__(signum)
-        self.signum = signum
-
-
-def interrupt(signum: int, _frame: FrameType | None) -> NoReturn:
-    """Signal handler: raise :class:`Interrupted`, ignoring further signals so that the
-    clean-up it sets off is not interrupted in turn."""
-    for s in SIGNALS:
-        signal.signal(s, signal.SIG_IGN)
-    raise Interrupted(signum)
 
 
 def propagate() -> int:

@@ -23,8 +23,9 @@ from sdf_rotation_ros import batch_runs
 from sdf_rotation_ros.config import build_config, default_values, load_params_file
 from sdf_rotation_ros.core import kernel
 from sdf_rotation_ros.core import quaternion as quat
+from sdf_rotation_ros.offline import run
+from sdf_rotation_ros.schedule import Command, WheelCommand
 from sdf_rotation_ros.simulator import Simulator
-from sdf_rotation_ros.tools.propagate import Command, WheelCommand, run
 
 from reference import REPO
 

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from sdf_rotation_ros import offline
 from sdf_rotation_ros.config import build_config
 from sdf_rotation_ros.core import quaternion as quat
 from sdf_rotation_ros.montecarlo import engine, runner
@@ -244,10 +245,10 @@ def test_export_run_reproduces_the_row_bit_for_bit_through_propagate(tmp_path, c
             else -1.0
         assert close([tr[c][k] for c in ("qw", "qx", "qy", "qz")], list(s * ref[1:5]))
         assert close([tr[c][k] for c in ("wx", "wy", "wz")], list(ref[5:8]))
-    # and propagate.run on the same files gives the row's final state exactly
+    # and offline.run (propagate's run) on the same files gives the row's final state exactly
     cfg = propagate.load_config(str(exp / "params.yaml"))
     cmds, wheels, _ = propagate.load_commands(str(exp / "commands.yaml"), config=cfg)
-    s = propagate.run(cfg, cmds, 3.0, wheel_commands=wheels)
+    s = offline.run(cfg, cmds, 3.0, wheel_commands=wheels)
     assert close(s.q_NB, q) and close(s.omega_B, [row["final_wx"], row["final_wy"],
                                                   row["final_wz"]])
 

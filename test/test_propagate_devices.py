@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 import yaml
 
+from sdf_rotation_ros import offline
 from sdf_rotation_ros.bags import BagWriter, cdr, list_topics, read_messages
 from sdf_rotation_ros.simulator import ImuReading, Simulator
 from sdf_rotation_ros.tools import propagate
@@ -109,7 +110,7 @@ def test_a_schedule_with_wheel_rows_ends_bit_identical_to_the_simulator_driven_d
     sched.write_text(YAML_SCHEDULE)
     wrenches, wheels, what = propagate.load_commands(str(sched), None, cfg)
     assert len(wrenches) == 1 and len(wheels) == 3, what
-    summary = propagate.run(cfg, wrenches, DURATION, wheel_commands=wheels)
+    summary = offline.run(cfg, wrenches, DURATION, wheel_commands=wheels)
     assert (summary.q_NB, summary.omega_B) == sim.state()
     assert summary.wheel_commands_accepted == 3 and summary.commands_accepted == 1
     assert summary.steps == round(DURATION * 1000)

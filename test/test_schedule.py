@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from sdf_rotation_ros.tools.schedule import (
+from sdf_rotation_ros.schedule import (
     ScheduledCommand,
     ScheduleError,
     iter_schedule,

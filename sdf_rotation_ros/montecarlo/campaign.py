@@ -225,8 +225,8 @@ def _dispersion(where: str, d: Any, values: Mapping[str, Any]) -> Dispersion:
 def schedule_rows(path: str, config: SimConfig) -> tuple[tuple, ...]:
     """The nominal schedule, checked as propagate checks it, in file order: ``("w", t_ns,
     topic, frame_id, force, torque)`` and ``("m", t_ns, topic, names, efforts)`` rows."""
-    from ..tools.propagate import PropagateError, check_schedule
-    from ..tools.schedule import ScheduledWheelCommand, ScheduleError, load_schedule
+    from ..offline import PropagateError, check_schedule
+    from ..schedule import ScheduledWheelCommand, ScheduleError, load_schedule
 
     try:
         check_schedule(config, path)

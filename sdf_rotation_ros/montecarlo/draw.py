@@ -210,7 +210,7 @@ def params_yaml(values: dict[str, Any]) -> str:
 def _check_commands(config: SimConfig, text: str) -> tuple[Sequence, Sequence]:
     """The schedule text through propagate's own reader and check (a file, as propagate
     reads one): what runs is exactly what ``--export-run`` writes."""
-    from ..tools.propagate import check_schedule
+    from ..offline import check_schedule
 
     fd, path = tempfile.mkstemp(suffix=".yaml", prefix="montecarlo-")
     try:
@@ -223,7 +223,7 @@ def _check_commands(config: SimConfig, text: str) -> tuple[Sequence, Sequence]:
 
 def draw_run(c: Campaign, index: int) -> RunDraw:
     """Run ``index``'s inputs; :class:`DrawError` when ``max_redraws`` redraws all fail."""
-    from ..tools.propagate import PropagateError
+    from ..offline import PropagateError
 
     rng = run_rng(c.seed, index)
     last = ""

@@ -110,7 +110,7 @@ def _final_columns(q: Sequence[float], w: Sequence[float]) -> dict[str, float]:
 
 
 def _simulator_run(c: Campaign, d: RunDraw) -> RunResult:
-    from ..tools.propagate import run
+    from ..offline import run
 
     cfg = d.config
     every_ns = c.sample_steps * cfg.step_ns

@@ -25,9 +25,10 @@ an IMU ``t,gx,gy,gz,ax,ay,az`` (rate [rad/s] and specific force [m/s²], mount a
 star tracker ``t,qw,qx,qy,qz,cxx,cxy,cxz,cyy,cyz,czz`` (measured q_NB and its rotation
 covariance [rad², inertial axes]; invalid samples have no row). The same ``t`` [s].
 
-Commands: a schedule (YAML or CSV, see :mod:`.schedule`) whose entries (wrenches and wheel
-motor torques) act from the first physics step at or after their ``t``; or a rosbag2 bag
-with ``WrenchStamped`` topics and ``wheels/command`` JointState topics, each acting from
+Commands: a schedule (YAML or CSV, see :mod:`sdf_rotation_ros.schedule`) whose entries
+(wrenches and wheel motor torques) act from the first physics step at or after their
+``t`` (checked and run by :mod:`sdf_rotation_ros.offline`); or a rosbag2 bag with
+``WrenchStamped`` topics and ``wheels/command`` JointState topics, each acting from
 its ``header.stamp`` (the node's ``command_timing: stamp`` rule). A bag with a
 recorded ``net_wrench`` replays that alone for the wrenches (the net actually applied,
 timeouts included; its wheel commands still replay from ``wheels/command``, with no
@@ -51,10 +52,8 @@ import math
 import os
 import signal
 import sys
-import time
-from array import array
-from collections.abc import Iterator, Sequence
-from dataclasses import dataclass, field, replace
+from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 
 from ..bags import BagError
@@ -63,11 +62,11 @@ from ..core import quaternion as quat
 from ..core.checks import shown
 from ..core.integrators import INTEGRATORS
 from ..core.wrench import Wrench
-from ..simulator import Simulator
+from ..offline import PropagateError, check_schedule, run
+from ..schedule import Command, WheelCommand
 
 NET_WRENCH_TOPIC = "net_wrench"
 CSV_HEADER = "t,qw,qx,qy,qz,wx,wy,wz"
-CHUNK_PUBLICATIONS = 1000  # publications per burst between progress updates
 # The latest simulation time a bag can hold [s]: a ROS stamp has int32 seconds.
 MAX_STAMP_S = 2**31 - 1
 # The latest simulation time of any run [s]: the core's times are int64 ns (its "never"
@@ -79,71 +78,7 @@ MAX_STEPS = 10**10
 WARN_STEPS = 10**8
 
 
-class PropagateError(ValueError):
-    """Bad input to propagate: one line, exit code 2."""
 
-
-@dataclass(frozen=True)
-class Command:
-    """A wrench command for the simulator: acts from ``t_ns`` [ns of simulation time]."""
-
-    t_ns: int
-    topic: str
-    frame_id: str
-    force: tuple[float, float, float]
-    torque: tuple[float, float, float]
-
-
-@dataclass(frozen=True)
-class WheelCommand:
-    """Wheel motor torques ``efforts`` [N m] for ``names``: act from ``t_ns`` [ns]."""
-
-    t_ns: int
-    topic: str
-    names: tuple[str, ...]
-    efforts: tuple[float, ...]
-
-
-@dataclass
-class Summary:
-    """What a run did: counts, times [s], final state, worst invariant drift."""
-
-    steps: int = 0
-    simulated_s: float = 0.0
-    wall_s: float = 0.0
-    publications: int = 0
-    commands_accepted: int = 0
-    rejected: dict[str, int] = field(default_factory=dict)
-    q_NB: quat.Quat = quat.IDENTITY
-    omega_B: quat.Vec3 = (0.0, 0.0, 0.0)
-    energy_drift: float = 0.0  # max relative change of kinetic energy over torque-free spans
-    momentum_drift: float = 0.0  # same for |H|
-    torque_free_s: float = 0.0
-    fault: str | None = None
-    wheels: bool = False  # configured: momentum drift is of R_NB H_B as a vector
-    wheel_commands_accepted: int = 0
-
-    def lines(self) -> list[str]:
-        rtf = self.simulated_s / self.wall_s if self.wall_s > 0 else math.inf
-        q = quat.to_xyzw(self.q_NB)
-        out = [
-            f"steps: {self.steps}  simulated: {self.simulated_s:.6f} s  wall: {self.wall_s:.3f} s"
-            f"  real-time factor: {rtf:.1f}  ({self.steps / max(self.wall_s, 1e-9):.0f} steps/s)",
-            f"publications: {self.publications}  commands accepted: {self.commands_accepted}"
-            + (f"  wheel commands accepted: {self.wheel_commands_accepted}" if self.wheels
-               else "")
-            + (f"  rejected: {self.rejected}" if self.rejected else ""),
-            f"final q_NB (x, y, z, w): [{q[0]:+.12f}, {q[1]:+.12f}, {q[2]:+.12f}, {q[3]:+.12f}]",
-            f"final omega_B [rad/s]: [{self.omega_B[0]:+.12e}, {self.omega_B[1]:+.12e}, "
-            f"{self.omega_B[2]:+.12e}]",
-            f"torque-free spans: {self.torque_free_s:.3f} s, max relative drift of energy "
-            f"{self.energy_drift:.3e}, of |H| {self.momentum_drift:.3e}" if not self.wheels else
-            f"torque-free spans: {self.torque_free_s:.3f} s, max relative drift of the total "
-            f"angular momentum R_NB H_B (wheels included) {self.momentum_drift:.3e}",
-        ]
-        if self.fault:
-            out.append(f"state envelope: {self.fault}")
-        return out
 
 
 def load_config(params_file: str | None, integrator: str | None = None) -> SimConfig:
@@ -154,72 +89,6 @@ def load_config(params_file: str | None, integrator: str | None = None) -> SimCo
     if integrator is not None:
         values["integrator"] = integrator
     return build_config(values)
-
-
-class CommandTable(Sequence[Command]):
-    """Commands held compactly (64 bytes each: a 200 000-entry schedule takes 13 MB, where
-    :class:`Command` objects took ~90 MB); indexing builds the :class:`Command`."""
-
-    def __init__(self) -> None:
-        self._t = array("q")
-        self._values = array("d")  # force x, y, z, torque x, y, z per command
-        self._source = array("L")
-        self._sources: list[tuple[str, str]] = []  # (topic, frame_id)
-        self._index: dict[tuple[str, str], int] = {}
-
-    def append(self, t_ns: int, topic: str, frame_id: str, force: Sequence[float],
-               torque: Sequence[float]) -> None:
-        key = (topic, frame_id)
-        k = self._index.get(key)
-        if k is None:
-            k = self._index[key] = len(self._sources)
-            self._sources.append(key)
-        self._t.append(t_ns)
-        self._values.extend((*force, *torque))
-        self._source.append(k)
-
-    def __len__(self) -> int:
-        return len(self._t)
-
-    def __getitem__(self, i):  # type: ignore[override]  # (int only, as run() indexes)
-        topic, frame_id = self._sources[self._source[i]]
-        v = self._values[6 * i: 6 * i + 6]
-        return Command(self._t[i], topic, frame_id, (v[0], v[1], v[2]), (v[3], v[4], v[5]))
-
-    def __iter__(self) -> Iterator[Command]:
-        return (self[i] for i in range(len(self)))
-
-
-def check_schedule(config: SimConfig, path: str) -> tuple[CommandTable, list[WheelCommand]]:
-    """A schedule's wrench and wheel commands, each checked as the simulator will check it
-    (frame or wheel names, finite, command envelope, the net over sources); the first it
-    would reject is a :class:`PropagateError` naming the file and line.
-
-    The verdict is the run's: the simulator bounds the net by each source's newest
-    command, held or timed out, which depends on the order of the commands, not on time.
-    """
-    from .schedule import ScheduledWheelCommand, ScheduleError, iter_schedule
-
-    sim = Simulator(replace(config, command_timing="receipt"))  # stamps: the run's own
-    table = CommandTable()
-    wheels: list[WheelCommand] = []
-    try:
-        for line, e in iter_schedule(path):
-            if isinstance(e, ScheduledWheelCommand):
-                rejection = sim.wheel_command(e.t_ns, e.topic, e.names, e.efforts)
-            else:
-                rejection = sim.command(e.t_ns, e.topic, e.frame_id, e.force, e.torque)
-            if rejection is not None:
-                raise PropagateError(f"{path}:{line}: the simulator would reject it "
-                                     f"({rejection.reason}): {rejection.message}")
-            sim.take_commands_due(e.t_ns)  # apply it: the queue stays one per source
-            if isinstance(e, ScheduledWheelCommand):
-                wheels.append(WheelCommand(e.t_ns, e.topic, e.names, e.efforts))
-            else:
-                table.append(e.t_ns, e.topic, e.frame_id, e.force, e.torque)
-    except ScheduleError as exc:
-        raise PropagateError(str(exc)) from None
-    return table, wheels
 
 
 def load_commands(path: str, topics: Sequence[str] | None = None,
@@ -544,119 +413,6 @@ class _DeviceBag:
                                                            r.covariance_N))
 
 
-def _invariants(sim: Simulator) -> tuple[float, float, quat.Vec3]:
-    h = sim.angular_momentum_N()
-    return sim.kinetic_energy(), math.hypot(*h), h
-
-
-def _vector_relative(h: quat.Vec3, start: quat.Vec3) -> float:
-    """|h − start| / |start| (absolute when it starts at zero)."""
-    d = math.hypot(h[0] - start[0], h[1] - start[1], h[2] - start[2])
-    n = math.hypot(*start)
-    return d / n if n else d
-
-
-def _relative(value: float, start: float) -> float:
-    """Relative change from ``start`` (absolute when it starts at zero, e.g. at rest)."""
-    return abs(value - start) / start if start else abs(value - start)
-
-
-def run(config: SimConfig, commands: Sequence[Command], duration_s: float, start_ns: int = 0,
-        outputs: Outputs | None = None, progress: bool = False,
-        wheel_commands: Sequence[WheelCommand] = ()) -> Summary:
-    """Propagate ``duration_s`` from ``start_ns`` applying ``commands`` and
-    ``wheel_commands`` (each sorted by time; both through the Simulator with
-    ``stamp_ns`` = their time); write ``outputs``.
-
-    The run goes in chunks that end where the next command or timeout acts, so the net
-    torque is constant over each chunk and torque-free spans are known exactly.
-    """
-    sim = Simulator(config)
-    sim.record_wrench_changes()
-    sim.record_readings(outputs is not None)
-    sim.start(start_ns)
-    has_wheels = bool(config.wheels)
-    # a disturbance torque (gravity gradient) acts always: no span is torque-free
-    never_free = bool(config.disturbance_torques)
-    wheel_cmds = wheel_commands
-    k = 0
-    step_ns = config.step_ns
-    total_steps = round(duration_s * 1e9) // step_ns
-    max_chunk = CHUNK_PUBLICATIONS * config.steps_per_publish
-    summary = Summary()
-    span: tuple[int, float, float, quat.Vec3] | None = None  # free span: start, E, |H|, H
-    free_ns = 0
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=total_steps, unit="step", unit_scale=True, disable=None,
-                   file=sys.stderr, desc="propagate", leave=False)
-    wall0 = time.perf_counter()
-    i = 0
-    done = 0
-    while done < total_steps:
-        now_ns = sim.time_ns
-        while i < len(commands) and commands[i].t_ns <= now_ns:
-            c = commands[i]
-            sim.command(c.t_ns, c.topic, c.frame_id, c.force, c.torque, stamp_ns=c.t_ns)
-            i += 1
-        while k < len(wheel_cmds) and wheel_cmds[k].t_ns <= now_ns:
-            wc = wheel_cmds[k]
-            sim.wheel_command(wc.t_ns, wc.topic, wc.names, wc.efforts, stamp_ns=wc.t_ns)
-            k += 1
-        event = sim.next_command_event_ns()
-        if i < len(commands):
-            event = min(event, commands[i].t_ns)
-        if k < len(wheel_cmds):
-            event = min(event, wheel_cmds[k].t_ns)
-        # steps from now until the step at which the next event acts (at least one)
-        n = min(max_chunk, total_steps - done, max(1, -((now_ns - event) // step_ns)))
-        e0, h0, hv0 = _invariants(sim)
-        samples = sim.step(n)
-        done += n
-        if not never_free and sim.net_wrench.torque_B == (0.0, 0.0, 0.0):
-            if span is None:
-                span = (now_ns, e0, h0, hv0)
-        elif span is not None:
-            _close_span(summary, span, e0, h0, hv0, has_wheels)
-            free_ns += now_ns - span[0]
-            span = None
-        if outputs is not None:
-            outputs.samples(samples, start_ns, sim.take_readings())
-            for t_ns, w in sim.take_wrench_changes():
-                outputs.wrench(t_ns, w)
-        summary.publications += len(samples)
-        if bar is not None:
-            bar.update(n)
-    if span is not None:
-        _close_span(summary, span, *_invariants(sim), has_wheels)
-        free_ns += sim.time_ns - span[0]
-    summary.wall_s = time.perf_counter() - wall0
-    if bar is not None:
-        bar.close()
-    summary.steps = done
-    summary.simulated_s = done * step_ns / 1e9
-    summary.q_NB, summary.omega_B = sim.state()
-    summary.torque_free_s = free_ns / 1e9
-    summary.commands_accepted = sim.counters["commands_accepted"]
-    summary.wheels = has_wheels
-    summary.wheel_commands_accepted = sim.counters["wheel_commands_accepted"]
-    summary.rejected = {k: v for k, v in sim.counters.items() if k.startswith("rejected_")}
-    summary.fault = sim.fault
-    return summary
-
-
-def _close_span(summary: Summary, span: tuple, e: float, h: float, hv: quat.Vec3,
-                wheels: bool) -> None:
-    """Fold a finished torque-free span into the summary's worst drifts."""
-    if wheels:
-        summary.momentum_drift = max(summary.momentum_drift, _vector_relative(hv, span[3]))
-    else:
-        summary.energy_drift = max(summary.energy_drift, _relative(e, span[1]))
-        summary.momentum_drift = max(summary.momentum_drift, _relative(h, span[2]))
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """Command line entry point; returns the exit code."""
     parser = argparse.ArgumentParser(prog="propagate", description=__doc__.split("\n\n")[0])
@@ -774,7 +530,7 @@ def check_paths(args: argparse.Namespace) -> None:
 def _commit(outputs: Outputs) -> None:
     """Move the finished outputs into place; a SIGINT/SIGTERM arriving meanwhile is
     ignored (the run is complete and so are its files)."""
-    from ..entry import interrupt
+    from ..interrupts import interrupt
 
     blocked = signal.pthread_sigmask(signal.SIG_BLOCK, (signal.SIGINT, signal.SIGTERM))
     try:

@@ -1,5 +1,6 @@
 """The command schedule of an offline run (wrenches, reaction-wheel motor torques): what
-to send, when, from which file.
+to send, when, from which file; and the commands as :func:`.offline.run` takes them
+(:class:`Command`, :class:`WheelCommand`, held compactly in a :class:`CommandTable`).
 
 ROS-free. Two formats, chosen by the file's extension:
 
@@ -45,7 +46,9 @@ import math
 import os
 import re
 import reprlib
-from collections.abc import Iterator
+from array import array
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
 from decimal import ROUND_HALF_EVEN, Decimal, InvalidOperation
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -53,10 +56,11 @@ from typing import Any, NamedTuple
 import yaml
 from yaml import composer, constructor, events, resolver
 
-from ..core.checks import clip, shown
+from .core.checks import clip, shown
 
-__all__ = ["DEFAULT_TOPIC", "DEFAULT_WHEEL_TOPIC", "MAX_TIME_S", "ScheduleError",
-           "ScheduledCommand", "ScheduledWheelCommand", "iter_schedule", "load_schedule"]
+__all__ = ["DEFAULT_TOPIC", "DEFAULT_WHEEL_TOPIC", "MAX_TIME_S", "Command", "CommandTable",
+           "ScheduleError", "ScheduledCommand", "ScheduledWheelCommand", "WheelCommand",
+           "iter_schedule", "load_schedule"]
 
 # The latest t [s]: a ROS stamp holds int32 seconds, so no run reaches further.
 MAX_TIME_S = 2**31 - 1
@@ -472,3 +476,58 @@ def load_schedule(path: str | os.PathLike[str]
                   ) -> list[ScheduledCommand | ScheduledWheelCommand]:
     """Read a YAML or CSV schedule; commands in file order (times non-decreasing)."""
     return [cmd for _, cmd in iter_schedule(path)]
+
+
+@dataclass(frozen=True)
+class Command:
+    """A wrench command for the simulator: acts from ``t_ns`` [ns of simulation time]."""
+
+    t_ns: int
+    topic: str
+    frame_id: str
+    force: tuple[float, float, float]
+    torque: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class WheelCommand:
+    """Wheel motor torques ``efforts`` [N m] for ``names``: act from ``t_ns`` [ns]."""
+
+    t_ns: int
+    topic: str
+    names: tuple[str, ...]
+    efforts: tuple[float, ...]
+
+
+class CommandTable(Sequence[Command]):
+    """Commands held compactly (64 bytes each: a 200 000-entry schedule takes 13 MB, where
+    :class:`Command` objects took ~90 MB); indexing builds the :class:`Command`."""
+
+    def __init__(self) -> None:
+        self._t = array("q")
+        self._values = array("d")  # force x, y, z, torque x, y, z per command
+        self._source = array("L")
+        self._sources: list[tuple[str, str]] = []  # (topic, frame_id)
+        self._index: dict[tuple[str, str], int] = {}
+
+    def append(self, t_ns: int, topic: str, frame_id: str, force: Sequence[float],
+               torque: Sequence[float]) -> None:
+        key = (topic, frame_id)
+        k = self._index.get(key)
+        if k is None:
+            k = self._index[key] = len(self._sources)
+            self._sources.append(key)
+        self._t.append(t_ns)
+        self._values.extend((*force, *torque))
+        self._source.append(k)
+
+    def __len__(self) -> int:
+        return len(self._t)
+
+    def __getitem__(self, i):  # type: ignore[override]  # (int only, as run() indexes)
+        topic, frame_id = self._sources[self._source[i]]
+        v = self._values[6 * i: 6 * i + 6]
+        return Command(self._t[i], topic, frame_id, (v[0], v[1], v[2]), (v[3], v[4], v[5]))
+
+    def __iter__(self) -> Iterator[Command]:
+        return (self[i] for i in range(len(self)))
