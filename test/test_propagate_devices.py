@@ -371,6 +371,42 @@ def test_a_bag_of_wheel_commands_only_replays(tmp_path, capsys):
     assert "wheel commands accepted: 1" in out.out
 
 
+@pytest.mark.parametrize("pose_first", [True, False])
+def test_a_bags_grid_starts_at_its_first_pose_whatever_comes_before(tmp_path, pose_first):
+    """Without --start-time a bag's run starts at its first PoseStamped's stamp, read by
+    the package's CDR parser: a wheels/command JointState as rclpy serializes it (empty
+    position/velocity, which rosbags refuses) logged before that pose does not matter
+    (before: "corrupt or unreadable bag ... CDR message size mismatch", exit 2)."""
+    from sensor_msgs.msg import JointState
+
+    from sdf_rotation_ros.ros import messages
+
+    t0 = 2 * NS  # the live run's grid origin: its first pose's stamp
+    bag = tmp_path / "live"
+    with BagWriter(bag) as w:
+        w.add_topic("wheels/command", cdr.JOINT_STATE)
+        if pose_first:
+            w.write_pose("pose", t0, "inertial", (0.0, 0.0, 0.0, 1.0))
+        for t, names, efforts in WHEEL_CMDS:
+            msg = JointState()
+            msg.header.stamp = messages.ns_to_stamp(t0 + t)
+            msg.name, msg.effort = list(names), list(efforts)
+            # not pose_first: the first one logged a second before the node's first pose
+            early = t == 0 and not pose_first
+            w.write("wheels/command", t0 + t + (-NS if early else 1), msg)
+        if not pose_first:
+            w.write_pose("pose", t0, "inertial", (0.0, 0.0, 0.0, 1.0), log_time_ns=t0 + 1)
+    out, ref = tmp_path / "out.csv", tmp_path / "ref.csv"
+    assert run_main(tmp_path, bag, "--csv", str(out)) == 0
+    # the same bag with the start given explicitly: the grid origin is the pose's stamp
+    assert run_main(tmp_path, bag, "--csv", str(ref), "--start-time", "2") == 0
+    assert out.read_text() == ref.read_text()
+    # (which another start would not give: the CSV's t counts from the start)
+    zero = tmp_path / "zero.csv"
+    assert run_main(tmp_path, bag, "--csv", str(zero), "--start-time", "0") == 0
+    assert read_csv(zero)[1] != read_csv(out)[1]
+
+
 def test_the_tf_fast_path_packs_as_the_general_one():
     q1, q2 = (0.5, 0.5, -0.5, 0.5), (0.0, 1.0, 0.0, 0.0)
     one = cdr.TfPacker([("inertial", "body")])

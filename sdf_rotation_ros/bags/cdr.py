@@ -206,6 +206,19 @@ class TfPacker:
         return self._struct.pack(*args)
 
 
+def parse_stamp(data: bytes | memoryview) -> int:
+    """The ``header.stamp`` [ns] of a serialized stamped message (one whose first field is a
+    ``std_msgs/Header``: PoseStamped, JointState, ...), read from the CDR directly, whatever
+    follows it; ValueError if the message is too short or the stamp not a ROS time."""
+    if len(data) < 12:
+        raise ValueError(f"{len(data)} bytes: too short for a header stamp")
+    order = "<" if data[1] & 1 else ">"
+    sec, nsec = struct.unpack_from(order + "iI", data, 4)
+    if nsec >= _NS:
+        raise ValueError(f"header.stamp.nanosec = {nsec} is not below 1e9")
+    return sec * _NS + nsec
+
+
 def parse_joint_state(data: bytes) -> tuple[int, list[str], list[list[float]]]:
     """A serialized ``sensor_msgs/JointState``: stamp [ns], names and the position,
     velocity and effort sequences.

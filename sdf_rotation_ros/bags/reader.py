@@ -193,6 +193,34 @@ def read_wrench_commands(path: str | os.PathLike[str], topics: Iterable[str] | N
     return records
 
 
+def first_stamp(path: str | os.PathLike[str], msgtype: str) -> tuple[str, int] | None:
+    """The topic and ``header.stamp`` [ns] of the bag's first message (in log time) of type
+    ``msgtype`` (a stamped type), or None if it has none. Read from the CDR directly
+    (:func:`.cdr.parse_stamp`): no other message is deserialized, so one that ``rosbags``
+    refuses (see :func:`read_wheel_commands`) does not stand in the way."""
+    from .cdr import parse_stamp
+
+    p = Path(path)
+    reader = _open_reader(p)
+    try:
+        conns = [c for c in reader.connections if c.msgtype == msgtype]
+        if not conns:
+            return None
+        for conn, log_time, raw in reader.messages(connections=conns):
+            try:
+                return conn.topic, parse_stamp(raw)
+            except ValueError as exc:
+                raise BagError(f"{p}: topic {conn.topic}: a {msgtype} that cannot be read "
+                               f"(log time {log_time} ns): {exc}") from None
+        return None
+    except BagError:
+        raise
+    except Exception as exc:
+        raise BagError(f"{p}: corrupt or unreadable bag: {_describe(exc)}") from None
+    finally:
+        reader.close()
+
+
 def read_wheel_commands(path: str | os.PathLike[str], topics: Iterable[str] | None = None
                         ) -> list[WheelRecord]:
     """Every ``sensor_msgs/msg/JointState`` wheel command of the bag, sorted by log time

@@ -154,17 +154,14 @@ def _bag_commands(path: str, topics: Sequence[str] | None
 
 
 def first_pose_stamp(path: str) -> int | None:
-    """Stamp of the first ``pose`` in a bag (the live run's grid origin), if it has one."""
-    from ..bags import read_messages
+    """Stamp [ns] of the first ``PoseStamped`` in a bag (the live run's grid origin), if it
+    has one; read from its CDR by the package's own parser, like the bag's wheel commands,
+    so that a message before it that rosbags refuses does not matter."""
+    from ..bags.cdr import POSE_STAMPED
+    from ..bags.reader import first_stamp
 
-    for m in read_messages(path):
-        if m.msgtype == "geometry_msgs/msg/PoseStamped":
-            try:
-                return m.msg.header.stamp.sec * 1_000_000_000 + m.msg.header.stamp.nanosec
-            except AttributeError:
-                raise PropagateError(f"{path}: topic {m.topic}: its PoseStamped definition in "
-                                     "the bag has no header.stamp") from None
-    return None
+    first = first_stamp(path, POSE_STAMPED)
+    return None if first is None else first[1]
 
 
 class _CsvFile:
