@@ -32,7 +32,9 @@ defaults to ``wrench``. Times must not be negative, must not decrease and must n
 :data:`MAX_TIME_S`. Whether a frame exists is checked by the simulator, not here. Any
 problem raises :class:`ScheduleError` naming the file and line.
 
-Both formats are read incrementally (:func:`iter_schedule`): one item at a time, so the
+The file must be a regular file, read to at most :data:`.files.MAX_INPUT_BYTES` (a
+directory, a device or a FIFO is refused in one line saying which). Both formats are read
+incrementally (:func:`iter_schedule`): one item at a time, so the
 memory a file takes to read does not grow with its length; a YAML item nested more than
 :data:`MAX_DEPTH` deep or of more than :data:`MAX_ITEM_EVENTS` parts is refused before it
 is built.
@@ -42,6 +44,7 @@ from __future__ import annotations
 
 import collections
 import csv
+import io
 import math
 import os
 import re
@@ -57,6 +60,7 @@ import yaml
 from yaml import composer, constructor, events, resolver
 
 from .core.checks import clip, shown
+from .files import InputFileError, input_problem, open_input
 
 __all__ = ["DEFAULT_TOPIC", "DEFAULT_WHEEL_TOPIC", "MAX_TIME_S", "Command", "CommandTable",
            "ScheduleError", "ScheduledCommand", "ScheduledWheelCommand", "WheelCommand",
@@ -224,12 +228,19 @@ def _yaml_line(exc: yaml.YAMLError) -> int:
     return mark.line + 1 if mark else 1
 
 
-def _iter_yaml(path: Path
-               ) -> Iterator[tuple[int, ScheduledCommand | ScheduledWheelCommand]]:
+def _open(path: Path) -> io.BufferedReader:
+    """The schedule file, a regular file read within :data:`.files.MAX_INPUT_BYTES`."""
     try:
-        fh = open(path, "rb")
+        return open_input(path)
+    except InputFileError as exc:
+        raise ScheduleError(str(exc)) from None
     except OSError as exc:
         raise ScheduleError(f"{path}: cannot read: {exc.strerror}") from None
+
+
+def _iter_yaml(path: Path
+               ) -> Iterator[tuple[int, ScheduledCommand | ScheduledWheelCommand]]:
+    fh = _open(path)
     loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)(fh)  # libyaml: C speed
     builder = _ItemBuilder()
     try:
@@ -379,10 +390,7 @@ def _csv_wheel_row(t: Decimal, cells: dict[str, str]) -> ScheduledWheelCommand:
 
 
 def _iter_csv(path: Path) -> Iterator[tuple[int, ScheduledCommand | ScheduledWheelCommand]]:
-    try:
-        fh = open(path, encoding="utf-8", newline="")
-    except OSError as exc:
-        raise ScheduleError(f"{path}: cannot read: {exc.strerror}") from None
+    fh = io.TextIOWrapper(_open(path), encoding="utf-8", newline="")
     reader = csv.reader(fh)
     header: list[str] | None = None
     try:
@@ -452,12 +460,13 @@ def iter_schedule(path: str | os.PathLike[str]
     """``(line, command)`` of a YAML or CSV schedule, one at a time, in file order (wrench
     and wheel commands interleaved); the times are checked not to decrease as they come."""
     p = Path(path)
+    why = input_problem(p)
+    if why is not None and why != "no such file":  # (a missing one: when it is opened)
+        raise ScheduleError(f"{p}: {why}")
     suffix = p.suffix.lower()
     if suffix not in (".yaml", ".yml", ".csv"):
         raise ScheduleError(f"{p}: unknown schedule format {p.suffix or '(no extension)'!r} "
                             "(expected .yaml, .yml or .csv)")
-    if p.is_dir():
-        raise ScheduleError(f"{p}: cannot read: Is a directory")
     previous_ns = 0
     for line, cmd in _iter_csv(p) if suffix == ".csv" else _iter_yaml(p):
         if cmd.t_ns < previous_ns:

@@ -41,6 +41,7 @@ from ..config import (
 )
 from ..core import quaternion as quat
 from ..core.checks import shown
+from ..files import input_problem
 
 KEYS = ("params_file", "commands", "duration", "runs", "seed", "dispersions",
         "target_orientation", "sample_rate", "propagator", "batch_size", "max_redraws",
@@ -282,8 +283,8 @@ def _resolve(path: str, doc: Any, runs_override: int | None, prop_override: str 
         if not isinstance(v, str) or not v:
             raise CampaignError(f"{key} must be a file name, got {shown(v)}")
         p = (base / v).resolve()
-        if not p.is_file():
-            raise CampaignError(f"{key}: {shown(str(p))}: no such file")
+        if (why := input_problem(p)) is not None:  # a directory, /dev/zero, a FIFO, ...
+            raise CampaignError(f"{key}: {shown(str(p))}: {why}")
         resolved[key] = str(p)
         resolved[f"{key}_sha256"] = _sha256(str(p))
         return str(p)
