@@ -41,7 +41,7 @@ class RunDraw:
     values: dict[str, Any]
     config: SimConfig
     commands_yaml: str
-    commands: Sequence  # propagate.Command table
+    commands: Sequence  # schedule.Command table
     wheel_commands: Sequence
     dispersed: dict[str, float]
     redraws: int
