@@ -1,5 +1,6 @@
 """The command schedule of an offline run (wrenches, reaction-wheel motor torques): what
-to send, when, from which file.
+to send, when, from which file; and the commands as :func:`.offline.run` takes them
+(:class:`Command`, :class:`WheelCommand`, held compactly in a :class:`CommandTable`).
 
 ROS-free. Two formats, chosen by the file's extension:
 
@@ -31,7 +32,9 @@ defaults to ``wrench``. Times must not be negative, must not decrease and must n
 :data:`MAX_TIME_S`. Whether a frame exists is checked by the simulator, not here. Any
 problem raises :class:`ScheduleError` naming the file and line.
 
-Both formats are read incrementally (:func:`iter_schedule`): one item at a time, so the
+The file must be a regular file, read to at most :data:`.files.MAX_INPUT_BYTES` (a
+directory, a device or a FIFO is refused in one line saying which). Both formats are read
+incrementally (:func:`iter_schedule`): one item at a time, so the
 memory a file takes to read does not grow with its length; a YAML item nested more than
 :data:`MAX_DEPTH` deep or of more than :data:`MAX_ITEM_EVENTS` parts is refused before it
 is built.
@@ -41,11 +44,14 @@ from __future__ import annotations
 
 import collections
 import csv
+import io
 import math
 import os
 import re
 import reprlib
-from collections.abc import Iterator
+from array import array
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
 from decimal import ROUND_HALF_EVEN, Decimal, InvalidOperation
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -53,11 +59,13 @@ from typing import Any, NamedTuple
 import yaml
 from yaml import composer, constructor, events, resolver
 
-from ..core.checks import clip, shown
-from ..yaml_safe import BoundedComposer
+from .core.checks import clip, shown
+from .files import InputFileError, input_problem, open_input
+from .yaml_safe import BoundedComposer
 
-__all__ = ["DEFAULT_TOPIC", "DEFAULT_WHEEL_TOPIC", "MAX_TIME_S", "ScheduleError",
-           "ScheduledCommand", "ScheduledWheelCommand", "iter_schedule", "load_schedule"]
+__all__ = ["DEFAULT_TOPIC", "DEFAULT_WHEEL_TOPIC", "MAX_TIME_S", "Command", "CommandTable",
+           "ScheduleError", "ScheduledCommand", "ScheduledWheelCommand", "WheelCommand",
+           "iter_schedule", "load_schedule"]
 
 # The latest t [s]: a ROS stamp holds int32 seconds, so no run reaches further.
 MAX_TIME_S = 2**31 - 1
@@ -221,12 +229,19 @@ def _yaml_line(exc: yaml.YAMLError) -> int:
     return mark.line + 1 if mark else 1
 
 
-def _iter_yaml(path: Path
-               ) -> Iterator[tuple[int, ScheduledCommand | ScheduledWheelCommand]]:
+def _open(path: Path) -> io.BufferedReader:
+    """The schedule file, a regular file read within :data:`.files.MAX_INPUT_BYTES`."""
     try:
-        fh = open(path, "rb")
+        return open_input(path)
+    except InputFileError as exc:
+        raise ScheduleError(str(exc)) from None
     except OSError as exc:
         raise ScheduleError(f"{path}: cannot read: {exc.strerror}") from None
+
+
+def _iter_yaml(path: Path
+               ) -> Iterator[tuple[int, ScheduledCommand | ScheduledWheelCommand]]:
+    fh = _open(path)
     loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)(fh)  # libyaml: C speed
     builder = _ItemBuilder()
     try:
@@ -376,10 +391,7 @@ def _csv_wheel_row(t: Decimal, cells: dict[str, str]) -> ScheduledWheelCommand:
 
 
 def _iter_csv(path: Path) -> Iterator[tuple[int, ScheduledCommand | ScheduledWheelCommand]]:
-    try:
-        fh = open(path, encoding="utf-8", newline="")
-    except OSError as exc:
-        raise ScheduleError(f"{path}: cannot read: {exc.strerror}") from None
+    fh = io.TextIOWrapper(_open(path), encoding="utf-8", newline="")
     reader = csv.reader(fh)
     header: list[str] | None = None
     try:
@@ -449,12 +461,13 @@ def iter_schedule(path: str | os.PathLike[str]
     """``(line, command)`` of a YAML or CSV schedule, one at a time, in file order (wrench
     and wheel commands interleaved); the times are checked not to decrease as they come."""
     p = Path(path)
+    why = input_problem(p)
+    if why is not None and why != "no such file":  # (a missing one: when it is opened)
+        raise ScheduleError(f"{p}: {why}")
     suffix = p.suffix.lower()
     if suffix not in (".yaml", ".yml", ".csv"):
         raise ScheduleError(f"{p}: unknown schedule format {p.suffix or '(no extension)'!r} "
                             "(expected .yaml, .yml or .csv)")
-    if p.is_dir():
-        raise ScheduleError(f"{p}: cannot read: Is a directory")
     previous_ns = 0
     for line, cmd in _iter_csv(p) if suffix == ".csv" else _iter_yaml(p):
         if cmd.t_ns < previous_ns:
@@ -473,3 +486,58 @@ def load_schedule(path: str | os.PathLike[str]
                   ) -> list[ScheduledCommand | ScheduledWheelCommand]:
     """Read a YAML or CSV schedule; commands in file order (times non-decreasing)."""
     return [cmd for _, cmd in iter_schedule(path)]
+
+
+@dataclass(frozen=True)
+class Command:
+    """A wrench command for the simulator: acts from ``t_ns`` [ns of simulation time]."""
+
+    t_ns: int
+    topic: str
+    frame_id: str
+    force: tuple[float, float, float]
+    torque: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class WheelCommand:
+    """Wheel motor torques ``efforts`` [N m] for ``names``: act from ``t_ns`` [ns]."""
+
+    t_ns: int
+    topic: str
+    names: tuple[str, ...]
+    efforts: tuple[float, ...]
+
+
+class CommandTable(Sequence[Command]):
+    """Commands held compactly (64 bytes each: a 200 000-entry schedule takes 13 MB, where
+    :class:`Command` objects took ~90 MB); indexing builds the :class:`Command`."""
+
+    def __init__(self) -> None:
+        self._t = array("q")
+        self._values = array("d")  # force x, y, z, torque x, y, z per command
+        self._source = array("L")
+        self._sources: list[tuple[str, str]] = []  # (topic, frame_id)
+        self._index: dict[tuple[str, str], int] = {}
+
+    def append(self, t_ns: int, topic: str, frame_id: str, force: Sequence[float],
+               torque: Sequence[float]) -> None:
+        key = (topic, frame_id)
+        k = self._index.get(key)
+        if k is None:
+            k = self._index[key] = len(self._sources)
+            self._sources.append(key)
+        self._t.append(t_ns)
+        self._values.extend((*force, *torque))
+        self._source.append(k)
+
+    def __len__(self) -> int:
+        return len(self._t)
+
+    def __getitem__(self, i):  # type: ignore[override]  # (int only, as run() indexes)
+        topic, frame_id = self._sources[self._source[i]]
+        v = self._values[6 * i: 6 * i + 6]
+        return Command(self._t[i], topic, frame_id, (v[0], v[1], v[2]), (v[3], v[4], v[5]))
+
+    def __iter__(self) -> Iterator[Command]:
+        return (self[i] for i in range(len(self)))
