@@ -132,7 +132,7 @@ CPU_ONLY_FILES = frozenset({
     "test_bus_uart.py", "test_bus_uart_private.py",  # ptys and plain Python subprocesses, no node
     "test_docs.py",  # Sphinx; each console script's --help stops before rclpy.init
     "test_config_bounds.py", "test_config_fuzz.py", "test_montecarlo_bounds.py",  # issue 19
-    "test_output_guard.py", "test_yaml_safe.py",
+    "test_output_guard.py", "test_yaml_safe.py", "test_import_structure.py", "test_input_files.py",
 })
 
 
