@@ -41,6 +41,7 @@ from ..config import (
 )
 from ..core import quaternion as quat
 from ..core.checks import shown
+from ..files import input_problem
 
 KEYS = ("params_file", "commands", "duration", "runs", "seed", "dispersions",
         "target_orientation", "sample_rate", "propagator", "batch_size", "max_redraws",
@@ -227,8 +228,8 @@ def _dispersion(where: str, d: Any, values: Mapping[str, Any]) -> Dispersion:
 def schedule_rows(path: str, config: SimConfig) -> tuple[tuple, ...]:
     """The nominal schedule, checked as propagate checks it, in file order: ``("w", t_ns,
     topic, frame_id, force, torque)`` and ``("m", t_ns, topic, names, efforts)`` rows."""
-    from ..tools.propagate import PropagateError, check_schedule
-    from ..tools.schedule import ScheduledWheelCommand, ScheduleError, load_schedule
+    from ..offline import PropagateError, check_schedule
+    from ..schedule import ScheduledWheelCommand, ScheduleError, load_schedule
 
     try:
         check_schedule(config, path)
@@ -286,8 +287,8 @@ def _resolve(path: str, doc: Any, runs_override: int | None, prop_override: str 
         if not isinstance(v, str) or not v:
             raise CampaignError(f"{key} must be a file name, got {shown(v)}")
         p = (base / v).resolve()
-        if not p.is_file():
-            raise CampaignError(f"{key}: {shown(str(p))}: no such file")
+        if (why := input_problem(p)) is not None:  # a directory, /dev/zero, a FIFO, ...
+            raise CampaignError(f"{key}: {shown(str(p))}: {why}")
         resolved[key] = str(p)
         resolved[f"{key}_sha256"] = _sha256(str(p))
         return str(p)
