@@ -376,6 +376,19 @@ def test_every_relative_link_of_the_readme_resolves() -> None:
     assert not broken, "broken README links:\n" + "\n".join(broken)
 
 
+def test_the_readmes_tour_commands_are_the_tested_ones() -> None:
+    """The README's record-and-plot commands are the getting-started block that
+    test_docs_commands.py runs, word for word (so the README's tour is exercised too)."""
+    text = README.read_text(encoding="utf-8")
+    blocks = [b.text for b in docs_helpers.command_blocks(text, "README.md")]
+    tour = [b for b in blocks if "propagate" in b and "plot" in b]
+    assert len(tour) == 1, blocks
+    want = docs_command("cmd-tour-propagate-plot")
+    assert " ".join(docs_helpers.commands(docs_helpers.CommandBlock("README.md", 0, None,
+                                                                    tour[0])).split()) \
+        == " ".join(want.split())
+
+
 def test_every_command_block_is_run_by_a_test_or_marked_not_run() -> None:
     test_sources = "\n".join(p.read_text(encoding="utf-8")
                              for p in (ROOT / "test").glob("*.py"))
