@@ -1,7 +1,7 @@
 """Flight software that does not speak ROS: a PD attitude controller over CCSDS/UDP.
 
 It talks to ``attitude_sim`` only through the simulated CCSDS bus (cFS conventions, the
-README's interface control document "CCSDS Space Packets over UDP"): it reads the IMU
+interface control document in docs/reference/icd.md): it reads the IMU
 (message id 0x0892) and the star tracker (0x08A0), estimates the attitude, and sends
 WHEEL_TORQUE telecommands (0x1890, function code 2) to slew the microsatellite of
 ``config/microsat.yaml`` by 30 deg about body z from its first tracker attitude, then

@@ -1,5 +1,4 @@
-# A command schedule for `propagate` (see README "Recording, offline propagation and
-# replay"): the shipped spacecraft (config/attitude_sim.yaml) spun up about +z with the
+# A command schedule for `propagate` (see docs/guide/recording.md, "propagate"): the shipped spacecraft (config/attitude_sim.yaml) spun up about +z with the
 # yaw thruster, then a pitch burn, then braked with the opposite yaw thruster.
 # t [s] of simulation time; force [N] and torque [N m] in the named frame; each entry
 # holds for its (topic, frame_id) source until replaced.

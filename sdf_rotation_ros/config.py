@@ -49,7 +49,7 @@ _DEVICE_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 MAX_PHYSICS_RATE_HZ = 100_000.0
 # What the node can meet per second of wall-clock time (rate x real_time_factor in master
 # mode; /clock is taken to run at about real time in sim_time mode):
-# - publications: the node held 999.6 Hz at 1 kHz (README "Performance"); each one costs
+# - publications: the node held 999.6 Hz at 1 kHz (docs/development/benchmarks.md); each one costs
 #   two publish() calls and an executor cycle (0.5-1 ms with a subscriber).
 # - physics steps: an RK4 step under a held torque costs 5 us (quiet) to 12 us (loaded)
 #   here (Simulator.step), so 20 kHz takes 10-25 % of a core and leaves the rest to the
@@ -72,7 +72,8 @@ CLOCK_MODES = ("realtime", "sim_time", "master")
 # Physical bounds of the device parameters (issue 19): generous (far beyond any real
 # spacecraft or sensor) but far below overflow, so that every quantity derived from them
 # (noise x sqrt(rate), rotation angles, lever arm x omega^2, F / m, variances) is finite.
-# Each is in the parameter's ParamSpec.range (a vector's: each component) and its README row.
+# Each is in the parameter's ParamSpec.range (a vector's: each component) and so in the
+# generated parameter reference (docs/reference/parameters.md).
 MAX_LENGTH_M = 1.0e4  # a position from the CoM, each component (the ISS is 109 m across)
 MIN_MASS_KG = 1.0e-3  # a mass > 0 is at least this: F / m <= max_force / 1e-3 is finite
 MIN_ORBIT_RADIUS_M = 1.0e2  # an orbit > 0 is at least this (Bennu's radius is 245 m)
@@ -97,7 +98,8 @@ MAX_SPECIFIC_FORCE = 1.0e100
 # a quantisation step > 0 is at least this (of rad/s or m/s^2): reading / resolution must
 # not overflow (5e-324 did)
 MIN_RESOLUTION = 1.0e-12
-# Device counts: what the node serves at its wall-clock ceilings (README "Device counts"):
+# Device counts: what the node serves at its wall-clock ceilings (docs/guide/devices.md,
+# "Device counts"):
 # a physics step with 16 wheels costs 14 us here (8 us with none, 156 us with 1000), so at
 # the 20 kHz ceiling 16 wheels take ~28 % of a core; 1000 wheels dropped the pose rate to
 # 20/s. The bus has its own, smaller limits (14 IMUs, 16 star trackers).
@@ -893,7 +895,8 @@ def _check_count(list_name: str, names: Sequence[str]) -> None:
     most = MAX_DEVICES[list_name]
     if len(names) > most:
         raise ConfigError(f"parameter '{list_name}' lists {len(names)} names: at most {most} "
-                          "(what the node serves at its rates; README \"Device counts\")")
+                          "(what the node serves at its rates; docs/guide/devices.md, "
+                          "\"Device counts\")")
 
 
 def _channel(values: Mapping[str, Any], p: str, white: str, walk: str) -> ChannelSpec:

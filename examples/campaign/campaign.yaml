@@ -1,4 +1,4 @@
-# Example Monte Carlo campaign (README "Monte Carlo campaigns"):
+# Example Monte Carlo campaign (docs/guide/montecarlo.md):
 #   montecarlo examples/campaign/campaign.yaml --output /tmp/campaign_out
 # The microsatellite of config/microsat.yaml (gravity gradient, four wheels, IMU, star
 # tracker), 30 s of a wheel slew, 100 runs.

@@ -12,7 +12,7 @@ Primary header (6 bytes, big-endian, CCSDS 133.0-B): through ``spacepackets``
   [2^-16 s], big-endian; ``cfe7`` adds 4 spare bytes (16-byte header), ``cfe6`` not (12).
 
 Payload byte order (``little`` or ``big``) is the caller's: these functions take and give
-payload bytes. The README's "CCSDS Space Packets over UDP" section is the interface
+payload bytes. docs/reference/icd.md ("CCSDS Space Packets over UDP") is the interface
 control document.
 """
 

@@ -1,6 +1,6 @@
 """The CCSDS/UDP bus: telecommands in on one UDP socket, telemetry out to one address
-(cFS conventions; packets in :mod:`.ccsds`, the byte layouts in the README's interface
-control document "CCSDS Space Packets over UDP").
+(cFS conventions; packets in :mod:`.ccsds`, the byte layouts in the interface control
+document, docs/reference/icd.md).
 
 - :meth:`CcsdsUdpPort.poll` takes at most ``MAX_DATAGRAMS_PER_POLL`` datagrams (the rest
   wait in the socket for the next poll, so a flood cannot hold a tick) and hands each

@@ -3,8 +3,8 @@ decoder that resynchronises on the sync word.
 
 Frame: sync ``0xEB 0x90``, uint8 type, uint8 payload length, payload, CRC-16/CCITT-FALSE
 (poly 0x1021, init 0xFFFF, no reflection, no final XOR) over type, length and payload,
-big-endian. Payloads in the UART's byte order (``little`` or ``big``); see README.md
-"Device UARTs over pseudo-terminals" for every byte.
+big-endian. Payloads in the UART's byte order (``little`` or ``big``); see
+docs/reference/icd.md, "Device UART frames", for every byte.
 """
 
 from __future__ import annotations

@@ -139,7 +139,7 @@ def make_input_node(owner: Node, suffix: str = INPUT_NODE_SUFFIX) -> Node:
     heartbeat (Fast DDS: 3 s), so ``~/pause`` took up to 3 s and some calls more than 5 s.
     The executor never saw those requests, so no executor order or callback group helps;
     commands on a participant of their own leave the node's own queue to the control
-    plane (``bench/flood.py``; README "Performance").
+    plane (``bench/flood.py``; docs/development/benchmarks.md).
 
     The executor's wait set then holds entities of two contexts: rcl does not tie a wait
     set's entities to its context, and rmw_fastrtps waits on each entity's own condition.
