@@ -30,6 +30,7 @@ from typing import Protocol
 
 import numpy as np
 
+from . import formulas
 from . import quaternion as quat
 from .dynamics import _quaternion_rate
 from .inertia import Inertia, InertiaError
@@ -215,9 +216,10 @@ class GyrostatPropagator:
     rules, applied at the start of every step) constant over a step.
 
     Source time ``t_s`` = ``steps · dt``: integrated seconds since the last reset (the
-    grid's epoch). Without friction and with RK4 the step is fused: the wheels enter the
-    body's equation through their momentum ``h_w = Σ J_i Omega_i a_i`` only
-    (``ḣ_w = Σ u_i a_i − (Σ J_i a_i a_iᵀ) ω̇``), and each wheel's speed and angle follow
+    grid's epoch). Without friction and with RK4 the step is fused
+    (:func:`.formulas.gyro_steps`, compiled; a call runs every step between two events):
+    the wheels enter the body's equation through their momentum ``h_w = Σ J_i Omega_i a_i``
+    only (``ḣ_w = Σ u_i a_i − (Σ J_i a_i a_iᵀ) ω̇``), and each wheel's speed and angle follow
     from the step's ``Δω`` and stage rates in closed form — RK4 on the full state, exactly,
     since RK4 is linear in the stage derivatives. With friction the general
     :func:`rk4_step` of :meth:`Gyrostat.derivative` runs.
@@ -227,12 +229,13 @@ class GyrostatPropagator:
                  dt: float, integrator: str, max_angular_velocity: float, wheels: WheelSet,
                  gravity_gradient: CircularGravityGradient | None = None,
                  sources: Sequence[TorqueSource] = ()) -> None:
+        from .compiled import steppers
         from .integrators import get_integrator
 
         self.gyrostat = Gyrostat(inertia, wheels.axes, wheels.J, wheels.viscous,
                                  wheels.coulomb)
         self.wheels = wheels
-        self.n = len(wheels.J)
+        self.n = nw = len(wheels.J)
         self.dt = float(dt)
         self.t0 = 0.0
         self._get_integrator = get_integrator
@@ -243,8 +246,7 @@ class GyrostatPropagator:
         self._q0 = quat.normalize(q0_NB)
         self._w0 = tuple(float(c) for c in omega0_B)
         self.refused_omega = math.nan
-        self.clipped = [0] * self.n
-        self.speed_limited = [0] * self.n
+        self.clipped = [0] * nw
         self._friction = any(wheels.viscous) or any(wheels.coulomb)
         m = inertia.matrix
         self._I = tuple(float(v) for row in m for v in row)
@@ -253,6 +255,26 @@ class GyrostatPropagator:
         for ax, j in zip(wheels.axes, wheels.J, strict=True):
             a += j * np.outer(ax, ax)
         self._A = tuple(float(v) for v in a.ravel())
+        # the fused step's state, in formulas.gyro_steps' layout
+        self._gyro_steps = steppers().gyro_steps
+        self._y = np.zeros(formulas.Y_LEN)
+        self._run = np.zeros(formulas.RUN_LEN)
+        self._ri = np.zeros(2, dtype=np.int64)
+        self._wh = np.zeros((formulas.WH_ROWS, nw))
+        self._wh[5] = wheels.J
+        self._wh[6] = wheels.max_speed
+        for r in range(3):
+            self._wh[7 + r] = [ax[r] for ax in wheels.axes]
+        self._iw = np.zeros((2, nw), dtype=np.int64)
+        p = np.zeros(formulas.P_LEN)
+        p[0:9], p[9:18], p[18:27] = self._I, self._K, self._A
+        if gravity_gradient is not None:
+            gg = gravity_gradient
+            p[27:30] = gg.k, gg.n, gg.u0
+            p[30:33], p[33:36] = gg.P, gg.Q
+            p[36] = 1.0
+        p[40] = self.dt
+        self._p = p
         self.reset()
 
     # -- state -------------------------------------------------------------------------
@@ -264,10 +286,34 @@ class GyrostatPropagator:
         self.speeds = [float(s) for s in self.wheels.initial_speed]
         self.angles = [0.0] * self.n  # (both setters: no pending run)
         self.torque_B = (0.0, 0.0, 0.0)
+        self._p[37:40] = 0.0
         self.commanded = [0.0] * self.n
         self.applied = [0.0] * self.n
-        self._hw: tuple[float, float, float] | None = None  # Σ J_i Omega_i a_i, carried
-        self._plan: tuple | None = None
+        self._hw_valid = False  # h_w = Σ J_i Omega_i a_i, carried in _y[7:10]
+        self._plan: list[int] | None = None
+
+    @property
+    def q(self) -> quat.Quat:
+        """Attitude ``q_NB`` (w, x, y, z)."""
+        return tuple(self._y[0:4].tolist())  # type: ignore[return-value]
+
+    @q.setter
+    def q(self, value: Sequence[float]) -> None:
+        self._y[0:4] = value
+
+    @property
+    def w(self) -> quat.Vec3:
+        """Body rate ``omega_B`` [rad/s]."""
+        return tuple(self._y[4:7].tolist())  # type: ignore[return-value]
+
+    @w.setter
+    def w(self, value: Sequence[float]) -> None:
+        self._y[4:7] = value
+
+    @property
+    def speed_limited(self) -> list[int]:
+        """Steps whose motor torque the speed limit cut, per wheel."""
+        return self._iw[1].tolist()
 
     def set_state(self, q_NB: Sequence[float], omega_B: Sequence[float]) -> None:
         """New attitude and body rate; the wheels keep their speeds and angles."""
@@ -280,6 +326,7 @@ class GyrostatPropagator:
         from .wrench import as_finite_vec3
 
         self.torque_B = as_finite_vec3(tau_B, "torque")
+        self._p[37:40] = self.torque_B
 
     def set_motor_commands(self, commanded: Sequence[float]) -> None:
         """Commanded motor torques [N m], wheel order, held (limits apply per step)."""
@@ -299,54 +346,64 @@ class GyrostatPropagator:
     @property
     def speeds(self) -> list[float]:
         """Wheel speeds Omega_i [rad/s, relative to the body] now."""
-        run = self._pending
-        if run is None:
-            return list(self._speeds0)
-        m, (w0x, w0y, w0z), _, _, _, acc, _ = run
-        wx, wy, wz = self.w
+        wh = self._wh
+        m = int(self._ri[0])
+        if m == 0:
+            return wh[0].tolist()
+        w0x, w0y, w0z = self._run[0:3].tolist()
+        wx, wy, wz = self._y[4:7].tolist()
         dt = self.dt
-        return [s0 + m * dt * acc[i] - (a[0] * (wx - w0x) + a[1] * (wy - w0y)
-                                        + a[2] * (wz - w0z))
-                for i, (s0, a) in enumerate(zip(self._speeds0, self.wheels.axes,
-                                                strict=True))]
+        return [s0 + m * dt * acc - (ax * (wx - w0x) + ay * (wy - w0y) + az * (wz - w0z))
+                for s0, acc, ax, ay, az in zip(wh[0].tolist(), wh[3].tolist(),
+                                               wh[7].tolist(), wh[8].tolist(),
+                                               wh[9].tolist(), strict=True)]
 
     @speeds.setter
     def speeds(self, value: Sequence[float]) -> None:
-        self._speeds0 = [float(v) for v in value]
-        self._pending = None
+        self._wh[0] = [float(v) for v in value]
+        self._ri[0] = 0
 
     @property
     def angles(self) -> list[float]:
         """Wheel angles theta_i [rad, relative to the body] now."""
-        if self._pending is None:
-            return list(self._angles0)
-        out = list(self._angles0)
-        self._run_into(self._speeds0, out, self._pending)
-        return out
+        if self._ri[0] == 0:
+            return self._wh[1].tolist()
+        speeds, angles = self._wh[0].copy(), self._wh[1].copy()
+        self._materialise_into(speeds, angles)
+        return angles.tolist()
 
     @angles.setter
     def angles(self, value: Sequence[float]) -> None:
-        self._angles0 = [float(v) for v in value]
-        self._pending = None
+        self._wh[1] = [float(v) for v in value]
+        self._ri[0] = 0
+
+    def _materialise_into(self, speeds: np.ndarray, angles: np.ndarray) -> None:
+        """The pending run's wheels (:func:`.formulas.wheel_materialise`) into ``speeds``
+        and ``angles`` (copies of the base state, or the base state itself)."""
+        wh, r = self._wh, self._run.tolist()
+        wx, wy, wz = self._y[4:7].tolist()
+        formulas.wheel_materialise(speeds, angles, wh[7], wh[8], wh[9], wh[3],
+                                   int(self._ri[0]), r[3], r[4], r[5], r[6], r[7], r[8],
+                                   wx - r[0], wy - r[1], wz - r[2], self.dt)
 
     def _commit(self) -> None:
         """End the pending run: its wheels become the base state."""
-        run = self._pending
-        if run is not None:
-            speeds, angles = self.speeds, self.angles
-            self._speeds0, self._angles0, self._pending = speeds, angles, None
+        if self._ri[0] != 0:
+            self._materialise_into(self._wh[0], self._wh[1])
+            self._ri[0] = 0
 
     @property
     def state(self) -> tuple[quat.Quat, quat.Vec3]:
-        return self.q, self.w  # type: ignore[return-value]
+        y = self._y.tolist()
+        return (y[0], y[1], y[2], y[3]), (y[4], y[5], y[6])
 
     @property
     def q_NB(self) -> quat.Quat:
-        return self.q  # type: ignore[return-value]
+        return self.q
 
     @property
     def omega_B(self) -> quat.Vec3:
-        return self.w  # type: ignore[return-value]
+        return self.w
 
     def kinetic_energy(self) -> float:
         """Body and wheels [J] (:meth:`Gyrostat.kinetic_energy`)."""
@@ -373,7 +430,7 @@ class GyrostatPropagator:
             s = speeds[i]
             if abs(s) >= wh.max_speed[i] and u * s > 0.0:
                 u = 0.0
-                self.speed_limited[i] += 1
+                self._iw[1, i] += 1
             out.append(u)
         return out
 
@@ -389,22 +446,14 @@ class GyrostatPropagator:
             tx, ty, tz = tx + sx, ty + sy, tz + sz
         i00, i01, i02, i10, i11, i12, i20, i21, i22 = self._I
         gg = self.gg
-        if gg is not None:  # as _GGSource, written out
+        if gg is not None:
             vx, vy, vz = gg.unit_position_N(self.t)
             sw, sx, sy, sz = q
-            cx = 2.0 * (sz * vy - sy * vz)
-            cy = 2.0 * (sx * vz - sz * vx)
-            cz = 2.0 * (sy * vx - sx * vy)
-            bx = vx + sw * cx + (sz * cy - sy * cz)
-            by = vy + sw * cy + (sx * cz - sz * cx)
-            bz = vz + sw * cz + (sy * cx - sx * cy)
-            jx = i00 * bx + i01 * by + i02 * bz
-            jy = i10 * bx + i11 * by + i12 * bz
-            jz = i20 * bx + i21 * by + i22 * bz
-            k = gg.k
-            tx += k * (by * jz - bz * jy)
-            ty += k * (bz * jx - bx * jz)
-            tz += k * (bx * jy - by * jx)
+            ux, uy, uz = formulas.gravity_gradient_torque(sw, sx, sy, sz, vx, vy, vz,
+                                                          self._I, gg.k)
+            tx += ux
+            ty += uy
+            tz += uz
         hx = i00 * wx + i01 * wy + i02 * wz
         hy = i10 * wx + i11 * wy + i12 * wz
         hz = i20 * wx + i21 * wy + i22 * wz
@@ -464,7 +513,7 @@ class GyrostatPropagator:
 
     def _store(self, y: Sequence[float], done: int) -> None:
         nw = self.n
-        self._hw = None
+        self._hw_valid = False
         self.q = (y[0], y[1], y[2], y[3])
         self.w = (y[4], y[5], y[6])
         self.speeds = list(y[7:7 + nw])
@@ -472,384 +521,47 @@ class GyrostatPropagator:
         self.steps += done
 
     def _step_fused(self, n: int) -> int:  # the hot loop
-        """RK4 steps, no friction: stages written out in plain floats (generated, see the
-        class text); the wheels' speeds and angles in closed form per run of steps with
-        constant motor torques (from the sums of the stage rates)."""
-        i00, i01, i02, i10, i11, i12, i20, i21, i22 = self._I
-        k00, k01, k02, k10, k11, k12, k20, k21, k22 = self._K
-        a00, a01, a02, a10, a11, a12, a20, a21, a22 = self._A
-        t0x, t0y, t0z = self.torque_B
-        gg = self.gg
-        kg = gn = gu0 = px = py = pz = qx_ = qy_ = qz_ = 0.0
-        if gg is not None:
-            kg, gn, gu0 = gg.k, gg.n, gg.u0
-            px, py, pz = gg.P
-            qx_, qy_, qz_ = gg.Q
-        nw = self.n
-        wh = self.wheels
-        axes, J = wh.axes, wh.J
-        max_speed = wh.max_speed
-        limit_sq = self.max_angular_velocity * self.max_angular_velocity
-        dt = self.dt
-        h2 = 0.5 * dt
-        h6 = dt / 6.0
-        qw, qx, qy, qz = self.q
-        wx, wy, wz = self.w
-        speeds = self._speeds0  # the base state; the pending run on top (see speeds)
-        hw = self._hw
-        if hw is None:
-            hw = self.gyrostat.momentum_B((0.0, 0.0, 0.0), self.speeds)
-        hx, hy, hz = hw
-        plan = self._plan
-        if plan is None:
-            plan = self._plan = self._make_plan()
-        clipping, watch, clipped_cmd, u, acc, (gx, gy, gz) = plan
-        if watch:
-            u = None  # decided per step
-        # the wheels since the last materialisation (m steps with the motor torques u):
-        # Omega_i = S0_i + m dt u_i/J_i − a_i·(ω − ω0); angles from the sums below
-        run = self._pending
-        if run is not None:  # the run the last request left goes on
-            (m, (w0x, w0y, w0z), (dwsx, dwsy, dwsz), (ssx, ssy, ssz), u, acc,
-             (gx, gy, gz)) = run
-        else:
-            m = 0
-            w0x, w0y, w0z = wx, wy, wz
-            dwsx = dwsy = dwsz = 0.0  # Σ (ω_k − ω0) at the steps' starts
-            ssx = ssy = ssz = 0.0  # Σ (ω̇1 + ω̇2 + ω̇3) of the steps' stages
-        tbx, tby, tbz = t0x - gx, t0y - gy, t0z - gz
-
-        step0 = self.steps
-        done = n
-        for k in range(n):
-            if u is None or watch:
-                u_new = list(clipped_cmd)
-                for i in watch:
-                    a = axes[i]
-                    s = (speeds[i] + m * dt * acc[i] - (a[0] * (wx - w0x) + a[1] * (wy - w0y)
-                                                         + a[2] * (wz - w0z))
-                         if u is not None else speeds[i])
-                    if abs(s) >= max_speed[i] and u_new[i] * s > 0.0:
-                        u_new[i] = 0.0
-                        self.speed_limited[i] += 1
-                if u_new != u:
-                    if u is not None:
-                        self._materialise(acc, m, (dwsx, dwsy, dwsz), (ssx, ssy, ssz),
-                                          (wx - w0x, wy - w0y, wz - w0z))
-                        m = 0
-                        w0x, w0y, w0z = wx, wy, wz
-                        dwsx = dwsy = dwsz = ssx = ssy = ssz = 0.0
-                    u = u_new
-                    acc = [u[i] / J[i] for i in range(nw)]
-                    gx = gy = gz = 0.0
-                    for i in range(nw):
-                        a = axes[i]
-                        gx += u[i] * a[0]
-                        gy += u[i] * a[1]
-                        gz += u[i] * a[2]
-                    tbx, tby, tbz = t0x - gx, t0y - gy, t0z - gz
-            if gg is not None:
-                t = (step0 + k) * dt
-                ua = gu0 + gn * t
-                ub = ua + gn * h2
-                uc = ua + gn * dt
-                cu1, su1 = math.cos(ua), math.sin(ua)
-                cu2, su2 = math.cos(ub), math.sin(ub)
-                cu4, su4 = math.cos(uc), math.sin(uc)
-                r1x, r1y, r1z = cu1 * px + su1 * qx_, cu1 * py + su1 * qy_, cu1 * pz + su1 * qz_
-                r2x, r2y, r2z = cu2 * px + su2 * qx_, cu2 * py + su2 * qy_, cu2 * pz + su2 * qz_
-                r4x, r4y, r4z = cu4 * px + su4 * qx_, cu4 * py + su4 * qy_, cu4 * pz + su4 * qz_
-            if gg is not None:
-                sw, sx, sy, sz = qw, qx, qy, qz
-                vx, vy, vz = wx, wy, wz
-                ex, ey, ez = hx, hy, hz
-                cx = 2.0 * (sz * r1y - sy * r1z)
-                cy = 2.0 * (sx * r1z - sz * r1x)
-                cz = 2.0 * (sy * r1x - sx * r1y)
-                bx = r1x + sw * cx + (sz * cy - sy * cz)
-                by = r1y + sw * cy + (sx * cz - sz * cx)
-                bz = r1z + sw * cz + (sy * cx - sx * cy)
-                jx = i00 * bx + i01 * by + i02 * bz
-                jy = i10 * bx + i11 * by + i12 * bz
-                jz = i20 * bx + i21 * by + i22 * bz
-                tx = tbx + kg * (by * jz - bz * jy)
-                ty = tby + kg * (bz * jx - bx * jz)
-                tz = tbz + kg * (bx * jy - by * jx)
-                Hx = i00 * vx + i01 * vy + i02 * vz + ex
-                Hy = i10 * vx + i11 * vy + i12 * vz + ey
-                Hz = i20 * vx + i21 * vy + i22 * vz + ez
-                rx = tx - (vy * Hz - vz * Hy)
-                ry = ty - (vz * Hx - vx * Hz)
-                rz = tz - (vx * Hy - vy * Hx)
-                a4 = k00 * rx + k01 * ry + k02 * rz
-                a5 = k10 * rx + k11 * ry + k12 * rz
-                a6 = k20 * rx + k21 * ry + k22 * rz
-                ox, oy, oz = 0.5 * vx, 0.5 * vy, 0.5 * vz
-                a0 = -sx * ox - sy * oy - sz * oz
-                a1 = sw * ox + sy * oz - sz * oy
-                a2 = sw * oy - sx * oz + sz * ox
-                a3 = sw * oz + sx * oy - sy * ox
-                a7 = gx - (a00 * a4 + a01 * a5 + a02 * a6)
-                a8 = gy - (a10 * a4 + a11 * a5 + a12 * a6)
-                a9 = gz - (a20 * a4 + a21 * a5 + a22 * a6)
-                sw, sx, sy, sz = qw + h2 * a0, qx + h2 * a1, qy + h2 * a2, qz + h2 * a3
-                vx, vy, vz = wx + h2 * a4, wy + h2 * a5, wz + h2 * a6
-                ex, ey, ez = hx + h2 * a7, hy + h2 * a8, hz + h2 * a9
-                cx = 2.0 * (sz * r2y - sy * r2z)
-                cy = 2.0 * (sx * r2z - sz * r2x)
-                cz = 2.0 * (sy * r2x - sx * r2y)
-                bx = r2x + sw * cx + (sz * cy - sy * cz)
-                by = r2y + sw * cy + (sx * cz - sz * cx)
-                bz = r2z + sw * cz + (sy * cx - sx * cy)
-                jx = i00 * bx + i01 * by + i02 * bz
-                jy = i10 * bx + i11 * by + i12 * bz
-                jz = i20 * bx + i21 * by + i22 * bz
-                tx = tbx + kg * (by * jz - bz * jy)
-                ty = tby + kg * (bz * jx - bx * jz)
-                tz = tbz + kg * (bx * jy - by * jx)
-                Hx = i00 * vx + i01 * vy + i02 * vz + ex
-                Hy = i10 * vx + i11 * vy + i12 * vz + ey
-                Hz = i20 * vx + i21 * vy + i22 * vz + ez
-                rx = tx - (vy * Hz - vz * Hy)
-                ry = ty - (vz * Hx - vx * Hz)
-                rz = tz - (vx * Hy - vy * Hx)
-                b4 = k00 * rx + k01 * ry + k02 * rz
-                b5 = k10 * rx + k11 * ry + k12 * rz
-                b6 = k20 * rx + k21 * ry + k22 * rz
-                ox, oy, oz = 0.5 * vx, 0.5 * vy, 0.5 * vz
-                b0 = -sx * ox - sy * oy - sz * oz
-                b1 = sw * ox + sy * oz - sz * oy
-                b2 = sw * oy - sx * oz + sz * ox
-                b3 = sw * oz + sx * oy - sy * ox
-                b7 = gx - (a00 * b4 + a01 * b5 + a02 * b6)
-                b8 = gy - (a10 * b4 + a11 * b5 + a12 * b6)
-                b9 = gz - (a20 * b4 + a21 * b5 + a22 * b6)
-                sw, sx, sy, sz = qw + h2 * b0, qx + h2 * b1, qy + h2 * b2, qz + h2 * b3
-                vx, vy, vz = wx + h2 * b4, wy + h2 * b5, wz + h2 * b6
-                ex, ey, ez = hx + h2 * b7, hy + h2 * b8, hz + h2 * b9
-                cx = 2.0 * (sz * r2y - sy * r2z)
-                cy = 2.0 * (sx * r2z - sz * r2x)
-                cz = 2.0 * (sy * r2x - sx * r2y)
-                bx = r2x + sw * cx + (sz * cy - sy * cz)
-                by = r2y + sw * cy + (sx * cz - sz * cx)
-                bz = r2z + sw * cz + (sy * cx - sx * cy)
-                jx = i00 * bx + i01 * by + i02 * bz
-                jy = i10 * bx + i11 * by + i12 * bz
-                jz = i20 * bx + i21 * by + i22 * bz
-                tx = tbx + kg * (by * jz - bz * jy)
-                ty = tby + kg * (bz * jx - bx * jz)
-                tz = tbz + kg * (bx * jy - by * jx)
-                Hx = i00 * vx + i01 * vy + i02 * vz + ex
-                Hy = i10 * vx + i11 * vy + i12 * vz + ey
-                Hz = i20 * vx + i21 * vy + i22 * vz + ez
-                rx = tx - (vy * Hz - vz * Hy)
-                ry = ty - (vz * Hx - vx * Hz)
-                rz = tz - (vx * Hy - vy * Hx)
-                c4 = k00 * rx + k01 * ry + k02 * rz
-                c5 = k10 * rx + k11 * ry + k12 * rz
-                c6 = k20 * rx + k21 * ry + k22 * rz
-                ox, oy, oz = 0.5 * vx, 0.5 * vy, 0.5 * vz
-                c0 = -sx * ox - sy * oy - sz * oz
-                c1 = sw * ox + sy * oz - sz * oy
-                c2 = sw * oy - sx * oz + sz * ox
-                c3 = sw * oz + sx * oy - sy * ox
-                c7 = gx - (a00 * c4 + a01 * c5 + a02 * c6)
-                c8 = gy - (a10 * c4 + a11 * c5 + a12 * c6)
-                c9 = gz - (a20 * c4 + a21 * c5 + a22 * c6)
-                sw, sx, sy, sz = qw + dt * c0, qx + dt * c1, qy + dt * c2, qz + dt * c3
-                vx, vy, vz = wx + dt * c4, wy + dt * c5, wz + dt * c6
-                ex, ey, ez = hx + dt * c7, hy + dt * c8, hz + dt * c9
-                cx = 2.0 * (sz * r4y - sy * r4z)
-                cy = 2.0 * (sx * r4z - sz * r4x)
-                cz = 2.0 * (sy * r4x - sx * r4y)
-                bx = r4x + sw * cx + (sz * cy - sy * cz)
-                by = r4y + sw * cy + (sx * cz - sz * cx)
-                bz = r4z + sw * cz + (sy * cx - sx * cy)
-                jx = i00 * bx + i01 * by + i02 * bz
-                jy = i10 * bx + i11 * by + i12 * bz
-                jz = i20 * bx + i21 * by + i22 * bz
-                tx = tbx + kg * (by * jz - bz * jy)
-                ty = tby + kg * (bz * jx - bx * jz)
-                tz = tbz + kg * (bx * jy - by * jx)
-                Hx = i00 * vx + i01 * vy + i02 * vz + ex
-                Hy = i10 * vx + i11 * vy + i12 * vz + ey
-                Hz = i20 * vx + i21 * vy + i22 * vz + ez
-                rx = tx - (vy * Hz - vz * Hy)
-                ry = ty - (vz * Hx - vx * Hz)
-                rz = tz - (vx * Hy - vy * Hx)
-                d4 = k00 * rx + k01 * ry + k02 * rz
-                d5 = k10 * rx + k11 * ry + k12 * rz
-                d6 = k20 * rx + k21 * ry + k22 * rz
-                ox, oy, oz = 0.5 * vx, 0.5 * vy, 0.5 * vz
-                d0 = -sx * ox - sy * oy - sz * oz
-                d1 = sw * ox + sy * oz - sz * oy
-                d2 = sw * oy - sx * oz + sz * ox
-                d3 = sw * oz + sx * oy - sy * ox
-                d7 = gx - (a00 * d4 + a01 * d5 + a02 * d6)
-                d8 = gy - (a10 * d4 + a11 * d5 + a12 * d6)
-                d9 = gz - (a20 * d4 + a21 * d5 + a22 * d6)
-            else:
-                sw, sx, sy, sz = qw, qx, qy, qz
-                vx, vy, vz = wx, wy, wz
-                ex, ey, ez = hx, hy, hz
-                tx, ty, tz = tbx, tby, tbz
-                Hx = i00 * vx + i01 * vy + i02 * vz + ex
-                Hy = i10 * vx + i11 * vy + i12 * vz + ey
-                Hz = i20 * vx + i21 * vy + i22 * vz + ez
-                rx = tx - (vy * Hz - vz * Hy)
-                ry = ty - (vz * Hx - vx * Hz)
-                rz = tz - (vx * Hy - vy * Hx)
-                a4 = k00 * rx + k01 * ry + k02 * rz
-                a5 = k10 * rx + k11 * ry + k12 * rz
-                a6 = k20 * rx + k21 * ry + k22 * rz
-                ox, oy, oz = 0.5 * vx, 0.5 * vy, 0.5 * vz
-                a0 = -sx * ox - sy * oy - sz * oz
-                a1 = sw * ox + sy * oz - sz * oy
-                a2 = sw * oy - sx * oz + sz * ox
-                a3 = sw * oz + sx * oy - sy * ox
-                a7 = gx - (a00 * a4 + a01 * a5 + a02 * a6)
-                a8 = gy - (a10 * a4 + a11 * a5 + a12 * a6)
-                a9 = gz - (a20 * a4 + a21 * a5 + a22 * a6)
-                sw, sx, sy, sz = qw + h2 * a0, qx + h2 * a1, qy + h2 * a2, qz + h2 * a3
-                vx, vy, vz = wx + h2 * a4, wy + h2 * a5, wz + h2 * a6
-                ex, ey, ez = hx + h2 * a7, hy + h2 * a8, hz + h2 * a9
-                tx, ty, tz = tbx, tby, tbz
-                Hx = i00 * vx + i01 * vy + i02 * vz + ex
-                Hy = i10 * vx + i11 * vy + i12 * vz + ey
-                Hz = i20 * vx + i21 * vy + i22 * vz + ez
-                rx = tx - (vy * Hz - vz * Hy)
-                ry = ty - (vz * Hx - vx * Hz)
-                rz = tz - (vx * Hy - vy * Hx)
-                b4 = k00 * rx + k01 * ry + k02 * rz
-                b5 = k10 * rx + k11 * ry + k12 * rz
-                b6 = k20 * rx + k21 * ry + k22 * rz
-                ox, oy, oz = 0.5 * vx, 0.5 * vy, 0.5 * vz
-                b0 = -sx * ox - sy * oy - sz * oz
-                b1 = sw * ox + sy * oz - sz * oy
-                b2 = sw * oy - sx * oz + sz * ox
-                b3 = sw * oz + sx * oy - sy * ox
-                b7 = gx - (a00 * b4 + a01 * b5 + a02 * b6)
-                b8 = gy - (a10 * b4 + a11 * b5 + a12 * b6)
-                b9 = gz - (a20 * b4 + a21 * b5 + a22 * b6)
-                sw, sx, sy, sz = qw + h2 * b0, qx + h2 * b1, qy + h2 * b2, qz + h2 * b3
-                vx, vy, vz = wx + h2 * b4, wy + h2 * b5, wz + h2 * b6
-                ex, ey, ez = hx + h2 * b7, hy + h2 * b8, hz + h2 * b9
-                tx, ty, tz = tbx, tby, tbz
-                Hx = i00 * vx + i01 * vy + i02 * vz + ex
-                Hy = i10 * vx + i11 * vy + i12 * vz + ey
-                Hz = i20 * vx + i21 * vy + i22 * vz + ez
-                rx = tx - (vy * Hz - vz * Hy)
-                ry = ty - (vz * Hx - vx * Hz)
-                rz = tz - (vx * Hy - vy * Hx)
-                c4 = k00 * rx + k01 * ry + k02 * rz
-                c5 = k10 * rx + k11 * ry + k12 * rz
-                c6 = k20 * rx + k21 * ry + k22 * rz
-                ox, oy, oz = 0.5 * vx, 0.5 * vy, 0.5 * vz
-                c0 = -sx * ox - sy * oy - sz * oz
-                c1 = sw * ox + sy * oz - sz * oy
-                c2 = sw * oy - sx * oz + sz * ox
-                c3 = sw * oz + sx * oy - sy * ox
-                c7 = gx - (a00 * c4 + a01 * c5 + a02 * c6)
-                c8 = gy - (a10 * c4 + a11 * c5 + a12 * c6)
-                c9 = gz - (a20 * c4 + a21 * c5 + a22 * c6)
-                sw, sx, sy, sz = qw + dt * c0, qx + dt * c1, qy + dt * c2, qz + dt * c3
-                vx, vy, vz = wx + dt * c4, wy + dt * c5, wz + dt * c6
-                ex, ey, ez = hx + dt * c7, hy + dt * c8, hz + dt * c9
-                tx, ty, tz = tbx, tby, tbz
-                Hx = i00 * vx + i01 * vy + i02 * vz + ex
-                Hy = i10 * vx + i11 * vy + i12 * vz + ey
-                Hz = i20 * vx + i21 * vy + i22 * vz + ez
-                rx = tx - (vy * Hz - vz * Hy)
-                ry = ty - (vz * Hx - vx * Hz)
-                rz = tz - (vx * Hy - vy * Hx)
-                d4 = k00 * rx + k01 * ry + k02 * rz
-                d5 = k10 * rx + k11 * ry + k12 * rz
-                d6 = k20 * rx + k21 * ry + k22 * rz
-                ox, oy, oz = 0.5 * vx, 0.5 * vy, 0.5 * vz
-                d0 = -sx * ox - sy * oy - sz * oz
-                d1 = sw * ox + sy * oz - sz * oy
-                d2 = sw * oy - sx * oz + sz * ox
-                d3 = sw * oz + sx * oy - sy * ox
-                d7 = gx - (a00 * d4 + a01 * d5 + a02 * d6)
-                d8 = gy - (a10 * d4 + a11 * d5 + a12 * d6)
-                d9 = gz - (a20 * d4 + a21 * d5 + a22 * d6)
-            nqw = qw + h6 * (a0 + 2.0 * (b0 + c0) + d0)
-            nqx = qx + h6 * (a1 + 2.0 * (b1 + c1) + d1)
-            nqy = qy + h6 * (a2 + 2.0 * (b2 + c2) + d2)
-            nqz = qz + h6 * (a3 + 2.0 * (b3 + c3) + d3)
-            nwx = wx + h6 * (a4 + 2.0 * (b4 + c4) + d4)
-            nwy = wy + h6 * (a5 + 2.0 * (b5 + c5) + d5)
-            nwz = wz + h6 * (a6 + 2.0 * (b6 + c6) + d6)
-            if not nwx * nwx + nwy * nwy + nwz * nwz <= limit_sq:
-                self._refuse((nwx, nwy, nwz))
-                done = k
-                break
-            dwsx += wx - w0x
-            dwsy += wy - w0y
-            dwsz += wz - w0z
-            ssx += a4 + b4 + c4
-            ssy += a5 + b5 + c5
-            ssz += a6 + b6 + c6
-            m += 1
-            inv = 1.0 / math.sqrt(nqw * nqw + nqx * nqx + nqy * nqy + nqz * nqz)
-            qw, qx, qy, qz = nqw * inv, nqx * inv, nqy * inv, nqz * inv
-            wx, wy, wz = nwx, nwy, nwz
-            hx += h6 * (a7 + 2.0 * (b7 + c7) + d7)
-            hy += h6 * (a8 + 2.0 * (b8 + c8) + d8)
-            hz += h6 * (a9 + 2.0 * (b9 + c9) + d9)
-        self._pending = ((m, (w0x, w0y, w0z), (dwsx, dwsy, dwsz), (ssx, ssy, ssz), u, acc,
-                          (gx, gy, gz)) if u is not None and m else None)
+        """RK4 steps, no friction, in one call of the compiled
+        :func:`.formulas.gyro_steps`; the held commands' plan made here when they change."""
+        if not self._hw_valid:
+            self._y[7:10] = self.gyrostat.momentum_B((0.0, 0.0, 0.0), self.speeds)
+            self._hw_valid = True
+        clipping = self._plan
+        if clipping is None:
+            clipping = self._plan = self._make_plan()
+        limit = self.max_angular_velocity
+        done, rx, ry, rz = self._gyro_steps(int(n), self.steps, float(limit * limit),
+                                            self._y, self._run, self._ri, self._wh,
+                                            self._iw, self._p)
         for i in clipping:
             self.clipped[i] += done
-        if u is not None and done:
-            self.applied = u
-        self.q = (qw, qx, qy, qz)
-        self.w = (wx, wy, wz)
-        self._hw = (hx, hy, hz)
+        if done and self._ri[1]:
+            self.applied = self._wh[2].tolist()
         self.steps += done
+        if done < n:
+            self._refuse((rx, ry, rz))
         return done
 
-    def _make_plan(self) -> tuple:
+    def _make_plan(self) -> list[int]:
         """What the held commands give for every fused step: the wheels clipped, those to
         watch for the speed limit, and (without a watch) the motor torques, ``u_i / J_i``
-        and ``Σ u_i a_i``."""
+        and ``Σ u_i a_i``; returns the wheels whose command is clipped. Made with no
+        pending run (a new command ends it)."""
         wh = self.wheels
         clipped = [math.copysign(wh.max_torque[i], c) if abs(c) > wh.max_torque[i] else c
                    for i, c in enumerate(self.commanded)]
-        clipping = [i for i, c in enumerate(self.commanded) if clipped[i] != c]
-        watch = [i for i in range(self.n) if clipped[i] != 0.0 and wh.max_speed[i] < math.inf]
+        watch = [clipped[i] != 0.0 and wh.max_speed[i] < math.inf for i in range(self.n)]
         acc = [c / j for c, j in zip(clipped, wh.J, strict=True)]
         g = [0.0, 0.0, 0.0]
         for c, a in zip(clipped, wh.axes, strict=True):
             g = [g[0] + c * a[0], g[1] + c * a[1], g[2] + c * a[2]]
-        return clipping, watch, clipped, clipped, acc, tuple(g)
-
-    def _run_into(self, speeds0: Sequence[float], angles: list[float], run: tuple) -> None:
-        """``angles`` (the base angles) moved on by the pending ``run`` (as
-        :meth:`_materialise` does, without ending it)."""
-        m, _, dws, ss, _, acc, _ = run
-        dt = self.dt
-        dt2, dt6 = 0.5 * dt * dt, dt * dt / 6.0
-        for i, a in enumerate(self.wheels.axes):
-            s0 = speeds0[i]
-            angles[i] += (dt * (m * s0 + dt * acc[i] * (m * (m - 1) // 2)
-                                - (a[0] * dws[0] + a[1] * dws[1] + a[2] * dws[2]))
-                          + m * dt2 * acc[i] - dt6 * (a[0] * ss[0] + a[1] * ss[1] + a[2] * ss[2]))
-
-    def _materialise(self, acc: Sequence[float], m: int, dws: Sequence[float],
-                     ss: Sequence[float], dw: Sequence[float]) -> None:
-        """The wheels after ``m`` fused steps with constant motor accelerations ``acc``
-        (``u_i / J_i``): ``dws`` = Σ (ω_k − ω0) over the steps' starts, ``ss`` = Σ of the
-        first three stage ``ω̇`` of each step, ``dw`` = ω_m − ω0."""
-        dt = self.dt
-        dt2, dt6 = 0.5 * dt * dt, dt * dt / 6.0
-        speeds, angles = self._speeds0, self._angles0
-        for i, a in enumerate(self.wheels.axes):
-            s0 = speeds[i]
-            angles[i] += (dt * (m * s0 + dt * acc[i] * (m * (m - 1) // 2)
-                                - (a[0] * dws[0] + a[1] * dws[1] + a[2] * dws[2]))
-                          + m * dt2 * acc[i] - dt6 * (a[0] * ss[0] + a[1] * ss[1] + a[2] * ss[2]))
-            speeds[i] = s0 + m * dt * acc[i] - (a[0] * dw[0] + a[1] * dw[1] + a[2] * dw[2])
+        self._wh[4] = clipped
+        self._iw[0] = watch
+        self._wh[2] = clipped
+        self._wh[3] = acc
+        self._run[9:12] = g
+        self._ri[1] = 0 if any(watch) else 1
+        return [i for i, c in enumerate(self.commanded) if clipped[i] != c]
 
 
 class _GGSource:

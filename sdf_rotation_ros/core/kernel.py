@@ -2,10 +2,10 @@
 with held external torques, reaction wheels and the gravity gradient of a circular orbit.
 
 Pure numpy here (no ROS, no numba import at module level); :mod:`.kernel_numba` compiles
-the same per-step formulas (the ``_*_step`` functions below, shared source) when numba is
-installed (``pip install numba``). Both mirror the single-body paths operation for
-operation, so that they agree with the :class:`~sdf_rotation_ros.simulator.Simulator` to
-rounding:
+the per-step formulas of :mod:`.formulas` (the one source the single-body propagators
+compile too) when numba is installed; this module runs them on (N,) arrays. Both follow
+the single-body paths operation for operation, so that they agree with the
+:class:`~sdf_rotation_ros.simulator.Simulator` to rounding:
 
 - with wheels or gravity gradient: the fused RK4 step of
   :class:`~.gyrostat.GyrostatPropagator` (body frame, full tensor; the wheels through their
@@ -30,6 +30,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import formulas
+from .compiled import rebind
 from .dynamics import RigidBody
 from .inertia import Inertia
 
@@ -37,126 +39,16 @@ FloatArray = np.ndarray
 SOURCES = ("gravity_gradient",)  # the disturbance torques the kernel implements
 
 
-# -- the per-step formulas, shared by the numpy and the numba backends ------------------
-# Written for scalars (numba) and (N,) arrays (numpy) alike: plain arithmetic in the
-# single-body code's operation order, so both give its bits.
+# -- the per-step formulas: core.formulas, on (N,) arrays for the numpy backend ------------
+# (the numba backend, kernel_numba, compiles the same functions; both give the single-body
+# code's bits, numpy's vectorised sin/cos aside)
 
-def _gyro_rates(sw, sx, sy, sz, vx, vy, vz, ex, ey, ez, rx, ry, rz, gg, mi, mk, ma,
-                tbx, tby, tbz, kg, gx, gy, gz):
-    """Stage derivatives of the fused gyrostat step (``GyrostatPropagator._step_fused``):
-    ``q̇`` (4), ``ω̇_B`` (3), ``ḣ_w`` (3); ``r`` the stage's unit orbit position, inertial."""
-    i00, i01, i02, i10, i11, i12, i20, i21, i22 = mi
-    k00, k01, k02, k10, k11, k12, k20, k21, k22 = mk
-    a00, a01, a02, a10, a11, a12, a20, a21, a22 = ma
-    if gg:
-        cx = 2.0 * (sz * ry - sy * rz)
-        cy = 2.0 * (sx * rz - sz * rx)
-        cz = 2.0 * (sy * rx - sx * ry)
-        bx = rx + sw * cx + (sz * cy - sy * cz)
-        by = ry + sw * cy + (sx * cz - sz * cx)
-        bz = rz + sw * cz + (sy * cx - sx * cy)
-        jx = i00 * bx + i01 * by + i02 * bz
-        jy = i10 * bx + i11 * by + i12 * bz
-        jz = i20 * bx + i21 * by + i22 * bz
-        tx = tbx + kg * (by * jz - bz * jy)
-        ty = tby + kg * (bz * jx - bx * jz)
-        tz = tbz + kg * (bx * jy - by * jx)
-    else:
-        tx, ty, tz = tbx, tby, tbz
-    Hx = i00 * vx + i01 * vy + i02 * vz + ex
-    Hy = i10 * vx + i11 * vy + i12 * vz + ey
-    Hz = i20 * vx + i21 * vy + i22 * vz + ez
-    qx_ = tx - (vy * Hz - vz * Hy)
-    qy_ = ty - (vz * Hx - vx * Hz)
-    qz_ = tz - (vx * Hy - vy * Hx)
-    d4 = k00 * qx_ + k01 * qy_ + k02 * qz_
-    d5 = k10 * qx_ + k11 * qy_ + k12 * qz_
-    d6 = k20 * qx_ + k21 * qy_ + k22 * qz_
-    ox, oy, oz = 0.5 * vx, 0.5 * vy, 0.5 * vz
-    d0 = -sx * ox - sy * oy - sz * oz
-    d1 = sw * ox + sy * oz - sz * oy
-    d2 = sw * oy - sx * oz + sz * ox
-    d3 = sw * oz + sx * oy - sy * ox
-    d7 = gx - (a00 * d4 + a01 * d5 + a02 * d6)
-    d8 = gy - (a10 * d4 + a11 * d5 + a12 * d6)
-    d9 = gz - (a20 * d4 + a21 * d5 + a22 * d6)
-    return d0, d1, d2, d3, d4, d5, d6, d7, d8, d9
-
-
-def _gyro_step(qw, qx, qy, qz, wx, wy, wz, hx, hy, hz, r1, r2, r4, gg, mi, mk, ma,
-               tb, kg, g, dt, h2, h6):
-    """One fused RK4 step: the new q (not yet normalised), ω, ``h_w`` and Σ of the first
-    three stages' ω̇ (the wheels' closed form needs it)."""
-    tbx, tby, tbz = tb
-    gx, gy, gz = g
-    a0, a1, a2, a3, a4, a5, a6, a7, a8, a9 = _gyro_rates(
-        qw, qx, qy, qz, wx, wy, wz, hx, hy, hz, r1[0], r1[1], r1[2], gg, mi, mk, ma,
-        tbx, tby, tbz, kg, gx, gy, gz)
-    b0, b1, b2, b3, b4, b5, b6, b7, b8, b9 = _gyro_rates(
-        qw + h2 * a0, qx + h2 * a1, qy + h2 * a2, qz + h2 * a3,
-        wx + h2 * a4, wy + h2 * a5, wz + h2 * a6, hx + h2 * a7, hy + h2 * a8, hz + h2 * a9,
-        r2[0], r2[1], r2[2], gg, mi, mk, ma, tbx, tby, tbz, kg, gx, gy, gz)
-    c0, c1, c2, c3, c4, c5, c6, c7, c8, c9 = _gyro_rates(
-        qw + h2 * b0, qx + h2 * b1, qy + h2 * b2, qz + h2 * b3,
-        wx + h2 * b4, wy + h2 * b5, wz + h2 * b6, hx + h2 * b7, hy + h2 * b8, hz + h2 * b9,
-        r2[0], r2[1], r2[2], gg, mi, mk, ma, tbx, tby, tbz, kg, gx, gy, gz)
-    d0, d1, d2, d3, d4, d5, d6, d7, d8, d9 = _gyro_rates(
-        qw + dt * c0, qx + dt * c1, qy + dt * c2, qz + dt * c3,
-        wx + dt * c4, wy + dt * c5, wz + dt * c6, hx + dt * c7, hy + dt * c8, hz + dt * c9,
-        r4[0], r4[1], r4[2], gg, mi, mk, ma, tbx, tby, tbz, kg, gx, gy, gz)
-    return (qw + h6 * (a0 + 2.0 * (b0 + c0) + d0), qx + h6 * (a1 + 2.0 * (b1 + c1) + d1),
-            qy + h6 * (a2 + 2.0 * (b2 + c2) + d2), qz + h6 * (a3 + 2.0 * (b3 + c3) + d3),
-            wx + h6 * (a4 + 2.0 * (b4 + c4) + d4), wy + h6 * (a5 + 2.0 * (b5 + c5) + d5),
-            wz + h6 * (a6 + 2.0 * (b6 + c6) + d6),
-            hx + h6 * (a7 + 2.0 * (b7 + c7) + d7), hy + h6 * (a8 + 2.0 * (b8 + c8) + d8),
-            hz + h6 * (a9 + 2.0 * (b9 + c9) + d9),
-            a4 + b4 + c4, a5 + b5 + c5, a6 + b6 + c6)
-
-
-def _orbit_positions(t, dt, h2, gn, gu0, px, py, pz, qx, qy, qz):
-    """Unit orbit positions (inertial) at a step's three stage times ``t``, ``t + dt/2``,
-    ``t + dt`` [s] (``CircularGravityGradient.unit_position_N``, as the fused step)."""
-    ua = gu0 + gn * t
-    ub = ua + gn * h2
-    uc = ua + gn * dt
-    cu1, su1 = np.cos(ua), np.sin(ua)
-    cu2, su2 = np.cos(ub), np.sin(ub)
-    cu4, su4 = np.cos(uc), np.sin(uc)
-    return ((cu1 * px + su1 * qx, cu1 * py + su1 * qy, cu1 * pz + su1 * qz),
-            (cu2 * px + su2 * qx, cu2 * py + su2 * qy, cu2 * pz + su2 * qz),
-            (cu4 * px + su4 * qx, cu4 * py + su4 * qy, cu4 * pz + su4 * qz))
-
-
-def _principal_rates(qw, qx, qy, qz, wx, wy, wz, u1, u2, u3, k1, k2, k3):
-    """:func:`~.dynamics.make_principal_derivative`'s ``f``."""
-    hx = 0.5 * wx
-    hy = 0.5 * wy
-    hz = 0.5 * wz
-    return (-qx * hx - qy * hy - qz * hz, qw * hx + qy * hz - qz * hy,
-            qw * hy - qx * hz + qz * hx, qw * hz + qx * hy - qy * hx,
-            u1 + k1 * wy * wz, u2 + k2 * wz * wx, u3 + k3 * wx * wy)
-
-
-def _rigid_step(qw, qx, qy, qz, wx, wy, wz, u1, u2, u3, k1, k2, k3, dt, h2, h6):
-    """:class:`~.integrators.RK4` over the principal-axes state, q renormalised."""
-    a0, a1, a2, a3, a4, a5, a6 = _principal_rates(qw, qx, qy, qz, wx, wy, wz,
-                                                  u1, u2, u3, k1, k2, k3)
-    b0, b1, b2, b3, b4, b5, b6 = _principal_rates(
-        qw + h2 * a0, qx + h2 * a1, qy + h2 * a2, qz + h2 * a3,
-        wx + h2 * a4, wy + h2 * a5, wz + h2 * a6, u1, u2, u3, k1, k2, k3)
-    c0, c1, c2, c3, c4, c5, c6 = _principal_rates(
-        qw + h2 * b0, qx + h2 * b1, qy + h2 * b2, qz + h2 * b3,
-        wx + h2 * b4, wy + h2 * b5, wz + h2 * b6, u1, u2, u3, k1, k2, k3)
-    d0, d1, d2, d3, d4, d5, d6 = _principal_rates(
-        qw + dt * c0, qx + dt * c1, qy + dt * c2, qz + dt * c3,
-        wx + dt * c4, wy + dt * c5, wz + dt * c6, u1, u2, u3, k1, k2, k3)
-    qw = qw + h6 * (a0 + 2.0 * (b0 + c0) + d0)
-    qx = qx + h6 * (a1 + 2.0 * (b1 + c1) + d1)
-    qy = qy + h6 * (a2 + 2.0 * (b2 + c2) + d2)
-    qz = qz + h6 * (a3 + 2.0 * (b3 + c3) + d3)
-    n = 1.0 / np.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)  # correctly rounded: math's
-    return (qw * n, qx * n, qy * n, qz * n, wx + h6 * (a4 + 2.0 * (b4 + c4) + d4),
-            wy + h6 * (a5 + 2.0 * (b5 + c5) + d5), wz + h6 * (a6 + 2.0 * (b6 + c6) + d6))
+_F = rebind(formulas, ("orbit_positions", "gravity_gradient_torque", "gyro_rates",
+                       "gyro_step", "principal_rates", "rigid_step"),
+            {"cos": np.cos, "sin": np.sin, "sqrt": np.sqrt})
+_gyro_step = _F.gyro_step
+_orbit_positions = _F.orbit_positions
+_rigid_step = _F.rigid_step
 
 
 # -- the batch's description ------------------------------------------------------------

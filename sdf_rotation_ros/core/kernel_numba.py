@@ -1,28 +1,30 @@
 """The compiled backend of :mod:`.kernel` (numba; imported by ``run_batch`` only).
 
 One loop over the runs outside, their steps inside, the events switched per run. The
-per-step formulas are :mod:`.kernel`'s own (``_gyro_step``, ``_rigid_step``), compiled
-here, so the two backends cannot drift apart; fastmath is off (no reassociation, no
+per-step formulas are :mod:`.formulas`' (``gyro_step``, ``rigid_step``,
+``orbit_positions``), compiled here as the single-body propagators compile them
+(:mod:`.compiled`), so the paths cannot drift apart; fastmath is off (no reassociation, no
 fused multiply-add), so the bits follow the source's operation order.
 
-``cache=True`` keeps the machine code in ``__pycache__`` (or numba's user-wide cache when
-the install is read-only); where no cache location is writable the functions compile at
-each import instead. numba's cache watches this file only, not the formulas it compiles
-from :mod:`.kernel`: :func:`_refresh_cache` drops the cached code when kernel.py changed.
+``cache=True`` keeps the machine code on disk (:func:`.compiled.cache_dir_ready`: the
+package's ``__pycache__``, or the user's private cache directory when the install is
+read-only); where no cache location is writable the functions compile at each import
+instead. numba's cache watches this file only, not the formulas it inlines from
+:mod:`.formulas`: :func:`_refresh_cache` drops the cached code when they changed.
 """
 
 from __future__ import annotations
 
-import hashlib
-import inspect
 import math
 import os
-import types
 
 import numpy as np
 from numba import njit
 
-from . import kernel
+from . import formulas
+from .compiled import cache_dir_ready, rebind, source_digest
+
+cache_dir_ready()
 
 
 def _jit(fn):
@@ -32,18 +34,13 @@ def _jit(fn):
         return njit(cache=False, fastmath=False)(fn)
 
 
-def _compiled(fn, **deps):
-    """``fn`` of :mod:`.kernel`, inlined, calling the compiled ``deps`` by their names."""
-    g = {"np": np, "math": math, **deps}
-    copy = types.FunctionType(fn.__code__, g, fn.__name__, fn.__defaults__)
-    return njit(inline="always", fastmath=False)(copy)
-
-
-_gyro_rates = _compiled(kernel._gyro_rates)
-_gyro_step = _compiled(kernel._gyro_step, _gyro_rates=_gyro_rates)
-_orbit_positions = _compiled(kernel._orbit_positions)
-_principal_rates = _compiled(kernel._principal_rates)
-_rigid_step = _compiled(kernel._rigid_step, _principal_rates=_principal_rates)
+_f = rebind(formulas, ("orbit_positions", "gravity_gradient_torque", "gyro_rates",
+                       "gyro_step", "principal_rates", "rigid_step"),
+            {"math": math, "np": np}, lambda _name, fn: njit(inline="always",
+                                                             fastmath=False)(fn))
+_gyro_step = _f.gyro_step
+_orbit_positions = _f.orbit_positions
+_rigid_step = _f.rigid_step
 
 
 @_jit
@@ -257,10 +254,10 @@ def run_gyro(state, speeds, ev, tau, mot, mi, mk, ma, axes, wj, max_torque,
 
 
 def _refresh_cache(*dispatchers) -> None:
-    """Empty the dispatchers' cache indices when kernel.py's source differs from the one
+    """Empty the dispatchers' cache indices when the formulas' source differs from the one
     their code was compiled from (a stamp file beside the cache; numba internals, so
     any failure leaves the cache as it is)."""
-    digest = hashlib.sha256(inspect.getsource(kernel).encode()).hexdigest()
+    digest = source_digest()
     for d in dispatchers:
         try:
             cache = d._cache
