@@ -113,6 +113,9 @@ class RigidBody:
             moments = tuple(float(e) for e in eig)
         self.moments_P: tuple[float, float, float] = moments  # type: ignore[assignment]
         self.derivative: Derivative = make_principal_derivative(*moments)
+        i1, i2, i3 = (float(v) for v in moments)
+        # make_principal_derivative's k (the compiled loop of core/formulas.py takes them)
+        self.euler_coefficients = ((i2 - i3) / i1, (i3 - i1) / i2, (i1 - i2) / i3)
 
     def to_internal(self, q_NB: Sequence[float], omega_B: Sequence[float]) -> State:
         """``(q_NB, omega_B)`` → integration state ``(q_NP, omega_P)``."""

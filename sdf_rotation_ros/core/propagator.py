@@ -6,9 +6,10 @@ import math
 from collections.abc import Sequence
 
 from . import quaternion as quat
+from .compiled import steppers
 from .dynamics import RigidBody
 from .inertia import Inertia
-from .integrators import Integrator, get_integrator
+from .integrators import RK4, Integrator, get_integrator
 from .wrench import ZERO, as_finite_vec3
 
 
@@ -44,6 +45,7 @@ class Propagator:
         self._w0 = as_finite_vec3(omega0_B, "initial angular velocity")
         self.max_angular_velocity = float(max_angular_velocity)
         self.refused_omega = math.nan  # ‖omega_B‖ of the last step refused by the envelope
+        self._rigid_steps = steppers().rigid_steps
         self.reset()
 
     def reset(self) -> None:
@@ -74,12 +76,24 @@ class Propagator:
         ``max_angular_velocity`` or not finite): the state stays at the last good step and
         :attr:`refused_omega` says what the refused step would have given.
         """
-        f = self.body.derivative
-        advance = self.integrator.step
         u1, u2, u3 = self._u
         dt = self.dt
         y = self._y
         limit_sq = self.max_angular_velocity * self.max_angular_velocity
+        if self.integrator.name == "rk4" and type(self.integrator) is RK4:
+            # the compiled loop (core/formulas.py): RK4 on the principal derivative
+            k1, k2, k3 = self.body.euler_coefficients
+            done, y, refused = self._rigid_steps(int(n), y, float(u1), float(u2),
+                                                 float(u3), k1, k2, k3, dt,
+                                                 float(limit_sq))
+            self._y = y
+            self.steps += done
+            if done < n:
+                self.refused_omega = math.hypot(refused[0], refused[1], refused[2])
+            self._moved()
+            return done
+        f = self.body.derivative
+        advance = self.integrator.step
         for i in range(n):
             nxt = advance(f, y, u1, u2, u3, dt)
             # the principal-axes rate has the body rate's norm; NaN fails the comparison too
