@@ -22,6 +22,8 @@
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>tf2_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <!-- the physics core's compiled per-step formulas (core/formulas.py, core/compiled.py) -->
+  <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
   <!-- Bags (sdf_rotation_ros.bags): rosbags reads them; the Python mcap package writes them. mcap has no

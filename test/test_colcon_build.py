@@ -51,11 +51,10 @@ ROSDEP_KEYS = {"yaml": "python3-yaml", "numpy": "python3-numpy",
                "rosbags": "python3-rosbags-pip", "mcap": "mcap-ros2-support",
                "tqdm": "python3-tqdm", "matplotlib": "python3-matplotlib",
                "regex": "python3-regex", "dask": "python3-dask",
-               "distributed": "python3-distributed"}
+               "distributed": "python3-distributed", "numba": "python3-numba"}
 # Imported, but with no rosdep key: a ROS user installs them with pip (README, "With a ROS 2
 # Jazzy install"); each must be in requirements.txt, or setup.py's extras when optional.
-PIP_ONLY = {"spacepackets": "requirements.txt", "pyarrow": "requirements.txt",
-            "numba": "setup.py"}
+PIP_ONLY = {"spacepackets": "requirements.txt", "pyarrow": "requirements.txt"}
 # ROS packages by name, also for ones this venv lacks (tf2_ros, launch_ros, ...).
 ROS_NAME = re.compile(r"^(rclpy|rcl_.*|rmw.*|rosidl.*|ament_.*|launch.*|tf2.*|.*_msgs|.*_srvs"
                       r"|.*_interfaces)$")
