@@ -95,8 +95,8 @@ def test_the_batch_kernel_and_the_single_body_path_share_the_formulas():
     assert not ({"kernel", "kernel_numba"} & (_imports(CORE / "compiled.py")
                                              | _imports(CORE / "formulas.py")))
     gyro = (CORE / "gyrostat.py").read_text()
-    # omega_dot_B's and the general path's (Gyrostat.derivative), not 8 more stages
-    assert gyro.count("k00 * rx + k01 * ry + k02 * rz") == 2
+    # the general path's (Gyrostat.derivative, with friction and sources), not 8 stages
+    assert gyro.count("k00 * rx + k01 * ry + k02 * rz") == 1
     assert "cx = 2.0 * (sz *" not in gyro  # the gravity gradient: formulas' only
 
 

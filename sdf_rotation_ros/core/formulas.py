@@ -24,7 +24,7 @@ wheels' momentum, body frame; ``dt`` [s]; orbit positions unit vectors, inertial
 
 from __future__ import annotations
 
-from math import cos, sin, sqrt
+from math import copysign, cos, sin, sqrt
 
 import numpy as np
 
@@ -149,9 +149,65 @@ def wheel_materialise(speeds, angles, ax, ay, az, acc, m, dwsx, dwsy, dwsz, ssx,
         speeds[i] = s0 + m * dt * acc[i] - (ax[i] * dwx + ay[i] * dwy + az[i] * dwz)
 
 
+def wheels_now(y, run, ri, wh, out):
+    """The wheels' speeds [rad/s] and angles [rad] now into ``out`` (2, W): the base state
+    with the pending run evaluated (:func:`wheel_materialise`), the run not ended (the
+    arrays of :func:`gyro_steps`; ``run[12]`` = dt)."""
+    nw = wh.shape[1]
+    for i in range(nw):
+        out[0, i] = wh[0, i]
+        out[1, i] = wh[1, i]
+    m = ri[0]
+    if m != 0:
+        wheel_materialise(out[0], out[1], wh[7], wh[8], wh[9], wh[3], m, run[3], run[4],
+                          run[5], run[6], run[7], run[8], y[4] - run[0], y[5] - run[1],
+                          y[6] - run[2], run[12])
+
+
+def gyro_omega_dot(tx, ty, tz, t, y, run, ri, wh, p, fr):
+    """``ω̇_B`` [rad/s²] of the gyrostat now: ``I_w⁻¹ (tau − ω × H − Σ g_i a_i)`` with
+    ``tau`` = (tx, ty, tz) (held torque + the other sources, body frame) plus the gravity
+    gradient at time ``t`` [s] when on, ``H = I_B ω + Σ J_i Omega_i a_i`` and
+    ``g_i = u_i − c_v,i Omega_i − c_c,i sign Omega_i`` (``fr`` = applied motor torques,
+    viscous and Coulomb coefficients per wheel; the other arrays as :func:`gyro_steps`)."""
+    nw = wh.shape[1]
+    sp = np.empty((2, nw))
+    wheels_now(y, run, ri, wh, sp)
+    sw, sx, sy, sz, wx, wy, wz = y[0], y[1], y[2], y[3], y[4], y[5], y[6]
+    i00, i01, i02, i10, i11, i12, i20, i21, i22 = (p[0], p[1], p[2], p[3], p[4], p[5],
+                                                   p[6], p[7], p[8])
+    if p[36] != 0.0:
+        u = p[29] + p[28] * t
+        cu, su = cos(u), sin(u)
+        vx = cu * p[30] + su * p[33]
+        vy = cu * p[31] + su * p[34]
+        vz = cu * p[32] + su * p[35]
+        ux, uy, uz = gravity_gradient_torque(sw, sx, sy, sz, vx, vy, vz,
+                                             (i00, i01, i02, i10, i11, i12, i20, i21, i22),
+                                             p[27])
+        tx += ux
+        ty += uy
+        tz += uz
+    hx = i00 * wx + i01 * wy + i02 * wz
+    hy = i10 * wx + i11 * wy + i12 * wz
+    hz = i20 * wx + i21 * wy + i22 * wz
+    for i in range(nw):
+        s = sp[0, i]
+        c = wh[5, i] * s
+        ax, ay, az = wh[7, i], wh[8, i], wh[9, i]
+        hx, hy, hz = hx + c * ax, hy + c * ay, hz + c * az
+        g = fr[0, i] - fr[1, i] * s - (copysign(fr[2, i], s) if s else 0.0)
+        tx, ty, tz = tx - g * ax, ty - g * ay, tz - g * az
+    rx = tx - (wy * hz - wz * hy)
+    ry = ty - (wz * hx - wx * hz)
+    rz = tz - (wx * hy - wy * hx)
+    return (p[9] * rx + p[10] * ry + p[11] * rz, p[12] * rx + p[13] * ry + p[14] * rz,
+            p[15] * rx + p[16] * ry + p[17] * rz)
+
+
 # Layout of gyro_steps' arrays (the single-body gyrostat's state between calls).
 Y_LEN = 10  # y: qw qx qy qz (q_NB), wx wy wz (ω_B), hx hy hz (h_w)
-RUN_LEN = 12  # run: ω0 (3), Σ(ω_k − ω0) (3), Σ stage ω̇ (3), g = Σ u_i a_i (3)
+RUN_LEN = 13  # run: ω0 (3), Σ(ω_k − ω0) (3), Σ stage ω̇ (3), g = Σ u_i a_i (3), dt
 WH_ROWS = 10  # wh (rows × W): speeds0, angles0, u, acc, clipped, J, max_speed, ax, ay, az
 P_LEN = 41  # p: I_B (9), (I_B − Σ J a aᵀ)⁻¹ (9), Σ J a aᵀ (9), kg, n, u0, P (3), Q (3),
 #             gravity gradient on (1/0), held torque (3), dt

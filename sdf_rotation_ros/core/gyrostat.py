@@ -256,9 +256,17 @@ class GyrostatPropagator:
             a += j * np.outer(ax, ax)
         self._A = tuple(float(v) for v in a.ravel())
         # the fused step's state, in formulas.gyro_steps' layout
-        self._gyro_steps = steppers().gyro_steps
+        impl = steppers()
+        self._gyro_steps = impl.gyro_steps
+        self._wheels_now = impl.wheels_now
+        self._gyro_omega_dot = impl.gyro_omega_dot
         self._y = np.zeros(formulas.Y_LEN)
         self._run = np.zeros(formulas.RUN_LEN)
+        self._run[12] = self.dt
+        self._fr = np.zeros((3, nw))  # applied motor torques, viscous, Coulomb friction
+        self._fr[1] = wheels.viscous
+        self._fr[2] = wheels.coulomb
+        self._now = np.zeros((2, nw))  # wheels_now's output
         self._ri = np.zeros(2, dtype=np.int64)
         self._wh = np.zeros((formulas.WH_ROWS, nw))
         self._wh[5] = wheels.J
@@ -311,6 +319,15 @@ class GyrostatPropagator:
         self._y[4:7] = value
 
     @property
+    def applied(self) -> list[float]:
+        """Motor torques [N m] applied in the last step (after the limits)."""
+        return self._fr[0].tolist()
+
+    @applied.setter
+    def applied(self, value: Sequence[float]) -> None:
+        self._fr[0] = value
+
+    @property
     def speed_limited(self) -> list[int]:
         """Steps whose motor torque the speed limit cut, per wheel."""
         return self._iw[1].tolist()
@@ -346,17 +363,10 @@ class GyrostatPropagator:
     @property
     def speeds(self) -> list[float]:
         """Wheel speeds Omega_i [rad/s, relative to the body] now."""
-        wh = self._wh
-        m = int(self._ri[0])
-        if m == 0:
-            return wh[0].tolist()
-        w0x, w0y, w0z = self._run[0:3].tolist()
-        wx, wy, wz = self._y[4:7].tolist()
-        dt = self.dt
-        return [s0 + m * dt * acc - (ax * (wx - w0x) + ay * (wy - w0y) + az * (wz - w0z))
-                for s0, acc, ax, ay, az in zip(wh[0].tolist(), wh[3].tolist(),
-                                               wh[7].tolist(), wh[8].tolist(),
-                                               wh[9].tolist(), strict=True)]
+        if self._ri[0] == 0:
+            return self._wh[0].tolist()
+        self._wheels_now(self._y, self._run, self._ri, self._wh, self._now)
+        return self._now[0].tolist()
 
     @speeds.setter
     def speeds(self, value: Sequence[float]) -> None:
@@ -368,28 +378,19 @@ class GyrostatPropagator:
         """Wheel angles theta_i [rad, relative to the body] now."""
         if self._ri[0] == 0:
             return self._wh[1].tolist()
-        speeds, angles = self._wh[0].copy(), self._wh[1].copy()
-        self._materialise_into(speeds, angles)
-        return angles.tolist()
+        self._wheels_now(self._y, self._run, self._ri, self._wh, self._now)
+        return self._now[1].tolist()
 
     @angles.setter
     def angles(self, value: Sequence[float]) -> None:
         self._wh[1] = [float(v) for v in value]
         self._ri[0] = 0
 
-    def _materialise_into(self, speeds: np.ndarray, angles: np.ndarray) -> None:
-        """The pending run's wheels (:func:`.formulas.wheel_materialise`) into ``speeds``
-        and ``angles`` (copies of the base state, or the base state itself)."""
-        wh, r = self._wh, self._run.tolist()
-        wx, wy, wz = self._y[4:7].tolist()
-        formulas.wheel_materialise(speeds, angles, wh[7], wh[8], wh[9], wh[3],
-                                   int(self._ri[0]), r[3], r[4], r[5], r[6], r[7], r[8],
-                                   wx - r[0], wy - r[1], wz - r[2], self.dt)
-
     def _commit(self) -> None:
         """End the pending run: its wheels become the base state."""
         if self._ri[0] != 0:
-            self._materialise_into(self._wh[0], self._wh[1])
+            self._wheels_now(self._y, self._run, self._ri, self._wh, self._now)
+            self._wh[0:2] = self._now
             self._ri[0] = 0
 
     @property
@@ -437,41 +438,16 @@ class GyrostatPropagator:
     def omega_dot_B(self, _w: Sequence[float] | None = None) -> quat.Vec3:
         """``ω̇_B`` [rad/s²] now (``_w``, the state's rate, is ignored), with the held
         torques of the last step (the motor torques applied in it) and the sources at this
-        time (the equations of :meth:`Gyrostat.derivative`, in plain floats)."""
-        q, w = self.q, self.w
-        wx, wy, wz = w
+        time (the equations of :meth:`Gyrostat.derivative`: :func:`.formulas.gyro_omega_dot`)."""
         tx, ty, tz = self.torque_B
-        for src in self.sources:
-            sx, sy, sz = src.torque_B(self.t, q, w)
-            tx, ty, tz = tx + sx, ty + sy, tz + sz
-        i00, i01, i02, i10, i11, i12, i20, i21, i22 = self._I
-        gg = self.gg
-        if gg is not None:
-            vx, vy, vz = gg.unit_position_N(self.t)
-            sw, sx, sy, sz = q
-            ux, uy, uz = formulas.gravity_gradient_torque(sw, sx, sy, sz, vx, vy, vz,
-                                                          self._I, gg.k)
-            tx += ux
-            ty += uy
-            tz += uz
-        hx = i00 * wx + i01 * wy + i02 * wz
-        hy = i10 * wx + i11 * wy + i12 * wz
-        hz = i20 * wx + i21 * wy + i22 * wz
-        wh = self.wheels
-        speeds = self.speeds
-        for i, a in enumerate(wh.axes):
-            s = speeds[i]
-            c = wh.J[i] * s
-            hx, hy, hz = hx + c * a[0], hy + c * a[1], hz + c * a[2]
-            g = self.applied[i] - wh.viscous[i] * s - (math.copysign(wh.coulomb[i], s)
-                                                        if s else 0.0)
-            tx, ty, tz = tx - g * a[0], ty - g * a[1], tz - g * a[2]
-        rx = tx - (wy * hz - wz * hy)
-        ry = ty - (wz * hx - wx * hz)
-        rz = tz - (wx * hy - wy * hx)
-        k00, k01, k02, k10, k11, k12, k20, k21, k22 = self._K
-        return (k00 * rx + k01 * ry + k02 * rz, k10 * rx + k11 * ry + k12 * rz,
-                k20 * rx + k21 * ry + k22 * rz)
+        if self.sources:
+            q, w = self.state
+            for src in self.sources:
+                sx, sy, sz = src.torque_B(self.t, q, w)
+                tx, ty, tz = tx + sx, ty + sy, tz + sz
+        dx, dy, dz = self._gyro_omega_dot(tx, ty, tz, self.t, self._y, self._run, self._ri,
+                                          self._wh, self._p, self._fr)
+        return (float(dx), float(dy), float(dz))  # (floats also when interpreted)
 
     def _all_sources(self) -> list[TorqueSource]:
         srcs = list(self.sources)
@@ -536,7 +512,7 @@ class GyrostatPropagator:
         for i in clipping:
             self.clipped[i] += done
         if done and self._ri[1]:
-            self.applied = self._wh[2].tolist()
+            self._fr[0] = self._wh[2]
         self.steps += done
         if done < n:
             self._refuse((rx, ry, rz))
