@@ -1,7 +1,7 @@
 """Which implementation of :mod:`.formulas` runs: compiled by numba, or interpreted.
 
 :func:`steppers` gives the single-body loops (``rigid_steps``, ``gyro_steps``, and the
-gyrostat's ``wheels_now`` and ``gyro_omega_dot`` read at events): numba's
+gyrostat's ``wheel_plan``, ``wheels_now`` and ``gyro_omega_dot`` at events): numba's
 compilation of :mod:`.formulas` (``cache=True``, fastmath off, so the bits follow the
 source's operation order) when numba imports, the same functions interpreted otherwise
 (about 100× slower; ``SDF_ROTATION_INTERPRETED=1`` forces it, for comparisons).
@@ -37,7 +37,7 @@ from . import formulas
 COMPILE_ESTIMATE_S = 15  # a cold compile of the loops on this project's reference machine
 ENV_INTERPRETED = "SDF_ROTATION_INTERPRETED"
 _CORE_DIR = Path(__file__).resolve().parent
-_LOOPS = ("wheels_now", "gyro_omega_dot", "rigid_steps", "gyro_steps")
+_LOOPS = ("wheel_plan", "wheels_now", "gyro_omega_dot", "rigid_steps", "gyro_steps")
 # the loops' argument types (compiled eagerly, so that a start-up pays the compile or the
 # cache load, never the first step)
 _SIGNATURES = {
@@ -45,6 +45,8 @@ _SIGNATURES = {
                    "float64, float64, float64, float64)",
     "gyro_steps": "(int64, int64, float64, float64[::1], float64[::1], int64[::1], "
                   "float64[:, ::1], int64[:, ::1], float64[::1])",
+    "wheel_plan": "(float64[::1], float64[::1], float64[:, ::1], int64[:, ::1], "
+                  "float64[::1], int64[::1])",
     "wheels_now": "(float64[::1], float64[::1], int64[::1], float64[:, ::1], "
                   "float64[:, ::1])",
     "gyro_omega_dot": "(float64, float64, float64, float64, float64[::1], float64[::1], "
@@ -174,8 +176,9 @@ def _compile() -> types.SimpleNamespace:
 
 
 def steppers() -> types.SimpleNamespace:
-    """``rigid_steps``, ``gyro_steps``, ``wheels_now`` and ``gyro_omega_dot`` of
-    :mod:`.formulas`, compiled when numba imports (``backend``: "numba" or "interpreted")."""
+    """``rigid_steps``, ``gyro_steps``, ``wheel_plan``, ``wheels_now`` and
+    ``gyro_omega_dot`` of :mod:`.formulas`, compiled when numba imports (``backend``:
+    "numba" or "interpreted")."""
     impl = _IMPL.get("steppers")
     if impl is None:
         if os.environ.get(ENV_INTERPRETED, "") in ("", "0"):

@@ -24,7 +24,7 @@ wheels' momentum, body frame; ``dt`` [s]; orbit positions unit vectors, inertial
 
 from __future__ import annotations
 
-from math import copysign, cos, sin, sqrt
+from math import copysign, cos, inf, sin, sqrt
 
 import numpy as np
 
@@ -147,6 +147,34 @@ def wheel_materialise(speeds, angles, ax, ay, az, acc, m, dwsx, dwsy, dwsz, ssx,
                             - (ax[i] * dwsx + ay[i] * dwsy + az[i] * dwsz))
                       + m * dt2 * acc[i] - dt6 * (ax[i] * ssx + ay[i] * ssy + az[i] * ssz))
         speeds[i] = s0 + m * dt * acc[i] - (ax[i] * dwx + ay[i] * dwy + az[i] * dwz)
+
+
+def wheel_plan(cmd, max_torque, wh, iw, run, ri):
+    """New held motor commands ``cmd`` [N m] (made with no pending run): clipped to
+    ``max_torque`` (the clipped torques in ``wh[4]``), the wheels to watch for the speed
+    limit (``iw[0]``: pushing, with a limit), and, without a watch, the motor torques
+    ``u`` (``wh[2]``), ``u_i / J_i`` (``wh[3]``) and ``Σ u_i a_i`` (``run[9:12]``, body
+    frame) of every step; with a watch ``u`` is decided per step (``ri[1]`` = 0)."""
+    nw = wh.shape[1]
+    watch_any = False
+    for i in range(nw):
+        c = cmd[i]
+        if abs(c) > max_torque[i]:
+            c = copysign(max_torque[i], c)
+        wh[4, i] = c
+        wh[2, i] = c
+        wh[3, i] = c / wh[5, i]
+        w = c != 0.0 and wh[6, i] < inf
+        iw[0, i] = 1 if w else 0
+        if w:
+            watch_any = True
+    gx = gy = gz = 0.0
+    for i in range(nw):
+        gx += wh[2, i] * wh[7, i]
+        gy += wh[2, i] * wh[8, i]
+        gz += wh[2, i] * wh[9, i]
+    run[9], run[10], run[11] = gx, gy, gz
+    ri[1] = 0 if watch_any else 1
 
 
 def wheels_now(y, run, ri, wh, out):

@@ -259,6 +259,9 @@ class GyrostatPropagator:
         impl = steppers()
         self._gyro_steps = impl.gyro_steps
         self._wheels_now = impl.wheels_now
+        self._wheel_plan = impl.wheel_plan
+        self._cmd = np.zeros(nw)
+        self._max_torque = np.array(wheels.max_torque, dtype=float).reshape(nw)
         self._gyro_omega_dot = impl.gyro_omega_dot
         self._y = np.zeros(formulas.Y_LEN)
         self._run = np.zeros(formulas.RUN_LEN)
@@ -519,24 +522,13 @@ class GyrostatPropagator:
         return done
 
     def _make_plan(self) -> list[int]:
-        """What the held commands give for every fused step: the wheels clipped, those to
-        watch for the speed limit, and (without a watch) the motor torques, ``u_i / J_i``
-        and ``Σ u_i a_i``; returns the wheels whose command is clipped. Made with no
-        pending run (a new command ends it)."""
-        wh = self.wheels
-        clipped = [math.copysign(wh.max_torque[i], c) if abs(c) > wh.max_torque[i] else c
-                   for i, c in enumerate(self.commanded)]
-        watch = [clipped[i] != 0.0 and wh.max_speed[i] < math.inf for i in range(self.n)]
-        acc = [c / j for c, j in zip(clipped, wh.J, strict=True)]
-        g = [0.0, 0.0, 0.0]
-        for c, a in zip(clipped, wh.axes, strict=True):
-            g = [g[0] + c * a[0], g[1] + c * a[1], g[2] + c * a[2]]
-        self._wh[4] = clipped
-        self._iw[0] = watch
-        self._wh[2] = clipped
-        self._wh[3] = acc
-        self._run[9:12] = g
-        self._ri[1] = 0 if any(watch) else 1
+        """The held commands' plan for every fused step (:func:`.formulas.wheel_plan`:
+        clipped, watched, and without a watch the motor torques); returns the wheels whose
+        command is clipped. Made with no pending run (a new command ends it)."""
+        self._cmd[:] = self.commanded
+        self._wheel_plan(self._cmd, self._max_torque, self._wh, self._iw, self._run,
+                         self._ri)
+        clipped = self._wh[4].tolist()
         return [i for i, c in enumerate(self.commanded) if clipped[i] != c]
 
 
