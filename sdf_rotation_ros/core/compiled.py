@@ -4,7 +4,7 @@
 gyrostat's ``wheel_plan``, ``wheels_now`` and ``gyro_omega_dot`` at events): numba's
 compilation of :mod:`.formulas` (``cache=True``, fastmath off, so the bits follow the
 source's operation order) when numba imports, the same functions interpreted otherwise
-(about 100× slower; ``SDF_ROTATION_INTERPRETED=1`` forces it, for comparisons).
+(5–10× slower; ``SDF_ROTATION_INTERPRETED=1`` forces it, for comparisons).
 
 The machine code is cached on disk: in ``core/__pycache__`` when the package directory is
 writable, else in a private directory of the user (``$XDG_CACHE_HOME`` or
