@@ -159,3 +159,15 @@ def test_a_compiled_loop_is_compiled_once_for_its_signature():
     with pytest.raises(TypeError):
         impl.rigid_steps(3, (1.0, 0.0, 0.0, 0.0, 0.0, 0.0), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
                          0.01, 1.0)
+
+
+def test_the_issue_20_benchmark_runs():
+    """bench/one_formulation.py --quick (no baseline tree): every row printed; no time is
+    asserted."""
+    res = subprocess.run([sys.executable, str(REPO / "bench" / "one_formulation.py"),
+                          "--quick", "--baseline", ""], check=False, capture_output=True,
+                         text=True, timeout=900, env={**os.environ, "PYTHONPATH": str(REPO)})
+    assert res.returncode == 0, res.stdout + res.stderr
+    for row in ("Simulator alone, all microsat devices", "Simulator alone, no devices",
+                "propagate microsat, bag"):
+        assert row in res.stdout, res.stdout
