@@ -167,9 +167,11 @@ def _compile() -> types.SimpleNamespace:
     impl = rebind(formulas, _HELPERS + _LOOPS, {"math": math, "np": np}, wrap)
     impl.backend = "numba"
     impl.compile_s = time.perf_counter() - t0
-    if cold:
+    if cold:  # written whole or not at all (processes may start together)
         try:
-            stamp.write_text(digest, encoding="ascii")
+            tmp = stamp.with_name(f"{stamp.name}.{os.getpid()}.tmp")
+            tmp.write_text(digest, encoding="ascii")
+            os.replace(tmp, stamp)
         except OSError:
             pass
     return impl
