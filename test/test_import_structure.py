@@ -25,11 +25,9 @@ import pytest
 PACKAGE = Path(__file__).resolve().parents[1] / "sdf_rotation_ros"
 NAME = PACKAGE.name
 
-# Circles other branches remove: removed when branches b_uart, c_mc, g_compiled merge
-# (b_uart's buses and c_mc's tools/plot circles went with their merges into main).
-KNOWN_CIRCLES = {
-    frozenset({"core.kernel", "core.kernel_numba"}),  # g_compiled
-}
+# Circles tolerated for now: none (the last, core.kernel <-> core.kernel_numba, went with
+# the one compiled formulation, core/formulas.py).
+KNOWN_CIRCLES: set[frozenset[str]] = set()
 PHYSICS_OUTSIDE = {"numpy", "numba"}  # what core/ and models/ may import beyond the stdlib
 ROS_PREFIXES = ("rclpy", "rcl_interfaces", "rosidl", "rosgraph_msgs", "builtin_interfaces",
                 "simulation_interfaces", "tf2")
