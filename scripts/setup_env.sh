@@ -51,3 +51,6 @@ fi
 # simulation_interfaces and tf2_msgs have no wheel: generate them into .venv (cached by their
 # own stamps; the lock on fd 9 is inherited).
 scripts/build_interfaces.sh
+# Compile the physics into its on-disk cache now (core/compiled.py; ~15 s once, then
+# nothing): the first node a user or a test starts then loads it instead of compiling.
+.venv/bin/python -c 'from sdf_rotation_ros.core.compiled import steppers; steppers()'
