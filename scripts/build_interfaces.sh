@@ -3,15 +3,18 @@
 # simulation_interfaces (interfaces/simulation_interfaces, the definitions of release 1.5.1)
 # and tf2_msgs (interfaces/tf2_msgs, the Jazzy release 0.36.4).
 # Usage: scripts/build_interfaces.sh   (scripts/setup_env.sh calls it; .venv must exist).
-# Cached per package: does nothing for a package while .venv/.interfaces-stamp-<pkg> matches
-# the hash of its definitions, this script and the requirements; otherwise installs
-# requirements-interfaces.txt and runs cmake + make -j2 in .venv/build/<pkg> (about 80 s
-# for simulation_interfaces, 40 s for tf2_msgs, on 2 cores).
-# Touches nothing outside .venv (and apt packages, as root, when cmake or gcc is missing).
+# Cached: does nothing while .venv/.interfaces-stamp matches the hash of the definitions, the
+# build files, this script and the requirements; otherwise installs requirements-interfaces.txt
+# and builds both packages in one cmake configure (interfaces/CMakeLists.txt: only the C and
+# Python generators rclpy uses) with make -j$(nproc) in .venv/build/interfaces, printing its
+# progress every 10 s. Touches nothing outside .venv (and apt packages, as root, when cmake or
+# gcc is missing).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 venv=$PWD/.venv
 packages=(simulation_interfaces tf2_msgs)
+# "k/n" of the caller's steps (setup_env.sh), shown before this script's lines.
+step=${SETUP_STEP:+set-up $SETUP_STEP: }
 
 if [ ! -x "$venv/bin/python" ]; then
   echo "no .venv: run scripts/setup_env.sh first" >&2
@@ -24,20 +27,21 @@ fi
 flock 9
 
 # The generated libraries link against requirements.txt's ROS runtime: a change there rebuilds.
-want_of() {
-  { (cd "$PWD/interfaces/$1" && find . -type f -print0 | LC_ALL=C sort -z | xargs -0 sha256sum)
-    sha256sum scripts/build_interfaces.sh requirements-interfaces.txt requirements.txt
-  } | sha256sum | cut -c1-16
-}
-stale=()
+want=$({ (cd interfaces && find . -type f -print0 | LC_ALL=C sort -z | xargs -0 sha256sum)
+         sha256sum scripts/build_interfaces.sh requirements-interfaces.txt requirements.txt
+       } | sha256sum | cut -c1-16)
+stamp=$venv/.interfaces-stamp
+fresh=1
+[ "$(cat "$stamp" 2>/dev/null)" = "$want" ] || fresh=0
 for pkg in "${packages[@]}"; do
-  if [ "$(cat "$venv/.interfaces-stamp-$pkg" 2>/dev/null)" != "$(want_of "$pkg")" ] ||
-     [ ! -f "$venv/share/ament_index/resource_index/packages/$pkg" ]; then
-    stale+=("$pkg")
-  fi
+  [ -f "$venv/share/ament_index/resource_index/packages/$pkg" ] || fresh=0
 done
-[ ${#stale[@]} -gt 0 ] || exit 0
-echo "building ${stale[*]} into .venv (about a minute and a half)" >&2
+[ "$fresh" = 1 ] && exit 0
+
+jobs=$(nproc 2>/dev/null || echo 2)
+. scripts/progress.sh
+echo "${step}generating ${packages[*]} into .venv ($jobs cores; measured: 1 min 50 s" \
+     "on 2 idle cores, 3-4 min when they are shared with other work)" >&2
 
 # Build tools: on a fresh Debian machine install what is missing when we may (root).
 missing=()
@@ -48,14 +52,30 @@ py_include=$("$venv/bin/python" -c 'import sysconfig; print(sysconfig.get_paths(
 [ -f "$py_include/Python.h" ] || missing+=(python3-dev)
 if [ ${#missing[@]} -gt 0 ]; then
   if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+    echo "  1/3 installing ${missing[*]} (apt-get)" >&2
     apt-get update -qq && apt-get install -y -qq "${missing[@]}" >/dev/null
   else
-    echo "cannot build $pkg: install ${missing[*]}" >&2
+    echo "cannot build ${packages[*]}: install ${missing[*]}" >&2
     exit 1
   fi
 fi
 
-scripts/pip_install.sh -r requirements-interfaces.txt
+build=$venv/build/interfaces
+log=$venv/build/interfaces.log
+# A rebuild first removes what the previous build installed (a definition may be gone), also
+# the per-package builds (.venv/build/<pkg>) of earlier versions of this script.
+previous=("$build" "${packages[@]/#/$venv/build/}")
+for dir in "${previous[@]}"; do
+  if [ -f "$dir/install_manifest.txt" ]; then
+    tr '\n' '\0' < "$dir/install_manifest.txt" | xargs -0 rm -f
+  fi
+done
+rm -rf "${previous[@]}" "$stamp" "$venv"/.interfaces-stamp-* "$venv"/build/*.log
+mkdir -p "$build"
+: > "$log"
+echo "  1/3 the rosidl generators (requirements-interfaces.txt)" >&2
+with_progress "installing the rosidl wheels" "$log" 0 "" \
+  scripts/pip_install.sh -r requirements-interfaces.txt || exit 1
 
 # The wheels' exported CMake files name the include directories of the Python that built
 # them (/opt/python/cp3XX-cp3XX/...); point them at this venv's Python and numpy instead.
@@ -81,28 +101,21 @@ for path in Path(sys.argv[1]).rglob("*.cmake"):
         path.write_text(new)
 EOF
 
-for pkg in "${stale[@]}"; do
-  src=$PWD/interfaces/$pkg
-  build=$venv/build/$pkg
-  stamp=$venv/.interfaces-stamp-$pkg
-  log=$venv/build/$pkg.log
-  # A rebuild first removes what the previous build installed (a definition may be gone).
-  if [ -f "$build/install_manifest.txt" ]; then
-    tr '\n' '\0' < "$build/install_manifest.txt" | xargs -0 rm -f
-  fi
-  rm -rf "$build" "$stamp"
-  mkdir -p "$build"
-  # Only the venv's ROS: no sourced ROS install or workspace takes part. No CMAKE_BUILD_TYPE,
-  # as colcon's default: compiling unoptimised costs less CPU; the wire format is the same.
-  env -u PYTHONPATH -u COLCON_PREFIX_PATH AMENT_PREFIX_PATH="$venv" CMAKE_PREFIX_PATH="$venv" \
-      PATH="$venv/bin:$PATH" bash -c '
-    set -euo pipefail
-    cmake -S "$1" -B "$2" -DCMAKE_INSTALL_PREFIX="$3" \
-          -DBUILD_TESTING=OFF -DPython3_EXECUTABLE="$3/bin/python"
-    make -C "$2" -j2 install' bash "$src" "$build" "$venv" > "$log" 2>&1 || {
-    tail -n 40 "$log" >&2
-    echo "building $pkg failed; full log: $log" >&2
-    exit 1
-  }
-  want_of "$pkg" > "$stamp"
-done
+# Only the venv's ROS: no sourced ROS install or workspace takes part.
+in_venv=(env -u PYTHONPATH -u COLCON_PREFIX_PATH AMENT_PREFIX_PATH="$venv"
+         CMAKE_PREFIX_PATH="$venv" PATH="$venv/bin:$PATH")
+
+echo "  2/3 cmake configure, both packages at once (about 15 s)" >&2
+# No CMAKE_BUILD_TYPE, as colcon's default: compiling unoptimised costs less CPU; the wire
+# format is the same.
+with_progress configuring "$log" 0 "" "${in_venv[@]}" \
+  cmake -S "$PWD/interfaces" -B "$build" -DCMAKE_INSTALL_PREFIX="$venv" \
+        -DBUILD_TESTING=OFF -DPython3_EXECUTABLE="$venv/bin/python" || exit 1
+# The files to compile: one rule each in the generated makefiles.
+total=$(find "$build" -name build.make -exec grep -h '^[^ #]*\.o: ' {} + | cut -d: -f1 |
+        sort -u | wc -l)
+echo "  3/3 generating, compiling ($total C/C++ files, $jobs jobs) and installing" >&2
+with_progress "files compiled" "$log" "$total" '] Building C' "${in_venv[@]}" \
+  make -C "$build" -j"$jobs" install || exit 1
+echo "$want" > "$stamp"
+echo "${step}${packages[*]} generated in $(progress_elapsed)" >&2
