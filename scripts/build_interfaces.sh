@@ -40,6 +40,7 @@ done
 
 jobs=$(nproc 2>/dev/null || echo 2)
 . scripts/progress.sh
+generation_started=$(date +%s)
 echo "${step}generating ${packages[*]} into .venv ($jobs cores; measured: 1 min 50 s" \
      "on 2 idle cores, 3-4 min when they are shared with other work)" >&2
 
@@ -118,4 +119,5 @@ echo "  3/3 generating, compiling ($total C/C++ files, $jobs jobs) and installin
 with_progress "files compiled" "$log" "$total" '] Building C' "${in_venv[@]}" \
   make -C "$build" -j"$jobs" install || exit 1
 echo "$want" > "$stamp"
-echo "${step}${packages[*]} generated in $(progress_elapsed)" >&2
+echo "${step}${packages[*]} generated in $(($(date +%s) - generation_started)) s; set-up done," \
+     "$(progress_elapsed) in all" >&2

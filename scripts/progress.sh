@@ -1,10 +1,11 @@
 # Sourced by scripts/setup_env.sh and scripts/build_interfaces.sh: long set-up steps say what
 # they are at, at least every 10 s (SETUP_PROGRESS_INTERVAL), on stderr.
 
-# The time since this file was sourced, m:ss.
-progress_started=$SECONDS
+# The time since the set-up began (the first script that sourced this file), m:ss.
+export SETUP_STARTED=${SETUP_STARTED:-$(date +%s)}
 progress_elapsed() {
-  printf '%d:%02d' $(((SECONDS - progress_started) / 60)) $(((SECONDS - progress_started) % 60))
+  local s=$(($(date +%s) - SETUP_STARTED))
+  printf '%d:%02d' $((s / 60)) $((s % 60))
 }
 
 # with_progress WHAT LOG TOTAL COUNTED CMD...: runs CMD with its stdout and stderr appended to

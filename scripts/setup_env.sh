@@ -23,6 +23,8 @@ pick_python() {
 
 if [ ! -x .venv/bin/python ]; then
   py=$(pick_python)
+  echo "set-up 1/3: a virtual environment (.venv, $py) and the Python packages of $req" \
+       "(about 30 s; more when uv must download them)" >&2
   if ! "$py" -m venv .venv 2>/dev/null; then
     # Debian ships venv separately; install it when we may (root on a fresh machine).
     rm -rf .venv
@@ -34,6 +36,7 @@ if [ ! -x .venv/bin/python ]; then
       exit 1
     fi
   fi
+  said_step_1=1
 fi
 
 # One set-up at a time (run_sim.sh and monitor.sh may start together).
@@ -47,10 +50,11 @@ if [ "$kind" = runtime ] && [ "$(cat .venv/.installed-dev 2>/dev/null)" = "$want
 elif [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
   log=.venv/setup-pip.log
   : > "$log"
-  echo "set-up 1/3: the Python packages of $req into .venv (uv: about 15 s when its" \
-       "cache has them, more to download them)" >&2
+  [ -n "${said_step_1:-}" ] ||
+    echo "set-up 1/3: the Python packages of $req into .venv (uv: about 15 s when its" \
+         "cache has them, more to download them)" >&2
   with_progress "installing $req" "$log" 0 "" scripts/pip_install.sh -r "$req" || exit 1
-  echo "set-up 2/3: sdf_rotation_ros itself, editable" >&2
+  echo "set-up 2/3: sdf_rotation_ros itself, editable (about 5 s)" >&2
   with_progress "installing sdf_rotation_ros" "$log" 0 "" \
     scripts/pip_install.sh --no-deps -e . || exit 1
   echo "$want" > "$stamp"
