@@ -41,8 +41,10 @@ done
 jobs=$(nproc 2>/dev/null || echo 2)
 . scripts/progress.sh
 generation_started=$(date +%s)
-echo "${step}generating ${packages[*]} into .venv ($jobs cores; measured: 1 min 50 s" \
-     "on 2 idle cores, 3-4 min when they are shared with other work)" >&2
+# The times: README, "Two commands" (measured on 2 cores shared with other work).
+echo "${step}generating ${packages[*]} into .venv with $jobs jobs (4 min measured on 2" \
+     "cores shared with other work, load average 7-9; roughly 1-1½ min expected on 2" \
+     "idle ones)" >&2
 
 # Build tools: on a fresh Debian machine install what is missing when we may (root).
 missing=()
