@@ -42,8 +42,8 @@ jobs=$(nproc 2>/dev/null || echo 2)
 . scripts/progress.sh
 generation_started=$(date +%s)
 # The times: README, "Two commands" (measured on 2 cores shared with other work).
-echo "${step}generating ${packages[*]} into .venv with $jobs jobs (4 min measured on 2" \
-     "cores shared with other work, load average 7-9; roughly 1-1½ min expected on 2" \
+echo "${step}generating ${packages[*]} into .venv with $jobs jobs (2½-4 min measured on 2" \
+     "cores shared with other work, load average 6-9; roughly 1-1½ min expected on 2" \
      "idle ones)" >&2
 
 # Build tools: on a fresh Debian machine install what is missing when we may (root).

@@ -23,8 +23,8 @@ pick_python() {
 
 if [ ! -x .venv/bin/python ]; then
   py=$(pick_python)
-  echo "first set-up of .venv, 3 steps (4¾ min measured on 2 cores shared with other work," \
-       "load average 7-9; roughly 1½-2 min expected on 2 idle ones)" >&2
+  echo "first set-up of .venv, 3 steps (2¾-4¾ min measured on 2 cores shared with other" \
+       "work, load average 6-9; roughly 1½-2 min expected on 2 idle ones)" >&2
   echo "set-up 1/3: a virtual environment (.venv, $py) and the Python packages of $req" \
        "(about 30 s; more when uv must download them)" >&2
   if ! "$py" -m venv .venv 2>/dev/null; then
