@@ -368,3 +368,111 @@ def test_bag_of_a_killed_record_is_recovered_by_reindex(tmp_path):
     assert plot.main([str(part), "--output", str(figs), "--pose-topic", "/kill/pose",
                       "--twist-topic", "/kill/twist"]) == 0
     assert len(list(figs.glob("*.png"))) == 2
+
+
+REPO = Path(__file__).resolve().parents[1]
+NODE_NS = "/rdisc"
+
+
+def _renamed_microsat(path: Path) -> Path:
+    """config/microsat.yaml with its IMU named ``gyro_x`` and its tracker ``st_1``: names no
+    fixed default list has."""
+    doc = yaml.safe_load((REPO / "config" / "microsat.yaml").read_text())
+    p = doc["/**"]["ros__parameters"]
+    p["imu_names"], p["star_tracker_names"] = ["gyro_x"], ["st_1"]
+    p["imus"] = {"gyro_x": p["imus"]["imu"]}
+    p["star_trackers"] = {"st_1": p["star_trackers"]["star_tracker"]}
+    path.write_text(yaml.safe_dump(doc))
+    return path
+
+
+def test_default_records_every_topic_of_a_node_started_after_it(tmp_path):
+    # before: without --params-file the IMU and star tracker were not recorded (a fixed list
+    # of 10 names), and nothing said when recording began
+    from sensor_msgs.msg import JointState
+
+    init_rclpy()
+    params = _renamed_microsat(tmp_path / "params.yaml")
+    bag = tmp_path / "bag"
+    rec = RecordProcess(["--output", str(bag), "--namespace", NODE_NS],
+                        tmp_path / "record.log", cwd=tmp_path)
+    probe = Probe("record_probe_disc", sim_namespace=NODE_NS)
+    sim = None
+    # what the node publishes with this file (README "Devices"), and the wheel commands
+    published = {f"{NODE_NS}/{t}": ty for t, ty in (
+        ("pose", bags.POSE_STAMPED), ("twist", bags.TWIST_STAMPED),
+        ("net_wrench", bags.WRENCH_STAMPED), ("attitude_lvlh", bags.POSE_STAMPED),
+        ("wheels/state", "sensor_msgs/msg/JointState"), ("gyro_x", "sensor_msgs/msg/Imu"),
+        ("st_1", "geometry_msgs/msg/PoseWithCovarianceStamped"))}
+    published.update({"/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+                      "/tf": "tf2_msgs/msg/TFMessage", "/tf_static": "tf2_msgs/msg/TFMessage"})
+    expected = {**published, f"{NODE_NS}/wheels/command": "sensor_msgs/msg/JointState"}
+
+    def recorded(topics) -> bool:  # record has subscribed to each of them
+        return all(any(i.node_name == "record" for i in probe.get_subscriptions_info_by_topic(t))
+                   for t in topics)
+
+    try:
+        wait_until(probe, lambda: ("record", "/") in probe.get_node_names_and_namespaces(),
+                   30.0, "record to be on the graph", rec)
+        sim = start_sim(tmp_path, extra=["--params-file", str(params),
+                                         "-r", f"__ns:={NODE_NS}"])
+        probe.wait_for_state(sim, count=5, timeout=60.0)
+        # a command topic of the node (it subscribes to it): recorded once it has a publisher
+        pub = probe.create_publisher(JointState, f"{NODE_NS}/wheels/command", 10)
+        try:
+            wait_until(probe, lambda: recorded(expected), 30.0, "record to subscribe", rec)
+        except AssertionError:
+            raise AssertionError(f"record did not subscribe to "
+                                 f"{[t for t in expected if not recorded([t])]}") from None
+        wait_until(probe, lambda: pub.get_subscription_count() >= 2, 30.0,
+                   "the node and record to match the command publisher", rec)
+        for k in range(3):
+            pub.publish(JointState(name=["rw_a"], effort=[1e-4 * k]))
+            probe.spin_for(0.05)
+        probe.wait_for_state(sim, count=30)
+        probe.spin_for(1.0)
+        assert sim.stop() == 0, sim.output()
+        code = rec.stop()
+    finally:
+        probe.destroy_node()
+        if sim is not None and sim.proc.poll() is None:
+            sim.stop()
+        if rec.proc.poll() is None:
+            rec.stop()
+    out = rec.output()
+    assert code == 0 and "Traceback" not in out, out
+    with AnyReader([bag]) as reader:
+        assert {c.topic: c.msgtype for c in reader.connections} == expected
+        counts = dict.fromkeys(expected, 0)
+        for conn, _, _ in reader.messages():
+            counts[conn.topic] += 1
+    assert all(counts.values()), counts
+    assert counts[f"{NODE_NS}/wheels/command"] == 3
+    # what it said on stderr: what it waits for, what it records as that grows, when the
+    # first message was written
+    lines = out.splitlines()
+    assert lines[0].startswith(f"[record] waiting for the topics of {NODE_NS}/attitude_sim; "
+                               f"bag {bag} (until closed: .bag.partial-"), out
+    said = [line for line in lines if line.startswith("[record] recording ")]
+    assert said[-1] == (f"[record] recording {len(expected)} topics: "
+                        f"{', '.join(sorted(expected))}"), out
+    assert f"[record] recording {len(published)} topics: {', '.join(sorted(published))}" \
+        in said, out  # the node's own, before the command publisher appeared
+    first = re.search(r"^\[record\] first message written after (\d+\.\d\d) s \((\S+)\)$", out,
+                      re.MULTILINE)
+    assert first and float(first.group(1)) > 0 and first.group(2) in expected, out
+    print(f"first message after {first.group(1)} s; {counts}")
+
+
+def test_discovery_helpers():
+    from sdf_rotation_ros.tools import record
+
+    assert record.split_node_name("attitude_sim", "/sat1") == ("attitude_sim", "/sat1")
+    assert record.split_node_name("/sat2/sim", "/ignored") == ("sim", "/sat2")
+    assert record.split_node_name("attitude_sim", "/") == ("attitude_sim", "/")
+    with pytest.raises(ValueError, match="invalid node name"):
+        record.split_node_name("bad name", "/")
+    assert [t for t in ("/pose", "/rosout", "/parameter_events", "/x/_action/status",
+                        "/imu") if record.discoverable(t)] == ["/pose", "/imu"]
+    assert 0.0 < record.process_age_s() < 3600.0 * 24 * 365
