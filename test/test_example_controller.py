@@ -1,0 +1,159 @@
+"""The free-running example controller (``examples/attitude_controller.py``): its log is in
+simulation time since the simulator's start (not the stamps' Unix time of a realtime
+node), and with ``--truth`` it keeps the true pointing error from ``pose``.
+
+The unit test drives the controller's callbacks with hand-made messages stamped as a
+realtime node stamps them (Unix time), against closed forms; the end-to-end test runs the
+README's free-running command next to a realtime node."""
+
+from __future__ import annotations
+
+import importlib.util
+import itertools
+import math
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, WrenchStamped
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import Imu
+
+from sdf_rotation_ros.core import quaternion as quat
+from sdf_rotation_ros.ros.messages import set_stamp
+
+from ros_helpers import Probe, init_rclpy, start_sim
+
+REPO = Path(__file__).resolve().parents[1]
+EXAMPLE = REPO / "examples" / "attitude_controller.py"
+MICROSAT = REPO / "config" / "microsat.yaml"
+START_NS = 1_797_908_240_040_000_000  # a realtime node's grid start: Unix time
+NS = "/ctrl_free_t"
+
+
+def _example():
+    spec = importlib.util.spec_from_file_location("attitude_controller", EXAMPLE)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _stamped(cls, t_ns: int):
+    msg = cls()
+    set_stamp(msg.header.stamp, t_ns)
+    return msg
+
+
+def _tracker(t_ns: int, q_wxyz) -> PoseWithCovarianceStamped:
+    msg = _stamped(PoseWithCovarianceStamped, t_ns)
+    o = msg.pose.pose.orientation
+    o.w, o.x, o.y, o.z = q_wxyz
+    return msg
+
+
+def _pose(t_ns: int, q_wxyz) -> PoseStamped:
+    msg = _stamped(PoseStamped, t_ns)
+    o = msg.pose.orientation
+    o.w, o.x, o.y, o.z = q_wxyz
+    return msg
+
+
+@pytest.fixture
+def controller():
+    init_rclpy()
+    example = _example()
+    node = example.AttitudeController(truth=True,
+                                      parameter_overrides=[Parameter("log_period", value=1.0)])
+    node.send = lambda msg: None
+    lines: list[str] = []
+    node.get_logger().info = lines.append  # what it logs, as text
+    node.lines = lines
+    yield node
+    node.destroy_node()
+
+
+def test_logs_simulation_time_since_the_start_and_the_true_error(controller):
+    # before: the log's t was the stamp in Unix time (t = 1797908240.04 s) and the true
+    # error was only known in --stepped runs
+    c = controller
+    q0 = quat.from_axis_angle([1.0, 2.0, -0.5], 0.7)  # the attitude at the slew's start
+    q_true = quat.multiply(q0, quat.from_axis_angle([0.0, 0.0, 1.0], math.radians(10.0)))
+    c.on_net_wrench(_stamped(WrenchStamped, START_NS))  # the grid's start
+    t_fix = START_NS + 500_000_000  # the first tracker sample, 0.5 s after the start
+    c.on_tracker(_tracker(t_fix, q0))
+    for k in range(1, 401):  # 2 s of a 200 Hz gyro at rest, 100 Hz poses
+        t = t_fix + k * 5_000_000
+        if k % 2 == 0:  # a pose before the sensors of its instant, as the node sends them
+            c.on_pose(_pose(t, q_true))
+        c.on_imu(_stamped(Imu, t))
+    assert c.start_from == "net_wrench" and c.sim_time_s(t_fix) == 0.5
+    assert "from t = 0.50 s" in c.lines[0], c.lines
+    times = [t for t, _ in c.log]
+    assert times[0] == pytest.approx(0.505, abs=1e-9)  # the first control instant
+    assert times[-1] == pytest.approx(2.455, abs=1e-9) and times == sorted(times)
+    period = c.control_period_ns * 1e-9
+    assert all(b - a == pytest.approx(period, abs=1e-9) for a, b in itertools.pairwise(times))
+    # the target is 30 deg about body z from q0; at rest the estimate stays q0 (30 deg off)
+    # and the true attitude 10 deg about the same axis (20 deg off)
+    assert all(e == pytest.approx(30.0, abs=1e-9) for _, e in c.log)
+    assert len(c.truth_log) == 200
+    assert [t for t, _ in c.truth_log] == pytest.approx([0.5 + 0.01 * k for k in range(1, 201)],
+                                                        abs=1e-9)
+    assert all(e == pytest.approx(20.0, abs=1e-9) for _, e in c.truth_log)
+    # one line per log_period (1 s) of simulation time, each in sim time, with both errors
+    status = [line for line in c.lines if line.startswith("t = ")]
+    assert status == [
+        "t =     0.51 s  estimated pointing error 30.0000 deg  true (no pose yet)",
+        "t =     1.01 s  estimated pointing error 30.0000 deg  true 20.0000 deg",
+        "t =     2.01 s  estimated pointing error 30.0000 deg  true 20.0000 deg"], status
+
+
+def test_without_net_wrench_time_counts_from_the_first_sample(controller):
+    c = controller
+    first = START_NS + 3_000_000_000
+    c.on_imu(_stamped(Imu, first))
+    assert c.start_from == "first sample" and c.sim_time_s(first + 1_000_000_000) == 1.0
+    # it waits 1 s (of sample time) for the grid's start before it starts the slew
+    c.on_tracker(_tracker(first + 900_000_000, (1.0, 0.0, 0.0, 0.0)))
+    assert c.q_target is None
+    c.on_tracker(_tracker(first + 1_000_000_000, (1.0, 0.0, 0.0, 0.0)))
+    assert c.q_target is not None and "from t = 1.00 s" in c.lines[0]
+    assert "from its first sample" in c.lines[0]
+    c.on_imu(_stamped(Imu, first + 1_050_000_000))  # the next control instant
+    assert c.log == [(pytest.approx(1.05, abs=1e-12), pytest.approx(30.0, abs=1e-9))]
+    # the grid's start arriving later (transient local) moves the origin of what was kept
+    c.on_net_wrench(_stamped(WrenchStamped, START_NS))
+    assert c.start_from == "net_wrench"
+    assert c.log[0][0] == pytest.approx(4.05, abs=1e-12)
+
+
+def test_free_running_with_truth_next_to_a_realtime_node(tmp_path):
+    init_rclpy()
+    sim = start_sim(tmp_path, extra=["--params-file", str(MICROSAT), "-r", f"__ns:={NS}"])
+    probe = Probe("ctrl_free_probe", sim_namespace=NS)
+    try:
+        probe.wait_for_state(sim, count=5, timeout=60.0)
+        run = subprocess.run(
+            [sys.executable, str(EXAMPLE), "--truth", "--duration", "2",
+             "--ros-args", "-r", f"__ns:={NS}", "-p", "log_period:=0.5"],
+            capture_output=True, text=True, timeout=120, check=False)
+    finally:
+        probe.destroy_node()
+        assert sim.stop() == 0, sim.output()
+    out = run.stdout + run.stderr
+    assert run.returncode == 0, out
+    status = re.findall(r"t = +(\S+) s  estimated pointing error (\S+) deg  true (\S+) deg", out)
+    assert len(status) >= 3, out
+    times = [float(t) for t, _, _ in status]
+    # simulation time since the node's start: the node ran a few seconds before the
+    # controller joined; a Unix time would be ~1.8e9
+    assert 0.0 < times[0] < 600.0 and times == sorted(times), out
+    # every log_period (0.5 s) on the control instants (50 ms apart) after the first line
+    assert all(b - a == pytest.approx(0.5, abs=0.051)
+               for a, b in itertools.pairwise(times[1:])), out
+    # it starts 30 deg from its target: both errors near 30 deg in the first line
+    assert 25.0 < float(status[0][1]) < 35.0 and 25.0 < float(status[0][2]) < 35.0, out
+    assert re.search(r"pointing error \(true\), times since the slew began at t = \S+ s:", out)
+    assert "not below 1 deg at the end" in out, out
