@@ -9,6 +9,9 @@ microsatellite by 30° about a body axis from its initial attitude, then hold it
         # attitude_sim --ros-args --params-file config/microsat.yaml
     .venv/bin/python examples/attitude_controller.py --truth    # ROS_DOMAIN_ID 42 unless set
 
+With a ROS install (colcon, sourced) run it with ``python3`` instead of
+``.venv/bin/python``; ``--stepped`` then starts the installed node.
+
 It logs, every ``log_period`` seconds (a ROS parameter, default 10), the simulation time
 since the simulator's start (the stamps minus the grid's start, the first ``net_wrench``,
 which is transient local), its estimated pointing error and, with ``--truth``, the true
@@ -374,8 +377,7 @@ def stepped_main(args) -> int:
     from sdf_rotation_ros.ros.harness import Harness
 
     repo = Path(__file__).resolve().parents[1]
-    exe = Path(sys.executable).with_name("attitude_sim")
-    sim = subprocess.Popen([str(exe), "--ros-args", "--params-file",
+    sim = subprocess.Popen([attitude_sim_executable(), "--ros-args", "--params-file",
                             str(repo / "config" / "microsat.yaml"),
                             "-p", "clock_mode:=master", "-p", "start_paused:=true",
                             "-p", "command_timing:=stamp"],
@@ -394,6 +396,26 @@ def stepped_main(args) -> int:
         sim.wait(10)
         rclpy.try_shutdown()
     return 0
+
+
+def attitude_sim_executable() -> str:
+    """The node's executable: beside this Python (``.venv/bin/attitude_sim``), else the
+    sourced ROS install's (``<prefix>/lib/sdf_rotation_ros/attitude_sim``, ament index)."""
+    from pathlib import Path
+
+    here = Path(sys.executable).with_name("attitude_sim")
+    if here.exists():
+        return str(here)
+    try:
+        from ament_index_python.packages import get_package_prefix
+
+        exe = Path(get_package_prefix("sdf_rotation_ros")) / "lib" / "sdf_rotation_ros"
+        if (exe / "attitude_sim").exists():
+            return str(exe / "attitude_sim")
+    except (ImportError, LookupError, ValueError):
+        pass
+    raise SystemExit("attitude_sim not found: run this with .venv/bin/python (scripts/"
+                     "setup_env.sh makes it), or source the ROS install (install/setup.bash)")
 
 
 def settling(errors: list[tuple[float, float]], bound_deg: float) -> float:

@@ -9,11 +9,12 @@ hold it. The truth packet (0x0891) is read only to log the true pointing error. 
 flight-software part imports neither ROS nor this package: numpy, ``socket``, ``struct``.
 
 Free-running, against a node that plays (realtime, or master with ``start_paused:
-false``) with the bus on::
+false``) with the bus on, started either way::
 
-    ros2 run sdf_rotation_ros attitude_sim --ros-args --params-file config/microsat.yaml \\
-        -p ccsds_udp.enabled:=true
-    .venv/bin/python examples/fsw_ccsds_pd.py --duration 200
+    scripts/run_sim.sh --params-file config/microsat.yaml -p ccsds_udp.enabled:=true
+    # or: ros2 run sdf_rotation_ros attitude_sim --ros-args \\
+    #         --params-file config/microsat.yaml -p ccsds_udp.enabled:=true
+    .venv/bin/python examples/fsw_ccsds_pd.py --duration 200    # python3 with a ROS install
 
 In lockstep (``--lockstep``): a driver (the package's test harness, the only part that
 imports ROS, loaded for that mode alone) starts a paused master node and steps it one
@@ -21,7 +22,7 @@ control period at a time; after each step the controller takes every telemetry p
 it and answers before the next step, so the run is deterministic::
 
     .venv/bin/python examples/fsw_ccsds_pd.py --lockstep --duration 200 \\
-        --plot docs/fsw_ccsds_pointing.png
+        --plot sdf_figures/fsw_ccsds_pointing.png
 
 Control law (as ``examples/attitude_controller.py``): the latest tracker attitude
 propagated with the later gyro samples; ``e = 2 vec(q_target* ⊗ q)``, ``omega_ref =
@@ -256,6 +257,9 @@ def settling(errors: list[tuple[float, float]], bound_deg: float) -> float:
 
 
 def plot(ctl: PdController, path: str) -> None:
+    """The true and estimated pointing errors [deg] against time, to ``path`` (PNG)."""
+    from pathlib import Path
+
     import matplotlib
 
     matplotlib.use("Agg")
@@ -273,6 +277,7 @@ def plot(ctl: PdController, path: str) -> None:
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
     fig.tight_layout()
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
     print(f"wrote {path}")
 
@@ -285,6 +290,26 @@ def report(ctl: PdController) -> None:
               else f"not below {bound:g} deg at the end")
     tail = [e for t, e in ctl.errors if t - t0 > ctl.errors[-1][0] - t0 - 30.0]
     print(f"last 30 s: max {max(tail):.4f} deg; {ctl.commands} commands")
+
+
+def attitude_sim_executable() -> str:
+    """(lockstep) The node's executable: beside this Python (``.venv/bin/attitude_sim``), else the
+    sourced ROS install's (``<prefix>/lib/sdf_rotation_ros/attitude_sim``, ament index)."""
+    from pathlib import Path
+
+    here = Path(sys.executable).with_name("attitude_sim")
+    if here.exists():
+        return str(here)
+    try:
+        from ament_index_python.packages import get_package_prefix
+
+        exe = Path(get_package_prefix("sdf_rotation_ros")) / "lib" / "sdf_rotation_ros"
+        if (exe / "attitude_sim").exists():
+            return str(exe / "attitude_sim")
+    except (ImportError, LookupError, ValueError):
+        pass
+    raise SystemExit("attitude_sim not found: run this with .venv/bin/python (scripts/"
+                     "setup_env.sh makes it), or source the ROS install (install/setup.bash)")
 
 
 def lockstep_main(args) -> int:
@@ -306,9 +331,9 @@ def lockstep_main(args) -> int:
     probe.close()
     link.command_address = ("127.0.0.1", cmd_port)
     repo = Path(__file__).resolve().parents[1]
-    exe = Path(sys.executable).with_name("attitude_sim")
     node = subprocess.Popen(
-        [str(exe), "--ros-args", "--params-file", str(repo / "config" / "microsat.yaml"),
+        [attitude_sim_executable(), "--ros-args",
+         "--params-file", str(repo / "config" / "microsat.yaml"),
          "-p", "clock_mode:=master", "-p", "start_paused:=true",
          "-p", f"publish_rate:={args.control_rate}", "-p", "ccsds_udp.enabled:=true",
          "-p", f"ccsds_udp.listen_port:={cmd_port}",
@@ -349,7 +374,8 @@ def main() -> int:
     parser.add_argument("--lockstep", action="store_true",
                         help="start a paused master node and step it in lockstep")
     parser.add_argument("--sim-log", default=os.devnull, help="with --lockstep: node output")
-    parser.add_argument("--plot", help="write the pointing-error plot (PNG) here")
+    parser.add_argument("--plot", metavar="FILE",
+                        help="write the pointing-error plot (PNG) here (directories made)")
     args = parser.parse_args()
     if args.lockstep:
         return lockstep_main(args)

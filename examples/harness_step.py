@@ -3,8 +3,12 @@
 Start the simulator paused, as its master clock, with stamped commands::
 
     scripts/run_sim.sh -p clock_mode:=master -p start_paused:=true -p command_timing:=stamp
+    # or: ros2 run sdf_rotation_ros attitude_sim --ros-args \\
+    #         --params-file config/attitude_sim.yaml \\
+    #         -p clock_mode:=master -p start_paused:=true -p command_timing:=stamp
 
-then, from the repository root::
+then, from the repository root (``python3`` instead of ``.venv/bin/python`` in a sourced
+ROS install)::
 
     .venv/bin/python examples/harness_step.py              # ROS_DOMAIN_ID 42 unless set
     .venv/bin/python examples/harness_step.py --start-node # starts the node itself
@@ -32,10 +36,28 @@ import rclpy
 from sdf_rotation_ros.ros.harness import Harness, HarnessError
 
 
+def attitude_sim_executable() -> str:
+    """The node's executable: beside this Python (``.venv/bin/attitude_sim``), else the
+    sourced ROS install's (``<prefix>/lib/sdf_rotation_ros/attitude_sim``, ament index)."""
+    here = Path(sys.executable).with_name("attitude_sim")
+    if here.exists():
+        return str(here)
+    try:
+        from ament_index_python.packages import get_package_prefix
+
+        exe = Path(get_package_prefix("sdf_rotation_ros")) / "lib" / "sdf_rotation_ros"
+        if (exe / "attitude_sim").exists():
+            return str(exe / "attitude_sim")
+    except (ImportError, LookupError, ValueError):
+        pass
+    raise SystemExit("attitude_sim not found: run this with .venv/bin/python (scripts/"
+                     "setup_env.sh makes it), or source the ROS install (install/setup.bash)")
+
+
 def start_node() -> subprocess.Popen:
-    """``attitude_sim`` of this virtual environment: master, paused, stamped commands."""
-    exe = Path(sys.executable).with_name("attitude_sim")
-    return subprocess.Popen([str(exe), "--ros-args", "-p", "clock_mode:=master",
+    """``attitude_sim`` (this virtual environment's or the ROS install's): master, paused,
+    stamped commands."""
+    return subprocess.Popen([attitude_sim_executable(), "--ros-args", "-p", "clock_mode:=master",
                              "-p", "start_paused:=true", "-p", "command_timing:=stamp"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
 

@@ -157,3 +157,27 @@ def test_free_running_with_truth_next_to_a_realtime_node(tmp_path):
     assert 25.0 < float(status[0][1]) < 35.0 and 25.0 < float(status[0][2]) < 35.0, out
     assert re.search(r"pointing error \(true\), times since the slew began at t = \S+ s:", out)
     assert "not below 1 deg at the end" in out, out
+
+
+@pytest.mark.parametrize("example", ["attitude_controller.py", "fsw_ccsds_pd.py",
+                                     "harness_step.py"])
+def test_the_examples_find_the_node_in_a_ros_install(example, tmp_path, monkeypatch):
+    # before: --stepped / --lockstep / --start-node ran the attitude_sim beside
+    # sys.executable only, which a ROS install (python3 from the system) does not have
+    spec = importlib.util.spec_from_file_location(f"ex_{example[:-3]}", REPO / "examples" / example)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    assert module.attitude_sim_executable() == str(Path(sys.executable).with_name("attitude_sim"))
+    prefix = tmp_path / "install" / "sdf_rotation_ros"  # a colcon install, sourced
+    (prefix / "share" / "ament_index" / "resource_index" / "packages").mkdir(parents=True)
+    (prefix / "share" / "ament_index" / "resource_index" / "packages" / "sdf_rotation_ros"
+     ).write_text("")
+    exe = prefix / "lib" / "sdf_rotation_ros" / "attitude_sim"
+    exe.parent.mkdir(parents=True)
+    exe.write_text("#!/bin/sh\n")
+    monkeypatch.setenv("AMENT_PREFIX_PATH", str(prefix))
+    monkeypatch.setattr(sys, "executable", str(tmp_path / "usr" / "bin" / "python3"))
+    assert module.attitude_sim_executable() == str(exe)
+    monkeypatch.setenv("AMENT_PREFIX_PATH", str(tmp_path / "nothing"))
+    with pytest.raises(SystemExit, match="attitude_sim not found"):
+        module.attitude_sim_executable()
