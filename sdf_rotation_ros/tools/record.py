@@ -45,9 +45,11 @@ from __future__ import annotations
 import argparse
 import datetime
 import importlib
+import importlib.util
 import os
 import sys
 import time
+import types
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from typing import Any
@@ -151,6 +153,38 @@ def process_age_s() -> float:
         return 0.0
 
 
+def load_type_support_only() -> bool:
+    """Load ``rosidl_generator_py`` without its code generator; True if done.
+
+    Every generated message module imports ``import_type_support`` from that package when
+    its type support is first loaded (rclpy's first node does it). The package's
+    ``__init__`` also imports ``generate_py`` (lark, empy: 0.3 s quiet, 2 s measured under
+    load), which only a build uses; it treats that import's failure as normal (logged at
+    debug level). Here the package gets only ``import_type_support``, from its own module,
+    before rclpy asks for it; nothing is done if it is already imported or laid out
+    otherwise.
+    """
+    name = "rosidl_generator_py"
+    if name in sys.modules:
+        return False
+    spec = importlib.util.find_spec(name)
+    if spec is None or not spec.submodule_search_locations:
+        return False
+    package = types.ModuleType(name)
+    package.__spec__, package.__file__ = spec, spec.origin
+    package.__path__ = list(spec.submodule_search_locations)
+    sys.modules[name] = package
+    try:
+        impl = importlib.import_module(f"{name}.import_type_support_impl")
+        package.import_type_support = impl.import_type_support
+    except (ImportError, AttributeError):
+        del sys.modules[name]  # the real package, as usual
+        sys.modules.pop(f"{name}.import_type_support_impl", None)
+        return False
+    package.__all__ = ["import_type_support"]
+    return True
+
+
 # What loading a message class can raise (not installed, not a message, no type support).
 CLASS_ERRORS = (ImportError, AttributeError, ValueError, RuntimeError,
                 NoTypeSupportImportedException)
@@ -248,12 +282,15 @@ class Recorder(Node):
     def poll(self) -> None:
         """Add the watched nodes' new topics; subscribe to every wanted topic that now has
         a publisher; say what is recorded when that grows."""
-        for topic, types in self.discover():
-            if topic not in self.wanted or (self.wanted[topic] is None and types):
+        for topic, found in self.discover():
+            if topic not in self.wanted or (self.wanted[topic] is None and found):
                 if topic not in self.wanted:
                     self._changed = time.monotonic()
-                self.wanted[topic] = types[0] if types else None
-        pending = [t for t in self.wanted if t not in self.subscriptions_]
+                self.wanted[topic] = found[0] if found else None
+        # the node's state first (its types in NODE_TYPES order; each first import costs)
+        rank = {t: i for i, t in enumerate(NODE_TYPES)}
+        pending = sorted((t for t in self.wanted if t not in self.subscriptions_),
+                         key=lambda t: rank.get(self.wanted[t] or "", len(rank)))
         if not (pending and self._subscribe(pending)) and self._warm:
             self._warm_up(self._warm.pop(0))  # nothing to subscribe to yet
         if len(self.subscriptions_) > self._announced:
@@ -382,6 +419,7 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``record``; returns the exit code."""
     started = time.monotonic() - process_age_s()
+    load_type_support_only()
     argv = list(sys.argv if argv is None else argv)
     args = _parser().parse_args(remove_ros_args(argv)[1:])
     wanted: list[str] = []
