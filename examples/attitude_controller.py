@@ -212,8 +212,9 @@ class AttitudeController(Node):
         w = msg.angular_velocity
         self.gyro.append((t_ns, np.array(quat.rotate_body_to_inertial(self.q_BM,
                                                                       (w.x, w.y, w.z)))))
-        if self.next_control_ns is None:
-            self.next_control_ns = t_ns
+        if self.next_control_ns is None:  # on the grid start + k period: the same
+            period = self.control_period_ns  # instants whichever sample came first
+            self.next_control_ns = self.start_ns - (self.start_ns - t_ns) // period * period
         if t_ns >= self.next_control_ns:
             self.next_control_ns += self.control_period_ns
             self.control(t_ns)

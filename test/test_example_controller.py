@@ -89,10 +89,15 @@ def test_logs_simulation_time_since_the_start_and_the_true_error(controller):
             c.on_pose(_pose(t, q_true))
         c.on_imu(_stamped(Imu, t))
     assert c.start_from == "net_wrench" and c.sim_time_s(t_fix) == 0.5
+    # no pose before the first control instant: said so
+    c.true_deg = float("nan")
+    assert c.status_line(t_fix).endswith("true (no pose yet)")
+    c.true_deg = 20.0
     assert "from t = 0.50 s" in c.lines[0], c.lines
     times = [t for t, _ in c.log]
-    assert times[0] == pytest.approx(0.505, abs=1e-9)  # the first control instant
-    assert times[-1] == pytest.approx(2.455, abs=1e-9) and times == sorted(times)
+    # the control instants: start + k·50 ms (not the first sample's stamp + k·50 ms), from
+    # the first one after the tracker sample to the last gyro sample (2.5 s)
+    assert times == pytest.approx([0.05 * k for k in range(11, 51)], abs=1e-9)
     period = c.control_period_ns * 1e-9
     assert all(b - a == pytest.approx(period, abs=1e-9) for a, b in itertools.pairwise(times))
     # the target is 30 deg about body z from q0; at rest the estimate stays q0 (30 deg off)
@@ -105,9 +110,9 @@ def test_logs_simulation_time_since_the_start_and_the_true_error(controller):
     # one line per log_period (1 s) of simulation time, each in sim time, with both errors
     status = [line for line in c.lines if line.startswith("t = ")]
     assert status == [
-        "t =     0.51 s  estimated pointing error 30.0000 deg  true (no pose yet)",
-        "t =     1.01 s  estimated pointing error 30.0000 deg  true 20.0000 deg",
-        "t =     2.01 s  estimated pointing error 30.0000 deg  true 20.0000 deg"], status
+        "t =     0.55 s  estimated pointing error 30.0000 deg  true 20.0000 deg",
+        "t =     1.00 s  estimated pointing error 30.0000 deg  true 20.0000 deg",
+        "t =     2.00 s  estimated pointing error 30.0000 deg  true 20.0000 deg"], status
 
 
 def test_without_net_wrench_time_counts_from_the_first_sample(controller):
@@ -181,3 +186,33 @@ def test_the_examples_find_the_node_in_a_ros_install(example, tmp_path, monkeypa
     monkeypatch.setenv("AMENT_PREFIX_PATH", str(tmp_path / "nothing"))
     with pytest.raises(SystemExit, match="attitude_sim not found"):
         module.attitude_sim_executable()
+
+
+def test_the_control_instants_do_not_depend_on_the_first_sample_received(controller):
+    # before: they were the first gyro sample's stamp + k·period, so a stepped run whose
+    # controller matched after the node's publication 0 (5 ms later) commanded at other
+    # instants: two runs of the README's --stepped command differed (0.4094 against
+    # 0.4166 deg at 70 s)
+    example = _example()
+    late = example.AttitudeController()
+    late.send = lambda msg: None
+    commands = {}
+    try:
+        for c, first_k in ((controller, 0), (late, 3)):
+            sent = commands.setdefault(id(c), [])
+            c.send = lambda msg, sent=sent: sent.append(
+                (msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec, tuple(msg.effort)))
+            c.on_net_wrench(_stamped(WrenchStamped, START_NS))
+            c.on_tracker(_tracker(START_NS, (1.0, 0.0, 0.0, 0.0)))
+            for k in range(first_k, 200):
+                imu = _stamped(Imu, START_NS + k * 5_000_000)
+                imu.angular_velocity.z = 1e-4
+                c.on_imu(imu)
+    finally:
+        late.destroy_node()
+    a, b = commands[id(controller)], commands[id(late)]
+    # the first instant with a tracker sample before it: start + 50 ms, for both
+    assert [t for t, _ in a] == [START_NS + k * 50_000_000 for k in range(1, 20)]
+    assert [t for t, _ in b] == [t for t, _ in a]
+    for (_, ua), (_, ub) in zip(a, b, strict=True):  # the same gyro integral, rounded apart
+        assert ub == pytest.approx(ua, rel=1e-9, abs=1e-15)
