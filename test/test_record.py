@@ -476,3 +476,13 @@ def test_discovery_helpers():
     assert [t for t in ("/pose", "/rosout", "/parameter_events", "/x/_action/status",
                         "/imu") if record.discoverable(t)] == ["/pose", "/imu"]
     assert 0.0 < record.process_age_s() < 3600.0 * 24 * 365
+
+
+def test_a_bad_node_name_is_one_line_exit_2(tmp_path):
+    run = subprocess.run([str(RECORD), "--node", "bad name", "--output", str(tmp_path / "b")],
+                         check=False, capture_output=True, text=True, timeout=60, cwd=tmp_path)
+    assert run.returncode == 2, run.stderr
+    lines = run.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("[record] error: --node: invalid node name "
+                                                   "'bad name'"), run.stderr
+    assert not list(tmp_path.iterdir())
