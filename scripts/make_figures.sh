@@ -7,8 +7,8 @@
 #   --out DIR  copy them into DIR instead of docs/
 #   GROUP      only these (default: all): closed_loop fsw_ccsds example microsat campaign
 # Needs .venv (scripts/setup_env.sh runtime). The two closed-loop groups start a paused
-# master node on this machine's loopback (ROS_DOMAIN_ID 42 unless set); about 5 minutes
-# in all on a quiet 2-core machine.
+# master node on this machine's loopback (ROS_DOMAIN_ID 42 unless set); 12-13 minutes
+# in all measured on a loaded 2-core machine (4-5 for each closed loop).
 set -euo pipefail
 repo=$(cd "$(dirname "$0")/.." && pwd)
 cd "$repo"
