@@ -20,7 +20,7 @@ declare -A FIGURES=(
   [microsat]="example_microsat_gyro_imu.png example_microsat_allan_imu.png
               example_microsat_star_tracker_star_tracker.png example_microsat_wheels.png"
   [campaign]="example_campaign_pointing_error.png
-              example_campaign_pointing_error_max_vs_initial_angular_velocity_0.png"
+              example_campaign_pointing_error_max_rad_vs_initial_angular_velocity_0.png"
 )
 ORDER=(closed_loop fsw_ccsds example microsat campaign)
 

@@ -248,7 +248,12 @@ def test_the_plot_examples_as_written_leave_docs_untouched(tmp_path):
     def snapshot() -> dict[str, tuple[int, int]]:
         return {p.name: (p.stat().st_size, p.stat().st_mtime_ns) for p in docs.iterdir()}
 
-    before = snapshot()
+    def git_status() -> str | None:  # None: not a checkout (a git archive has no .git)
+        r = subprocess.run(["git", "status", "--porcelain", "--", "docs"], cwd=REPO,
+                           capture_output=True, text=True, timeout=60, check=False)
+        return r.stdout if r.returncode == 0 else None
+
+    before, status = snapshot(), git_status()
     for block in blocks:
         for text, commented in command_lines(block):
             if commented:
@@ -262,7 +267,4 @@ def test_the_plot_examples_as_written_leave_docs_untouched(tmp_path):
     assert snapshot() == before
     made = sorted(p.name for p in (tmp_path / "sdf_figures").glob("*.png"))
     assert "example_attitude.png" in made and "example_microsat_wheels.png" in made, made
-    status = subprocess.run(["git", "status", "--porcelain", "--", "docs"], cwd=REPO,
-                            capture_output=True, text=True, timeout=60, check=False)
-    if status.returncode == 0:  # a checkout (a git archive has no .git)
-        assert status.stdout == "", status.stdout
+    assert git_status() == status  # nothing under docs/ changed, added or removed

@@ -41,6 +41,7 @@ from ..config import (
 )
 from ..core import quaternion as quat
 from ..core.checks import shown
+from ..files import input_problem
 
 KEYS = ("params_file", "commands", "duration", "runs", "seed", "dispersions",
         "target_orientation", "sample_rate", "propagator", "batch_size", "max_redraws",
@@ -57,6 +58,8 @@ TIME = "commands.time"    # one offset [s] per command, kept on integer ns
 FIXED = ("physics_rate", "publish_rate", "clock_rate", "start_time", "real_time_factor",
          "command_timeout", "max_catch_up")
 MAX_RUNS = 10**7
+MAX_STEPS = 10**10  # physics steps of a run
+MAX_SAMPLE_STEPS = MAX_STEPS  # physics steps between two samples
 DEFAULT_SAMPLE_HZ = 10.0
 DEFAULT_MAX_REDRAWS = 100
 
@@ -225,8 +228,8 @@ def _dispersion(where: str, d: Any, values: Mapping[str, Any]) -> Dispersion:
 def schedule_rows(path: str, config: SimConfig) -> tuple[tuple, ...]:
     """The nominal schedule, checked as propagate checks it, in file order: ``("w", t_ns,
     topic, frame_id, force, torque)`` and ``("m", t_ns, topic, names, efforts)`` rows."""
-    from ..tools.propagate import PropagateError, check_schedule
-    from ..tools.schedule import ScheduledWheelCommand, ScheduleError, load_schedule
+    from ..offline import PropagateError, check_schedule
+    from ..schedule import ScheduledWheelCommand, ScheduleError, load_schedule
 
     try:
         check_schedule(config, path)
@@ -247,10 +250,12 @@ def load_campaign(path: str, runs: int | None = None, propagator: str | None = N
     """Read and check campaign file ``path`` (command-line values override its keys)."""
     import yaml
 
+    from ..yaml_safe import safe_load
+
     where = shown(path)
     try:
         with open(path, encoding="utf-8") as fh:
-            doc = yaml.safe_load(fh)
+            doc = safe_load(fh)
     except OSError as exc:
         raise CampaignError(f"{where}: cannot read: {exc.strerror}") from None
     except yaml.YAMLError as exc:
@@ -282,8 +287,8 @@ def _resolve(path: str, doc: Any, runs_override: int | None, prop_override: str 
         if not isinstance(v, str) or not v:
             raise CampaignError(f"{key} must be a file name, got {shown(v)}")
         p = (base / v).resolve()
-        if not p.is_file():
-            raise CampaignError(f"{key}: {shown(str(p))}: no such file")
+        if (why := input_problem(p)) is not None:  # a directory, /dev/zero, a FIFO, ...
+            raise CampaignError(f"{key}: {shown(str(p))}: {why}")
         resolved[key] = str(p)
         resolved[f"{key}_sha256"] = _sha256(str(p))
         return str(p)
@@ -298,7 +303,7 @@ def _resolve(path: str, doc: Any, runs_override: int | None, prop_override: str 
     rows = schedule_rows(commands, nominal) if commands else ()
     duration = _number("duration", doc["duration"], positive=True)
     n_steps = round(duration * 1e9) // nominal.step_ns
-    if not 1 <= n_steps <= 10**10:
+    if not 1 <= n_steps <= MAX_STEPS:
         raise CampaignError(f"duration: {duration!r} s is {n_steps} physics steps at "
                             f"{nominal.physics_rate:g} Hz (1 ... 1e10)")
     runs = _integer("runs", doc["runs"] if runs_override is None else runs_override,
@@ -336,6 +341,10 @@ def _resolve(path: str, doc: Any, runs_override: int | None, prop_override: str 
         rate = _number("sample_rate", rate, positive=True)
         period_ns = 1e9 / rate
         k = period_ns / pub_ns
+        if not k * nominal.steps_per_publish <= MAX_SAMPLE_STEPS:  # inf for 1e-300 Hz
+            raise CampaignError(f"sample_rate: {rate:g} Hz is below one sample in "
+                                f"{MAX_SAMPLE_STEPS:g} physics steps ("
+                                f"{nominal.physics_rate / MAX_SAMPLE_STEPS:g} Hz)")
         if abs(k - round(k)) > 1e-9 or round(k) < 1:
             raise CampaignError(f"sample_rate: {rate:g} Hz: publish_rate / sample_rate "
                                 f"({nominal.publish_rate:g} / {rate:g}) must be a whole number")
