@@ -457,8 +457,11 @@ def test_default_records_every_topic_of_a_node_started_after_it(tmp_path):
     said = [line for line in lines if line.startswith("[record] recording ")]
     assert said[-1] == (f"[record] recording {len(expected)} topics: "
                         f"{', '.join(sorted(expected))}"), out
-    assert f"[record] recording {len(published)} topics: {', '.join(sorted(published))}" \
-        in said, out  # the node's own, before the command publisher appeared
+    # each line says the whole set so far: it only grows (the node's topics show in a few
+    # polls, the command publisher after them)
+    sets = [line.split(": ", 1)[1].split(", ") for line in said]
+    assert all(len(b) > len(a) and set(a) < set(b) for a, b in itertools.pairwise(sets)), out
+    assert all(len(t) == int(line.split()[2]) for t, line in zip(sets, said, strict=True)), out
     first = re.search(r"^\[record\] first message written after (\d+\.\d\d) s \((\S+)\)$", out,
                       re.MULTILINE)
     assert first and float(first.group(1)) > 0 and first.group(2) in expected, out
