@@ -133,6 +133,7 @@ CPU_ONLY_FILES = frozenset({
     "test_docs.py",  # Sphinx; each console script's --help stops before rclpy.init
     "test_config_bounds.py", "test_config_fuzz.py", "test_montecarlo_bounds.py",  # issue 19
     "test_output_guard.py", "test_yaml_safe.py", "test_import_structure.py", "test_input_files.py",
+    "test_setup_scripts.py", "test_readme_examples.py", "test_compiled.py",
 })
 
 
