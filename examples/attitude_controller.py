@@ -375,7 +375,7 @@ def stepped_main(args) -> int:
     import subprocess
     from pathlib import Path
 
-    from sdf_rotation_ros.ros.harness import Harness
+    from sdf_rotation_ros.ros.harness import Harness, attitude_sim_executable
 
     repo = Path(__file__).resolve().parents[1]
     sim = subprocess.Popen([attitude_sim_executable(), "--ros-args", "--params-file",
@@ -399,24 +399,6 @@ def stepped_main(args) -> int:
     return 0
 
 
-def attitude_sim_executable() -> str:
-    """The node's executable: beside this Python (``.venv/bin/attitude_sim``), else the
-    sourced ROS install's (``<prefix>/lib/sdf_rotation_ros/attitude_sim``, ament index)."""
-    from pathlib import Path
-
-    here = Path(sys.executable).with_name("attitude_sim")
-    if here.exists():
-        return str(here)
-    try:
-        from ament_index_python.packages import get_package_prefix
-
-        exe = Path(get_package_prefix("sdf_rotation_ros")) / "lib" / "sdf_rotation_ros"
-        if (exe / "attitude_sim").exists():
-            return str(exe / "attitude_sim")
-    except (ImportError, LookupError, ValueError):
-        pass
-    raise SystemExit("attitude_sim not found: run this with .venv/bin/python (scripts/"
-                     "setup_env.sh makes it), or source the ROS install (install/setup.bash)")
 
 
 def settling(errors: list[tuple[float, float]], bound_deg: float) -> float:

@@ -292,24 +292,6 @@ def report(ctl: PdController) -> None:
     print(f"last 30 s: max {max(tail):.4f} deg; {ctl.commands} commands")
 
 
-def attitude_sim_executable() -> str:
-    """(lockstep) The node's executable: beside this Python (``.venv/bin/attitude_sim``), else the
-    sourced ROS install's (``<prefix>/lib/sdf_rotation_ros/attitude_sim``, ament index)."""
-    from pathlib import Path
-
-    here = Path(sys.executable).with_name("attitude_sim")
-    if here.exists():
-        return str(here)
-    try:
-        from ament_index_python.packages import get_package_prefix
-
-        exe = Path(get_package_prefix("sdf_rotation_ros")) / "lib" / "sdf_rotation_ros"
-        if (exe / "attitude_sim").exists():
-            return str(exe / "attitude_sim")
-    except (ImportError, LookupError, ValueError):
-        pass
-    raise SystemExit("attitude_sim not found: run this with .venv/bin/python (scripts/"
-                     "setup_env.sh makes it), or source the ROS install (install/setup.bash)")
 
 
 def lockstep_main(args) -> int:
@@ -322,7 +304,7 @@ def lockstep_main(args) -> int:
 
     import rclpy
 
-    from sdf_rotation_ros.ros.harness import Harness
+    from sdf_rotation_ros.ros.harness import Harness, attitude_sim_executable
 
     link = CcsdsLink(("127.0.0.1", 0), ("127.0.0.1", 0))
     probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)

@@ -29,29 +29,10 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import rclpy
 
-from sdf_rotation_ros.ros.harness import Harness, HarnessError
-
-
-def attitude_sim_executable() -> str:
-    """The node's executable: beside this Python (``.venv/bin/attitude_sim``), else the
-    sourced ROS install's (``<prefix>/lib/sdf_rotation_ros/attitude_sim``, ament index)."""
-    here = Path(sys.executable).with_name("attitude_sim")
-    if here.exists():
-        return str(here)
-    try:
-        from ament_index_python.packages import get_package_prefix
-
-        exe = Path(get_package_prefix("sdf_rotation_ros")) / "lib" / "sdf_rotation_ros"
-        if (exe / "attitude_sim").exists():
-            return str(exe / "attitude_sim")
-    except (ImportError, LookupError, ValueError):
-        pass
-    raise SystemExit("attitude_sim not found: run this with .venv/bin/python (scripts/"
-                     "setup_env.sh makes it), or source the ROS install (install/setup.bash)")
+from sdf_rotation_ros.ros.harness import Harness, HarnessError, attitude_sim_executable
 
 
 def start_node() -> subprocess.Popen:

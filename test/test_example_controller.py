@@ -22,6 +22,7 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import Imu
 
 from sdf_rotation_ros.core import quaternion as quat
+from sdf_rotation_ros.ros import harness
 from sdf_rotation_ros.ros.messages import set_stamp
 
 from ros_helpers import Probe, init_rclpy, start_sim
@@ -164,15 +165,11 @@ def test_free_running_with_truth_next_to_a_realtime_node(tmp_path):
     assert "not below 1 deg at the end" in out, out
 
 
-@pytest.mark.parametrize("example", ["attitude_controller.py", "fsw_ccsds_pd.py",
-                                     "harness_step.py"])
-def test_the_examples_find_the_node_in_a_ros_install(example, tmp_path, monkeypatch):
+def test_the_node_is_found_in_a_ros_install(tmp_path, monkeypatch):
     # before: --stepped / --lockstep / --start-node ran the attitude_sim beside
     # sys.executable only, which a ROS install (python3 from the system) does not have
-    spec = importlib.util.spec_from_file_location(f"ex_{example[:-3]}", REPO / "examples" / example)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    assert module.attitude_sim_executable() == str(Path(sys.executable).with_name("attitude_sim"))
+    find = harness.attitude_sim_executable
+    assert find() == str(Path(sys.executable).with_name("attitude_sim"))
     prefix = tmp_path / "install" / "sdf_rotation_ros"  # a colcon install, sourced
     (prefix / "share" / "ament_index" / "resource_index" / "packages").mkdir(parents=True)
     (prefix / "share" / "ament_index" / "resource_index" / "packages" / "sdf_rotation_ros"
@@ -182,10 +179,20 @@ def test_the_examples_find_the_node_in_a_ros_install(example, tmp_path, monkeypa
     exe.write_text("#!/bin/sh\n")
     monkeypatch.setenv("AMENT_PREFIX_PATH", str(prefix))
     monkeypatch.setattr(sys, "executable", str(tmp_path / "usr" / "bin" / "python3"))
-    assert module.attitude_sim_executable() == str(exe)
+    assert find() == str(exe)
     monkeypatch.setenv("AMENT_PREFIX_PATH", str(tmp_path / "nothing"))
     with pytest.raises(SystemExit, match="attitude_sim not found"):
-        module.attitude_sim_executable()
+        find()
+
+
+@pytest.mark.parametrize("example", ["attitude_controller.py", "fsw_ccsds_pd.py",
+                                     "harness_step.py"])
+def test_the_examples_start_the_node_through_the_harness_locator(example):
+    """Each example that starts the node uses the one locator, not a copy of it."""
+    text = (REPO / "examples" / example).read_text()
+    assert re.search(r"from sdf_rotation_ros\.ros\.harness import [^\n]*attitude_sim_executable",
+                     text), example
+    assert "def attitude_sim_executable" not in text, example
 
 
 def test_the_control_instants_do_not_depend_on_the_first_sample_received(controller):

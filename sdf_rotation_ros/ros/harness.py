@@ -55,9 +55,11 @@ integer ns of simulation time.
 from __future__ import annotations
 
 import os
+import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
@@ -484,3 +486,22 @@ class Harness:
 
     def __exit__(self, *_exc: object) -> None:
         self.close()
+
+
+def attitude_sim_executable() -> str:
+    """The node's executable for a client that starts it: beside this Python
+    (``.venv/bin/attitude_sim``), else the sourced ROS install's
+    (``<prefix>/lib/sdf_rotation_ros/attitude_sim``, ament index); SystemExit otherwise."""
+    here = Path(sys.executable).with_name("attitude_sim")
+    if here.exists():
+        return str(here)
+    try:
+        from ament_index_python.packages import get_package_prefix
+
+        exe = Path(get_package_prefix("sdf_rotation_ros")) / "lib" / "sdf_rotation_ros"
+        if (exe / "attitude_sim").exists():
+            return str(exe / "attitude_sim")
+    except (ImportError, LookupError, ValueError):
+        pass
+    raise SystemExit("attitude_sim not found: run this with .venv/bin/python (scripts/"
+                     "setup_env.sh makes it), or source the ROS install (install/setup.bash)")
