@@ -240,26 +240,8 @@ def read_wheel_commands(path: str | os.PathLike[str], topics: Iterable[str] | No
                 raise BagError(f"{p}: topic {t} is {available[t]}, not {JOINT_STATE}")
     if not selected:
         return []
-    from .cdr import parse_joint_state
-
-    reader = _open_reader(p)
-    records = []
-    try:
-        conns = _select(reader, selected, p)
-        for conn, log_time, raw in reader.messages(connections=conns):
-            try:
-                stamp_ns, names, (_, _, effort) = parse_joint_state(raw)
-            except (ValueError, IndexError) as exc:
-                raise BagError(f"{p}: topic {conn.topic}: a {JOINT_STATE} that cannot be "
-                               f"read (log time {log_time} ns): {exc}") from None
-            records.append(WheelRecord(conn.topic, log_time, stamp_ns, tuple(names),
-                                       tuple(effort)))
-    except BagError:
-        raise
-    except Exception as exc:
-        raise BagError(f"{p}: corrupt or unreadable bag: {_describe(exc)}") from None
-    finally:
-        reader.close()
+    records = [WheelRecord(r.topic, r.log_time_ns, r.stamp_ns, r.names, r.effort)
+               for r in read_joint_states(p, selected)]
     records.sort(key=lambda r: r.log_time_ns)
     return records
 
