@@ -3,8 +3,12 @@
 Start the simulator paused, as its master clock, with stamped commands::
 
     scripts/run_sim.sh -p clock_mode:=master -p start_paused:=true -p command_timing:=stamp
+    # or: ros2 run sdf_rotation_ros attitude_sim --ros-args \\
+    #         --params-file config/attitude_sim.yaml \\
+    #         -p clock_mode:=master -p start_paused:=true -p command_timing:=stamp
 
-then, from the repository root::
+then, from the repository root (``python3`` instead of ``.venv/bin/python`` in a sourced
+ROS install)::
 
     .venv/bin/python examples/harness_step.py              # ROS_DOMAIN_ID 42 unless set
     .venv/bin/python examples/harness_step.py --start-node # starts the node itself
@@ -25,17 +29,16 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import rclpy
 
-from sdf_rotation_ros.ros.harness import Harness, HarnessError
+from sdf_rotation_ros.ros.harness import Harness, HarnessError, attitude_sim_executable
 
 
 def start_node() -> subprocess.Popen:
-    """``attitude_sim`` of this virtual environment: master, paused, stamped commands."""
-    exe = Path(sys.executable).with_name("attitude_sim")
-    return subprocess.Popen([str(exe), "--ros-args", "-p", "clock_mode:=master",
+    """``attitude_sim`` (this virtual environment's or the ROS install's): master, paused,
+    stamped commands."""
+    return subprocess.Popen([attitude_sim_executable(), "--ros-args", "-p", "clock_mode:=master",
                              "-p", "start_paused:=true", "-p", "command_timing:=stamp"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
 

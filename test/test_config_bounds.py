@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import re
+import sys
 import warnings
 from pathlib import Path
 
@@ -165,7 +166,7 @@ def test_imus_at_every_bound_give_finite_readings():
 
 def test_the_table_is_the_single_source_of_the_bounds():
     """Every noise, bias, angle, length and limit of a device has a range in its
-    ParamSpec, and its constraint text states the bound the README table shows."""
+    ParamSpec, and its constraint text states the bound the parameter reference shows."""
     names = {"application_point_names": ["p"], "wheel_names": ["w"], "imu_names": ["i"],
              "star_tracker_names": ["s"]}
     specs = [s for s in named_specs(names) if not s.name.startswith("uart")]
@@ -181,18 +182,23 @@ def test_the_table_is_the_single_source_of_the_bounds():
         assert math.isfinite(hi) and hi <= 1e9, s.name
         assert f"{hi:g}" in s.constraints or (hi == math.pi and "pi" in s.constraints), (
             s.name, s.constraints)
-    readme = (REPO / "README.md").read_text()
+    # the table the user reads: the generated parameter reference (docs/reference/
+    # parameters.md, where the README's device table went), one row per device parameter
+    sys.path.insert(0, str(REPO / "docs" / "_ext"))
+    import params_reference
+
     for spec_of, name in ((wheel_specs, "W"), (imu_specs, "I"), (star_tracker_specs, "S"),
                           (point_specs, "N")):
+        rows = {r[0]: r for r in params_reference.rows_of(
+            list(spec_of(params_reference.PLACEHOLDER)))}
         for s in spec_of(name):
             if s.range is None or s.name.startswith("application_points"):
                 continue
-            row = next((line for line in readme.splitlines()
-                        if line.startswith(f"| `{s.name}` |")), None)
+            row = rows.get(s.name.replace(f".{name}.", f".{params_reference.PLACEHOLDER}.", 1))
             assert row is not None, s.name
-            # the README writes units as the rest of the table does (m/s², not m/s^2)
-            text = s.constraints.replace("m/s^2", "m/s²")
-            assert text in row, (s.name, text, row)
+            limits = row[4]  # the "Range / constraints" cell
+            assert limits.startswith(f"[{s.range[0]:g}, {s.range[1]:g}]"), (s.name, limits)
+            assert s.constraints in limits, (s.name, s.constraints, limits)
 
 
 # -- item 3: F / m, lever arms, the inertia: refused at start-up -------------------------

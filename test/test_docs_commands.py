@@ -1,9 +1,10 @@
 """The documentation's runnable command blocks, run as a user reads them.
 
-Each test takes a named block's commands from its page (``docs_command``), writes what
-the page sends to ``/tmp/…`` into a temporary directory instead, runs them with bash from
-the repository root, and checks what the page says they give: the figures it shows, the
-CSV it describes, the command line montecarlo prints. The blocks that cannot run here
+Each test takes a named block's commands from its page (``docs_command``), runs them with
+bash in a temporary directory holding the repository's ``config/``, ``examples/`` and
+``.venv/`` (what the page sends to ``/tmp/…`` goes there too), and checks what the page
+says they give: the figures it shows, the CSV it describes, the command line montecarlo
+prints. The blocks that cannot run here
 (a long-running node, a second machine) say why on their page (``# not run: …``).
 
 ROS-free (conftest.CPU_ONLY_FILES): propagate, plot, montecarlo --export-run and the
@@ -30,12 +31,14 @@ PNG = b"\x89PNG\r\n\x1a\n"
 
 
 def run_block(name: str, tmp_path: Path) -> tuple[str, subprocess.CompletedProcess[str]]:
-    """The block's commands with ``/tmp/`` moved into ``tmp_path``, run from the root."""
-    commands = docs_command(name)
-    assert "/tmp/" in commands, f"{name}: expected its outputs under /tmp"
-    commands = commands.replace("/tmp/", f"{tmp_path}/")
+    """The block's commands run as written, in a directory that has the repository's
+    ``config/``, ``examples/`` and ``.venv/`` (what the page's relative paths name) and
+    nothing else, so ``./sdf_figures`` is made there; ``/tmp/…`` goes into ``tmp_path``."""
+    commands = docs_command(name).replace("/tmp/", f"{tmp_path}/")
+    for part in ("config", "examples", ".venv"):
+        (tmp_path / part).symlink_to(ROOT / part)
     env = dict(os.environ, MPLBACKEND="Agg", ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    proc = subprocess.run(["bash", "-euo", "pipefail", "-c", commands], cwd=ROOT, env=env,
+    proc = subprocess.run(["bash", "-euo", "pipefail", "-c", commands], cwd=tmp_path, env=env,
                           capture_output=True, text=True, timeout=600, check=False)
     assert proc.returncode == 0, f"{name} failed:\n{commands}\n{proc.stdout}\n{proc.stderr}"
     return commands, proc
@@ -77,7 +80,7 @@ def test_the_example_run_makes_the_figures_the_page_shows(tmp_path: Path) -> Non
     run_block("cmd-example-thruster-burns", tmp_path)
     shown = images_after("guide/recording.md", "cmd-example-thruster-burns")
     assert len(shown) == 4
-    assert written_pngs(tmp_path / "example_figs") == sorted(shown)
+    assert written_pngs(tmp_path / "sdf_figures") == sorted(shown)
     assert all((DOCS / s).is_file() for s in shown)
 
 
@@ -87,7 +90,7 @@ def test_the_microsat_run_makes_the_device_figures_the_page_shows(tmp_path: Path
     run_block("cmd-example-microsat-wheels", tmp_path)
     shown = images_after("guide/recording.md", "cmd-example-microsat-wheels")
     assert len(shown) == 4
-    written = written_pngs(tmp_path / "microsat_figs")
+    written = written_pngs(tmp_path / "sdf_figures")
     assert set(shown) <= set(written), (shown, written)
     assert all((DOCS / s).is_file() for s in shown)
 
