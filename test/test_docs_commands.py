@@ -69,8 +69,8 @@ def test_the_tour_propagates_and_plots(tmp_path: Path) -> None:
     """getting_started.md step 4: the offline run writes a bag and plot draws its four
     figures, the body rates among them (the one the tour shows)."""
     run_block("cmd-tour-propagate-plot", tmp_path)
-    assert (tmp_path / "tour_bag" / "metadata.yaml").is_file()
-    figures = written_pngs(tmp_path / "tour_figs")
+    assert (tmp_path / "sdf_figures" / "tour_bag" / "metadata.yaml").is_file()
+    figures = written_pngs(tmp_path / "sdf_figures")
     assert len(figures) == 4 and any(f.endswith("_rates.png") for f in figures), figures
 
 
