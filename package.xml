@@ -21,6 +21,7 @@
   <exec_depend>simulation_interfaces</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>tf2_msgs</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <!-- the physics core's compiled per-step formulas (core/formulas.py, core/compiled.py) -->
   <exec_depend>python3-numba</exec_depend>

@@ -38,9 +38,10 @@ from ros_helpers import Probe, SimProcess, init_rclpy
 
 REPO = Path(__file__).resolve().parents[1]
 PACKAGE = "sdf_rotation_ros"
-# What a source checkout of the package is; not .venv, build/install/log or *.egg-info.
-SOURCES = ("package.xml", "setup.py", "setup.cfg", "resource", PACKAGE, "config", "launch",
-           "test", "bin")
+# A source checkout of the package, as a user clones it into a workspace: every top-level
+# entry but these (the set-up's, colcon's and the docs build's outputs, git's own).
+NOT_SOURCES = (".git", ".venv", "build", "install", "log", "sdf_figures", ".pytest_cache",
+               ".ruff_cache")
 COLCON = Path(sys.executable).with_name("colcon")
 SITE_PACKAGES = Path("lib", f"python{sys.version_info.major}.{sys.version_info.minor}",
                      "site-packages")
@@ -96,12 +97,14 @@ def install(tmp_path_factory) -> Path:
     ws = root / "ws"
     src = ws / "src" / PACKAGE
     src.mkdir(parents=True)
-    ignore = shutil.ignore_patterns("__pycache__", "*.pyc", "*.egg-info")
-    for name in SOURCES:
-        if (REPO / name).is_dir():
-            shutil.copytree(REPO / name, src / name, ignore=ignore)
+    ignore = shutil.ignore_patterns("__pycache__", "*.pyc", "*.egg-info", "_build")
+    for entry in REPO.iterdir():
+        if entry.name in NOT_SOURCES:
+            continue
+        if entry.is_dir():
+            shutil.copytree(entry, src / entry.name, ignore=ignore, symlinks=True)
         else:
-            shutil.copy2(REPO / name, src / name)
+            shutil.copy2(entry, src / entry.name)
     env = underlay_env()
     env["COLCON_HOME"] = str(root / "colcon_home")  # no user defaults (e.g. symlink-install)
     res = subprocess.run(
