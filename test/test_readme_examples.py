@@ -1,4 +1,6 @@
-"""The README's examples as a new user runs them (issue 19, "what a new user trips over").
+"""The examples of the README and of the documentation pages (docs/, where the README's
+sections moved in issue 21) as a new user runs them (issue 19, "what a new user trips
+over").
 
 - Every node start is shown both ways, ``scripts/run_sim.sh ARGS`` (no ROS install) and
   ``ros2 run sdf_rotation_ros attitude_sim --ros-args ARGS``, with the same arguments, and
@@ -7,7 +9,7 @@
 - No example writes into ``docs/``: the output paths of every command point elsewhere,
   and the two ``plot`` examples, run as written, leave ``docs/`` untouched. The figures
   there are made by ``scripts/make_figures.sh``: exactly the committed ones, which are
-  exactly the ones the README shows.
+  exactly the ones the README and the pages show.
 """
 
 from __future__ import annotations
@@ -26,6 +28,10 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 README = (REPO / "README.md").read_text()
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import docs_helpers  # noqa: E402  (the pages' command blocks, as test_docs.py reads them)
+
+PAGES = docs_helpers.pages()
 BIN = Path(sys.executable).parent
 NODE = ["ros2", "run", "sdf_rotation_ros", "attitude_sim"]
 DEFAULT_PARAMS = "config/attitude_sim.yaml"  # what run_sim.sh adds without a --params-file
@@ -121,10 +127,22 @@ def test_the_parser_reads_both_forms():
         [("--params-file", "a.yaml", "-p", "x:=[1, 2]"), ("--params-file", DEFAULT_PARAMS)])
 
 
+def example_blocks() -> list[str]:
+    """Every example block a user reads: the README's ```bash blocks and each page's
+    command blocks (their commands without the ``$`` prompt; a block's ``# not run:``
+    reason is a comment the parser skips)."""
+    blocks = bash_blocks(README)
+    for b in docs_helpers.all_command_blocks():
+        text = docs_helpers.commands(b) if any(line.startswith("$ ") for line in
+                                               b.text.splitlines()) else b.text
+        blocks.append(text)
+    return blocks
+
+
 def _example_blocks() -> list[str]:
-    """The README's example blocks that start the node (not the ROS install's own
-    set-up, which builds and starts it with colcon)."""
-    return [b for b in bash_blocks(README) if any(node_starts(b)) and "colcon build" not in b]
+    """The example blocks that start the node (not the ROS install's own set-up, which
+    builds and starts it with colcon)."""
+    return [b for b in example_blocks() if any(node_starts(b)) and "colcon build" not in b]
 
 
 def test_every_node_start_is_shown_for_both_paths():
@@ -184,7 +202,7 @@ def test_run_sim_hands_the_node_what_ros2_run_would(fake_repo):
     _, argv = run(["-r", "__ns:=/sat1", "-p", "uart_devices:=[imu, star_tracker, wheels]"])
     assert argv == ["--ros-args", "--params-file", str(run.repo / DEFAULT_PARAMS),
                     "-r", "__ns:=/sat1", "-p", "uart_devices:=[imu, star_tracker, wheels]"]
-    # each of the README's run_sim.sh starts gives the node its ros2 run twin's arguments
+    # each run_sim.sh start shown gives the node its ros2 run twin's arguments
     checked = 0
     for block in _example_blocks():
         for text, commented in command_lines(block):
@@ -213,7 +231,7 @@ def _outputs(block: str) -> list[str]:
 
 def test_no_example_writes_into_docs():
     # before: the plot and --plot examples wrote into docs/, over the committed figures
-    outputs = [o for b in bash_blocks(README) for o in _outputs(b)]
+    outputs = [o for b in example_blocks() for o in _outputs(b)]
     assert len(outputs) >= 10, outputs
     docs = (REPO / "docs").resolve()
     inside = [o for o in outputs
@@ -228,20 +246,26 @@ def test_make_figures_makes_the_committed_figures_the_readme_shows():
     made = r.stdout.split()
     assert len(made) == len(set(made))
     shown = set(re.findall(r"\]\((docs/[^)\s]+\.png)\)", README))
+    for page in PAGES:  # the pages' images, relative to the page
+        for img in re.findall(r"!\[[^\]]*\]\(([^)\s]+\.png)\)", page.read_text()):
+            shown.add(str((page.parent / img).resolve().relative_to(REPO.resolve())))
     committed = {str(p.relative_to(REPO)) for p in (REPO / "docs").glob("*.png")}
     assert set(made) == shown == committed
 
 
 def _plot_example_blocks() -> list[str]:
-    return [b for b in bash_blocks(README)
-            if ".venv/bin/plot " in b and "--commands examples/" in b]
+    # the two that make the figures docs/guide/recording.md shows (the tour's offline
+    # run is the same command, run by test_docs_commands.py)
+    page = next(p for p in PAGES if p.relative_to(REPO).as_posix() == "docs/guide/recording.md")
+    return [docs_helpers.commands(b) for b in docs_helpers.command_blocks(page.read_text())
+            if ".venv/bin/plot " in b.text and "--commands examples/" in b.text]
 
 
 def test_the_plot_examples_as_written_leave_docs_untouched(tmp_path):
     # before: `plot … --output docs` rewrote the committed figures
     blocks = _plot_example_blocks()
     assert len(blocks) == 2
-    for name in ("config", "examples", "docs"):  # the README's relative paths, docs included
+    for name in ("config", "examples", "docs"):  # the pages' relative paths, docs included
         (tmp_path / name).symlink_to(REPO / name)
     docs = REPO / "docs"
 
