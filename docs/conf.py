@@ -73,7 +73,9 @@ root_doc = "index"
 # The pages are Markdown; reST too, for rosdoc2's own index.rst, which includes docs/index
 # when rosdoc2 builds the site inside its own tree.
 source_suffix = {".md": "markdown", ".rst": "restructuredtext"}
-exclude_patterns = ["_build", "_ext", "**/_build", "**/_ext", "Thumbs.db", ".DS_Store"]
+# reference/parameters_plain.md: the same tables as plain Markdown, for a code host
+exclude_patterns = ["_build", "_ext", "**/_build", "**/_ext", "Thumbs.db", ".DS_Store",
+                    "reference/parameters_plain.md"]
 
 # No typographic quotes and dashes: option names (--help) and quoted values must read as
 # they are typed.

@@ -116,6 +116,8 @@ def all_specs() -> list[config.ParamSpec]:
 def test_the_site_builds_with_warnings_as_errors(site: Path) -> None:
     """The build (-W -n) succeeded and wrote every page of docs/."""
     for page in docs_helpers.pages():
+        if page.relative_to(DOCS).as_posix() == params_reference.PLAIN_PAGE:
+            continue  # for code hosts; excluded from the site (its tables are on parameters)
         rel = page.relative_to(DOCS).with_suffix(".html")
         assert (site / rel).is_file(), f"{rel} was not built"
     flags = (ROOT / "scripts" / "build_docs.sh").read_text(encoding="utf-8")
@@ -478,3 +480,14 @@ def test_conf_py_runs_from_rosdoc2s_wrapper(tmp_path: Path) -> None:
     xml = (ROOT / "package.xml").read_text(encoding="utf-8")
     version = re.search(r"<version>(.*)</version>", xml).group(1)
     assert proc.stdout.split() == ["release", version, "docs", str(wrapped / "docs")]
+
+
+def test_the_plain_parameter_tables_are_what_the_code_gives() -> None:
+    """docs/reference/parameters_plain.md (the tables readable on a code host, without
+    building the site) is exactly the generator's output: it cannot drift either."""
+    committed = (DOCS / params_reference.PLAIN_PAGE).read_text(encoding="utf-8")
+    assert committed == params_reference.markdown(), (
+        f"docs/{params_reference.PLAIN_PAGE} is stale: python docs/_ext/params_reference.py"
+        f" > docs/{params_reference.PLAIN_PAGE}")
+    for spec in all_specs():
+        assert f"| `{spec.name}` |" in committed, spec.name

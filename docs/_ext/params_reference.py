@@ -181,6 +181,42 @@ def merge(app: Sphinx, env: Any, docnames: set[str], other: Any) -> None:
         getattr(other, "sdf_generated_docs", set()) & set(docnames))
 
 
+PLAIN_PAGE = "reference/parameters_plain.md"  # committed; test_docs.py keeps it equal
+
+
+def markdown() -> str:
+    """Every table of the reference as plain Markdown (what :data:`PLAIN_PAGE` holds, for
+    reading on a code host without building the site)."""
+    from sdf_rotation_ros import config
+
+    derived = getattr(config, "DERIVED_DEFAULTS", ())
+
+    def table(specs: list[Any]) -> list[str]:
+        out = ["| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
+        for cells in rows_of(specs, derived):
+            shown = [f"`{c}`" if i < 3 else c.replace("<", "&lt;").replace(">", "&gt;")
+                     for i, c in enumerate(cells)]
+            out.append("| " + " | ".join(c.replace("|", "\\|") for c in shown) + " |")
+        return out
+
+    lines = ["# Parameters (plain tables)", "",
+             "Generated from `PARAMETERS` and the device spec functions in "
+             "`sdf_rotation_ros/config.py` by `docs/_ext/params_reference.py` (`python "
+             "docs/_ext/params_reference.py > docs/" + PLAIN_PAGE + "`); the test suite "
+             "fails when this file differs from what the code gives. The documentation "
+             "site's [parameter reference](parameters.md) is the same tables, with links.", ""]
+    groups = ["", *sorted({group_of(p.name) for p in config.PARAMETERS} - {""})]
+    for group in groups:
+        lines += [f"## {'The node' if not group else f'`{group}.*`'}", ""]
+        lines += [*table([p for p in config.PARAMETERS if group_of(p.name) == group]), ""]
+    titles = {"point": "An application point", "wheel": "A reaction wheel", "imu": "An IMU",
+              "star_tracker": "A star tracker", "uart": "A device UART"}
+    for kind, (list_name, specs) in device_kinds().items():
+        lines += [f"## {titles.get(kind, kind)} (each name in `{list_name}`)", ""]
+        lines += [*table(list(specs(PLACEHOLDER))), ""]
+    return "\n".join(lines)
+
+
 def setup(app: Sphinx) -> dict[str, Any]:
     app.add_directive("sdf-parameters", ParametersDirective)
     app.connect("env-get-outdated", always_reread)
@@ -188,3 +224,7 @@ def setup(app: Sphinx) -> dict[str, Any]:
     app.connect("env-merge-info", merge)
     return {"version": "1", "parallel_read_safe": True, "parallel_write_safe": True,
             "env_version": 1}
+
+
+if __name__ == "__main__":
+    print(markdown(), end="")
