@@ -113,6 +113,12 @@ def test_pose_and_twist_arrive_on_exact_stamps_in_pairs(probe):
 def test_constant_torque_about_principal_axis_is_analytic(probe):
     probe.send_wrench(torque=(0.0, 0.0, 0.8), frame_id="sc_body")  # alpha_z = 0.2 rad/s²
     probe.spin_for(0.3)
+    # The first message of a new writer can reach the node later than that (DDS matches
+    # the two ends one after the other; CI once saw the torque start inside the window):
+    # measure from a state it already acts in.
+    deadline = time.monotonic() + 10.0
+    while omega(probe.fresh_pairs(1)[0][1])[2] == 0.0:
+        assert time.monotonic() < deadline, "the torque never reached the node"
     pairs = probe.fresh_pairs(10)
     (p1, t1), (p2, t2) = pairs[0], pairs[-1]
     dt = (stamp_ns(p2) - stamp_ns(p1)) * 1e-9
