@@ -75,6 +75,11 @@ def mode(p: Path) -> int:
     return stat.S_IMODE(os.lstat(p).st_mode)
 
 
+def _unchanged(st: os.stat_result) -> tuple[int, ...]:
+    """What a change would alter: not the access time."""
+    return (st.st_ino, st.st_mode, st.st_uid, st.st_gid, st.st_size, st.st_mtime_ns)
+
+
 def entries(root: Path) -> dict[Path, os.stat_result]:
     """Everything under ``root`` (itself included), by ``lstat``."""
     out = {root: os.lstat(root)}
@@ -218,7 +223,9 @@ def test_a_run_dir_someone_else_could_use_is_refused_in_one_line(tmp_path, kind)
     before = entries(tmp_path)
     refused(config(), run_dir, "cannot be made in the run directory",
             REFUSED_RUN_DIRS[kind])
-    assert entries(tmp_path) == before  # nothing made, nothing changed
+    # nothing made, nothing changed (the access time aside: a look at a link updates it)
+    assert {p: _unchanged(st) for p, st in entries(tmp_path).items()} == {
+        p: _unchanged(st) for p, st in before.items()}
 
 
 @needs_root
