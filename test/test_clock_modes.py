@@ -252,7 +252,11 @@ def run_stepped_sequence(tmp_path, name: str) -> list:
         probe.wait_for(lambda: probe.clocks, 20.0, "the first /clock")
         for k in range(6):
             probe.send_wrench(force=(0.5 * k, 0.0, 0.0), frame_id="thruster_yaw_pos")
-            probe.spin_for(0.2)  # delivered before the steps it should act on
+            # taken by the node before the steps it should act on: its own count says so
+            # (a fixed 0.2 s wait was once too short in CI, and one run got the force 3
+            # steps later than the other)
+            probe.wait_for(lambda k=k: int(probe.diagnostics.get("commands_accepted", 0))
+                           > k, 20.0, f"the node to accept wrench {k}")
             assert probe.step(37) == Result.RESULT_OK
         # publication 0 went out at the start, maybe before the probe's subscription matched
         stepped = 6 * 37 // 10  # publications 1 … 22
