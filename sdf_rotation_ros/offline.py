@@ -17,6 +17,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from typing import Protocol
 
+from . import interrupts
 from .config import SimConfig
 from .core import quaternion as quat
 from .core.wrench import Wrench
@@ -173,40 +174,42 @@ def run(config: SimConfig, commands: Sequence[Command], duration_s: float, start
     wall0 = time.perf_counter()
     i = 0
     done = 0
-    while done < total_steps:
-        now_ns = sim.time_ns
-        while i < len(commands) and commands[i].t_ns <= now_ns:
-            c = commands[i]
-            sim.command(c.t_ns, c.topic, c.frame_id, c.force, c.torque, stamp_ns=c.t_ns)
-            i += 1
-        while k < len(wheel_cmds) and wheel_cmds[k].t_ns <= now_ns:
-            wc = wheel_cmds[k]
-            sim.wheel_command(wc.t_ns, wc.topic, wc.names, wc.efforts, stamp_ns=wc.t_ns)
-            k += 1
-        event = sim.next_command_event_ns()
-        if i < len(commands):
-            event = min(event, commands[i].t_ns)
-        if k < len(wheel_cmds):
-            event = min(event, wheel_cmds[k].t_ns)
-        # steps from now until the step at which the next event acts (at least one)
-        n = min(max_chunk, total_steps - done, max(1, -((now_ns - event) // step_ns)))
-        e0, h0, hv0 = _invariants(sim)
-        samples = sim.step(n)
-        done += n
-        if not never_free and sim.net_wrench.torque_B == (0.0, 0.0, 0.0):
-            if span is None:
-                span = (now_ns, e0, h0, hv0)
-        elif span is not None:
-            _close_span(summary, span, e0, h0, hv0, has_wheels)
-            free_ns += now_ns - span[0]
-            span = None
-        if outputs is not None:
-            outputs.samples(samples, start_ns, sim.take_readings())
-            for t_ns, w in sim.take_wrench_changes():
-                outputs.wrench(t_ns, w)
-        summary.publications += len(samples)
-        if bar is not None:
-            bar.update(n)
+    with interrupts.deferred():  # a SIGINT/SIGTERM is raised between chunks, never lost
+        while done < total_steps:
+            interrupts.check()
+            now_ns = sim.time_ns
+            while i < len(commands) and commands[i].t_ns <= now_ns:
+                c = commands[i]
+                sim.command(c.t_ns, c.topic, c.frame_id, c.force, c.torque, stamp_ns=c.t_ns)
+                i += 1
+            while k < len(wheel_cmds) and wheel_cmds[k].t_ns <= now_ns:
+                wc = wheel_cmds[k]
+                sim.wheel_command(wc.t_ns, wc.topic, wc.names, wc.efforts, stamp_ns=wc.t_ns)
+                k += 1
+            event = sim.next_command_event_ns()
+            if i < len(commands):
+                event = min(event, commands[i].t_ns)
+            if k < len(wheel_cmds):
+                event = min(event, wheel_cmds[k].t_ns)
+            # steps from now until the step at which the next event acts (at least one)
+            n = min(max_chunk, total_steps - done, max(1, -((now_ns - event) // step_ns)))
+            e0, h0, hv0 = _invariants(sim)
+            samples = sim.step(n)
+            done += n
+            if not never_free and sim.net_wrench.torque_B == (0.0, 0.0, 0.0):
+                if span is None:
+                    span = (now_ns, e0, h0, hv0)
+            elif span is not None:
+                _close_span(summary, span, e0, h0, hv0, has_wheels)
+                free_ns += now_ns - span[0]
+                span = None
+            if outputs is not None:
+                outputs.samples(samples, start_ns, sim.take_readings())
+                for t_ns, w in sim.take_wrench_changes():
+                    outputs.wrench(t_ns, w)
+            summary.publications += len(samples)
+            if bar is not None:
+                bar.update(n)
     if span is not None:
         _close_span(summary, span, *_invariants(sim), has_wheels)
         free_ns += sim.time_ns - span[0]

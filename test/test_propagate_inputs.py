@@ -5,6 +5,7 @@ ends a run with 130 / 143; a params file means what it means to the node."""
 from __future__ import annotations
 
 import math
+import os
 import signal
 import struct
 import subprocess
@@ -15,6 +16,7 @@ import pytest
 import yaml
 from test_propagate import INERTIA, PROPAGATE, params_file, run
 
+from sdf_rotation_ros import interrupts, offline
 from sdf_rotation_ros.bags import BagWriter
 from sdf_rotation_ros.config import ConfigError, build_config, default_values, load_params_file
 from sdf_rotation_ros.core import quaternion as quat
@@ -115,6 +117,48 @@ def test_a_signal_mid_run_is_reported_and_leaves_nothing(tmp_path, sig):
     assert lines[-1] == f"propagate: interrupted by {sig.name}: stopped, nothing written"
     assert "Traceback" not in stderr and stdout == ""
     assert leftovers(tmp_path, set()) == []
+
+
+class SwallowingOutputs:
+    """Outputs whose writer swallows every exception (as a ``__del__`` or a library's
+    ``except BaseException`` does) and in which the signal arrives, on the third chunk."""
+
+    def __init__(self, sig: int) -> None:
+        self.sig, self.chunks = sig, 0
+
+    def samples(self, samples: list, t0_ns: int, readings=()) -> None:
+        self.chunks += 1
+        if self.chunks == 3:
+            try:
+                os.kill(os.getpid(), self.sig)
+                for _ in range(1000):  # the handler runs at the next bytecode boundary
+                    pass
+            except BaseException:  # what the code a signal lands in may do
+                pass
+
+    def wrench(self, t_ns: int, w) -> None:
+        pass
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_signal_inside_code_that_swallows_exceptions_still_stops_the_run(sig):
+    """Before: the handler raised where the signal landed, the code there swallowed it, and
+    the run went on to its end with the signals ignored (once, in CI, a run did not end
+    within 60 s of SIGTERM)."""
+    config = build_config({**default_values(), "inertia": INERTIA})
+    outputs = SwallowingOutputs(sig)
+    old = [signal.signal(s, interrupts.interrupt) for s in interrupts.SIGNALS]
+    try:
+        with pytest.raises(interrupts.Interrupted) as caught:
+            offline.run(config, [], 3600.0, outputs=outputs)  # 3.6e6 steps if not stopped
+        assert caught.value.signum == sig
+        assert outputs.chunks == 3  # stopped at the check after the chunk it arrived in
+        for s in interrupts.SIGNALS:  # and the clean-up it sets off is not interrupted
+            assert signal.getsignal(s) == signal.SIG_IGN
+    finally:
+        interrupts.reset()
+        for s, handler in zip(interrupts.SIGNALS, old, strict=True):
+            signal.signal(s, handler)
 
 
 # -- schedule rows the simulator would reject ---------------------------------------------
