@@ -44,7 +44,7 @@ _SIGNATURES = {
     "rigid_steps": "(int64, UniTuple(float64, 7), float64, float64, float64, float64, "
                    "float64, float64, float64, float64)",
     "gyro_steps": "(int64, int64, float64, float64[::1], float64[::1], int64[::1], "
-                  "float64[:, ::1], int64[:, ::1], float64[::1])",
+                  "float64[:, ::1], int64[:, ::1], float64[::1], float64[:, ::1])",
     "wheel_plan": "(float64[::1], float64[::1], float64[:, ::1], int64[:, ::1], "
                   "float64[::1], int64[::1])",
     "wheels_now": "(float64[::1], float64[::1], int64[::1], float64[:, ::1], "
@@ -128,7 +128,8 @@ def rebind(module: types.ModuleType, names: tuple[str, ...], overrides: dict,
     return out
 
 
-_HELPERS = ("orbit_positions", "gravity_gradient_torque", "gyro_rates", "gyro_step",
+_HELPERS = ("orbit_positions", "to_body", "gravity_gradient_torque", "magnetic_torque",
+            "gyro_rates", "gyro_step",
             "wheel_materialise", "principal_rates", "rigid_step")
 
 

@@ -46,32 +46,49 @@ def orbit_positions(t, dt, h2, gn, gu0, px, py, pz, qx, qy, qz):
             (cu4 * px + su4 * qx, cu4 * py + su4 * qy, cu4 * pz + su4 * qz))
 
 
+def to_body(sw, sx, sy, sz, rx, ry, rz):
+    """``R_BN r = q_NB* ⊗ r ⊗ q_NB``: an inertial vector ``r`` in body axes (``s`` =
+    q_NB, unit; any unit, the vector's own)."""
+    cx = 2.0 * (sz * ry - sy * rz)
+    cy = 2.0 * (sx * rz - sz * rx)
+    cz = 2.0 * (sy * rx - sx * ry)
+    return (rx + sw * cx + (sz * cy - sy * cz), ry + sw * cy + (sx * cz - sz * cx),
+            rz + sw * cz + (sy * cx - sx * cy))
+
+
 def gravity_gradient_torque(sw, sx, sy, sz, rx, ry, rz, mi, kg):
     """``k r̂_B × (I_B r̂_B)`` [N m, body frame], ``r̂_B = q_NB* ⊗ r̂_N ⊗ q_NB`` from the
     unit orbit position ``r`` (inertial); ``mi`` = ``I_B`` row-major, ``kg`` = 3 n²."""
     i00, i01, i02, i10, i11, i12, i20, i21, i22 = mi
-    cx = 2.0 * (sz * ry - sy * rz)
-    cy = 2.0 * (sx * rz - sz * rx)
-    cz = 2.0 * (sy * rx - sx * ry)
-    bx = rx + sw * cx + (sz * cy - sy * cz)
-    by = ry + sw * cy + (sx * cz - sz * cx)
-    bz = rz + sw * cz + (sy * cx - sx * cy)
+    bx, by, bz = to_body(sw, sx, sy, sz, rx, ry, rz)
     jx = i00 * bx + i01 * by + i02 * bz
     jy = i10 * bx + i11 * by + i12 * bz
     jz = i20 * bx + i21 * by + i22 * bz
     return kg * (by * jz - bz * jy), kg * (bz * jx - bx * jz), kg * (bx * jy - by * jx)
 
 
+# -- the magnetorquers' torque --------------------------------------------------------------
+
+
+def magnetic_torque(sw, sx, sy, sz, bx, by, bz, mx, my, mz):
+    """``m_B × B_B`` [N m, body frame]: the magnetorquers' net dipole ``m_B`` [A m², body
+    frame] in the field ``B_B = q_NB* ⊗ B_N ⊗ q_NB`` [T] (``b`` = B_N, inertial)."""
+    cx, cy, cz = to_body(sw, sx, sy, sz, bx, by, bz)
+    return my * cz - mz * cy, mz * cx - mx * cz, mx * cy - my * cx
+
+
 # -- the gyrostat (body + wheels through h_w), body frame, full tensor ----------------------
 
 
 def gyro_rates(sw, sx, sy, sz, vx, vy, vz, ex, ey, ez, rx, ry, rz, gg, mi, mk, ma,
-               tbx, tby, tbz, kg, gx, gy, gz):
+               tbx, tby, tbz, kg, gx, gy, gz, mg, m, b):
     """Stage derivatives of the fused gyrostat step: ``q̇`` (4), ``ω̇_B`` (3), ``ḣ_w`` (3).
 
     State ``s`` (q_NB), ``v`` (ω_B), ``e`` (h_w); ``r`` the stage's unit orbit position
     (used when ``gg``); ``mi`` = I_B, ``mk`` = (I_B − Σ J a aᵀ)⁻¹, ``ma`` = Σ J a aᵀ
-    (row-major); ``tb`` = held torque − Σ u_i a_i; ``g`` = Σ u_i a_i [N m]."""
+    (row-major); ``tb`` = held torque − Σ u_i a_i; ``g`` = Σ u_i a_i [N m]; when ``mg``
+    the magnetorquers' ``m × B_B`` (:func:`magnetic_torque`: ``m`` the held dipole [A m²,
+    body], ``b`` = B_N [T], inertial, rotated with this stage's own q) is added last."""
     i00, i01, i02, i10, i11, i12, i20, i21, i22 = mi
     k00, k01, k02, k10, k11, k12, k20, k21, k22 = mk
     a00, a01, a02, a10, a11, a12, a20, a21, a22 = ma
@@ -82,6 +99,12 @@ def gyro_rates(sw, sx, sy, sz, vx, vy, vz, ex, ey, ez, rx, ry, rz, gg, mi, mk, m
         tz = tbz + uz
     else:
         tx, ty, tz = tbx, tby, tbz
+    if mg:  # (m, b as tuples: CPython passes a call of more than 30 arguments as *args,
+        # which numba cannot inline)
+        ux, uy, uz = magnetic_torque(sw, sx, sy, sz, b[0], b[1], b[2], m[0], m[1], m[2])
+        tx = tx + ux
+        ty = ty + uy
+        tz = tz + uz
     Hx = i00 * vx + i01 * vy + i02 * vz + ex
     Hy = i10 * vx + i11 * vy + i12 * vz + ey
     Hz = i20 * vx + i21 * vy + i22 * vz + ez
@@ -103,26 +126,31 @@ def gyro_rates(sw, sx, sy, sz, vx, vy, vz, ex, ey, ez, rx, ry, rz, gg, mi, mk, m
 
 
 def gyro_step(qw, qx, qy, qz, wx, wy, wz, hx, hy, hz, r1, r2, r4, gg, mi, mk, ma,
-              tb, kg, g, dt, h2, h6):
+              tb, kg, g, dt, h2, h6, mg, m, b):
     """One fused RK4 step (see :func:`gyro_rates`): the new q (not yet normalised), ω,
-    ``h_w`` and Σ of the first three stages' ω̇ (the wheels' closed form needs it)."""
+    ``h_w`` and Σ of the first three stages' ω̇ (the wheels' closed form needs it).
+    ``b`` (B_N [T]) is held over the step: the caller's value at the step's midpoint; each
+    stage rotates it with its own q (``mg``: the magnetorquers are on, dipole ``m``)."""
     tbx, tby, tbz = tb
     gx, gy, gz = g
     a0, a1, a2, a3, a4, a5, a6, a7, a8, a9 = gyro_rates(
         qw, qx, qy, qz, wx, wy, wz, hx, hy, hz, r1[0], r1[1], r1[2], gg, mi, mk, ma,
-        tbx, tby, tbz, kg, gx, gy, gz)
+        tbx, tby, tbz, kg, gx, gy, gz, mg, m, b)
     b0, b1, b2, b3, b4, b5, b6, b7, b8, b9 = gyro_rates(
         qw + h2 * a0, qx + h2 * a1, qy + h2 * a2, qz + h2 * a3,
         wx + h2 * a4, wy + h2 * a5, wz + h2 * a6, hx + h2 * a7, hy + h2 * a8, hz + h2 * a9,
-        r2[0], r2[1], r2[2], gg, mi, mk, ma, tbx, tby, tbz, kg, gx, gy, gz)
+        r2[0], r2[1], r2[2], gg, mi, mk, ma, tbx, tby, tbz, kg, gx, gy, gz,
+        mg, m, b)
     c0, c1, c2, c3, c4, c5, c6, c7, c8, c9 = gyro_rates(
         qw + h2 * b0, qx + h2 * b1, qy + h2 * b2, qz + h2 * b3,
         wx + h2 * b4, wy + h2 * b5, wz + h2 * b6, hx + h2 * b7, hy + h2 * b8, hz + h2 * b9,
-        r2[0], r2[1], r2[2], gg, mi, mk, ma, tbx, tby, tbz, kg, gx, gy, gz)
+        r2[0], r2[1], r2[2], gg, mi, mk, ma, tbx, tby, tbz, kg, gx, gy, gz,
+        mg, m, b)
     d0, d1, d2, d3, d4, d5, d6, d7, d8, d9 = gyro_rates(
         qw + dt * c0, qx + dt * c1, qy + dt * c2, qz + dt * c3,
         wx + dt * c4, wy + dt * c5, wz + dt * c6, hx + dt * c7, hy + dt * c8, hz + dt * c9,
-        r4[0], r4[1], r4[2], gg, mi, mk, ma, tbx, tby, tbz, kg, gx, gy, gz)
+        r4[0], r4[1], r4[2], gg, mi, mk, ma, tbx, tby, tbz, kg, gx, gy, gz,
+        mg, m, b)
     return (qw + h6 * (a0 + 2.0 * (b0 + c0) + d0), qx + h6 * (a1 + 2.0 * (b1 + c1) + d1),
             qy + h6 * (a2 + 2.0 * (b2 + c2) + d2), qz + h6 * (a3 + 2.0 * (b3 + c3) + d3),
             wx + h6 * (a4 + 2.0 * (b4 + c4) + d4), wy + h6 * (a5 + 2.0 * (b5 + c5) + d5),
@@ -237,16 +265,22 @@ def gyro_omega_dot(tx, ty, tz, t, y, run, ri, wh, p, fr):
 Y_LEN = 10  # y: qw qx qy qz (q_NB), wx wy wz (ω_B), hx hy hz (h_w)
 RUN_LEN = 13  # run: ω0 (3), Σ(ω_k − ω0) (3), Σ stage ω̇ (3), g = Σ u_i a_i (3), dt
 WH_ROWS = 10  # wh (rows × W): speeds0, angles0, u, acc, clipped, J, max_speed, ax, ay, az
-P_LEN = 41  # p: I_B (9), (I_B − Σ J a aᵀ)⁻¹ (9), Σ J a aᵀ (9), kg, n, u0, P (3), Q (3),
-#             gravity gradient on (1/0), held torque (3), dt
+P_LEN = 45  # p: I_B (9), (I_B − Σ J a aᵀ)⁻¹ (9), Σ J a aᵀ (9), kg, n, u0, P (3), Q (3),
+#             gravity gradient on (1/0), held torque (3), dt, [41:44] the magnetorquers'
+#             held net dipole m_B [A m²], [44] magnetorquers on (1/0: bn is read)
+BN_COLS = 3  # bn (rows × 3): B_N [T] at each step's midpoint t + dt/2, one row a step
 
 
-def gyro_steps(n, step0, limit_sq, y, run, ri, wh, iw, p):
+def gyro_steps(n, step0, limit_sq, y, run, ri, wh, iw, p, bn):
     """Up to ``n`` fused RK4 steps of one gyrostat from step index ``step0`` (the gravity
     gradient's stage times ``(step0 + k) · dt``), in place on its arrays (layout above;
     ``ri`` = [m (steps of the pending run), u known (1/0)], ``iw`` = [watch (1/0),
     speed-limited counts] per wheel). Returns ``(done, ωx, ωy, ωz)``: the steps taken and,
     when fewer than ``n``, the rate the refused step would have reached.
+
+    With the magnetorquers on (``p[44]``), step ``k`` holds ``bn[k]`` (B_N [T] at its
+    midpoint ``(step0 + k) · dt + dt/2``; at least ``n`` rows) and every stage adds
+    ``m_B × B_B`` with its own q; off, ``bn`` is not read (a (0, 3) array will do).
 
     Per step: the motor torques of the held commands (already clipped) are cut where a
     watched wheel stands at its speed limit pushing beyond it (decided at the step's
@@ -262,6 +296,10 @@ def gyro_steps(n, step0, limit_sq, y, run, ri, wh, iw, p):
     gg = p[36] != 0.0
     t0x, t0y, t0z = p[37], p[38], p[39]
     dt = p[40]
+    mgn = (p[41], p[42], p[43])
+    mg = p[44] != 0.0
+    if mg and bn.shape[0] < n:
+        raise ValueError("gyro_steps: bn has fewer rows than steps")
     h2 = 0.5 * dt
     h6 = dt / 6.0
     speeds, angles, u, acc, clipped = wh[0], wh[1], wh[2], wh[3], wh[4]
@@ -331,9 +369,13 @@ def gyro_steps(n, step0, limit_sq, y, run, ri, wh, iw, p):
                                          qx_, qy_, qz_)
         else:
             r1 = r2 = r4 = zero
+        if mg:
+            bk = (bn[k, 0], bn[k, 1], bn[k, 2])
+        else:
+            bk = zero
         (nqw, nqx, nqy, nqz, nwx, nwy, nwz, nhx, nhy, nhz, sx_, sy_, sz_) = gyro_step(
             qw, qx, qy, qz, wx, wy, wz, hx, hy, hz, r1, r2, r4, gg, mi, mk, ma,
-            (tbx, tby, tbz), kg, (gx, gy, gz), dt, h2, h6)
+            (tbx, tby, tbz), kg, (gx, gy, gz), dt, h2, h6, mg, mgn, bk)
         if not nwx * nwx + nwy * nwy + nwz * nwz <= limit_sq:
             rfx, rfy, rfz = nwx, nwy, nwz
             done = k

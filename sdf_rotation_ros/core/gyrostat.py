@@ -46,6 +46,10 @@ class TorqueSource(Protocol):
 
 
 GeneralDerivative = Callable[[float, Sequence[float]], list[float]]
+FieldSource = Callable[[np.ndarray], np.ndarray]
+"""``B_N`` [T] (n, 3), inertial, at the spacecraft at simulation times (n,) [s]; each
+row must depend on its own time only (the values may not depend on the array's length)."""
+FIELD_CHUNK = 4096  # steps per field_N call (bounds the B_N array: 96 kB)
 
 
 class Gyrostat:
@@ -228,7 +232,8 @@ class GyrostatPropagator:
     def __init__(self, inertia: Inertia, q0_NB: Sequence[float], omega0_B: Sequence[float],
                  dt: float, integrator: str, max_angular_velocity: float, wheels: WheelSet,
                  gravity_gradient: CircularGravityGradient | None = None,
-                 sources: Sequence[TorqueSource] = ()) -> None:
+                 sources: Sequence[TorqueSource] = (),
+                 field_N: FieldSource | None = None) -> None:
         from .compiled import steppers
         from .integrators import get_integrator
 
@@ -243,6 +248,8 @@ class GyrostatPropagator:
         self.max_angular_velocity = float(max_angular_velocity)
         self.gg = gravity_gradient
         self.sources = list(sources)
+        self.field_N = field_N
+        self._bn_off = np.zeros((0, formulas.BN_COLS))  # gyro_steps' bn, magnetorquers off
         self._q0 = quat.normalize(q0_NB)
         self._w0 = tuple(float(c) for c in omega0_B)
         self.refused_omega = math.nan
@@ -298,6 +305,8 @@ class GyrostatPropagator:
         self.angles = [0.0] * self.n  # (both setters: no pending run)
         self.torque_B = (0.0, 0.0, 0.0)
         self._p[37:40] = 0.0
+        self.dipole_B = (0.0, 0.0, 0.0)
+        self._p[41:45] = 0.0
         self.commanded = [0.0] * self.n
         self.applied = [0.0] * self.n
         self._hw_valid = False  # h_w = Σ J_i Omega_i a_i, carried in _y[7:10]
@@ -347,6 +356,39 @@ class GyrostatPropagator:
 
         self.torque_B = as_finite_vec3(tau_B, "torque")
         self._p[37:40] = self.torque_B
+
+    def set_dipole(self, m_B: Sequence[float]) -> None:
+        """Hold the magnetorquers' net dipole ``m_B = Σ m_i a_i`` [A m², body frame] from
+        the next step on: every stage then adds ``m_B × B_B``, ``B_B`` = ``field_N`` at
+        the step's midpoint rotated with the stage's q (zero: the path is off, no field
+        evaluated). A nonzero dipole without a ``field_N`` is refused (ValueError)."""
+        from .wrench import as_finite_vec3
+
+        m = as_finite_vec3(m_B, "dipole")
+        on = m != (0.0, 0.0, 0.0)
+        if on and self.field_N is None:
+            raise ValueError("dipole: the magnetorquers need a magnetic field (field_N)")
+        self.dipole_B = m
+        self._p[41:44] = m
+        self._p[44] = 1.0 if on else 0.0
+
+    @property
+    def magnetic_on(self) -> bool:
+        """A nonzero dipole is held (the steps evaluate ``field_N``)."""
+        return bool(self._p[44] != 0.0)
+
+    def field_midpoints_N(self, step0: int, n: int) -> np.ndarray:
+        """``B_N`` [T] (n, 3), C-contiguous, at the midpoints ``t0 + (step0 + k) dt + dt/2``
+        of steps ``step0 … step0 + n − 1`` (one vectorised ``field_N`` call); the times
+        depend on the step index only, so the values do not depend on how the steps were
+        cut into calls. A wrong shape is a ValueError."""
+        assert self.field_N is not None
+        dt = self.dt
+        times = self.t0 + (np.arange(step0, step0 + n, dtype=np.float64) * dt + 0.5 * dt)
+        b = np.ascontiguousarray(self.field_N(times), dtype=np.float64)
+        if b.shape != (n, 3):
+            raise ValueError(f"field_N: expected ({n}, 3) teslas, got shape {b.shape}")
+        return b
 
     def set_motor_commands(self, commanded: Sequence[float]) -> None:
         """Commanded motor torques [N m], wheel order, held (limits apply per step)."""
@@ -448,6 +490,14 @@ class GyrostatPropagator:
             for src in self.sources:
                 sx, sy, sz = src.torque_B(self.t, q, w)
                 tx, ty, tz = tx + sx, ty + sy, tz + sz
+        if self.magnetic_on:  # the field now (not a step's held midpoint value)
+            b = np.asarray(self.field_N(np.array([self.t])), dtype=np.float64)  # type: ignore[misc]
+            bx, by, bz = b.reshape(3).tolist()
+            q = self.q
+            mx, my, mz = self.dipole_B
+            sx, sy, sz = formulas.magnetic_torque(q[0], q[1], q[2], q[3], bx, by, bz,
+                                                  mx, my, mz)
+            tx, ty, tz = tx + sx, ty + sy, tz + sz
         dx, dy, dz = self._gyro_omega_dot(tx, ty, tz, self.t, self._y, self._run, self._ri,
                                           self._wh, self._p, self._fr)
         return (float(dx), float(dy), float(dz))  # (floats also when interpreted)
@@ -471,11 +521,20 @@ class GyrostatPropagator:
     def _step_general(self, n: int) -> int:
         stepper = GENERAL_STEPS[self.integrator.name]
         srcs = self._all_sources()
+        mag = None
+        if self.magnetic_on:  # B_N held over each step at its midpoint, as the fused step
+            mag = _HeldFieldSource(self.dipole_B)
+            srcs.append(mag)
         limit_sq = self.max_angular_velocity * self.max_angular_velocity
         dt, nw = self.dt, self.n
         self._commit()
         y = [*self.q, *self.w, *self.speeds, *self.angles]
+        bn = self._bn_off
         for i in range(n):
+            if mag is not None:
+                if i % FIELD_CHUNK == 0:
+                    bn = self.field_midpoints_N(self.steps + i, min(n - i, FIELD_CHUNK))
+                mag.b_N = bn[i % FIELD_CHUNK].tolist()
             self.speeds = y[7:7 + nw]
             u = self._limits()
             f = self.gyrostat.derivative(u, self.torque_B, srcs)
@@ -509,9 +568,22 @@ class GyrostatPropagator:
         if clipping is None:
             clipping = self._plan = self._make_plan()
         limit = self.max_angular_velocity
-        done, rx, ry, rz = self._gyro_steps(int(n), self.steps, float(limit * limit),
-                                            self._y, self._run, self._ri, self._wh,
-                                            self._iw, self._p)
+        if not self.magnetic_on:
+            return self._fused_call(int(n), float(limit * limit), self._bn_off, clipping)
+        total = 0
+        while total < n:  # B_N at the steps' midpoints, one vectorised call a chunk
+            c = min(int(n) - total, FIELD_CHUNK)
+            done = self._fused_call(c, float(limit * limit),
+                                    self.field_midpoints_N(self.steps, c), clipping)
+            total += done
+            if done < c:
+                break
+        return total
+
+    def _fused_call(self, n: int, limit_sq: float, bn: np.ndarray, clipping: list[int]
+                    ) -> int:
+        done, rx, ry, rz = self._gyro_steps(n, self.steps, limit_sq, self._y, self._run,
+                                            self._ri, self._wh, self._iw, self._p, bn)
         for i in clipping:
             self.clipped[i] += done
         if done and self._ri[1]:
@@ -546,3 +618,21 @@ class _GGSource:
         ix, iy, iz = self.inertia.times((rx, ry, rz))
         k = self.gg.k
         return (k * (ry * iz - rz * iy), k * (rz * ix - rx * iz), k * (rx * iy - ry * ix))
+
+
+class _HeldFieldSource:
+    """The magnetorquers' ``m_B × B_B`` for the general path: ``b_N`` (B_N [T]) set per
+    step (its midpoint value), rotated with each stage's q (:func:`.formulas.magnetic_torque`)."""
+
+    name = "magnetorquers"
+
+    def __init__(self, m_B: Sequence[float]) -> None:
+        self.m = tuple(float(c) for c in m_B)
+        self.b_N = [0.0, 0.0, 0.0]
+
+    def torque_B(self, t_s: float, q_NB: Sequence[float], omega_B: Sequence[float]
+                 ) -> tuple[float, float, float]:
+        bx, by, bz = self.b_N
+        mx, my, mz = self.m
+        return formulas.magnetic_torque(q_NB[0], q_NB[1], q_NB[2], q_NB[3], bx, by, bz,
+                                        mx, my, mz)

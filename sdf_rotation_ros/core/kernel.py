@@ -43,12 +43,14 @@ SOURCES = ("gravity_gradient",)  # the disturbance torques the kernel implements
 # (the numba backend, kernel_numba, compiles the same functions; both give the single-body
 # code's bits, numpy's vectorised sin/cos aside)
 
-_F = rebind(formulas, ("orbit_positions", "gravity_gradient_torque", "gyro_rates",
-                       "gyro_step", "principal_rates", "rigid_step"),
+_F = rebind(formulas, ("orbit_positions", "to_body", "gravity_gradient_torque",
+                       "magnetic_torque", "gyro_rates", "gyro_step", "principal_rates",
+                       "rigid_step"),
             {"cos": np.cos, "sin": np.sin, "sqrt": np.sqrt})
 _gyro_step = _F.gyro_step
 _orbit_positions = _F.orbit_positions
 _rigid_step = _F.rigid_step
+_ZERO3 = (0.0, 0.0, 0.0)  # no magnetorquers in the batch (the dipole and B_N unread)
 
 
 # -- the batch's description ------------------------------------------------------------
@@ -491,7 +493,7 @@ def _numpy_gyro(state, speeds, ev, tau, mot, mi, mk, ma, axes, J, max_torque,
             r1 = r2 = r4 = (0.0, 0.0, 0.0)
         (nqw, nqx, nqy, nqz, nwx, nwy, nwz, nhx, nhy, nhz, sx_, sy_, sz_) = _gyro_step(
             qw, qx, qy, qz, wx, wy, wz, hx, hy, hz, r1, r2, r4, any_gg, It, Kt, At, tb, kg,
-            (g[:, 0], g[:, 1], g[:, 2]), dt, h2, h6)
+            (g[:, 0], g[:, 1], g[:, 2]), dt, h2, h6, False, _ZERO3, _ZERO3)
         ok = nwx * nwx + nwy * nwy + nwz * nwz <= limit_sq
         if not np.all(ok | ~alive):
             fault[alive & ~ok] = j

@@ -35,9 +35,10 @@ def _jit(fn):
         return njit(cache=False, fastmath=False)(fn)
 
 
-_f = rebind(formulas, ("orbit_positions", "gravity_gradient_torque", "gyro_rates",
-                       "gyro_step", "wheel_materialise", "principal_rates", "rigid_step",
-                       "wheel_plan", "wheels_now", "rigid_steps", "gyro_steps"),
+_f = rebind(formulas, ("orbit_positions", "to_body", "gravity_gradient_torque",
+                       "magnetic_torque", "gyro_rates", "gyro_step", "wheel_materialise",
+                       "principal_rates", "rigid_step", "wheel_plan", "wheels_now",
+                       "rigid_steps", "gyro_steps"),
             {"math": math, "np": np},
             lambda name, fn: njit(inline="never" if name.endswith("_steps") else "always",
                                   fastmath=False)(fn))
@@ -106,6 +107,7 @@ def run_gyro(state, speeds, ev, tau, mot, mi, mk, ma, axes, wj, max_torque,
     p = np.zeros(formulas.P_LEN)
     now = np.empty((2, nw))
     cmd = np.empty(nw)
+    bn = np.zeros((0, formulas.BN_COLS))  # no magnetorquers in the batch (p[44] = 0)
     for b in range(n):
         for c in range(10):
             y[c] = state[b, c]
@@ -164,7 +166,7 @@ def run_gyro(state, speeds, ev, tau, mot, mi, mk, ma, axes, wj, max_torque,
             nxt = min(n_steps, ev[b, e + 1])
             if se > 0:
                 nxt = min(nxt, (j // se + 1) * se)
-            done, _, _, _ = _gyro_steps(nxt - j, j, lim, y, run, ri, wh, iw, p)
+            done, _, _, _ = _gyro_steps(nxt - j, j, lim, y, run, ri, wh, iw, p, bn)
             if done < nxt - j:
                 fault[b] = j + done
                 stopped = True
