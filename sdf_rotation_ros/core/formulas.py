@@ -281,6 +281,10 @@ def gyro_steps(n, step0, limit_sq, y, run, ri, wh, iw, p, bn):
     With the magnetorquers on (``p[44]``), step ``k`` holds ``bn[k]`` (B_N [T] at its
     midpoint ``(step0 + k) · dt + dt/2``; at least ``n`` rows) and every stage adds
     ``m_B × B_B`` with its own q; off, ``bn`` is not read (a (0, 3) array will do).
+    The attitude (fast) stays fourth order; only the inertial field (turning at w ≈ 2 n
+    ≈ 2.3e-3 rad/s, up to ~13× that for IGRF degree 13) is held: a second-order term,
+    ``(w dt)²/24`` ≈ 2.2e-13 relative at dt = 1 ms, plus ``w ω dt²/12`` ≈ 1e-10 with the
+    body turning at ω = 30 °/s (docs/explanation/physics.md, the magnetorquers' torque).
 
     Per step: the motor torques of the held commands (already clipped) are cut where a
     watched wheel stands at its speed limit pushing beyond it (decided at the step's

@@ -227,6 +227,10 @@ class GyrostatPropagator:
     from the step's ``Δω`` and stage rates in closed form — RK4 on the full state, exactly,
     since RK4 is linear in the stage derivatives. With friction the general
     :func:`rk4_step` of :meth:`Gyrostat.derivative` runs.
+
+    Magnetorquers: ``field_N`` (:data:`FieldSource`, B_N [T] at times [s]) and
+    :meth:`set_dipole`; each step holds B_N at its midpoint and every stage adds
+    ``m_B × B_B`` with its own q (on both paths).
     """
 
     def __init__(self, inertia: Inertia, q0_NB: Sequence[float], omega0_B: Sequence[float],
@@ -361,7 +365,9 @@ class GyrostatPropagator:
         """Hold the magnetorquers' net dipole ``m_B = Σ m_i a_i`` [A m², body frame] from
         the next step on: every stage then adds ``m_B × B_B``, ``B_B`` = ``field_N`` at
         the step's midpoint rotated with the stage's q (zero: the path is off, no field
-        evaluated). A nonzero dipole without a ``field_N`` is refused (ValueError)."""
+        evaluated). A nonzero dipole without a ``field_N`` is refused (ValueError).
+        Holding B_N (it turns at ~2 n ≈ 2.3e-3 rad/s) over a 1 ms step costs ~2e-13 of
+        the torque's effect, ~1e-10 with the body at 30 °/s (:func:`.formulas.gyro_steps`)."""
         from .wrench import as_finite_vec3
 
         m = as_finite_vec3(m_B, "dipole")
