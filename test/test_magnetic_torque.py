@@ -17,7 +17,12 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from sdf_rotation_ros.core import formulas
-from sdf_rotation_ros.core.gyrostat import GyrostatPropagator, WheelSet
+from sdf_rotation_ros.core.gyrostat import (
+    CircularGravityGradient,
+    GyrostatPropagator,
+    OrbitGravityGradient,
+    WheelSet,
+)
 from sdf_rotation_ros.core.inertia import Inertia
 
 MU = 3.986004418e14  # [m³/s²]
@@ -309,3 +314,118 @@ def test_the_general_path_holds_the_same_midpoint_field():
     assert np.allclose(fused.w, general.w, rtol=0, atol=1e-13)
     assert np.allclose(fused.q, general.q, rtol=0, atol=1e-13)
     assert np.allclose(fused.speeds, general.speeds, rtol=0, atol=1e-10)
+
+
+# -- gravity gradient on an orbit given by its positions (a TLE's, an eccentric one) -------
+
+A_ECC, E_ECC = 8.0e6, 0.1  # [m], [-]: perigee 7200 km, apogee 8800 km
+
+
+def kepler_positions_N(t: np.ndarray) -> np.ndarray:
+    """r_N [m] (n, 3) of a Keplerian ellipse (Newton on Kepler's equation), inclined
+    INCL about x, perigee on x at t = 0."""
+    t = np.asarray(t, dtype=float)
+    n = math.sqrt(MU / A_ECC ** 3)
+    m = n * t
+    e_anom = m.copy()
+    for _ in range(30):
+        e_anom = e_anom - (e_anom - E_ECC * np.sin(e_anom) - m) / (1.0 - E_ECC * np.cos(e_anom))
+    x = A_ECC * (np.cos(e_anom) - E_ECC)
+    y = A_ECC * math.sqrt(1.0 - E_ECC ** 2) * np.sin(e_anom)
+    return np.column_stack([x, y * math.cos(INCL), y * math.sin(INCL)])
+
+
+def _reference_gg(t_end: float, positions, rtol: float = 1e-13):
+    """DOP853 on (q, ω, Ω) with ``τ_B = 3 μ/r³ r̂_B × (I_B r̂_B)``, r from ``positions``
+    at the true time; the same free-wheel gyrostat as :func:`_reference`."""
+    inertia = np.array(I_B)
+    a = np.array(AXES)
+    jw = np.array(J_W)
+    big = np.zeros((6, 6))
+    big[:3, :3] = inertia
+    big[:3, 3:] = (jw[:, None] * a).T
+    big[3:, :3] = jw[:, None] * a
+    big[3:, 3:] = np.diag(jw)
+
+    def f(t, y):
+        q, w, s = y[0:4], y[4:7], y[7:10]
+        r_n = positions(np.array([t]))[0]
+        rad = np.linalg.norm(r_n)
+        r_b = _r_nb(q / np.linalg.norm(q)).T @ (r_n / rad)
+        tau = 3.0 * MU / rad ** 3 * np.cross(r_b, inertia @ r_b)
+        h = inertia @ w + (jw * s) @ a
+        acc = np.linalg.solve(big, np.concatenate([tau - np.cross(w, h), np.zeros(3)]))
+        qw, qx, qy, qz = q
+        wx, wy, wz = w
+        qd = 0.5 * np.array([-qx * wx - qy * wy - qz * wz, qw * wx + qy * wz - qz * wy,
+                             qw * wy - qx * wz + qz * wx, qw * wz + qx * wy - qy * wx])
+        return np.concatenate([qd, acc])
+
+    y0 = np.concatenate([np.array(Q0) / np.linalg.norm(Q0), W0, SPEEDS0])
+    sol = solve_ivp(f, (0.0, t_end), y0, method="DOP853", rtol=rtol, atol=1e-15)
+    assert sol.success
+    return sol.y[:, -1]
+
+
+def _gg_prop(dt, gg, integrator="rk4", sources=()):
+    return GyrostatPropagator(Inertia.from_matrix(I_B), Q0, W0, dt, integrator, 10.0,
+                              _wheels(), gravity_gradient=gg, sources=sources)
+
+
+def test_gravity_gradient_on_an_eccentric_orbit_against_an_independent_integration():
+    """e = 0.1 (3μ/r³ varies by 1.8× along the orbit): the state after 1000 s agrees with
+    DOP853 and converges at fourth order (the positions at the three stage times); taking
+    the orbit as circular at its semi-major axis does not agree."""
+    t_end, dt = 1000.0, 0.1
+    ref = _reference_gg(t_end, kepler_positions_N)
+    errs = []
+    for h in (2 * dt, dt):
+        prop = _gg_prop(h, OrbitGravityGradient(MU, kepler_positions_N))
+        assert prop.step(round(t_end / h)) == round(t_end / h)
+        errs.append(np.linalg.norm(np.concatenate([prop.q, prop.w, prop.speeds]) - ref))
+    err = errs[1]
+    assert err < 3e-9 and 14.0 < errs[0] / errs[1] < 18.5, errs
+    circ = _gg_prop(dt, CircularGravityGradient.of_orbit(MU, A_ECC, INCL, 0.0, 0.0))
+    circ.step(10000)
+    assert np.linalg.norm(np.array(circ.w) - ref[4:7]) > 1e4 * err
+    # the general path (a torque source: stage positions one at a time) agrees
+    gen = _gg_prop(dt, OrbitGravityGradient(MU, kepler_positions_N),
+                   sources=[_ZeroSource()])
+    fused = _gg_prop(dt, OrbitGravityGradient(MU, kepler_positions_N))
+    assert gen.step(1500) == fused.step(1500) == 1500
+    assert np.linalg.norm(np.array(gen.w) - np.array(fused.w)) < 1e-14
+
+
+class _ZeroSource:
+    name = "zero"
+
+    def torque_B(self, t, q, w):
+        return (0.0, 0.0, 0.0)
+
+
+def test_a_circular_orbit_given_by_positions_matches_the_closed_form():
+    """The same circular orbit through OrbitGravityGradient (positions in metres) and
+    CircularGravityGradient (closed form): states to rounding, ω̇ now to 1e-15 relative."""
+    radius, raan, u0 = 6.9e6, 0.3, 0.2
+    closed = CircularGravityGradient.of_orbit(MU, radius, INCL, raan, u0)
+
+    def circle(t):
+        u = closed.u0 + closed.n * np.asarray(t)
+        return radius * (np.cos(u)[:, None] * np.array(closed.P)
+                         + np.sin(u)[:, None] * np.array(closed.Q))
+
+    a = _gg_prop(0.01, closed)
+    b = _gg_prop(0.01, OrbitGravityGradient(MU, circle))
+    for p in (a, b):
+        p.set_motor_commands([0.01, -0.02, 0.0])
+        assert p.step(20000) == 20000
+    assert np.allclose(a.w, b.w, rtol=0, atol=1e-13)
+    assert np.allclose(a.q, b.q, rtol=0, atol=1e-12)
+    assert np.allclose(a.omega_dot_B(), b.omega_dot_B(), rtol=1e-12, atol=1e-18)
+    assert a.omega_dot_B() != _gg_prop(0.01, None).omega_dot_B()
+
+
+def test_orbit_positions_of_the_wrong_shape_are_refused_by_name():
+    prop = _gg_prop(0.01, OrbitGravityGradient(MU, lambda t: np.zeros((len(t), 2))))
+    with pytest.raises(ValueError, match="positions_N"):
+        prop.step(3)

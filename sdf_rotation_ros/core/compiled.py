@@ -44,7 +44,8 @@ _SIGNATURES = {
     "rigid_steps": "(int64, UniTuple(float64, 7), float64, float64, float64, float64, "
                    "float64, float64, float64, float64)",
     "gyro_steps": "(int64, int64, float64, float64[::1], float64[::1], int64[::1], "
-                  "float64[:, ::1], int64[:, ::1], float64[::1], float64[:, ::1])",
+                  "float64[:, ::1], int64[:, ::1], float64[::1], float64[:, ::1], "
+                  "float64[:, ::1])",
     "wheel_plan": "(float64[::1], float64[::1], float64[:, ::1], int64[:, ::1], "
                   "float64[::1], int64[::1])",
     "wheels_now": "(float64[::1], float64[::1], int64[::1], float64[:, ::1], "

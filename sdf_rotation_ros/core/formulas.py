@@ -232,7 +232,7 @@ def gyro_omega_dot(tx, ty, tz, t, y, run, ri, wh, p, fr):
     sw, sx, sy, sz, wx, wy, wz = y[0], y[1], y[2], y[3], y[4], y[5], y[6]
     i00, i01, i02, i10, i11, i12, i20, i21, i22 = (p[0], p[1], p[2], p[3], p[4], p[5],
                                                    p[6], p[7], p[8])
-    if p[36] != 0.0:
+    if p[36] == 1.0:  # (an orbit given by positions, p[36] = 2: the caller adds it)
         u = p[29] + p[28] * t
         cu, su = cos(u), sin(u)
         vx = cu * p[30] + su * p[33]
@@ -266,12 +266,14 @@ Y_LEN = 10  # y: qw qx qy qz (q_NB), wx wy wz (ω_B), hx hy hz (h_w)
 RUN_LEN = 13  # run: ω0 (3), Σ(ω_k − ω0) (3), Σ stage ω̇ (3), g = Σ u_i a_i (3), dt
 WH_ROWS = 10  # wh (rows × W): speeds0, angles0, u, acc, clipped, J, max_speed, ax, ay, az
 P_LEN = 45  # p: I_B (9), (I_B − Σ J a aᵀ)⁻¹ (9), Σ J a aᵀ (9), kg, n, u0, P (3), Q (3),
-#             gravity gradient on (1/0), held torque (3), dt, [41:44] the magnetorquers'
-#             held net dipole m_B [A m²], [44] magnetorquers on (1/0: bn is read)
+#             gravity gradient (0 off, 1 circular: the closed form from kg n u0 P Q,
+#             2 any orbit: from rn, kg = 1), held torque (3), dt, [41:44] the
+#             magnetorquers' held net dipole m_B [A m²], [44] magnetorquers on (1/0)
 BN_COLS = 3  # bn (rows × 3): B_N [T] at each step's midpoint t + dt/2, one row a step
+RN_COLS = 9  # rn (rows × 9): s = r̂_N √(3 μ / r³) [1/s] at a step's t, t + dt/2, t + dt
 
 
-def gyro_steps(n, step0, limit_sq, y, run, ri, wh, iw, p, bn):
+def gyro_steps(n, step0, limit_sq, y, run, ri, wh, iw, p, bn, rn):
     """Up to ``n`` fused RK4 steps of one gyrostat from step index ``step0`` (the gravity
     gradient's stage times ``(step0 + k) · dt``), in place on its arrays (layout above;
     ``ri`` = [m (steps of the pending run), u known (1/0)], ``iw`` = [watch (1/0),
@@ -281,6 +283,9 @@ def gyro_steps(n, step0, limit_sq, y, run, ri, wh, iw, p, bn):
     With the magnetorquers on (``p[44]``), step ``k`` holds ``bn[k]`` (B_N [T] at its
     midpoint ``(step0 + k) · dt + dt/2``; at least ``n`` rows) and every stage adds
     ``m_B × B_B`` with its own q; off, ``bn`` is not read (a (0, 3) array will do).
+    With the gravity gradient of an orbit given by positions (``p[36]`` = 2), step ``k``'s
+    stages take ``rn[k]`` (the scaled positions at its three stage times, see ``RN_COLS``:
+    ``s × I s`` = 3 μ/r³ r̂ × I r̂ exactly with ``kg`` = 1); otherwise ``rn`` is not read.
     The attitude (fast) stays fourth order; only the inertial field (turning at w ≈ 2 n
     ≈ 2.3e-3 rad/s, up to ~13× that for IGRF degree 13) is held: a second-order term,
     ``(w dt)²/24`` ≈ 2.2e-13 relative at dt = 1 ms, plus ``w ω dt²/12`` ≈ 1e-10 with the
@@ -298,6 +303,9 @@ def gyro_steps(n, step0, limit_sq, y, run, ri, wh, iw, p, bn):
     kg, gn, gu0 = p[27], p[28], p[29]
     px, py, pz, qx_, qy_, qz_ = p[30], p[31], p[32], p[33], p[34], p[35]
     gg = p[36] != 0.0
+    gga = p[36] == 2.0
+    if gga and rn.shape[0] < n:
+        raise ValueError("gyro_steps: rn has fewer rows than steps")
     t0x, t0y, t0z = p[37], p[38], p[39]
     dt = p[40]
     mgn = (p[41], p[42], p[43])
@@ -368,7 +376,11 @@ def gyro_steps(n, step0, limit_sq, y, run, ri, wh, iw, p, bn):
                     gz += u[i] * az[i]
                 tbx, tby, tbz = t0x - gx, t0y - gy, t0z - gz
                 has_u = True
-        if gg:
+        if gga:
+            r1 = (rn[k, 0], rn[k, 1], rn[k, 2])
+            r2 = (rn[k, 3], rn[k, 4], rn[k, 5])
+            r4 = (rn[k, 6], rn[k, 7], rn[k, 8])
+        elif gg:
             r1, r2, r4 = orbit_positions((step0 + k) * dt, dt, h2, gn, gu0, px, py, pz,
                                          qx_, qy_, qz_)
         else:

@@ -199,6 +199,29 @@ class CircularGravityGradient:
         return (cu * p[0] + su * q[0], cu * p[1] + su * q[1], cu * p[2] + su * q[2])
 
 
+@dataclass(frozen=True)
+class OrbitGravityGradient:
+    """Gravity gradient on any orbit given by its positions (a TLE's, an eccentric one):
+    ``tau_B = 3 μ/r³ r̂_B × (I_B r̂_B)`` at every stage's time, from ``positions_N``
+    (times [s] (n,) → r_N [m] (n, 3), inertial; each row depends on its own time only),
+    evaluated once per chunk of steps at their stage times t, t + dt/2, t + dt.
+    ``mu`` [m³/s²]. A circular orbit keeps :class:`CircularGravityGradient`'s closed form."""
+
+    mu: float
+    positions_N: Callable[[np.ndarray], np.ndarray]
+
+    def scaled_N(self, t_s: np.ndarray) -> np.ndarray:
+        """``s = r̂_N √(3 μ / r³)`` [1/s] (n, 3) at times ``t_s``: ``s × (I s)`` is the
+        torque's ``3 μ/r³ r̂ × I r̂`` (formulas.gravity_gradient_torque with ``kg`` = 1)."""
+        t_s = np.asarray(t_s, dtype=np.float64)
+        r = np.asarray(self.positions_N(t_s), dtype=np.float64)
+        if r.shape != (t_s.shape[0], 3):
+            raise ValueError(f"orbit positions_N: expected ({t_s.shape[0]}, 3) metres, "
+                             f"got shape {r.shape}")
+        rr = np.sqrt(np.einsum("ij,ij->i", r, r))
+        return r * (np.sqrt(3.0 * self.mu / rr ** 3) / rr)[:, None]
+
+
 @dataclass
 class WheelSet:
     """The wheels as the propagator needs them (from the models' ``WheelSpec``)."""
@@ -235,7 +258,8 @@ class GyrostatPropagator:
 
     def __init__(self, inertia: Inertia, q0_NB: Sequence[float], omega0_B: Sequence[float],
                  dt: float, integrator: str, max_angular_velocity: float, wheels: WheelSet,
-                 gravity_gradient: CircularGravityGradient | None = None,
+                 gravity_gradient: CircularGravityGradient | OrbitGravityGradient
+                 | None = None,
                  sources: Sequence[TorqueSource] = (),
                  field_N: FieldSource | None = None) -> None:
         from .compiled import steppers
@@ -254,6 +278,9 @@ class GyrostatPropagator:
         self.sources = list(sources)
         self.field_N = field_N
         self._bn_off = np.zeros((0, formulas.BN_COLS))  # gyro_steps' bn, magnetorquers off
+        self._rn_off = np.zeros((0, formulas.RN_COLS))  # rn, no orbit given by positions
+        self._orbit = gravity_gradient if isinstance(gravity_gradient,
+                                                     OrbitGravityGradient) else None
         self._q0 = quat.normalize(q0_NB)
         self._w0 = tuple(float(c) for c in omega0_B)
         self.refused_omega = math.nan
@@ -290,7 +317,10 @@ class GyrostatPropagator:
         self._iw = np.zeros((2, nw), dtype=np.int64)
         p = np.zeros(formulas.P_LEN)
         p[0:9], p[9:18], p[18:27] = self._I, self._K, self._A
-        if gravity_gradient is not None:
+        if self._orbit is not None:
+            p[27] = 1.0  # kg: the scaled positions carry 3 μ/r³
+            p[36] = 2.0
+        elif gravity_gradient is not None:
             gg = gravity_gradient
             p[27:30] = gg.k, gg.n, gg.u0
             p[30:33], p[33:36] = gg.P, gg.Q
@@ -496,6 +526,12 @@ class GyrostatPropagator:
             for src in self.sources:
                 sx, sy, sz = src.torque_B(self.t, q, w)
                 tx, ty, tz = tx + sx, ty + sy, tz + sz
+        if self._orbit is not None:  # (gyro_omega_dot has the circular closed form only)
+            q = self.q
+            rx, ry, rz = self._orbit.scaled_N(np.array([self.t]))[0].tolist()
+            sx, sy, sz = formulas.gravity_gradient_torque(q[0], q[1], q[2], q[3], rx, ry, rz,
+                                                          self._I, 1.0)
+            tx, ty, tz = tx + sx, ty + sy, tz + sz
         if self.magnetic_on:  # the field now (not a step's held midpoint value)
             b = np.asarray(self.field_N(np.array([self.t])), dtype=np.float64)  # type: ignore[misc]
             bx, by, bz = b.reshape(3).tolist()
@@ -510,7 +546,9 @@ class GyrostatPropagator:
 
     def _all_sources(self) -> list[TorqueSource]:
         srcs = list(self.sources)
-        if self.gg is not None:
+        if self._orbit is not None:
+            srcs.append(_OrbitGGSource(self._orbit, self._I))
+        elif self.gg is not None:
             srcs.append(_GGSource(self.gg, self.gyrostat.inertia))
         return srcs
 
@@ -574,22 +612,42 @@ class GyrostatPropagator:
         if clipping is None:
             clipping = self._plan = self._make_plan()
         limit = self.max_angular_velocity
-        if not self.magnetic_on:
-            return self._fused_call(int(n), float(limit * limit), self._bn_off, clipping)
+        mag, orb = self.magnetic_on, self._orbit is not None
+        if not (mag or orb):
+            return self._fused_call(int(n), float(limit * limit), self._bn_off,
+                                    self._rn_off, clipping)
         total = 0
-        while total < n:  # B_N at the steps' midpoints, one vectorised call a chunk
+        while total < n:  # the field / the orbit for a chunk, one vectorised call each
             c = min(int(n) - total, FIELD_CHUNK)
-            done = self._fused_call(c, float(limit * limit),
-                                    self.field_midpoints_N(self.steps, c), clipping)
+            bn = self.field_midpoints_N(self.steps, c) if mag else self._bn_off
+            rn = self.orbit_stages_N(self.steps, c) if orb else self._rn_off
+            done = self._fused_call(c, float(limit * limit), bn, rn, clipping)
             total += done
             if done < c:
                 break
         return total
 
-    def _fused_call(self, n: int, limit_sq: float, bn: np.ndarray, clipping: list[int]
-                    ) -> int:
+    def orbit_stages_N(self, step0: int, n: int) -> np.ndarray:
+        """The orbit's scaled positions (:meth:`OrbitGravityGradient.scaled_N`) at the
+        stage times of steps ``step0 … step0 + n − 1`` as ``gyro_steps``' ``rn`` (n, 9):
+        ``t_k = t0 + k dt``, ``t_k + dt/2``, ``t_(k+1)`` (2n + 1 positions, one call)."""
+        assert self._orbit is not None
+        dt = self.dt
+        k = np.arange(step0, step0 + n + 1, dtype=np.float64)
+        times = np.empty(2 * n + 1)
+        times[0::2] = self.t0 + k * dt
+        times[1::2] = self.t0 + (k[:-1] * dt + 0.5 * dt)
+        s = self._orbit.scaled_N(times)
+        rn = np.empty((n, formulas.RN_COLS))
+        rn[:, 0:3] = s[0:-1:2]
+        rn[:, 3:6] = s[1::2]
+        rn[:, 6:9] = s[2::2]
+        return rn
+
+    def _fused_call(self, n: int, limit_sq: float, bn: np.ndarray, rn: np.ndarray,
+                    clipping: list[int]) -> int:
         done, rx, ry, rz = self._gyro_steps(n, self.steps, limit_sq, self._y, self._run,
-                                            self._ri, self._wh, self._iw, self._p, bn)
+                                            self._ri, self._wh, self._iw, self._p, bn, rn)
         for i in clipping:
             self.clipped[i] += done
         if done and self._ri[1]:
@@ -642,3 +700,19 @@ class _HeldFieldSource:
         mx, my, mz = self.m
         return formulas.magnetic_torque(q_NB[0], q_NB[1], q_NB[2], q_NB[3], bx, by, bz,
                                         mx, my, mz)
+
+
+class _OrbitGGSource:
+    """:class:`OrbitGravityGradient` as a :class:`TorqueSource` (general path: the
+    position at each stage's own time, one call a stage)."""
+
+    name = "gravity_gradient"
+
+    def __init__(self, orbit: OrbitGravityGradient, mi: tuple[float, ...]) -> None:
+        self.orbit, self.mi = orbit, mi
+
+    def torque_B(self, t_s: float, q_NB: Sequence[float], omega_B: Sequence[float]
+                 ) -> tuple[float, float, float]:
+        rx, ry, rz = self.orbit.scaled_N(np.array([t_s]))[0].tolist()
+        return formulas.gravity_gradient_torque(q_NB[0], q_NB[1], q_NB[2], q_NB[3],
+                                                rx, ry, rz, self.mi, 1.0)

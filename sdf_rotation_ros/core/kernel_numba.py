@@ -108,6 +108,7 @@ def run_gyro(state, speeds, ev, tau, mot, mi, mk, ma, axes, wj, max_torque,
     now = np.empty((2, nw))
     cmd = np.empty(nw)
     bn = np.zeros((0, formulas.BN_COLS))  # no magnetorquers in the batch (p[44] = 0)
+    rn = np.zeros((0, formulas.RN_COLS))  # circular orbits only (p[36] = 0 or 1)
     for b in range(n):
         for c in range(10):
             y[c] = state[b, c]
@@ -166,7 +167,7 @@ def run_gyro(state, speeds, ev, tau, mot, mi, mk, ma, axes, wj, max_torque,
             nxt = min(n_steps, ev[b, e + 1])
             if se > 0:
                 nxt = min(nxt, (j // se + 1) * se)
-            done, _, _, _ = _gyro_steps(nxt - j, j, lim, y, run, ri, wh, iw, p, bn)
+            done, _, _, _ = _gyro_steps(nxt - j, j, lim, y, run, ri, wh, iw, p, bn, rn)
             if done < nxt - j:
                 fault[b] = j + done
                 stopped = True
