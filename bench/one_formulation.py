@@ -13,7 +13,11 @@ Rows (each in a child process of its own, so that imports and caches are a start
    output written: ``Simulator.step`` of ``--steps`` steps (readings taken at the end);
 2. the same spacecraft with no devices (``wheel_names``, IMUs, star trackers,
    disturbance torques and the orbit removed: the plain rigid body);
-3. ``propagate`` end to end (``python -m sdf_rotation_ros.tools.propagate``: start-up,
+3. the microsat gyrostat alone (``GyrostatPropagator`` of its configuration: 4 wheels,
+   gravity gradient), stepped without and with a held magnetorquer dipole in a tilted
+   dipole field (issue 22: ``field_N`` evaluated once a step, numpy, plus ``m × B_B`` at
+   every stage): this tree's columns only (the baseline has no magnetorquers);
+4. ``propagate`` end to end (``python -m sdf_rotation_ros.tools.propagate``: start-up,
    reading, integrating, every output into an MCAP bag), microsat, ``--duration``
    simulated seconds at 1 kHz, a wheel command a second; wall time of the process.
 
@@ -67,6 +71,50 @@ for name, values in (("all microsat devices", full), ("no devices", none)):
     out[name] = steps / statistics.median(times)
 print("RATES " + json.dumps(out))
 """
+
+
+MAG_CHILD = r"""
+import json, math, statistics, sys, time
+import numpy as np
+from sdf_rotation_ros.config import build_config, load_params_file
+from sdf_rotation_ros.simulator import _gyrostat_propagator
+params, steps, repeats = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
+cfg = build_config(load_params_file(params))
+n = 1.1e-3  # [rad/s], a LEO orbit's rate
+mhat = np.array([math.sin(0.17), 0.0, -math.cos(0.17)])
+
+def field_N(t):  # a tilted dipole at a polar circular orbit's position, ~2.3e-5 T
+    u = n * np.asarray(t)
+    r = np.column_stack([np.cos(u), np.zeros_like(u), np.sin(u)])
+    return 2.3e-5 * (3.0 * (r @ mhat)[:, None] * r - mhat)
+
+out = {}
+for name, dipole in (("without", (0.0, 0.0, 0.0)), ("with", (0.2, -0.1, 0.15))):
+    times = []
+    for _ in range(repeats + 1):
+        prop = _gyrostat_propagator(cfg)
+        prop.field_N = field_N
+        prop.set_dipole(dipole)
+        prop.set_motor_commands([0.001] * prop.n)
+        prop.step(10)
+        t0 = time.perf_counter()
+        prop.step(steps)
+        times.append(time.perf_counter() - t0)
+    out[name] = steps / statistics.median(times[1:])
+print("RATES " + json.dumps(out))
+"""
+
+
+def mag_rates(steps: int, repeats: int, extra_env: dict | None = None) -> dict[str, float]:
+    """Row 3: steps/s of the microsat gyrostat without and with a held dipole."""
+    env = {**os.environ, "PYTHONPATH": str(REPO), **(extra_env or {})}
+    res = subprocess.run([sys.executable, "-c", MAG_CHILD, str(MICROSAT), str(steps),
+                          str(repeats)], check=False, capture_output=True, text=True,
+                         env=env, timeout=3600, cwd=tempfile.gettempdir())
+    for line in res.stdout.splitlines():
+        if line.startswith("RATES "):
+            return json.loads(line[6:])
+    sys.exit(f"benchmark child failed ({res.returncode}): {res.stderr.strip()[-2000:]}")
 
 
 def sim_rates(pythonpath: Path, steps: int, repeats: int, extra_env: dict | None = None
@@ -184,6 +232,12 @@ def main() -> int:
             cells = [f"{v:,.0f}" if v is not None else "-" for v in row]
             print(f"| Simulator alone, {name} | {' | '.join(cells)} | "
                   f"≥ {TARGETS[name]:,} |")
+        mag = mag_rates(args.steps, args.repeats)
+        mag_slow = mag_rates(args.baseline_steps, args.repeats,
+                             {"SDF_ROTATION_INTERPRETED": "1"})
+        for name in ("without", "with"):
+            print(f"| microsat gyrostat, {name} a magnetorquer dipole | {mag[name]:,.0f} | "
+                  f"{mag_slow[name]:,.0f} | - | - |")
         med = {c: statistics.median(v) if v else None for c, v in prop.items()}
         cells = [f"{med['numba']:,.0f}", "-",
                  f"{med['baseline']:,.0f}" if med["baseline"] else "-"]

@@ -169,5 +169,6 @@ def test_the_issue_20_benchmark_runs():
                          text=True, timeout=900, env={**os.environ, "PYTHONPATH": str(REPO)})
     assert res.returncode == 0, res.stdout + res.stderr
     for row in ("Simulator alone, all microsat devices", "Simulator alone, no devices",
-                "propagate microsat, bag"):
+                "microsat gyrostat, without a magnetorquer dipole",
+                "microsat gyrostat, with a magnetorquer dipole", "propagate microsat, bag"):
         assert row in res.stdout, res.stdout

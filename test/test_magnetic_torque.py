@@ -126,6 +126,9 @@ def test_the_torque_is_m_cross_b_in_body_axes_by_hand():
     = inertial y), B_N along y_N is B_B along +x_B: m along y_B gives −z, along x_B none."""
     assert formulas.magnetic_torque(1.0, 0.0, 0.0, 0.0, 0.0, 2e-5, 0.0, 3.0, 0.0, 0.0
                                     ) == pytest.approx((0.0, 0.0, 6e-5), rel=1e-15, abs=0.0)
+    # every component: (1, 2, 3) × (4, 5, 6) = (2·6 − 3·5, 3·4 − 1·6, 1·5 − 2·4)
+    assert formulas.magnetic_torque(1.0, 0.0, 0.0, 0.0, 4.0, 5.0, 6.0, 1.0, 2.0, 3.0) == (
+        -3.0, 6.0, -3.0)
     c = math.sqrt(0.5)
     tx, ty, tz = formulas.magnetic_torque(c, 0.0, 0.0, c, 0.0, 2e-5, 0.0, 0.0, 3.0, 0.0)
     assert (tx, ty) == pytest.approx((0.0, 0.0), abs=1e-18)
