@@ -17,6 +17,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from ..core import quaternion as quat
 
 EARTH_MU = 3.986004418e14  # m^3/s^2 (WGS 84 / IERS)
@@ -73,6 +75,16 @@ class CircularOrbit:
         """Position ``r_N(t)`` [m], inertial frame."""
         r_hat = self._axes(t_s)[0]
         return (self.radius * r_hat[0], self.radius * r_hat[1], self.radius * r_hat[2])
+
+    def positions_N(self, t_s: np.ndarray) -> np.ndarray:
+        """Positions ``r_N`` (n, 3) [m] at an array of times ``t_s`` [s] (vectorised
+        ``position_N``; equal to it to rounding)."""
+        u = self.u0 + self.mean_motion * np.atleast_1d(np.asarray(t_s, float))
+        cu, su = np.cos(u), np.sin(u)
+        ci, si = math.cos(self.inclination), math.sin(self.inclination)
+        co, so = math.cos(self.raan), math.sin(self.raan)
+        return self.radius * np.stack([cu * co - su * ci * so, cu * so + su * ci * co, su * si],
+                                      axis=1)
 
     def unit_position_N(self, t_s: float) -> quat.Vec3:
         """``r̂_N(t)``: unit vector from the central body to the spacecraft, inertial."""
