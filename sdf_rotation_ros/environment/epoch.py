@@ -55,10 +55,12 @@ class Epoch:
 
     def decimal_year(self) -> float:
         """The epoch as a UTC calendar year with fraction (for coefficient tables)."""
-        y = erfa.d2dtf("UTC", 9, *erfa.taiutc(self.tai1, self.tai2))[0]
-        j0 = erfa.dtf2d("UTC", int(y), 1, 1, 0, 0, 0.0)
-        j1 = erfa.dtf2d("UTC", int(y) + 1, 1, 1, 0, 0, 0.0)
-        u = erfa.taiutc(self.tai1, self.tai2)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", erfa.ErfaWarning)  # "dubious year": far future
+            u = erfa.taiutc(self.tai1, self.tai2)
+            y = erfa.d2dtf("UTC", 9, *u)[0]
+            j0 = erfa.dtf2d("UTC", int(y), 1, 1, 0, 0, 0.0)
+            j1 = erfa.dtf2d("UTC", int(y) + 1, 1, 1, 0, 0, 0.0)
         return float(y) + ((u[0] - j0[0]) + (u[1] - j0[1])) / ((j1[0] - j0[0]) + (j1[1] - j0[1]))
 
 
@@ -73,12 +75,17 @@ def parse_epoch(text: str) -> Epoch:
     sec = float(m.group(6))
     if not 1900 <= y <= 2100:
         raise ValueError(f"epoch: year {y} outside 1900..2100 (leap seconds, IGRF), got {text!r}")
+    # erfa warns "dubious year" past its leap-second table (then UTC - TAI is held at the
+    # last value): accepted; any other warning (e.g. seconds past the end of the day) refused
     try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("error", erfa.ErfaWarning)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", erfa.ErfaWarning)
             u1, u2 = erfa.dtf2d("UTC", y, mo, d, hh, mi, sec)
             t1, t2 = erfa.utctai(u1, u2)
-    except (ValueError, erfa.ErfaError, erfa.ErfaWarning) as exc:
+        bad = [w for w in caught if "dubious year" not in str(w.message)]
+        if bad:
+            raise ValueError(str(bad[0].message))
+    except (ValueError, erfa.ErfaError) as exc:
         raise ValueError(f"epoch: not a valid UTC instant ({exc}); {_EXAMPLE}, got {text!r}") \
             from None
     iso = f"{y:04d}-{mo:02d}-{d:02d}T{hh:02d}:{mi:02d}:{m.group(6)}Z"
