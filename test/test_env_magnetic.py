@@ -23,7 +23,7 @@ from sdf_rotation_ros.environment.epoch import parse_epoch
 from sdf_rotation_ros.models.orbit import CircularOrbit
 
 A = 6371200.0
-EPOCH = "2027-01-01T00:00:00Z"  # decimal year 2027.0; 2-of-5 years from IGRF 2025 to 2030
+EPOCH = "2027-01-01T00:00:00Z"  # decimal year 2027.0
 
 
 def _shc_coefficients(year: float) -> dict[tuple[int, int], float]:
@@ -78,10 +78,13 @@ def _spherical_points() -> np.ndarray:
 def test_degree1_coefficients_from_the_shc_file():
     coef = _shc_coefficients(2027.0)
     g10, g11, h11 = magnetic.igrf_degree1(parse_epoch(EPOCH))
-    # ppigrf's interpolation is linear in datetime (730/1826 of 2025..2030, not 2/5): < 0.02 nT
-    assert g10 == pytest.approx(coef[(1, 0)], abs=0.05)
-    assert g11 == pytest.approx(coef[(1, 1)], abs=0.05)
-    assert h11 == pytest.approx(coef[(1, -1)], abs=0.05)
+    assert g10 == pytest.approx(coef[(1, 0)], abs=1e-6)
+    assert g11 == pytest.approx(coef[(1, 1)], abs=1e-6)
+    assert h11 == pytest.approx(coef[(1, -1)], abs=1e-6)
+    # mid-interval as well (IGRF interpolates in decimal years)
+    e = parse_epoch("2026-07-02T12:00:00Z")  # 2026.5
+    assert magnetic.igrf_degree1(e)[0] == pytest.approx(_shc_coefficients(2026.5)[(1, 0)],
+                                                        abs=1e-6)
 
 
 def test_dipole_closed_form_at_its_poles_and_equator():
@@ -113,7 +116,7 @@ def test_igrf_against_an_independent_synthesis_to_1_nT():
     got = magnetic.IgrfField(parse_epoch(EPOCH)).b_E(pts) * 1e9
     ref = _reference_b_E(coef, pts)
     err = np.linalg.norm(got - ref, axis=1)
-    assert err.max() < 1.0, err  # measured ~0.01 nT (the interpolation-date difference)
+    assert err.max() < 1.0, err  # measured 2e-5 nT
     assert np.linalg.norm(ref, axis=1).min() > 50.0  # the points are not trivially zero
 
 
@@ -158,7 +161,7 @@ def test_whole_chain_dipole_in_N_against_a_rotated_axis():
     d = np.linalg.norm(r, axis=1)
     u = r / d[:, None]
     ref = (A / d)[:, None] ** 3 * (3.0 * np.einsum("ni,ni->n", m_N, u)[:, None] * u - m_N)
-    assert np.abs(got - ref).max() < 0.1  # nT; the 0.02 nT interpolation-date difference
+    assert np.abs(got - ref).max() < 1e-3  # nT
 
 
 def test_whole_chain_igrf_in_N():

@@ -2,8 +2,9 @@
 
 Both models take Earth-fixed Cartesian positions ``r_E`` (n, 3) [m] and return the field
 ``b_E`` (n, 3) [T] in the same axes. The coefficients are IGRF-14's (the ``IGRF14.shc`` that
-ppigrf ships, read with ppigrf's own ``read_shc``) linearly interpolated in time at the
-epoch, as IGRF defines (the 2025-2030 column is the secular-variation extrapolation); they
+ppigrf ships, read with ppigrf's own ``read_shc``) at the epoch, linear in decimal years as
+IGRF defines (ppigrf's own interpolation is linear in datetime, so it is given the datetime
+that makes the two agree; the 2025-2030 column is the secular-variation extrapolation); they
 are held at the epoch during a run (secular variation < ~100 nT/yr, < 0.3 nT per day).
 
 - ``DipoleField``: degree 1 only, ``V = a (a/r)^2 (m . r_hat)`` with ``m = (g11, h11, g10)``,
@@ -24,7 +25,6 @@ so with h = 5 s the error is < 2e-4 nT (the test measures < 1e-3 nT).
 from __future__ import annotations
 
 import datetime as _dt
-import math
 import warnings
 from collections import OrderedDict
 
@@ -46,25 +46,23 @@ def _ppigrf():
     return ppigrf
 
 
-def _epoch_datetime(epoch: Epoch) -> _dt.datetime:
+def _model_datetime(epoch: Epoch, g) -> _dt.datetime:
+    """The datetime to give ppigrf so that its interpolation (linear in datetime between the
+    tabulated models) equals IGRF's own (linear in decimal years)."""
     y = epoch.decimal_year()
-    year = math.floor(y)
-    start = _dt.datetime(year, 1, 1)
-    return start + (_dt.datetime(year + 1, 1, 1) - start) * (y - year)
-
-
-def _check_range(epoch: Epoch, g) -> None:
-    when = _epoch_datetime(epoch)
-    if not g.index[0].to_pydatetime() <= when <= g.index[-1].to_pydatetime():
+    years = np.array([t.year + (t.day_of_year - 1) / 365.0 for t in g.index])  # 1900.0, 1905.0..
+    if not years[0] <= y <= years[-1]:
         raise ValueError(f"epoch {epoch.iso} outside IGRF-14's span "
                          f"{g.index[0].date()} .. {g.index[-1].date()}")
+    k = min(int(np.searchsorted(years, y, side="right")) - 1, years.size - 2)
+    t0, t1 = g.index[k].to_pydatetime(), g.index[k + 1].to_pydatetime()
+    return t0 + (t1 - t0) * ((y - years[k]) / (years[k + 1] - years[k]))
 
 
 def igrf_degree1(epoch: Epoch) -> tuple[float, float, float]:
     """IGRF-14 ``(g10, g11, h11)`` [nT] at the epoch, linear in time between the models."""
     g, h = _ppigrf().read_shc(_ppigrf().shc_fn_igrf14)
-    _check_range(epoch, g)
-    when = np.datetime64(_epoch_datetime(epoch), "ns").astype(np.int64)
+    when = np.datetime64(_model_datetime(epoch, g), "ns").astype(np.int64)
     knots = g.index.values.astype("datetime64[ns]").astype(np.int64)
     g10 = float(np.interp(when, knots, g[(1, 0)].to_numpy(float)))
     g11 = float(np.interp(when, knots, g[(1, 1)].to_numpy(float)))
@@ -108,8 +106,7 @@ class IgrfField:
 
     def __init__(self, epoch: Epoch) -> None:
         g, _h = _ppigrf().read_shc(_ppigrf().shc_fn_igrf14)
-        _check_range(epoch, g)
-        self.date = _epoch_datetime(epoch)
+        self.date = _model_datetime(epoch, g)
 
     def b_E(self, r_E: np.ndarray) -> np.ndarray:
         """Field [T] at Earth-fixed positions ``r_E`` (n, 3) [m]: one ppigrf call."""
