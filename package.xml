@@ -37,6 +37,9 @@
        no Debian/Ubuntu package and no rosdep key: pip install pyarrow (README). -->
   <exec_depend>python3-dask</exec_depend>
   <exec_depend>python3-distributed</exec_depend>
+  <!-- environment/: pyerfa, sgp4 and ppigrf have no rosdep key (rosdistro rosdep/python.yaml,
+       checked 2026-12): pip install pyerfa sgp4 ppigrf (README). ppigrf needs pandas. -->
+  <exec_depend>python3-pandas</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-scipy</test_depend>

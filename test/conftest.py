@@ -135,6 +135,8 @@ CPU_ONLY_FILES = frozenset({
     "test_output_guard.py", "test_yaml_safe.py", "test_import_structure.py", "test_input_files.py",
     "test_setup_scripts.py", "test_readme_examples.py", "test_compiled.py",
     "test_docs_commands.py",  # the docs' command blocks: propagate, plot, scenario, export
+    "test_env_epoch.py", "test_env_earth.py", "test_env_magnetic.py", "test_env_sun.py",
+    "test_env_tle.py",  # issue 22: environment/, ROS-free
 })
 
 

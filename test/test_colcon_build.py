@@ -55,7 +55,8 @@ ROSDEP_KEYS = {"yaml": "python3-yaml", "numpy": "python3-numpy",
                "distributed": "python3-distributed", "numba": "python3-numba"}
 # Imported, but with no rosdep key: a ROS user installs them with pip (README, "With a ROS 2
 # Jazzy install"); each must be in requirements.txt, or setup.py's extras when optional.
-PIP_ONLY = {"spacepackets": "requirements.txt", "pyarrow": "requirements.txt"}
+PIP_ONLY = {"spacepackets": "requirements.txt", "pyarrow": "requirements.txt",
+            "erfa": "requirements.txt", "sgp4": "requirements.txt", "ppigrf": "requirements.txt"}
 # ROS packages by name, also for ones this venv lacks (tf2_ros, launch_ros, ...).
 ROS_NAME = re.compile(r"^(rclpy|rcl_.*|rmw.*|rosidl.*|ament_.*|launch.*|tf2.*|.*_msgs|.*_srvs"
                       r"|.*_interfaces)$")
