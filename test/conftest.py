@@ -136,7 +136,7 @@ CPU_ONLY_FILES = frozenset({
     "test_setup_scripts.py", "test_readme_examples.py", "test_compiled.py",
     "test_docs_commands.py",  # the docs' command blocks: propagate, plot, scenario, export
     "test_env_epoch.py", "test_env_earth.py", "test_env_magnetic.py", "test_env_sun.py",
-    "test_env_tle.py",  # issue 22: environment/, ROS-free
+    "test_env_tle.py", "test_env_knots.py",  # issue 22: environment/, ROS-free
 })
 
 

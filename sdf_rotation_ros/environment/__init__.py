@@ -11,6 +11,7 @@ import numpy as np
 
 from .earth import EARTH_RADIUS_M
 from .epoch import DEFAULT_EPOCH, Epoch, parse_epoch
+from .knots import KnotInterpolator
 from .magnetic import FIELD_MODELS, DipoleField, FieldOnOrbit, IgrfField
 from .sun import SUN_MODELS, illumination, sun_position_N
 
@@ -23,6 +24,9 @@ __all__ = [
     "Epoch",
     "parse_epoch",
 ]
+
+
+SUN_KNOT_S = 600.0
 
 
 class Environment:
@@ -50,6 +54,8 @@ class Environment:
         self.field_model, self.sun_model = field_model, sun_model
         self.sun_direction_N = d / nd
         self._field = None
+        # epv00 costs ~35 us per time: exact every 600 s, cubic between (error < 1e-5 m)
+        self._sun = KnotInterpolator(lambda t: sun_position_N(epoch, t), SUN_KNOT_S, 86400.0)
         if field_model != "none":
             model = DipoleField(epoch) if field_model == "dipole" else IgrfField(epoch)
             self._field = FieldOnOrbit(model, orbit, epoch)
@@ -74,7 +80,7 @@ class Environment:
         t = self._t(t_s)
         if self.sun_model == "fixed":
             return np.tile(self.sun_direction_N, (t.size, 1))
-        s = sun_position_N(self.epoch, t)
+        s = self._sun(t)
         if self.orbit is not None:
             s = s - self.orbit.positions_N(t)
         return s / np.linalg.norm(s, axis=1)[:, None]
@@ -88,7 +94,7 @@ class Environment:
         if self.sun_model == "fixed":
             s = np.tile(self.sun_direction_N * 149597870700.0, (t.size, 1))
         else:
-            s = sun_position_N(self.epoch, t)
+            s = self._sun(t)
         return illumination(self.orbit.positions_N(t), s)
 
     def earth_N(self, t_s) -> np.ndarray:

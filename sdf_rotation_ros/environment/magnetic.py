@@ -17,21 +17,22 @@ are held at the epoch during a run (secular variation < ~100 nT/yr, < 0.3 nT per
 ``FieldOnOrbit(field, orbit, epoch).b_N(t_s)``: B at the spacecraft in N. Dipole: exact at
 every time. IGRF: exact values at knots every ``KNOT_S`` seconds, computed
 ``BLOCK_S`` seconds at a time (one ppigrf call per block, a few blocks cached), and the
-4-point cubic Lagrange interpolant on the knots around t. Its error is at most
-``3/128 h^4 max|d^4 B/dt^4|``; along a LEO orbit B's fourth derivative is < ~1e-5 nT/s^4,
-so with h = 5 s the error is < 2e-4 nT (the test measures < 1e-3 nT).
+4-point cubic Lagrange interpolant on the knots around t (knots.KnotInterpolator). Its
+error is at most ``3/128 h^4 max|d^4 B/dt^4|``: B along a LEO orbit varies on the orbital
+time scale (|B| ~ 5e4 nT, harmonics k n with n ~ 1.1e-3 rad/s), so at h = 5 s the bound is
+~1e-4 nT; measured on a 500 km polar orbit: 2e-6 nT (the test asks < 1e-3 nT).
 """
 
 from __future__ import annotations
 
 import datetime as _dt
 import warnings
-from collections import OrderedDict
 
 import numpy as np
 
 from .earth import to_earth_fixed, to_inertial
 from .epoch import Epoch
+from .knots import KnotInterpolator
 
 FIELD_MODELS = ("none", "dipole", "igrf")
 IGRF_REFERENCE_RADIUS_M = 6371200.0
@@ -128,10 +129,7 @@ class FieldOnOrbit:
                  block_s: float = BLOCK_S, cache_blocks: int = 4) -> None:
         self.field, self.orbit, self.epoch = field, orbit, epoch
         self.exact = isinstance(field, DipoleField)
-        self.h = float(knot_s)
-        self.per_block = round(block_s / knot_s)
-        self._cache: OrderedDict[int, np.ndarray] = OrderedDict()
-        self._cache_blocks = cache_blocks
+        self._knots = KnotInterpolator(self.exact_b_N, knot_s, block_s, cache_blocks)
 
     def exact_b_N(self, t_s) -> np.ndarray:
         """The model evaluated at each time (no interpolation) [T], (n, 3)."""
@@ -139,36 +137,6 @@ class FieldOnOrbit:
         r_E = to_earth_fixed(self.epoch, t, self.orbit.positions_N(t))
         return to_inertial(self.epoch, t, self.field.b_E(r_E))
 
-    def _block(self, k: int) -> np.ndarray:
-        b = self._cache.get(k)
-        if b is None:
-            # knots j = k*per_block - 1 .. (k+1)*per_block + 2: every stencil stays inside
-            j = np.arange(k * self.per_block - 1, (k + 1) * self.per_block + 3)
-            b = self.exact_b_N(j * self.h)
-            self._cache[k] = b
-            while len(self._cache) > self._cache_blocks:
-                self._cache.popitem(last=False)
-        else:
-            self._cache.move_to_end(k)
-        return b
-
     def b_N(self, t_s) -> np.ndarray:
         """B at the spacecraft [T], N axes, (n, 3), at simulation times ``t_s`` [s]."""
-        t = np.atleast_1d(np.asarray(t_s, float))
-        if self.exact:
-            return self.exact_b_N(t)
-        x = t / self.h
-        i = np.floor(x).astype(np.int64)          # knot at or before t
-        s = x - i                                 # in [0, 1)
-        k = np.floor_divide(i, self.per_block)
-        out = np.empty((t.size, 3))
-        # Lagrange weights on knots i-1, i, i+1, i+2
-        w = np.stack([-s * (s - 1.0) * (s - 2.0) / 6.0, (s + 1.0) * (s - 1.0) * (s - 2.0) / 2.0,
-                      -(s + 1.0) * s * (s - 2.0) / 2.0, (s + 1.0) * s * (s - 1.0) / 6.0], axis=1)
-        for kb in np.unique(k):
-            sel = k == kb
-            blk = self._block(int(kb))
-            local = i[sel] - kb * self.per_block + 1  # index of knot i in the block
-            idx = local[:, None] + np.arange(-1, 3)[None, :]
-            out[sel] = np.einsum("nk,nkc->nc", w[sel], blk[idx])
-        return out
+        return self.exact_b_N(t_s) if self.exact else self._knots(t_s)

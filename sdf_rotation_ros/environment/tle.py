@@ -8,8 +8,11 @@ erfa.pnm06a (IAU 2006/2000A bias-precession-nutation, GCRS -> true of date) and 
 erfa.ee06a, both at TT. No EOP corrections (dX, dY ~ 0.2 mas). This reproduces Vallado's
 published example (Fundamentals of Astrodynamics 4th ed., Example 3-15 / AIAA 2006-6753
 appendix C) to 0.11 m and 0.07 mm/s, far below SGP4's own error (~1 km at the TLE epoch,
-growing by ~1-3 km/day). The rotation is evaluated per time; its rate (precession, ~8e-12
-rad/s) is dropped in the velocity (< 1e-4 m/s).
+growing by ~1-3 km/day). The rotation (its 9 elements) is evaluated exactly every
+``TEME_KNOT_S`` = 600 s and interpolated (cubic, knots.KnotInterpolator): pnm06a costs
+~85 us per time, and the matrix's fastest terms (nutation, 0.2" at 13.7 days) make the
+interpolation error < 1e-15 rad. Its rate (precession-nutation, ~1e-11 rad/s) is dropped
+in the velocity (< 1e-4 m/s).
 
 LVLH as models/orbit.py defines it, from r and v: ``z_L = -r_hat``, ``y_L = -h_hat``
 (``h = r x v``), ``x_L = y_L x z_L``.
@@ -25,8 +28,10 @@ from sgp4.api import SGP4_ERRORS, Satrec
 
 from ..core import quaternion as quat
 from .epoch import Epoch
+from .knots import KnotInterpolator
 
 _DAY_S = 86400.0
+TEME_KNOT_S = 600.0
 
 
 def teme_to_gcrs_matrix(jd_tt1, jd_tt2) -> np.ndarray:
@@ -66,6 +71,8 @@ class TleOrbit:
         if not (math.isfinite(sat.no_kozai) and sat.no_kozai > 0.0):
             raise ValueError("orbit.tle: mean motion must be > 0")
         self.satrec, self.epoch = sat, epoch
+        self._teme = KnotInterpolator(
+            lambda t: teme_to_gcrs_matrix(*epoch.jd_tt(t)).reshape(-1, 9), TEME_KNOT_S, _DAY_S)
         self.lines = (l1, l2)
         self._check(np.array([0.0]))
 
@@ -87,7 +94,7 @@ class TleOrbit:
             code = int(e[bad[0]])
             raise ValueError(f"orbit.tle: sgp4 error {code} at t = {t[bad[0]]:g} s: "
                              f"{SGP4_ERRORS.get(code, 'unknown')}")
-        m = teme_to_gcrs_matrix(*self.epoch.jd_tt(t))
+        m = self._teme(t).reshape(-1, 3, 3)
         return (np.einsum("nij,nj->ni", m, r) * 1000.0, np.einsum("nij,nj->ni", m, v) * 1000.0)
 
     def states_N(self, t_s) -> tuple[np.ndarray, np.ndarray]:
