@@ -51,3 +51,11 @@ def test_sun_interpolation_against_exact():
     got = env._sun(t)
     exact = sun_position_N(ep, t)
     assert np.linalg.norm(got - exact, axis=1).max() < 1e-2  # m, at 1.5e11 m
+
+
+def test_non_finite_times_refused():
+    import pytest
+    ip = KnotInterpolator(lambda t: t[:, None], 1.0, 10.0)
+    for bad in (np.nan, np.inf):
+        with pytest.raises(ValueError, match="finite"):
+            ip(np.array([0.0, bad]))

@@ -43,6 +43,8 @@ class KnotInterpolator:
     def __call__(self, t_s) -> np.ndarray:
         """Interpolated values (n, k) at the times ``t_s`` [s]."""
         t = np.atleast_1d(np.asarray(t_s, float))
+        if not np.all(np.isfinite(t)):
+            raise ValueError("simulation times must be finite")
         x = t / self.h
         i = np.floor(x).astype(np.int64)          # knot at or before t
         s = x - i                                 # in [0, 1)
