@@ -103,6 +103,9 @@ def test_tle_orbit_lvlh_axes_and_mean_motion():
     orbit = TleOrbit(*ISS, parse_epoch("2021-01-20T12:50:13Z"))
     assert orbit.mean_motion == pytest.approx(15.49309423 * 2 * math.pi / 86400.0, rel=1e-12)
     assert orbit.period == pytest.approx(86400.0 / 15.49309423, rel=1e-12)
+    # TLE epoch 21020.53488036 = 2021-01-20 12:50:13.6631 UTC; the simulation starts 0.6631 s
+    # earlier
+    assert orbit.days_from_tle_epoch * 86400.0 == pytest.approx(-0.6631, abs=1e-3)
     r, v = (a[0] for a in orbit.states_N([100.0]))
     assert 6.6e6 < np.linalg.norm(r) < 6.9e6 and 7.4e3 < np.linalg.norm(v) < 7.9e3
     q = orbit.q_NL(100.0)

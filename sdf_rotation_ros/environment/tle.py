@@ -82,6 +82,12 @@ class TleOrbit:
         return self.satrec.no_kozai / 60.0
 
     @property
+    def days_from_tle_epoch(self) -> float:
+        """Simulation epoch minus the TLE's own epoch [days] (SGP4's error grows with it)."""
+        u1, u2 = self.epoch.jd_utc(0.0)
+        return float((u1 - self.satrec.jdsatepoch) + (u2 - self.satrec.jdsatepochF))
+
+    @property
     def period(self) -> float:
         """``2 pi / mean_motion`` [s]."""
         return 2.0 * math.pi / self.mean_motion
