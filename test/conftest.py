@@ -135,6 +135,8 @@ CPU_ONLY_FILES = frozenset({
     "test_output_guard.py", "test_yaml_safe.py", "test_import_structure.py", "test_input_files.py",
     "test_setup_scripts.py", "test_readme_examples.py", "test_compiled.py",
     "test_docs_commands.py",  # the docs' command blocks: propagate, plot, scenario, export
+    "test_models_magnetometer.py", "test_models_sun_sensor.py",  # issue 22
+    "test_models_magnetorquers.py", "test_config_magnetics.py",
 })
 
 

@@ -11,4 +11,8 @@ at construction, in the manner of Basilisk's effectors and 42's sensor models:
 - :mod:`.imu`: gyro and accelerometer on a mount, at a position in the body.
 - :mod:`.star_tracker`: measured attitude with noise about the sensor axes, rate and Sun
   exclusion limits.
+- :mod:`.magnetometer`: the measured field in sensor axes, an IMU-like channel of
+  :mod:`.noise`, with the magnetorquers' coupling.
+- :mod:`.sun_sensor`: a coarse photocell (cosine law) or a fine two-axis sensor.
+- :mod:`.magnetorquers`: the torquers' axes, their net dipole and its limit.
 """
