@@ -22,16 +22,27 @@ from .core.inertia import Inertia, InertiaError
 from .core.integrators import INTEGRATORS
 from .core.wrench import ApplicationPoint, WrenchError
 from .models.imu import ImuSpec
+from .models.magnetometer import MagnetometerSpec
+from .models.magnetorquers import MagnetorquerSpec
 from .models.noise import ChannelSpec
 from .models.orbit import EARTH_MU, CircularOrbit
 from .models.reaction_wheels import WheelSpec
 from .models.star_tracker import StarTrackerSpec
+from .models.sun_sensor import SUN_SENSOR_TYPES, SunSensorSpec
 
 NODE_NAME = "attitude_sim"
 POINTS_PREFIX = "application_points"
 WHEELS_PREFIX = "wheels"
 IMUS_PREFIX = "imus"
 TRACKERS_PREFIX = "star_trackers"
+MAGNETOMETERS_PREFIX = "magnetometers"
+MAGNETORQUERS_PREFIX = "magnetorquers"
+SUN_SENSORS_PREFIX = "sun_sensors"
+# issue 22: the environment's models (replaced by environment.magnetic.FIELD_MODELS and
+# environment.sun.SUN_MODELS at merge); which need an orbit
+FIELD_MODELS = ("none", "dipole", "igrf")
+SUN_MODELS = ("fixed", "ephemeris")
+DEFAULT_EPOCH = "2027-01-01T00:00:00Z"  # replaced by environment.epoch.DEFAULT_EPOCH at merge
 UART_PREFIX = "uart"
 UART_WHEELS = "wheels"  # the name in uart_devices of the wheel set's UART
 BYTE_ORDERS = ("little", "big")
@@ -86,6 +97,13 @@ MAX_SPIN_INERTIA = 1.0e4  # kg m^2; and > 0 at least:
 MIN_SPIN_INERTIA = 1.0e-9
 MAX_FRICTION = 1.0e3  # N m (Coulomb) and N m s/rad (viscous)
 MAX_TRACKER_RATE_LIMIT = 1.0e3  # rad/s, star_trackers.S.max_rate (real: ~0.1)
+# magnetometers (issue 22), tesla: the geomagnetic field is at most 6.5e-5 T at the surface
+# (a LEO magnetometer's range is ~1e-4 T, its noise ~1e-8 T); (noise, bias_sigma,
+# constant_bias, range, resolution)
+MAG_BOUNDS = (1.0e-3, 1.0e-2, 1.0e-2, 1.0, 1.0e-2)
+MAX_TORQUER_COUPLING = 1.0  # T per A m^2: a dipole's field 1e-7 m / r^3 at r = 5 mm is 0.8
+MAX_DIPOLE = 1.0e4  # A m^2, magnetorquers.M.max_dipole (a 100 kg class torquer: ~15-30)
+MAX_SUN_SCALE = 1.0e6  # sun_sensors.S.scale and a coarse cell's noise, in the scale's unit
 # a direction given as a vector (wheel axis, sun_direction): components at most this and a
 # norm at least 1 / this, so that its squared norm neither overflows nor underflows
 MAX_DIRECTION_COMPONENT = 1.0e150
@@ -104,7 +122,8 @@ MIN_RESOLUTION = 1.0e-12
 # the 20 kHz ceiling 16 wheels take ~28 % of a core; 1000 wheels dropped the pose rate to
 # 20/s. The bus has its own, smaller limits (14 IMUs, 16 star trackers).
 MAX_DEVICES = {"application_point_names": 64, "wheel_names": 16, "imu_names": 16,
-               "star_tracker_names": 16}
+               "star_tracker_names": 16, "magnetometer_names": 16, "magnetorquer_names": 16,
+               "sun_sensor_names": 32}
 COMMAND_TIMINGS = ("receipt", "stamp")
 
 
@@ -265,6 +284,31 @@ PARAMETERS: tuple[ParamSpec, ...] = (
         "integrated time since the epoch (the last reset).", "rad", range=(-10.0, 10.0),
     ),
     ParamSpec(
+        "orbit.tle", [],
+        "A two-line element set (line 1, line 2), propagated with SGP4; [] means the "
+        "circular orbit of orbit.radius (or none).", "",
+        "[] or 2 strings of 69 characters, lines 1 and 2 of one satellite; not with "
+        "orbit.radius > 0",
+    ),
+    ParamSpec(
+        "epoch", DEFAULT_EPOCH,
+        "The UTC instant of simulation time 0, ISO 8601 (the Earth's rotation, the Sun's "
+        "ephemeris, the magnetic field and a TLE orbit follow it).", "",
+        "YYYY-MM-DDTHH:MM:SS[.fraction] then Z or +00:00",
+    ),
+    ParamSpec(
+        "magnetic_field.model", "none",
+        "Geomagnetic field: none, dipole (IGRF's degree-1 tilted dipole at the epoch) or "
+        "igrf (IGRF-14); dipole and igrf need an orbit (the spacecraft's position).",
+        constraints="one of: " + ", ".join(FIELD_MODELS),
+    ),
+    ParamSpec(
+        "sun.model", "fixed",
+        "The Sun: fixed (sun_direction) or ephemeris (its position at the epoch plus the "
+        "simulation time; needs no orbit, but eclipses need one: without an orbit the "
+        "spacecraft is always lit).", constraints="one of: " + ", ".join(SUN_MODELS),
+    ),
+    ParamSpec(
         "disturbance_torques", [],
         "Torque sources evaluated at every integrator stage: gravity_gradient (needs an "
         "orbit).", constraints="names from: " + ", ".join(DISTURBANCE_TORQUES),
@@ -293,6 +337,27 @@ PARAMETERS: tuple[ParamSpec, ...] = (
         "optionally .orientation, .cross_boresight_noise, .about_boresight_noise, .max_rate, "
         ".sun_exclusion_angle, .seed.",
         constraints=f"at most {MAX_DEVICES['star_tracker_names']}",
+    ),
+    ParamSpec(
+        "magnetometer_names", [],
+        "Names of the magnetometers (each its topic and frame id); each N has "
+        "magnetometers.N.rate and optionally .orientation, .noise, .constant_bias, "
+        ".bias_sigma, .bias_correlation_time, .scale_factor, .misalignment, .range, "
+        ".resolution, .torquer_coupling, .seed.",
+        constraints=f"at most {MAX_DEVICES['magnetometer_names']}",
+    ),
+    ParamSpec(
+        "magnetorquer_names", [],
+        "Names of the magnetorquers (needs magnetic_field.model dipole or igrf); each N has "
+        "magnetorquers.N.axis and .max_dipole.",
+        constraints=f"at most {MAX_DEVICES['magnetorquer_names']}",
+    ),
+    ParamSpec(
+        "sun_sensor_names", [],
+        "Names of the sun sensors (each its topic and frame id); each N has "
+        "sun_sensors.N.rate and optionally .type, .orientation, .field_of_view, .scale, "
+        ".noise, .seed.",
+        constraints=f"at most {MAX_DEVICES['sun_sensor_names']}",
     ),
     ParamSpec(
         "sun_direction", [0.0, 0.0, 0.0],
@@ -448,8 +513,77 @@ def star_tracker_specs(name: str) -> tuple[ParamSpec, ...]:
         ParamSpec(f"{p}.sun_exclusion_angle", 0.0, f"{name!r} has no solution with the Sun "
                   "within this angle of its boresight (see sun_direction).", "rad", "0 ... pi",
                   (0.0, math.pi)),
+        ParamSpec(f"{p}.earth_exclusion_angle", 0.0, f"{name!r} has no solution with its "
+                  "boresight within this angle of the Earth's limb (or inside the disc); "
+                  "0 means off.", "rad", "0 ... pi; > 0 needs an orbit", (0.0, math.pi)),
         ParamSpec(f"{p}.seed", 0, f"Seed of {name!r}'s noise stream.", "",
                   "integer >= 0, unique among the star trackers"),
+    )
+
+
+def magnetometer_specs(name: str) -> tuple[ParamSpec, ...]:
+    """The parameters of magnetometer ``name`` (rate required)."""
+    p = f"{MAGNETOMETERS_PREFIX}.{name}"
+    b_noise, b_sigma, b_bias, b_range, b_res = MAG_BOUNDS
+    # the channel's bias, scale, misalignment, range and resolution (not its two densities)
+    channel = _channel_specs(p, f"magnetometer {name!r}", "-", "-", "T",
+                             (0.0, 0.0, b_sigma, b_bias, b_range, b_res))[2:]
+    return (
+        ParamSpec(f"{p}.rate", None, f"Sample rate of magnetometer {name!r}.", "Hz",
+                  "physics_rate / rate a whole number"),
+        ParamSpec(f"{p}.orientation", [0.0, 0.0, 0.0, 1.0], f"Mount of {name!r}, sensor -> "
+                  "body, x, y, z, w; its readings are in the sensor axes."),
+        ParamSpec(f"{p}.noise", 0.0, f"magnetometer {name!r}: white noise per axis and "
+                  "sample, 1 sigma.", "T", f"0 ... {b_noise:g}", (0.0, b_noise)),
+        *channel,
+        ParamSpec(f"{p}.torquer_coupling", [], f"magnetometer {name!r}: the field the "
+                  "magnetorquers put on it per unit dipole, sensor axes, 3 x "
+                  "len(magnetorquer_names) row-major (row i: axis i of the sensor, one column "
+                  "per magnetorquer); [] means zeros.", "T/(A m^2)",
+                  f"[] or 3 x len(magnetorquer_names) values, each within "
+                  f"±{MAX_TORQUER_COUPLING:g}", (-MAX_TORQUER_COUPLING, MAX_TORQUER_COUPLING)),
+        ParamSpec(f"{p}.seed", 0, f"Seed of {name!r}'s noise stream.", "",
+                  "integer >= 0, unique among the magnetometers"),
+    )
+
+
+def magnetorquer_specs(name: str) -> tuple[ParamSpec, ...]:
+    """The parameters of magnetorquer ``name`` (both required)."""
+    p = f"{MAGNETORQUERS_PREFIX}.{name}"
+    return (
+        ParamSpec(f"{p}.axis", None, f"Dipole axis of magnetorquer {name!r}, body frame "
+                  "(normalised on use; zero refused).", "", f"3 finite values, not all zero, "
+                  f"each within ±{MAX_DIRECTION_COMPONENT:g}, norm at least "
+                  f"{1 / MAX_DIRECTION_COMPONENT:g}"),
+        ParamSpec(f"{p}.max_dipole", None, f"Largest dipole of {name!r}: commands beyond it "
+                  "are clipped (counted).", "A m^2", f"> 0 and <= {MAX_DIPOLE:g}",
+                  (0.0, MAX_DIPOLE)),
+    )
+
+
+def sun_sensor_specs(name: str) -> tuple[ParamSpec, ...]:
+    """The parameters of sun sensor ``name`` (rate required)."""
+    p = f"{SUN_SENSORS_PREFIX}.{name}"
+    return (
+        ParamSpec(f"{p}.type", "coarse", f"Kind of sun sensor {name!r}: coarse (a photocell, "
+                  "scale cos(theta) x the illuminated fraction) or fine (the Sun's unit vector "
+                  "in sensor axes).", constraints="one of: " + ", ".join(SUN_SENSOR_TYPES)),
+        ParamSpec(f"{p}.rate", None, f"Sample rate of sun sensor {name!r}.", "Hz",
+                  "physics_rate / rate a whole number"),
+        ParamSpec(f"{p}.orientation", [0.0, 0.0, 0.0, 1.0], f"Mount of {name!r}, sensor -> "
+                  "body, x, y, z, w; the cell's normal or the boresight is the sensor's +z."),
+        ParamSpec(f"{p}.field_of_view", math.pi / 2.0, f"Field of view of {name!r}, the "
+                  "half-angle about +z; outside it a coarse cell reads 0 (+ noise), a fine "
+                  "sensor has no solution.", "rad", "> 0 and <= pi", (0.0, math.pi)),
+        ParamSpec(f"{p}.scale", 1.0, f"coarse {name!r}: the output at normal incidence in "
+                  "full Sun (its unit is the output's).", "", f"0 ... {MAX_SUN_SCALE:g}",
+                  (0.0, MAX_SUN_SCALE)),
+        ParamSpec(f"{p}.noise", 0.0, f"Noise of {name!r}, 1 sigma: coarse, of the output "
+                  "(the unit of scale); fine, an angle about each of the two axes normal to "
+                  "the Sun [rad].", "", f"0 ... {MAX_SUN_SCALE:g}; fine: at most "
+                  f"{MAX_ANGLE_NOISE_RAD:g} rad", (0.0, MAX_SUN_SCALE)),
+        ParamSpec(f"{p}.seed", 0, f"Seed of {name!r}'s noise stream.", "",
+                  "integer >= 0, unique among the sun sensors"),
     )
 
 
@@ -468,7 +602,15 @@ def uart_specs(name: str) -> tuple[ParamSpec, ...]:
 
 NAMED_DEVICES = (("application_point_names", point_specs), ("wheel_names", wheel_specs),
                  ("imu_names", imu_specs), ("star_tracker_names", star_tracker_specs),
-                 ("uart_devices", uart_specs))
+                 ("magnetometer_names", magnetometer_specs),
+                 ("magnetorquer_names", magnetorquer_specs),
+                 ("sun_sensor_names", sun_sensor_specs), ("uart_devices", uart_specs))
+# a device's parameter prefix -> its spec function (the ranges and units of the table)
+_SPECS_OF_PREFIX = {POINTS_PREFIX: point_specs, WHEELS_PREFIX: wheel_specs,
+                    IMUS_PREFIX: imu_specs, TRACKERS_PREFIX: star_tracker_specs,
+                    MAGNETOMETERS_PREFIX: magnetometer_specs,
+                    MAGNETORQUERS_PREFIX: magnetorquer_specs,
+                    SUN_SENSORS_PREFIX: sun_sensor_specs}
 
 
 def named_specs(values: Mapping[str, Any]) -> list[ParamSpec]:
@@ -527,6 +669,21 @@ class SimConfig:
     # buses (issue 13): None / () when off
     ccsds_udp: CcsdsUdpSpec | None = None
     uarts: tuple[UartSpec, ...] = ()
+    # the environment and its devices (issue 22)
+    epoch: str = DEFAULT_EPOCH  # ISO 8601 UTC, as given
+    magnetic_field_model: str = "none"
+    sun_model: str = "fixed"
+    tle: tuple[str, str] | tuple[()] = ()  # line 1, line 2; () without a TLE
+    magnetometers: tuple[MagnetometerSpec, ...] = ()
+    magnetometer_steps: tuple[int, ...] = ()  # physics steps per sample, in their order
+    magnetorquers: tuple[MagnetorquerSpec, ...] = ()
+    sun_sensors: tuple[SunSensorSpec, ...] = ()
+    sun_sensor_steps: tuple[int, ...] = ()
+
+    @property
+    def has_orbit(self) -> bool:
+        """A circular orbit or a TLE: the spacecraft has a position."""
+        return self.orbit is not None or bool(self.tle)
 
     @property
     def wheel_names(self) -> tuple[str, ...]:
@@ -768,8 +925,7 @@ def build_config(values: Mapping[str, Any]) -> SimConfig:
 
 @functools.cache
 def _generic_range(prefix: str, rest: str) -> tuple[float, float] | None:
-    specs_of = {POINTS_PREFIX: point_specs, WHEELS_PREFIX: wheel_specs,
-                IMUS_PREFIX: imu_specs, TRACKERS_PREFIX: star_tracker_specs}.get(prefix)
+    specs_of = _SPECS_OF_PREFIX.get(prefix)
     if specs_of is None:
         return None
     for spec in specs_of("N"):
@@ -823,8 +979,7 @@ def _vector(values: Mapping[str, Any], name: str, n: int = 3) -> tuple[float, ..
 def _unit_of(name: str) -> str:
     prefix, _, tail = name.partition(".")
     _, _, rest = tail.partition(".")
-    specs_of = {POINTS_PREFIX: point_specs, WHEELS_PREFIX: wheel_specs,
-                IMUS_PREFIX: imu_specs, TRACKERS_PREFIX: star_tracker_specs}.get(prefix)
+    specs_of = _SPECS_OF_PREFIX.get(prefix)
     for spec in specs_of("N") if specs_of else ():
         if spec.name == f"{prefix}.N.{rest}" and spec.unit and spec.unit != "ratio":
             return f" {spec.unit}"
@@ -874,7 +1029,8 @@ def _device_names(values: Mapping[str, Any], taken: dict[str, str]) -> dict[str,
     """The device name lists, each name a topic-name token unique among devices, points,
     frames and the node's own topics (``taken``: name → what it is)."""
     out = {}
-    for list_name in ("wheel_names", "imu_names", "star_tracker_names"):
+    for list_name in ("wheel_names", "imu_names", "star_tracker_names", "magnetometer_names",
+                      "magnetorquer_names", "sun_sensor_names"):
         names = _names(values, list_name)
         _check_count(list_name, names)
         for n in names:
@@ -899,7 +1055,8 @@ def _check_count(list_name: str, names: Sequence[str]) -> None:
                           "\"Device counts\")")
 
 
-def _channel(values: Mapping[str, Any], p: str, white: str, walk: str) -> ChannelSpec:
+def _channel(values: Mapping[str, Any], p: str, white: str, walk: str | None) -> ChannelSpec:
+    """A channel's error parameters under ``p``; ``walk`` None: no bias random walk."""
     num3 = {k: _vector(values, f"{p}.{k}", 3)
             for k in ("constant_bias", "scale_factor", "misalignment")}
     if any(abs(c) >= 1.0 for c in num3["scale_factor"]):
@@ -917,7 +1074,7 @@ def _channel(values: Mapping[str, Any], p: str, white: str, walk: str) -> Channe
                           "overflow")
     return ChannelSpec(
         white=_named_number(values, f"{p}.{white}"),
-        random_walk=_named_number(values, f"{p}.{walk}"),
+        random_walk=_named_number(values, f"{p}.{walk}") if walk is not None else 0.0,
         bias_sigma=sigma, bias_correlation_time=tc, range=_named_number(values, f"{p}.range"),
         resolution=resolution, **num3)
 
@@ -1039,9 +1196,23 @@ def _devices(values: Mapping[str, Any], physics_rate: float, inertia: Inertia,
             _named_number(values, f"{p}.about_boresight_noise"),
             _named_number(values, f"{p}.max_rate"),
             _named_number(values, f"{p}.sun_exclusion_angle", hi=math.pi),
-            _seed(values, f"{p}.seed")))
+            _seed(values, f"{p}.seed"),
+            _named_number(values, f"{p}.earth_exclusion_angle", hi=math.pi)))
+    env = _environment(values, orbit)
+    has_orbit = orbit is not None or bool(env["tle"])
+    for t in trackers:
+        if t.earth_exclusion_angle > 0.0 and not has_orbit:
+            raise ConfigError(f"parameter '{TRACKERS_PREFIX}.{t.name}.earth_exclusion_angle' "
+                              f"= {num(t.earth_exclusion_angle)} needs an orbit (the Earth's "
+                              "direction): set orbit.radius > 0 or orbit.tle, or 0 (off)")
+    torquers = _magnetorquers(values, names["magnetorquer_names"], env)
+    mags, mag_steps = _magnetometers(values, names["magnetometer_names"], len(torquers),
+                                     physics_rate)
+    suns, sun_steps = _sun_sensors(values, names["sun_sensor_names"], physics_rate)
     for kind, specs, prefix in (("IMUs", imus, IMUS_PREFIX),
-                                ("star trackers", trackers, TRACKERS_PREFIX)):
+                                ("star trackers", trackers, TRACKERS_PREFIX),
+                                ("magnetometers", mags, MAGNETOMETERS_PREFIX),
+                                ("sun sensors", suns, SUN_SENSORS_PREFIX)):
         seen: dict[int, str] = {}
         for d in specs:
             if d.seed in seen:
@@ -1053,7 +1224,129 @@ def _devices(values: Mapping[str, Any], physics_rate: float, inertia: Inertia,
     return dict(orbit=orbit, disturbance_torques=tuple(torques), mass=mass,
                 wheels=tuple(wheels), imus=tuple(imus), star_trackers=tuple(trackers),
                 sun_direction_N=sun_N, publish_tf=publish_tf, imu_steps=tuple(imu_steps),
-                star_tracker_steps=tuple(tracker_steps))
+                star_tracker_steps=tuple(tracker_steps), **env, magnetometers=tuple(mags),
+                magnetometer_steps=tuple(mag_steps), magnetorquers=tuple(torquers),
+                sun_sensors=tuple(suns), sun_sensor_steps=tuple(sun_steps))
+
+
+_EPOCH_FORM = re.compile(r"^\d{4}-\d{2}-\d{2}T\d{2}:\d{2}:\d{2}(\.\d{1,9})?(Z|\+00:00)$")
+
+
+def _epoch(values: Mapping[str, Any]) -> str:
+    """The ``epoch`` parameter, an ISO 8601 UTC instant (as given)."""
+    # replaced by environment.epoch.parse_epoch at merge
+    import datetime
+
+    v = values.get("epoch")
+    ok = isinstance(v, str) and _EPOCH_FORM.match(v) is not None
+    if ok:
+        try:  # a real date and time of day (not 2027-02-30, not 24:00)
+            datetime.datetime.fromisoformat(v[:19])
+        except ValueError:
+            ok = False
+    if not ok:
+        raise ConfigError(f"parameter 'epoch' = {shown(v)} is not an ISO 8601 UTC instant: "
+                          "write YYYY-MM-DDTHH:MM:SS[.fraction]Z (or +00:00), such as "
+                          f"{DEFAULT_EPOCH!r}")
+    return v
+
+
+def _tle(values: Mapping[str, Any]) -> tuple[str, str] | tuple[()]:
+    """The ``orbit.tle`` parameter: () or its two lines (their form checked here; SGP4
+    checks the elements when the orbit is built)."""
+    # the elements: checked by environment.tle.TleOrbit at merge
+    v = values.get("orbit.tle")
+    if v is None or (isinstance(v, (list, tuple)) and len(v) == 0):
+        return ()
+    if (not isinstance(v, (list, tuple)) or len(v) != 2
+            or not all(isinstance(x, str) for x in v)):
+        raise ConfigError(f"parameter 'orbit.tle' must be [] or two strings (line 1, line 2), "
+                          f"got {shown(v)}")
+    lines = tuple(x.rstrip() for x in v)
+    for i, line in enumerate(lines, 1):
+        if len(line) != 69 or not line.startswith(f"{i} "):
+            raise ConfigError(f"parameter 'orbit.tle': line {i} must be 69 characters "
+                              f"starting with '{i} ', got {shown(line)}")
+    if lines[0][2:7] != lines[1][2:7]:
+        raise ConfigError(f"parameter 'orbit.tle': the two lines are for two satellites "
+                          f"({shown(lines[0][2:7])} and {shown(lines[1][2:7])})")
+    return (lines[0], lines[1])
+
+
+def _environment(values: Mapping[str, Any], orbit: CircularOrbit | None) -> dict[str, Any]:
+    """The epoch, the orbit's TLE and the environment's models (issue 22), validated."""
+    epoch = _epoch(values)
+    tle = _tle(values)
+    if tle and orbit is not None:
+        raise ConfigError("parameters 'orbit.tle' and 'orbit.radius' are both set: give one "
+                          "orbit (orbit.radius 0 with a TLE)")
+    field = _choice(values, "magnetic_field.model", FIELD_MODELS)
+    if field != "none" and orbit is None and not tle:
+        raise ConfigError(f"parameter 'magnetic_field.model' = {shown(field)} needs an orbit "
+                          "(the field at the spacecraft's position): set orbit.radius > 0 or "
+                          "orbit.tle, or use none")
+    return dict(epoch=epoch, tle=tle, magnetic_field_model=field,
+                sun_model=_choice(values, "sun.model", SUN_MODELS))
+
+
+def _magnetorquers(values: Mapping[str, Any], names: Sequence[str],
+                   env: Mapping[str, Any]) -> list[MagnetorquerSpec]:
+    if names and env["magnetic_field_model"] == "none":
+        raise ConfigError("parameter 'magnetorquer_names': magnetorquers need a magnetic "
+                          "field (set magnetic_field.model to dipole or igrf)")
+    out = []
+    for n in names:
+        p = f"{MAGNETORQUERS_PREFIX}.{n}"
+        out.append(MagnetorquerSpec(n, _direction(values, f"{p}.axis", zero_ok=False),
+                                    _named_number(values, f"{p}.max_dipole", positive=True)))
+    return out
+
+
+def _magnetometers(values: Mapping[str, Any], names: Sequence[str], torquers: int,
+                   physics_rate: float) -> tuple[list[MagnetometerSpec], list[int]]:
+    out, steps = [], []
+    for n in names:
+        p = f"{MAGNETOMETERS_PREFIX}.{n}"
+        steps.append(_steps_per_sample(values, f"{p}.rate", physics_rate))
+        ch = _channel(values, p, "noise", None)  # white: the per-sample sigma here
+        coupling = values.get(f"{p}.torquer_coupling")
+        if coupling is None or (isinstance(coupling, (list, tuple)) and len(coupling) == 0):
+            flat: tuple[float, ...] = (0.0,) * (3 * torquers)
+        else:
+            if not isinstance(coupling, (list, tuple)) or len(coupling) != 3 * torquers:
+                got = (f"{len(coupling)} values" if isinstance(coupling, (list, tuple))
+                       else shown(coupling))
+                raise ConfigError(
+                    f"parameter '{p}.torquer_coupling' has {got}: it must be [] (zeros) or 3 x "
+                    f"len(magnetorquer_names) = {3 * torquers} numbers, row-major (3 rows, "
+                    "one column per magnetorquer)")
+            flat = _vector(values, f"{p}.torquer_coupling", 3 * torquers)
+        rows = tuple(tuple(flat[i * torquers:(i + 1) * torquers]) for i in range(3))
+        out.append(MagnetometerSpec(
+            n, float(values[f"{p}.rate"]), _quat_param(values, f"{p}.orientation"),
+            ch.white, ch.constant_bias, ch.bias_sigma, ch.bias_correlation_time,
+            ch.scale_factor, ch.misalignment, ch.range, ch.resolution, rows,
+            _seed(values, f"{p}.seed")))
+    return out, steps
+
+
+def _sun_sensors(values: Mapping[str, Any], names: Sequence[str], physics_rate: float
+                 ) -> tuple[list[SunSensorSpec], list[int]]:
+    out, steps = [], []
+    for n in names:
+        p = f"{SUN_SENSORS_PREFIX}.{n}"
+        kind = _choice(values, f"{p}.type", SUN_SENSOR_TYPES)
+        steps.append(_steps_per_sample(values, f"{p}.rate", physics_rate))
+        fov = _named_number(values, f"{p}.field_of_view", positive=True)
+        noise = _named_number(values, f"{p}.noise")
+        if kind == "fine" and noise > MAX_ANGLE_NOISE_RAD:
+            raise ConfigError(f"parameter '{p}.noise' = {num(noise)} rad is above "
+                              f"{MAX_ANGLE_NOISE_RAD:g} rad (a fine sensor's noise is an "
+                              "angle)")
+        out.append(SunSensorSpec(
+            n, kind, float(values[f"{p}.rate"]), _quat_param(values, f"{p}.orientation"),
+            fov, _named_number(values, f"{p}.scale"), noise, _seed(values, f"{p}.seed")))
+    return out, steps
 
 
 def _integer(values: Mapping[str, Any], name: str, lo: int, hi: int) -> int:
@@ -1339,8 +1632,16 @@ def _describe_devices(config: SimConfig) -> str:
         parts.append(f"orbit={config.orbit.radius:g} m ({config.orbit.period:.1f} s)")
     if config.disturbance_torques:
         parts.append(f"disturbance_torques={list(config.disturbance_torques)}")
+    if config.tle:
+        parts.append(f"orbit=TLE {config.tle[0][2:7].strip()}")
+    if config.magnetic_field_model != "none" or config.sun_model != "fixed":
+        parts.append(f"epoch={config.epoch} magnetic_field={config.magnetic_field_model} "
+                     f"sun={config.sun_model}")
     for what, specs in (("wheels", config.wheels), ("imus", config.imus),
-                        ("star_trackers", config.star_trackers)):
+                        ("star_trackers", config.star_trackers),
+                        ("magnetometers", config.magnetometers),
+                        ("magnetorquers", config.magnetorquers),
+                        ("sun_sensors", config.sun_sensors)):
         if specs:
             parts.append(f"{what}={[d.name for d in specs]}")
     return "".join(f" {p}" for p in parts)

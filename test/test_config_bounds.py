@@ -352,6 +352,14 @@ def test_device_counts_are_bounded(list_name):
                 v.update({f"imus.{d}.rate": 100.0, f"imus.{d}.seed": i})
             elif list_name == "star_tracker_names":
                 v.update({f"star_trackers.{d}.rate": 10.0, f"star_trackers.{d}.seed": i})
+            elif list_name == "magnetometer_names":  # issue 22
+                v.update({f"magnetometers.{d}.rate": 10.0, f"magnetometers.{d}.seed": i})
+            elif list_name == "sun_sensor_names":
+                v.update({f"sun_sensors.{d}.rate": 10.0, f"sun_sensors.{d}.seed": i})
+            elif list_name == "magnetorquer_names":
+                v.update({f"magnetorquers.{d}.axis": [math.cos(i), math.sin(i), 0.5],
+                          f"magnetorquers.{d}.max_dipole": 0.1, "orbit.radius": 7.0e6,
+                          "magnetic_field.model": "dipole"})
             else:
                 v[f"application_points.{d}.position"] = [0.1, 0.0, 0.0]
                 v[f"application_points.{d}.orientation"] = [0.0, 0.0, 0.0, 1.0]

@@ -45,18 +45,22 @@ class StarTrackerSpec:
     max_rate: float = 0.0  # [rad/s]; 0 = no limit
     sun_exclusion_angle: float = 0.0  # [rad]
     seed: int = 0
+    # [rad] from the Earth's limb (issue 22; 0 = off): validated here, applied once the
+    # environment gives the Earth's direction (wave 2)
+    earth_exclusion_angle: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("rate", "cross_boresight_noise", "about_boresight_noise", "max_rate",
-                     "sun_exclusion_angle"):
+                     "sun_exclusion_angle", "earth_exclusion_angle"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0.0):
                 raise ValueError(f"star tracker {self.name!r}: {name} must be a finite "
                                  f"number >= 0, got {v!r}")
         if self.rate <= 0.0:
             raise ValueError(f"star tracker {self.name!r}: rate must be > 0 Hz")
-        if self.sun_exclusion_angle > math.pi:
-            raise ValueError(f"star tracker {self.name!r}: sun_exclusion_angle above pi")
+        for name in ("sun_exclusion_angle", "earth_exclusion_angle"):
+            if getattr(self, name) > math.pi:
+                raise ValueError(f"star tracker {self.name!r}: {name} above pi")
 
 
 @dataclass(frozen=True)
