@@ -23,11 +23,17 @@ from sdf_rotation_ros.config import (
     build_config,
     default_values,
     imu_specs,
+    magnetometer_specs,
+    magnetorquer_specs,
     named_range,
     point_specs,
     star_tracker_specs,
+    sun_sensor_specs,
     wheel_specs,
 )
+from sdf_rotation_ros.models.magnetometer import Magnetometer
+from sdf_rotation_ros.models.magnetorquers import DipoleLimits, net_dipole_B
+from sdf_rotation_ros.models.sun_sensor import SunSensor
 from sdf_rotation_ros.simulator import Simulator
 
 # a spacecraft with one of each device: every per-name parameter is declared
@@ -40,14 +46,26 @@ BASE = {
     "star_trackers.st.cross_boresight_noise": 1e-5,
     "star_trackers.st.sun_exclusion_angle": 0.3,
     "initial_angular_velocity": [0.01, -0.02, 0.03],
+    # issue 22: the models the Simulator does not run yet are sampled below
+    "magnetic_field.model": "dipole", "star_trackers.st.earth_exclusion_angle": 0.2,
+    "magnetorquer_names": ["mtq"], "magnetorquers.mtq.axis": [1.0, 0.0, 0.0],
+    "magnetorquers.mtq.max_dipole": 0.2,
+    "magnetometer_names": ["mag"], "magnetometers.mag.rate": 100.0,
+    "magnetometers.mag.noise": 1e-7, "magnetometers.mag.torquer_coupling": [1e-6, 0.0, 0.0],
+    "sun_sensor_names": ["css", "fss"], "sun_sensors.css.rate": 100.0,
+    "sun_sensors.fss.rate": 100.0, "sun_sensors.fss.type": "fine", "sun_sensors.fss.seed": 1,
+    "sun_sensors.fss.noise": 1e-3,
 }
 SCALARS = {"mass", "orbit.radius", "orbit.gravitational_parameter", "orbit.inclination",
            "orbit.raan", "orbit.argument_of_latitude", "max_force", "max_torque",
            "max_angular_velocity"}
 VECTORS = {"sun_direction": 3, "initial_angular_velocity": 3, "inertia": 9}
 for spec in (*wheel_specs("rw"), *imu_specs("imu"), *star_tracker_specs("st"),
-             *point_specs("thruster_yaw_pos")):
+             *point_specs("thruster_yaw_pos"), *magnetometer_specs("mag"),
+             *magnetorquer_specs("mtq"), *sun_sensor_specs("css"), *sun_sensor_specs("fss")):
     default = spec.default
+    if isinstance(default, str):  # sun_sensors.<n>.type: test_config_magnetics
+        continue
     if isinstance(default, list) or spec.name.endswith(".axis"):
         VECTORS[spec.name] = 4 if spec.name.endswith("orientation") else 3
     else:
@@ -140,3 +158,17 @@ def test_build_config_refuses_or_the_devices_give_finite_outputs(change):
         assert finite(*parts), (change, r)
     if config.imus:
         assert any(hasattr(r, "rate_M") for r in readings), change
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        dipoles = DipoleLimits(config.magnetorquers).apply([1e9] * len(config.magnetorquers))
+        assert finite(net_dipole_B(config.magnetorquers, dipoles)), change
+        b_B = [(3e-5, -2e-5, 4e-5), (6.5e-5, 0.0, 0.0), (0.0, 0.0, 0.0)]
+        for spec in config.magnetometers:
+            out = Magnetometer(spec).sample(b_B, [dipoles] * 3 if dipoles else None)
+            assert finite(*out, *spec.covariance()), change
+        for spec in config.sun_sensors:
+            sensor = SunSensor(spec)
+            for sun_B, lit in (((0.0, 0.0, 1.0), 1.0), ((1.0, 2.0, 3.0), 0.5),
+                               ((0.0, 0.0, -1.0), 1.0), ((1e-300, 0.0, 1e-300), 0.0)):
+                out = sensor.sample(sun_B, lit)
+                assert finite([out.output or 0.0], out.vector_S or ()), change
