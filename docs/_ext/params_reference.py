@@ -33,7 +33,8 @@ def device_kinds() -> dict[str, tuple[str, Any]]:
 
     kinds = {"application_point_names": "point", "wheel_names": "wheel",
              "imu_names": "imu", "star_tracker_names": "star_tracker",
-             "uart_devices": "uart"}
+             "magnetometer_names": "magnetometer", "magnetorquer_names": "magnetorquer",
+             "sun_sensor_names": "sun_sensor", "uart_devices": "uart"}
     return {kinds[list_name]: (list_name, specs) for list_name, specs in config.NAMED_DEVICES}
 
 
@@ -210,7 +211,9 @@ def markdown() -> str:
         lines += [f"## {'The node' if not group else f'`{group}.*`'}", ""]
         lines += [*table([p for p in config.PARAMETERS if group_of(p.name) == group]), ""]
     titles = {"point": "An application point", "wheel": "A reaction wheel", "imu": "An IMU",
-              "star_tracker": "A star tracker", "uart": "A device UART"}
+              "star_tracker": "A star tracker", "magnetometer": "A magnetometer",
+              "magnetorquer": "A magnetorquer", "sun_sensor": "A sun sensor",
+              "uart": "A device UART"}
     for kind, (list_name, specs) in device_kinds().items():
         lines += [f"## {titles.get(kind, kind)} (each name in `{list_name}`)", ""]
         lines += [*table(list(specs(PLACEHOLDER))), ""]

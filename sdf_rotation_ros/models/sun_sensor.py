@@ -17,7 +17,7 @@ boresight. ``s_S = R_SB sun_B / |sun_B|`` and ``cos θ = s_S,z``. Earth albedo i
   (:func:`~.reaction_wheels.q_BW`); on the boresight they are the sensor's x and y.
   Valid only with the true Sun inside the field of view (else reason ``"fov"``) and not
   in umbra, ``illumination == 0`` (else ``"umbra"``; penumbra is valid). The reasons
-  are checked in that order and counted (:attr:`SunSensor.invalid`).
+  are checked in that order and counted (``SunSensor.invalid``).
 
 Two standard normals per sample from the sensor's own stream (``seed``), drawn whatever
 the type and whether the sample is valid or not: the noise depends on the seed and the
