@@ -69,6 +69,7 @@ def test_range_and_resolution():
 def spec_with_noise(seed: int = 3, **kw) -> MagnetometerSpec:
     return MagnetometerSpec("mag", 50.0, q_BS=Q_BS, noise=2e-7, bias_sigma=5e-8,
                             bias_correlation_time=30.0, seed=seed,
+                            scale_factor=(0.01, -0.02, 0.03), misalignment=(1e-3, 2e-3, -3e-3),
                             torquer_coupling=((1e-6,), (0.0,), (-1e-6,)), **kw)
 
 

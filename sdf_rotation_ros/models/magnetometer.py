@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core import quaternion as quat
-from .noise import DRAWS_PER_SAMPLE, Channel, ChannelSpec, as_rows, make_rng
+from .noise import DRAWS_PER_SAMPLE, Channel, ChannelSpec, as_rows, make_rng, rows_times
 
 
 @dataclass(frozen=True)
@@ -102,15 +102,6 @@ class MagnetometerReading:
     b_S: quat.Vec3
 
 
-def _rows_times(a: np.ndarray, m: np.ndarray) -> np.ndarray:
-    """``a @ m`` as column sums in a fixed order: the same bits whatever ``len(a)`` (a BLAS
-    product of ``(n, 3)`` rounds differently from one of ``(1, 3)``)."""
-    out = a[:, 0:1] * m[0]
-    for j in range(1, m.shape[0]):
-        out = out + a[:, j:j + 1] * m[j]
-    return out
-
-
 class Magnetometer:
     """Samples of one :class:`MagnetometerSpec`."""
 
@@ -136,14 +127,14 @@ class Magnetometer:
     def truth_S(self, b_B: Sequence[float] | np.ndarray,
                 dipoles: Sequence[float] | np.ndarray | None = None) -> np.ndarray:
         """Error-free field [T] at the sensor, sensor axes, ``(n, 3)``: ``R_SB b_B + C m``."""
-        b = _rows_times(as_rows(b_B), self._r_bs)
+        b = rows_times(as_rows(b_B), self._r_bs)
         if self._coupled and dipoles is not None:
             m = np.asarray(dipoles, dtype=float)
             m = m.reshape(1, -1) if m.ndim == 1 else m
             if m.shape != (len(b), self.spec.torquers):
                 raise ValueError(f"magnetometer {self.spec.name!r}: dipoles must be "
                                  f"({len(b)}, {self.spec.torquers}), got {m.shape}")
-            b = b + _rows_times(m, self._coupling_T)
+            b = b + rows_times(m, self._coupling_T)
         return b
 
     def sample(self, b_B: Sequence[float] | np.ndarray,

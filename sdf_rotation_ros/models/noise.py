@@ -124,7 +124,7 @@ class Channel:
 
     def measure(self, truth: np.ndarray, draws: np.ndarray) -> np.ndarray:
         """Measured values of ``truth`` (``(n, 3)``, mount axes) with the draws of each."""
-        value = truth if self._ideal else truth @ self._matrix.T
+        value = truth if self._ideal else rows_times(truth, self._matrix.T)
         value = value + self.errors(draws)
         lim = self.spec.range
         if lim:
@@ -135,6 +135,16 @@ class Channel:
         if res:
             value = np.round(value / res) * res
         return value
+
+
+def rows_times(a: np.ndarray, m: np.ndarray) -> np.ndarray:
+    """``a @ m`` for rows ``a`` ``(n, j)`` as column sums in a fixed order: the same bits
+    whatever ``n`` (a BLAS product of ``(n, 3)`` rounds differently from one of ``(1, 3)``,
+    so a batch of samples differed from one sample at a time in the last bit)."""
+    out = a[:, 0:1] * m[0]
+    for j in range(1, m.shape[0]):
+        out = out + a[:, j:j + 1] * m[j]
+    return out
 
 
 def make_rng(seed: int) -> np.random.Generator:
