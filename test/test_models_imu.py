@@ -133,10 +133,15 @@ def test_bad_channel_parameters_are_refused(bad):
 
 def test_scale_and_misalignment_give_the_same_bits_in_a_batch_as_one_at_a_time():
     """issue 22: Channel.measure multiplied the rows by the matrix with numpy's matmul, which
-    rounds a (40, 3) product differently from a (1, 3) one (5.6e-17 rad/s apart here)."""
+    rounds a (40, 3) product differently from a (1, 3) one (5.6e-17 rad/s apart here); so
+    did the mount rotation in Imu.truth_M."""
     g = ChannelSpec(scale_factor=(0.01, -0.02, 0.03), misalignment=(1e-3, 2e-3, -3e-3))
     w = np.random.default_rng(1).normal(0.0, 0.1, (40, 3))
+    f = np.random.default_rng(2).normal(0.0, 10.0, (40, 3))
     z = np.zeros((40, 3))
-    one = Imu(ImuSpec("i", 100.0, gyro=g))
-    singles = np.array([one.sample(w[k], z[k], z[k])[0][0] for k in range(40)])
-    assert np.array_equal(Imu(ImuSpec("i", 100.0, gyro=g)).sample(w, z, z)[0], singles)
+    for q in ((1.0, 0.0, 0.0, 0.0), Q_BM):
+        one = Imu(ImuSpec("i", 100.0, q_BM=q, gyro=g, accel=g), mass=5.0)
+        singles = [one.sample(w[k], z[k], f[k]) for k in range(40)]
+        rate, acc = Imu(ImuSpec("i", 100.0, q_BM=q, gyro=g, accel=g), mass=5.0).sample(w, z, f)
+        assert np.array_equal(rate, np.vstack([r for r, _ in singles]))
+        assert np.array_equal(acc, np.vstack([a for _, a in singles]))

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..core import quaternion as quat
-from .noise import DRAWS_PER_SAMPLE, Channel, ChannelSpec, as_rows, make_rng
+from .noise import DRAWS_PER_SAMPLE, Channel, ChannelSpec, as_rows, make_rng, rows_times
 
 
 @dataclass(frozen=True)
@@ -92,7 +92,7 @@ class Imu:
         w, wd, f = as_rows(omega_B), as_rows(omega_dot_B), as_rows(force_B)
         r = self._r_B
         a_B = f * self.inv_mass + np.cross(wd, r) + np.cross(w, np.cross(w, r))
-        return w @ self._r_bm, a_B @ self._r_bm
+        return rows_times(w, self._r_bm), rows_times(a_B, self._r_bm)
 
     def sample(self, omega_B: Sequence[float] | np.ndarray,
                omega_dot_B: Sequence[float] | np.ndarray,
