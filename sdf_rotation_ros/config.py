@@ -103,6 +103,8 @@ MAX_TRACKER_RATE_LIMIT = 1.0e3  # rad/s, star_trackers.S.max_rate (real: ~0.1)
 MAG_BOUNDS = (1.0e-3, 1.0e-2, 1.0e-2, 1.0, 1.0e-2)
 MAX_TORQUER_COUPLING = 1.0  # T per A m^2: a dipole's field 1e-7 m / r^3 at r = 5 mm is 0.8
 MAX_DIPOLE = 1.0e4  # A m^2, magnetorquers.M.max_dipole (a 100 kg class torquer: ~15-30)
+# the fine sun sensors' CCSDS telemetry ids are 0x08D1 + k, below the next block at 0x08E0
+MAX_FINE_SUN_SENSORS = 15
 MAX_SUN_SCALE = 1.0e6  # sun_sensors.S.scale and a coarse cell's noise, in the scale's unit
 # a direction given as a vector (wheel axis, sun_direction): components at most this and a
 # norm at least 1 / this, so that its squared norm neither overflows nor underflows
@@ -357,7 +359,8 @@ PARAMETERS: tuple[ParamSpec, ...] = (
         "Names of the sun sensors (each its topic and frame id); each N has "
         "sun_sensors.N.rate and optionally .type, .orientation, .field_of_view, .scale, "
         ".noise, .seed.",
-        constraints=f"at most {MAX_DEVICES['sun_sensor_names']}",
+        constraints=f"at most {MAX_DEVICES['sun_sensor_names']}, of which at most "
+        f"{MAX_FINE_SUN_SENSORS} fine",
     ),
     ParamSpec(
         "sun_direction", [0.0, 0.0, 0.0],
@@ -1346,6 +1349,11 @@ def _sun_sensors(values: Mapping[str, Any], names: Sequence[str], physics_rate: 
         out.append(SunSensorSpec(
             n, kind, float(values[f"{p}.rate"]), _quat_param(values, f"{p}.orientation"),
             fov, _named_number(values, f"{p}.scale"), noise, _seed(values, f"{p}.seed")))
+    fine = [s.name for s in out if s.type == "fine"]
+    if len(fine) > MAX_FINE_SUN_SENSORS:
+        raise ConfigError(f"parameter 'sun_sensor_names' has {len(fine)} fine sun sensors: at "
+                          f"most {MAX_FINE_SUN_SENSORS} (their telemetry ids 0x08D1 + k end at "
+                          "0x08DF)")
     return out, steps
 
 

@@ -250,3 +250,17 @@ def test_the_magnetometer_noise_is_its_per_sample_sigma():
                                    "magnetometers.mag.rate": rate})).magnetometers[0]
         err = Magnetometer(m).sample(np.zeros((10_000, 3)))
         assert np.all(np.abs(err.std(axis=0) - 1e-7) < 4 * 1e-7 / math.sqrt(20_000))
+
+
+def test_at_most_fifteen_fine_sun_sensors():
+    """Their CCSDS telemetry ids are 0x08D1 + k: a sixteenth would be 0x08E0."""
+    def fine(n):
+        names = [f"f{i}" for i in range(n)]
+        v = {"sun_sensor_names": names}
+        for i, d in enumerate(names):
+            v.update({f"sun_sensors.{d}.rate": 10.0, f"sun_sensors.{d}.type": "fine",
+                      f"sun_sensors.{d}.seed": i})
+        return v
+
+    assert len(build_config(values(**fine(15))).sun_sensors) == 15
+    refused(fine(16), "'sun_sensor_names'", "16 fine sun sensors: at most 15")
