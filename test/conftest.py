@@ -138,6 +138,8 @@ CPU_ONLY_FILES = frozenset({
     "test_docs_commands.py",  # the docs' command blocks: propagate, plot, scenario, export
     "test_env_epoch.py", "test_env_earth.py", "test_env_magnetic.py", "test_env_sun.py",
     "test_env_tle.py", "test_env_knots.py",  # issue 22: environment/, ROS-free
+    "test_models_magnetometer.py", "test_models_sun_sensor.py",  # issue 22
+    "test_models_magnetorquers.py", "test_config_magnetics.py",
 })
 
 
