@@ -504,11 +504,15 @@ def test_external_scheduler_and_a_killed_worker(tmp_path, dask_cluster):
         deadline = time.monotonic() + 60
         busy: dict = {}
         while time.monotonic() < deadline and proc.poll() is None:
-            if (out2 / "runs.parquet").exists():  # mid-campaign: some rows are in
-                busy = {a: ks for a, ks in watch.processing().items()
-                        if any(str(k).startswith("montecarlo-") for k in ks)}
-                if busy:
-                    break
+            # mid-campaign: a worker runs a batch past the first four (keys end in the
+            # batch's last run), so batches have finished before it and more follow. Not
+            # "runs.parquet exists": the client may write the first rows only after the
+            # last batch (once, every batch was done before the first write)
+            busy = {a: ks for a, ks in watch.processing().items()
+                    if any(str(k).startswith("montecarlo-")
+                           and 4 <= int(str(k).rsplit("-", 1)[1]) < 12 for k in ks)}
+            if busy:
+                break
             time.sleep(0.02)
         assert busy, "no worker was running a batch while the campaign ran"
         victim = next(iter(busy))
