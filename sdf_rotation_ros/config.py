@@ -13,6 +13,7 @@ import math
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from dataclasses import field as dc_field
 from typing import Any
 
 from .buses.specs import CcsdsUdpSpec, UartSpec
@@ -21,6 +22,10 @@ from .core.checks import clip, finite_numbers, shown
 from .core.inertia import Inertia, InertiaError
 from .core.integrators import INTEGRATORS
 from .core.wrench import ApplicationPoint, WrenchError
+from .environment.epoch import DEFAULT_EPOCH, parse_epoch
+from .environment.magnetic import FIELD_MODELS
+from .environment.sun import SUN_MODELS
+from .environment.tle import TleOrbit
 from .models.imu import ImuSpec
 from .models.magnetometer import MagnetometerSpec
 from .models.magnetorquers import MagnetorquerSpec
@@ -38,11 +43,6 @@ TRACKERS_PREFIX = "star_trackers"
 MAGNETOMETERS_PREFIX = "magnetometers"
 MAGNETORQUERS_PREFIX = "magnetorquers"
 SUN_SENSORS_PREFIX = "sun_sensors"
-# issue 22: the environment's models (replaced by environment.magnetic.FIELD_MODELS and
-# environment.sun.SUN_MODELS at merge); which need an orbit
-FIELD_MODELS = ("none", "dipole", "igrf")
-SUN_MODELS = ("fixed", "ephemeris")
-DEFAULT_EPOCH = "2027-01-01T00:00:00Z"  # replaced by environment.epoch.DEFAULT_EPOCH at merge
 UART_PREFIX = "uart"
 UART_WHEELS = "wheels"  # the name in uart_devices of the wheel set's UART
 BYTE_ORDERS = ("little", "big")
@@ -144,6 +144,9 @@ class ParamSpec:
     constraints: str = ""
     range: tuple[float, float] | None = None
     read_only: bool = True
+    # a list's element type when the default ([]) does not show it: "double" or "" (an
+    # empty default then means a list of names, strings)
+    list_type: str = ""
 
 
 # A 100 kg class microsatellite, about 1 m across, with products of inertia.
@@ -544,7 +547,8 @@ def magnetometer_specs(name: str) -> tuple[ParamSpec, ...]:
                   "len(magnetorquer_names) row-major (row i: axis i of the sensor, one column "
                   "per magnetorquer); [] means zeros.", "T/(A m^2)",
                   f"[] or 3 x len(magnetorquer_names) values, each within "
-                  f"±{MAX_TORQUER_COUPLING:g}", (-MAX_TORQUER_COUPLING, MAX_TORQUER_COUPLING)),
+                  f"±{MAX_TORQUER_COUPLING:g}", (-MAX_TORQUER_COUPLING, MAX_TORQUER_COUPLING),
+                  list_type="double"),
         ParamSpec(f"{p}.seed", 0, f"Seed of {name!r}'s noise stream.", "",
                   "integer >= 0, unique among the magnetometers"),
     )
@@ -682,6 +686,8 @@ class SimConfig:
     magnetorquers: tuple[MagnetorquerSpec, ...] = ()
     sun_sensors: tuple[SunSensorSpec, ...] = ()
     sun_sensor_steps: tuple[int, ...] = ()
+    # the orbit of orbit.tle (SGP4), None without one; ``orbit`` stays the circular one
+    tle_orbit: TleOrbit | None = dc_field(default=None, compare=False)
 
     @property
     def has_orbit(self) -> bool:
@@ -689,13 +695,24 @@ class SimConfig:
         return self.orbit is not None or bool(self.tle)
 
     @property
+    def any_orbit(self) -> CircularOrbit | TleOrbit | None:
+        """The orbit, whichever kind: the circular one or the TLE's (both give
+        ``positions_N(t)``, ``position_N``, ``q_NL``, ``mean_motion``, ``period``)."""
+        return self.orbit if self.orbit is not None else self.tle_orbit
+
+    @property
+    def magnetorquer_names(self) -> tuple[str, ...]:
+        return tuple(m.name for m in self.magnetorquers)
+
+    @property
     def wheel_names(self) -> tuple[str, ...]:
         return tuple(w.name for w in self.wheels)
 
     @property
     def has_dynamics_devices(self) -> bool:
-        """Wheels or a torque source: the gyrostat path, not the rigid body's fast path."""
-        return bool(self.wheels or self.disturbance_torques)
+        """Wheels, a torque source or magnetorquers: the gyrostat path, not the rigid
+        body's fast path."""
+        return bool(self.wheels or self.disturbance_torques or self.magnetorquers)
 
 
 def _numbers(values: Mapping[str, Any], name: str, n: int) -> list[float]:
@@ -1133,9 +1150,9 @@ def _devices(values: Mapping[str, Any], physics_rate: float, inertia: Inertia,
         if t not in DISTURBANCE_TORQUES:
             raise ConfigError(f"parameter 'disturbance_torques': unknown torque source "
                               f"{shown(t)} (known: {', '.join(DISTURBANCE_TORQUES)})")
-    if "gravity_gradient" in torques and orbit is None:
+    if "gravity_gradient" in torques and orbit is None and not _tle(values):
         raise ConfigError("parameter 'disturbance_torques': gravity_gradient needs an orbit "
-                          "(set orbit.radius > 0)")
+                          "(set orbit.radius > 0 or orbit.tle)")
     mass = check_number("mass", values.get("mass"))
     if 0.0 < mass < MIN_MASS_KG:
         raise ConfigError(f"parameter 'mass' = {num(mass)} kg is below {MIN_MASS_KG:g} kg "
@@ -1232,26 +1249,17 @@ def _devices(values: Mapping[str, Any], physics_rate: float, inertia: Inertia,
                 sun_sensors=tuple(suns), sun_sensor_steps=tuple(sun_steps))
 
 
-_EPOCH_FORM = re.compile(r"^\d{4}-\d{2}-\d{2}T\d{2}:\d{2}:\d{2}(\.\d{1,9})?(Z|\+00:00)$")
-
-
 def _epoch(values: Mapping[str, Any]) -> str:
-    """The ``epoch`` parameter, an ISO 8601 UTC instant (as given)."""
-    # replaced by environment.epoch.parse_epoch at merge
-    import datetime
-
+    """The ``epoch`` parameter, an ISO 8601 UTC instant (as given;
+    :func:`~.environment.epoch.parse_epoch` checks it)."""
     v = values.get("epoch")
-    ok = isinstance(v, str) and _EPOCH_FORM.match(v) is not None
-    if ok:
-        try:  # a real date and time of day (not 2027-02-30, not 24:00)
-            datetime.datetime.fromisoformat(v[:19])
-        except ValueError:
-            ok = False
-    if not ok:
+    try:
+        parse_epoch(v)  # type: ignore[arg-type]
+    except ValueError as exc:
+        why = str(exc).removeprefix("epoch: ")
         raise ConfigError(f"parameter 'epoch' = {shown(v)} is not an ISO 8601 UTC instant: "
-                          "write YYYY-MM-DDTHH:MM:SS[.fraction]Z (or +00:00), such as "
-                          f"{DEFAULT_EPOCH!r}")
-    return v
+                          f"{why}") from None
+    return v  # type: ignore[return-value]
 
 
 def _tle(values: Mapping[str, Any]) -> tuple[str, str] | tuple[()]:
@@ -1288,8 +1296,15 @@ def _environment(values: Mapping[str, Any], orbit: CircularOrbit | None) -> dict
         raise ConfigError(f"parameter 'magnetic_field.model' = {shown(field)} needs an orbit "
                           "(the field at the spacecraft's position): set orbit.radius > 0 or "
                           "orbit.tle, or use none")
+    tle_orbit = None
+    if tle:
+        try:
+            tle_orbit = TleOrbit(tle[0], tle[1], parse_epoch(epoch))
+        except ValueError as exc:  # SGP4 fails at the start (decayed, bad elements)
+            msg = str(exc).splitlines()[0].removeprefix("orbit.tle: ")
+            raise ConfigError(f"parameter 'orbit.tle': {msg}") from None
     return dict(epoch=epoch, tle=tle, magnetic_field_model=field,
-                sun_model=_choice(values, "sun.model", SUN_MODELS))
+                sun_model=_choice(values, "sun.model", SUN_MODELS), tle_orbit=tle_orbit)
 
 
 def _magnetorquers(values: Mapping[str, Any], names: Sequence[str],

@@ -25,6 +25,20 @@ Devices (issue 12; ``models/devices.py`` has the sensor grids and readings)
     :meth:`take_readings`: :class:`ImuReading` and :class:`StarTrackerReading` in time
     order (collection on by default, bounded; :meth:`record_readings`).
 
+The environment and its devices (issue 22)
+    :attr:`environment`: an :class:`~.environment.Environment` (the field ``b_N``, the
+    Sun ``sun_N``, ``illumination``, the Earth's direction) at integrated time ``t_s``,
+    built when something needs it: a magnetic field model, the ephemeris Sun, a sun
+    sensor, or a star tracker's Earth exclusion; None otherwise (the fixed Sun and no
+    field: gravity gradient and LVLH take the orbit directly). Its parts are evaluated
+    only where used: B_N once per physics step (its midpoint) while a dipole is held and
+    at each magnetometer sample; the Sun and the shadow at sun sensor and star tracker
+    samples. :meth:`magnetorquer_command`: dipoles [A m²] with the wheel commands' rules;
+    :class:`MagnetometerReading` and :class:`SunSensorReading` join the readings, and
+    :class:`Sample` carries :class:`MagnetorquersSample`. A TLE orbit (``orbit.tle``,
+    ``SimConfig.tle_orbit``) drives gravity gradient (:class:`OrbitGravityGradient`),
+    LVLH and the environment; an SGP4 failure during the run is a :attr:`fault`.
+
 All times are integer nanoseconds of simulation time.
 """
 
@@ -39,16 +53,26 @@ from typing import Any
 from .config import SimConfig
 from .core import quaternion as quat
 from .core.checks import clip, finite_numbers
-from .core.clocked import ClockedSimulation, Sample, WheelsSample
-from .core.commands import WrenchCommands
-from .core.gyrostat import CircularGravityGradient, GyrostatPropagator, WheelSet
+from .core.clocked import ClockedSimulation, MagnetorquersSample, Sample, WheelsSample
+from .core.commands import WheelCommands, WrenchCommands
+from .core.gyrostat import (
+    CircularGravityGradient,
+    GyrostatPropagator,
+    OrbitGravityGradient,
+    WheelSet,
+)
 from .core.integrators import get_integrator
 from .core.propagator import Propagator
 from .core.wrench import CENTRE_OF_MASS, ApplicationPoint, Wrench, WrenchError
+from .environment import Environment, parse_epoch
 from .models.devices import DeviceHub, ImuReading, Reading, StarTrackerReading
+from .models.magnetometer import MagnetometerReading
+from .models.orbit import EARTH_MU
+from .models.sun_sensor import SunSensorReading
 
-__all__ = ["ImuReading", "Reading", "Rejection", "Sample", "Simulator", "StarTrackerReading",
-           "WheelsSample"]
+__all__ = ["ImuReading", "MagnetometerReading", "MagnetorquersSample", "Reading",
+           "Rejection", "Sample", "Simulator", "StarTrackerReading", "SunSensorReading",
+           "WheelsSample", "build_environment"]
 
 # A stamp this far ahead of simulation time is taken for a wrong clock (wall time sent to
 # a simulation running from 0, say) and rejected.
@@ -73,9 +97,10 @@ class Simulator:
     def __init__(self, config: SimConfig, epoch_ns: int = 0, max_burst: int | None = None
                  ) -> None:
         self.config = config
+        self.environment: Environment | None = build_environment(config)
         prop: Propagator | GyrostatPropagator
         if config.has_dynamics_devices:
-            prop = _gyrostat_propagator(config)
+            prop = _gyrostat_propagator(config, self.environment)
             omega_dot = prop.omega_dot_B  # of its own state, the w passed in
         else:
             prop = Propagator(config.inertia, config.q0_NB, config.omega0_B,
@@ -84,13 +109,18 @@ class Simulator:
             omega_dot = self._rigid_omega_dot
         commands = WrenchCommands(config.command_timeout_ns)
         self._devices: DeviceHub | None = None
-        if config.wheels or config.imus or config.star_trackers or config.orbit is not None:
+        orbit = config.orbit if config.orbit is not None else config.tle_orbit
+        if (config.wheels or config.imus or config.star_trackers or orbit is not None
+                or config.magnetorquers or config.magnetometers or config.sun_sensors):
             self._devices = DeviceHub(
                 prop, commands, config.wheel_names,
                 list(zip(config.imus, config.imu_steps, strict=True)),
                 list(zip(config.star_trackers, config.star_tracker_steps, strict=True)),
-                config.mass, config.sun_direction_N, config.orbit, omega_dot,
-                config.command_timeout_ns)
+                config.mass, config.sun_direction_N, orbit, omega_dot,
+                config.command_timeout_ns, config.magnetorquers,
+                list(zip(config.magnetometers, config.magnetometer_steps, strict=True)),
+                list(zip(config.sun_sensors, config.sun_sensor_steps, strict=True)),
+                self.environment, config.steps_per_publish)
         self._clocked = ClockedSimulation(
             prop, commands, config.step_ns,
             config.steps_per_publish, epoch_ns, config.max_catch_up_ns, max_burst,
@@ -193,6 +223,16 @@ class Simulator:
     def next_wheel_event_ns(self) -> int:
         """Time [ns] of the next queued wheel command or wheel timeout (huge if none)."""
         return self._devices.next_event_ns() if self._devices is not None else 2**63 - 1
+
+    @property
+    def held_dipole_commands(self) -> tuple[float, ...]:
+        """The magnetorquers' held commanded dipoles [A m²], torquer order, before the
+        clipping to ``max_dipole``."""
+        return self._devices.held_dipole_commands if self._devices is not None else ()
+
+    def magnetorquers(self) -> MagnetorquersSample | None:
+        """The magnetorquers' applied (clipped) dipoles now, or None without torquers."""
+        return self._devices.extras()[2] if self._devices is not None else None
 
     @property
     def held_motor_commands(self) -> tuple[float, ...]:
@@ -379,27 +419,64 @@ class Simulator:
 
     def _check_wheels(self, t_ns: int, topic: str, names: Sequence[str],
                       efforts: Sequence[float], stamp_ns: int | None) -> Rejection | None:
-        where = f"wheel command on {clip(topic)!r}"
         dev = self._devices
-        index = dev.wheel_index if dev is not None else {}
-        names, efforts = list(names), list(efforts)
-        if len(names) != len(efforts):
-            return Rejection("wheel_length_mismatch", f"rejected {where}: {len(names)} names "
-                             f"but {len(efforts)} efforts")
+        return self._check_held(
+            "wheel", "efforts", t_ns, topic, names, efforts, stamp_ns,
+            dev.wheel_index if dev is not None else {},
+            dev.wheel_commands if dev is not None else None)
+
+    def magnetorquer_command(self, t_ns: int, topic: str, names: Sequence[str],
+                             dipoles: Sequence[float], stamp_ns: int | None = None
+                             ) -> Rejection | None:
+        """Dipoles [A m²] for the magnetorquers ``names`` (any subset), received at
+        ``t_ns``; None if accepted, else why not (counted under ``rejected_<reason>`` and
+        ``magnetorquer_commands_rejected``).
+
+        The wheel commands' rules (:meth:`wheel_command`): each torquer holds its latest
+        dipole until replaced or timed out (``command_timeout``), from ``t_ns`` or its
+        stamp (``command_timing``), from the first physics step at or after it. Whenever
+        the held commands change they are clipped to ``±max_dipole`` (counted,
+        ``<name>_dipole_clipped``) and their net ``Σ m_i a_i`` acts as ``m_B × B_B``.
+        """
+        dev = self._devices
+        rejection = self._check_held(
+            "magnetorquer", "dipoles", t_ns, topic, names, dipoles, stamp_ns,
+            dev.magnetorquer_index if dev is not None else {},
+            dev.magnetorquer_commands if dev is not None else None)
+        if rejection is not None:
+            self.counters[f"rejected_{rejection.reason}"] += 1
+            self.counters["magnetorquer_commands_rejected"] += 1
+        else:
+            self.counters["magnetorquer_commands_accepted"] += 1
+        return rejection
+
+    def _check_held(self, kind: str, what: str, t_ns: int, topic: str, names: Sequence[str],
+                    values_in: Sequence[float], stamp_ns: int | None, index: dict[str, int],
+                    queue: WheelCommands | None) -> Rejection | None:
+        """The checks and the queueing of a held per-device command (wheels' motor
+        torques, magnetorquers' dipoles): one rule for both; reasons ``<kind>_length_
+        mismatch``, ``unknown_<kind>``, ``duplicate_<kind>``, ``non_finite``, ``stamp``,
+        ``stale_stamp``, ``future_stamp``, ``queue_full``."""
+        where = f"{kind} command on {clip(topic)!r}"
+        names, values_in = list(names), list(values_in)
+        if len(names) != len(values_in):
+            return Rejection(f"{kind}_length_mismatch", f"rejected {where}: {len(names)} "
+                             f"names but {len(values_in)} {what}")
         unknown = [n for n in names if n not in index]
         if unknown:
-            return Rejection("unknown_wheel", f"rejected {where}: unknown wheel "
+            return Rejection(f"unknown_{kind}", f"rejected {where}: unknown {kind} "
                              f"{clip(str(unknown[0]))!r} (known: {sorted(index)})")
         if len(set(names)) != len(names):
-            return Rejection("duplicate_wheel", f"rejected {where}: a wheel named twice")
+            return Rejection(f"duplicate_{kind}", f"rejected {where}: a {kind} named twice")
         try:
-            values = [float(e) for e in efforts]
+            values = [float(e) for e in values_in]
         except (TypeError, ValueError):
-            return Rejection("non_finite", f"rejected {where}: efforts must be numbers")
+            return Rejection("non_finite", f"rejected {where}: {what} must be numbers")
         if not all(math.isfinite(v) for v in values):
-            return Rejection("non_finite", f"rejected {where}: effort is not finite: {values}")
-        assert dev is not None  # names were all known
-        source = ("wheels", topic)
+            return Rejection("non_finite", f"rejected {where}: {what[:-1]} is not finite: "
+                             f"{values}")
+        assert queue is not None  # names were all known
+        source = (f"{kind}s", topic)
         acts_ns = t_ns
         if self.config.command_timing == "stamp":
             if stamp_ns is None:
@@ -414,7 +491,6 @@ class Simulator:
                                  f"s is more than 3600 s ahead of simulation time "
                                  f"{self.time_ns / 1e9:.9f} s (wrong clock?)")
             acts_ns = stamp_ns
-        queue = dev.wheel_commands
         if queue.pending + len(names) > queue.max_pending:
             return Rejection("queue_full", f"rejected {where}: {queue.max_pending} commands "
                              "are already queued")
@@ -463,6 +539,7 @@ class Simulator:
         prop.max_angular_velocity = config.max_angular_velocity
         if self._devices is not None:
             self._devices.wheel_commands.set_timeout(config.command_timeout_ns)
+            self._devices.magnetorquer_commands.set_timeout(config.command_timeout_ns)
         self.config = config
 
     def snapshot(self) -> dict[str, Any]:
@@ -496,24 +573,44 @@ class Simulator:
             out[f"{name}_torque_clipped"] = prop.clipped[i]  # type: ignore[attr-defined]
             out[f"{name}_speed_limited"] = prop.speed_limited[i]  # type: ignore[attr-defined]
         for spec in self.config.star_trackers:
-            for reason in ("rate", "sun"):
+            for reason in ("rate", "sun", "earth"):
                 out[f"{spec.name}_invalid_{reason}"] = 0
         out.update(dev.snapshot())
         return out
 
 
-def _gyrostat_propagator(config: SimConfig) -> GyrostatPropagator:
+def build_environment(config: SimConfig) -> Environment | None:
+    """The :class:`~.environment.Environment` of ``config``, or None when nothing needs
+    one: built with a magnetic field model, the ephemeris Sun, a sun sensor or a star
+    tracker's Earth exclusion (the fixed Sun of a zero ``sun_direction`` is placed along
+    +x for it, and the sun sensors then see no Sun)."""
+    if not (config.magnetic_field_model != "none" or config.sun_model == "ephemeris"
+            or config.sun_sensors
+            or any(t.earth_exclusion_angle > 0.0 for t in config.star_trackers)):
+        return None
+    orbit = config.orbit if config.orbit is not None else config.tle_orbit
+    sun = config.sun_direction_N if any(config.sun_direction_N) else (1.0, 0.0, 0.0)
+    return Environment(parse_epoch(config.epoch), orbit, config.magnetic_field_model,
+                       config.sun_model, sun)
+
+
+def _gyrostat_propagator(config: SimConfig, env: Environment | None = None
+                         ) -> GyrostatPropagator:
     w = config.wheels
     wheels = WheelSet([s.unit_axis_B for s in w], [s.spin_inertia for s in w],
                       [s.max_torque for s in w], [s.max_speed for s in w],
                       [s.viscous_friction for s in w], [s.coulomb_friction for s in w],
                       [s.initial_speed for s in w])
-    gg = None
+    gg: CircularGravityGradient | OrbitGravityGradient | None = None
     if "gravity_gradient" in config.disturbance_torques:
         o = config.orbit
-        assert o is not None  # build_config refuses gravity_gradient without an orbit
-        gg = CircularGravityGradient.of_orbit(o.mu, o.radius, o.inclination, o.raan, o.u0)
+        if o is not None:
+            gg = CircularGravityGradient.of_orbit(o.mu, o.radius, o.inclination, o.raan, o.u0)
+        else:
+            assert config.tle_orbit is not None  # build_config: gravity_gradient needs one
+            gg = OrbitGravityGradient(EARTH_MU, config.tle_orbit.positions_N)
+    field = env.b_N if env is not None and env.has_field else None
     return GyrostatPropagator(config.inertia, config.q0_NB, config.omega0_B,
                               config.step_ns / 1e9, config.integrator,
-                              config.max_angular_velocity, wheels, gravity_gradient=gg)
-
+                              config.max_angular_velocity, wheels, gravity_gradient=gg,
+                              field_N=field)

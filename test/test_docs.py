@@ -235,7 +235,8 @@ def test_the_reference_types_are_those_the_node_declares() -> None:
              "double_array": "double[]", "string_array": "string[]"}
     for spec in all_specs():
         declared = names[_descriptor(spec).type]
-        assert params_reference.ros_type(spec.default) == shown[declared], spec.name
+        assert params_reference.ros_type(spec.default, spec.list_type) == shown[declared], \
+            spec.name
 
 
 def _help_in_process(target: str, args: list[str], capsys: pytest.CaptureFixture[str]

@@ -38,11 +38,14 @@ def device_kinds() -> dict[str, tuple[str, Any]]:
     return {kinds[list_name]: (list_name, specs) for list_name, specs in config.NAMED_DEVICES}
 
 
-def ros_type(default: Any) -> str:
-    """The ROS parameter type the node declares for a parameter with this default (as
-    ``attitude_sim._descriptor`` does; test_docs.py checks the two agree)."""
+def ros_type(default: Any, list_type: str = "") -> str:
+    """The ROS parameter type the node declares for a parameter with this default and
+    ``ParamSpec.list_type`` (as ``attitude_sim._descriptor`` does; test_docs.py checks the
+    two agree)."""
     if isinstance(default, list):
-        return "string[]" if not default or isinstance(default[0], str) else "double[]"
+        if not default:
+            return "double[]" if list_type == "double" else "string[]"
+        return "string[]" if isinstance(default[0], str) else "double[]"
     if default is None:  # a required vector (a wheel's axis, a point's position)
         return "double[]"
     return {bool: "bool", int: "integer", float: "double", str: "string"}[type(default)]
@@ -86,7 +89,7 @@ def rows_of(specs: list[Any], derived: tuple[str, ...] = ()) -> list[tuple[str, 
         default = shown_default(spec.default)
         if spec.name in derived:
             default += " (follows physics_rate)"
-        rows.append((spec.name, ros_type(spec.default), default, spec.unit or "",
+        rows.append((spec.name, ros_type(spec.default, spec.list_type), default, spec.unit or "",
                      shown_range(spec), "no" if spec.read_only else "yes", spec.description))
     return rows
 

@@ -43,10 +43,20 @@ class WheelsSample:
 
 
 @dataclass(frozen=True)
+class MagnetorquersSample:
+    """The magnetorquers at a publication, in ``magnetorquer_names`` order: the dipole
+    [A m²] applied (the held command after clipping to ``max_dipole``) in the step that
+    ended at the stamp."""
+
+    dipole_Am2: tuple[float, ...]
+
+
+@dataclass(frozen=True)
 class Sample:
     """State to publish: stamp [ns of simulation time], ``q_NB`` (w,x,y,z), ``omega_B``
     [rad/s], and the net wrench acting during the step that ended at the stamp; with
-    wheels their state, with an orbit ``q_LB`` (body → LVLH, w,x,y,z)."""
+    wheels their state, with an orbit ``q_LB`` (body → LVLH, w,x,y,z), with
+    magnetorquers their applied dipoles."""
 
     stamp_ns: int
     q_NB: quat.Quat
@@ -54,6 +64,7 @@ class Sample:
     wrench: Wrench
     wheels: WheelsSample | None = None
     q_LB: quat.Quat | None = None
+    magnetorquers: MagnetorquersSample | None = None
 
 
 class Devices(Protocol):
@@ -64,8 +75,11 @@ class Devices(Protocol):
     def next_event_ns(self) -> int: ...  # next wheel command or timeout
     def next_sample_step(self) -> int: ...  # grid step index of the next sensor sample
     def sample_due(self, j: int, t_ns: int) -> None: ...  # sensors due at step index j
-    def extras(self) -> tuple[WheelsSample | None, quat.Quat | None]: ...
+    def extras(self) -> tuple[WheelsSample | None, quat.Quat | None,
+                              MagnetorquersSample | None]: ...
     def restart(self, next_step: int, keep_commands: bool) -> None: ...
+    # why the environment (a TLE orbit's SGP4) could not be evaluated, or None
+    env_fault: str | None
 
 
 class ClockedSimulation:
@@ -168,6 +182,7 @@ class ClockedSimulation:
             else:
                 samples.append(Sample(self.epoch_ns + k * self.publish_ns, q, w,
                                       self.commands.net, *self.devices.extras()))
+                self._env_fault(self.epoch_ns + k * self.publish_ns)
             self.next_publish = k + 1
         self._run_steps_until(j_target)
         return samples
@@ -213,7 +228,15 @@ class ClockedSimulation:
             j += n
             self.next_step = j
             dev.sample_due(j, self.epoch_ns + j * self.step_ns)
+            self._env_fault(self.epoch_ns + j * self.step_ns)
         self.next_step = j
+
+    def _env_fault(self, t_ns: int) -> None:
+        """Stop integration if the devices could not evaluate the environment (a TLE's
+        SGP4 failing during the run); the first such fault is kept."""
+        why = self.devices.env_fault if self.devices is not None else None
+        if why is not None and self.fault is None:
+            self._stop(t_ns, why)
 
     def _net_changed(self, t_ns: int) -> None:
         """The net wrench changed at ``t_ns``: the propagator holds its torque from now."""

@@ -1,5 +1,6 @@
-"""The devices of one spacecraft on the simulation grid (no ROS): wheel commands, the
-IMUs and star trackers sampled on their own grids, their typed readings and counters.
+"""The devices of one spacecraft on the simulation grid (no ROS): wheel and magnetorquer
+commands, the IMUs, star trackers, magnetometers and sun sensors sampled on their own
+grids, their typed readings and counters.
 
 The :class:`~sdf_rotation_ros.simulator.Simulator` owns one :class:`DeviceHub`; the
 clocked simulation calls it between physics bursts (``core/clocked.py``, ``Devices``).
@@ -14,6 +15,20 @@ the same values in batches as one by one), so a reading exists once taken or onc
 batch is full. At most :data:`MAX_READINGS` readings wait; beyond, the oldest are dropped
 and counted (``dropped_readings``). With recording off the sensors still sample (their
 noise streams stay on the sample index) but the readings are discarded.
+
+Magnetorquers (issue 22): their commands follow the wheels' rules (one
+:class:`~..core.commands.WheelCommands` queue: held, timeout); whenever the held commands
+change, they are clipped to ``±max_dipole`` (:class:`.magnetorquers.DipoleLimits`,
+counted per torquer) and the net dipole ``Σ m_i a_i`` goes to the propagator
+(``set_dipole``), which adds ``m_B × B_B`` at every stage.
+
+Magnetometers and sun sensors are batched like the IMUs: a sample records its stamp, the
+integrated time ``t_s`` and ``q_NB`` (and the applied dipoles); the batch then evaluates
+the :class:`~..environment.Environment` once for all its times (``b_N``, ``sun_N``,
+``illumination``) and rotates into body axes with each sample's own ``q_NB``. The star
+trackers take the ephemeris Sun (from the spacecraft) and the Earth's direction and
+angular radius at their sample time. A TLE orbit whose SGP4 fails during the run leaves
+those samples out and sets :attr:`DeviceHub.env_fault` (the clocked simulation stops).
 """
 
 from __future__ import annotations
@@ -26,11 +41,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core import quaternion as quat
-from ..core.clocked import WheelsSample
+from ..core.clocked import MagnetorquersSample, WheelsSample
 from ..core.commands import NEVER, WheelCommands
 from .imu import Imu, ImuSpec
+from .magnetometer import Magnetometer, MagnetometerReading, MagnetometerSpec
+from .magnetorquers import DipoleLimits, MagnetorquerSpec, net_dipole_B
 from .orbit import CircularOrbit
 from .star_tracker import StarTracker, StarTrackerSpec
+from .sun_sensor import SunSensor, SunSensorReading, SunSensorSpec
 
 MAX_READINGS = 100_000  # readings kept for take(); older ones are dropped, counted
 IMU_BATCH = 512  # IMU samples computed together
@@ -61,7 +79,26 @@ class StarTrackerReading:
     reason: str = ""
 
 
-Reading = ImuReading | StarTrackerReading
+Reading = ImuReading | StarTrackerReading | MagnetometerReading | SunSensorReading
+LVLH_CHUNK = 256  # publications whose LVLH attitude (TLE orbit) is computed together
+
+
+def rotate_rows_N_to_B(q_NB: np.ndarray, v_N: np.ndarray) -> np.ndarray:
+    """``R_BN v_N`` per row: ``q_NB`` (n, 4) (w, x, y, z, unit), ``v_N`` (n, 3) -> (n, 3)
+    (the same rotation as :func:`..core.quaternion.rotate_inertial_to_body`)."""
+    w, x, y, z = q_NB[:, 0], q_NB[:, 1], q_NB[:, 2], q_NB[:, 3]
+    # R_NB rows; R_BN = R_NB^T, so (R_BN v)_i = sum_j R_NB[j, i] v_j
+    r = np.empty((len(q_NB), 3, 3))
+    r[:, 0, 0] = 1 - 2 * (y * y + z * z)
+    r[:, 0, 1] = 2 * (x * y - w * z)
+    r[:, 0, 2] = 2 * (x * z + w * y)
+    r[:, 1, 0] = 2 * (x * y + w * z)
+    r[:, 1, 1] = 1 - 2 * (x * x + z * z)
+    r[:, 1, 2] = 2 * (y * z - w * x)
+    r[:, 2, 0] = 2 * (x * z - w * y)
+    r[:, 2, 1] = 2 * (y * z + w * x)
+    r[:, 2, 2] = 1 - 2 * (x * x + y * y)
+    return np.einsum("nji,nj->ni", r, v_N)
 
 
 class _ImuStream:
@@ -80,42 +117,101 @@ class _TrackerStream:
         self.next_k = 0
 
 
+class _MagStream:
+    def __init__(self, spec: MagnetometerSpec, steps: int) -> None:
+        self.mag = Magnetometer(spec)
+        self.steps = steps
+        self.next_k = 0
+        self.samples = 0  # taken since the start (across resets)
+        self.saturated = 0  # folded in from the channel before a reset
+        self.pending: list[tuple[int, float, quat.Quat, tuple[float, ...]]] = []
+
+
+class _SunStream:
+    def __init__(self, spec: SunSensorSpec, steps: int) -> None:
+        self.sensor = SunSensor(spec)
+        self.steps = steps
+        self.next_k = 0
+        self.samples = 0
+        self.pending: list[tuple[int, float, quat.Quat]] = []
+
+
 class DeviceHub:
-    """Wheel commands, sensors and their readings; see the module text."""
+    """Wheel and magnetorquer commands, sensors and their readings; see the module text.
+
+    ``environment`` (an :class:`~..environment.Environment`, or None) gives the field,
+    the Sun and the Earth; ``publish_steps`` the physics steps per publication (for the
+    TLE orbit's LVLH attitude, computed a chunk of publications at a time)."""
 
     def __init__(self, propagator, commands, wheel_names: Sequence[str],
                  imus: Sequence[tuple[ImuSpec, int]],
                  trackers: Sequence[tuple[StarTrackerSpec, int]],
                  mass: float, sun_N: Sequence[float], orbit: CircularOrbit | None,
-                 omega_dot: Callable[[quat.Vec3], quat.Vec3], command_timeout_ns: int) -> None:
+                 omega_dot: Callable[[quat.Vec3], quat.Vec3], command_timeout_ns: int,
+                 magnetorquers: Sequence[MagnetorquerSpec] = (),
+                 magnetometers: Sequence[tuple[MagnetometerSpec, int]] = (),
+                 sun_sensors: Sequence[tuple[SunSensorSpec, int]] = (),
+                 environment=None, publish_steps: int = 1) -> None:
         self.prop = propagator
         self.commands = commands  # the wrench commands: the net force for accelerometers
         self.wheel_names = tuple(wheel_names)
         self.wheel_index = {n: i for i, n in enumerate(self.wheel_names)}
         self.wheel_commands = WheelCommands(len(self.wheel_names), command_timeout_ns)
+        self.torquers = tuple(magnetorquers)
+        self.magnetorquer_names = tuple(s.name for s in self.torquers)
+        self.magnetorquer_index = {n: i for i, n in enumerate(self.magnetorquer_names)}
+        self.magnetorquer_commands = WheelCommands(len(self.torquers), command_timeout_ns)
+        self.dipole_limits = DipoleLimits(self.torquers)
+        self.applied_dipoles: tuple[float, ...] = (0.0,) * len(self.torquers)
         self.imus = [_ImuStream(s, n, mass) for s, n in imus]
         self.trackers = [_TrackerStream(s, n, sun_N) for s, n in trackers]
+        self.mags = [_MagStream(s, n) for s, n in magnetometers]
+        self.suns = [_SunStream(s, n) for s, n in sun_sensors]
+        self.env = environment
+        self.env_fault: str | None = None
+        self._ephemeris = environment is not None and environment.sun_model == "ephemeris"
+        # the fixed Sun of a zero sun_direction: no Sun at all
+        self._no_sun = not self._ephemeris and not np.any(np.asarray(sun_N, dtype=float))
+        self._earth = environment is not None and environment.orbit is not None and any(
+            t.tracker.spec.earth_exclusion_angle > 0.0 for t in self.trackers)
         self.orbit = orbit
-        if orbit is not None:
+        self._circular = isinstance(orbit, CircularOrbit)
+        if self._circular:
             self._n = orbit.mean_motion
             self._q_LN0 = quat.conjugate(orbit.q_NL(0.0))
+        self._spp = int(publish_steps)
+        self._lvlh: tuple[int, list[quat.Quat]] = (0, [])  # first step, q_LN per publication
+        self._last_q_LB: quat.Quat = (1.0, 0.0, 0.0, 0.0)
         self.omega_dot = omega_dot
         self.record = True
         self.keep_invalid = False
         self.readings: deque[tuple[int, int, Reading]] = deque()
         self.counters: Counter[str] = Counter()
-        self._order = {**{s.imu.spec.name: i for i, s in enumerate(self.imus)},
-                       **{t.tracker.spec.name: len(self.imus) + i
-                          for i, t in enumerate(self.trackers)}}
+        names = ([s.imu.spec.name for s in self.imus]
+                 + [t.tracker.spec.name for t in self.trackers]
+                 + [m.mag.spec.name for m in self.mags]
+                 + [u.sensor.spec.name for u in self.suns])
+        self._order = {n: i for i, n in enumerate(names)}
         self._next_sample = 0
 
     # -- the clocked simulation's hooks ------------------------------------------------
     def update(self, t_ns: int) -> None:
         if self.wheel_names and self.wheel_commands.update(t_ns):
             self.prop.set_motor_commands(self.wheel_commands.net)
+        if self.torquers and self.magnetorquer_commands.update(t_ns):
+            self._apply_dipoles()
+
+    def _apply_dipoles(self) -> None:
+        """The held dipole commands, clipped (counted), as the propagator's net dipole."""
+        applied = self.dipole_limits.apply(self.magnetorquer_commands.net)
+        self.applied_dipoles = tuple(applied)
+        self.prop.set_dipole(net_dipole_B(self.torquers, applied))
 
     def next_event_ns(self) -> int:
-        return self.wheel_commands.next_event_ns() if self.wheel_names else NEVER
+        t = self.wheel_commands.next_event_ns() if self.wheel_names else NEVER
+        if self.torquers:
+            t = min(t, self.magnetorquer_commands.next_event_ns())
+        return t
 
     def next_sample_step(self) -> int:
         return self._next_sample
@@ -126,6 +222,10 @@ class DeviceHub:
             nxt = min(nxt, s.next_k * s.steps)
         for t in self.trackers:
             nxt = min(nxt, t.next_k * t.steps)
+        for m in self.mags:
+            nxt = min(nxt, m.next_k * m.steps)
+        for u in self.suns:
+            nxt = min(nxt, u.next_k * u.steps)
         self._next_sample = nxt
 
     def sample_due(self, j: int, t_ns: int) -> None:
@@ -146,21 +246,66 @@ class DeviceHub:
             if s.next_k * s.steps == j:
                 s.next_k += 1
                 self._sample_tracker(s, t_ns, q, w)
+        if self.mags or self.suns:
+            t_s = self.prop.t
+            for m in self.mags:
+                if m.next_k * m.steps == j:
+                    m.pending.append((t_ns, t_s, q, self.applied_dipoles))
+                    m.next_k += 1
+                    m.samples += 1
+                    if len(m.pending) >= IMU_BATCH:
+                        self._flush_mag(m)
+            for u in self.suns:
+                if u.next_k * u.steps == j:
+                    u.pending.append((t_ns, t_s, q))
+                    u.next_k += 1
+                    u.samples += 1
+                    if len(u.pending) >= IMU_BATCH:
+                        self._flush_sun(u)
         self._update_next()
 
-    def extras(self) -> tuple[WheelsSample | None, quat.Quat | None]:
+    def extras(self) -> tuple[WheelsSample | None, quat.Quat | None,
+                              MagnetorquersSample | None]:
         wheels = None
         if self.wheel_names:
             p = self.prop
             wheels = WheelsSample(tuple(p.angles), tuple(p.speeds), tuple(p.applied))
         q_LB = None
-        if self.orbit is not None:
+        if self._circular:
             # L turns uniformly about y_L at −n: q_NL(t) = q_NL(0) ⊗ (cos(nt/2), 0,
             # −sin(nt/2), 0), so q_LB = (cos(nt/2), 0, sin(nt/2), 0) ⊗ q_NL(0)* ⊗ q_NB
             half = 0.5 * self._n * self.prop.t
             turn = (math.cos(half), 0.0, math.sin(half), 0.0)
             q_LB = quat.multiply(turn, quat.multiply(self._q_LN0, self.prop.state[0]))
-        return wheels, q_LB
+        elif self.orbit is not None:
+            q_LB = self._tle_q_LB()
+        mtq = MagnetorquersSample(self.applied_dipoles) if self.torquers else None
+        return wheels, q_LB, mtq
+
+    def _tle_q_LB(self) -> quat.Quat:
+        """``q_LB`` on a TLE orbit: ``q_NL`` from r, v at this publication's time, computed
+        for :data:`LVLH_CHUNK` publications at once (one SGP4 call); on an SGP4 failure the
+        last good value (and :attr:`env_fault` says why)."""
+        p = self.prop
+        first, q_LN = self._lvlh
+        d = p.steps - first
+        if not (d >= 0 and d % self._spp == 0 and d // self._spp < len(q_LN)):
+            steps = p.steps + self._spp * np.arange(LVLH_CHUNK, dtype=np.float64)
+            t = p.t0 + steps * p.dt
+            try:
+                r, v = self.orbit.states_N(t)
+            except ValueError as exc:
+                self._fault(exc)
+                return self._last_q_LB
+            q_LN = [quat.conjugate(q) for q in lvlh_quaternions(r, v)]
+            first, d = p.steps, 0
+            self._lvlh = (first, q_LN)
+        self._last_q_LB = quat.multiply(q_LN[d // self._spp], p.state[0])
+        return self._last_q_LB
+
+    def _fault(self, exc: Exception) -> None:
+        if self.env_fault is None:
+            self.env_fault = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
 
     def restart(self, next_step: int, keep_commands: bool) -> None:
         """The sensors from their seeds, their next sample the first on the grid at or
@@ -173,10 +318,23 @@ class DeviceHub:
         for t in self.trackers:
             t.tracker.reset()
             t.next_k = -(-next_step // t.steps)
+        for m in self.mags:
+            self._count_mag(m)
+            m.mag.reset()
+            m.next_k = -(-next_step // m.steps)
+        for u in self.suns:
+            self._count_sun(u)
+            u.sensor.reset()
+            u.next_k = -(-next_step // u.steps)
+        self.env_fault = None
+        self._lvlh = (0, [])
         if not keep_commands:
             self.wheel_commands.clear()
             if self.wheel_names:
                 self.prop.set_motor_commands(self.wheel_commands.net)
+            self.magnetorquer_commands.clear()
+            if self.torquers:
+                self._apply_dipoles()
         self._update_next()
 
     # -- readings ----------------------------------------------------------------------
@@ -191,7 +349,20 @@ class DeviceHub:
     def _sample_tracker(self, s: _TrackerStream, t_ns: int, q: quat.Quat, w: quat.Vec3
                         ) -> None:
         tr = s.tracker
-        out = tr.sample(q, w)
+        sun = earth = None
+        if self._ephemeris or self._earth:
+            env, t = self.env, self.prop.t
+            try:
+                if self._ephemeris:
+                    sun = tuple(env.sun_N(t)[0].tolist())
+                if self._earth and tr.spec.earth_exclusion_angle > 0.0:
+                    earth = (tuple(env.earth_N(t)[0].tolist()),
+                             float(env.earth_angular_radius(t)[0]))
+            except ValueError as exc:
+                self._fault(exc)
+                s.tracker.sample(q, w)  # the noise stays on the sample index
+                return
+        out = tr.sample(q, w, sun, earth)
         name = tr.spec.name
         if out.q_NB is None:
             self.counters[f"{name}_invalid_{out.reason}"] += 1
@@ -228,14 +399,80 @@ class DeviceHub:
             self.counters[f"{name}_{ch}_saturated"] += c.saturated
             c.saturated = 0
 
+    def _flush_mag(self, m: _MagStream) -> None:
+        if not m.pending:
+            return
+        pending, m.pending = m.pending, []
+        t = np.array([p[1] for p in pending])
+        q = np.array([p[2] for p in pending])
+        try:
+            b_N = self.env.b_N(t)
+        except ValueError as exc:
+            self._fault(exc)
+            m.mag.sample(np.zeros((len(pending), 3)))  # the noise stays on the index
+            return
+        b_B = rotate_rows_N_to_B(q, b_N)
+        dipoles = np.array([p[3] for p in pending], dtype=float).reshape(len(pending), -1)
+        out = m.mag.sample(b_B, dipoles if m.mag.spec.torquers else None)
+        if self.record:
+            name = m.mag.spec.name
+            for (t_ns, *_), b in zip(pending, out.tolist(), strict=True):
+                self._keep(MagnetometerReading(name, t_ns, tuple(b)))  # type: ignore[arg-type]
+
+    def _flush_sun(self, u: _SunStream) -> None:
+        if not u.pending:
+            return
+        pending, u.pending = u.pending, []
+        n = len(pending)
+        if self._no_sun:
+            sun_B, lit = np.zeros((n, 3)), np.zeros(n)
+        else:
+            t = np.array([p[1] for p in pending])
+            try:
+                sun_N, lit = self.env.sun_N(t), self.env.illumination(t)
+            except ValueError as exc:
+                self._fault(exc)
+                sun_N, lit = np.zeros((n, 3)), np.zeros(n)
+            sun_B = rotate_rows_N_to_B(np.array([p[2] for p in pending]), sun_N)
+        sensor = u.sensor
+        name, kind = sensor.spec.name, sensor.spec.type
+        zero = (0.0, 0.0, 0.0)
+        for (t_ns, *_), s_B, f in zip(pending, sun_B.tolist(), lit.tolist(), strict=True):
+            out = sensor.sample(s_B, f)
+            if not self.record:
+                continue
+            if kind == "coarse":
+                self._keep(SunSensorReading(name, t_ns, kind, out.output, zero, True, ""))
+            elif out.valid:
+                self._keep(SunSensorReading(name, t_ns, kind, 0.0, out.vector_S, True, ""))
+            elif self.keep_invalid:
+                self._keep(SunSensorReading(name, t_ns, kind, 0.0, zero, False, out.reason))
+
+    def _count_mag(self, m: _MagStream) -> None:
+        """Fold the channel's saturation count into the stream's (before a reset)."""
+        self._flush_mag(m)
+        m.saturated += m.mag.channel.saturated
+        m.mag.channel.saturated = 0
+
+    def _count_sun(self, u: _SunStream) -> None:
+        """Fold the sensor's invalid counts into the counters (before a reset)."""
+        self._flush_sun(u)
+        for reason, c in u.sensor.invalid.items():
+            self.counters[f"{u.sensor.spec.name}_invalid_{reason}"] += c
+        u.sensor.invalid.clear()
+
     def flush(self) -> None:
-        """Compute every IMU sample taken so far."""
+        """Compute every IMU, magnetometer and sun sensor sample taken so far."""
         for s in self.imus:
             self._flush_imu(s)
+        for m in self.mags:
+            self._flush_mag(m)
+        for u in self.suns:
+            self._flush_sun(u)
 
     def take(self) -> list[Reading]:
-        """Readings since the last call, in time order (ties: IMUs, then trackers, in
-        their parameter order)."""
+        """Readings since the last call, in time order (ties: IMUs, star trackers,
+        magnetometers, sun sensors, each in their parameter order)."""
         self.flush()
         if not self.readings:
             return []
@@ -246,13 +483,44 @@ class DeviceHub:
     def snapshot(self) -> dict[str, int]:
         for s in self.imus:
             self._count_imu(s)
+        for m in self.mags:
+            self._count_mag(m)
+        for u in self.suns:
+            self._count_sun(u)
         out = dict(self.counters)
         for s in self.imus:
             out[f"{s.imu.spec.name}_samples"] = s.samples
+        for m in self.mags:
+            out[f"{m.mag.spec.name}_samples"] = m.samples
+            out[f"{m.mag.spec.name}_saturated"] = m.saturated
+        for u in self.suns:
+            name = u.sensor.spec.name
+            out[f"{name}_samples"] = u.samples
+            if u.sensor.spec.type == "fine":  # a coarse cell is always valid
+                for reason in ("fov", "umbra"):
+                    out.setdefault(f"{name}_invalid_{reason}", 0)
+        for i, s in enumerate(self.torquers):
+            out[f"{s.name}_dipole_clipped"] = self.dipole_limits.clipped[i]
         return out
 
     # -- wheel commands ----------------------------------------------------------------
     @property
     def net_motor_commands(self) -> tuple[float, ...]:
         return self.wheel_commands.net  # type: ignore[return-value]
+
+    @property
+    def held_dipole_commands(self) -> tuple[float, ...]:
+        """The magnetorquers' held commanded dipoles [A m²], before the clipping."""
+        return self.magnetorquer_commands.net  # type: ignore[return-value]
+
+
+def lvlh_quaternions(r_N: np.ndarray, v_N: np.ndarray) -> list[quat.Quat]:
+    """``q_NL`` (w, x, y, z) per row of positions and velocities (n, 3), N axes: LVLH as
+    :func:`..environment.tle.lvlh_quaternion` (z to nadir, y against h = r × v)."""
+    z = -r_N / np.linalg.norm(r_N, axis=1)[:, None]
+    h = np.cross(r_N, v_N)
+    y = -h / np.linalg.norm(h, axis=1)[:, None]
+    x = np.cross(y, z)
+    m = np.stack([x, y, z], axis=2)  # columns x, y, z: R_NL
+    return [quat.from_rotation_matrix(row) for row in m.tolist()]
 

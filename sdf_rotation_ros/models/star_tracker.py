@@ -10,7 +10,13 @@ valid, with the reason when not:
   ``q_NB,meas = q_NS,meas ⊗ q_BS*``;
 - ``rate``: ``|omega_B|`` above ``max_rate`` [rad/s] (0: no limit) smears the stars;
 - ``sun``: the boresight within ``sun_exclusion_angle`` [rad] of ``sun_direction_N`` (an
-  inertial unit vector; zero: no Sun) blinds it.
+  inertial unit vector; zero: no Sun) blinds it; the Simulator passes the ephemeris
+  Sun's direction from the spacecraft per sample when ``sun.model`` is ``ephemeris``;
+- ``earth``: the boresight within ``earth_exclusion_angle`` [rad] of the Earth's limb,
+  i.e. its angle to the Earth's centre below the Earth's angular radius plus that angle
+  (the Earth direction and angular radius given per sample; 0 or none given: off).
+
+The reasons are checked in that order.
 
 Three standard normals per sample from the tracker's own stream (``seed``), drawn whether
 the sample is valid or not: the noise depends on the seed and the sample index only.
@@ -30,7 +36,7 @@ import numpy as np
 from ..core import quaternion as quat
 from .noise import make_rng
 
-REASONS = ("rate", "sun")
+REASONS = ("rate", "sun", "earth")
 
 
 @dataclass(frozen=True)
@@ -96,20 +102,31 @@ class StarTracker:
         """The sensor's +z axis in inertial axes."""
         return quat.rotate_body_to_inertial(quat.multiply(q_NB, self.q_BS), (0.0, 0.0, 1.0))
 
-    def sample(self, q_NB: Sequence[float], omega_B: Sequence[float]) -> StarTrackerSample:
-        """The next sample for the true ``q_NB`` and ``omega_B``."""
+    def sample(self, q_NB: Sequence[float], omega_B: Sequence[float],
+               sun_N: Sequence[float] | None = None,
+               earth: tuple[Sequence[float], float] | None = None) -> StarTrackerSample:
+        """The next sample for the true ``q_NB`` and ``omega_B``; ``sun_N`` (unit,
+        inertial) replaces the fixed Sun direction for this sample, ``earth`` = (unit
+        direction to the Earth's centre, inertial; its angular radius [rad])."""
         spec = self.spec
         eta = self._rng.standard_normal(3)
         self.samples += 1
         reason = None
         w = math.sqrt(sum(c * c for c in omega_B))
+        sun = self.sun_N if sun_N is None else sun_N
         if spec.max_rate and w > spec.max_rate:
             reason = "rate"
-        elif self.sun_N is not None and spec.sun_exclusion_angle > 0.0:
+        if reason is None and sun is not None and spec.sun_exclusion_angle > 0.0:
             b = self.boresight_N(q_NB)
-            cos_sun = b[0] * self.sun_N[0] + b[1] * self.sun_N[1] + b[2] * self.sun_N[2]
+            cos_sun = b[0] * sun[0] + b[1] * sun[1] + b[2] * sun[2]
             if cos_sun > self._cos_exclusion:  # within the cone
                 reason = "sun"
+        if reason is None and earth is not None and spec.earth_exclusion_angle > 0.0:
+            b = self.boresight_N(q_NB)
+            e, radius = earth
+            cos_e = b[0] * e[0] + b[1] * e[1] + b[2] * e[2]
+            if math.acos(max(-1.0, min(1.0, cos_e))) < radius + spec.earth_exclusion_angle:
+                reason = "earth"
         if reason is not None:
             self.invalid[reason] += 1
             return StarTrackerSample(None, reason)

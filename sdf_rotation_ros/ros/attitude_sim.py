@@ -89,7 +89,8 @@ def _descriptor(spec: ParamSpec) -> ParameterDescriptor:
     d = spec.default
     if isinstance(d, list):
         # every list parameter whose default is empty is a list of names
-        kind = (ParameterType.PARAMETER_STRING_ARRAY if not d or isinstance(d[0], str)
+        kind = (ParameterType.PARAMETER_STRING_ARRAY
+                if (not d and spec.list_type != "double") or (d and isinstance(d[0], str))
                 else ParameterType.PARAMETER_DOUBLE_ARRAY)
     else:
         kind = _PARAM_TYPES[type(d)] if d is not None else ParameterType.PARAMETER_DOUBLE_ARRAY
