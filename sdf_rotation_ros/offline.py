@@ -24,6 +24,8 @@ from .core.wrench import Wrench
 from .schedule import (
     Command,
     CommandTable,
+    MagnetorquerCommand,
+    ScheduledMagnetorquerCommand,
     ScheduledWheelCommand,
     ScheduleError,
     WheelCommand,
@@ -69,6 +71,8 @@ class Summary:
     fault: str | None = None
     wheels: bool = False  # configured: momentum drift is of R_NB H_B as a vector
     wheel_commands_accepted: int = 0
+    magnetorquers: bool = False  # configured
+    magnetorquer_commands_accepted: int = 0
 
     def lines(self) -> list[str]:
         rtf = self.simulated_s / self.wall_s if self.wall_s > 0 else math.inf
@@ -79,6 +83,8 @@ class Summary:
             f"publications: {self.publications}  commands accepted: {self.commands_accepted}"
             + (f"  wheel commands accepted: {self.wheel_commands_accepted}" if self.wheels
                else "")
+            + (f"  magnetorquer commands accepted: {self.magnetorquer_commands_accepted}"
+               if self.magnetorquers else "")
             + (f"  rejected: {self.rejected}" if self.rejected else ""),
             f"final q_NB (x, y, z, w): [{q[0]:+.12f}, {q[1]:+.12f}, {q[2]:+.12f}, {q[3]:+.12f}]",
             f"final omega_B [rad/s]: [{self.omega_B[0]:+.12e}, {self.omega_B[1]:+.12e}, "
@@ -93,21 +99,25 @@ class Summary:
         return out
 
 
-def check_schedule(config: SimConfig, path: str) -> tuple[CommandTable, list[WheelCommand]]:
-    """A schedule's wrench and wheel commands, each checked as the simulator will check it
-    (frame or wheel names, finite, command envelope, the net over sources); the first it
-    would reject is a :class:`PropagateError` naming the file and line.
+def check_schedule(config: SimConfig, path: str
+                   ) -> tuple[CommandTable, list[WheelCommand | MagnetorquerCommand]]:
+    """A schedule's wrench commands and its device (wheel and magnetorquer) commands, each
+    checked as the simulator will check it (frame or device names, finite, command
+    envelope, the net over sources); the first it would reject is a
+    :class:`PropagateError` naming the file and line.
 
     The verdict is the run's: the simulator bounds the net by each source's newest
     command, held or timed out, which depends on the order of the commands, not on time.
     """
     sim = Simulator(replace(config, command_timing="receipt"))  # stamps: the run's own
     table = CommandTable()
-    wheels: list[WheelCommand] = []
+    wheels: list[WheelCommand | MagnetorquerCommand] = []
     try:
         for line, e in iter_schedule(path):
             if isinstance(e, ScheduledWheelCommand):
                 rejection = sim.wheel_command(e.t_ns, e.topic, e.names, e.efforts)
+            elif isinstance(e, ScheduledMagnetorquerCommand):
+                rejection = sim.magnetorquer_command(e.t_ns, e.topic, e.names, e.dipoles)
             else:
                 rejection = sim.command(e.t_ns, e.topic, e.frame_id, e.force, e.torque)
             if rejection is not None:
@@ -116,6 +126,8 @@ def check_schedule(config: SimConfig, path: str) -> tuple[CommandTable, list[Whe
             sim.take_commands_due(e.t_ns)  # apply it: the queue stays one per source
             if isinstance(e, ScheduledWheelCommand):
                 wheels.append(WheelCommand(e.t_ns, e.topic, e.names, e.efforts))
+            elif isinstance(e, ScheduledMagnetorquerCommand):
+                wheels.append(MagnetorquerCommand(e.t_ns, e.topic, e.names, e.dipoles))
             else:
                 table.append(e.t_ns, e.topic, e.frame_id, e.force, e.torque)
     except ScheduleError as exc:
@@ -142,10 +154,11 @@ def _relative(value: float, start: float) -> float:
 
 def run(config: SimConfig, commands: Sequence[Command], duration_s: float, start_ns: int = 0,
         outputs: RunOutputs | None = None, progress: bool = False,
-        wheel_commands: Sequence[WheelCommand] = ()) -> Summary:
+        wheel_commands: Sequence[WheelCommand | MagnetorquerCommand] = ()) -> Summary:
     """Propagate ``duration_s`` from ``start_ns`` applying ``commands`` and
-    ``wheel_commands`` (each sorted by time; both through the Simulator with
-    ``stamp_ns`` = their time); write ``outputs``.
+    ``wheel_commands`` (the device commands: wheel and magnetorquer ones, interleaved;
+    each list sorted by time; all through the Simulator with ``stamp_ns`` = their time);
+    write ``outputs``.
 
     The run goes in chunks that end where the next command or timeout acts, so the net
     torque is constant over each chunk and torque-free spans are known exactly.
@@ -155,8 +168,9 @@ def run(config: SimConfig, commands: Sequence[Command], duration_s: float, start
     sim.record_readings(outputs is not None)
     sim.start(start_ns)
     has_wheels = bool(config.wheels)
-    # a disturbance torque (gravity gradient) acts always: no span is torque-free
-    never_free = bool(config.disturbance_torques)
+    # a disturbance torque (gravity gradient) acts always, magnetorquers whenever a dipole
+    # is held (their timeouts fall inside chunks): no span is taken as torque-free
+    never_free = bool(config.disturbance_torques or config.magnetorquers)
     wheel_cmds = wheel_commands
     k = 0
     step_ns = config.step_ns
@@ -184,7 +198,12 @@ def run(config: SimConfig, commands: Sequence[Command], duration_s: float, start
                 i += 1
             while k < len(wheel_cmds) and wheel_cmds[k].t_ns <= now_ns:
                 wc = wheel_cmds[k]
-                sim.wheel_command(wc.t_ns, wc.topic, wc.names, wc.efforts, stamp_ns=wc.t_ns)
+                if isinstance(wc, MagnetorquerCommand):
+                    sim.magnetorquer_command(wc.t_ns, wc.topic, wc.names, wc.dipoles,
+                                             stamp_ns=wc.t_ns)
+                else:
+                    sim.wheel_command(wc.t_ns, wc.topic, wc.names, wc.efforts,
+                                      stamp_ns=wc.t_ns)
                 k += 1
             event = sim.next_command_event_ns()
             if i < len(commands):
@@ -223,6 +242,8 @@ def run(config: SimConfig, commands: Sequence[Command], duration_s: float, start
     summary.commands_accepted = sim.counters["commands_accepted"]
     summary.wheels = has_wheels
     summary.wheel_commands_accepted = sim.counters["wheel_commands_accepted"]
+    summary.magnetorquers = bool(config.magnetorquers)
+    summary.magnetorquer_commands_accepted = sim.counters["magnetorquer_commands_accepted"]
     summary.rejected = {k: v for k, v in sim.counters.items() if k.startswith("rejected_")}
     summary.fault = sim.fault
     return summary

@@ -1,6 +1,7 @@
-"""The command schedule of an offline run (wrenches, reaction-wheel motor torques): what
-to send, when, from which file; and the commands as :func:`.offline.run` takes them
-(:class:`Command`, :class:`WheelCommand`, held compactly in a :class:`CommandTable`).
+"""The command schedule of an offline run (wrenches, reaction-wheel motor torques,
+magnetorquer dipoles): what to send, when, from which file; and the commands as
+:func:`.offline.run` takes them (:class:`Command`, :class:`WheelCommand`,
+:class:`MagnetorquerCommand`, the wrenches held compactly in a :class:`CommandTable`).
 
 ROS-free. Two formats, chosen by the file's extension:
 
@@ -10,11 +11,13 @@ YAML (``.yaml``, ``.yml``): a list of commands ::
     - {t: 2.5, frame_id: thruster_yaw_pos}                   # force, torque: zeros
     - {t: 3.0, frame_id: body, torque: [0, 0, 0.1], topic: wrench}
     - {t: 20.0, wheels: {rw_a: 0.05, rw_b: -0.01}}           # wheel motor torques [N m]
+    - {t: 20.0, magnetorquers: {mtq_x: 0.1}}                 # magnetorquer dipoles [A m^2]
 
 A wheel row has ``t``, ``wheels`` (a mapping wheel name → motor torque [N m], any subset
 of the wheels) and optionally ``topic`` (default ``wheels/command``); it is one
 ``wheels/command`` message (JointState ``name[]`` / ``effort[]``) and takes none of the
-wrench keys.
+wrench keys. A magnetorquer row is the same with ``magnetorquers`` (name → dipole
+[A m²]; default topic ``magnetorquers/command``); a row is one of the three kinds.
 
 CSV (``.csv``): a header with ``t`` and the wrench columns ``frame_id,fx,fy,fz,tx,ty,tz``
 and/or the wheel columns ``wheel,effort`` (columns in any order, an optional ``topic``
@@ -22,8 +25,10 @@ column), one command a row; blank lines and lines starting with ``#`` are skippe
 whose ``wheel`` cell is not empty is a wheel command (one wheel: its name in ``wheel``,
 its motor torque [N m] in ``effort``; the wrench cells must then be empty); any other row
 is a wrench command (its ``effort`` cell empty). Several wheels at one time are several
-rows with the same ``t``. ``topic`` defaults to ``wrench`` for wrench rows and
-``wheels/command`` for wheel rows.
+rows with the same ``t``. Magnetorquer rows likewise, with the columns
+``magnetorquer,dipole`` (its name, its dipole [A m²]); a row fills the cells of one kind
+only. ``topic`` defaults to ``wrench`` for wrench rows, ``wheels/command`` for wheel rows
+and ``magnetorquers/command`` for magnetorquer rows.
 
 ``t`` is in seconds from the start of the run (converted to integer ns, rounded to the
 nearest ns, ties to even), ``force`` [N] and ``torque`` [N m] are x, y, z in the frame
@@ -63,9 +68,10 @@ from .core.checks import clip, shown
 from .files import InputFileError, input_problem, open_input
 from .yaml_safe import BoundedComposer
 
-__all__ = ["DEFAULT_TOPIC", "DEFAULT_WHEEL_TOPIC", "MAX_TIME_S", "Command", "CommandTable",
-           "ScheduleError", "ScheduledCommand", "ScheduledWheelCommand", "WheelCommand",
-           "iter_schedule", "load_schedule"]
+__all__ = ["DEFAULT_MAGNETORQUER_TOPIC", "DEFAULT_TOPIC", "DEFAULT_WHEEL_TOPIC", "MAX_TIME_S",
+           "Command", "CommandTable", "MagnetorquerCommand", "ScheduleError",
+           "ScheduledCommand", "ScheduledMagnetorquerCommand", "ScheduledWheelCommand",
+           "WheelCommand", "iter_schedule", "load_schedule"]
 
 # The latest t [s]: a ROS stamp holds int32 seconds, so no run reaches further.
 MAX_TIME_S = 2**31 - 1
@@ -80,10 +86,12 @@ _EXPONENT = re.compile(r"\s*([-+]?)([0-9_]*\.?[0-9_]*)[eE]([-+]?)([0-9]+)\s*")
 
 DEFAULT_TOPIC = "wrench"
 DEFAULT_WHEEL_TOPIC = "wheels/command"
+DEFAULT_MAGNETORQUER_TOPIC = "magnetorquers/command"
 CSV_COLUMNS = ("t", "frame_id", "fx", "fy", "fz", "tx", "ty", "tz")
 CSV_WRENCH_COLUMNS = CSV_COLUMNS[1:]
 CSV_WHEEL_COLUMNS = ("wheel", "effort")
-YAML_KEYS = ("t", "frame_id", "force", "torque", "topic", "wheels")
+CSV_MAGNETORQUER_COLUMNS = ("magnetorquer", "dipole")
+YAML_KEYS = ("t", "frame_id", "force", "torque", "topic", "wheels", "magnetorquers")
 _NS = Decimal(1_000_000_000)
 _ZERO3 = (0.0, 0.0, 0.0)
 
@@ -111,6 +119,26 @@ class ScheduledWheelCommand(NamedTuple):
     topic: str
     names: tuple[str, ...]
     efforts: tuple[float, ...]
+
+
+class ScheduledMagnetorquerCommand(NamedTuple):
+    """One magnetorquer command: at ``t_ns`` [ns from the start] send the dipoles
+    ``dipoles`` [A m²] for the magnetorquers ``names`` on ``topic`` (a JointState)."""
+
+    t_ns: int
+    topic: str
+    names: tuple[str, ...]
+    dipoles: tuple[float, ...]
+
+
+Scheduled = ScheduledCommand | ScheduledWheelCommand | ScheduledMagnetorquerCommand
+# the per-device kinds: YAML key, what a value is, CSV name and value columns, topic
+_DEVICE_ROWS = {
+    "wheels": ("wheel", "motor torque [N m]", "wheel", "effort", DEFAULT_WHEEL_TOPIC,
+               ScheduledWheelCommand),
+    "magnetorquers": ("magnetorquer", "dipole [A m^2]", "magnetorquer", "dipole",
+                      DEFAULT_MAGNETORQUER_TOPIC, ScheduledMagnetorquerCommand),
+}
 
 
 _REPR = reprlib.Repr()
@@ -239,8 +267,7 @@ def _open(path: Path) -> io.BufferedReader:
         raise ScheduleError(f"{path}: cannot read: {exc.strerror}") from None
 
 
-def _iter_yaml(path: Path
-               ) -> Iterator[tuple[int, ScheduledCommand | ScheduledWheelCommand]]:
+def _iter_yaml(path: Path) -> Iterator[tuple[int, Scheduled]]:
     fh = _open(path)
     loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)(fh)  # libyaml: C speed
     builder = _ItemBuilder()
@@ -263,7 +290,7 @@ def _iter_yaml(path: Path
 
 
 def _yaml_items(path: Path, loader: Any, builder: _ItemBuilder
-                ) -> Iterator[tuple[int, ScheduledCommand | ScheduledWheelCommand]]:
+                ) -> Iterator[tuple[int, Scheduled]]:
     loader.get_event()  # StreamStart
     if loader.check_event(events.StreamEndEvent):
         raise ScheduleError(f"{path}:1: the file is empty (expected a list of commands)")
@@ -319,42 +346,48 @@ def _item_events(path: Path, line: int, loader: Any) -> list:
                                 "parts (a command has t, frame_id, force, torque, topic)")
 
 
-def _yaml_wheels(data: dict) -> ScheduledWheelCommand:
+def _yaml_device(data: dict, key: str
+                 ) -> ScheduledWheelCommand | ScheduledMagnetorquerCommand:
+    """A wheel (``key`` = wheels) or magnetorquer (magnetorquers) row."""
+    kind, value_is, _, _, topic, cls = _DEVICE_ROWS[key]
     if extra := [k for k in data if k in ("frame_id", "force", "torque")]:
-        raise _Bad(f"a wheel command (wheels: …) takes no {', '.join(extra)} (put the wrench "
+        raise _Bad(f"a {kind} command ({key}: …) takes no {', '.join(extra)} (put the wrench "
                    "in a row of its own)")
+    if other := [k for k in _DEVICE_ROWS if k != key and k in data]:
+        raise _Bad(f"a {kind} command ({key}: …) takes no {other[0]} (put them in a row of "
+                   "their own)")
     if "t" not in data:
         raise _Bad("missing key 't'")
-    wheels = data["wheels"]
-    if not isinstance(wheels, dict) or not wheels:
-        raise _Bad("wheels must be a mapping {wheel name: motor torque [N m]}, got "
-                   f"{_brief(wheels)}")
-    names, efforts = [], []
-    for name, value in wheels.items():
+    devices = data[key]
+    if not isinstance(devices, dict) or not devices:
+        raise _Bad(f"{key} must be a mapping {{{kind} name: {value_is}}}, got "
+                   f"{_brief(devices)}")
+    names, values = [], []
+    for name, value in devices.items():
         if not isinstance(name, str) or not name:
-            raise _Bad(f"a wheel name must be a non-empty string, got {_brief(name)}")
+            raise _Bad(f"a {kind} name must be a non-empty string, got {_brief(name)}")
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise _Bad(f"wheels.{clip(name)} must be a number [N m], got {_brief(value)}"
-                       f"{_text_hint(value)}")
+            raise _Bad(f"{key}.{clip(name)} must be a number [{value_is.split('[')[1]}, got "
+                       f"{_brief(value)}{_text_hint(value)}")
         if not math.isfinite(value):
-            raise _Bad(f"wheels.{clip(name)} is not finite: {value}")
+            raise _Bad(f"{key}.{clip(name)} is not finite: {value}")
         names.append(name)
-        efforts.append(float(value))
-    return ScheduledWheelCommand(
-        t_ns=_yaml_time(data["t"]),
-        topic=_string(data.get("topic", DEFAULT_WHEEL_TOPIC), "topic", allow_empty=False),
-        names=tuple(names), efforts=tuple(efforts))
+        values.append(float(value))
+    return cls(_yaml_time(data["t"]),
+               _string(data.get("topic", topic), "topic", allow_empty=False),
+               tuple(names), tuple(values))
 
 
-def _yaml_command(data: Any) -> ScheduledCommand | ScheduledWheelCommand:
+def _yaml_command(data: Any) -> Scheduled:
     if not isinstance(data, dict):
-        raise _Bad("a command must be a mapping {t, frame_id, force, torque} or "
-                   f"{{t, wheels}}, got {_brief(data)}")
+        raise _Bad("a command must be a mapping {t, frame_id, force, torque}, "
+                   f"{{t, wheels}} or {{t, magnetorquers}}, got {_brief(data)}")
     if unknown := [k for k in data if k not in YAML_KEYS]:
         raise _Bad(f"unknown key {', '.join(map(_brief, unknown[:5]))} "
                    f"(known: {', '.join(YAML_KEYS)})")
-    if "wheels" in data:
-        return _yaml_wheels(data)
+    for key in _DEVICE_ROWS:
+        if key in data:
+            return _yaml_device(data, key)
     for key in ("t", "frame_id"):
         if key not in data:
             raise _Bad(f"missing key {key!r}")
@@ -377,20 +410,26 @@ def _csv_number(cell: str, what: str) -> float:
     return v
 
 
-def _csv_wheel_row(t: Decimal, cells: dict[str, str]) -> ScheduledWheelCommand:
+def _csv_device_row(t: Decimal, cells: dict[str, str], key: str
+                    ) -> ScheduledWheelCommand | ScheduledMagnetorquerCommand:
+    """A wheel (``key`` = wheels: wheel, effort) or magnetorquer (magnetorquer, dipole) row."""
+    kind, value_is, name_col, value_col, topic, cls = _DEVICE_ROWS[key]
+    row = f"a {kind} row ({name_col} {shown(cells[name_col].strip())})"
     if filled := [c for c in CSV_WRENCH_COLUMNS if cells.get(c, "").strip()]:
-        raise _Bad(f"a wheel row (wheel {shown(cells['wheel'].strip())}) has wrench cells "
-                   f"{', '.join(filled)}: put the wrench in a row of its own")
-    if not cells["effort"].strip():
-        raise _Bad("effort is empty (the wheel's motor torque [N m])")
-    return ScheduledWheelCommand(
-        t_ns=_seconds_to_ns(t),
-        topic=_string(cells.get("topic", "").strip() or DEFAULT_WHEEL_TOPIC, "topic",
-                      allow_empty=False),
-        names=(cells["wheel"].strip(),), efforts=(_csv_number(cells["effort"], "effort"),))
+        raise _Bad(f"{row} has wrench cells {', '.join(filled)}: put the wrench in a row of "
+                   "its own")
+    others = [c for k, (_, _, n, v, _, _) in _DEVICE_ROWS.items() if k != key for c in (n, v)]
+    if filled := [c for c in others if cells.get(c, "").strip()]:
+        raise _Bad(f"{row} has cells {', '.join(filled)} of another device: put each "
+                   "device's command in a row of its own")
+    if not cells.get(value_col, "").strip():
+        raise _Bad(f"{value_col} is empty (the {kind}'s {value_is})")
+    return cls(_seconds_to_ns(t),
+               _string(cells.get("topic", "").strip() or topic, "topic", allow_empty=False),
+               (cells[name_col].strip(),), (_csv_number(cells[value_col], value_col),))
 
 
-def _iter_csv(path: Path) -> Iterator[tuple[int, ScheduledCommand | ScheduledWheelCommand]]:
+def _iter_csv(path: Path) -> Iterator[tuple[int, Scheduled]]:
     fh = io.TextIOWrapper(_open(path), encoding="utf-8", newline="")
     reader = csv.reader(fh)
     header: list[str] | None = None
@@ -402,15 +441,19 @@ def _iter_csv(path: Path) -> Iterator[tuple[int, ScheduledCommand | ScheduledWhe
             if header is None:
                 header = [c.strip() for c in row]
                 has_wheels = any(c in header for c in CSV_WHEEL_COLUMNS)
-                has_wrench = any(c in header for c in CSV_WRENCH_COLUMNS) or not has_wheels
+                has_mtq = any(c in header for c in CSV_MAGNETORQUER_COLUMNS)
+                has_wrench = (any(c in header for c in CSV_WRENCH_COLUMNS)
+                              or not (has_wheels or has_mtq))
                 need = ["t", *(CSV_WRENCH_COLUMNS if has_wrench else ()),
-                        *(CSV_WHEEL_COLUMNS if has_wheels else ())]
+                        *(CSV_WHEEL_COLUMNS if has_wheels else ()),
+                        *(CSV_MAGNETORQUER_COLUMNS if has_mtq else ())]
                 if missing := [c for c in need if c not in header]:
                     raise ScheduleError(
                         f"{path}:{line}: missing column {', '.join(missing)} (the header "
-                        f"must have {','.join(CSV_COLUMNS)} and/or t,wheel,effort, and may "
-                        "have topic)")
-                known = (*CSV_COLUMNS, *CSV_WHEEL_COLUMNS, "topic")
+                        f"must have {','.join(CSV_COLUMNS)} and/or t,wheel,effort and/or "
+                        "t,magnetorquer,dipole, and may have topic)")
+                known = (*CSV_COLUMNS, *CSV_WHEEL_COLUMNS, *CSV_MAGNETORQUER_COLUMNS,
+                         "topic")
                 if unknown := [c for c in header if c not in known]:
                     raise ScheduleError(f"{path}:{line}: unknown column "
                                         f"{', '.join(map(repr, unknown))}")
@@ -426,12 +469,20 @@ def _iter_csv(path: Path) -> Iterator[tuple[int, ScheduledCommand | ScheduledWhe
                 except InvalidOperation:
                     raise _Bad(f"t is not a number: {shown(cells['t'])}") from None
                 if cells.get("wheel", "").strip():
-                    yield line, _csv_wheel_row(t, cells)
+                    yield line, _csv_device_row(t, cells, "wheels")
+                    continue
+                if cells.get("magnetorquer", "").strip():
+                    yield line, _csv_device_row(t, cells, "magnetorquers")
                     continue
                 if "frame_id" not in cells:
-                    raise _Bad("the wheel cell is empty (a wheel row names its wheel)")
+                    which = " / ".join(c for c in ("wheel", "magnetorquer") if c in cells)
+                    raise _Bad(f"the {which} cell is empty (a {which} row names its "
+                               f"{which if '/' not in which else 'device'})")
                 if cells.get("effort", "").strip():
                     raise _Bad("a wrench row (no wheel) has an effort: name the wheel")
+                if cells.get("dipole", "").strip():
+                    raise _Bad("a wrench row (no magnetorquer) has a dipole: name the "
+                               "magnetorquer")
                 yield line, ScheduledCommand(
                     t_ns=_seconds_to_ns(t),
                     topic=_string(cells.get("topic", DEFAULT_TOPIC).strip() or DEFAULT_TOPIC,
@@ -456,10 +507,10 @@ def _iter_csv(path: Path) -> Iterator[tuple[int, ScheduledCommand | ScheduledWhe
                             f"{','.join(CSV_COLUMNS)})")
 
 
-def iter_schedule(path: str | os.PathLike[str]
-                  ) -> Iterator[tuple[int, ScheduledCommand | ScheduledWheelCommand]]:
-    """``(line, command)`` of a YAML or CSV schedule, one at a time, in file order (wrench
-    and wheel commands interleaved); the times are checked not to decrease as they come."""
+def iter_schedule(path: str | os.PathLike[str]) -> Iterator[tuple[int, Scheduled]]:
+    """``(line, command)`` of a YAML or CSV schedule, one at a time, in file order (wrench,
+    wheel and magnetorquer commands interleaved); the times are checked not to decrease as
+    they come."""
     p = Path(path)
     why = input_problem(p)
     if why is not None and why != "no such file":  # (a missing one: when it is opened)
@@ -482,8 +533,7 @@ def _seconds(t_ns: int) -> str:
     return f"{Decimal(t_ns) / _NS:g}"
 
 
-def load_schedule(path: str | os.PathLike[str]
-                  ) -> list[ScheduledCommand | ScheduledWheelCommand]:
+def load_schedule(path: str | os.PathLike[str]) -> list[Scheduled]:
     """Read a YAML or CSV schedule; commands in file order (times non-decreasing)."""
     return [cmd for _, cmd in iter_schedule(path)]
 
@@ -507,6 +557,16 @@ class WheelCommand:
     topic: str
     names: tuple[str, ...]
     efforts: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class MagnetorquerCommand:
+    """Magnetorquer dipoles ``dipoles`` [A m²] for ``names``: act from ``t_ns`` [ns]."""
+
+    t_ns: int
+    topic: str
+    names: tuple[str, ...]
+    dipoles: tuple[float, ...]
 
 
 class CommandTable(Sequence[Command]):

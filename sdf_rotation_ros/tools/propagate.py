@@ -18,22 +18,28 @@ inertial → body, and inertial → ``<body>_lvlh`` with an orbit) with every pu
 ``<imu name>`` (Imu) and ``<star tracker name>`` (PoseWithCovarianceStamped) at their own
 rates. Every message's log time is its header stamp (``/tf_static``: the run's start).
 In the CSV, the publication rows get, after ``wz``, ``lvlh_qw,lvlh_qx,lvlh_qy,lvlh_qz``
-(q_LB, body → LVLH, sign-continuous) with an orbit and ``<wheel>_angle,<wheel>_speed,
-<wheel>_torque`` [rad, rad/s, N m] per wheel in ``wheel_names`` order. Sensors are on
+(q_LB, body → LVLH, sign-continuous) with an orbit (circular or TLE),
+``<wheel>_angle,<wheel>_speed,<wheel>_torque`` [rad, rad/s, N m] per wheel in
+``wheel_names`` order and ``<magnetorquer>_dipole`` [A m², applied] per magnetorquer in
+``magnetorquer_names`` order. Sensors are on
 their own grids, so each gets a CSV of its own beside it, ``<csv>.<sensor name>.csv``:
 an IMU ``t,gx,gy,gz,ax,ay,az`` (rate [rad/s] and specific force [m/s²], mount axes), a
 star tracker ``t,qw,qx,qy,qz,cxx,cxy,cxz,cyy,cyz,czz`` (measured q_NB and its rotation
-covariance [rad², inertial axes]; invalid samples have no row). The same ``t`` [s].
+covariance [rad², inertial axes]; invalid samples have no row), a magnetometer
+``t,bx,by,bz`` [T, sensor axes], a coarse sun sensor ``t,output``, a fine one
+``t,sx,sy,sz`` (unit vector, sensor axes; invalid samples have no row). The same ``t`` [s].
 
 Commands: a schedule (YAML or CSV, see :mod:`sdf_rotation_ros.schedule`) whose entries
-(wrenches and wheel motor torques) act from the first physics step at or after their
-``t`` (checked and run by :mod:`sdf_rotation_ros.offline`); or a rosbag2 bag with
-``WrenchStamped`` topics and ``wheels/command`` JointState topics, each acting from
+(wrenches, wheel motor torques, magnetorquer dipoles) act from the first physics step at
+or after their ``t`` (checked and run by :mod:`sdf_rotation_ros.offline`); or a rosbag2
+bag with ``WrenchStamped`` topics and ``wheels/command`` and ``magnetorquers/command``
+JointState topics, each acting from
 its ``header.stamp`` (the node's ``command_timing: stamp`` rule). A bag with a
 recorded ``net_wrench`` replays that alone for the wrenches (the net actually applied,
-timeouts included; its wheel commands still replay from ``wheels/command``, with no
-timeout): a live run is then reproduced bit for bit. Exit code 2 with one line on any bad input;
-nothing partial is left under the output names. A schedule entry the simulator would
+timeouts included; its wheel and magnetorquer commands still replay from their command
+topics, with no timeout): a live run is then reproduced bit for bit. Exit code 2 with one
+line on any bad input; nothing partial is left under the output names. A schedule entry
+the simulator would
 reject (unknown frame or wheel, over the command envelope, not finite) is refused before
 the run, naming its file and line; a bag's commands are replayed as recorded, rejections
 counted. SIGINT or SIGTERM during the run: one line, exit code 130 / 143, nothing written.
@@ -63,7 +69,7 @@ from ..core.checks import shown
 from ..core.integrators import INTEGRATORS
 from ..core.wrench import Wrench
 from ..offline import PropagateError, check_schedule, run
-from ..schedule import Command, WheelCommand
+from ..schedule import Command, MagnetorquerCommand, WheelCommand
 
 NET_WRENCH_TOPIC = "net_wrench"
 CSV_HEADER = "t,qw,qx,qy,qz,wx,wy,wz"
@@ -93,10 +99,10 @@ def load_config(params_file: str | None, integrator: str | None = None) -> SimCo
 
 def load_commands(path: str, topics: Sequence[str] | None = None,
                   config: SimConfig | None = None
-                  ) -> tuple[Sequence[Command], list[WheelCommand], str]:
-    """Wrench and wheel commands from a schedule file (checked against ``config`` when
-    given, see :func:`check_schedule`) or a bag, each sorted by time; and a line saying
-    which."""
+                  ) -> tuple[Sequence[Command], list[WheelCommand | MagnetorquerCommand], str]:
+    """Wrench commands and device (wheel, magnetorquer) commands from a schedule file
+    (checked against ``config`` when given, see :func:`check_schedule`) or a bag, each
+    sorted by time; and a line saying which."""
     p = Path(path)
     if p.is_dir() or p.suffix in (".mcap", ".db3"):
         return _bag_commands(path, topics)
@@ -106,28 +112,43 @@ def load_commands(path: str, topics: Sequence[str] | None = None,
         config = build_config(default_values())
     cmds, wheels = check_schedule(config, path)
     what = f"{len(cmds)} scheduled commands from {path}"
-    if wheels:
-        what += f" and {len(wheels)} wheel commands"
+    n_mtq = sum(isinstance(c, MagnetorquerCommand) for c in wheels)
+    if len(wheels) > n_mtq:
+        what += f" and {len(wheels) - n_mtq} wheel commands"
+    if n_mtq:
+        what += f" and {n_mtq} magnetorquer commands"
     return cmds, wheels, what
 
 
 def _bag_commands(path: str, topics: Sequence[str] | None
-                  ) -> tuple[list[Command], list[WheelCommand], str]:
+                  ) -> tuple[list[Command], list[WheelCommand | MagnetorquerCommand], str]:
     """A bag's WrenchStamped commands (or its recorded net_wrench) and its wheels/command
-    JointState messages, each timed by header.stamp."""
-    from ..bags import BagError, list_topics, read_wheel_commands, read_wrench_commands
+    and magnetorquers/command JointState messages, each timed by header.stamp (with
+    ``topics``, a JointState topic named ``…/magnetorquers/command`` is a magnetorquer
+    one, any other a wheel one)."""
+    from ..bags import (
+        BagError,
+        list_topics,
+        read_magnetorquer_commands,
+        read_wheel_commands,
+        read_wrench_commands,
+    )
     from ..bags.cdr import JOINT_STATE, WRENCH_STAMPED
+    from ..bags.reader import MAGNETORQUER_COMMAND_TOPIC
     from ..bags.writer import _absolute
 
     try:
         available = list_topics(path)
-        wrench_topics = wheel_topics = None
+        wrench_topics = wheel_topics = mtq_topics = None
         if topics is not None:
             chosen = [_absolute(t) for t in topics]
-            wheel_topics = [t for t in chosen if available.get(t) == JOINT_STATE]
-            wrench_topics = [t for t in chosen if t not in wheel_topics]
+            joints = [t for t in chosen if available.get(t) == JOINT_STATE]
+            mtq_topics = [t for t in joints if t.endswith("/" + MAGNETORQUER_COMMAND_TOPIC)]
+            wheel_topics = [t for t in joints if t not in mtq_topics]
+            wrench_topics = [t for t in chosen if t not in joints]
         wheel_records = read_wheel_commands(path, wheel_topics)
-        if (wrench_topics is None and wheel_records
+        mtq_records = read_magnetorquer_commands(path, mtq_topics)
+        if (wrench_topics is None and (wheel_records or mtq_records)
                 and WRENCH_STAMPED not in available.values()):
             records = []  # a bag of wheel commands only
         elif wrench_topics == []:
@@ -148,8 +169,15 @@ def _bag_commands(path: str, topics: Sequence[str] | None
     cmds = [Command(r.stamp_ns, r.topic, r.frame_id, tuple(r.force), tuple(r.torque))
             for r in records]
     cmds.sort(key=lambda c: c.t_ns)
-    wheels = [WheelCommand(r.stamp_ns, r.topic, r.names, r.efforts) for r in wheel_records]
-    wheels.sort(key=lambda c: c.t_ns)
+    if mtq_records:
+        names = sorted({r.topic for r in mtq_records})
+        what += (f"; {len(mtq_records)} magnetorquer commands from {names}, timed by "
+                 "header.stamp")
+    wheels: list[WheelCommand | MagnetorquerCommand] = [
+        WheelCommand(r.stamp_ns, r.topic, r.names, r.efforts) for r in wheel_records]
+    wheels += [MagnetorquerCommand(r.stamp_ns, r.topic, r.names, r.dipoles)
+               for r in mtq_records]
+    wheels.sort(key=lambda c: c.t_ns)  # stable: log order within a stamp
     return cmds, wheels, what
 
 
@@ -224,17 +252,23 @@ def sensor_csv_path(csv: str, name: str) -> str:
 
 
 def csv_header(config: SimConfig) -> str:
-    """The publication CSV's header: ``t,q,omega``, then q_LB and per-wheel columns."""
+    """The publication CSV's header: ``t,q,omega``, then q_LB, per-wheel and
+    per-magnetorquer columns."""
     cols = [CSV_HEADER]
-    if config.orbit is not None:
+    if config.has_orbit:
         cols.append("lvlh_qw,lvlh_qx,lvlh_qy,lvlh_qz")
     for n in config.wheel_names:
         cols.append(f"{n}_angle,{n}_speed,{n}_torque")
+    for n in config.magnetorquer_names:
+        cols.append(f"{n}_dipole")
     return ",".join(cols)
 
 
 IMU_CSV_HEADER = "t,gx,gy,gz,ax,ay,az"
 STAR_TRACKER_CSV_HEADER = "t,qw,qx,qy,qz,cxx,cxy,cxz,cyy,cyz,czz"
+MAGNETOMETER_CSV_HEADER = "t,bx,by,bz"
+COARSE_SUN_CSV_HEADER = "t,output"
+FINE_SUN_CSV_HEADER = "t,sx,sy,sz"
 
 
 class Outputs:
@@ -264,7 +298,12 @@ class Outputs:
                 self.csv = _CsvFile(csv, csv_header(config), "--csv")
                 for spec, header in ([(s, IMU_CSV_HEADER) for s in config.imus]
                                      + [(s, STAR_TRACKER_CSV_HEADER)
-                                        for s in config.star_trackers]):
+                                        for s in config.star_trackers]
+                                     + [(s, MAGNETOMETER_CSV_HEADER)
+                                        for s in config.magnetometers]
+                                     + [(s, COARSE_SUN_CSV_HEADER if s.type == "coarse"
+                                         else FINE_SUN_CSV_HEADER)
+                                        for s in config.sun_sensors]):
                     path = sensor_csv_path(csv, spec.name)
                     if os.path.lexists(path) and not overwrite:
                         raise PropagateError(f"{path} exists (use --overwrite)")
@@ -291,6 +330,8 @@ class Outputs:
                 if w is not None:
                     for i in range(len(w.speed_rad_s)):
                         row += (w.angle_rad[i], w.speed_rad_s[i], w.torque_Nm[i])
+                if s.magnetorquers is not None:
+                    row += s.magnetorquers.dipole_Am2
                 csv.row(row)
         if self._devices is not None:
             self._devices.write(samples, readings)
@@ -300,7 +341,14 @@ class Outputs:
                 t = (r.stamp_ns - t0_ns) / 1e9
                 if hasattr(r, "rate_M"):
                     out.row((t, *r.rate_M, *r.accel_M))
-                else:
+                elif hasattr(r, "b_S"):
+                    out.row((t, *r.b_S))
+                elif hasattr(r, "kind"):
+                    if r.kind == "coarse":
+                        out.row((t, r.output))
+                    elif r.valid:
+                        out.row((t, *r.vector_S))
+                elif r.valid:
                     c = r.covariance_N
                     out.row((t, *r.q_NB, c[0][0], c[0][1], c[0][2], c[1][1], c[1][2],
                              c[2][2]))

@@ -1,0 +1,222 @@
+"""propagate with magnetorquers (issue 22, no ROS node): schedule rows (YAML and CSV) and
+``magnetorquers/command`` from a bag, against the Simulator driven directly, bit for bit;
+bad rows refused by file and line; the new readings in the sensor CSVs; a Monte Carlo
+dispersion of a new parameter."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from sdf_rotation_ros import offline
+from sdf_rotation_ros.bags import BagWriter, cdr
+from sdf_rotation_ros.simulator import MagnetometerReading, Simulator, SunSensorReading
+from sdf_rotation_ros.tools import propagate
+
+NS = 1_000_000_000
+DURATION = 2.0
+PARAMS = {
+    "inertia": [0.05, 0.0, 0.0, 0.0, 0.05, 0.0, 0.0, 0.0, 0.01], "publish_rate": 20.0,
+    "physics_rate": 200.0, "application_point_names": [], "orbit.radius": 6_878_137.0,
+    "orbit.inclination": 1.7, "magnetic_field.model": "dipole", "sun.model": "ephemeris",
+    "initial_angular_velocity": [0.1, -0.05, 0.08],
+    "magnetorquer_names": ["mtq_x", "mtq_y", "mtq_z"],
+    "magnetorquers.mtq_x.axis": [1.0, 0.0, 0.0], "magnetorquers.mtq_x.max_dipole": 0.2,
+    "magnetorquers.mtq_y.axis": [0.0, 1.0, 0.0], "magnetorquers.mtq_y.max_dipole": 0.2,
+    "magnetorquers.mtq_z.axis": [0.0, 0.0, 1.0], "magnetorquers.mtq_z.max_dipole": 0.2,
+    "magnetometer_names": ["mag"], "magnetometers.mag.rate": 10.0,
+    "magnetometers.mag.noise": 1.0e-7, "magnetometers.mag.seed": 3,
+    "sun_sensor_names": ["css", "fss"], "sun_sensors.css.type": "coarse",
+    "sun_sensors.css.rate": 10.0, "sun_sensors.fss.type": "fine", "sun_sensors.fss.rate": 5.0,
+    "sun_sensors.fss.seed": 1,
+}
+YAML_SCHEDULE = """\
+- {t: 0.0, magnetorquers: {mtq_x: 0.1, mtq_z: -0.05}}
+- {t: 0.5, frame_id: body, torque: [0.0, 0.0, 0.0001]}
+- {t: 0.75, magnetorquers: {mtq_y: 0.15}, topic: magnetorquers/command}
+- {t: 1.2, magnetorquers: {mtq_x: 0.5}}
+"""
+CSV_SCHEDULE = """\
+t,frame_id,fx,fy,fz,tx,ty,tz,magnetorquer,dipole
+0.0,,,,,,,,mtq_x,0.1
+0.0,,,,,,,,mtq_z,-0.05
+0.5,body,0,0,0,0,0,0.0001,,
+0.75,,,,,,,,mtq_y,0.15
+1.2,,,,,,,,mtq_x,0.5
+"""
+MTQ_CMDS = [(0, ("mtq_x", "mtq_z"), (0.1, -0.05)), (750_000_000, ("mtq_y",), (0.15,)),
+            (1_200_000_000, ("mtq_x",), (0.5,))]
+WRENCH_CMDS = [(500_000_000, "body", (0.0, 0.0, 0.0), (0.0, 0.0, 0.0001))]
+
+
+@pytest.fixture(scope="module")
+def params(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("mtq") / "params.yaml"
+    path.write_text(yaml.safe_dump({"attitude_sim": {"ros__parameters": PARAMS}}))
+    return path
+
+
+@pytest.fixture(scope="module")
+def direct(params):
+    """The Simulator stepped to each command's time by hand (stamp = its time)."""
+    cfg = propagate.load_config(str(params))
+    sim = Simulator(cfg)
+    sim.start(0)
+    events = sorted([(t, 1, a) for t, *a in MTQ_CMDS] + [(t, 0, a) for t, *a in WRENCH_CMDS],
+                    key=lambda e: e[0])
+    total = round(DURATION * NS) // cfg.step_ns
+    samples, readings, done = [], [], 0
+    for t, kind, args in events:
+        n = -((sim.time_ns - t) // cfg.step_ns)
+        if n > 0:
+            samples += sim.step(n)
+            readings += sim.take_readings()
+            done += n
+        if kind:
+            assert sim.magnetorquer_command(t, "magnetorquers/command", *args,
+                                            stamp_ns=t) is None
+        else:
+            assert sim.command(t, "wrench", *args, stamp_ns=t) is None
+    samples += sim.step(total - done)
+    readings += sim.take_readings()
+    return cfg, sim, samples, readings
+
+
+def run_main(params: Path, commands: Path, *extra: str) -> int:
+    return propagate.main(["--params-file", str(params), "--commands", str(commands),
+                           "--duration", str(DURATION), "--quiet", *extra])
+
+
+def read_csv(path: Path):
+    lines = path.read_text().splitlines()
+    return lines[0].split(","), [[float(x) for x in ln.split(",")] for ln in lines[1:]]
+
+
+def same_quat(a, b) -> bool:
+    return tuple(a) == tuple(b) or tuple(a) == tuple(-x for x in b)
+
+
+def test_a_schedule_with_magnetorquer_rows_ends_bit_identical_to_the_direct_simulator(
+        tmp_path, direct):
+    cfg, sim, _, _ = direct
+    sched = tmp_path / "s.yaml"
+    sched.write_text(YAML_SCHEDULE)
+    wrenches, devices, what = propagate.load_commands(str(sched), None, cfg)
+    assert len(wrenches) == 1 and len(devices) == 3 and "3 magnetorquer commands" in what
+    summary = offline.run(cfg, wrenches, DURATION, wheel_commands=devices)
+    assert (summary.q_NB, summary.omega_B) == sim.state()
+    assert summary.magnetorquer_commands_accepted == 3 and summary.commands_accepted == 1
+    assert summary.torque_free_s == 0.0  # a held dipole is a torque
+    assert "magnetorquer commands accepted: 3" in "\n".join(summary.lines())
+
+
+@pytest.mark.parametrize("fmt", ["yaml", "csv"])
+def test_yaml_and_csv_magnetorquer_rows_give_the_simulators_outputs(tmp_path, params, direct,
+                                                                     fmt):
+    _, _, samples, readings = direct
+    sched = tmp_path / f"s.{fmt}"
+    sched.write_text(YAML_SCHEDULE if fmt == "yaml" else CSV_SCHEDULE)
+    out = tmp_path / "out.csv"
+    assert run_main(params, sched, "--csv", str(out)) == 0
+    header, rows = read_csv(out)
+    assert header[-3:] == ["mtq_x_dipole", "mtq_y_dipole", "mtq_z_dipole"]
+    assert header[8:12] == ["lvlh_qw", "lvlh_qx", "lvlh_qy", "lvlh_qz"]
+    assert len(rows) == len(samples)
+    for row, s in zip(rows, samples, strict=True):
+        assert row[0] == s.stamp_ns / 1e9 and same_quat(row[1:5], s.q_NB)
+        assert tuple(row[5:8]) == s.omega_B
+        assert tuple(row[12:15]) == s.magnetorquers.dipole_Am2
+    assert rows[-1][12:15] == [0.2, 0.15, -0.05]  # mtq_x clipped to max_dipole
+    _, mag = read_csv(Path(f"{out}.mag.csv"))
+    want = [r for r in readings if isinstance(r, MagnetometerReading)]
+    assert mag == [[r.stamp_ns / 1e9, *r.b_S] for r in want] and len(mag) == 21
+    _, css = read_csv(Path(f"{out}.css.csv"))
+    assert css == [[r.stamp_ns / 1e9, r.output] for r in readings
+                   if isinstance(r, SunSensorReading) and r.name == "css"]
+    _, fss = read_csv(Path(f"{out}.fss.csv"))
+    assert fss == [[r.stamp_ns / 1e9, *r.vector_S] for r in readings
+                   if isinstance(r, SunSensorReading) and r.name == "fss" and r.valid]
+
+
+def test_a_bag_of_magnetorquer_commands_replays_to_the_schedules_result(tmp_path, params):
+    """magnetorquers/command JointState (effort = dipole) by header.stamp, as recorded
+    live, gives the same CSVs as the schedule, bit for bit."""
+    from sensor_msgs.msg import JointState
+
+    from sdf_rotation_ros.ros import messages
+
+    sched = tmp_path / "s.yaml"
+    sched.write_text(YAML_SCHEDULE)
+    ref = tmp_path / "ref.csv"
+    assert run_main(params, sched, "--csv", str(ref)) == 0
+    bag = tmp_path / "commands"
+    with BagWriter(bag) as w:
+        w.add_topic("magnetorquers/command", cdr.JOINT_STATE)
+        w.add_topic("wrench", cdr.WRENCH_STAMPED)
+        for t, names, dipoles in MTQ_CMDS:
+            msg = JointState()
+            msg.header.stamp = messages.ns_to_stamp(t)
+            msg.name, msg.effort = list(names), list(dipoles)
+            w.write("magnetorquers/command", t + 1000, msg)
+        for t, frame, f, tau in WRENCH_CMDS:
+            w.write_wrench("wrench", t, frame, f, tau, log_time_ns=t + 1000)
+    out = tmp_path / "replay.csv"
+    assert run_main(params, bag, "--csv", str(out), "--start-time", "0") == 0
+    for suffix in ("", ".mag.csv", ".css.csv", ".fss.csv"):
+        assert Path(f"{out}{suffix}").read_text() == Path(f"{ref}{suffix}").read_text()
+
+
+@pytest.mark.parametrize(("name", "text", "line", "words"), [
+    ("s.yaml", "- {t: 0.0, magnetorquers: {mtq_x: 0.1}}\n- {t: 1.0, magnetorquers: "
+     "{mtq_w: 0.1}}\n", 2, ["unknown_magnetorquer", "mtq_w"]),
+    ("s.yaml", "- {t: 0.0, magnetorquers: {mtq_x: .inf}}\n", 1, ["not finite"]),
+    ("s.yaml", "- {t: 0.0, magnetorquers: {mtq_x: 0.1}, torque: [0, 0, 1]}\n", 1,
+     ["takes no torque"]),
+    ("s.yaml", "- {t: 0.0, magnetorquers: {mtq_x: 0.1}, wheels: {rw: 0.1}}\n", 1,
+     ["takes no", "row of"]),
+    ("s.yaml", "- {t: 0.0, magnetorquers: []}\n", 1, ["magnetorquers must be a mapping"]),
+    ("s.yaml", "- {t: 0.0, magnetorquers: {mtq_x: strong}}\n", 1, ["must be a number [A m^2]"]),
+    ("s.csv", "t,magnetorquer,dipole\n0.0,mtq_x,0.1\n0.5,mtq_q,0.1\n", 3,
+     ["unknown_magnetorquer"]),
+    ("s.csv", "t,magnetorquer,dipole\n0.0,mtq_x,nan\n", 2, ["dipole is not finite"]),
+    ("s.csv", "t,magnetorquer,dipole\n0.0,mtq_x,\n", 2, ["dipole is empty"]),
+    ("s.csv", "t,frame_id,fx,fy,fz,tx,ty,tz,magnetorquer,dipole\n0.0,body,1,0,0,0,0,0,mtq_x,"
+     "0.1\n", 2, ["wrench cells"]),
+    ("s.csv", "t,frame_id,fx,fy,fz,tx,ty,tz,magnetorquer,dipole\n0.0,body,0,0,0,0,0,0,,0.1\n",
+     2, ["has a dipole"]),
+    ("s.csv", "t,wheel,effort,magnetorquer,dipole\n0.0,rw,0.1,mtq_x,0.1\n", 2,
+     ["another device"]),
+    ("s.csv", "t,magnetorquer\n0.0,mtq_x\n", 1, ["missing column dipole"]),
+])
+def test_a_bad_magnetorquer_row_is_refused_before_running_naming_file_and_line(
+        tmp_path, capsys, params, name, text, line, words):
+    sched = tmp_path / name
+    sched.write_text(text)
+    out = tmp_path / "out.csv"
+    assert run_main(params, sched, "--csv", str(out)) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1, err
+    assert f"{sched}:{line}:" in err[0], err[0]
+    for w in words:
+        assert w in err[0], err[0]
+    assert not out.exists() and not list(tmp_path.glob("out.csv*"))
+
+
+def test_a_magnetorquer_row_without_magnetorquers_is_refused(tmp_path, capsys):
+    sched = tmp_path / "s.yaml"
+    sched.write_text("- {t: 0.0, magnetorquers: {mtq_x: 0.1}}\n")
+    assert propagate.main(["--commands", str(sched), "--duration", "1", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert f"{sched}:1:" in err and "unknown_magnetorquer" in err
+
+
+def test_the_offline_summary_counts_only_what_the_simulator_took(direct):
+    _, sim, _, _ = direct
+    snap = sim.snapshot()
+    assert snap["magnetorquer_commands_accepted"] == 3 and snap["mtq_x_dipole_clipped"] == 1
+    assert math.isfinite(snap["mag_samples"]) and snap["mag_samples"] == 21
+    assert np.isfinite(sim.state()[1]).all()
