@@ -27,7 +27,10 @@ def batch_model(configs: Sequence[SimConfig]) -> BatchModel:
     """The runs' physical parameters from their validated configurations; ``ValueError``
     (naming it) for what the kernel cannot run: different steps or wheel counts, an
     integrator other than rk4, wheel friction, another disturbance torque, a batch mixing
-    plain rigid bodies and gyrostats."""
+    plain rigid bodies and gyrostats, and anything of issue 22's environment: a magnetic
+    field model, magnetorquers, magnetometers, sun sensors, the ephemeris Sun, a star
+    tracker's Earth exclusion or a TLE orbit (the kernel has no environment; such runs go
+    through the Simulator under ``auto``)."""
     configs = list(configs)
     if not configs:
         raise ValueError("a batch needs at least one configuration")
@@ -42,6 +45,9 @@ def batch_model(configs: Sequence[SimConfig]) -> BatchModel:
         if c.integrator != "rk4":
             raise ValueError(f"run {i}: the batch kernel runs only rk4, not integrator "
                              f"{c.integrator!r}")
+        env = _environment_feature(c)
+        if env is not None:
+            raise ValueError(f"run {i}: the batch kernel has no environment ({env})")
         other = [s for s in c.disturbance_torques if s not in SOURCES]
         if other:
             raise ValueError(f"run {i}: the batch kernel does not implement the disturbance "
@@ -80,6 +86,21 @@ def batch_model(configs: Sequence[SimConfig]) -> BatchModel:
         gg_u0=u0, gg_P=p, gg_Q=q,
         max_angular_velocity=np.array([c.max_angular_velocity for c in configs], dtype=float),
         gyrostat=c0.has_dynamics_devices, dt=c0.step_ns / 1e9, integrator="rk4")
+
+
+def _environment_feature(c: SimConfig) -> str | None:
+    """The first of issue 22's environment features ``c`` uses, named, or None."""
+    for present, what in ((bool(c.tle), "orbit.tle"),
+                          (c.magnetic_field_model != "none", "magnetic_field.model"),
+                          (bool(c.magnetorquers), "magnetorquer_names"),
+                          (bool(c.magnetometers), "magnetometer_names"),
+                          (bool(c.sun_sensors), "sun_sensor_names"),
+                          (c.sun_model != "fixed", "sun.model"),
+                          (any(t.earth_exclusion_angle > 0.0 for t in c.star_trackers),
+                           "earth_exclusion_angle")):
+        if present:
+            return what
+    return None
 
 
 def initial_state(configs: Sequence[SimConfig]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -220,3 +220,63 @@ def test_the_offline_summary_counts_only_what_the_simulator_took(direct):
     assert snap["magnetorquer_commands_accepted"] == 3 and snap["mtq_x_dipole_clipped"] == 1
     assert math.isfinite(snap["mag_samples"]) and snap["mag_samples"] == 21
     assert np.isfinite(sim.state()[1]).all()
+
+
+# -- Monte Carlo ----------------------------------------------------------------------------
+def write_campaign(tmp: Path, runs: int = 3) -> Path:
+    params = {k: v for k, v in PARAMS.items() if k != "application_point_names"}
+    (tmp / "params.yaml").write_text(
+        yaml.safe_dump({"attitude_sim": {"ros__parameters": params}}))
+    (tmp / "cmds.yaml").write_text(YAML_SCHEDULE)
+    path = tmp / "c.yaml"
+    path.write_text(
+        "params_file: params.yaml\ncommands: cmds.yaml\nduration: 1.0\n"
+        f"runs: {runs}\nseed: 99\ntarget_orientation: [0.0, 0.0, 0.0, 1.0]\n"
+        "dispersions:\n"
+        "  - {parameter: magnetorquers.mtq_x.max_dipole, distribution: uniform, low: 0.05,"
+        " high: 0.15}\n"
+        "  - {parameter: magnetometers.mag.constant_bias, distribution: normal,"
+        " sigma: [1.0e-7, 1.0e-7, 1.0e-7]}\n"
+        "  - {parameter: commands.scale, distribution: normal, sigma: 0.1}\n")
+    return path
+
+
+def test_a_campaign_disperses_the_new_parameters_through_the_simulator(tmp_path, capsys):
+    """auto falls back to the Simulator (the kernel has no environment); each row's
+    dispersed max_dipole is its run's, and --export-run + propagate give its final state
+    bit for bit."""
+    pytest.importorskip("pyarrow")
+    from sdf_rotation_ros.montecarlo.campaign import load_campaign
+    from sdf_rotation_ros.montecarlo.draw import draw_run
+    from sdf_rotation_ros.montecarlo.store import read_runs
+    from sdf_rotation_ros.tools import montecarlo
+
+    path = write_campaign(tmp_path)
+    out = tmp_path / "out"
+    assert montecarlo.main([str(path), "--workers", "0", "--output", str(out), "--quiet",
+                            "--no-figures"]) == 0
+    rows = read_runs(out / "runs.parquet")
+    c = load_campaign(str(path))
+    draws = [draw_run(c, i) for i in range(3)]
+    assert {r["propagator"] for r in rows} == {"simulator"}
+    maxima = [d.config.magnetorquers[0].max_dipole for d in draws]
+    assert [r["magnetorquers.mtq_x.max_dipole"] for r in rows] == maxima
+    assert len(set(maxima)) == 3 and all(0.25 <= m <= 0.35 for m in maxima)  # 0.2 + offset
+    assert [d.config.magnetometers[0].constant_bias for d in draws] == [
+        tuple(r[f"magnetometers.mag.constant_bias[{k}]"] for k in range(3)) for r in rows]
+    # the scaled magnetorquer rows made it into the run's schedule
+    assert "magnetorquers: {" in draws[1].commands_yaml
+    exp = tmp_path / "run1"
+    assert montecarlo.main([str(path), "--export-run", "1", str(exp)]) == 0
+    cfg = propagate.load_config(str(exp / "params.yaml"))
+    cmds, devices, _ = propagate.load_commands(str(exp / "commands.yaml"), config=cfg)
+    s = offline.run(cfg, cmds, 1.0, wheel_commands=devices)
+    assert s.magnetorquer_commands_accepted == 2  # the third acts at 1.2 s, after the end
+    assert list(s.omega_B) == [rows[1][k] for k in ("final_wx_rad_s", "final_wy_rad_s",
+                                                     "final_wz_rad_s")]
+    # compiled cannot be honoured: one line naming why
+    capsys.readouterr()
+    assert montecarlo.main([str(path), "--workers", "0", "--output", str(tmp_path / "o2"),
+                            "--quiet", "--no-figures", "--propagator", "compiled"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no environment" in err[0], err

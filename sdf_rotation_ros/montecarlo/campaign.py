@@ -227,9 +227,15 @@ def _dispersion(where: str, d: Any, values: Mapping[str, Any]) -> Dispersion:
 
 def schedule_rows(path: str, config: SimConfig) -> tuple[tuple, ...]:
     """The nominal schedule, checked as propagate checks it, in file order: ``("w", t_ns,
-    topic, frame_id, force, torque)`` and ``("m", t_ns, topic, names, efforts)`` rows."""
+    topic, frame_id, force, torque)``, ``("m", t_ns, topic, names, efforts)`` (wheels) and
+    ``("q", t_ns, topic, names, dipoles)`` (magnetorquers) rows."""
     from ..offline import PropagateError, check_schedule
-    from ..schedule import ScheduledWheelCommand, ScheduleError, load_schedule
+    from ..schedule import (
+        ScheduledMagnetorquerCommand,
+        ScheduledWheelCommand,
+        ScheduleError,
+        load_schedule,
+    )
 
     try:
         check_schedule(config, path)
@@ -240,6 +246,8 @@ def schedule_rows(path: str, config: SimConfig) -> tuple[tuple, ...]:
     for e in entries:
         if isinstance(e, ScheduledWheelCommand):
             rows.append(("m", e.t_ns, e.topic, tuple(e.names), tuple(e.efforts)))
+        elif isinstance(e, ScheduledMagnetorquerCommand):
+            rows.append(("q", e.t_ns, e.topic, tuple(e.names), tuple(e.dipoles)))
         else:
             rows.append(("w", e.t_ns, e.topic, e.frame_id, tuple(e.force), tuple(e.torque)))
     return tuple(rows)

@@ -20,7 +20,15 @@ from typing import Any
 
 import numpy as np
 
-from ..config import IMUS_PREFIX, TRACKERS_PREFIX, ConfigError, SimConfig, build_config
+from ..config import (
+    IMUS_PREFIX,
+    MAGNETOMETERS_PREFIX,
+    SUN_SENSORS_PREFIX,
+    TRACKERS_PREFIX,
+    ConfigError,
+    SimConfig,
+    build_config,
+)
 from ..core import quaternion as quat
 from .campaign import SCALE, TIME, Campaign, CampaignError, Dispersion
 
@@ -136,7 +144,9 @@ def _draw_once(c: Campaign, rng: np.random.Generator
                     dispersed[f"{name}[{k}]"] = x
     if c.sensor_seeds == "random":
         for prefix, list_name in ((IMUS_PREFIX, "imu_names"),
-                                  (TRACKERS_PREFIX, "star_tracker_names")):
+                                  (TRACKERS_PREFIX, "star_tracker_names"),
+                                  (MAGNETOMETERS_PREFIX, "magnetometer_names"),
+                                  (SUN_SENSORS_PREFIX, "sun_sensor_names")):
             names = list(values.get(list_name) or [])
             if names:
                 seeds = rng.choice(SEED_RANGE, size=len(names), replace=False)
@@ -175,16 +185,17 @@ def dispersed_columns(c: Campaign) -> list[tuple[str, str, str]]:
 
 def _scaled(rows: tuple[tuple, ...], scale: float, times: list[int] | None
             ) -> tuple[tuple, ...]:
-    """Rows with forces, torques and wheel efforts times ``scale`` and each time moved by
-    its offset [ns] (no earlier than 0), sorted stably by the new times."""
+    """Rows with forces, torques, wheel efforts and magnetorquer dipoles times ``scale``
+    and each time moved by its offset [ns] (no earlier than 0), sorted stably by the new
+    times."""
     out = []
     for k, r in enumerate(rows):
         t = r[1] if times is None else max(0, r[1] + times[k])
         if r[0] == "w":
             out.append(("w", t, r[2], r[3], tuple(x * scale for x in r[4]),
                         tuple(x * scale for x in r[5])))
-        else:
-            out.append(("m", t, r[2], r[3], tuple(x * scale for x in r[4])))
+        else:  # "m" wheels, "q" magnetorquers
+            out.append((r[0], t, r[2], r[3], tuple(x * scale for x in r[4])))
     out.sort(key=lambda row: row[1])
     return tuple(out)
 
@@ -204,8 +215,9 @@ def schedule_yaml(rows: Sequence[tuple]) -> str:
             lines.append(f"- {{t: {_seconds(r[1])}, topic: {_q(r[2])}, frame_id: {_q(r[3])}, "
                          f"force: [{f}], torque: [{m}]}}")
         else:
-            wheels = ", ".join(f"{_q(n)}: {float(e)!r}" for n, e in zip(r[3], r[4], strict=True))
-            lines.append(f"- {{t: {_seconds(r[1])}, topic: {_q(r[2])}, wheels: {{{wheels}}}}}")
+            key = "wheels" if r[0] == "m" else "magnetorquers"
+            devs = ", ".join(f"{_q(n)}: {float(e)!r}" for n, e in zip(r[3], r[4], strict=True))
+            lines.append(f"- {{t: {_seconds(r[1])}, topic: {_q(r[2])}, {key}: {{{devs}}}}}")
     return "\n".join(lines) + "\n" if rows else "[]\n"
 
 

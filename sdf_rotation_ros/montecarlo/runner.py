@@ -180,7 +180,7 @@ def _simulator_run(c: Campaign, d: RunDraw) -> RunResult:
            "energy_drift": summary.energy_drift if not cfg.wheels else math.nan,
            "momentum_drift": summary.momentum_drift, "torque_free_s": summary.torque_free_s,
            "commands_accepted": summary.commands_accepted
-           + summary.wheel_commands_accepted,
+           + summary.wheel_commands_accepted + summary.magnetorquer_commands_accepted,
            "commands_rejected": sum(summary.rejected.values()),
            "fault": summary.fault or "", **d.dispersed}
     return RunResult(row, _trajectory(c, t, q, w))
