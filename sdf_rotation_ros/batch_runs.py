@@ -20,17 +20,20 @@ from .core.kernel import SOURCES, BatchInputs, BatchModel
 
 if TYPE_CHECKING:
     from .config import SimConfig
-    from .schedule import Command, WheelCommand
+    from .schedule import Command, MagnetorquerCommand, WheelCommand
 
 
 def batch_model(configs: Sequence[SimConfig]) -> BatchModel:
     """The runs' physical parameters from their validated configurations; ``ValueError``
     (naming it) for what the kernel cannot run: different steps or wheel counts, an
     integrator other than rk4, wheel friction, another disturbance torque, a batch mixing
-    plain rigid bodies and gyrostats, and anything of issue 22's environment: a magnetic
-    field model, magnetorquers, magnetometers, sun sensors, the ephemeris Sun, a star
-    tracker's Earth exclusion or a TLE orbit (the kernel has no environment; such runs go
-    through the Simulator under ``auto``)."""
+    plain rigid bodies and gyrostats, a TLE orbit (the kernel's gravity gradient is the
+    circular orbit's closed form). Of issue 22's environment the kernel runs only what
+    leaves the dynamics as they are: a field model, the ephemeris Sun, magnetometers, sun
+    sensors and Earth exclusion change readings only (the kernel's rows have none), and
+    magnetorquers without a command hold no dipole; a magnetorquer command is refused by
+    :func:`held_inputs` (the kernel has no m × B torque). Refused runs go through the
+    Simulator under ``auto``."""
     configs = list(configs)
     if not configs:
         raise ValueError("a batch needs at least one configuration")
@@ -45,9 +48,9 @@ def batch_model(configs: Sequence[SimConfig]) -> BatchModel:
         if c.integrator != "rk4":
             raise ValueError(f"run {i}: the batch kernel runs only rk4, not integrator "
                              f"{c.integrator!r}")
-        env = _environment_feature(c)
-        if env is not None:
-            raise ValueError(f"run {i}: the batch kernel has no environment ({env})")
+        if c.tle:
+            raise ValueError(f"run {i}: the batch kernel has no TLE orbit (orbit.tle: its "
+                             "gravity gradient is the circular orbit's)")
         other = [s for s in c.disturbance_torques if s not in SOURCES]
         if other:
             raise ValueError(f"run {i}: the batch kernel does not implement the disturbance "
@@ -88,21 +91,6 @@ def batch_model(configs: Sequence[SimConfig]) -> BatchModel:
         gyrostat=c0.has_dynamics_devices, dt=c0.step_ns / 1e9, integrator="rk4")
 
 
-def _environment_feature(c: SimConfig) -> str | None:
-    """The first of issue 22's environment features ``c`` uses, named, or None."""
-    for present, what in ((bool(c.tle), "orbit.tle"),
-                          (c.magnetic_field_model != "none", "magnetic_field.model"),
-                          (bool(c.magnetorquers), "magnetorquer_names"),
-                          (bool(c.magnetometers), "magnetometer_names"),
-                          (bool(c.sun_sensors), "sun_sensor_names"),
-                          (c.sun_model != "fixed", "sun.model"),
-                          (any(t.earth_exclusion_angle > 0.0 for t in c.star_trackers),
-                           "earth_exclusion_angle")):
-        if present:
-            return what
-    return None
-
-
 def initial_state(configs: Sequence[SimConfig]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(q0_NB (N, 4), omega0_B (N, 3), wheel_speed0 (N, W))`` of the configurations."""
     return (np.array([c.q0_NB for c in configs], dtype=float),
@@ -112,7 +100,8 @@ def initial_state(configs: Sequence[SimConfig]) -> tuple[np.ndarray, np.ndarray,
 
 
 def held_inputs(configs: Sequence[SimConfig],
-                schedules: Sequence[tuple[Sequence[Command], Sequence[WheelCommand]]],
+                schedules: Sequence[tuple[Sequence[Command],
+                                          Sequence[WheelCommand | MagnetorquerCommand]]],
                 n_steps: int, start_ns: int = 0) -> BatchInputs:
     """The held net torque and commanded motor torques of every run over ``n_steps``,
     resolved by a :class:`~sdf_rotation_ros.simulator.Simulator` of its configuration as
@@ -121,10 +110,16 @@ def held_inputs(configs: Sequence[SimConfig],
     after"), without stepping it. A command the Simulator rejects is skipped, as in a run,
     and counted in :attr:`BatchInputs.rejected`. Step ``j`` starts at
     ``start_ns + j · step_ns``."""
+    from .schedule import MagnetorquerCommand
     from .simulator import Simulator
 
     if len(schedules) != len(configs):
         raise ValueError(f"{len(configs)} configurations but {len(schedules)} schedules")
+    for r, (_, devices) in enumerate(schedules):
+        mtq = next((c for c in devices if isinstance(c, MagnetorquerCommand)), None)
+        if mtq is not None:
+            raise ValueError(f"run {r}: the batch kernel has no magnetorquer torque (a "
+                             f"magnetorquer command at t = {mtq.t_ns / 1e9:.9g} s)")
     rows: list[tuple[list[int], list, list]] = []
     rejected = np.zeros(len(configs), dtype=np.int64)
     for r, (config, (commands, wheel_cmds)) in enumerate(zip(configs, schedules,

@@ -242,7 +242,7 @@ def write_campaign(tmp: Path, runs: int = 3) -> Path:
 
 
 def test_a_campaign_disperses_the_new_parameters_through_the_simulator(tmp_path, capsys):
-    """auto falls back to the Simulator (the kernel has no environment); each row's
+    """auto falls back to the Simulator (the kernel has no m × B torque); each row's
     dispersed max_dipole is its run's, and --export-run + propagate give its final state
     bit for bit."""
     pytest.importorskip("pyarrow")
@@ -279,4 +279,24 @@ def test_a_campaign_disperses_the_new_parameters_through_the_simulator(tmp_path,
     assert montecarlo.main([str(path), "--workers", "0", "--output", str(tmp_path / "o2"),
                             "--quiet", "--no-figures", "--propagator", "compiled"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "no environment" in err[0], err
+    assert len(err) == 1 and "no magnetorquer torque" in err[0], err
+
+
+def test_the_batch_kernel_refuses_a_tle_and_magnetorquer_commands_only(tmp_path):
+    from sdf_rotation_ros import batch_runs
+    from sdf_rotation_ros.config import build_config, default_values
+    from sdf_rotation_ros.schedule import MagnetorquerCommand
+
+    cfg = build_config({**default_values(), **PARAMS})
+    batch_runs.batch_model([cfg])  # sensors, field, ephemeris Sun: the dynamics unchanged
+    idle = batch_runs.held_inputs([cfg], [((), ())], 10)
+    assert idle.rejected.tolist() == [0]
+    with pytest.raises(ValueError, match="no magnetorquer torque"):
+        batch_runs.held_inputs([cfg], [((), [MagnetorquerCommand(0, "m", ("mtq_x",),
+                                                                  (0.1,))])], 10)
+    tle = {**default_values(), "orbit.radius": 0.0, "epoch": "2019-12-09T17:00:00Z",
+           "orbit.tle": ["1 25544U 98067A   19343.69339541  .00001764  00000-0  38792-4 0  "
+                         "9991", "2 25544  51.6439 211.2001 0007417  17.6667  85.6398 "
+                         "15.50103472202482"], "disturbance_torques": ["gravity_gradient"]}
+    with pytest.raises(ValueError, match="no TLE orbit"):
+        batch_runs.batch_model([build_config(tle)])
