@@ -206,6 +206,92 @@ class TfPacker:
         return self._struct.pack(*args)
 
 
+# -- magnetics and Sun (issue 22) ---------------------------------------------------------
+MAGNETIC_FIELD = "sensor_msgs/msg/MagneticField"
+ILLUMINANCE = "sensor_msgs/msg/Illuminance"
+VECTOR3_STAMPED = "geometry_msgs/msg/Vector3Stamped"
+
+
+class EffortPacker:
+    """``sensor_msgs/JointState`` of fixed joint names with ``effort`` only (``position``
+    and ``velocity`` empty), as ``messages.fill_joint_efforts`` fills it: the
+    ``magnetorquers/state`` message (effort = applied dipole [A m²])."""
+
+    def __init__(self, names: Sequence[str], frame_id: str = "") -> None:
+        frame = frame_id.encode()
+        lay = _Layout()
+        lay.header(frame)
+        self._prefix: tuple = (*_str_args(frame), len(names))
+        lay.u32()
+        for n in names:
+            b = n.encode()
+            lay.string(b)
+            self._prefix += _str_args(b)
+        self._n = n = len(names)
+        lay.u32()  # position: empty
+        lay.u32()  # velocity: empty
+        lay.u32()
+        lay.doubles(n)
+        self._struct = lay.struct()
+
+    def pack(self, stamp_ns: int, effort: Sequence[float]) -> bytes:
+        sec, nsec = divmod(stamp_ns, _NS)
+        return self._struct.pack(1, sec, nsec, *self._prefix, 0, 0, self._n, *effort)
+
+
+class MagneticFieldPacker:
+    """``sensor_msgs/MagneticField`` as ``messages.make_magnetic_field`` fills it: the field
+    [T] in frame ``frame_id`` and a fixed 3×3 covariance [T²]."""
+
+    def __init__(self, frame_id: str, covariance: Sequence[Sequence[float]]) -> None:
+        frame = frame_id.encode()
+        lay = _Layout()
+        lay.header(frame)
+        lay.doubles(3 + 9)
+        self._struct = lay.struct()
+        self._frame = _str_args(frame)
+        self._cov = tuple(float(covariance[i][j]) for i in range(3) for j in range(3))
+
+    def pack(self, stamp_ns: int, b_S: Sequence[float]) -> bytes:
+        sec, nsec = divmod(stamp_ns, _NS)
+        return self._struct.pack(1, sec, nsec, *self._frame, *b_S, *self._cov)
+
+
+class IlluminancePacker:
+    """``sensor_msgs/Illuminance`` as ``messages.make_illuminance`` fills it: a coarse sun
+    sensor's output and a fixed variance."""
+
+    def __init__(self, frame_id: str, variance: float) -> None:
+        frame = frame_id.encode()
+        lay = _Layout()
+        lay.header(frame)
+        lay.doubles(2)
+        self._struct = lay.struct()
+        self._frame = _str_args(frame)
+        self._variance = float(variance)
+
+    def pack(self, stamp_ns: int, output: float) -> bytes:
+        sec, nsec = divmod(stamp_ns, _NS)
+        return self._struct.pack(1, sec, nsec, *self._frame, output, self._variance)
+
+
+class Vector3StampedPacker:
+    """``geometry_msgs/Vector3Stamped`` in frame ``frame_id`` (a fine sun sensor's unit
+    vector, sensor axes)."""
+
+    def __init__(self, frame_id: str) -> None:
+        frame = frame_id.encode()
+        lay = _Layout()
+        lay.header(frame)
+        lay.doubles(3)
+        self._struct = lay.struct()
+        self._frame = _str_args(frame)
+
+    def pack(self, stamp_ns: int, v: Sequence[float]) -> bytes:
+        sec, nsec = divmod(stamp_ns, _NS)
+        return self._struct.pack(1, sec, nsec, *self._frame, *v)
+
+
 def parse_stamp(data: bytes | memoryview) -> int:
     """The ``header.stamp`` [ns] of a serialized stamped message (one whose first field is a
     ``std_msgs/Header``: PoseStamped, JointState, ...), read from the CDR directly, whatever

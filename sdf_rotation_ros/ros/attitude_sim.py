@@ -6,6 +6,10 @@ Inputs
     when it is empty or ``body_frame_id``). Each (topic, frame_id) is one held source.
     ``wheels/command`` (sensor_msgs/JointState, with wheels): ``name[]`` and ``effort[]`` =
     motor torques [N m] of any subset of the wheels, each held until changed or timed out.
+    ``magnetorquers/command`` (sensor_msgs/JointState, with magnetorquers): ``name[]`` and
+    ``effort[]`` = dipoles [A m²] of any subset of the magnetorquers, by the wheels' rules
+    (held, clipped to ``max_dipole`` and counted, timeout, ``command_timing``); a rejected
+    command is logged (at most once a second per reason) and counted in ``/diagnostics``.
 Outputs
     ``pose``, ``twist``, ``net_wrench`` and the device topics: see :mod:`.outputs`.
     ``/diagnostics`` (diagnostic_msgs/DiagnosticArray, 1 Hz of wall time): counters, timing.
@@ -68,6 +72,7 @@ from .clock_modes.sim_time import TimeSourceGuard
 from .outputs import STATE_DEPTH, OutputSink, quiet_publisher
 
 WHEEL_COMMAND_TOPIC = "wheels/command"
+MAGNETORQUER_COMMAND_TOPIC = "magnetorquers/command"
 # Commands in: reliable, so that a "thruster off" is not lost; keep-last 10.
 COMMAND_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                          reliability=ReliabilityPolicy.RELIABLE)
@@ -146,6 +151,10 @@ class AttitudeSim(Node):
             self._command_node.create_subscription(
                 JointState, spinning.resolve_input_topic(self, WHEEL_COMMAND_TOPIC),
                 self._on_wheels, COMMAND_QOS)
+        if cfg.magnetorquers:
+            self._command_node.create_subscription(
+                JointState, spinning.resolve_input_topic(self, MAGNETORQUER_COMMAND_TOPIC),
+                self._on_magnetorquers, COMMAND_QOS)
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_service(SetBool, "~/pause", self._on_pause)
         self.add_pre_set_parameters_callback(self._count_bad_changes)
@@ -269,6 +278,14 @@ class AttitudeSim(Node):
         names, efforts = messages.joint_efforts(msg)
         rejection = self.sim.wheel_command(self.clock.now_ns(), WHEEL_COMMAND_TOPIC, names,
                                            efforts, messages.stamp_to_ns(msg.header.stamp))
+        if rejection is not None:
+            self._log_throttled(rejection.reason, rejection.message)
+
+    def _on_magnetorquers(self, msg: JointState) -> None:
+        names, dipoles = messages.joint_efforts(msg)
+        rejection = self.sim.magnetorquer_command(
+            self.clock.now_ns(), MAGNETORQUER_COMMAND_TOPIC, names, dipoles,
+            messages.stamp_to_ns(msg.header.stamp))
         if rejection is not None:
             self._log_throttled(rejection.reason, rejection.message)
 

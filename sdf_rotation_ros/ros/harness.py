@@ -208,6 +208,11 @@ class Harness:
             self._wheel_pub = node.create_publisher(JointState, f"{ns}/wheels/command",
                                                     COMMAND_QOS)
             command_pubs.append(self._wheel_pub)
+        self._torquer_pub = None
+        if self.config.magnetorquers:
+            self._torquer_pub = node.create_publisher(
+                JointState, f"{ns}/magnetorquers/command", COMMAND_QOS)
+            command_pubs.append(self._torquer_pub)
         topics = ", ".join([f"{ns}/pose", f"{ns}/twist"] * self.states
                            + [p.topic_name for p in command_pubs])
         self._wait(lambda: (all(sub.get_publisher_count() > 0 for sub, _, _ in self._subs)
@@ -427,12 +432,24 @@ class Harness:
         the node has taken them, as :meth:`command`."""
         if self._wheel_pub is None:
             raise HarnessError("the node has no wheels (wheel_names is empty)")
+        self._joint_command(self._wheel_pub, torques_Nm, stamp_ns)
+
+    def magnetorquer_command(self, dipoles_Am2: dict[str, float], stamp_ns: int | None = None
+                             ) -> None:
+        """Send dipoles [A m²] for some magnetorquers (``{name: dipole}``) on
+        ``magnetorquers/command``, as :meth:`wheel_command`."""
+        if self._torquer_pub is None:
+            raise HarnessError("the node has no magnetorquers (magnetorquer_names is empty)")
+        self._joint_command(self._torquer_pub, dipoles_Am2, stamp_ns)
+
+    def _joint_command(self, pub: Any, efforts: dict[str, float], stamp_ns: int | None
+                       ) -> None:
         t_ns = self.time_ns if stamp_ns is None else int(stamp_ns)
-        msg = JointState(name=list(torques_Nm), effort=[float(v) for v in torques_Nm.values()])
+        msg = JointState(name=list(efforts), effort=[float(v) for v in efforts.values()])
         messages.set_stamp(msg.header.stamp, t_ns)
-        self._wheel_pub.publish(msg)
-        if not self._wheel_pub.wait_for_all_acked(Duration(seconds=self.timeout_s)):
-            raise HarnessError(f"{self._wheel_pub.topic_name}: the command was not "
+        pub.publish(msg)
+        if not pub.wait_for_all_acked(Duration(seconds=self.timeout_s)):
+            raise HarnessError(f"{pub.topic_name}: the command was not "
                                f"acknowledged within {self.timeout_s:g} s")
         self.call(GetSimulationState, f"{self.sim}/get_simulation_state",
                   GetSimulationState.Request(), query=True)

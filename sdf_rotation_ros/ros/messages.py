@@ -16,9 +16,10 @@ from geometry_msgs.msg import (
     PoseWithCovarianceStamped,
     TransformStamped,
     TwistStamped,
+    Vector3Stamped,
     WrenchStamped,
 )
-from sensor_msgs.msg import Imu, JointState
+from sensor_msgs.msg import Illuminance, Imu, JointState, MagneticField
 
 from ..core import quaternion as quat
 
@@ -179,6 +180,13 @@ def fill_joint_state(msg: JointState, t_ns: int, position: Sequence[float],
     msg.position, msg.velocity, msg.effort = list(position), list(velocity), list(effort)
 
 
+def fill_joint_efforts(msg: JointState, t_ns: int, effort: Sequence[float]) -> None:
+    """``msg`` ← stamp and per-joint (``msg.name`` order) effort only; ``position`` and
+    ``velocity`` stay empty (``magnetorquers/state``: effort = applied dipole [A m²])."""
+    set_stamp(msg.header.stamp, t_ns)
+    msg.effort = list(effort)
+
+
 def joint_efforts(msg: JointState) -> tuple[list[str], list[float]]:
     """``(name[], effort[])`` of a JointState command, as lists (lengths unchecked)."""
     return list(msg.name), [float(e) for e in msg.effort]
@@ -201,3 +209,64 @@ def make_transform(parent: str, child: str, t_ns: int, q_PC: quat.Quat,
     msg.header.frame_id, msg.child_frame_id = parent, child
     fill_transform(msg, t_ns, q_PC, r_P)
     return msg
+
+
+# -- magnetics and Sun (issue 22) ---------------------------------------------------------
+def make_magnetic_field(frame_id: str, covariance: Sequence[Sequence[float]]) -> MagneticField:
+    """A ``sensor_msgs/MagneticField`` template in ``frame_id`` (the magnetometer's sensor
+    frame) with its 3×3 ``covariance`` [T², sensor axes], row-major."""
+    msg = MagneticField()
+    msg.header.frame_id = frame_id
+    for i in range(3):
+        for j in range(3):
+            msg.magnetic_field_covariance[3 * i + j] = float(covariance[i][j])
+    return msg
+
+
+def fill_magnetic_field(msg: MagneticField, t_ns: int, b_S: Sequence[float]) -> None:
+    """``msg`` ← stamp and the measured field ``b_S`` [T, sensor axes]."""
+    set_stamp(msg.header.stamp, t_ns)
+    f = msg.magnetic_field
+    f.x, f.y, f.z = b_S
+
+
+def magnetic_field(msg: MagneticField) -> quat.Vec3:
+    """``magnetic_field`` as a 3-tuple [T, in the header's frame]."""
+    f = msg.magnetic_field
+    return (f.x, f.y, f.z)
+
+
+def make_illuminance(frame_id: str, variance: float) -> Illuminance:
+    """A ``sensor_msgs/Illuminance`` template for a coarse sun sensor: ``illuminance`` is
+    its normalised output (the unit of its ``scale``), ``variance`` = ``noise²``."""
+    msg = Illuminance()
+    msg.header.frame_id = frame_id
+    msg.variance = float(variance)
+    return msg
+
+
+def fill_illuminance(msg: Illuminance, t_ns: int, output: float) -> None:
+    """``msg`` ← stamp and a coarse sun sensor's ``output``."""
+    set_stamp(msg.header.stamp, t_ns)
+    msg.illuminance = float(output)
+
+
+def make_vector3_stamped(frame_id: str) -> Vector3Stamped:
+    """A ``geometry_msgs/Vector3Stamped`` template in ``frame_id``."""
+    msg = Vector3Stamped()
+    msg.header.frame_id = frame_id
+    return msg
+
+
+def fill_vector3_stamped(msg: Vector3Stamped, t_ns: int, v: Sequence[float]) -> None:
+    """``msg`` ← stamp and ``vector`` = ``v`` (a fine sun sensor's unit Sun vector, sensor
+    axes)."""
+    set_stamp(msg.header.stamp, t_ns)
+    a = msg.vector
+    a.x, a.y, a.z = v
+
+
+def vector3(msg: Vector3Stamped) -> quat.Vec3:
+    """``vector`` of a ``Vector3Stamped`` as a 3-tuple."""
+    a = msg.vector
+    return (a.x, a.y, a.z)

@@ -12,10 +12,15 @@ Publications (QoS in this module)
 Devices (when configured)
     ``attitude_lvlh`` (PoseStamped): body → LVLH, frame ``<body_frame_id>_lvlh``, with every
     publication; ``wheels/state`` (sensor_msgs/JointState): angle, speed, applied motor
-    torque per wheel, with every publication; ``<imu name>`` (sensor_msgs/Imu) and
-    ``<star tracker name>`` (geometry_msgs/PoseWithCovarianceStamped) at their rates;
-    ``/tf`` (tf2_msgs/TFMessage): inertial → body (and inertial → LVLH) with every
-    publication; ``/tf_static``: body → each IMU, star tracker and wheel frame, once.
+    torque per wheel, and ``magnetorquers/state`` (JointState): effort = applied dipole
+    [A m²] per magnetorquer, both with every publication; each sensor under its own name
+    at its rate (``<imu>`` sensor_msgs/Imu, ``<star tracker>``
+    geometry_msgs/PoseWithCovarianceStamped, ``<magnetometer>`` sensor_msgs/MagneticField,
+    ``<coarse sun sensor>`` sensor_msgs/Illuminance, ``<fine sun sensor>``
+    geometry_msgs/Vector3Stamped: see :mod:`.device_publishers`); ``/tf``
+    (tf2_msgs/TFMessage): inertial → body (and inertial → LVLH) with every publication;
+    ``/tf_static``: body → each IMU, star tracker, wheel, magnetometer, sun sensor and
+    magnetorquer frame, once.
 Buses (when configured)
     the same samples and readings go to :class:`~sdf_rotation_ros.buses.BusSet` after the
     ROS publications.
@@ -33,18 +38,18 @@ import math
 from collections.abc import Callable, Iterable
 from typing import TYPE_CHECKING, Any
 
-from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, TwistStamped, WrenchStamped
+from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from sensor_msgs.msg import Imu, JointState
+from sensor_msgs.msg import JointState
 from tf2_msgs.msg import TFMessage
 
 from ..buses import BusSet
 from ..core import quaternion as quat
-from ..models.reaction_wheels import q_BW
 from . import messages
+from .device_publishers import MagnetorquerStatePublisher, reading_publishers, static_frames
 
 if TYPE_CHECKING:
     from ..config import SimConfig
@@ -80,9 +85,10 @@ def quiet_publisher(node: Node, msg_type: type, topic: str, qos: QoSProfile | in
     return node.create_publisher(msg_type, topic, qos, event_callbacks=QUIET_PUBLISHER)
 
 
-_READING_FIELDS = ("rate_M", "accel_M", "q_NB", "covariance_N")
+_READING_FIELDS = ("rate_M", "accel_M", "q_NB", "covariance_N", "b_S", "output", "vector_S")
 _SAMPLE_FIELDS = ("q_NB", "omega_B", "q_LB")
 _WHEEL_FIELDS = ("angle_rad", "speed_rad_s", "torque_Nm")
+_TORQUER_FIELDS = ("dipole_Am2",)
 
 
 def _numbers(v: Any) -> Iterable[float]:
@@ -103,11 +109,13 @@ def _finite(obj: Any, fields: tuple[str, ...]) -> bool:
 
 def finite_outputs(samples: list[Sample], readings: list) -> tuple[list, list, int, int]:
     """``samples`` and ``readings`` without those holding a non-finite number (state,
-    LVLH attitude, wheel state; a reading's rate, specific force, attitude, covariance),
-    and how many of each were dropped."""
+    LVLH attitude, wheel state, magnetorquer dipoles; a reading's rate, specific force,
+    attitude, covariance, magnetic field, sun sensor output and vector), and how many of
+    each were dropped."""
     keep_s = [s for s in samples
-              if _finite(s, _SAMPLE_FIELDS) and _finite(getattr(s, "wheels", None) or (),
-                                                          _WHEEL_FIELDS)]
+              if _finite(s, _SAMPLE_FIELDS)
+              and _finite(getattr(s, "wheels", None) or (), _WHEEL_FIELDS)
+              and _finite(getattr(s, "magnetorquers", None) or (), _TORQUER_FIELDS)]
     keep_r = [r for r in readings if _finite(r, _READING_FIELDS)]
     return keep_s, keep_r, len(samples) - len(keep_s), len(readings) - len(keep_r)
 
@@ -192,17 +200,10 @@ class DeviceOutputs:
             self._wheels_pub = quiet_publisher(node, JointState, "wheels/state", STATE_QOS)
             self._wheels = JointState()
             self._wheels.name = list(cfg.wheel_names)
-        self._imus = {}
-        for spec in cfg.imus:
-            msg = messages.make_imu(spec.name, spec.rate_covariance()[0][0],
-                                    spec.accel_covariance()[0][0])
-            self._imus[spec.name] = (quiet_publisher(node, Imu, spec.name, STATE_QOS), msg)
-        self._trackers = {}
-        for spec in cfg.star_trackers:
-            msg = PoseWithCovarianceStamped()
-            msg.header.frame_id = inertial
-            self._trackers[spec.name] = (
-                quiet_publisher(node, PoseWithCovarianceStamped, spec.name, STATE_QOS), msg)
+        # per-sample magnetorquers/state; a publisher per sensor, by its (unique) name
+        self._torquers = (MagnetorquerStatePublisher(quiet_publisher, node, STATE_QOS, cfg)
+                          if cfg.magnetorquers else None)
+        self._sensors = reading_publishers(quiet_publisher, node, STATE_QOS, cfg)
         if cfg.publish_tf:
             self._tf_pub = quiet_publisher(node, TFMessage, "/tf", TF_QOS)
             self._tf_body = messages.make_transform(inertial, body, 0, quat.IDENTITY)
@@ -211,12 +212,7 @@ class DeviceOutputs:
                 self._tf_lvlh = messages.make_transform(inertial, self.lvlh_frame_id, 0,
                                                         quat.IDENTITY)
                 self._tf.transforms.append(self._tf_lvlh)
-            static = [messages.make_transform(body, s.name, 0, s.q_BM, s.r_B)
-                      for s in cfg.imus]
-            static += [messages.make_transform(body, s.name, 0, s.q_BS)
-                       for s in cfg.star_trackers]
-            static += [messages.make_transform(body, w.name, 0, q_BW(w.unit_axis_B))
-                       for w in cfg.wheels]
+            static = static_frames(cfg)
             if static:
                 # latched: published once, kept for late joiners (stamp 0: valid at all times)
                 self._tf_static_pub = quiet_publisher(node, TFMessage, "/tf_static",
@@ -224,7 +220,8 @@ class DeviceOutputs:
                 self._tf_static_pub.publish(TFMessage(transforms=static))
 
     def emit(self, samples: list[Sample], readings: list) -> None:
-        """Per sample: attitude_lvlh, wheels/state, /tf; then the sensor readings."""
+        """Per sample: attitude_lvlh, wheels/state, magnetorquers/state, /tf; then the
+        sensor readings (each by its device's publisher, :mod:`.device_publishers`)."""
         for s in samples:
             if self._lvlh_pub is not None and s.q_LB is not None:
                 messages.fill_pose(self._lvlh, s.stamp_ns, s.q_LB)
@@ -234,6 +231,8 @@ class DeviceOutputs:
                 messages.fill_joint_state(self._wheels, s.stamp_ns, w.angle_rad,
                                           w.speed_rad_s, w.torque_Nm)
                 self._wheels_pub.publish(self._wheels)
+            if self._torquers is not None:
+                self._torquers.emit(s)
             if self._tf_pub is not None:
                 messages.fill_transform(self._tf_body, s.stamp_ns, s.q_NB)
                 if self._lvlh_pub is not None and s.q_LB is not None:
@@ -241,13 +240,4 @@ class DeviceOutputs:
                     messages.fill_transform(self._tf_lvlh, s.stamp_ns, q_NL)
                 self._tf_pub.publish(self._tf)
         for r in readings:
-            imu = self._imus.get(r.name)
-            if imu is not None:
-                messages.fill_imu(imu[1], r.stamp_ns, r.rate_M, r.accel_M)
-                imu[0].publish(imu[1])
-                continue
-            if not r.valid:  # kept for the buses; ROS has no invalid pose
-                continue
-            pub, msg = self._trackers[r.name]
-            messages.fill_attitude_with_covariance(msg, r.stamp_ns, r.q_NB, r.covariance_N)
-            pub.publish(msg)
+            self._sensors[r.name].publish(r)

@@ -6,9 +6,10 @@
 By default it records every topic of the ``attitude_sim`` node (``--node``, resolved in
 ``--namespace``) that it finds on the ROS graph: what the node publishes (``pose``,
 ``twist``, ``net_wrench``, ``/diagnostics``, ``/tf``; with devices ``attitude_lvlh``,
-``wheels/state``, ``/tf_static`` and each IMU and star tracker under its own name;
-``/clock`` in master mode) and what it subscribes to (its ``wrench_topics``,
-``wheels/command``, ``/clock`` in sim_time mode), found through the graph API
+``wheels/state``, ``magnetorquers/state``, ``/tf_static`` and each IMU, star tracker,
+magnetometer and sun sensor under its own name; ``/clock`` in master mode) and what it
+subscribes to (its ``wrench_topics``, ``wheels/command``, ``magnetorquers/command``,
+``/clock`` in sim_time mode), found through the graph API
 (``get_publisher_names_and_types_by_node`` / ``get_subscriber_names_and_types_by_node`` on
 the node and its input node ``<name>_commands``). ``/rosout``, ``/parameter_events`` and
 hidden topics (a name part starting with ``_``: the action's) are left out. The graph is
@@ -86,7 +87,9 @@ BASE_TOPICS = ("pose", "twist", "net_wrench", "/diagnostics")
 NODE_TYPES = ("geometry_msgs/msg/PoseStamped", "geometry_msgs/msg/TwistStamped",
               "geometry_msgs/msg/WrenchStamped", "diagnostic_msgs/msg/DiagnosticArray",
               "tf2_msgs/msg/TFMessage", "sensor_msgs/msg/JointState", "sensor_msgs/msg/Imu",
-              "geometry_msgs/msg/PoseWithCovarianceStamped", "rosgraph_msgs/msg/Clock")
+              "geometry_msgs/msg/PoseWithCovarianceStamped", "rosgraph_msgs/msg/Clock",
+              "sensor_msgs/msg/MagneticField", "sensor_msgs/msg/Illuminance",
+              "geometry_msgs/msg/Vector3Stamped")
 
 
 def node_topics(config: Any) -> list[str]:
@@ -94,9 +97,12 @@ def node_topics(config: Any) -> list[str]:
     topics = [*BASE_TOPICS, *config.wrench_topics]
     if config.wheels:
         topics += ["wheels/command", "wheels/state"]
+    if config.magnetorquers:
+        topics += ["magnetorquers/command", "magnetorquers/state"]
     if config.orbit is not None:
         topics.append("attitude_lvlh")
-    topics += [s.name for s in (*config.imus, *config.star_trackers)]
+    topics += [s.name for s in (*config.imus, *config.star_trackers, *config.magnetometers,
+                                *config.sun_sensors)]
     if config.publish_tf:
         topics += ["/tf", "/tf_static"]
     return topics
