@@ -52,9 +52,10 @@ import math
 import os
 import signal
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 from ..bags import BagError
 from ..config import ConfigError, SimConfig, build_config, load_params_file
@@ -357,16 +358,21 @@ class _DeviceBag:
         if cfg.wheels:
             self.wheels = writer.add_topic("wheels/state", cdr.JOINT_STATE, self.STATE_QOS)
             self.wheels_packer = cdr.JointStatePacker(cfg.wheel_names)
-        self.sensors: dict[str, tuple[str, object]] = {}
+        # a writer per sensor, by its (unique) name: ros/device_publishers.py's publishers
+        self.sensors: dict[str, Callable[[Any], None]] = {}
         for spec in cfg.imus:
-            self.sensors[spec.name] = (
-                writer.add_topic(spec.name, cdr.IMU, self.STATE_QOS),
-                cdr.ImuPacker(spec.name, spec.rate_covariance()[0][0],
-                              spec.accel_covariance()[0][0]))
+            self.sensors[spec.name] = self._imu(spec)
         for spec in cfg.star_trackers:
-            self.sensors[spec.name] = (
-                writer.add_topic(spec.name, cdr.POSE_WITH_COVARIANCE_STAMPED, self.STATE_QOS),
-                cdr.AttitudeCovariancePacker(inertial))
+            self.sensors[spec.name] = self._tracker(spec, inertial)
+        for spec in cfg.magnetometers:
+            self.sensors[spec.name] = self._magnetometer(spec)
+        for spec in cfg.sun_sensors:
+            self.sensors[spec.name] = self._sun_sensor(spec)
+        self.torquers = None
+        if cfg.magnetorquers:
+            self.torquers = writer.add_topic("magnetorquers/state", cdr.JOINT_STATE,
+                                             self.STATE_QOS)
+            self.torquers_packer = cdr.EffortPacker([m.name for m in cfg.magnetorquers])
         if cfg.publish_tf:
             pairs = [(inertial, body)]
             if self.lvlh is not None:
@@ -376,13 +382,58 @@ class _DeviceBag:
             static = ([(body, s.name, s.q_BM, s.r_B) for s in cfg.imus]
                       + [(body, s.name, s.q_BS, (0.0, 0.0, 0.0)) for s in cfg.star_trackers]
                       + [(body, w.name, q_BW(w.unit_axis_B), (0.0, 0.0, 0.0))
-                         for w in cfg.wheels])
+                         for w in cfg.wheels]
+                      + [(body, s.name, s.q_BS, (0.0, 0.0, 0.0))
+                         for s in (*cfg.magnetometers, *cfg.sun_sensors)]
+                      + [(body, m.name, q_BW(m.unit_axis_B), (0.0, 0.0, 0.0))
+                         for m in cfg.magnetorquers])
             if static:
                 topic = writer.add_topic("/tf_static", cdr.TF_MESSAGE, self.TF_STATIC_QOS)
                 packer = cdr.TfPacker([(p, c) for p, c, _, _ in static])
                 writer.write_raw(topic, start_ns, packer.pack(
                     [0] * len(static), [q for _, _, q, _ in static],
                     [tuple(r) for _, _, _, r in static]))
+
+    def _imu(self, spec: Any) -> Callable[[Any], None]:
+        from ..bags import cdr
+
+        topic = self.writer.add_topic(spec.name, cdr.IMU, self.STATE_QOS)
+        pack = cdr.ImuPacker(spec.name, spec.rate_covariance()[0][0],
+                             spec.accel_covariance()[0][0]).pack
+        return lambda r: self.writer.write_raw(topic, r.stamp_ns,
+                                               pack(r.stamp_ns, r.rate_M, r.accel_M))
+
+    def _tracker(self, spec: Any, inertial: str) -> Callable[[Any], None]:
+        from ..bags import cdr
+
+        topic = self.writer.add_topic(spec.name, cdr.POSE_WITH_COVARIANCE_STAMPED,
+                                      self.STATE_QOS)
+        pack = cdr.AttitudeCovariancePacker(inertial).pack
+        return lambda r: self.writer.write_raw(topic, r.stamp_ns,
+                                               pack(r.stamp_ns, r.q_NB, r.covariance_N))
+
+    def _magnetometer(self, spec: Any) -> Callable[[Any], None]:
+        from ..bags import cdr
+
+        topic = self.writer.add_topic(spec.name, cdr.MAGNETIC_FIELD, self.STATE_QOS)
+        pack = cdr.MagneticFieldPacker(spec.name, spec.covariance()).pack
+        return lambda r: self.writer.write_raw(topic, r.stamp_ns, pack(r.stamp_ns, r.b_S))
+
+    def _sun_sensor(self, spec: Any) -> Callable[[Any], None]:
+        from ..bags import cdr
+
+        if spec.type == "coarse":
+            topic = self.writer.add_topic(spec.name, cdr.ILLUMINANCE, self.STATE_QOS)
+            pack = cdr.IlluminancePacker(spec.name, spec.noise ** 2).pack
+            return lambda r: self.writer.write_raw(topic, r.stamp_ns,
+                                                   pack(r.stamp_ns, r.output))
+        topic = self.writer.add_topic(spec.name, cdr.VECTOR3_STAMPED, self.STATE_QOS)
+        pack_v = cdr.Vector3StampedPacker(spec.name).pack
+
+        def fine(r: Any) -> None:
+            if r.valid:  # as the node: nothing when invalid
+                self.writer.write_raw(topic, r.stamp_ns, pack_v(r.stamp_ns, r.vector_S))
+        return fine
 
     def write(self, samples: list, readings: Sequence) -> None:
         w = self.writer
@@ -394,6 +445,9 @@ class _DeviceBag:
                 ws = s.wheels
                 w.write_raw(self.wheels, t, self.wheels_packer.pack(
                     t, ws.angle_rad, ws.speed_rad_s, ws.torque_Nm))
+            mt = getattr(s, "magnetorquers", None)
+            if self.torquers is not None and mt is not None:
+                w.write_raw(self.torquers, t, self.torquers_packer.pack(t, mt.dipole_Am2))
             if self.tf is not None:
                 if self.lvlh is not None and s.q_LB is not None:
                     q_NL = quat.multiply(s.q_NB, quat.conjugate(s.q_LB))
@@ -402,12 +456,7 @@ class _DeviceBag:
                     data = self.tf_packer.pack_rotations(t, s.q_NB)
                 w.write_raw(self.tf, t, data)
         for r in readings:
-            topic, packer = self.sensors[r.name]
-            if hasattr(r, "rate_M"):
-                w.write_raw(topic, r.stamp_ns, packer.pack(r.stamp_ns, r.rate_M, r.accel_M))
-            else:
-                w.write_raw(topic, r.stamp_ns, packer.pack(r.stamp_ns, r.q_NB,
-                                                           r.covariance_N))
+            self.sensors[r.name](r)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
