@@ -10,7 +10,7 @@ S2 = math.sqrt(0.5)
 TORQUERS = ["mtq_x", "mtq_y", "mtq_z"]
 PARAMS = {
     "clock_mode": "master", "start_paused": True, "start_time": 1.0, "command_timing": "stamp",
-    "physics_rate": 200.0, "publish_rate": 50.0, "omega0": [0.01, -0.02, 0.015],
+    "physics_rate": 200.0, "publish_rate": 50.0, "initial_angular_velocity": [0.01, -0.02, 0.015],
     "orbit.radius": 6.9e6, "orbit.inclination": 1.2, "magnetic_field.model": "dipole",
     "sun_direction": [1.0, 0.0, 0.0],
     "magnetorquer_names": TORQUERS,

@@ -206,6 +206,7 @@ def test_bad_magnetorquer_commands_are_rejected_counted_and_the_node_goes_on(nod
         for msg in bad:
             pub.publish(msg)
         probe.clear()
+        t0 = harness.time_ns  # the reset's own publication (zero dipoles) is stamped t0
         harness.step(50)
         want = {"rejected_unknown_magnetorquer", "rejected_non_finite",
                 "rejected_magnetorquer_length_mismatch"}
@@ -224,9 +225,9 @@ def test_bad_magnetorquer_commands_are_rejected_counted_and_the_node_goes_on(nod
                   "fss_invalid_umbra"):
             assert k in d, k
         # the node goes on, holding the accepted command only
-        probe.spin_until(lambda: len(probe.msgs["magnetorquers/state"]) >= 10)
-        states = probe.msgs["magnetorquers/state"].values()
-        assert {tuple(m.effort) for m in states} == {(0.0, 1.5, 0.0)}
+        got = probe.msgs["magnetorquers/state"]
+        probe.spin_until(lambda: len([t for t in got if t > t0]) >= 12)  # 50 steps
+        assert {tuple(m.effort) for t, m in got.items() if t > t0} == {(0.0, 1.5, 0.0)}
         harness.step(10)
     finally:
         diag.destroy_node()

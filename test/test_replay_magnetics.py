@@ -13,7 +13,8 @@ from pathlib import Path
 
 from magnetics_helpers import PARAMS
 
-from sdf_rotation_ros.bags import list_topics, read_joint_states, read_messages
+from sdf_rotation_ros.bags import list_topics, read_messages
+from sdf_rotation_ros.bags.reader import read_joint_states
 from sdf_rotation_ros.ros.harness import Harness
 
 from ros_helpers import Probe, SimProcess, init_rclpy, write_params
