@@ -232,3 +232,25 @@ def test_propagate_cdr_is_what_the_node_serializes():
         data = cdr.EffortPacker(names).pack(11, effort)
         same(js, data)
         assert cdr.parse_joint_state(data) == (11, names, [[], [], effort])
+
+
+def test_magnetorquer_commands_are_read_from_a_bag_by_topic_name(tmp_path):
+    from sdf_rotation_ros.bags import BagError, BagWriter, read_magnetorquer_commands
+
+    with BagWriter(tmp_path / "bag") as w:
+        mtq = w.add_topic("/ns/magnetorquers/command", cdr.JOINT_STATE)
+        wheels = w.add_topic("/ns/wheels/command", cdr.JOINT_STATE)
+        other = w.add_topic("/ns/mag", cdr.MAGNETIC_FIELD)
+        w.write_raw(mtq, 30, cdr.EffortPacker(["mtq_x"]).pack(25, [0.5]))
+        w.write_raw(wheels, 10, cdr.EffortPacker(["rw_a"]).pack(10, [0.001]))
+        w.write_raw(mtq, 20, cdr.EffortPacker(["mtq_y", "mtq_z"]).pack(15, [-1.0, 2.0]))
+        w.write_raw(other, 5, cdr.MagneticFieldPacker("mag", ((0.0,) * 3,) * 3).pack(
+            5, (1e-5, 0.0, 0.0)))
+    got = read_magnetorquer_commands(tmp_path / "bag")
+    assert [(r.topic, r.log_time_ns, r.stamp_ns, r.names, r.dipoles) for r in got] == [
+        ("/ns/magnetorquers/command", 20, 15, ("mtq_y", "mtq_z"), (-1.0, 2.0)),
+        ("/ns/magnetorquers/command", 30, 25, ("mtq_x",), (0.5,))]
+    assert [r.names for r in read_magnetorquer_commands(tmp_path / "bag",
+                                                        ["/ns/wheels/command"])] == [("rw_a",)]
+    with pytest.raises(BagError, match="/ns/mag is sensor_msgs/msg/MagneticField"):
+        read_magnetorquer_commands(tmp_path / "bag", ["/ns/mag"])

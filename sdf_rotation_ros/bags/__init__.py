@@ -11,7 +11,8 @@ encoding ``cdr`` and the metadata ``offered_qos_profiles`` / ``topic_type_hash``
 ``rosbag2`` metadata record, and beside it the ``metadata.yaml`` of bag format version 9.
 The type hash (RIHS01) is the one rosidl installs (``share/<pkg>/msg/<Type>.json``).
 
-Reading (:func:`read_messages`, :func:`read_wrench_commands`, :func:`list_topics`) uses
+Reading (:func:`read_messages`, :func:`read_wrench_commands`, :func:`read_wheel_commands`,
+:func:`read_magnetorquer_commands`, :func:`list_topics`) uses
 ``rosbags``, which reads rosbag2 bags in MCAP and sqlite3 storage and deserializes CDR into
 objects with attribute access (``msg.header.stamp.sec``).
 
@@ -25,9 +26,11 @@ from .errors import BagError
 from .qos import QosProfile, qos_profiles
 from .reader import (
     BagMessage,
+    MagnetorquerRecord,
     WheelRecord,
     WrenchRecord,
     list_topics,
+    read_magnetorquer_commands,
     read_messages,
     read_wheel_commands,
     read_wrench_commands,
@@ -42,12 +45,14 @@ __all__ = [
     "BagError",
     "BagMessage",
     "BagWriter",
+    "MagnetorquerRecord",
     "QosProfile",
     "WheelRecord",
     "WrenchRecord",
     "list_topics",
     "message_definition",
     "qos_profiles",
+    "read_magnetorquer_commands",
     "read_messages",
     "read_wheel_commands",
     "read_wrench_commands",

@@ -45,6 +45,7 @@ class WheelRecord(NamedTuple):
 
 
 WHEEL_COMMAND_TOPIC = "wheels/command"
+MAGNETORQUER_COMMAND_TOPIC = "magnetorquers/command"
 
 
 def _open_reader(path: str | os.PathLike[str]) -> Any:
@@ -228,11 +229,39 @@ def read_wheel_commands(path: str | os.PathLike[str], topics: Iterable[str] | No
     namespace). An empty list when there is none. Read from the CDR directly
     (:func:`.cdr.parse_joint_state`): rosbags refuses Fast DDS's JointState with empty
     ``position`` / ``velocity`` (its trailing alignment bytes), what a controller sends."""
+    return [WheelRecord(*r) for r in _joint_commands(path, topics, WHEEL_COMMAND_TOPIC)]
+
+
+class MagnetorquerRecord(NamedTuple):
+    """One ``magnetorquers/command`` JointState from a bag: dipoles ``dipoles`` [A m²] for
+    the magnetorquers ``names`` (lengths as recorded, unchecked)."""
+
+    topic: str
+    log_time_ns: int
+    stamp_ns: int
+    names: tuple[str, ...]
+    dipoles: tuple[float, ...]
+
+
+def read_magnetorquer_commands(path: str | os.PathLike[str],
+                               topics: Iterable[str] | None = None
+                               ) -> list[MagnetorquerRecord]:
+    """Every magnetorquer command (``sensor_msgs/msg/JointState``, ``effort`` = dipole
+    [A m²]) of the bag, sorted by log time (stable): of ``topics``, else of each topic
+    named ``magnetorquers/command`` (in any namespace); as :func:`read_wheel_commands`."""
+    return [MagnetorquerRecord(*r)
+            for r in _joint_commands(path, topics, MAGNETORQUER_COMMAND_TOPIC)]
+
+
+def _joint_commands(path: str | os.PathLike[str], topics: Iterable[str] | None,
+                    default_topic: str) -> list[tuple]:
+    """(topic, log time, stamp, names, efforts) of the JointState commands of ``topics``,
+    else of each topic named ``default_topic``, sorted by log time (stable)."""
     p = Path(path)
     available = list_topics(p)
     if topics is None:
         selected = sorted(t for t, ty in available.items()
-                          if ty == JOINT_STATE and t.endswith("/" + WHEEL_COMMAND_TOPIC))
+                          if ty == JOINT_STATE and t.endswith("/" + default_topic))
     else:
         selected = [_absolute(t) for t in ([topics] if isinstance(topics, str) else topics)]
         for t in selected:
@@ -240,9 +269,9 @@ def read_wheel_commands(path: str | os.PathLike[str], topics: Iterable[str] | No
                 raise BagError(f"{p}: topic {t} is {available[t]}, not {JOINT_STATE}")
     if not selected:
         return []
-    records = [WheelRecord(r.topic, r.log_time_ns, r.stamp_ns, r.names, r.effort)
+    records = [(r.topic, r.log_time_ns, r.stamp_ns, r.names, r.effort)
                for r in read_joint_states(p, selected)]
-    records.sort(key=lambda r: r.log_time_ns)
+    records.sort(key=lambda r: r[1])
     return records
 
 
