@@ -27,7 +27,8 @@ Calls return when what they ask for is done, with no sleeps:
   what acts). This holds for commands sent through the harness, one at a time; commands
   other publishers send meanwhile take their own rounds. The acknowledgement costs about
   5-7 ms (Fast DDS answers a writer's heartbeat after a 5 ms response delay): a command
-  costs about as much as 10 step calls.
+  costs about as much as 10 step calls. :meth:`Harness.wheel_command` (``wheels/command``)
+  and :meth:`Harness.magnetorquer_command` (``magnetorquers/command``) return the same way.
 - :meth:`Harness.set_state`, :meth:`Harness.reset`, :meth:`Harness.play` through the
   Simulation Interfaces; :meth:`Harness.call` for any other service.
 
