@@ -55,7 +55,9 @@ from sdf_rotation_ros.simulator import Simulator
 params, steps, repeats = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
 full = load_params_file(params)
 none = {**full, "wheel_names": [], "imu_names": [], "star_tracker_names": [],
-        "disturbance_torques": [], "orbit.radius": 0.0}
+        "disturbance_torques": [], "orbit.radius": 0.0, "magnetorquer_names": [],
+        "magnetometer_names": [], "sun_sensor_names": [], "magnetic_field.model": "none",
+        "sun.model": "fixed"}
 out = {}
 for name, values in (("all microsat devices", full), ("no devices", none)):
     cfg = build_config(values)

@@ -1,6 +1,7 @@
 # attitude_sim parameters: a 3-axis stabilised ~50 kg microsatellite (0.6 x 0.6 x 0.8 m)
-# in a 500 km sun-synchronous circular orbit, with gravity gradient, four reaction wheels
-# in a pyramid, an IMU and a star tracker.
+# in a 500 km dawn-dusk sun-synchronous circular orbit, with gravity gradient, four
+# reaction wheels in a pyramid, an IMU, a star tracker, three magnetorquers, a
+# magnetometer and six coarse sun sensors, in the IGRF field and the ephemeris Sun.
 # Start with:  ros2 run sdf_rotation_ros attitude_sim --ros-args --params-file config/microsat.yaml
 # Frames: body = spacecraft body-fixed frame, origin at the centre of mass; at the start
 # the body is aligned with LVLH (z to nadir, y against the orbit normal, x along track).
@@ -21,6 +22,19 @@
 #   125-2000 Hz; take 200 Hz as decimated).
 # - star tracker: Sodern Auriga: 10 Hz; noise ~2 arcsec (1 sigma) cross-boresight and
 #   ~12 arcsec about the boresight; valid up to ~3 deg/s; Sun exclusion half-angle ~30 deg.
+# - magnetorquers: ZARM Technik MT15-2: 15 A m^2 linear dipole moment, one per body axis.
+# - magnetometer: Honeywell HMC5883L (3-axis AMR): range +-8 gauss (8e-4 T), resolution
+#   5 milligauss (5e-7 T, at the default gain), noise floor 2 milligauss (2e-7 T, 1 sigma);
+#   sampled at 10 Hz (it outputs up to 75 Hz). No torquer coupling figure (it depends on
+#   the layout): 0 here.
+# - coarse sun sensors: one cosine photocell per face (+-x, +-y, +-z), a cosine response
+#   over the hemisphere as a Bradford Space Coarse Sun Sensor (CSS) detector; output
+#   normalised to 1 at normal incidence in full Sun (scale 1); noise 1 % of that (an
+#   assumption, not a data-sheet figure); field of view half-angle 85 deg (the cell's
+#   response near grazing is not modelled); 10 Hz.
+# The epoch is a December solstice: the Sun's declination (-23.4 deg) puts it ~16 deg from
+# the orbit normal of this RAAN 0 orbit, so the orbit is in full Sun (beta ~74 deg), as
+# the fixed sun_direction below (kept for a run with sun.model: fixed) assumes.
 /**:
   ros__parameters:
     # Inertia of the spacecraft with its wheels locked, about the CoM, body frame [kg m^2]
@@ -49,8 +63,14 @@
       raan: 0.0                     # [rad]
       argument_of_latitude: 0.0     # [rad] at the grid's first step
     disturbance_torques: [gravity_gradient]
-    # Sun near the orbit normal (a dawn-dusk sun-synchronous orbit), inertial frame.
+    # Sun near the orbit normal (a dawn-dusk sun-synchronous orbit), inertial frame; used
+    # with sun.model: fixed. The ephemeris Sun (below) at the epoch is ~16 deg from it.
     sun_direction: [0.0, -0.991706, -0.128796]
+    epoch: "2027-12-21T12:00:00Z"   # UTC at simulation time 0
+    sun:
+      model: ephemeris
+    magnetic_field:
+      model: igrf                   # IGRF-14 at the spacecraft's position
     publish_tf: true
     # Four RW-0.03 in a pyramid about body +z, each 54.74 deg from z (any three span 3-D).
     wheel_names: [rw_a, rw_b, rw_c, rw_d]
@@ -110,3 +130,75 @@
         max_rate: 0.05236                   # [rad/s] 3 deg/s
         sun_exclusion_angle: 0.5236         # [rad] 30 deg
         seed: 2
+    # Three MT15-2 along the body axes (dipole = effort of magnetorquers/command).
+    magnetorquer_names: [mtq_x, mtq_y, mtq_z]
+    magnetorquers:
+      mtq_x:
+        axis: [1.0, 0.0, 0.0]
+        max_dipole: 15.0            # [A m^2]
+      mtq_y:
+        axis: [0.0, 1.0, 0.0]
+        max_dipole: 15.0
+      mtq_z:
+        axis: [0.0, 0.0, 1.0]
+        max_dipole: 15.0
+    magnetometer_names: [magnetometer]
+    magnetometers:
+      magnetometer:
+        rate: 10.0                  # [Hz]
+        orientation: [0.0, 0.0, 0.0, 1.0]   # sensor -> body
+        noise: 2.0e-7               # [T] 2 mG, 1 sigma per axis
+        range: 8.0e-4               # [T] 8 G
+        resolution: 5.0e-7          # [T] 5 mG
+        seed: 3
+    # One cell per face; each cell's normal (+z_S) along the face's outward normal.
+    sun_sensor_names: [css_px, css_mx, css_py, css_my, css_pz, css_mz]
+    sun_sensors:
+      css_px:
+        type: coarse
+        rate: 10.0                  # [Hz]
+        orientation: [0.0, 0.7071067811865476, 0.0, 0.7071067811865476]    # +z_S -> +x_B
+        field_of_view: 1.4835       # [rad] 85 deg half-angle
+        scale: 1.0
+        noise: 0.01
+        seed: 11
+      css_mx:
+        type: coarse
+        rate: 10.0
+        orientation: [0.0, -0.7071067811865476, 0.0, 0.7071067811865476]   # +z_S -> -x_B
+        field_of_view: 1.4835
+        scale: 1.0
+        noise: 0.01
+        seed: 12
+      css_py:
+        type: coarse
+        rate: 10.0
+        orientation: [-0.7071067811865476, 0.0, 0.0, 0.7071067811865476]   # +z_S -> +y_B
+        field_of_view: 1.4835
+        scale: 1.0
+        noise: 0.01
+        seed: 13
+      css_my:
+        type: coarse
+        rate: 10.0
+        orientation: [0.7071067811865476, 0.0, 0.0, 0.7071067811865476]    # +z_S -> -y_B
+        field_of_view: 1.4835
+        scale: 1.0
+        noise: 0.01
+        seed: 14
+      css_pz:
+        type: coarse
+        rate: 10.0
+        orientation: [0.0, 0.0, 0.0, 1.0]    # +z_S -> +z_B
+        field_of_view: 1.4835
+        scale: 1.0
+        noise: 0.01
+        seed: 15
+      css_mz:
+        type: coarse
+        rate: 10.0
+        orientation: [1.0, 0.0, 0.0, 0.0]    # +z_S -> -z_B
+        field_of_view: 1.4835
+        scale: 1.0
+        noise: 0.01
+        seed: 16

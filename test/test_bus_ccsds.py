@@ -29,7 +29,7 @@ import pytest
 from sdf_rotation_ros.buses import ccsds_udp
 from sdf_rotation_ros.buses.ccsds_udp import CcsdsUdpPort
 from sdf_rotation_ros.config import ConfigError, build_config, load_params_file
-from sdf_rotation_ros.simulator import ImuReading, Simulator
+from sdf_rotation_ros.simulator import ImuReading, Simulator, StarTrackerReading
 
 REPO = Path(__file__).resolve().parents[1]
 MICROSAT = REPO / "config" / "microsat.yaml"
@@ -172,7 +172,7 @@ def test_telemetry_matches_the_icd_and_an_independent_run(header, order):
         v = struct.unpack(o + "8d", p["payload"])
         assert v[:4] == s.wheels.speed_rad_s and v[4:] == s.wheels.torque_Nm
     imu = [r for r in want_readings if isinstance(r, ImuReading)]
-    trk = [r for r in want_readings if not isinstance(r, ImuReading)]
+    trk = [r for r in want_readings if isinstance(r, StarTrackerReading)]
     assert len(by_id[0x0892]) == len(imu) > 200 and len(by_id[0x08A0]) == len(trk) > 10
     for p, r in zip(by_id[0x0892], imu, strict=True):
         assert 0 <= r.stamp_ns - stamp(p) < 10**9 / 65536
