@@ -26,7 +26,7 @@ Devices (issue 12; ``models/devices.py`` has the sensor grids and readings)
     order (collection on by default, bounded; :meth:`record_readings`).
 
 The environment and its devices (issue 22)
-    :attr:`environment`: an :class:`~.environment.Environment` (the field ``b_N``, the
+    :attr:`environment`: an ``Environment`` (``environment/``) (the field ``b_N``, the
     Sun ``sun_N``, ``illumination``, the Earth's direction) at integrated time ``t_s``,
     built when something needs it: a magnetic field model, the ephemeris Sun, a sun
     sensor, or a star tracker's Earth exclusion; None otherwise (the fixed Sun and no
@@ -36,7 +36,7 @@ The environment and its devices (issue 22)
     samples. :meth:`magnetorquer_command`: dipoles [A m²] with the wheel commands' rules;
     :class:`MagnetometerReading` and :class:`SunSensorReading` join the readings, and
     :class:`Sample` carries :class:`MagnetorquersSample`. A TLE orbit (``orbit.tle``,
-    ``SimConfig.tle_orbit``) drives gravity gradient (:class:`OrbitGravityGradient`),
+    ``SimConfig.tle_orbit``) drives gravity gradient (``OrbitGravityGradient``),
     LVLH and the environment; an SGP4 failure during the run is a :attr:`fault`.
 
 All times are integer nanoseconds of simulation time.
@@ -49,6 +49,8 @@ from collections import Counter
 from collections.abc import Hashable, Sequence
 from dataclasses import dataclass
 from typing import Any
+
+import numpy as np
 
 from .config import SimConfig
 from .core import quaternion as quat
@@ -74,6 +76,8 @@ __all__ = ["ImuReading", "MagnetometerReading", "MagnetorquersSample", "Reading"
            "Rejection", "Sample", "Simulator", "StarTrackerReading", "SunSensorReading",
            "WheelsSample", "build_environment"]
 
+# Physics steps of B_N computed at once for a held dipole (see _FieldAhead).
+FIELD_AHEAD = 4096
 # A stamp this far ahead of simulation time is taken for a wrong clock (wall time sent to
 # a simulation running from 0, say) and rejected.
 MAX_STAMP_LEAD_NS = 3600 * 1_000_000_000
@@ -580,7 +584,7 @@ class Simulator:
 
 
 def build_environment(config: SimConfig) -> Environment | None:
-    """The :class:`~.environment.Environment` of ``config``, or None when nothing needs
+    """The ``Environment`` (``environment/``) of ``config``, or None when nothing needs
     one: built with a magnetic field model, the ephemeris Sun, a sun sensor or a star
     tracker's Earth exclusion (the fixed Sun of a zero ``sun_direction`` is placed along
     +x for it, and the sun sensors then see no Sun)."""
@@ -609,8 +613,47 @@ def _gyrostat_propagator(config: SimConfig, env: Environment | None = None
         else:
             assert config.tle_orbit is not None  # build_config: gravity_gradient needs one
             gg = OrbitGravityGradient(EARTH_MU, config.tle_orbit.positions_N)
-    field = env.b_N if env is not None and env.has_field else None
-    return GyrostatPropagator(config.inertia, config.q0_NB, config.omega0_B,
+    cache = _FieldAhead(env.b_N) if env is not None and env.has_field else None
+    prop = GyrostatPropagator(config.inertia, config.q0_NB, config.omega0_B,
                               config.step_ns / 1e9, config.integrator,
                               config.max_angular_velocity, wheels, gravity_gradient=gg,
-                              field_N=field)
+                              field_N=cache)
+    if cache is not None:
+        cache.prop = prop
+    return prop
+
+
+class _FieldAhead:
+    """``B_N`` at the steps' midpoints for the propagator, computed :data:`FIELD_AHEAD`
+    steps ahead in one call: the sensors cut the run into bursts as short as one step,
+    and one environment call per burst costs ~0.1 ms. A burst's midpoint times are
+    ``t0 + (k dt + dt/2)`` for its step indices ``k`` (the propagator's own formula),
+    so the block is computed at the very same times and a row of it is the value the
+    propagator's call would give (each depends on its own time only): the results do not
+    depend on the cache, nor on how the steps were cut."""
+
+    def __init__(self, b_N) -> None:
+        self.b_N = b_N
+        self.prop: GyrostatPropagator | None = None
+        self._k0 = 0
+        self._times = np.zeros(0)
+        self._b = np.zeros((0, 3))
+
+    def __call__(self, times: np.ndarray) -> np.ndarray:
+        times = np.asarray(times, dtype=np.float64)
+        p = self.prop
+        if p is None or times.ndim != 1 or times.size == 0:
+            return self.b_N(times)
+        dt = p.dt
+        k = round(float(times[0] - p.t0) / dt - 0.5)
+        i = k - self._k0
+        n = times.size
+        if not (0 <= i and i + n <= self._times.size
+                and np.array_equal(self._times[i:i + n], times)):
+            ahead = max(n, FIELD_AHEAD)
+            block = p.t0 + (np.arange(k, k + ahead, dtype=np.float64) * dt + 0.5 * dt)
+            if not np.array_equal(block[:n], times):  # not the grid's midpoints
+                return self.b_N(times)
+            self._k0, self._times, self._b = k, block, np.asarray(self.b_N(block))
+            i = 0
+        return self._b[i:i + n]

@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import tempfile
+from pathlib import Path
 from typing import Any
+
+import yaml
 
 from sdf_rotation_ros.config import build_config, default_values
 from sdf_rotation_ros.simulator import Simulator
@@ -16,3 +20,22 @@ def make_simulator(epoch_ns: int, **overrides: Any) -> Simulator:
     sim = Simulator(build_config(values))
     sim.start(epoch_ns)
     return sim
+
+
+ISSUE_22_KEYS = ("epoch", "sun", "magnetic_field", "magnetorquer_names", "magnetorquers",
+                 "magnetometer_names", "magnetometers", "sun_sensor_names", "sun_sensors")
+
+
+def issue12_microsat() -> Path:
+    """config/microsat.yaml as issue 12 made it (wheels, IMU, star tracker, gravity
+    gradient): the file without issue 22's magnetics devices and environment keys, as a
+    params file in a new temporary directory (the issue-12 tests assert on exactly those
+    devices)."""
+    repo = Path(__file__).resolve().parents[1]
+    data = yaml.safe_load((repo / "config" / "microsat.yaml").read_text())
+    params = data["/**"]["ros__parameters"]
+    for key in ISSUE_22_KEYS:
+        params.pop(key, None)
+    path = Path(tempfile.mkdtemp(prefix="microsat12-")) / "microsat.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path

@@ -14,6 +14,7 @@ from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu, JointState
+from sim_helpers import issue12_microsat
 from tf2_msgs.msg import TFMessage
 
 from sdf_rotation_ros.config import build_config, load_params_file
@@ -26,7 +27,7 @@ from sdf_rotation_ros.simulator import ImuReading, Simulator
 from ros_helpers import DiagnosticsProbe, init_rclpy, start_sim
 
 REPO = Path(__file__).resolve().parents[1]
-MICROSAT = REPO / "config" / "microsat.yaml"
+MICROSAT = issue12_microsat()  # its issue-12 devices (test_magnetics_node.py: issue 22's)
 NS = "/devices_t"
 MODE = {"clock_mode": "master", "start_paused": True, "start_time": 2.0,
         "command_timing": "stamp"}

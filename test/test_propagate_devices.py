@@ -4,27 +4,21 @@ output in the bag and the CSV, against the Simulator driven directly."""
 from __future__ import annotations
 
 import math
-import tempfile
 from pathlib import Path
 
 import pytest
 import yaml
+from sim_helpers import issue12_microsat
 
 from sdf_rotation_ros import offline
 from sdf_rotation_ros.bags import BagWriter, cdr, list_topics, read_messages
-from sdf_rotation_ros.config import load_params_file
 from sdf_rotation_ros.simulator import ImuReading, Simulator
 from sdf_rotation_ros.tools import propagate
 
 REPO = Path(__file__).resolve().parent.parent
-# config/microsat.yaml as issue 12 made it: without the magnetics devices and environment
-# of issue 22 (test_propagate_magnetics.py and test_config_files.py cover those)
-MICROSAT = Path(tempfile.mkdtemp(prefix="microsat12-")) / "microsat.yaml"
-MICROSAT.write_text(yaml.safe_dump({"/**": {"ros__parameters": {
-    **{k: v for k, v in load_params_file(str(REPO / "config" / "microsat.yaml")).items()
-       if not k.startswith(("magnetometers.", "magnetorquers.", "sun_sensors."))},
-    "magnetorquer_names": [], "magnetometer_names": [], "sun_sensor_names": [],
-    "magnetic_field.model": "none", "sun.model": "fixed"}}}))
+# config/microsat.yaml as issue 12 made it (test_propagate_magnetics.py and
+# test_config_files.py cover issue 22's devices)
+MICROSAT = issue12_microsat()
 DURATION = 2.0
 NS = 1_000_000_000
 

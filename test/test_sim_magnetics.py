@@ -402,3 +402,23 @@ def test_reset_reseeds_the_new_sensors_same_readings_as_from_the_start():
     again = run(sim)
     assert again == first and len(first) > 50
     assert {type(r) for r in first} == {MagnetometerReading, SunSensorReading}
+
+
+def test_the_field_computed_ahead_gives_the_bits_of_the_field_evaluated_per_burst():
+    """The Simulator's B_N block cache (bursts cut short by sensors at every step) against
+    the propagator calling the Environment directly: the same state, bit for bit."""
+    v = dict(physics_rate=100.0, initial_angular_velocity=[0.1, -0.08, 0.12],
+             **torquers(max_dipole=0.5), **mag_values(rate=100.0),
+             **{"magnetic_field.model": "igrf"})
+    runs = []
+    for direct in (False, True):
+        sim = sim_of(**v)
+        if direct:
+            sim._propagator.field_N = sim.environment.b_N
+        sim.magnetorquer_command(0, TOPIC, ["mtq_x", "mtq_y"], [0.3, -0.4])
+        sim.step(500)
+        sim.magnetorquer_command(sim.time_ns, TOPIC, ["mtq_z"], [0.2])
+        sim.step(9000)  # beyond one block of 4096 steps
+        runs.append((sim.state(), sim.take_readings()))
+    assert runs[0] == runs[1]
+    assert runs[0][0][1] != (0.1, -0.08, 0.12)

@@ -41,7 +41,8 @@ class Epoch:
         return np.full(np.shape(t_s), self.tai1), self.tai2 + np.asarray(t_s, float) / _DAY_S
 
     def jd_tt(self, t_s) -> tuple[np.ndarray, np.ndarray]:
-        """TT two-part JD at simulation time(s) ``t_s`` [s] (also used as TDB: |TDB-TT| < 2 ms)."""
+        """TT two-part JD at simulation time(s) ``t_s`` [s] (also used as TDB:
+        ``abs(TDB - TT)`` < 2 ms)."""
         j1, j2 = self.jd_tai(t_s)
         return j1, j2 + TT_MINUS_TAI_S / _DAY_S
 

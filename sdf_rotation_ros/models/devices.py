@@ -17,18 +17,18 @@ and counted (``dropped_readings``). With recording off the sensors still sample 
 noise streams stay on the sample index) but the readings are discarded.
 
 Magnetorquers (issue 22): their commands follow the wheels' rules (one
-:class:`~..core.commands.WheelCommands` queue: held, timeout); whenever the held commands
+``core.commands.WheelCommands`` queue: held, timeout); whenever the held commands
 change, they are clipped to ``±max_dipole`` (:class:`.magnetorquers.DipoleLimits`,
 counted per torquer) and the net dipole ``Σ m_i a_i`` goes to the propagator
 (``set_dipole``), which adds ``m_B × B_B`` at every stage.
 
 Magnetometers and sun sensors are batched like the IMUs: a sample records its stamp, the
 integrated time ``t_s`` and ``q_NB`` (and the applied dipoles); the batch then evaluates
-the :class:`~..environment.Environment` once for all its times (``b_N``, ``sun_N``,
+the ``environment.Environment`` once for all its times (``b_N``, ``sun_N``,
 ``illumination``) and rotates into body axes with each sample's own ``q_NB``. The star
 trackers take the ephemeris Sun (from the spacecraft) and the Earth's direction and
 angular radius at their sample time. A TLE orbit whose SGP4 fails during the run leaves
-those samples out and sets :attr:`DeviceHub.env_fault` (the clocked simulation stops).
+those samples out and sets ``DeviceHub.env_fault`` (the clocked simulation stops).
 """
 
 from __future__ import annotations
@@ -85,7 +85,7 @@ LVLH_CHUNK = 256  # publications whose LVLH attitude (TLE orbit) is computed tog
 
 def rotate_rows_N_to_B(q_NB: np.ndarray, v_N: np.ndarray) -> np.ndarray:
     """``R_BN v_N`` per row: ``q_NB`` (n, 4) (w, x, y, z, unit), ``v_N`` (n, 3) -> (n, 3)
-    (the same rotation as :func:`..core.quaternion.rotate_inertial_to_body`)."""
+    (the same rotation as ``core.quaternion.rotate_inertial_to_body``)."""
     w, x, y, z = q_NB[:, 0], q_NB[:, 1], q_NB[:, 2], q_NB[:, 3]
     # R_NB rows; R_BN = R_NB^T, so (R_BN v)_i = sum_j R_NB[j, i] v_j
     r = np.empty((len(q_NB), 3, 3))
@@ -139,7 +139,7 @@ class _SunStream:
 class DeviceHub:
     """Wheel and magnetorquer commands, sensors and their readings; see the module text.
 
-    ``environment`` (an :class:`~..environment.Environment`, or None) gives the field,
+    ``environment`` (an ``environment.Environment``, or None) gives the field,
     the Sun and the Earth; ``publish_steps`` the physics steps per publication (for the
     TLE orbit's LVLH attitude, computed a chunk of publications at a time)."""
 
@@ -516,7 +516,7 @@ class DeviceHub:
 
 def lvlh_quaternions(r_N: np.ndarray, v_N: np.ndarray) -> list[quat.Quat]:
     """``q_NL`` (w, x, y, z) per row of positions and velocities (n, 3), N axes: LVLH as
-    :func:`..environment.tle.lvlh_quaternion` (z to nadir, y against h = r × v)."""
+    ``environment.tle.lvlh_quaternion`` (z to nadir, y against h = r × v)."""
     z = -r_N / np.linalg.norm(r_N, axis=1)[:, None]
     h = np.cross(r_N, v_N)
     y = -h / np.linalg.norm(h, axis=1)[:, None]
