@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+from sim_helpers import issue12_microsat
 
 from sdf_rotation_ros import offline
 from sdf_rotation_ros.bags import BagWriter, cdr, list_topics, read_messages
@@ -15,7 +16,9 @@ from sdf_rotation_ros.simulator import ImuReading, Simulator
 from sdf_rotation_ros.tools import propagate
 
 REPO = Path(__file__).resolve().parent.parent
-MICROSAT = REPO / "config" / "microsat.yaml"
+# config/microsat.yaml as issue 12 made it (test_propagate_magnetics.py and
+# test_config_files.py cover issue 22's devices)
+MICROSAT = issue12_microsat()
 DURATION = 2.0
 NS = 1_000_000_000
 

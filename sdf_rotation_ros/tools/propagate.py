@@ -18,22 +18,28 @@ inertial → body, and inertial → ``<body>_lvlh`` with an orbit) with every pu
 ``<imu name>`` (Imu) and ``<star tracker name>`` (PoseWithCovarianceStamped) at their own
 rates. Every message's log time is its header stamp (``/tf_static``: the run's start).
 In the CSV, the publication rows get, after ``wz``, ``lvlh_qw,lvlh_qx,lvlh_qy,lvlh_qz``
-(q_LB, body → LVLH, sign-continuous) with an orbit and ``<wheel>_angle,<wheel>_speed,
-<wheel>_torque`` [rad, rad/s, N m] per wheel in ``wheel_names`` order. Sensors are on
+(q_LB, body → LVLH, sign-continuous) with an orbit (circular or TLE),
+``<wheel>_angle,<wheel>_speed,<wheel>_torque`` [rad, rad/s, N m] per wheel in
+``wheel_names`` order and ``<magnetorquer>_dipole`` [A m², applied] per magnetorquer in
+``magnetorquer_names`` order. Sensors are on
 their own grids, so each gets a CSV of its own beside it, ``<csv>.<sensor name>.csv``:
 an IMU ``t,gx,gy,gz,ax,ay,az`` (rate [rad/s] and specific force [m/s²], mount axes), a
 star tracker ``t,qw,qx,qy,qz,cxx,cxy,cxz,cyy,cyz,czz`` (measured q_NB and its rotation
-covariance [rad², inertial axes]; invalid samples have no row). The same ``t`` [s].
+covariance [rad², inertial axes]; invalid samples have no row), a magnetometer
+``t,bx,by,bz`` [T, sensor axes], a coarse sun sensor ``t,output``, a fine one
+``t,sx,sy,sz`` (unit vector, sensor axes; invalid samples have no row). The same ``t`` [s].
 
 Commands: a schedule (YAML or CSV, see :mod:`sdf_rotation_ros.schedule`) whose entries
-(wrenches and wheel motor torques) act from the first physics step at or after their
-``t`` (checked and run by :mod:`sdf_rotation_ros.offline`); or a rosbag2 bag with
-``WrenchStamped`` topics and ``wheels/command`` JointState topics, each acting from
+(wrenches, wheel motor torques, magnetorquer dipoles) act from the first physics step at
+or after their ``t`` (checked and run by :mod:`sdf_rotation_ros.offline`); or a rosbag2
+bag with ``WrenchStamped`` topics and ``wheels/command`` and ``magnetorquers/command``
+JointState topics, each acting from
 its ``header.stamp`` (the node's ``command_timing: stamp`` rule). A bag with a
 recorded ``net_wrench`` replays that alone for the wrenches (the net actually applied,
-timeouts included; its wheel commands still replay from ``wheels/command``, with no
-timeout): a live run is then reproduced bit for bit. Exit code 2 with one line on any bad input;
-nothing partial is left under the output names. A schedule entry the simulator would
+timeouts included; its wheel and magnetorquer commands still replay from their command
+topics, with no timeout): a live run is then reproduced bit for bit. Exit code 2 with one
+line on any bad input; nothing partial is left under the output names. A schedule entry
+the simulator would
 reject (unknown frame or wheel, over the command envelope, not finite) is refused before
 the run, naming its file and line; a bag's commands are replayed as recorded, rejections
 counted. SIGINT or SIGTERM during the run: one line, exit code 130 / 143, nothing written.
@@ -52,9 +58,10 @@ import math
 import os
 import signal
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 from ..bags import BagError
 from ..config import ConfigError, SimConfig, build_config, load_params_file
@@ -63,7 +70,7 @@ from ..core.checks import shown
 from ..core.integrators import INTEGRATORS
 from ..core.wrench import Wrench
 from ..offline import PropagateError, check_schedule, run
-from ..schedule import Command, WheelCommand
+from ..schedule import Command, MagnetorquerCommand, WheelCommand
 
 NET_WRENCH_TOPIC = "net_wrench"
 CSV_HEADER = "t,qw,qx,qy,qz,wx,wy,wz"
@@ -93,10 +100,10 @@ def load_config(params_file: str | None, integrator: str | None = None) -> SimCo
 
 def load_commands(path: str, topics: Sequence[str] | None = None,
                   config: SimConfig | None = None
-                  ) -> tuple[Sequence[Command], list[WheelCommand], str]:
-    """Wrench and wheel commands from a schedule file (checked against ``config`` when
-    given, see :func:`check_schedule`) or a bag, each sorted by time; and a line saying
-    which."""
+                  ) -> tuple[Sequence[Command], list[WheelCommand | MagnetorquerCommand], str]:
+    """Wrench commands and device (wheel, magnetorquer) commands from a schedule file
+    (checked against ``config`` when given, see :func:`check_schedule`) or a bag, each
+    sorted by time; and a line saying which."""
     p = Path(path)
     if p.is_dir() or p.suffix in (".mcap", ".db3"):
         return _bag_commands(path, topics)
@@ -106,28 +113,43 @@ def load_commands(path: str, topics: Sequence[str] | None = None,
         config = build_config(default_values())
     cmds, wheels = check_schedule(config, path)
     what = f"{len(cmds)} scheduled commands from {path}"
-    if wheels:
-        what += f" and {len(wheels)} wheel commands"
+    n_mtq = sum(isinstance(c, MagnetorquerCommand) for c in wheels)
+    if len(wheels) > n_mtq:
+        what += f" and {len(wheels) - n_mtq} wheel commands"
+    if n_mtq:
+        what += f" and {n_mtq} magnetorquer commands"
     return cmds, wheels, what
 
 
 def _bag_commands(path: str, topics: Sequence[str] | None
-                  ) -> tuple[list[Command], list[WheelCommand], str]:
+                  ) -> tuple[list[Command], list[WheelCommand | MagnetorquerCommand], str]:
     """A bag's WrenchStamped commands (or its recorded net_wrench) and its wheels/command
-    JointState messages, each timed by header.stamp."""
-    from ..bags import BagError, list_topics, read_wheel_commands, read_wrench_commands
+    and magnetorquers/command JointState messages, each timed by header.stamp (with
+    ``topics``, a JointState topic named ``…/magnetorquers/command`` is a magnetorquer
+    one, any other a wheel one)."""
+    from ..bags import (
+        BagError,
+        list_topics,
+        read_magnetorquer_commands,
+        read_wheel_commands,
+        read_wrench_commands,
+    )
     from ..bags.cdr import JOINT_STATE, WRENCH_STAMPED
+    from ..bags.reader import MAGNETORQUER_COMMAND_TOPIC
     from ..bags.writer import _absolute
 
     try:
         available = list_topics(path)
-        wrench_topics = wheel_topics = None
+        wrench_topics = wheel_topics = mtq_topics = None
         if topics is not None:
             chosen = [_absolute(t) for t in topics]
-            wheel_topics = [t for t in chosen if available.get(t) == JOINT_STATE]
-            wrench_topics = [t for t in chosen if t not in wheel_topics]
+            joints = [t for t in chosen if available.get(t) == JOINT_STATE]
+            mtq_topics = [t for t in joints if t.endswith("/" + MAGNETORQUER_COMMAND_TOPIC)]
+            wheel_topics = [t for t in joints if t not in mtq_topics]
+            wrench_topics = [t for t in chosen if t not in joints]
         wheel_records = read_wheel_commands(path, wheel_topics)
-        if (wrench_topics is None and wheel_records
+        mtq_records = read_magnetorquer_commands(path, mtq_topics)
+        if (wrench_topics is None and (wheel_records or mtq_records)
                 and WRENCH_STAMPED not in available.values()):
             records = []  # a bag of wheel commands only
         elif wrench_topics == []:
@@ -148,8 +170,15 @@ def _bag_commands(path: str, topics: Sequence[str] | None
     cmds = [Command(r.stamp_ns, r.topic, r.frame_id, tuple(r.force), tuple(r.torque))
             for r in records]
     cmds.sort(key=lambda c: c.t_ns)
-    wheels = [WheelCommand(r.stamp_ns, r.topic, r.names, r.efforts) for r in wheel_records]
-    wheels.sort(key=lambda c: c.t_ns)
+    if mtq_records:
+        names = sorted({r.topic for r in mtq_records})
+        what += (f"; {len(mtq_records)} magnetorquer commands from {names}, timed by "
+                 "header.stamp")
+    wheels: list[WheelCommand | MagnetorquerCommand] = [
+        WheelCommand(r.stamp_ns, r.topic, r.names, r.efforts) for r in wheel_records]
+    wheels += [MagnetorquerCommand(r.stamp_ns, r.topic, r.names, r.dipoles)
+               for r in mtq_records]
+    wheels.sort(key=lambda c: c.t_ns)  # stable: log order within a stamp
     return cmds, wheels, what
 
 
@@ -224,17 +253,23 @@ def sensor_csv_path(csv: str, name: str) -> str:
 
 
 def csv_header(config: SimConfig) -> str:
-    """The publication CSV's header: ``t,q,omega``, then q_LB and per-wheel columns."""
+    """The publication CSV's header: ``t,q,omega``, then q_LB, per-wheel and
+    per-magnetorquer columns."""
     cols = [CSV_HEADER]
-    if config.orbit is not None:
+    if config.has_orbit:
         cols.append("lvlh_qw,lvlh_qx,lvlh_qy,lvlh_qz")
     for n in config.wheel_names:
         cols.append(f"{n}_angle,{n}_speed,{n}_torque")
+    for n in config.magnetorquer_names:
+        cols.append(f"{n}_dipole")
     return ",".join(cols)
 
 
 IMU_CSV_HEADER = "t,gx,gy,gz,ax,ay,az"
 STAR_TRACKER_CSV_HEADER = "t,qw,qx,qy,qz,cxx,cxy,cxz,cyy,cyz,czz"
+MAGNETOMETER_CSV_HEADER = "t,bx,by,bz"
+COARSE_SUN_CSV_HEADER = "t,output"
+FINE_SUN_CSV_HEADER = "t,sx,sy,sz"
 
 
 class Outputs:
@@ -264,7 +299,12 @@ class Outputs:
                 self.csv = _CsvFile(csv, csv_header(config), "--csv")
                 for spec, header in ([(s, IMU_CSV_HEADER) for s in config.imus]
                                      + [(s, STAR_TRACKER_CSV_HEADER)
-                                        for s in config.star_trackers]):
+                                        for s in config.star_trackers]
+                                     + [(s, MAGNETOMETER_CSV_HEADER)
+                                        for s in config.magnetometers]
+                                     + [(s, COARSE_SUN_CSV_HEADER if s.type == "coarse"
+                                         else FINE_SUN_CSV_HEADER)
+                                        for s in config.sun_sensors]):
                     path = sensor_csv_path(csv, spec.name)
                     if os.path.lexists(path) and not overwrite:
                         raise PropagateError(f"{path} exists (use --overwrite)")
@@ -291,6 +331,8 @@ class Outputs:
                 if w is not None:
                     for i in range(len(w.speed_rad_s)):
                         row += (w.angle_rad[i], w.speed_rad_s[i], w.torque_Nm[i])
+                if s.magnetorquers is not None:
+                    row += s.magnetorquers.dipole_Am2
                 csv.row(row)
         if self._devices is not None:
             self._devices.write(samples, readings)
@@ -300,7 +342,14 @@ class Outputs:
                 t = (r.stamp_ns - t0_ns) / 1e9
                 if hasattr(r, "rate_M"):
                     out.row((t, *r.rate_M, *r.accel_M))
-                else:
+                elif hasattr(r, "b_S"):
+                    out.row((t, *r.b_S))
+                elif hasattr(r, "kind"):
+                    if r.kind == "coarse":
+                        out.row((t, r.output))
+                    elif r.valid:
+                        out.row((t, *r.vector_S))
+                elif r.valid:
                     c = r.covariance_N
                     out.row((t, *r.q_NB, c[0][0], c[0][1], c[0][2], c[1][1], c[1][2],
                              c[2][2]))
@@ -357,16 +406,21 @@ class _DeviceBag:
         if cfg.wheels:
             self.wheels = writer.add_topic("wheels/state", cdr.JOINT_STATE, self.STATE_QOS)
             self.wheels_packer = cdr.JointStatePacker(cfg.wheel_names)
-        self.sensors: dict[str, tuple[str, object]] = {}
+        # a writer per sensor, by its (unique) name: ros/device_publishers.py's publishers
+        self.sensors: dict[str, Callable[[Any], None]] = {}
         for spec in cfg.imus:
-            self.sensors[spec.name] = (
-                writer.add_topic(spec.name, cdr.IMU, self.STATE_QOS),
-                cdr.ImuPacker(spec.name, spec.rate_covariance()[0][0],
-                              spec.accel_covariance()[0][0]))
+            self.sensors[spec.name] = self._imu(spec)
         for spec in cfg.star_trackers:
-            self.sensors[spec.name] = (
-                writer.add_topic(spec.name, cdr.POSE_WITH_COVARIANCE_STAMPED, self.STATE_QOS),
-                cdr.AttitudeCovariancePacker(inertial))
+            self.sensors[spec.name] = self._tracker(spec, inertial)
+        for spec in cfg.magnetometers:
+            self.sensors[spec.name] = self._magnetometer(spec)
+        for spec in cfg.sun_sensors:
+            self.sensors[spec.name] = self._sun_sensor(spec)
+        self.torquers = None
+        if cfg.magnetorquers:
+            self.torquers = writer.add_topic("magnetorquers/state", cdr.JOINT_STATE,
+                                             self.STATE_QOS)
+            self.torquers_packer = cdr.EffortPacker([m.name for m in cfg.magnetorquers])
         if cfg.publish_tf:
             pairs = [(inertial, body)]
             if self.lvlh is not None:
@@ -376,13 +430,58 @@ class _DeviceBag:
             static = ([(body, s.name, s.q_BM, s.r_B) for s in cfg.imus]
                       + [(body, s.name, s.q_BS, (0.0, 0.0, 0.0)) for s in cfg.star_trackers]
                       + [(body, w.name, q_BW(w.unit_axis_B), (0.0, 0.0, 0.0))
-                         for w in cfg.wheels])
+                         for w in cfg.wheels]
+                      + [(body, s.name, s.q_BS, (0.0, 0.0, 0.0))
+                         for s in (*cfg.magnetometers, *cfg.sun_sensors)]
+                      + [(body, m.name, q_BW(m.unit_axis_B), (0.0, 0.0, 0.0))
+                         for m in cfg.magnetorquers])
             if static:
                 topic = writer.add_topic("/tf_static", cdr.TF_MESSAGE, self.TF_STATIC_QOS)
                 packer = cdr.TfPacker([(p, c) for p, c, _, _ in static])
                 writer.write_raw(topic, start_ns, packer.pack(
                     [0] * len(static), [q for _, _, q, _ in static],
                     [tuple(r) for _, _, _, r in static]))
+
+    def _imu(self, spec: Any) -> Callable[[Any], None]:
+        from ..bags import cdr
+
+        topic = self.writer.add_topic(spec.name, cdr.IMU, self.STATE_QOS)
+        pack = cdr.ImuPacker(spec.name, spec.rate_covariance()[0][0],
+                             spec.accel_covariance()[0][0]).pack
+        return lambda r: self.writer.write_raw(topic, r.stamp_ns,
+                                               pack(r.stamp_ns, r.rate_M, r.accel_M))
+
+    def _tracker(self, spec: Any, inertial: str) -> Callable[[Any], None]:
+        from ..bags import cdr
+
+        topic = self.writer.add_topic(spec.name, cdr.POSE_WITH_COVARIANCE_STAMPED,
+                                      self.STATE_QOS)
+        pack = cdr.AttitudeCovariancePacker(inertial).pack
+        return lambda r: self.writer.write_raw(topic, r.stamp_ns,
+                                               pack(r.stamp_ns, r.q_NB, r.covariance_N))
+
+    def _magnetometer(self, spec: Any) -> Callable[[Any], None]:
+        from ..bags import cdr
+
+        topic = self.writer.add_topic(spec.name, cdr.MAGNETIC_FIELD, self.STATE_QOS)
+        pack = cdr.MagneticFieldPacker(spec.name, spec.covariance()).pack
+        return lambda r: self.writer.write_raw(topic, r.stamp_ns, pack(r.stamp_ns, r.b_S))
+
+    def _sun_sensor(self, spec: Any) -> Callable[[Any], None]:
+        from ..bags import cdr
+
+        if spec.type == "coarse":
+            topic = self.writer.add_topic(spec.name, cdr.ILLUMINANCE, self.STATE_QOS)
+            pack = cdr.IlluminancePacker(spec.name, spec.noise ** 2).pack
+            return lambda r: self.writer.write_raw(topic, r.stamp_ns,
+                                                   pack(r.stamp_ns, r.output))
+        topic = self.writer.add_topic(spec.name, cdr.VECTOR3_STAMPED, self.STATE_QOS)
+        pack_v = cdr.Vector3StampedPacker(spec.name).pack
+
+        def fine(r: Any) -> None:
+            if r.valid:  # as the node: nothing when invalid
+                self.writer.write_raw(topic, r.stamp_ns, pack_v(r.stamp_ns, r.vector_S))
+        return fine
 
     def write(self, samples: list, readings: Sequence) -> None:
         w = self.writer
@@ -394,6 +493,9 @@ class _DeviceBag:
                 ws = s.wheels
                 w.write_raw(self.wheels, t, self.wheels_packer.pack(
                     t, ws.angle_rad, ws.speed_rad_s, ws.torque_Nm))
+            mt = getattr(s, "magnetorquers", None)
+            if self.torquers is not None and mt is not None:
+                w.write_raw(self.torquers, t, self.torquers_packer.pack(t, mt.dipole_Am2))
             if self.tf is not None:
                 if self.lvlh is not None and s.q_LB is not None:
                     q_NL = quat.multiply(s.q_NB, quat.conjugate(s.q_LB))
@@ -402,12 +504,7 @@ class _DeviceBag:
                     data = self.tf_packer.pack_rotations(t, s.q_NB)
                 w.write_raw(self.tf, t, data)
         for r in readings:
-            topic, packer = self.sensors[r.name]
-            if hasattr(r, "rate_M"):
-                w.write_raw(topic, r.stamp_ns, packer.pack(r.stamp_ns, r.rate_M, r.accel_M))
-            else:
-                w.write_raw(topic, r.stamp_ns, packer.pack(r.stamp_ns, r.q_NB,
-                                                           r.covariance_N))
+            self.sensors[r.name](r)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
