@@ -45,6 +45,7 @@ SUN_MODELS = ("fixed", "ephemeris")
 DEFAULT_EPOCH = "2027-01-01T00:00:00Z"  # replaced by environment.epoch.DEFAULT_EPOCH at merge
 UART_PREFIX = "uart"
 UART_WHEELS = "wheels"  # the name in uart_devices of the wheel set's UART
+UART_MAGNETORQUERS = "magnetorquers"  # ... and of the magnetorquers' (commands in)
 BYTE_ORDERS = ("little", "big")
 CCSDS_HEADERS = ("cfe7", "cfe6")
 MIN_BAUD, MAX_BAUD = 1200, 4_000_000
@@ -388,8 +389,9 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("ccsds_udp.byte_order", "little", "Byte order of the packet payloads (the "
               "CCSDS headers are always big-endian).", "", "little or big"),
     ParamSpec("uart_devices", [],
-              "Devices with a UART over a pseudo-terminal: IMU or star tracker names, or "
-              "'wheels'; each N has optionally uart.N.path and uart.N.baud."),
+              "Devices with a UART over a pseudo-terminal: IMU, star tracker, magnetometer "
+              "or sun sensor names, 'wheels' or 'magnetorquers'; each N has optionally "
+              "uart.N.path and uart.N.baud."),
     ParamSpec("uart.byte_order", "little", "Byte order of the UART frame payloads (the "
               "CRC is always big-endian).", "", "little or big"),
 )
@@ -1424,14 +1426,22 @@ def _buses(values: Mapping[str, Any], devices: Mapping[str, Any]) -> dict[str, A
             byte_order=_choice(values, "ccsds_udp.byte_order", BYTE_ORDERS))
         _check_own_telemetry(ccsds)
     order = _choice(values, "uart.byte_order", BYTE_ORDERS)
-    known = [s.name for s in devices["imus"]] + [s.name for s in devices["star_trackers"]]
+    known = [s.name for kind in ("imus", "star_trackers", "magnetometers", "sun_sensors")
+             for s in devices[kind]]
     if devices["wheels"]:
         known.append(UART_WHEELS)
+    sensors = set(known)
+    if devices["magnetorquers"] and UART_MAGNETORQUERS not in known:
+        known.append(UART_MAGNETORQUERS)
     uarts = []
     for n in _names(values, "uart_devices"):
+        if n == UART_MAGNETORQUERS and n in sensors and devices["magnetorquers"]:
+            raise ConfigError(f"parameter 'uart_devices': {shown(n)} is both a sensor's name "
+                              "and the magnetorquers' UART: rename the sensor")
         if n not in known:
             raise ConfigError(f"parameter 'uart_devices': {shown(n)} is not a configured IMU, "
-                              f"star tracker or 'wheels' (with wheels); known: {shown(known)}")
+                              "star tracker, magnetometer, sun sensor, 'wheels' (with wheels) "
+                              f"or 'magnetorquers' (with magnetorquers); known: {shown(known)}")
         path = values.get(f"{UART_PREFIX}.{n}.path")
         if not isinstance(path, str) or "\0" in path:
             raise ConfigError(f"parameter '{UART_PREFIX}.{n}.path' must be a path, got "

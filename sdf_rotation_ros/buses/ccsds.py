@@ -36,14 +36,22 @@ TRUTH_MID = 0x0891
 IMU_MID = 0x0892  # + k for the k-th IMU (imu_names order), k < MAX_IMUS
 TRACKER_MID = 0x08A0  # + k for the k-th star tracker, k < MAX_TRACKERS
 WHEELS_MID = 0x08B0
+MAGNETORQUERS_MID = 0x08B1  # issue 22: the applied dipoles
+MAGNETOMETER_MID = 0x08C0  # + k for the k-th magnetometer, k < MAX_MAGNETOMETERS
+COARSE_SUN_MID = 0x08D0  # every coarse sun sensor's output, one packet
+FINE_SUN_MID = 0x08D1  # + k for the k-th fine sun sensor, k < MAX_FINE_SUN_SENSORS
+FINE_SUN_END = 0x08E0  # the first id after the fine sun sensors' block
 MAX_IMUS = TRACKER_MID - IMU_MID  # 14: one more would take the first tracker's id
 MAX_TRACKERS = WHEELS_MID - TRACKER_MID  # 16
+MAX_MAGNETOMETERS = COARSE_SUN_MID - MAGNETOMETER_MID  # 16
+MAX_FINE_SUN_SENSORS = FINE_SUN_END - FINE_SUN_MID  # 15
 
 # Function codes of CMD_MID
 FC_NOOP = 0
 FC_RESET_COUNTERS = 1
 FC_WHEEL_TORQUE = 2
 FC_WRENCH = 3
+FC_MAGNETORQUER_DIPOLE = 4
 
 ORDER = {"little": "<", "big": ">"}
 

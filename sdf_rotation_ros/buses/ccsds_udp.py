@@ -7,9 +7,11 @@ document, docs/reference/icd.md).
   valid command to the simulator at the poll time, through the same checks, frames,
   timeouts and counters as a ROS command; a bus command has no stamp: it acts on receipt
   (the poll time) in both ``command_timing`` modes.
-- :meth:`CcsdsUdpPort.emit` sends, in time order, one packet per sensor reading, a truth
-  and a wheels packet per publication and housekeeping at the first publication of each
-  second of simulation time.
+- :meth:`CcsdsUdpPort.emit` sends, in time order, one packet per IMU, star tracker,
+  magnetometer and fine sun sensor reading, one coarse sun sensor packet per instant at
+  which any coarse sensor sampled (each coarse sensor's latest output), a truth, a wheels
+  and a magnetorquers packet per publication and housekeeping at the first publication of
+  each second of simulation time.
 
 Counters and sequence counts live as long as the port (the node): a ResetSimulation
 changes neither (sequence counts run on, as a ground system expects of a stream), only
@@ -27,16 +29,25 @@ from typing import Any
 
 from ..config import ConfigError, SimConfig
 from ..core.checks import clip
-from ..simulator import ImuReading, Reading, Sample, Simulator
+from ..models.magnetometer import MagnetometerReading
+from ..models.sun_sensor import SunSensorReading
+from ..simulator import ImuReading, Reading, Sample, Simulator, StarTrackerReading
 from .base import Warn
 from .ccsds import (
+    COARSE_SUN_MID,
+    FC_MAGNETORQUER_DIPOLE,
     FC_NOOP,
     FC_RESET_COUNTERS,
     FC_WHEEL_TORQUE,
     FC_WRENCH,
+    FINE_SUN_MID,
     HK_MID,
     IMU_MID,
+    MAGNETOMETER_MID,
+    MAGNETORQUERS_MID,
+    MAX_FINE_SUN_SENSORS,
     MAX_IMUS,
+    MAX_MAGNETOMETERS,
     MAX_TRACKERS,
     ORDER,
     SEQ_MODULO,
@@ -77,28 +88,52 @@ class CcsdsUdpPort:
         self.order = ORDER[spec.byte_order]
         self.destination = (spec.telemetry_address, spec.telemetry_port)
         cfg: SimConfig = sim.config
+        coarse = [s.name for s in cfg.sun_sensors if s.type == "coarse"]
+        fine = [s.name for s in cfg.sun_sensors if s.type == "fine"]
         for what, n, most in (("IMUs", len(cfg.imus), MAX_IMUS),
-                              ("star trackers", len(cfg.star_trackers), MAX_TRACKERS)):
+                              ("star trackers", len(cfg.star_trackers), MAX_TRACKERS),
+                              ("magnetometers", len(cfg.magnetometers), MAX_MAGNETOMETERS),
+                              ("fine sun sensors", len(fine), MAX_FINE_SUN_SENSORS)):
             if n > most:
                 raise ConfigError(f"ccsds_udp: {n} {what}, but the telemetry ids have room for "
                                   f"{most}")
         self.wheel_names = cfg.wheel_names
+        self.torquer_names = tuple(m.name for m in cfg.magnetorquers)
         self.point_names = list(cfg.points)
         self.imu_index = {s.name: k for k, s in enumerate(cfg.imus)}
         self.tracker_index = {s.name: k for k, s in enumerate(cfg.star_trackers)}
+        self.magnetometer_index = {s.name: k for k, s in enumerate(cfg.magnetometers)}
+        self.coarse_index = {n: k for k, n in enumerate(coarse)}
+        self.fine_index = {n: k for k, n in enumerate(fine)}
         o = self.order
         self._wrench = struct.Struct(f"{o}B7x6d")
-        self._wheel_cmd = struct.Struct(f"{o}{len(self.wheel_names)}d")
         self._hk = struct.Struct(f"{o}BBH6I")
         self._truth = struct.Struct(f"{o}7d")
         self._imu = struct.Struct(f"{o}6d")
         self._tracker = struct.Struct(f"{o}4dB7x")
         self._wheels = struct.Struct(f"{o}{2 * len(self.wheel_names)}d")
+        self._magnetometer = struct.Struct(f"{o}3d")
+        self._coarse = struct.Struct(f"{o}{len(coarse)}d")
+        self._fine = struct.Struct(f"{o}3dB7x")
+        self._torquers = struct.Struct(f"{o}{len(self.torquer_names)}d")
+        # the actuator commands, one float64 per device in its list's order: function code
+        # -> (payload layout, device names, the Simulator's entry point, source name)
+        self._actuators = {
+            fc: (struct.Struct(f"{o}{len(names)}d"), names, method, f"{NAME}/{source}")
+            for fc, names, method, source in (
+                (FC_WHEEL_TORQUE, self.wheel_names, sim.wheel_command, "wheel_torque"),
+                (FC_MAGNETORQUER_DIPOLE, self.torquer_names,
+                 getattr(sim, "magnetorquer_command", None), "magnetorquer_dipole"))
+            if names}
         self._payload_len = {FC_NOOP: 0, FC_RESET_COUNTERS: 0,
-                             FC_WRENCH: self._wrench.size}
-        if self.wheel_names:
-            self._payload_len[FC_WHEEL_TORQUE] = self._wheel_cmd.size
+                             FC_WRENCH: self._wrench.size,
+                             **{fc: a[0].size for fc, a in self._actuators.items()}}
         self._max_len = TC_HEADER_LEN + max(self._payload_len.values())
+        # the coarse sun sensors' latest outputs (0 before a sensor's first sample), and the
+        # stamp of the coarse samples not yet sent
+        self._coarse_out = [0.0] * len(coarse)
+        self._coarse_due: int | None = None
+        self._coarse_last: int | None = None
         self.seq: dict[int, int] = {}  # APID -> next sequence count
         self.command_count = 0
         self.error_count = 0
@@ -167,10 +202,10 @@ class CcsdsUdpPort:
             self.command_count = self.error_count = 0
             self.counts = dict.fromkeys(HK_COUNTERS, 0)
             return
-        if fc == FC_WHEEL_TORQUE:
-            efforts = self._wheel_cmd.unpack(tc.payload)
-            rejection = self.sim.wheel_command(now_ns, f"{NAME}/wheel_torque",
-                                               self.wheel_names, efforts, now_ns)
+        actuator = self._actuators.get(fc)
+        if actuator is not None:  # WHEEL_TORQUE, MAGNETORQUER_DIPOLE: one value per device
+            layout, names, method, source = actuator
+            rejection = method(now_ns, source, names, layout.unpack(tc.payload), now_ns)
         else:
             index, *values = self._wrench.unpack(tc.payload)
             if index > len(self.point_names):
@@ -201,28 +236,59 @@ class CcsdsUdpPort:
     # -- telemetry --------------------------------------------------------------------
     def emit(self, samples: Sequence[Sample], readings: Sequence[Reading]) -> None:
         """Send the packets of ``readings`` and ``samples``, in time order (at one stamp:
-        sensors, truth, wheels, housekeeping)."""
+        sensors in the readings' order with the coarse sun sensor packet after the last of
+        them, truth, wheels, magnetorquers, housekeeping)."""
         events: list[tuple[int, int, Any]] = [(r.stamp_ns, 0, r) for r in readings]
         events += [(s.stamp_ns, 1, s) for s in samples]
         events.sort(key=lambda e: (e[0], e[1]))
-        for _stamp, kind, item in events:
+        for stamp, kind, item in events:
+            if self._coarse_due is not None and (kind == 1 or stamp != self._coarse_due):
+                self._send_coarse()
             if kind == 0:
                 self._send_reading(item)
             else:
                 self._send_sample(item)
+        if self._coarse_due is not None:
+            self._send_coarse()
 
     def _send_reading(self, r: Reading) -> None:
         if isinstance(r, ImuReading):
             k = self.imu_index.get(r.name)
             if k is not None:
                 self._send(IMU_MID + k, r.stamp_ns, self._imu.pack(*r.rate_M, *r.accel_M))
+        elif isinstance(r, StarTrackerReading):
+            k = self.tracker_index.get(r.name)
+            if k is not None:
+                w, x, y, z = r.q_NB if r.valid else (0.0, 0.0, 0.0, 0.0)
+                self._send(TRACKER_MID + k, r.stamp_ns,
+                           self._tracker.pack(x, y, z, w, 1 if r.valid else 0))
+        elif isinstance(r, MagnetometerReading):
+            k = self.magnetometer_index.get(r.name)
+            if k is not None:
+                self._send(MAGNETOMETER_MID + k, r.stamp_ns, self._magnetometer.pack(*r.b_S))
+        elif isinstance(r, SunSensorReading):
+            self._sun_reading(r)
+
+    def _sun_reading(self, r: SunSensorReading) -> None:
+        k = self.fine_index.get(r.name)
+        if k is not None:
+            v = r.vector_S if r.valid else (0.0, 0.0, 0.0)
+            self._send(FINE_SUN_MID + k, r.stamp_ns, self._fine.pack(*v, 1 if r.valid else 0))
             return
-        k = self.tracker_index.get(r.name)
+        k = self.coarse_index.get(r.name)
         if k is None:
             return
-        w, x, y, z = r.q_NB if r.valid else (0.0, 0.0, 0.0, 0.0)
-        self._send(TRACKER_MID + k, r.stamp_ns,
-                   self._tracker.pack(x, y, z, w, 1 if r.valid else 0))
+        if self._coarse_last is not None and r.stamp_ns < self._coarse_last:
+            self._coarse_out = [0.0] * len(self._coarse_out)  # a reset: no older outputs
+        self._coarse_last = r.stamp_ns
+        self._coarse_out[k] = r.output
+        self._coarse_due = r.stamp_ns
+
+    def _send_coarse(self) -> None:
+        """The coarse sun sensor packet of the instant ``_coarse_due``."""
+        t = self._coarse_due
+        self._coarse_due = None
+        self._send(COARSE_SUN_MID, t, self._coarse.pack(*self._coarse_out))
 
     def _send_sample(self, s: Sample) -> None:
         t = s.stamp_ns
@@ -231,6 +297,9 @@ class CcsdsUdpPort:
         if s.wheels is not None and self.wheel_names:
             self._send(WHEELS_MID, t,
                        self._wheels.pack(*s.wheels.speed_rad_s, *s.wheels.torque_Nm))
+        torquers = getattr(s, "magnetorquers", None)
+        if torquers is not None and self.torquer_names:
+            self._send(MAGNETORQUERS_MID, t, self._torquers.pack(*torquers.dipole_Am2))
         if self._last_stamp_ns is not None and t < self._last_stamp_ns:
             self._next_hk_ns = None  # a reset to an earlier time: a new 1 Hz grid
         self._last_stamp_ns = t

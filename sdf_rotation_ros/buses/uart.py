@@ -1,5 +1,6 @@
 """Device UARTs over pseudo-terminals (issue 13): one :class:`UartPort` per device in
-``uart_devices`` (an IMU, a star tracker, or ``wheels``), no ROS.
+``uart_devices`` (an IMU, a star tracker, a magnetometer, a sun sensor, ``wheels`` or
+``magnetorquers``), no ROS.
 
 Each port owns a pty (slave in raw mode, no echo; master non-blocking) and a symlink to
 its slave at ``uart.<name>.path`` (default ``<run_dir>/<name>``), removed at close and at
@@ -12,7 +13,9 @@ when due in simulation time and within the line's byte budget (8N1: ``baud / 10`
 per second of simulation time; a frame due while the one before is
 still on the line is an overrun, dropped and counted). In, on ``wheels``: wheel torque
 commands, taken at :meth:`UartPort.poll` and acting from the next step, through
-:meth:`~sdf_rotation_ros.simulator.Simulator.wheel_command` (source ``uart/wheels``).
+:meth:`~sdf_rotation_ros.simulator.Simulator.wheel_command` (source ``uart/wheels``); on
+``magnetorquers`` (which sends nothing but sync echoes) dipole commands, likewise through
+``Simulator.magnetorquer_command`` (source ``uart/magnetorquers``).
 A reader thread per port takes the client's bytes as they arrive and answers a sync
 request (type 0x7F) at once, after every frame before it has been taken: a lockstep
 client that has its answer knows that its commands act from the next step. The node
@@ -36,21 +39,29 @@ from collections import deque
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
-from ..config import UART_WHEELS, ConfigError
+from ..config import UART_MAGNETORQUERS, UART_WHEELS, ConfigError
 from ..core.checks import clip, shown
 from ..models.devices import ImuReading, StarTrackerReading
+from ..models.magnetometer import MagnetometerReading
+from ..models.sun_sensor import SunSensorReading
 from .private import PathError, PathLock, RunDir, ensure_dir
 from .uart_frames import (
     OVERHEAD_BYTES,
     TYPE_IMU,
+    TYPE_MAGNETOMETER,
+    TYPE_MAGNETORQUER_DIPOLE,
     TYPE_STAR_TRACKER,
+    TYPE_SUN_SENSOR,
     TYPE_SYNC,
     TYPE_WHEEL_TORQUE,
     TYPE_WHEELS,
     FrameDecoder,
+    coarse_sun_payload,
     decode_floats,
     encode_frame,
+    fine_sun_payload,
     imu_payload,
+    magnetometer_payload,
     star_tracker_payload,
     wheels_payload,
 )
@@ -61,6 +72,7 @@ if TYPE_CHECKING:
     from .specs import UartSpec
 
 COMMAND_TOPIC = f"uart/{UART_WHEELS}"  # the Simulator's source of the wheel commands
+DIPOLE_COMMAND_TOPIC = f"uart/{UART_MAGNETORQUERS}"  # ... and of the magnetorquer commands
 # Input read between two polls: more waits in the kernel (the writer blocks), so that a
 # flood costs the node a bounded amount of work per step.
 MAX_READ_BYTES = 16384
@@ -104,7 +116,8 @@ def link_path(spec: UartSpec, run_dir: str | RunDir) -> str:
 
 
 class UartPort:
-    """One device's UART on a pty: frames out, wheel torque commands in (``wheels``)."""
+    """One device's UART on a pty: frames out, wheel torque commands in (``wheels``),
+    dipole commands in (``magnetorquers``)."""
 
     def __init__(self, spec: UartSpec, sim: Simulator, warn: Warn,
                  run_dir: str | RunDir) -> None:
@@ -119,18 +132,34 @@ class UartPort:
         self.warn = warn
         self.byte_order = spec.byte_order
         self.wheel_names = tuple(cfg.wheel_names)
+        fine = {s.name for s in cfg.sun_sensors if s.type == "fine"}
         if spec.name == UART_WHEELS:
             self.kind = "wheels"
+        elif spec.name == UART_MAGNETORQUERS and cfg.magnetorquers:
+            self.kind = "magnetorquers"
         elif spec.name in {s.name for s in cfg.imus}:
             self.kind = "imu"
         elif spec.name in {s.name for s in cfg.star_trackers}:
             self.kind = "star_tracker"
+        elif spec.name in {s.name for s in cfg.magnetometers}:
+            self.kind = "magnetometer"
+        elif spec.name in {s.name for s in cfg.sun_sensors}:
+            self.kind = "fine_sun_sensor" if spec.name in fine else "coarse_sun_sensor"
         else:
             raise ConfigError(f"parameter 'uart_devices': {shown(spec.name)} is not a "
                               "configured device")
         accept = {TYPE_SYNC: SYNC_PAYLOAD}
+        # the actuator set's command: frame type, the Simulator's entry point, the devices
+        # (one float32 each, in their list's order), the source name
+        self._actuator: tuple[Any, tuple[str, ...], str] | None = None
         if self.kind == "wheels":
             accept[TYPE_WHEEL_TORQUE] = 4 * len(self.wheel_names)
+            self._actuator = (sim.wheel_command, self.wheel_names, COMMAND_TOPIC)
+        elif self.kind == "magnetorquers":
+            names = tuple(m.name for m in cfg.magnetorquers)
+            accept[TYPE_MAGNETORQUER_DIPOLE] = 4 * len(names)
+            self._actuator = (getattr(sim, "magnetorquer_command", None), names,
+                              DIPOLE_COMMAND_TOPIC)
         longest = max(accept.values(), default=0) + OVERHEAD_BYTES
         self.decoder = FrameDecoder(
             accept, PARTIAL_TIMEOUT_NS + longest * BITS_PER_BYTE * NS_PER_S // spec.baud)
@@ -171,7 +200,7 @@ class UartPort:
             self.close()
             raise
         atexit.register(self.close)
-        if self.kind == "star_tracker":
+        if self.kind in ("star_tracker", "fine_sun_sensor"):
             sim.record_invalid_readings(True)  # the frame has a valid flag
 
     # -- set-up --------------------------------------------------------------------------
@@ -290,6 +319,8 @@ class UartPort:
                     self._send(s.stamp_ns, encode_frame(
                         TYPE_WHEELS, wheels_payload(s.wheels.speed_rad_s, order)))
             return
+        if self.kind == "magnetorquers":
+            return  # commands in only
         for r in readings:
             if r.name != self.device or not self._due(r.stamp_ns):
                 continue
@@ -302,6 +333,12 @@ class UartPort:
                 w, x, y, z = r.q_NB
                 frame = encode_frame(TYPE_STAR_TRACKER, star_tracker_payload(
                     count, (x, y, z, w), r.valid, order))
+            elif isinstance(r, MagnetometerReading):
+                frame = encode_frame(TYPE_MAGNETOMETER, magnetometer_payload(count, r.b_S, order))
+            elif isinstance(r, SunSensorReading):
+                frame = encode_frame(TYPE_SUN_SENSOR, (
+                    fine_sun_payload(count, r.vector_S, r.valid, order) if r.kind == "fine"
+                    else coarse_sun_payload(count, r.output, order)))
             else:
                 continue
             self._send(r.stamp_ns, frame)
@@ -440,10 +477,12 @@ class UartPort:
             self._reported = refused
             last = dec.last_bad
         c = self.counters
-        for payload in commands:  # the decoder takes only wheel torques besides syncs
-            efforts = decode_floats(payload, self.byte_order)
-            rejection = self.sim.wheel_command(now_ns, COMMAND_TOPIC, self.wheel_names,
-                                               efforts, stamp_ns=now_ns)
+        if commands:  # the decoder takes only an actuator set's command (and syncs)
+            assert self._actuator is not None
+            method, names, source = self._actuator
+        for payload in commands:
+            rejection = method(now_ns, source, names, decode_floats(payload, self.byte_order),
+                               stamp_ns=now_ns)
             c["commands"] += 1
             if rejection is not None:
                 c["rejected"] += 1

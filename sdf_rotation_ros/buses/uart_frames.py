@@ -22,11 +22,19 @@ MAX_PAYLOAD = 255
 TYPE_IMU = 0x01  # uint32 sample count, float32 rate[3] [rad/s], float32 acceleration[3] [m/s²]
 TYPE_STAR_TRACKER = 0x02  # uint32 sample count, float64 q (x, y, z, w), uint8 valid
 TYPE_WHEELS = 0x03  # float32 speed[N] [rad/s]
+TYPE_MAGNETOMETER = 0x04  # uint32 sample count, float32 B[3] [T, sensor axes]
+# uint32 sample count, then coarse: float32 output, fine: float32 unit vector[3] [sensor
+# axes]; uint8 valid
+TYPE_SUN_SENSOR = 0x05
 TYPE_WHEEL_TORQUE = 0x10  # in: float32 motor torque[N] [N m]
+TYPE_MAGNETORQUER_DIPOLE = 0x11  # in: float32 dipole[N] [A m²]
 TYPE_SYNC = 0x7F  # in: a 4-byte token; echoed at once, after every frame before it is taken
 
 IMU_PAYLOAD = 4 + 6 * 4
 STAR_TRACKER_PAYLOAD = 4 + 4 * 8 + 1
+MAGNETOMETER_PAYLOAD = 4 + 3 * 4
+COARSE_SUN_PAYLOAD = 4 + 4 + 1
+FINE_SUN_PAYLOAD = 4 + 3 * 4 + 1
 F32_MAX = 3.4028234663852886e38
 
 
@@ -87,6 +95,28 @@ def star_tracker_payload(count: int, q_xyzw: Sequence[float], valid: bool,
                        *(float(x) for x in q_xyzw), 1 if valid else 0)
 
 
+def magnetometer_payload(count: int, b_S: Sequence[float], byte_order: str) -> bytes:
+    """Type 0x04: sample ``count`` (uint32, wraps), measured field [T] in the
+    magnetometer's sensor axes, float32."""
+    return struct.pack(f"{order_char(byte_order)}I3f", count & 0xFFFFFFFF, *_f32(b_S))
+
+
+def coarse_sun_payload(count: int, output: float, byte_order: str) -> bytes:
+    """Type 0x05, a coarse sun sensor (L = 9): sample ``count`` (uint32, wraps), output
+    (float32, the unit of ``scale``), uint8 valid (always 1)."""
+    return struct.pack(f"{order_char(byte_order)}IfB", count & 0xFFFFFFFF,
+                       *_f32((output,)), 1)
+
+
+def fine_sun_payload(count: int, vector_S: Sequence[float], valid: bool,
+                     byte_order: str) -> bytes:
+    """Type 0x05, a fine sun sensor (L = 17): sample ``count`` (uint32, wraps), measured
+    Sun unit vector in sensor axes (float32, zeros when not ``valid``), uint8 valid."""
+    v = vector_S if valid else (0.0, 0.0, 0.0)
+    return struct.pack(f"{order_char(byte_order)}I3fB", count & 0xFFFFFFFF, *_f32(v),
+                       1 if valid else 0)
+
+
 def wheels_payload(speeds: Sequence[float], byte_order: str) -> bytes:
     """Type 0x03: wheel speeds relative to the body [rad/s], float32, in ``wheel_names``
     order."""
@@ -98,8 +128,13 @@ def wheel_torque_payload(torques: Sequence[float], byte_order: str) -> bytes:
     return struct.pack(f"{order_char(byte_order)}{len(torques)}f", *_f32(torques))
 
 
+def dipole_payload(dipoles: Sequence[float], byte_order: str) -> bytes:
+    """Type 0x11: magnetorquer dipoles [A m²], float32, in ``magnetorquer_names`` order."""
+    return struct.pack(f"{order_char(byte_order)}{len(dipoles)}f", *_f32(dipoles))
+
+
 def decode_floats(payload: bytes, byte_order: str) -> tuple[float, ...]:
-    """A payload of float32 values (types 0x03 and 0x10)."""
+    """A payload of float32 values (types 0x03, 0x10 and 0x11)."""
     return struct.unpack(f"{order_char(byte_order)}{len(payload) // 4}f", payload)
 
 
