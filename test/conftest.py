@@ -131,6 +131,7 @@ CPU_ONLY_FILES = frozenset({
     "test_tf2_msgs.py", "test_wrench.py",
     "test_montecarlo.py", "test_plot_campaign.py",  # issue 14
     "test_bus_uart.py", "test_bus_uart_private.py",  # ptys and plain Python subprocesses, no node
+    "test_bus_ccsds_magnetics.py", "test_bus_uart_magnetics.py",  # issue 22, no node
     "test_docs.py",  # Sphinx; each console script's --help stops before rclpy.init
     "test_config_bounds.py", "test_config_fuzz.py", "test_montecarlo_bounds.py",  # issue 19
     "test_output_guard.py", "test_yaml_safe.py", "test_import_structure.py", "test_input_files.py",

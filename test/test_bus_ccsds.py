@@ -187,7 +187,13 @@ def test_telemetry_matches_the_icd_and_an_independent_run(header, order):
     for h in hk:
         assert len(h["payload"]) == 28
         assert struct.unpack(o + "BBH6I", h["payload"]) == (0,) * 9
-    assert set(by_id) == {0x0890, 0x0891, 0x0892, 0x08A0, 0x08B0}
+    cfg = ref.config  # and the packets of issue 22's devices, if microsat.yaml has them
+    fine = [s for s in cfg.sun_sensors if s.type == "fine"]
+    assert set(by_id) == {0x0890, 0x0891, 0x0892, 0x08A0, 0x08B0,
+                          *([0x08B1] if cfg.magnetorquers else []),
+                          *(0x08C0 + k for k in range(len(cfg.magnetometers))),
+                          *([0x08D0] if len(fine) < len(cfg.sun_sensors) else []),
+                          *(0x08D1 + k for k in range(len(fine)))}
 
 
 def test_invalid_tracker_sample_is_sent_with_valid_0():
