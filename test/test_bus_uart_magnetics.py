@@ -32,7 +32,7 @@ from sdf_rotation_ros.simulator import Simulator
 
 REPO = Path(__file__).resolve().parents[1]
 MICROSAT = str(REPO / "config" / "microsat.yaml")
-UARTS = ["mag_b", "css_b", "fss_sun", "fss_dark", "magnetorquers"]
+UARTS = ["mag_b", "css_a", "fss_sun", "fss_dark", "magnetorquers"]
 
 
 def sim_of(**extra) -> Simulator:
@@ -94,9 +94,9 @@ def test_sensor_frames_are_the_readings_byte_for_byte(tmp_path, order):
             count, *b = struct.unpack(f"{o}I3f", payload)
             assert count == k and b == [f32(c) for c in x.b_S]
             assert 1e-6 < max(abs(c) for c in b) < 1e-4
-        css = [x for x in r.readings if isinstance(x, SunSensorReading) and x.name == "css_b"]
-        frames = parse(read_all(r.fds["css_b"]))
-        assert len(frames) == len(css) == 11
+        css = [x for x in r.readings if isinstance(x, SunSensorReading) and x.name == "css_a"]
+        frames = parse(read_all(r.fds["css_a"]))
+        assert len(frames) == len(css) == 6  # 10 Hz
         for k, ((ftype, payload), x) in enumerate(zip(frames, css, strict=True)):
             assert ftype == 0x05 and len(payload) == 9
             assert struct.unpack(f"{o}IfB", payload) == (k, f32(x.output), 1)
@@ -113,7 +113,7 @@ def test_sensor_frames_are_the_readings_byte_for_byte(tmp_path, order):
         assert read_all(r.fds["magnetorquers"]) == b""  # a command-only UART
         snap = r.buses.snapshot()
         assert snap["uart_mag_b_frames_sent"] == 11 and snap["uart_mag_b_bytes_out"] == 11 * 22
-        assert snap["uart_fss_dark_bytes_out"] == 6 * 23 and snap["uart_css_b_overruns"] == 0
+        assert snap["uart_fss_dark_bytes_out"] == 6 * 23 and snap["uart_css_a_overruns"] == 0
         assert snap["uart_magnetorquers_frames_sent"] == 0
     finally:
         r.close()
@@ -176,9 +176,11 @@ def test_bad_dipole_frames_are_counted_and_change_nothing(rig):
 
 def test_the_magnetorquers_uart_echoes_a_sync_after_the_command(rig):
     fd = rig.fds["magnetorquers"]
+    rig.step(0)  # the start-time publication
     os.write(fd, dipole_frame([f32(0.25), 0.0, 0.0]) + sync_frame(42))
     assert wait_sync(fd, 42) == []  # nothing else on that line
-    rig.step(1)  # one poll, no waiting: the command acts from this step
+    rig.step(10)  # one poll, no waiting: the command acts in this request
+    assert len(rig.samples) == 2
     assert rig.samples[-1].magnetorquers.dipole_Am2 == (f32(0.25), 0.0, 0.0)
 
 
