@@ -123,7 +123,7 @@ class CcsdsUdpPort:
             for fc, names, method, source in (
                 (FC_WHEEL_TORQUE, self.wheel_names, sim.wheel_command, "wheel_torque"),
                 (FC_MAGNETORQUER_DIPOLE, self.torquer_names,
-                 getattr(sim, "magnetorquer_command", None), "magnetorquer_dipole"))
+                 sim.magnetorquer_command, "magnetorquer_dipole"))
             if names}
         self._payload_len = {FC_NOOP: 0, FC_RESET_COUNTERS: 0,
                              FC_WRENCH: self._wrench.size,
@@ -297,9 +297,8 @@ class CcsdsUdpPort:
         if s.wheels is not None and self.wheel_names:
             self._send(WHEELS_MID, t,
                        self._wheels.pack(*s.wheels.speed_rad_s, *s.wheels.torque_Nm))
-        torquers = getattr(s, "magnetorquers", None)
-        if torquers is not None and self.torquer_names:
-            self._send(MAGNETORQUERS_MID, t, self._torquers.pack(*torquers.dipole_Am2))
+        if s.magnetorquers is not None and self.torquer_names:
+            self._send(MAGNETORQUERS_MID, t, self._torquers.pack(*s.magnetorquers.dipole_Am2))
         if self._last_stamp_ns is not None and t < self._last_stamp_ns:
             self._next_hk_ns = None  # a reset to an earlier time: a new 1 Hz grid
         self._last_stamp_ns = t

@@ -158,8 +158,7 @@ class UartPort:
         elif self.kind == "magnetorquers":
             names = tuple(m.name for m in cfg.magnetorquers)
             accept[TYPE_MAGNETORQUER_DIPOLE] = 4 * len(names)
-            self._actuator = (getattr(sim, "magnetorquer_command", None), names,
-                              DIPOLE_COMMAND_TOPIC)
+            self._actuator = (sim.magnetorquer_command, names, DIPOLE_COMMAND_TOPIC)
         longest = max(accept.values(), default=0) + OVERHEAD_BYTES
         self.decoder = FrameDecoder(
             accept, PARTIAL_TIMEOUT_NS + longest * BITS_PER_BYTE * NS_PER_S // spec.baud)
