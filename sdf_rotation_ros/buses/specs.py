@@ -23,9 +23,10 @@ class CcsdsUdpSpec:
 
 @dataclass(frozen=True)
 class UartSpec:
-    """One device UART over a pseudo-terminal: the device ``name`` (an IMU, a star tracker
-    or ``wheels``), the symlink ``path`` to its pty (``""``: under the node's run directory),
-    ``baud`` (8N1: ``baud / 10`` bytes/s enforced) and the payload ``byte_order``."""
+    """One device UART over a pseudo-terminal: the device ``name`` (an IMU, a star tracker,
+    a magnetometer, a sun sensor, ``wheels`` or ``magnetorquers``), the symlink ``path`` to
+    its pty (``""``: under the node's run directory), ``baud`` (8N1: ``baud / 10`` bytes/s
+    enforced) and the payload ``byte_order``."""
 
     name: str
     path: str = ""

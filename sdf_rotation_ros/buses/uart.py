@@ -149,8 +149,8 @@ class UartPort:
             raise ConfigError(f"parameter 'uart_devices': {shown(spec.name)} is not a "
                               "configured device")
         accept = {TYPE_SYNC: SYNC_PAYLOAD}
-        # the actuator set's command: frame type, the Simulator's entry point, the devices
-        # (one float32 each, in their list's order), the source name
+        # an actuator set's command (wheels, magnetorquers: one code path): the Simulator's
+        # entry point, the devices (one float32 each, in their list's order), the source
         self._actuator: tuple[Any, tuple[str, ...], str] | None = None
         if self.kind == "wheels":
             accept[TYPE_WHEEL_TORQUE] = 4 * len(self.wheel_names)
