@@ -31,7 +31,10 @@ def _boresight_to(v_B) -> list[float]:
 def magnetics(base: str, **extra) -> dict:
     """The parameters: ``base`` (a params file) with the devices above, then ``extra``."""
     values = load_params_file(base)
-    values.update({"start_time": 2.0, "initial_angular_velocity": [0.0, 0.0, 0.0]})
+    # a body at rest and the fixed Sun (sun_direction), whatever the file says: the fine
+    # sensors are aimed at the Sun and away from it from the start attitude
+    values.update({"start_time": 2.0, "initial_angular_velocity": [0.0, 0.0, 0.0],
+                   "sun.model": "fixed"})
     plain = build_config(values)  # the attitude at the start: where the Sun is
     sun_B = quat.rotate_inertial_to_body(plain.q0_NB, plain.sun_direction_N)
     devices = {

@@ -29,7 +29,7 @@ import pytest
 from sdf_rotation_ros.buses import ccsds_udp
 from sdf_rotation_ros.buses.ccsds_udp import CcsdsUdpPort
 from sdf_rotation_ros.config import ConfigError, build_config, load_params_file
-from sdf_rotation_ros.simulator import ImuReading, Simulator
+from sdf_rotation_ros.simulator import ImuReading, Simulator, StarTrackerReading
 
 REPO = Path(__file__).resolve().parents[1]
 MICROSAT = REPO / "config" / "microsat.yaml"
@@ -68,8 +68,10 @@ def telecommand(fc: int, payload: bytes, seq: int = 0, msg_id: int = 0x1890,
 
 def config(**extra):
     values = load_params_file(str(MICROSAT))
+    # the fixed Sun (sun_direction) whatever the file's sun.model: the star tracker sees
+    # stars in these tests
     values.update({"ccsds_udp.enabled": True, "ccsds_udp.listen_port": 0,
-                   "start_time": 2.0, **extra})
+                   "start_time": 2.0, "sun.model": "fixed", **extra})
     return build_config(values)
 
 
@@ -172,7 +174,7 @@ def test_telemetry_matches_the_icd_and_an_independent_run(header, order):
         v = struct.unpack(o + "8d", p["payload"])
         assert v[:4] == s.wheels.speed_rad_s and v[4:] == s.wheels.torque_Nm
     imu = [r for r in want_readings if isinstance(r, ImuReading)]
-    trk = [r for r in want_readings if not isinstance(r, ImuReading)]
+    trk = [r for r in want_readings if isinstance(r, StarTrackerReading)]
     assert len(by_id[0x0892]) == len(imu) > 200 and len(by_id[0x08A0]) == len(trk) > 10
     for p, r in zip(by_id[0x0892], imu, strict=True):
         assert 0 <= r.stamp_ns - stamp(p) < 10**9 / 65536

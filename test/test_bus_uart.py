@@ -50,7 +50,9 @@ WHEELS = ("rw_a", "rw_b", "rw_c", "rw_d")
 # -- set-up -----------------------------------------------------------------------------
 def microsat(**overrides) -> Simulator:
     values = load_params_file(str(MICROSAT))
-    values.update({"uart_devices": ["imu", "star_tracker", "wheels"], **overrides})
+    # the fixed Sun (sun_direction) whatever the file's sun.model: the tracker sees stars
+    values.update({"uart_devices": ["imu", "star_tracker", "wheels"], "sun.model": "fixed",
+                   **overrides})
     sim = Simulator(build_config(values))
     sim.start(0)
     return sim
