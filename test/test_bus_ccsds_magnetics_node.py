@@ -16,7 +16,7 @@ import yaml
 from bus_magnetics import TORQUERS, magnetics
 from test_bus_ccsds import parse, telecommand
 
-from sdf_rotation_ros.config import build_config, load_params_file
+from sdf_rotation_ros.config import build_config
 from sdf_rotation_ros.models.magnetometer import MagnetometerReading
 from sdf_rotation_ros.models.sun_sensor import SunSensorReading
 from sdf_rotation_ros.ros.harness import Harness
@@ -33,10 +33,16 @@ CFE_TICK_NS = 10**9 / 65536
 
 
 def params() -> dict:
-    """What the test adds to microsat.yaml (the devices, the mode)."""
-    base = load_params_file(MICROSAT)
+    """The whole parameter set (microsat.yaml with these devices instead of its own, the
+    mode): the node refuses the parameters of devices that are not in their lists."""
     full = magnetics(MICROSAT, **MODE)
-    return {k: v for k, v in full.items() if k not in base or base[k] != v}
+    lists = {"magnetometers": "magnetometer_names", "magnetorquers": "magnetorquer_names",
+             "sun_sensors": "sun_sensor_names"}
+
+    def kept(key: str) -> bool:
+        prefix, _, rest = key.partition(".")
+        return prefix not in lists or rest.partition(".")[0] in full[lists[prefix]]
+    return {k: v for k, v in full.items() if v is not None and kept(k)}
 
 
 def offline() -> tuple[list, list]:
@@ -55,11 +61,11 @@ def test_fc4_over_udp_and_the_new_telemetry_equal_the_offline_simulator(tmp_path
     rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     rx.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
     rx.bind(("127.0.0.1", 0))
-    extra = tmp_path / "magnetics.yaml"  # after microsat.yaml: these win
+    extra = tmp_path / "magnetics.yaml"
     extra.write_text(yaml.safe_dump({"/**": {"ros__parameters": {
         **params(), "ccsds_udp.telemetry_port": rx.getsockname()[1]}}}))
-    proc = start_sim(tmp_path, None, extra=["--params-file", MICROSAT, "--params-file",
-                                            str(extra), "-r", "__ns:=/ccsds_mag"])
+    proc = start_sim(tmp_path, None, extra=["--params-file", str(extra), "-r",
+                                            "__ns:=/ccsds_mag"])
     tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     harness = None
     try:
