@@ -37,7 +37,7 @@ from uart_helpers import (
 
 from sdf_rotation_ros.config import build_config, load_params_file
 from sdf_rotation_ros.ros.harness import Harness
-from sdf_rotation_ros.simulator import ImuReading, Simulator
+from sdf_rotation_ros.simulator import ImuReading, Simulator, StarTrackerReading
 
 from ros_helpers import DiagnosticsProbe, init_rclpy, start_sim
 from startup_helpers import Case, run_all
@@ -141,7 +141,7 @@ def test_the_uart_frames_equal_the_offline_readings(node):
     samples, readings = samples + s, readings + r
     harness.step(300)
     imu = [x for x in readings if isinstance(x, ImuReading)]
-    tracker = [x for x in readings if not isinstance(x, ImuReading)]
+    tracker = [x for x in readings if isinstance(x, StarTrackerReading)]
     assert len(imu) == 61 and len(tracker) == 4 and len(samples) == 31
     got = _read(fds, {"imu": len(imu), "star_tracker": len(tracker), "wheels": len(samples)})
     for k, ((ftype, p), x) in enumerate(zip(parse(got["imu"]), imu, strict=True)):
