@@ -33,19 +33,19 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-import magnetic_laws as laws  # noqa: E402
+import magnetic_laws as laws
 
-from sdf_rotation_ros.core import quaternion as quat  # noqa: E402
-from sdf_rotation_ros.core.gyrostat import (  # noqa: E402
+from sdf_rotation_ros.core import quaternion as quat
+from sdf_rotation_ros.core.gyrostat import (
     CircularGravityGradient,
     GyrostatPropagator,
     WheelSet,
 )
-from sdf_rotation_ros.core.inertia import Inertia  # noqa: E402
-from sdf_rotation_ros.environment import Environment, parse_epoch  # noqa: E402
-from sdf_rotation_ros.models.magnetometer import Magnetometer, MagnetometerSpec  # noqa: E402
-from sdf_rotation_ros.models.orbit import CircularOrbit  # noqa: E402
-from sdf_rotation_ros.models.sun_sensor import SunSensor, SunSensorSpec  # noqa: E402
+from sdf_rotation_ros.core.inertia import Inertia
+from sdf_rotation_ros.environment import Environment, parse_epoch
+from sdf_rotation_ros.models.magnetometer import Magnetometer, MagnetometerSpec
+from sdf_rotation_ros.models.orbit import CircularOrbit
+from sdf_rotation_ros.models.sun_sensor import SunSensor, SunSensorSpec
 
 EPOCH = "2027-01-01T00:00:00Z"
 ORBIT = CircularOrbit(6878137.0, inclination=math.radians(97.4))  # 500 km SSO
@@ -241,7 +241,7 @@ def run_unloading(duration_s: float, unloading: bool, pitch_deg: float = 45.0,
     q_LR = quat.from_axis_angle((0.0, 1.0, 0.0), pitch_deg * DEG)
     q0 = q_target(0.0, q_LR)
     omega_ref = np.array(quat.rotate_inertial_to_body(
-        quat.conjugate(q_LR), ORBIT.omega_LN_L))  # constant in body
+        quat.conjugate(q_LR), ORBIT.omega_LN_L()))  # constant in body
     n = MICROSAT_WHEEL_AXES.shape[1]
     wheels = WheelSet([tuple(a) for a in MICROSAT_WHEEL_AXES.T], [MICROSAT_J] * n,
                       [MICROSAT_MAX_TORQUE] * n, [MICROSAT_MAX_SPEED] * n, [0.0] * n,
