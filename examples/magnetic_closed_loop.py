@@ -231,7 +231,7 @@ def q_target(t: float, q_LR: tuple) -> np.ndarray:
 
 
 def run_unloading(duration_s: float, unloading: bool, pitch_deg: float = 45.0,
-                  physics_rate: float = 10.0, control_rate: float = 5.0,
+                  physics_rate: float = 10.0, control_rate: float = 2.0,
                   gain: float = 1e-3, seed: int = 3) -> UnloadingRun:
     """The microsat held at ``pitch_deg`` about y_L off LVLH by the wheel PD (estimate:
     truth + 2 arcsec attitude and 1e-6 rad/s rate noise); with ``unloading``
@@ -258,6 +258,7 @@ def run_unloading(duration_s: float, unloading: bool, pitch_deg: float = 45.0,
     chunk = round(physics_rate / control_rate)
     steps = round(duration_s * control_rate)
     ts, errs, fr = np.empty(steps), np.empty(steps), np.empty((steps, n))
+    b_N = env.b_N(np.arange(steps) * (chunk / physics_rate)) if unloading else None
     sigma_q = 2.0 / 3600 * DEG
     for k in range(steps):
         t = prop.t
@@ -268,7 +269,7 @@ def run_unloading(duration_s: float, unloading: bool, pitch_deg: float = 45.0,
         q_est = laws.qmul(q, np.concatenate(([1.0], 0.5 * sigma_q * rng.normal(size=3))))
         w_est = w + 1e-6 * rng.normal(size=3)
         if unloading:
-            b = mag.sample(to_body(q, env.b_N(t)[0]))[0]
+            b = mag.sample(to_body(q, b_N[k]))[0]
             m = laws.unloading_dipole(pd.wheel_momentum_B(speeds), b, gain, MICROSAT_M_MAX)
             prop.set_dipole(tuple(m))
         prop.set_motor_commands(pd.motor_torques(q_est / np.linalg.norm(q_est), w_est,
