@@ -1,0 +1,247 @@
+"""Flight software without ROS: B-dot detumbling of a 3U cubesat over CCSDS/UDP.
+
+It talks to ``attitude_sim`` only through the simulated CCSDS bus (docs/reference/icd.md):
+it reads the magnetometer (message id 0x08C0) and sends MAGNETORQUER_DIPOLE telecommands
+(0x1890, function code 4) once per second, at each truth packet (0x0891, published at
+1 Hz; read otherwise only to log the true body rate). The law is
+``examples/magnetic_laws.BdotDetumbler``: the node holds each dipole for
+``command_timeout`` = 0.8 s and then drops it to zero (the duty cycle), the field is
+read from the sample 0.9 s into each second (torquers off: no torquer coupling in it),
+``Ḃ`` from successive such samples, ``m_i = −m_max sign(Ḃ_i)``. Parameters:
+``examples/cubesat_3u_magnetics.yaml``. The flight-software part imports neither ROS
+nor this package: numpy, ``socket``, ``struct`` and the two sibling example modules.
+
+Free-running, against a node that plays with the bus on::
+
+    ros2 run sdf_rotation_ros attitude_sim --ros-args \\
+        --params-file examples/cubesat_3u_magnetics.yaml -p ccsds_udp.enabled:=true
+    .venv/bin/python examples/fsw_ccsds_bdot.py --duration 6000
+
+In lockstep (``--lockstep``: a paused master node stepped one second at a time by the
+package's test harness, loaded for that mode alone, as ``examples/fsw_ccsds_pd.py``)::
+
+    .venv/bin/python examples/fsw_ccsds_bdot.py --lockstep --duration 6800 \\
+        --plot sdf_figures/fsw_ccsds_bdot.png
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import socket
+import struct
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import magnetic_laws as laws
+from fsw_ccsds_pd import CFE_TICK_NS, CMD_MID, CcsdsLink
+
+FC_MAGNETORQUER_DIPOLE = 4
+TRUTH_MID, MAG_MID, HK_MID = 0x0891, 0x08C0, 0x0890
+M_MAX = (0.2, 0.2, 0.2)  # [A m²], examples/cubesat_3u_magnetics.yaml
+PERIOD_NS, SAMPLE_PHASE_NS = 1_000_000_000, 900_000_000
+
+
+class MagnetorquerLink(CcsdsLink):
+    """:class:`fsw_ccsds_pd.CcsdsLink` with the MAGNETORQUER_DIPOLE telecommand."""
+
+    def send_dipoles(self, dipoles: np.ndarray) -> None:
+        """One float64 [A m²] per torquer (``magnetorquer_names`` order), cFE checksum."""
+        payload = struct.pack(f"{self.o}{len(dipoles)}d", *(float(m) for m in dipoles))
+        pkt = bytearray(struct.pack(">HHHBB", CMD_MID, 0xC000 | self.seq,
+                                    8 + len(payload) - 7, FC_MAGNETORQUER_DIPOLE, 0)
+                        + payload)
+        x = 0xFF
+        for b in pkt:
+            x ^= b
+        pkt[7] = x
+        self.seq = (self.seq + 1) & 0x3FFF
+        self.sock.sendto(bytes(pkt), self.command_address)
+
+
+class BdotFsw:
+    """The packets in, the B-dot law, a dipole command at every truth packet."""
+
+    def __init__(self, link: MagnetorquerLink) -> None:
+        self.link, self.o = link, link.o
+        self.law = laws.BdotDetumbler(M_MAX, 1.0, 0.8)
+        self.last_truth_ns = -1
+        self.commands = 0
+        self.samples_used = 0
+        self.housekeeping: tuple[int, ...] | None = None
+        self.rates: list[tuple[float, np.ndarray]] = []  # truth: (t [s], omega_B [rad/s])
+
+    def on_packet(self, mid: int, t_ns: int, payload: bytes) -> None:
+        o = self.o
+        if mid == MAG_MID:
+            # cFE time is truncated to 2^-16 s: the phase to the nearest 0.1 s
+            phase = (round(t_ns / 1e8) * 100_000_000) % PERIOD_NS
+            if phase == SAMPLE_PHASE_NS:  # torquers off since 0.8 s
+                self.law.measure(round(t_ns / 1e8) / 10.0,
+                                 struct.unpack(o + "3d", payload[:24]))
+                self.samples_used += 1
+        elif mid == TRUTH_MID:
+            self.last_truth_ns = t_ns
+            omega = np.array(struct.unpack(o + "3d", payload[32:56]))
+            self.rates.append((t_ns * 1e-9, omega))
+            self.link.send_dipoles(self.law.command)  # held 0.8 s by command_timeout
+            self.commands += 1
+        elif mid == HK_MID:
+            self.housekeeping = struct.unpack(o + "BBH6I", payload[:28])
+
+
+def run_lockstep(fsw: BdotFsw, step: Callable[[], int], steps: int,
+                 timeout_s: float = 20.0) -> None:
+    """As ``fsw_ccsds_pd.run_lockstep``: after each step every packet up to its truth
+    packet, whose command goes out before the next step."""
+    for _ in range(steps):
+        t1 = step()
+        deadline = time.monotonic() + timeout_s
+        while fsw.last_truth_ns <= t1 - CFE_TICK_NS:
+            got = fsw.link.receive(max(0.0, deadline - time.monotonic()))
+            if got is None:
+                raise RuntimeError(f"no truth packet of {t1 * 1e-9:.3f} s in {timeout_s} s")
+            fsw.on_packet(*got)
+
+
+def run_free(fsw: BdotFsw, duration_s: float) -> None:
+    t_end = None
+    while True:
+        got = fsw.link.receive(5.0)
+        if got is None:
+            raise RuntimeError("no telemetry for 5 s: is ccsds_udp.enabled on, and "
+                               f"ccsds_udp.telemetry_port {fsw.link.port}?")
+        fsw.on_packet(*got)
+        t_end = t_end or got[1] + round(duration_s * 1e9)
+        if got[1] >= t_end:
+            return
+
+
+def detumble_time(rates: list[tuple[float, np.ndarray]], bound: float) -> float:
+    """First time [s] from the first packet after which every axis stays below
+    ``bound`` [rad/s]; inf if the last one is not."""
+    t = np.array([r[0] for r in rates])
+    ok = np.array([float(np.max(np.abs(w))) < bound for _, w in rates])
+    if not ok[-1]:
+        return math.inf
+    bad = np.nonzero(~ok)[0]
+    return float((t[bad[-1] + 1] if bad.size else t[0]) - t[0])
+
+
+def report(fsw: BdotFsw, period_s: float = 5676.978) -> None:
+    t_det = detumble_time(fsw.rates, math.radians(0.5))
+    print(f"below 0.5 deg/s per axis from {t_det:.0f} s = {t_det / period_s:.2f} orbits; "
+          f"final rates {np.round(np.degrees(fsw.rates[-1][1]), 3)} deg/s; "
+          f"{fsw.commands} commands")
+
+
+def plot(fsw: BdotFsw, path: str, period_s: float = 5676.978) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = np.array([r[0] for r in fsw.rates])
+    w = np.degrees(np.array([r[1] for r in fsw.rates]))
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for i, name in enumerate("xyz"):
+        ax.plot((t - t[0]) / period_s, w[:, i], lw=0.8, label=f"ω_{name} (truth 0x0891)")
+    for s in (-0.5, 0.5):
+        ax.axhline(s, color="k", ls=":", lw=0.8)
+    ax.set_xlabel("time [orbits]")
+    ax.set_ylabel("body rate [°/s]")
+    ax.set_title("B-dot over CCSDS/UDP without ROS: 3U cubesat, 3 × 0.2 A m², IGRF")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="upper right")
+    fig.tight_layout()
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    print(f"wrote {path}")
+
+
+def lockstep_main(args) -> int:
+    """A paused master node with the bus on free ports, stepped 1 s at a time."""
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    os.environ.setdefault("ROS_DOMAIN_ID", "42")
+    import signal
+    import subprocess
+
+    import rclpy
+
+    from sdf_rotation_ros.ros.harness import Harness, attitude_sim_executable
+
+    link = MagnetorquerLink(("127.0.0.1", 0), ("127.0.0.1", 0))
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    probe.bind(("127.0.0.1", 0))
+    cmd_port = probe.getsockname()[1]
+    probe.close()
+    link.command_address = ("127.0.0.1", cmd_port)
+    repo = Path(__file__).resolve().parents[1]
+    node = subprocess.Popen(
+        [attitude_sim_executable(), "--ros-args",
+         "--params-file", str(repo / "examples" / "cubesat_3u_magnetics.yaml"),
+         "-p", "clock_mode:=master", "-p", "start_paused:=true",
+         "-p", "ccsds_udp.enabled:=true", "-p", f"ccsds_udp.listen_port:={cmd_port}",
+         "-p", f"ccsds_udp.telemetry_port:={link.port}"],
+        stdout=open(args.sim_log, "w"), stderr=subprocess.STDOUT)
+    rclpy.init()
+    try:
+        fsw = BdotFsw(link)
+        with Harness("/attitude_sim", states=False) as harness:
+            chunk = PERIOD_NS // harness.step_ns
+
+            def step() -> int:
+                harness.step(chunk)
+                return harness.time_ns
+
+            run_lockstep(fsw, step, round(args.duration))
+        report(fsw)
+        if args.plot:
+            plot(fsw, args.plot)
+    finally:
+        node.send_signal(signal.SIGINT)
+        node.wait(10)
+        rclpy.try_shutdown()
+        link.close()
+    return 0
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--listen", default="127.0.0.1:47001",
+                        help="telemetry in (the node's ccsds_udp.telemetry_address:port)")
+    parser.add_argument("--command", default="127.0.0.1:47000",
+                        help="telecommands to (the node's ccsds_udp.listen_address:port)")
+    parser.add_argument("--duration", type=float, default=6800.0, help="[s] simulation time")
+    parser.add_argument("--lockstep", action="store_true",
+                        help="start a paused master node and step it in lockstep")
+    parser.add_argument("--sim-log", default=os.devnull, help="with --lockstep: node output")
+    parser.add_argument("--plot", metavar="FILE", help="write the body-rate plot (PNG) here")
+    args = parser.parse_args()
+    if args.lockstep:
+        return lockstep_main(args)
+
+    def address(text: str) -> tuple[str, int]:
+        host, _, port = text.rpartition(":")
+        return host, int(port)
+
+    link = MagnetorquerLink(address(args.listen), address(args.command))
+    try:
+        fsw = BdotFsw(link)
+        run_free(fsw, args.duration)
+        report(fsw)
+        if args.plot:
+            plot(fsw, args.plot)
+    finally:
+        link.close()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
