@@ -1,0 +1,120 @@
+"""The B-dot flight software without ROS (``examples/fsw_ccsds_bdot.py``) against the node
+with ``examples/cubesat_3u_magnetics.yaml`` over the CCSDS/UDP bus, in lockstep: the
+harness steps the paused master one second (ten 10 Hz physics steps) at a time; after each
+step the flight software takes every packet of it (magnetometer 0x08C0 at 10 Hz, truth
+0x0891 at 1 Hz) and its MAGNETORQUER_DIPOLE telecommand (fc 4) is on the node's socket
+before the next step; ``command_timeout`` = 0.8 s makes the duty cycle.
+
+From 10 deg/s about a random axis the true body rate (truth packets) must come below
+0.5 deg/s on every axis within ``DETUMBLE_ORBITS`` and stay there to the end. Measured
+with this configuration: from 5710 s = 1.01 orbits (in-process, on the physics core and
+the device models, 1.02 orbits: examples/magnetic_closed_loop.py). The rates follow from
+the physics, none is given to the test: it fails on a node without magnetorquers (the
+rate stays at 10 deg/s) or with the sign of the law turned (it spins up).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from sdf_rotation_ros.ros.harness import Harness
+
+from ros_helpers import init_rclpy, start_sim
+
+REPO = Path(__file__).resolve().parents[1]
+PARAMS = REPO / "examples" / "cubesat_3u_magnetics.yaml"
+EXAMPLE = REPO / "examples" / "fsw_ccsds_bdot.py"
+NS = "/fsw_bdot_t"
+FAST = {"clock_mode": "master", "start_paused": True,
+        "ccsds_udp": {"enabled": True, "listen_port": 0}}
+PERIOD_S = 5676.978  # 500 km circular orbit
+DURATION_S = 6400.0
+DETUMBLE_ORBITS = 1.1
+
+
+def _example():
+    sys.path.insert(0, str(EXAMPLE.parent))
+    spec = importlib.util.spec_from_file_location("fsw_ccsds_bdot", EXAMPLE)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_bdot_flight_software_imports_no_ros():
+    code = ("import runpy, sys; runpy.run_path(sys.argv[1], run_name='fsw'); "
+            "bad = sorted(m for m in sys.modules if m.split('.')[0] in "
+            "('rclpy', 'sdf_rotation_ros', 'rosidl_runtime_py')); print(bad); "
+            "sys.exit(1 if bad else 0)")
+    r = subprocess.run([sys.executable, "-c", code, str(EXAMPLE)], capture_output=True,
+                       text=True, timeout=60, check=False)
+    assert r.returncode == 0, r.stdout + r.stderr
+
+
+@pytest.fixture(scope="module")
+def fsw(tmp_path_factory):
+    init_rclpy()
+    example = _example()
+    link = example.MagnetorquerLink(("127.0.0.1", 0), ("127.0.0.1", 0))
+    tmp = tmp_path_factory.mktemp("fsw_bdot")
+    fast = tmp / "fast.yaml"
+    params = {**FAST, "ccsds_udp": {**FAST["ccsds_udp"], "telemetry_port": link.port}}
+    fast.write_text(yaml.safe_dump({"/**": {"ros__parameters": params}}))
+    proc = start_sim(tmp, None, extra=["--params-file", str(PARAMS),
+                                       "--params-file", str(fast), "-r", f"__ns:={NS}"])
+    try:
+        harness = Harness(f"{NS}/attitude_sim", states=False)
+        m = re.search(r"telecommands on 127\.0\.0\.1:(\d+)", proc.output())
+        assert m, proc.output()
+        link.command_address = ("127.0.0.1", int(m.group(1)))
+    except BaseException:
+        proc.stop()
+        link.close()
+        raise
+    try:
+        yield example, link, harness
+    finally:
+        harness.close()
+        link.close()
+        assert proc.stop() == 0, proc.output()
+        assert "Traceback" not in proc.output()
+
+
+def test_bdot_over_ccsds_detumbles_from_10_deg_s_within_1_1_orbits_in_lockstep(fsw):
+    example, link, harness = fsw
+    assert harness.config.physics_rate == 10.0
+    ctl = example.BdotFsw(link)
+    chunk = example.PERIOD_NS // harness.step_ns
+    assert chunk == 10
+
+    def step() -> int:
+        harness.step(chunk)
+        return harness.time_ns
+
+    example.run_lockstep(ctl, step, round(DURATION_S))
+    rates = ctl.rates
+    assert rates[-1][0] - rates[0][0] > DURATION_S - 1.0
+    w0 = np.linalg.norm(rates[0][1])
+    assert math.degrees(w0) == pytest.approx(10.0, rel=1e-3)  # it started at 10 deg/s
+    t_det = example.detumble_time(rates, math.radians(0.5))
+    final = np.degrees(np.abs(rates[-1][1]))
+    print(f"below 0.5 deg/s per axis from {t_det:.0f} s = {t_det / PERIOD_S:.2f} orbits; "
+          f"final {final} deg/s; {ctl.commands} commands, {ctl.samples_used} samples")
+    assert t_det < DETUMBLE_ORBITS * PERIOD_S, t_det
+    assert np.all(final < 0.5)
+    assert all(np.all(np.isfinite(w)) for _, w in rates)
+    # one off-window magnetometer sample per second used, one command per truth packet,
+    # every one taken by the node without error
+    assert ctl.samples_used >= round(DURATION_S) - 1
+    assert ctl.commands == len(rates)
+    _, err, _, datagrams, *bad = ctl.housekeeping
+    assert err == 0 and bad == [0] * 5
+    assert ctl.commands - 2 <= datagrams <= ctl.commands
