@@ -6,9 +6,11 @@
 #   --list     print the figures it makes (docs/NAME.png, one a line) and exit
 #   --out DIR  copy them into DIR instead of docs/
 #   GROUP      only these (default: all): closed_loop fsw_ccsds example microsat campaign
-# Needs .venv (scripts/setup_env.sh runtime). The two closed-loop groups start a paused
+#              magnetics fsw_bdot
+# Needs .venv (scripts/setup_env.sh runtime). The closed-loop groups (and fsw_bdot) start a paused
 # master node on this machine's loopback (ROS_DOMAIN_ID 42 unless set); 12-13 minutes
-# in all measured on a loaded 2-core machine (4-5 for each closed loop).
+# in all measured on a loaded 2-core machine (4-5 for each closed loop), and ~2 each for
+# magnetics and fsw_bdot.
 set -euo pipefail
 repo=$(cd "$(dirname "$0")/.." && pwd)
 cd "$repo"
@@ -21,8 +23,10 @@ declare -A FIGURES=(
               example_microsat_star_tracker_star_tracker.png example_microsat_wheels.png"
   [campaign]="example_campaign_pointing_error.png
               example_campaign_pointing_error_max_rad_vs_initial_angular_velocity_0.png"
+  [magnetics]="example_bdot_rates.png example_sun_acquisition.png example_unloading.png"
+  [fsw_bdot]="fsw_ccsds_bdot.png"
 )
-ORDER=(closed_loop fsw_ccsds example microsat campaign)
+ORDER=(closed_loop fsw_ccsds example microsat campaign magnetics fsw_bdot)
 
 out=docs
 groups=()
@@ -32,7 +36,7 @@ while [ $# -gt 0 ]; do
       for g in "${ORDER[@]}"; do for f in ${FIGURES[$g]}; do echo "docs/$f"; done; done
       exit 0 ;;
     --out) out=${2:?--out needs a directory}; shift 2 ;;
-    -h|--help) sed -n '2,11p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    -h|--help) sed -n '2,13p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
     *)
       if [ -z "${FIGURES[$1]+x}" ]; then
         echo "make_figures.sh: unknown group '$1' (known: ${ORDER[*]})" >&2; exit 2
@@ -75,6 +79,11 @@ for g in "${groups[@]}"; do
     campaign)  # README "Monte Carlo campaigns"
       $bin/montecarlo examples/campaign/campaign.yaml --output "$work/campaign_out"
       $bin/plot "$work/campaign_out/runs.parquet" --output "$work" --prefix example_campaign ;;
+    magnetics)  # docs/guide/examples_magnetics.md, in-process (no ROS)
+      $bin/python examples/magnetic_closed_loop.py detumble sun unloading --plot "$work" ;;
+    fsw_bdot)  # docs/guide/examples_magnetics.md, over CCSDS/UDP in lockstep
+      $bin/python examples/fsw_ccsds_bdot.py --lockstep --duration 6800 \
+        --plot "$work/fsw_ccsds_bdot.png" ;;
   esac
   for f in ${FIGURES[$g]}; do
     if [ ! -f "$work/$f" ]; then
