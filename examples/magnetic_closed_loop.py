@@ -172,23 +172,25 @@ class Cubesat:
 def run_cubesat(duration_s: float, sun_after_detumble: bool, seed: int = 7,
                 physics_rate: float = 10.0, spin_rate: float = 2.0 * DEG,
                 k_sun: float = 1e-3, k_spin: float = 5e-3,
-                detumbled_deg_s: float = 0.5) -> CubesatRun:
-    """B-dot (1 s period, 0.8 s on, sensors read at 0.9 s); with ``sun_after_detumble``
-    the Sun acquisition law takes over once every axis is below ``detumbled_deg_s``
-    (gyro), with the same duty cycle (its B read in the off window)."""
-    sat = Cubesat(seed, physics_rate)
-    bdot = laws.BdotDetumbler(CUBESAT_M_MAX, 1.0, 0.8)
+                detumbled_deg_s: float = 0.5, period_s: float = 1.0,
+                omega0_deg_s: float = 10.0) -> CubesatRun:
+    """B-dot (``period_s``, on for 0.8 of it, sensors read at 0.9 of it); with
+    ``sun_after_detumble`` the Sun acquisition law takes over once every axis is below
+    ``detumbled_deg_s`` (gyro), with the same duty cycle (its B read in the off
+    window). ``omega0_deg_s``: the initial rate about the random axis."""
+    sat = Cubesat(seed, physics_rate, omega0_deg_s)
+    bdot = laws.BdotDetumbler(CUBESAT_M_MAX, period_s, 0.8 * period_s)
     sun_law = laws.SunAcquisition(CUBESAT_INERTIA, CUBESAT_M_MAX, spin_rate, k_sun, k_spin)
     run = CubesatRun()
     mode = "detumble"
     command = np.zeros(3)
-    periods = round(duration_s)
-    sat.environment_at(np.arange(periods) + 0.9)
+    periods = round(duration_s / period_s)
+    sat.environment_at((np.arange(periods) + 0.9) * period_s)
     for k in range(periods):
         sat.hold(command)
-        sat.advance(0.8)
+        sat.advance(0.8 * period_s)
         sat.hold(np.zeros(3))
-        sat.advance(0.1)
+        sat.advance(0.1 * period_s)
         t = sat.t
         b, omega, css = sat.read(k)
         if mode == "detumble":
@@ -205,7 +207,7 @@ def run_cubesat(duration_s: float, sun_after_detumble: bool, seed: int = 7,
         run.lit.append(lit)
         run.mode.append(mode)
         run.dipole.append(command.copy())
-        sat.advance(0.1)
+        sat.advance(0.1 * period_s)
     return run
 
 
