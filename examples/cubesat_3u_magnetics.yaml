@@ -40,3 +40,49 @@
         # 2 uT per A m^2 on its own axis: what the off window avoids
         torquer_coupling: [2.0e-6, 0.0, 0.0, 0.0, 2.0e-6, 0.0, 0.0, 0.0, 2.0e-6]
         seed: 8
+    imu_names: [gyro]
+    imus:
+      gyro:
+        rate: 10.0                  # [Hz]; the flight software uses the 0.9 s sample
+        orientation: [0.0, 0.0, 0.0, 1.0]
+        seed: 9
+        gyro:
+          angle_random_walk: 3.0e-5      # [rad/sqrt(s)]: 1e-4 rad/s at 10 Hz
+    sun_sensor_names: [css_px, css_mx, css_py, css_my, css_pz, css_mz]
+    sun_sensors:
+      css_px:
+        type: coarse
+        rate: 10.0
+        orientation: [0.0, 0.707106781186547, 0.0, 0.707106781186548]
+        noise: 0.005
+        seed: 20
+      css_mx:
+        type: coarse
+        rate: 10.0
+        orientation: [0.0, -0.707106781186547, 0.0, 0.707106781186548]
+        noise: 0.005
+        seed: 21
+      css_py:
+        type: coarse
+        rate: 10.0
+        orientation: [-0.707106781186547, 0.0, 0.0, 0.707106781186548]
+        noise: 0.005
+        seed: 22
+      css_my:
+        type: coarse
+        rate: 10.0
+        orientation: [0.707106781186547, 0.0, -0.0, 0.707106781186548]
+        noise: 0.005
+        seed: 23
+      css_pz:
+        type: coarse
+        rate: 10.0
+        orientation: [0.0, 0.0, 0.0, 1.0]
+        noise: 0.005
+        seed: 24
+      css_mz:
+        type: coarse
+        rate: 10.0
+        orientation: [1.0, 0.0, 0.0, 0.0]
+        noise: 0.005
+        seed: 25

@@ -7,7 +7,10 @@ it reads the magnetometer (message id 0x08C0) and sends MAGNETORQUER_DIPOLE tele
 ``examples/magnetic_laws.BdotDetumbler``: the node holds each dipole for
 ``command_timeout`` = 0.8 s and then drops it to zero (the duty cycle), the field is
 read from the sample 0.9 s into each second (torquers off: no torquer coupling in it),
-``Ḃ`` from successive such samples, ``m_i = −m_max sign(Ḃ_i)``. Parameters:
+``Ḃ`` from successive such samples, ``m_i = −m_max sign(Ḃ_i)``. With ``--sun``, once
+the gyro (0x0892) reads below 0.5 °/s on every axis, ``magnetic_laws.SunAcquisition``
+takes over: spin-stabilised pointing of +X at the Sun from the six coarse sun sensors
+(0x08D0) and the gyro, read at the same off-window instant. Parameters:
 ``examples/cubesat_3u_magnetics.yaml``. The flight-software part imports neither ROS
 nor this package: numpy, ``socket``, ``struct`` and the two sibling example modules.
 
@@ -43,8 +46,9 @@ import magnetic_laws as laws
 from fsw_ccsds_pd import CFE_TICK_NS, CMD_MID, CcsdsLink
 
 FC_MAGNETORQUER_DIPOLE = 4
-TRUTH_MID, MAG_MID, HK_MID = 0x0891, 0x08C0, 0x0890
+TRUTH_MID, MAG_MID, HK_MID, IMU_MID, CSS_MID = 0x0891, 0x08C0, 0x0890, 0x0892, 0x08D0
 M_MAX = (0.2, 0.2, 0.2)  # [A m²], examples/cubesat_3u_magnetics.yaml
+INERTIA = np.diag([0.04186666666666667, 0.04186666666666667, 0.006666666666666667])
 PERIOD_NS, SAMPLE_PHASE_NS = 1_000_000_000, 900_000_000
 
 
@@ -65,35 +69,70 @@ class MagnetorquerLink(CcsdsLink):
         self.sock.sendto(bytes(pkt), self.command_address)
 
 
-class BdotFsw:
-    """The packets in, the B-dot law, a dipole command at every truth packet."""
+def _phase(t_ns: int) -> int:
+    """The time within the second [ns], to the nearest 0.1 s (cFE time is truncated)."""
+    return (round(t_ns / 1e8) * 100_000_000) % PERIOD_NS
 
-    def __init__(self, link: MagnetorquerLink) -> None:
+
+class BdotFsw:
+    """The packets in, the B-dot law, a dipole command at every truth packet. With
+    ``sun`` the Sun acquisition follows once the gyro reads below ``detumbled`` [rad/s]
+    on every axis (the gyro 0x0892 and the coarse sun sensors 0x08D0 then read at the
+    same 0.9 s instant as the magnetometer)."""
+
+    def __init__(self, link: MagnetorquerLink, sun: bool = False,
+                 detumbled: float = math.radians(0.5)) -> None:
         self.link, self.o = link, link.o
         self.law = laws.BdotDetumbler(M_MAX, 1.0, 0.8)
+        self.sun_law = laws.SunAcquisition(INERTIA, M_MAX, math.radians(2.0), 1e-3, 5e-3)
+        self.sun, self.detumbled = sun, detumbled
+        self.mode = "detumble"
+        self.b: np.ndarray | None = None
+        self.gyro: np.ndarray | None = None
+        self.css: np.ndarray | None = None
+        self.command = np.zeros(3)
         self.last_truth_ns = -1
         self.commands = 0
         self.samples_used = 0
         self.housekeeping: tuple[int, ...] | None = None
         self.rates: list[tuple[float, np.ndarray]] = []  # truth: (t [s], omega_B [rad/s])
+        self.attitudes: list[np.ndarray] = []  # truth q_NB (w, x, y, z), with rates
+        self.modes: list[str] = []
 
     def on_packet(self, mid: int, t_ns: int, payload: bytes) -> None:
         o = self.o
-        if mid == MAG_MID:
-            # cFE time is truncated to 2^-16 s: the phase to the nearest 0.1 s
-            phase = (round(t_ns / 1e8) * 100_000_000) % PERIOD_NS
-            if phase == SAMPLE_PHASE_NS:  # torquers off since 0.8 s
-                self.law.measure(round(t_ns / 1e8) / 10.0,
-                                 struct.unpack(o + "3d", payload[:24]))
-                self.samples_used += 1
+        off_window = _phase(t_ns) == SAMPLE_PHASE_NS  # torquers off since 0.8 s
+        if mid == MAG_MID and off_window:
+            self.b = np.array(struct.unpack(o + "3d", payload[:24]))
+            self.samples_used += 1
+            if self.mode == "detumble":
+                self.law.measure(round(t_ns / 1e8) / 10.0, self.b)
+        elif mid == IMU_MID and off_window:
+            self.gyro = np.array(struct.unpack(o + "3d", payload[:24]))  # mount = body
+        elif mid == CSS_MID and off_window:
+            self.css = np.array(struct.unpack(o + "6d", payload[:48]))
         elif mid == TRUTH_MID:
             self.last_truth_ns = t_ns
-            omega = np.array(struct.unpack(o + "3d", payload[32:56]))
-            self.rates.append((t_ns * 1e-9, omega))
-            self.link.send_dipoles(self.law.command)  # held 0.8 s by command_timeout
+            x, y, z, w, *omega = struct.unpack(o + "7d", payload[:56])
+            self.rates.append((t_ns * 1e-9, np.array(omega)))
+            self.attitudes.append(np.array([w, x, y, z]))
+            self.modes.append(self.mode)
+            self.control()
+            self.link.send_dipoles(self.command)  # held 0.8 s by command_timeout
             self.commands += 1
         elif mid == HK_MID:
             self.housekeeping = struct.unpack(o + "BBH6I", payload[:28])
+
+    def control(self) -> None:
+        """The dipole for the next second from the latest off-window samples."""
+        if self.mode == "detumble":
+            self.command = self.law.command
+            if (self.sun and self.gyro is not None
+                    and float(np.max(np.abs(self.gyro))) < self.detumbled):
+                self.mode = "sun"
+        if self.mode == "sun" and self.b is not None and self.gyro is not None:
+            sun_B = laws.coarse_sun_vector(self.css) if self.css is not None else None
+            self.command = self.sun_law.dipole(self.gyro, sun_B, self.b)
 
 
 def run_lockstep(fsw: BdotFsw, step: Callable[[], int], steps: int,
@@ -192,7 +231,7 @@ def lockstep_main(args) -> int:
         stdout=open(args.sim_log, "w"), stderr=subprocess.STDOUT)
     rclpy.init()
     try:
-        fsw = BdotFsw(link)
+        fsw = BdotFsw(link, sun=args.sun)
         with Harness("/attitude_sim", states=False) as harness:
             chunk = PERIOD_NS // harness.step_ns
 
@@ -221,6 +260,8 @@ def main() -> int:
     parser.add_argument("--duration", type=float, default=6800.0, help="[s] simulation time")
     parser.add_argument("--lockstep", action="store_true",
                         help="start a paused master node and step it in lockstep")
+    parser.add_argument("--sun", action="store_true",
+                        help="after the detumble, the magnetic Sun acquisition of +X")
     parser.add_argument("--sim-log", default=os.devnull, help="with --lockstep: node output")
     parser.add_argument("--plot", metavar="FILE", help="write the body-rate plot (PNG) here")
     args = parser.parse_args()
@@ -233,7 +274,7 @@ def main() -> int:
 
     link = MagnetorquerLink(address(args.listen), address(args.command))
     try:
-        fsw = BdotFsw(link)
+        fsw = BdotFsw(link, sun=args.sun)
         run_free(fsw, args.duration)
         report(fsw)
         if args.plot:
