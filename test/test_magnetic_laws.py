@@ -157,3 +157,17 @@ def test_unloading_keeps_the_wheels_below_half_speed_and_fine_pointing(unloading
         loop.MICROSAT_J * loop.MICROSAT_MAX_SPEED)
     assert peak_off == pytest.approx(rate * off.t[-1], rel=0.1)
     assert math.isfinite(t50)
+
+
+def test_bdot_in_process_detumbles_within_1_1_orbits_and_stays_for_two():
+    run = loop.run_cubesat(2.0 * PERIOD, False)
+    t = np.array(run.t)
+    w = np.array(run.omega)
+    assert math.degrees(np.linalg.norm(w[0])) > 9.0  # it started near 10 deg/s
+    t_det = loop.last_crossing(t, np.max(np.abs(w), axis=1) < math.radians(0.5))
+    print(f"in-process: below 0.5 deg/s per axis from {t_det / PERIOD:.2f} orbits")
+    assert t_det < 1.1 * PERIOD
+    # bang-bang: every command component is +-m_max once B-dot has two samples (0 only
+    # for an exactly zero rate component)
+    d = np.array(run.dipole[2:])
+    assert np.all(np.isclose(np.abs(d), 0.2) | (d == 0.0))
