@@ -34,8 +34,11 @@ REPO = Path(__file__).resolve().parents[1]
 PARAMS = REPO / "examples" / "cubesat_3u_magnetics.yaml"
 EXAMPLE = REPO / "examples" / "fsw_ccsds_bdot.py"
 NS = "/fsw_bdot_t"
+# the B-dot reads no gyro and no sun sensor: at 1 Hz they cost the bus less time
 FAST = {"clock_mode": "master", "start_paused": True,
-        "ccsds_udp": {"enabled": True, "listen_port": 0}}
+        "ccsds_udp": {"enabled": True, "listen_port": 0}, "imus": {"gyro": {"rate": 1.0}},
+        "sun_sensors": {n: {"rate": 1.0} for n in
+                        ("css_px", "css_mx", "css_py", "css_my", "css_pz", "css_mz")}}
 PERIOD_S = 5676.978  # 500 km circular orbit
 DURATION_S = 6400.0
 DETUMBLE_ORBITS = 1.1
