@@ -18,8 +18,9 @@ Run (figures in DIR; the numbers printed)::
 
     .venv/bin/python examples/magnetic_closed_loop.py detumble sun unloading --plot DIR
 
-The spacecraft values here are the example's own; ``config/cubesat_3u.yaml`` and the
-extended ``config/microsat.yaml`` (issue 22) are their configuration-file counterparts.
+The spacecraft values are the example's own: the cubesat's are those of
+``examples/cubesat_3u_magnetics.yaml`` (the node's, for ``fsw_ccsds_bdot.py``); the
+microsat is ``config/microsat.yaml``'s with three 5 A m² torquers added here.
 """
 
 from __future__ import annotations
