@@ -13,6 +13,9 @@ from typing import Any
 MAX_RATE = 1e6  # rad/s
 MAX_TORQUE = 1e9  # N m
 MAX_TIME = 1e12  # s, about 30 000 years
+MAX_FIELD = 1.0  # T per axis: 2e4 times the geomagnetic field, far beyond any magnetometer
+MAX_DIPOLE = 1e6  # A m² per torquer (a cubesat's are ~0.2)
+MAX_SUN_OUTPUT = 1e9  # a coarse sun sensor's output, in its scale's unit
 # A quaternion is normalised before use: |q|² must neither underflow nor overflow.
 Q_NORM_RANGE = (1e-100, 1e100)
 

@@ -13,7 +13,10 @@ Figures written to DIR (default: the current directory), named PREFIX_KIND.png:
 (omega_B), ``torque`` (tau_B, when the input has it) and ``invariants`` (relative change
 of kinetic energy, |H| and the inertial vector H_N, when the inertia is known); from a bag
 with device topics also the device figures of :mod:`sdf_rotation_ros.figures.devices`
-(gyro against truth, star-tracker residuals, wheels, Allan deviation). A campaign's
+(gyro against truth, star-tracker residuals, wheels, Allan deviation) and the magnetics
+figures of :mod:`sdf_rotation_ros.figures.magnetics` (magnetometers against the field's
+truth, the field along the orbit, sun sensors against the truth with the eclipse bands,
+magnetorquer dipoles, wheel momentum against the unloading). A campaign's
 ``runs.parquet`` (or ``--campaign DIR``) gives the campaign's figures
 (:func:`campaign_main`).
 """
@@ -514,6 +517,29 @@ def _device_data(args: argparse.Namespace, run: RunData) -> Any:
     return None if data.empty else data
 
 
+def _magnetics_data(args: argparse.Namespace, run: RunData) -> Any:
+    """The magnetometers, sun sensors and magnetorquers
+    (:mod:`sdf_rotation_ros.figures.magnetics`) of a bag run, read and checked, or None
+    when its bag has none. The truth (field, Sun, eclipse) needs ``--params-file``."""
+    from ..figures.magnetics import load_magnetics
+
+    config = None
+    if args.params_file:  # already validated by load_input
+        from ..config import build_config, load_params_file
+
+        config = build_config(load_params_file(args.params_file, args.node_name))
+    stamps = [run.t0_ns + round(t * 1e9) for t in run.t_s]
+    start = None if args.grid_start is None else round(args.grid_start * 1e9)
+    try:
+        data = load_magnetics(args.input, stamps, run.q_NB, config, start)
+    except PlotError:
+        raise
+    except Exception as exc:  # whatever the bag reader raises becomes one line
+        text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise PlotError(f"{args.input}: cannot read its magnetics topics: {text}") from None
+    return None if data.empty else data
+
+
 def wants_campaign(argv: Sequence[str]) -> bool:
     """Whether ``plot``'s arguments name a campaign (a .parquet input or --campaign)."""
     return any(a == "--campaign" or a.startswith("--campaign=") or a.endswith(".parquet")
@@ -572,18 +598,32 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--pose-topic", default=POSE_TOPIC)
     parser.add_argument("--twist-topic", default=TWIST_TOPIC)
     parser.add_argument("--wrench-topic", default=WRENCH_TOPIC)
+    parser.add_argument("--grid-start", type=float, metavar="S",
+                        help="simulation time [s] of the run's first physics step, the "
+                        "origin of the field and Sun truth (default: the bag's first pose "
+                        "stamp)")
     args = parser.parse_args(argv)
+    if args.grid_start is not None and not (math.isfinite(args.grid_start)
+                                            and abs(args.grid_start) <= MAX_TIME):
+        print(f"error: --grid-start must be finite, within ±{MAX_TIME:g} s", file=sys.stderr)
+        return 2
     try:
         run = load_input(args)
         # a bag: its devices too, if it has any; every input is read and checked before
         # the first figure is written, so a refused input leaves no figure behind
         devices = _device_data(args, run) if run.t0_ns is not None else None
+        magnetics = _magnetics_data(args, run) if run.t0_ns is not None else None
         prefix = args.prefix or Path(args.input).stem
         paths = plot_run(run, args.output, prefix)
         if devices is not None:
             from ..figures.devices import plot_devices
 
             paths += plot_devices(devices, args.output, prefix)
+        if magnetics is not None:
+            from ..figures.magnetics import plot_magnetics
+
+            wheels = devices.wheels if devices is not None else None
+            paths += plot_magnetics(magnetics, args.output, prefix, wheels)
     except PlotError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
