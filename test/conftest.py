@@ -140,6 +140,7 @@ CPU_ONLY_FILES = frozenset({
     "test_env_tle.py", "test_env_knots.py",  # issue 22: environment/, ROS-free
     "test_models_magnetometer.py", "test_models_sun_sensor.py",  # issue 22
     "test_models_magnetorquers.py", "test_config_magnetics.py",
+    "test_plot_magnetics.py",  # issue 22: plot's magnetics figures from a propagate bag
 })
 
 
