@@ -275,3 +275,17 @@ def test_a_bad_grid_start_is_one_line(tmp_path, capsys):
     assert plot.main([str(bag), "--grid-start", "nan", "--output", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "--grid-start" in err, err
+
+
+def test_a_torquer_the_params_file_lacks_is_one_line_before_any_figure(tmp_path, capsys):
+    bag = _tiny_bag(tmp_path / "bag", (1e-5, 0.0, 0.0), (0.1,))
+    params = _write_params(tmp_path / "p.yaml", {
+        "orbit.radius": 6_878_137.0, "magnetic_field.model": "dipole",
+        "magnetorquer_names": ["mtq_a"], "magnetorquers.mtq_a.axis": [1.0, 0.0, 0.0],
+        "magnetorquers.mtq_a.max_dipole": 0.2})
+    out = tmp_path / "figs"
+    assert plot.main([str(bag), "--params-file", str(params), "--output", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err == (f"error: {bag}: /magnetorquers/state: magnetorquer 'mtq_x' is not in "
+                   "the parameter file (mtq_a)\n"), err
+    assert not (out.exists() and list(out.glob("*.png")))  # not even the attitude figure

@@ -106,11 +106,17 @@ def _vector_fault(v: Sequence[float], limit: float, what: str, unit: str) -> str
     return None
 
 
+def _listed(names: set[str]) -> str:
+    text = ", ".join(sorted(names)) or "none"
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
 def load_magnetics(path: str, truth_t_ns: Sequence[int], q_NB: FloatArray,
                    config: Any = None, grid_start_ns: int | None = None) -> MagneticsData:
     """The magnetometer, sun sensor and ``magnetorquers/state`` topics of bag ``path``
-    (found by type; with ``config`` a ``Vector3Stamped`` counts only if it is a fine sun
-    sensor's), with the truth attitude of its ``pose`` (stamps [ns], q_NB w, x, y, z).
+    (found by type; with ``config`` only the topics of its magnetometers and sun sensors,
+    by name and type; the torquers named in the bag must be its own), with the truth
+    attitude of its ``pose`` (stamps [ns], q_NB w, x, y, z).
     Every message is checked before anything is drawn: a :class:`PlotError` names the topic
     and the message's index (from 0) for a non-finite or out-of-range value, or a
     ``magnetorquers/state`` whose names change or whose efforts are not one per name."""
@@ -121,13 +127,15 @@ def load_magnetics(path: str, truth_t_ns: Sequence[int], q_NB: FloatArray,
     start = 0.0 if grid_start_ns is None else (grid_start_ns - t0) * 1e-9
     data = MagneticsData(t0, (truth_t, np.asarray(q_NB, dtype=float)), config=config,
                          grid_start_s=start)
-    fine_names = ({s.name for s in config.sun_sensors if s.type == "fine"}
-                  if config is not None else None)
     topics = list_topics(path)
-    kinds = {t: ty for t, ty in topics.items()
-             if ty in (MAGNETIC_TYPE, ILLUMINANCE_TYPE)
-             or (ty == VECTOR_TYPE and (fine_names is None
-                                        or t.rsplit("/", 1)[-1] in fine_names))}
+    if config is None:  # every topic of the types; a Vector3Stamped is taken as a fine sensor
+        kinds = {t: ty for t, ty in topics.items()
+                 if ty in (MAGNETIC_TYPE, ILLUMINANCE_TYPE, VECTOR_TYPE)}
+    else:  # the configured devices' topics, by name and type
+        want = {s.name: MAGNETIC_TYPE for s in config.magnetometers}
+        want.update({s.name: ILLUMINANCE_TYPE if s.type == "coarse" else VECTOR_TYPE
+                     for s in config.sun_sensors})
+        kinds = {t: ty for t, ty in topics.items() if want.get(t.rsplit("/", 1)[-1]) == ty}
     rows: dict[str, list] = {}
     seen: dict[str, int] = {}
     for rec in read_messages(path, topics=list(kinds)) if kinds else ():
@@ -169,6 +177,12 @@ def load_magnetics(path: str, truth_t_ns: Sequence[int], q_NB: FloatArray,
                        f"to {now}")
             _check(path, js.topic, k, t, _vector_fault(js.effort, MAX_DIPOLE, "dipole", "A m²"))
             dip.append((t, *js.effort))
+        if names and config is not None:
+            known = set(config.magnetorquer_names)
+            for n in names:
+                if n not in known:
+                    raise PlotError(f"{path}: {TORQUERS_TOPIC}: magnetorquer {n!r} is not "
+                                    f"in the parameter file ({_listed(known)})")
         if dip and names:
             a = np.array(sorted(dip))
             data.torquers = (names, a[:, 0], a[:, 1:])
@@ -400,61 +414,115 @@ def _orbit_axis(ax: Any, period: float | None, grid_start: float) -> None:
         top.set_xlabel("orbit fraction (t / orbital period)", fontsize=9)
 
 
+@dataclass
+class MagneticsFigures:
+    """Every series the magnetics figures draw, computed (and checked) before any is
+    drawn: see :func:`magnetics_figures`."""
+
+    field_model: str = ""
+    magnetometers: list[MagnetometerSeries] = field(default_factory=list)
+    magnetometer_names: list[str] = field(default_factory=list)
+    field_series: FieldSeries | None = None
+    measured_norms: dict[str, tuple[FloatArray, FloatArray]] = field(default_factory=dict)
+    coarse: dict[str, SunSensorSeries] = field(default_factory=dict)
+    fine: dict[str, SunSensorSeries] = field(default_factory=dict)
+    bands: list[EclipseBand] = field(default_factory=list)
+    illumination: tuple[FloatArray, FloatArray] | None = None
+    dipoles: tuple[list[str], FloatArray, FloatArray, FloatArray | None] | None = None
+    momentum: MomentumSeries | None = None
+    grid_start_s: float = 0.0
+
+
+def magnetics_figures(data: MagneticsData, wheels: tuple | None = None) -> MagneticsFigures:
+    """The series of every magnetics figure of ``data``. The truth needs ``data.config``
+    (and its environment); without it only the dipoles are there. ``wheels``: the devices'
+    wheel series (``(names, t_s, speed, torque)``), for the unloading figure (with
+    magnetorquers). A name the parameter file lacks, or an environment that cannot be
+    evaluated at the bag's times (a TLE's SGP4 failure), is a :class:`PlotError`."""
+    figs = MagneticsFigures(grid_start_s=data.grid_start_s)
+    try:
+        env = environment_of(data.config) if data.config is not None else None
+    except ValueError as exc:
+        raise PlotError(f"the run's environment: {str(exc).splitlines()[0]}") from None
+    try:
+        if env is not None and env.has_field and data.magnetometers:
+            figs.field_model = env.field_model
+            for name in data.magnetometers:
+                figs.magnetometers.append(magnetometer_series(data, env, name))
+                figs.magnetometer_names.append(name)
+            figs.field_series = field_along_orbit(data, env)
+            figs.measured_norms = {n: (t, np.linalg.norm(b, axis=1))
+                                   for n, (t, b) in data.magnetometers.items()}
+        if env is not None and (data.coarse or data.fine):
+            figs.coarse = {n: sun_sensor_series(data, env, n) for n in data.coarse}
+            figs.fine = {n: sun_sensor_series(data, env, n) for n in data.fine}
+            figs.bands = eclipse_bands(data, env)
+            t = data.truth[0]
+            figs.illumination = (t, env.illumination(data.env_time(t)))
+    except (ValueError, RuntimeError) as exc:
+        raise PlotError(f"the run's environment at the bag's times: "
+                        f"{str(exc).splitlines()[0]}") from None
+    if data.torquers is not None:
+        figs.dipoles = dipole_series(data)
+        if wheels is not None and data.config is not None and data.config.wheels:
+            figs.momentum = momentum_series(wheels, data)
+    return figs
+
+
 def plot_magnetics(data: MagneticsData, output_dir: str | Path, prefix: str,
                    wheels: tuple | None = None) -> list[Path]:
-    """Every magnetics figure of ``data`` into ``output_dir``; the paths written. The
-    truth figures need ``data.config`` (and its environment); without them only the
-    dipoles are drawn. ``wheels``: the devices' wheel series, for the unloading figure."""
+    """Every magnetics figure of ``data`` into ``output_dir`` (:func:`magnetics_figures`,
+    then :func:`draw_magnetics`); the paths written."""
+    return draw_magnetics(magnetics_figures(data, wheels), output_dir, prefix)
+
+
+def draw_magnetics(figs: MagneticsFigures, output_dir: str | Path, prefix: str
+                   ) -> list[Path]:
+    """Draw the computed series ``figs`` into ``output_dir``; the paths written."""
     out = Path(output_dir)
     paths: list[Path] = []
-    env = environment_of(data.config) if data.config is not None else None
     axes = "xyz"
-    has_field = env is not None and env.has_field
-    if has_field:
-        for name in data.magnetometers:
-            s = magnetometer_series(data, env, name)
-            fig, (a1, a2) = new_figure(2, f"{prefix}: magnetometer {name} against the "
-                                          "field's truth (sensor axes)")
-            for i in range(3):
-                a1.plot(s.t_s, s.measured_S[:, i] * 1e6, lw=0.6, marker=".", ms=2,
-                        label=f"measured B{axes[i]}")
-                a1.plot(s.t_s, s.truth_S[:, i] * 1e6, lw=1.2, ls="--",
-                        label=f"true B{axes[i]}")
-                a2.plot(s.t_s, s.residual_S[:, i] * 1e9, lw=0.6, label=f"residual {axes[i]}")
-            a1.set_ylabel("B_S [µT]")
-            a1.set_title("truth R_SB R_BN B_N from the run's epoch, orbit and field model",
-                         fontsize=10)
-            a2.set_ylabel("measured − true [nT]")
-            a2.set_xlabel("time [s]")
-            legend(a1)
-            legend(a2)
-            paths.append(save(fig, out / f"{prefix}_magnetometer_{name}.png"))
-        if data.magnetometers:
-            f = field_along_orbit(data, env)
-            fig, (a1, a2) = new_figure(2, f"{prefix}: geomagnetic field along the orbit "
-                                          f"({env.field_model})")
-            a1.plot(f.t_s, f.b_norm * 1e6, "k", label="|B| model")
-            for name, (t, b) in data.magnetometers.items():
-                a1.plot(t, np.linalg.norm(b, axis=1) * 1e6, ls="none", marker=".", ms=2,
-                        label=f"|B| {name}")
-            for i in range(3):
-                a2.plot(f.t_s, f.b_N[:, i] * 1e6, label=f"B_N{axes[i]}")
-            a1.set_ylabel("|B| [µT]")
-            a2.set_ylabel("B_N [µT, inertial]")
-            a2.set_xlabel("time [s]")
-            _orbit_axis(a1, f.period_s, data.grid_start_s)
-            legend(a1)
-            legend(a2)
-            paths.append(save(fig, out / f"{prefix}_magnetic_field.png"))
-    if env is not None and (data.coarse or data.fine):
-        bands = eclipse_bands(data, env)
-        rows = (1 if data.coarse else 0) + len(data.fine) + 1
+    for name, s in zip(figs.magnetometer_names, figs.magnetometers, strict=True):
+        fig, (a1, a2) = new_figure(2, f"{prefix}: magnetometer {name} against the "
+                                      "field's truth (sensor axes)")
+        for i in range(3):
+            line = a1.plot(s.t_s, s.measured_S[:, i] * 1e6, lw=0, marker=".", ms=3,
+                           label=f"measured B{axes[i]}")[0]
+            a1.plot(s.t_s, s.truth_S[:, i] * 1e6, lw=1.0, ls="--", color=line.get_color(),
+                    label=f"true B{axes[i]}")
+            a2.plot(s.t_s, s.residual_S[:, i] * 1e9, lw=0.6, label=f"residual {axes[i]}")
+        a1.set_ylabel("B_S [µT]")
+        a1.set_title("truth R_SB R_BN B_N from the run's epoch, orbit and field model",
+                     fontsize=10)
+        a2.set_ylabel("measured − true [nT]")
+        a2.set_xlabel("time [s]")
+        legend(a1)
+        legend(a2)
+        paths.append(save(fig, out / f"{prefix}_magnetometer_{name}.png"))
+    if figs.field_series is not None:
+        f = figs.field_series
+        fig, (a1, a2) = new_figure(2, f"{prefix}: geomagnetic field along the orbit "
+                                      f"({figs.field_model})")
+        a1.plot(f.t_s, f.b_norm * 1e6, "k", label="|B| model")
+        for name, (t, norm) in figs.measured_norms.items():
+            a1.plot(t, norm * 1e6, ls="none", marker=".", ms=2, label=f"|B| {name}")
+        for i in range(3):
+            a2.plot(f.t_s, f.b_N[:, i] * 1e6, label=f"B_N{axes[i]}")
+        a1.set_ylabel("|B| [µT]")
+        a2.set_ylabel("B_N [µT, inertial]")
+        a2.set_xlabel("time [s]")
+        _orbit_axis(a1, f.period_s, figs.grid_start_s)
+        legend(a1)
+        legend(a2)
+        paths.append(save(fig, out / f"{prefix}_magnetic_field.png"))
+    if figs.illumination is not None:
+        bands = figs.bands
+        rows = (1 if figs.coarse else 0) + len(figs.fine) + 1
         fig, axs = new_figure(rows, f"{prefix}: sun sensors against the truth "
                                     f"(shaded: umbra, penumbra)")
         r = 0
-        if data.coarse:
-            for name in data.coarse:
-                s = sun_sensor_series(data, env, name)
+        if figs.coarse:
+            for name, s in figs.coarse.items():
                 line = axs[r].plot(s.t_s, s.measured, lw=0, marker=".", ms=3,
                                    label=f"{name}")[0]
                 axs[r].plot(s.t_s, s.truth, lw=1.0, ls="--", color=line.get_color(),
@@ -463,8 +531,7 @@ def plot_magnetics(data: MagneticsData, output_dir: str | Path, prefix: str,
             _shade(axs[r], bands, True)
             legend(axs[r])
             r += 1
-        for name in data.fine:
-            s = sun_sensor_series(data, env, name)
+        for name, s in figs.fine.items():
             for i in range(3):
                 line = axs[r].plot(s.t_s, s.measured[:, i], lw=0, marker=".", ms=3,
                                    label=f"{name} s{axes[i]}")[0]
@@ -475,16 +542,16 @@ def plot_magnetics(data: MagneticsData, output_dir: str | Path, prefix: str,
             _shade(axs[r], bands, True)
             legend(axs[r])
             r += 1
-        t = data.truth[0]
-        axs[r].plot(t, env.illumination(data.env_time(t)), "k", label="illuminated fraction")
+        t, lit = figs.illumination
+        axs[r].plot(t, lit, "k", label="illuminated fraction")
         _shade(axs[r], bands, False)
         axs[r].set_ylabel("illumination [-]")
         axs[r].set_ylim(-0.05, 1.05)
         axs[r].set_xlabel("time [s]")
         legend(axs[r])
         paths.append(save(fig, out / f"{prefix}_sun_sensors.png"))
-    if data.torquers is not None:
-        names, t, dip, net = dipole_series(data)
+    if figs.dipoles is not None:
+        names, t, dip, net = figs.dipoles
         fig, (ax,) = new_figure(1, f"{prefix}: magnetorquer dipoles (applied)")
         t_edges = np.append(t, t[-1] + (t[-1] - t[-2] if len(t) > 1 else 1.0))
         for i, n in enumerate(names):
@@ -495,9 +562,8 @@ def plot_magnetics(data: MagneticsData, output_dir: str | Path, prefix: str,
         ax.set_xlabel("time [s]")
         legend(ax)
         paths.append(save(fig, out / f"{prefix}_magnetorquers.png"))
-    if (wheels is not None and data.torquers is not None and data.config is not None
-            and data.config.wheels):
-        m = momentum_series(wheels, data)
+    if figs.momentum is not None:
+        m = figs.momentum
         fig, (ax,) = new_figure(1, f"{prefix}: wheel momentum against the magnetorquer "
                                    "unloading")
         for i, n in enumerate(m.names):

@@ -613,6 +613,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         # the first figure is written, so a refused input leaves no figure behind
         devices = _device_data(args, run) if run.t0_ns is not None else None
         magnetics = _magnetics_data(args, run) if run.t0_ns is not None else None
+        if magnetics is not None:  # computed (and checked) before anything is drawn
+            from ..figures.magnetics import magnetics_figures
+
+            magnetics = magnetics_figures(
+                magnetics, devices.wheels if devices is not None else None)
         prefix = args.prefix or Path(args.input).stem
         paths = plot_run(run, args.output, prefix)
         if devices is not None:
@@ -620,10 +625,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 
             paths += plot_devices(devices, args.output, prefix)
         if magnetics is not None:
-            from ..figures.magnetics import plot_magnetics
+            from ..figures.magnetics import draw_magnetics
 
-            wheels = devices.wheels if devices is not None else None
-            paths += plot_magnetics(magnetics, args.output, prefix, wheels)
+            paths += draw_magnetics(magnetics, args.output, prefix)
     except PlotError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
