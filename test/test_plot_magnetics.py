@@ -289,3 +289,34 @@ def test_a_torquer_the_params_file_lacks_is_one_line_before_any_figure(tmp_path,
     assert err == (f"error: {bag}: /magnetorquers/state: magnetorquer 'mtq_x' is not in "
                    "the parameter file (mtq_a)\n"), err
     assert not (out.exists() and list(out.glob("*.png")))  # not even the attitude figure
+
+
+ISS = ("1 25544U 98067A   21020.53488036  .00016717  00000-0  10270-3 0  9054",
+       "2 25544  51.6423 353.0312 0000493 320.8755  39.2360 15.49309423 25703")
+
+
+def test_a_tle_run_has_its_truth_on_the_tle_orbit(tmp_path, capsys):
+    """The truth follows the configured orbit whatever its kind: an ISS TLE here."""
+    values = {k: v for k, v in PARAMS.items() if not k.startswith(("orbit.", "wheel"))}
+    values.update({"orbit.tle": list(ISS), "epoch": "2021-01-20T13:00:00Z",
+                   "magnetic_field.model": "igrf"})
+    params = _write_params(tmp_path / "p.yaml", values)
+    (tmp_path / "s.yaml").write_text("- {t: 0.0, magnetorquers: {mtq_x: 0.1}}\n")
+    bag = tmp_path / "bag"
+    assert propagate.main(["--params-file", str(params), "--commands", str(tmp_path / "s.yaml"),
+                           "--duration", "4", "--output", str(bag), "--quiet"]) == 0
+    out = tmp_path / "figs"
+    assert plot.main([str(bag), "--params-file", str(params), "--output", str(out)]) == 0, \
+        capsys.readouterr().err
+    assert (out / "bag_magnetic_field.png").exists()
+    config = build_config(load_params_file(str(params)))
+    env = build_environment(config)
+    r = plot.load_bag(str(bag))
+    d = mg.load_magnetics(str(bag), [r.t0_ns + round(t * 1e9) for t in r.t_s], r.q_NB, config)
+    s = mg.magnetometer_series(d, env, "mag")
+    b_S = _r_SB(PARAMS["magnetometers.mag.orientation"]).apply(
+        _r_BN(_truth_q(d, s.t_s)).apply(env.b_N(s.t_s)))
+    assert np.max(np.abs(s.measured_S - b_S)) < 1e-12 * np.max(np.abs(b_S))
+    f = mg.field_along_orbit(d, env)
+    assert f.period_s == pytest.approx(2.0 * math.pi / (15.49309423 * 2.0 * math.pi / 86400.0),
+                                       rel=1e-3)
