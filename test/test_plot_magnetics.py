@@ -320,3 +320,19 @@ def test_a_tle_run_has_its_truth_on_the_tle_orbit(tmp_path, capsys):
     f = mg.field_along_orbit(d, env)
     assert f.period_s == pytest.approx(2.0 * math.pi / (15.49309423 * 2.0 * math.pi / 86400.0),
                                        rel=1e-3)
+
+
+def test_the_attitude_between_poses_is_interpolated_and_exact_on_them():
+    """A spin about z at 0.3 rad/s, poses every 0.1 s: on a pose stamp its own q, between
+    two the rotation at that time to the nlerp error ((0.03 rad)^3 / 32 ~ 1e-6 rad), held
+    beyond the ends."""
+    t = np.arange(6) * 0.1
+    q = np.array([[math.cos(0.15 * x), 0.0, 0.0, math.sin(0.15 * x)] for x in t])
+    q[3] *= -1.0  # a publisher may flip the sign: the same attitude
+    assert np.array_equal(mg.attitude_at((t, q), t), q)
+    mid = mg.attitude_at((t, q), np.array([0.05, 0.27, 0.33, -1.0, 9.0]))
+    angle = 2.0 * np.arctan2(mid[:, 3], mid[:, 0])
+    angle = np.where(angle < -1e-9, angle + 2.0 * math.pi, angle)
+    want = np.array([0.015, 0.081, 0.099, 0.0, 0.15])
+    assert np.max(np.abs(np.mod(angle - want + math.pi, 2 * math.pi) - math.pi)) < 1e-5
+    assert np.allclose(np.linalg.norm(mid, axis=1), 1.0, rtol=1e-15)
