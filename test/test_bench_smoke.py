@@ -94,3 +94,26 @@ def test_campaign_benchmark_runs_and_its_rows_agree():
     for row in ("LocalCluster, 2 workers", "--workers 0 (baseline)", "speed-up",
                 "identical bit for bit", "compiled kernel"):
         assert row in res.stdout, res.stdout
+
+
+def test_magnetics_benchmark_runs_and_prints_every_row():
+    # bench/magnetics.py --quick: 500 Simulator steps and 1 s of node stepping per case,
+    # one round; it must complete and print a row per spacecraft and case in both parts
+    # (issue 22's cost against no devices). No time is asserted.
+    res = subprocess.run(
+        [sys.executable, str(REPO / "bench" / "magnetics.py"), "--quick"],
+        check=False, capture_output=True, text=True, timeout=300, env=BENCH_ENV,
+    )
+    assert res.returncode == 0, res.stdout + res.stderr
+    out = res.stdout
+    assert "1. Simulator alone" in out and "2. node (master, factor 0" in out, out
+    rows = [ln.split("|")[1:-1] for ln in out.splitlines() if ln.startswith("| ")]
+    cells = {(r[0].strip(), r[1].strip()): r for r in rows if len(r) == 5}
+    for craft in ("microsat", "cubesat_3u"):
+        for case in ("no devices", "without issue 22", "full", "full, dipole held"):
+            assert (craft, case) in cells, out
+        # each spacecraft's baseline row has ratio 1 in both tables
+        base = [r for r in rows if r[0].strip() == craft and r[1].strip() == "no devices"]
+        assert len(base) == 2 and all(r[-1].strip() == "1.00" for r in base), out
+    node_rows = out.split("2. node")[1]
+    assert node_rows.count("| microsat |") == 3 and node_rows.count("| cubesat_3u |") == 3, out
