@@ -20,8 +20,9 @@ state in every case):
 - ``full, dipole held`` (part 1 only): the same with every torquer held at half its
   ``max_dipole`` from t = 0, so m × B acts at every integrator stage.
 
-Part 1 (``sim``): the Simulator alone, ``--steps`` physics steps a run (in chunks of
-100 publication periods, the readings taken after each, as a node drains them), median
+Part 1 (``sim``): the Simulator alone, ``--steps`` physics steps a run, one publication
+period at a time with the readings taken after each, as the node drains them
+(``--drain-every N``: after every N periods; batched, the sensors are cheaper), median
 of 3 runs per round, rounds interleaved across the cases (a change of machine load hits
 every case alike), best round kept; steps/s and the time per step as a ratio to that
 spacecraft's ``no devices``.
@@ -103,7 +104,7 @@ def case_files(folder: Path) -> dict[tuple[str, str], Path]:
 
 # ---- part 1: the Simulator alone ------------------------------------------------------
 
-def sim_rate(params: Path, steps: int, hold: bool) -> float:
+def sim_rate(params: Path, steps: int, hold: bool, drain: int = 1) -> float:
     """Physics steps/s of one Simulator run of ``steps`` steps (start-up not timed)."""
     from sdf_rotation_ros.config import build_config, load_params_file
     from sdf_rotation_ros.simulator import Simulator
@@ -117,7 +118,7 @@ def sim_rate(params: Path, steps: int, hold: bool) -> float:
                                             [0.5 * m.max_dipole for m in cfg.magnetorquers])
         if rejected is not None:
             sys.exit(f"magnetorquer command rejected: {rejected}")
-    chunk = sim.steps_per_publish * 100
+    chunk = sim.steps_per_publish * drain  # the node's emit (drain 1): a period, readings
     t0 = time.perf_counter()
     done = 0
     while done < steps:
@@ -128,18 +129,21 @@ def sim_rate(params: Path, steps: int, hold: bool) -> float:
     return steps / (time.perf_counter() - t0)
 
 
-def sim_part(files: dict[tuple[str, str], Path], steps: int, rounds: int, runs: int) -> None:
+def sim_part(files: dict[tuple[str, str], Path], steps: int, rounds: int, runs: int,
+             drain: int) -> None:
     cases = [(craft, case, files[(craft, FULL if case == HELD else case)], case == HELD)
              for craft in CRAFT for case in (NO_DEVICES, WITHOUT_22, FULL, HELD)]
     for _, _, path, hold in cases:  # warm-up (numba cache load, IGRF coefficients)
-        sim_rate(path, min(steps, 1000), hold)
+        sim_rate(path, min(steps, 1000), hold, drain)
     best: dict[tuple[str, str], list[float]] = {}
     for _ in range(rounds):  # interleaved: a load change hits every case alike
         for craft, case, path, hold in cases:
-            med = statistics.median(sim_rate(path, steps, hold) for _ in range(runs))
+            med = statistics.median(sim_rate(path, steps, hold, drain)
+                                    for _ in range(runs))
             best.setdefault((craft, case), []).append(med)
-    print(f"\n1. Simulator alone, {steps} physics steps a run, median of {runs}, best of "
-          f"{rounds} interleaved round(s); load {os.getloadavg()[0]:.2f}")
+    print(f"\n1. Simulator alone, {steps} physics steps a run, readings taken every "
+          f"{drain} publication period(s), median of {runs}, best of {rounds} interleaved "
+          f"round(s); load {os.getloadavg()[0]:.2f}")
     print("| spacecraft | case | steps/s (best) | rounds | time per step / no devices |")
     print("|---|---|---|---|---|")
     for (craft, case), rates in best.items():
@@ -216,6 +220,8 @@ def main() -> int:
     ap.add_argument("--steps", type=int, help="physics steps a Simulator run "
                     "(default 20000, --quick 500)")
     ap.add_argument("--rounds", type=int, default=2, help="Simulator rounds (default 2)")
+    ap.add_argument("--drain-every", type=int, default=1, help="Simulator: take the "
+                    "readings every N publication periods (default 1, as the node)")
     ap.add_argument("--repeats", type=int, default=3, help="node rounds (default 3)")
     ap.add_argument("--node-seconds", type=float, help="simulated s a node run "
                     "(default 30, --quick 1)")
@@ -234,7 +240,8 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         files = case_files(Path(tmp))
         if args.only in (None, "sim"):
-            parts.append(lambda: sim_part(files, steps, rounds, runs))
+            parts.append(lambda: sim_part(files, steps, rounds, runs,
+                                          max(1, args.drain_every)))
         if args.only in (None, "node"):
             parts.append(lambda: node_part(files, seconds, repeats))
         for part in parts:
