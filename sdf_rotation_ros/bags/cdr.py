@@ -87,19 +87,36 @@ def _str_args(text: bytes) -> tuple[int, bytes]:
     return (len(text) + 1, text)
 
 
+def _header_and_doubles(frame_id: str, n: int) -> tuple[struct.Struct, tuple[int, bytes]]:
+    """The struct of a message made of a ``std_msgs/Header`` (frame ``frame_id``) and ``n``
+    float64, and the frame's string args; pack args: 1, sec, nsec, *frame, *doubles."""
+    frame = frame_id.encode()
+    lay = _Layout()
+    lay.header(frame)
+    lay.doubles(n)
+    return lay.struct(), _str_args(frame)
+
+
+def _joint_state_head(names: Sequence[str], frame_id: str) -> tuple[_Layout, tuple]:
+    """A ``sensor_msgs/JointState`` laid out up to its ``name`` list (fixed ``names``, frame
+    ``frame_id``), and the constant args of that part (frame, name count, names)."""
+    frame = frame_id.encode()
+    lay = _Layout()
+    lay.header(frame)
+    prefix: tuple = (*_str_args(frame), len(names))
+    lay.u32()
+    for n in names:
+        b = n.encode()
+        lay.string(b)
+        prefix += _str_args(b)
+    return lay, prefix
+
+
 class JointStatePacker:
     """``sensor_msgs/JointState`` of fixed joint names (frame_id ``frame_id``)."""
 
     def __init__(self, names: Sequence[str], frame_id: str = "") -> None:
-        frame = frame_id.encode()
-        lay = _Layout()
-        lay.header(frame)
-        self._prefix: tuple = (*_str_args(frame), len(names))
-        lay.u32()
-        for n in names:
-            b = n.encode()
-            lay.string(b)
-            self._prefix += _str_args(b)
+        lay, self._prefix = _joint_state_head(names, frame_id)
         self._n = n = len(names)
         for _ in range(3):
             lay.u32()
@@ -119,12 +136,7 @@ class ImuPacker:
     (identity, ``orientation_covariance[0] = -1``), diagonal covariances."""
 
     def __init__(self, frame_id: str, rate_variance: float, accel_variance: float) -> None:
-        frame = frame_id.encode()
-        lay = _Layout()
-        lay.header(frame)
-        lay.doubles(4 + 9 + 3 + 9 + 3 + 9)
-        self._struct = lay.struct()
-        self._frame = _str_args(frame)
+        self._struct, self._frame = _header_and_doubles(frame_id, 4 + 9 + 3 + 9 + 3 + 9)
         self._orientation = (0.0, 0.0, 0.0, 1.0, -1.0, *(0.0,) * 8)
 
         def diagonal(v: float) -> tuple[float, ...]:
@@ -145,12 +157,7 @@ class AttitudeCovariancePacker:
 
     def __init__(self, frame_id: str,
                  position_variance: float = UNKNOWN_POSITION_VARIANCE) -> None:
-        frame = frame_id.encode()
-        lay = _Layout()
-        lay.header(frame)
-        lay.doubles(7 + 36)
-        self._struct = lay.struct()
-        self._frame = _str_args(frame)
+        self._struct, self._frame = _header_and_doubles(frame_id, 7 + 36)
         self._pv = position_variance
 
     def pack(self, stamp_ns: int, q_NB_wxyz: Sequence[float],
@@ -218,15 +225,7 @@ class EffortPacker:
     ``magnetorquers/state`` message (effort = applied dipole [A m²])."""
 
     def __init__(self, names: Sequence[str], frame_id: str = "") -> None:
-        frame = frame_id.encode()
-        lay = _Layout()
-        lay.header(frame)
-        self._prefix: tuple = (*_str_args(frame), len(names))
-        lay.u32()
-        for n in names:
-            b = n.encode()
-            lay.string(b)
-            self._prefix += _str_args(b)
+        lay, self._prefix = _joint_state_head(names, frame_id)
         self._n = n = len(names)
         lay.u32()  # position: empty
         lay.u32()  # velocity: empty
@@ -244,12 +243,7 @@ class MagneticFieldPacker:
     [T] in frame ``frame_id`` and a fixed 3×3 covariance [T²]."""
 
     def __init__(self, frame_id: str, covariance: Sequence[Sequence[float]]) -> None:
-        frame = frame_id.encode()
-        lay = _Layout()
-        lay.header(frame)
-        lay.doubles(3 + 9)
-        self._struct = lay.struct()
-        self._frame = _str_args(frame)
+        self._struct, self._frame = _header_and_doubles(frame_id, 3 + 9)
         self._cov = tuple(float(covariance[i][j]) for i in range(3) for j in range(3))
 
     def pack(self, stamp_ns: int, b_S: Sequence[float]) -> bytes:
@@ -262,12 +256,7 @@ class IlluminancePacker:
     sensor's output and a fixed variance."""
 
     def __init__(self, frame_id: str, variance: float) -> None:
-        frame = frame_id.encode()
-        lay = _Layout()
-        lay.header(frame)
-        lay.doubles(2)
-        self._struct = lay.struct()
-        self._frame = _str_args(frame)
+        self._struct, self._frame = _header_and_doubles(frame_id, 2)
         self._variance = float(variance)
 
     def pack(self, stamp_ns: int, output: float) -> bytes:
@@ -280,12 +269,7 @@ class Vector3StampedPacker:
     vector, sensor axes)."""
 
     def __init__(self, frame_id: str) -> None:
-        frame = frame_id.encode()
-        lay = _Layout()
-        lay.header(frame)
-        lay.doubles(3)
-        self._struct = lay.struct()
-        self._frame = _str_args(frame)
+        self._struct, self._frame = _header_and_doubles(frame_id, 3)
 
     def pack(self, stamp_ns: int, v: Sequence[float]) -> bytes:
         sec, nsec = divmod(stamp_ns, _NS)
