@@ -480,20 +480,35 @@ def _channel_specs(p: str, what: str, white: str, walk: str, unit: str,
     )
 
 
+def _rate_spec(p: str, what: str) -> ParamSpec:
+    """``{p}.rate``: the required sample rate [Hz] of device ``what`` (e.g. "IMU 'imu0'")."""
+    return ParamSpec(f"{p}.rate", None, f"Sample rate of {what}.", "Hz",
+                     "physics_rate / rate a whole number")
+
+
+def _orientation_spec(p: str, name: str, frame: str, note: str) -> ParamSpec:
+    """``{p}.orientation``: the mount quaternion ``frame`` → body (x, y, z, w) of ``name``."""
+    return ParamSpec(f"{p}.orientation", [0.0, 0.0, 0.0, 1.0], f"Mount of {name!r}, {frame} -> "
+                     f"body, x, y, z, w; {note}")
+
+
+def _seed_spec(p: str, name: str, kind: str) -> ParamSpec:
+    """``{p}.seed``: the seed of ``name``'s noise stream, unique among the ``kind``."""
+    return ParamSpec(f"{p}.seed", 0, f"Seed of {name!r}'s noise stream.", "",
+                     f"integer >= 0, unique among the {kind}")
+
+
 def imu_specs(name: str) -> tuple[ParamSpec, ...]:
     """The parameters of IMU ``name`` (rate required)."""
     p = f"{IMUS_PREFIX}.{name}"
     return (
-        ParamSpec(f"{p}.rate", None, f"Sample rate of IMU {name!r}.", "Hz",
-                  "physics_rate / rate a whole number"),
-        ParamSpec(f"{p}.orientation", [0.0, 0.0, 0.0, 1.0], f"Mount of {name!r}, mount -> "
-                  "body, x, y, z, w; its readings are in the mount axes."),
+        _rate_spec(p, f"IMU {name!r}"),
+        _orientation_spec(p, name, "mount", "its readings are in the mount axes."),
         ParamSpec(f"{p}.position", [0.0, 0.0, 0.0], f"Position of {name!r} from the centre "
                   "of mass, body frame.", "m", f"each within ±{MAX_LENGTH_M:g}; with the "
                   f"envelopes, a specific force of at most {MAX_SPECIFIC_FORCE:g} m/s^2",
                   (-MAX_LENGTH_M, MAX_LENGTH_M)),
-        ParamSpec(f"{p}.seed", 0, f"Seed of {name!r}'s noise stream.", "",
-                  "integer >= 0, unique among the IMUs"),
+        _seed_spec(p, name, "IMUs"),
         *_channel_specs(f"{p}.gyro", f"gyro of {name!r}", _GYRO_WHITE, _GYRO_RW, "rad/s",
                         GYRO_BOUNDS),
         *_channel_specs(f"{p}.accel", f"accelerometer of {name!r}", _ACCEL_WHITE, _ACCEL_RW,
@@ -505,10 +520,8 @@ def star_tracker_specs(name: str) -> tuple[ParamSpec, ...]:
     """The parameters of star tracker ``name`` (rate required)."""
     p = f"{TRACKERS_PREFIX}.{name}"
     return (
-        ParamSpec(f"{p}.rate", None, f"Sample rate of star tracker {name!r}.", "Hz",
-                  "physics_rate / rate a whole number"),
-        ParamSpec(f"{p}.orientation", [0.0, 0.0, 0.0, 1.0], f"Mount of {name!r}, sensor -> "
-                  "body, x, y, z, w; the boresight is the sensor's +z."),
+        _rate_spec(p, f"star tracker {name!r}"),
+        _orientation_spec(p, name, "sensor", "the boresight is the sensor's +z."),
         ParamSpec(f"{p}.cross_boresight_noise", 0.0, f"Noise of {name!r} about the sensor x "
                   "and y axes, 1 sigma.", "rad", f"0 ... {MAX_ANGLE_NOISE_RAD:g}",
                   (0.0, MAX_ANGLE_NOISE_RAD)),
@@ -524,8 +537,7 @@ def star_tracker_specs(name: str) -> tuple[ParamSpec, ...]:
         ParamSpec(f"{p}.earth_exclusion_angle", 0.0, f"{name!r} has no solution with its "
                   "boresight within this angle of the Earth's limb (or inside the disc); "
                   "0 means off.", "rad", "0 ... pi; > 0 needs an orbit", (0.0, math.pi)),
-        ParamSpec(f"{p}.seed", 0, f"Seed of {name!r}'s noise stream.", "",
-                  "integer >= 0, unique among the star trackers"),
+        _seed_spec(p, name, "star trackers"),
     )
 
 
@@ -537,10 +549,8 @@ def magnetometer_specs(name: str) -> tuple[ParamSpec, ...]:
     channel = _channel_specs(p, f"magnetometer {name!r}", "-", "-", "T",
                              (0.0, 0.0, b_sigma, b_bias, b_range, b_res))[2:]
     return (
-        ParamSpec(f"{p}.rate", None, f"Sample rate of magnetometer {name!r}.", "Hz",
-                  "physics_rate / rate a whole number"),
-        ParamSpec(f"{p}.orientation", [0.0, 0.0, 0.0, 1.0], f"Mount of {name!r}, sensor -> "
-                  "body, x, y, z, w; its readings are in the sensor axes."),
+        _rate_spec(p, f"magnetometer {name!r}"),
+        _orientation_spec(p, name, "sensor", "its readings are in the sensor axes."),
         ParamSpec(f"{p}.noise", 0.0, f"magnetometer {name!r}: white noise per axis and "
                   "sample, 1 sigma.", "T", f"0 ... {b_noise:g}", (0.0, b_noise)),
         *channel,
@@ -551,8 +561,7 @@ def magnetometer_specs(name: str) -> tuple[ParamSpec, ...]:
                   f"[] or 3 x len(magnetorquer_names) values, each within "
                   f"±{MAX_TORQUER_COUPLING:g}", (-MAX_TORQUER_COUPLING, MAX_TORQUER_COUPLING),
                   list_type="double"),
-        ParamSpec(f"{p}.seed", 0, f"Seed of {name!r}'s noise stream.", "",
-                  "integer >= 0, unique among the magnetometers"),
+        _seed_spec(p, name, "magnetometers"),
     )
 
 
@@ -577,10 +586,9 @@ def sun_sensor_specs(name: str) -> tuple[ParamSpec, ...]:
         ParamSpec(f"{p}.type", "coarse", f"Kind of sun sensor {name!r}: coarse (a photocell, "
                   "scale cos(theta) x the illuminated fraction) or fine (the Sun's unit vector "
                   "in sensor axes).", constraints="one of: " + ", ".join(SUN_SENSOR_TYPES)),
-        ParamSpec(f"{p}.rate", None, f"Sample rate of sun sensor {name!r}.", "Hz",
-                  "physics_rate / rate a whole number"),
-        ParamSpec(f"{p}.orientation", [0.0, 0.0, 0.0, 1.0], f"Mount of {name!r}, sensor -> "
-                  "body, x, y, z, w; the cell's normal or the boresight is the sensor's +z."),
+        _rate_spec(p, f"sun sensor {name!r}"),
+        _orientation_spec(p, name, "sensor",
+                          "the cell's normal or the boresight is the sensor's +z."),
         ParamSpec(f"{p}.field_of_view", math.pi / 2.0, f"Field of view of {name!r}, the "
                   "half-angle about +z; outside it a coarse cell reads 0 (+ noise), a fine "
                   "sensor has no solution.", "rad", "> 0 and <= pi", (0.0, math.pi)),
@@ -591,8 +599,7 @@ def sun_sensor_specs(name: str) -> tuple[ParamSpec, ...]:
                   "(the unit of scale); fine, an angle about each of the two axes normal to "
                   "the Sun [rad].", "", f"0 ... {MAX_SUN_SCALE:g}; fine: at most "
                   f"{MAX_ANGLE_NOISE_RAD:g} rad", (0.0, MAX_SUN_SCALE)),
-        ParamSpec(f"{p}.seed", 0, f"Seed of {name!r}'s noise stream.", "",
-                  "integer >= 0, unique among the sun sensors"),
+        _seed_spec(p, name, "sun sensors"),
     )
 
 
