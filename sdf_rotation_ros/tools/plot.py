@@ -496,25 +496,41 @@ def load_input(args: argparse.Namespace) -> RunData:
     return load_bag(str(path), inertia_B, args.pose_topic, args.twist_topic, args.wrench_topic)
 
 
+def _run_config(args: argparse.Namespace) -> Any:
+    """The SimConfig of ``--params-file`` (already validated by load_input), or None."""
+    if not args.params_file:
+        return None
+    from ..config import build_config, load_params_file
+
+    return build_config(load_params_file(args.params_file, args.node_name))
+
+
+def _run_stamps(run: RunData) -> list[int]:
+    """The stamps [ns] of the run's samples."""
+    return [run.t0_ns + round(t * 1e9) for t in run.t_s]
+
+
+def _bag_part(args: argparse.Namespace, what: str, load: Callable[[], Any]) -> Any:
+    """``load()``'s data of the bag's ``what`` topics, or None when it is empty; whatever
+    the bag reader raises becomes one PlotError line."""
+    try:
+        data = load()
+    except PlotError:
+        raise
+    except Exception as exc:  # whatever the bag reader raises becomes one line
+        text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise PlotError(f"{args.input}: cannot read its {what} topics: {text}") from None
+    return None if data.empty else data
+
+
 def _device_data(args: argparse.Namespace, run: RunData) -> Any:
     """The devices (:mod:`sdf_rotation_ros.figures.devices`) of a bag run, read and
     checked, or None when its bag has none."""
     from ..figures.devices import load_devices
 
-    config = None
-    if args.params_file:  # already validated by load_input
-        from ..config import build_config, load_params_file
-
-        config = build_config(load_params_file(args.params_file, args.node_name))
-    stamps = [run.t0_ns + round(t * 1e9) for t in run.t_s]
-    try:
-        data = load_devices(args.input, stamps, run.q_NB, run.omega_B, config)
-    except PlotError:
-        raise
-    except Exception as exc:  # whatever the bag reader raises becomes one line
-        text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise PlotError(f"{args.input}: cannot read its device topics: {text}") from None
-    return None if data.empty else data
+    config, stamps = _run_config(args), _run_stamps(run)
+    return _bag_part(args, "device",
+                     lambda: load_devices(args.input, stamps, run.q_NB, run.omega_B, config))
 
 
 def _magnetics_data(args: argparse.Namespace, run: RunData) -> Any:
@@ -523,21 +539,10 @@ def _magnetics_data(args: argparse.Namespace, run: RunData) -> Any:
     when its bag has none. The truth (field, Sun, eclipse) needs ``--params-file``."""
     from ..figures.magnetics import load_magnetics
 
-    config = None
-    if args.params_file:  # already validated by load_input
-        from ..config import build_config, load_params_file
-
-        config = build_config(load_params_file(args.params_file, args.node_name))
-    stamps = [run.t0_ns + round(t * 1e9) for t in run.t_s]
+    config, stamps = _run_config(args), _run_stamps(run)
     start = None if args.grid_start is None else round(args.grid_start * 1e9)
-    try:
-        data = load_magnetics(args.input, stamps, run.q_NB, config, start)
-    except PlotError:
-        raise
-    except Exception as exc:  # whatever the bag reader raises becomes one line
-        text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise PlotError(f"{args.input}: cannot read its magnetics topics: {text}") from None
-    return None if data.empty else data
+    return _bag_part(args, "magnetics",
+                     lambda: load_magnetics(args.input, stamps, run.q_NB, config, start))
 
 
 def wants_campaign(argv: Sequence[str]) -> bool:
