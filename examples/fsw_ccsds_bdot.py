@@ -12,7 +12,8 @@ the gyro (0x0892) reads below 0.5 °/s on every axis, ``magnetic_laws.SunAcquisi
 takes over: spin-stabilised pointing of +X at the Sun from the six coarse sun sensors
 (0x08D0) and the gyro, read at the same off-window instant. Parameters:
 ``examples/cubesat_3u_magnetics.yaml``. The flight-software part imports neither ROS
-nor this package: numpy, ``socket``, ``struct`` and the two sibling example modules.
+nor this package: numpy, ``struct`` and the sibling example modules ``magnetic_laws`` and
+``fsw_ccsds_common`` (the bus client, both ways of running).
 
 Free-running, against a node that plays with the bus on::
 
@@ -32,41 +33,31 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import socket
 import struct
 import sys
-import time
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # the sibling modules
 import magnetic_laws as laws
-from fsw_ccsds_pd import CFE_TICK_NS, CMD_MID, CcsdsLink
+from fsw_ccsds_common import (
+    CSS_MID,
+    HK_MID,
+    IMU_MID,
+    MAG_MID,
+    TRUTH_MID,
+    CcsdsLink,
+    lockstep_node,
+    parse_address,
+    run_free,
+    run_lockstep,
+    stepper,
+)
 
-FC_MAGNETORQUER_DIPOLE = 4
-TRUTH_MID, MAG_MID, HK_MID, IMU_MID, CSS_MID = 0x0891, 0x08C0, 0x0890, 0x0892, 0x08D0
 M_MAX = (0.2, 0.2, 0.2)  # [A m²], examples/cubesat_3u_magnetics.yaml
 INERTIA = np.diag([0.04186666666666667, 0.04186666666666667, 0.006666666666666667])
 PERIOD_NS, SAMPLE_PHASE_NS = 1_000_000_000, 900_000_000
-
-
-class MagnetorquerLink(CcsdsLink):
-    """:class:`fsw_ccsds_pd.CcsdsLink` with the MAGNETORQUER_DIPOLE telecommand."""
-
-    def send_dipoles(self, dipoles: np.ndarray) -> None:
-        """One float64 [A m²] per torquer (``magnetorquer_names`` order), cFE checksum."""
-        payload = struct.pack(f"{self.o}{len(dipoles)}d", *(float(m) for m in dipoles))
-        pkt = bytearray(struct.pack(">HHHBB", CMD_MID, 0xC000 | self.seq,
-                                    8 + len(payload) - 7, FC_MAGNETORQUER_DIPOLE, 0)
-                        + payload)
-        x = 0xFF
-        for b in pkt:
-            x ^= b
-        pkt[7] = x
-        self.seq = (self.seq + 1) & 0x3FFF
-        self.sock.sendto(bytes(pkt), self.command_address)
 
 
 def _phase(t_ns: int) -> int:
@@ -80,7 +71,7 @@ class BdotFsw:
     on every axis (the gyro 0x0892 and the coarse sun sensors 0x08D0 then read at the
     same 0.9 s instant as the magnetometer)."""
 
-    def __init__(self, link: MagnetorquerLink, sun: bool = False,
+    def __init__(self, link: CcsdsLink, sun: bool = False,
                  detumbled: float = math.radians(0.5)) -> None:
         self.link, self.o = link, link.o
         self.law = laws.BdotDetumbler(M_MAX, 1.0, 0.8)
@@ -135,33 +126,6 @@ class BdotFsw:
             self.command = self.sun_law.dipole(self.gyro, sun_B, self.b)
 
 
-def run_lockstep(fsw: BdotFsw, step: Callable[[], int], steps: int,
-                 timeout_s: float = 20.0) -> None:
-    """As ``fsw_ccsds_pd.run_lockstep``: after each step every packet up to its truth
-    packet, whose command goes out before the next step."""
-    for _ in range(steps):
-        t1 = step()
-        deadline = time.monotonic() + timeout_s
-        while fsw.last_truth_ns <= t1 - CFE_TICK_NS:
-            got = fsw.link.receive(max(0.0, deadline - time.monotonic()))
-            if got is None:
-                raise RuntimeError(f"no truth packet of {t1 * 1e-9:.3f} s in {timeout_s} s")
-            fsw.on_packet(*got)
-
-
-def run_free(fsw: BdotFsw, duration_s: float) -> None:
-    t_end = None
-    while True:
-        got = fsw.link.receive(5.0)
-        if got is None:
-            raise RuntimeError("no telemetry for 5 s: is ccsds_udp.enabled on, and "
-                               f"ccsds_udp.telemetry_port {fsw.link.port}?")
-        fsw.on_packet(*got)
-        t_end = t_end or got[1] + round(duration_s * 1e9)
-        if got[1] >= t_end:
-            return
-
-
 def detumble_time(rates: list[tuple[float, np.ndarray]], bound: float) -> float:
     """First time [s] from the first packet after which every axis stays below
     ``bound`` [rad/s]; inf if the last one is not."""
@@ -206,48 +170,12 @@ def plot(fsw: BdotFsw, path: str, period_s: float = 5676.978) -> None:
 
 def lockstep_main(args) -> int:
     """A paused master node with the bus on free ports, stepped 1 s at a time."""
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    os.environ.setdefault("ROS_DOMAIN_ID", "42")
-    import signal
-    import subprocess
-
-    import rclpy
-
-    from sdf_rotation_ros.ros.harness import Harness, attitude_sim_executable
-
-    link = MagnetorquerLink(("127.0.0.1", 0), ("127.0.0.1", 0))
-    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    probe.bind(("127.0.0.1", 0))
-    cmd_port = probe.getsockname()[1]
-    probe.close()
-    link.command_address = ("127.0.0.1", cmd_port)
-    repo = Path(__file__).resolve().parents[1]
-    node = subprocess.Popen(
-        [attitude_sim_executable(), "--ros-args",
-         "--params-file", str(repo / "examples" / "cubesat_3u_magnetics.yaml"),
-         "-p", "clock_mode:=master", "-p", "start_paused:=true",
-         "-p", "ccsds_udp.enabled:=true", "-p", f"ccsds_udp.listen_port:={cmd_port}",
-         "-p", f"ccsds_udp.telemetry_port:={link.port}"],
-        stdout=open(args.sim_log, "w"), stderr=subprocess.STDOUT)
-    rclpy.init()
-    try:
+    with lockstep_node(["examples/cubesat_3u_magnetics.yaml"], args.sim_log) as (link, harness):
         fsw = BdotFsw(link, sun=args.sun)
-        with Harness("/attitude_sim", states=False) as harness:
-            chunk = PERIOD_NS // harness.step_ns
-
-            def step() -> int:
-                harness.step(chunk)
-                return harness.time_ns
-
-            run_lockstep(fsw, step, round(args.duration))
+        run_lockstep(fsw, stepper(harness, PERIOD_NS), round(args.duration))
         report(fsw)
         if args.plot:
             plot(fsw, args.plot)
-    finally:
-        node.send_signal(signal.SIGINT)
-        node.wait(10)
-        rclpy.try_shutdown()
-        link.close()
     return 0
 
 
@@ -268,11 +196,7 @@ def main() -> int:
     if args.lockstep:
         return lockstep_main(args)
 
-    def address(text: str) -> tuple[str, int]:
-        host, _, port = text.rpartition(":")
-        return host, int(port)
-
-    link = MagnetorquerLink(address(args.listen), address(args.command))
+    link = CcsdsLink(parse_address(args.listen), parse_address(args.command))
     try:
         fsw = BdotFsw(link, sun=args.sun)
         run_free(fsw, args.duration)

@@ -6,7 +6,9 @@ interface control document in docs/reference/icd.md): it reads the IMU
 WHEEL_TORQUE telecommands (0x1890, function code 2) to slew the microsatellite of
 ``config/microsat.yaml`` by 30 deg about body z from its first tracker attitude, then
 hold it. The truth packet (0x0891) is read only to log the true pointing error. The
-flight-software part imports neither ROS nor this package: numpy, ``socket``, ``struct``.
+flight-software part imports neither ROS nor this package: numpy and the sibling example
+modules ``fsw_ccsds_common`` (the bus client, both ways of running) and ``magnetic_laws``
+(the quaternions).
 
 Free-running, against a node that plays (realtime, or master with ``start_paused:
 false``) with the bus on, started either way::
@@ -35,19 +37,28 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import socket
 import struct
 import sys
-import time
 from collections import deque
-from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 
-CMD_MID = 0x1890
-CFE_TICK_NS = 15_259  # 2^-16 s, the cFE subsecond, rounded up [ns]
-FC_WHEEL_TORQUE = 2
-HK_MID, TRUTH_MID, IMU_MID, TRACKER_MID, WHEELS_MID = 0x0890, 0x0891, 0x0892, 0x08A0, 0x08B0
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # the sibling modules
+from fsw_ccsds_common import (
+    CFE_TICK_NS,
+    HK_MID,
+    IMU_MID,
+    TRACKER_MID,
+    TRUTH_MID,
+    CcsdsLink,
+    lockstep_node,
+    parse_address,
+    run_free,
+    run_lockstep,
+    stepper,
+)
+from magnetic_laws import qangle, qconj, qmul
 
 # config/microsat.yaml: inertia [kg m^2], the four wheel axes (body frame)
 INERTIA = np.array([[4.20, -0.05, 0.03], [-0.05, 3.90, 0.02], [0.03, 0.02, 2.80]])
@@ -57,18 +68,7 @@ WHEEL_AXES = np.array([[0.816496476964, 0.0, 0.577350416216],
                        [0.0, -0.816496476964, 0.577350416216]]).T  # 3 x 4
 
 
-# -- quaternions, scalar first (w, x, y, z), body -> inertial ----------------------------
-def qmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    aw, ax, ay, az = a
-    bw, bx, by, bz = b
-    return np.array([aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
-                     aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw])
-
-
-def qconj(q: np.ndarray) -> np.ndarray:
-    return np.array([q[0], -q[1], -q[2], -q[3]])
-
-
+# -- quaternions, scalar first (w, x, y, z), body -> inertial (magnetic_laws.qmul, ...) -
 def qexp(v: np.ndarray) -> np.ndarray:
     """The rotation by the rotation vector ``v`` [rad]."""
     angle = float(np.linalg.norm(v))
@@ -77,56 +77,6 @@ def qexp(v: np.ndarray) -> np.ndarray:
     else:
         q = np.concatenate(([math.cos(angle / 2)], math.sin(angle / 2) * v / angle))
     return q / np.linalg.norm(q)
-
-
-def qangle(a: np.ndarray, b: np.ndarray) -> float:
-    """Rotation angle [rad] between two attitudes (q and -q the same)."""
-    d = qmul(qconj(a), b)
-    return 2.0 * math.atan2(float(np.linalg.norm(d[1:])), abs(float(d[0])))
-
-
-# -- the bus (ICD) ---------------------------------------------------------------------
-class CcsdsLink:
-    """Telemetry in on ``listen`` (the node's ``ccsds_udp.telemetry_address/port``),
-    telecommands out to ``command`` (its ``listen_address/port``); cFE headers."""
-
-    def __init__(self, listen: tuple[str, int], command: tuple[str, int],
-                 header: str = "cfe7", byte_order: str = "little") -> None:
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 21)
-        self.sock.bind(listen)
-        self.port = self.sock.getsockname()[1]
-        self.command_address = command
-        self.tm_header = 16 if header == "cfe7" else 12
-        self.o = "<" if byte_order == "little" else ">"
-        self.seq = 0
-
-    def receive(self, timeout_s: float | None) -> tuple[int, int, bytes] | None:
-        """One telemetry packet: (message id, time [ns], payload); None on time-out."""
-        self.sock.settimeout(timeout_s)
-        try:
-            data = self.sock.recv(65536)
-        except (TimeoutError, BlockingIOError):
-            return None
-        if len(data) < self.tm_header:
-            return None
-        mid, _, _, seconds, sub = struct.unpack(">HHHIH", data[:12])
-        return mid, seconds * 1_000_000_000 + (sub * 1_000_000_000 >> 16), data[self.tm_header:]
-
-    def send_wheel_torque(self, torques: np.ndarray) -> None:
-        """A WHEEL_TORQUE telecommand: one float64 [N m] per wheel, checksum per cFE."""
-        payload = struct.pack(f"{self.o}{len(torques)}d", *(float(u) for u in torques))
-        pkt = bytearray(struct.pack(">HHHBB", CMD_MID, 0xC000 | self.seq,
-                                    8 + len(payload) - 7, FC_WHEEL_TORQUE, 0) + payload)
-        x = 0xFF
-        for b in pkt:
-            x ^= b
-        pkt[7] = x
-        self.seq = (self.seq + 1) & 0x3FFF
-        self.sock.sendto(bytes(pkt), self.command_address)
-
-    def close(self) -> None:
-        self.sock.close()
 
 
 # -- the controller --------------------------------------------------------------------
@@ -214,36 +164,6 @@ class PdController:
         self.commands += 1
 
 
-def run_free(ctl: PdController, duration_s: float) -> None:
-    """Answer telemetry as it comes until ``duration_s`` of simulation time passed."""
-    t_end = None
-    while True:
-        got = ctl.link.receive(5.0)
-        if got is None:
-            raise RuntimeError("no telemetry for 5 s: is ccsds_udp.enabled on, and "
-                               f"ccsds_udp.telemetry_port {ctl.link.port}?")
-        ctl.on_packet(*got)
-        t_end = t_end or got[1] + round(duration_s * 1e9)
-        if got[1] >= t_end:
-            return
-
-
-def run_lockstep(ctl: PdController, step: Callable[[], int], steps: int,
-                 timeout_s: float = 20.0) -> None:
-    """``steps`` calls of ``step`` (steps the node, returns the simulation time reached:
-    a publication time, the truth packet's); after each, take every packet up to that
-    truth packet (the node sent them before its step response), and the commands they
-    cause go out before the next step."""
-    for _ in range(steps):
-        t1 = step()
-        deadline = time.monotonic() + timeout_s
-        while ctl.last_truth_ns <= t1 - CFE_TICK_NS:  # cFE time is truncated
-            got = ctl.link.receive(max(0.0, deadline - time.monotonic()))
-            if got is None:
-                raise RuntimeError(f"no truth packet of {t1 * 1e-9:.3f} s in {timeout_s} s")
-            ctl.on_packet(*got)
-
-
 def settling(errors: list[tuple[float, float]], bound_deg: float) -> float:
     """First time [s] after which the error stays below ``bound_deg``; inf when the last
     sample is not below it (not settled)."""
@@ -296,50 +216,14 @@ def report(ctl: PdController) -> None:
 
 def lockstep_main(args) -> int:
     """Start a paused master node with the bus on free ports, step it with the harness."""
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    os.environ.setdefault("ROS_DOMAIN_ID", "42")
-    import signal
-    import subprocess
-    from pathlib import Path
-
-    import rclpy
-
-    from sdf_rotation_ros.ros.harness import Harness, attitude_sim_executable
-
-    link = CcsdsLink(("127.0.0.1", 0), ("127.0.0.1", 0))
-    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    probe.bind(("127.0.0.1", 0))  # a free port for the node's telecommands
-    cmd_port = probe.getsockname()[1]
-    probe.close()
-    link.command_address = ("127.0.0.1", cmd_port)
-    repo = Path(__file__).resolve().parents[1]
-    node = subprocess.Popen(
-        [attitude_sim_executable(), "--ros-args",
-         "--params-file", str(repo / "config" / "microsat.yaml"),
-         "-p", "clock_mode:=master", "-p", "start_paused:=true",
-         "-p", f"publish_rate:={args.control_rate}", "-p", "ccsds_udp.enabled:=true",
-         "-p", f"ccsds_udp.listen_port:={cmd_port}",
-         "-p", f"ccsds_udp.telemetry_port:={link.port}"],
-        stdout=open(args.sim_log, "w"), stderr=subprocess.STDOUT)
-    rclpy.init()
-    try:
+    with lockstep_node(["config/microsat.yaml"], args.sim_log,
+                       [f"publish_rate:={args.control_rate}"]) as (link, harness):
         ctl = PdController(link, control_rate_hz=args.control_rate)
-        with Harness("/attitude_sim", states=False) as harness:
-            chunk = ctl.period_ns // harness.step_ns
-
-            def step() -> int:
-                harness.step(chunk)
-                return harness.time_ns
-
-            run_lockstep(ctl, step, round(args.duration * 1e9 / ctl.period_ns))
+        run_lockstep(ctl, stepper(harness, ctl.period_ns),
+                     round(args.duration * 1e9 / ctl.period_ns))
         report(ctl)
         if args.plot:
             plot(ctl, args.plot)
-    finally:
-        node.send_signal(signal.SIGINT)
-        node.wait(10)
-        rclpy.try_shutdown()
-        link.close()
     return 0
 
 
@@ -362,11 +246,7 @@ def main() -> int:
     if args.lockstep:
         return lockstep_main(args)
 
-    def address(text: str) -> tuple[str, int]:
-        host, _, port = text.rpartition(":")
-        return host, int(port)
-
-    link = CcsdsLink(address(args.listen), address(args.command), args.header,
+    link = CcsdsLink(parse_address(args.listen), parse_address(args.command), args.header,
                      args.byte_order)
     try:
         ctl = PdController(link, control_rate_hz=args.control_rate)

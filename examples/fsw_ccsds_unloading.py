@@ -22,29 +22,28 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import socket
 import struct
 import sys
-import time
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # the sibling modules
 import magnetic_laws as laws
-from fsw_ccsds_bdot import MagnetorquerLink
-from fsw_ccsds_pd import (
-    CFE_TICK_NS,
+from fsw_ccsds_common import (
+    HK_MID,
     IMU_MID,
-    INERTIA,
+    MAG_MID,
     TRACKER_MID,
     TRUTH_MID,
-    WHEEL_AXES,
     WHEELS_MID,
+    CcsdsLink,
+    lockstep_node,
+    run_lockstep,
+    stepper,
 )
+from fsw_ccsds_pd import INERTIA, WHEEL_AXES
 
-HK_MID, MAG_MID = 0x0890, 0x08C0
 J, MAX_SPEED = 4.77e-5, 628.3  # config/microsat.yaml's wheels
 M_MAX = (5.0, 5.0, 5.0)  # examples/microsat_unloading.yaml
 # config/microsat.yaml's orbit
@@ -91,7 +90,7 @@ OMEGA_REF_B = np.array([0.0, -math.sqrt(MU / RADIUS ** 3), 0.0])  # about y_L = 
 class UnloadingFsw:
     """Tracker + gyro + wheel speeds + field in, wheel torques and dipoles out at 1 Hz."""
 
-    def __init__(self, link: MagnetorquerLink, unloading: bool = True,
+    def __init__(self, link: CcsdsLink, unloading: bool = True,
                  gain: float = 1e-3) -> None:
         self.link, self.o = link, link.o
         self.pd = laws.WheelPd(INERTIA, WHEEL_AXES, [J] * 4)
@@ -144,19 +143,6 @@ class UnloadingFsw:
         self.commands += 1
 
 
-def run_lockstep(fsw: UnloadingFsw, step: Callable[[], int], steps: int,
-                 timeout_s: float = 20.0) -> None:
-    """As ``fsw_ccsds_pd.run_lockstep``."""
-    for _ in range(steps):
-        t1 = step()
-        deadline = time.monotonic() + timeout_s
-        while fsw.last_truth_ns <= t1 - CFE_TICK_NS:
-            got = fsw.link.receive(max(0.0, deadline - time.monotonic()))
-            if got is None:
-                raise RuntimeError(f"no truth packet of {t1 * 1e-9:.3f} s in {timeout_s} s")
-            fsw.on_packet(*got)
-
-
 def report(fsw: UnloadingFsw) -> None:
     e = np.array([x for t, x in fsw.errors if t > 60.0])
     print(f"unloading {'on' if fsw.unloading else 'off'}: pointing error after 60 s at most "
@@ -165,47 +151,11 @@ def report(fsw: UnloadingFsw) -> None:
 
 
 def lockstep_main(args) -> int:
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    os.environ.setdefault("ROS_DOMAIN_ID", "42")
-    import signal
-    import subprocess
-
-    import rclpy
-
-    from sdf_rotation_ros.ros.harness import Harness, attitude_sim_executable
-
-    link = MagnetorquerLink(("127.0.0.1", 0), ("127.0.0.1", 0))
-    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    probe.bind(("127.0.0.1", 0))
-    cmd_port = probe.getsockname()[1]
-    probe.close()
-    link.command_address = ("127.0.0.1", cmd_port)
-    repo = Path(__file__).resolve().parents[1]
-    node = subprocess.Popen(
-        [attitude_sim_executable(), "--ros-args",
-         "--params-file", str(repo / "config" / "microsat.yaml"),
-         "--params-file", str(repo / "examples" / "microsat_unloading.yaml"),
-         "-p", "clock_mode:=master", "-p", "start_paused:=true",
-         "-p", "ccsds_udp.enabled:=true", "-p", f"ccsds_udp.listen_port:={cmd_port}",
-         "-p", f"ccsds_udp.telemetry_port:={link.port}"],
-        stdout=open(args.sim_log, "w"), stderr=subprocess.STDOUT)
-    rclpy.init()
-    try:
+    with lockstep_node(["config/microsat.yaml", "examples/microsat_unloading.yaml"],
+                       args.sim_log) as (link, harness):
         fsw = UnloadingFsw(link, unloading=not args.no_unloading)
-        with Harness("/attitude_sim", states=False) as harness:
-            chunk = 1_000_000_000 // harness.step_ns
-
-            def step() -> int:
-                harness.step(chunk)
-                return harness.time_ns
-
-            run_lockstep(fsw, step, round(args.duration))
+        run_lockstep(fsw, stepper(harness, 1_000_000_000), round(args.duration))
         report(fsw)
-    finally:
-        node.send_signal(signal.SIGINT)
-        node.wait(10)
-        rclpy.try_shutdown()
-        link.close()
     return 0
 
 

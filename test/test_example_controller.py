@@ -185,7 +185,7 @@ def test_the_node_is_found_in_a_ros_install(tmp_path, monkeypatch):
         find()
 
 
-@pytest.mark.parametrize("example", ["attitude_controller.py", "fsw_ccsds_pd.py",
+@pytest.mark.parametrize("example", ["attitude_controller.py", "fsw_ccsds_common.py",
                                      "harness_step.py"])
 def test_the_examples_start_the_node_through_the_harness_locator(example):
     """Each example that starts the node uses the one locator, not a copy of it."""

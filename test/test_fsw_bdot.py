@@ -66,7 +66,7 @@ def test_the_bdot_flight_software_imports_no_ros():
 def fsw(tmp_path_factory):
     init_rclpy()
     example = _example()
-    link = example.MagnetorquerLink(("127.0.0.1", 0), ("127.0.0.1", 0))
+    link = example.CcsdsLink(("127.0.0.1", 0), ("127.0.0.1", 0))
     tmp = tmp_path_factory.mktemp("fsw_bdot")
     fast = tmp / "fast.yaml"
     params = {**FAST, "ccsds_udp": {**FAST["ccsds_udp"], "telemetry_port": link.port}}

@@ -50,7 +50,7 @@ def _example():
 def fsw(tmp_path_factory):
     init_rclpy()
     example = _example()
-    link = example.MagnetorquerLink(("127.0.0.1", 0), ("127.0.0.1", 0))
+    link = example.CcsdsLink(("127.0.0.1", 0), ("127.0.0.1", 0))
     tmp = tmp_path_factory.mktemp("fsw_sun")
     fast = tmp / "fast.yaml"
     params = {**FAST, "ccsds_udp": {**FAST["ccsds_udp"], "telemetry_port": link.port},
