@@ -291,6 +291,16 @@ def _plt():
     return plt
 
 
+def _save(fig, path: str, grid=()) -> None:
+    """``fig`` (its ``grid`` axes gridded) to the PNG ``path``, directories made."""
+    for a in grid:
+        a.grid(True, alpha=0.3)
+    fig.tight_layout()
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    print(f"wrote {path}")
+
+
 def plot_detumble(run: CubesatRun, path: str) -> None:
     plt = _plt()
     t = np.array(run.t) / ORBIT.period
@@ -305,10 +315,7 @@ def plot_detumble(run: CubesatRun, path: str) -> None:
     ax.set_title("B-dot detumble, 3U cubesat, 3 × 0.2 A m², IGRF, 500 km SSO")
     ax.grid(True, alpha=0.3)
     ax.legend(loc="upper right")
-    fig.tight_layout()
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    print(f"wrote {path}")
+    _save(fig, path)
 
 
 def plot_sun(run: CubesatRun, path: str) -> None:
@@ -329,12 +336,7 @@ def plot_sun(run: CubesatRun, path: str) -> None:
     ax2.set_ylabel("body rate [°/s]")
     ax2.set_xlabel("time [orbits]")
     ax2.legend(loc="upper right")
-    for a in (ax, ax2):
-        a.grid(True, alpha=0.3)
-    fig.tight_layout()
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    print(f"wrote {path}")
+    _save(fig, path, (ax, ax2))
 
 
 def plot_unloading(runs: list[UnloadingRun], path: str) -> None:
@@ -354,12 +356,7 @@ def plot_unloading(runs: list[UnloadingRun], path: str) -> None:
     ax2.set_ylabel("pointing error [°]")
     ax2.set_xlabel("time [orbits]")
     ax2.legend(loc="upper right")
-    for a in (ax, ax2):
-        a.grid(True, alpha=0.3)
-    fig.tight_layout()
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    print(f"wrote {path}")
+    _save(fig, path, (ax, ax2))
 
 
 def main() -> int:
