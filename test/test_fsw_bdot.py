@@ -15,28 +15,21 @@ rate stays at 10 deg/s) or with the sign of the law turned (it spins up).
 
 from __future__ import annotations
 
-import importlib.util
 import math
-import re
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 
-from sdf_rotation_ros.ros.harness import Harness
-
-from ros_helpers import init_rclpy, start_sim
+from fsw_helpers import MASTER, fsw_node, load_example, run_without_ros
+from ros_helpers import init_rclpy
 
 REPO = Path(__file__).resolve().parents[1]
 PARAMS = REPO / "examples" / "cubesat_3u_magnetics.yaml"
 EXAMPLE = REPO / "examples" / "fsw_ccsds_bdot.py"
 NS = "/fsw_bdot_t"
 # the B-dot reads no gyro and no sun sensor: at 1 Hz they cost the bus less time
-FAST = {"clock_mode": "master", "start_paused": True,
-        "ccsds_udp": {"enabled": True, "listen_port": 0}, "imus": {"gyro": {"rate": 1.0}},
+FAST = {**MASTER, "imus": {"gyro": {"rate": 1.0}},
         "sun_sensors": {n: {"rate": 1.0} for n in
                         ("css_px", "css_mx", "css_py", "css_my", "css_pz", "css_mz")}}
 PERIOD_S = 5676.978  # 500 km circular orbit
@@ -44,51 +37,18 @@ DURATION_S = 6400.0
 DETUMBLE_ORBITS = 1.1
 
 
-def _example():
-    sys.path.insert(0, str(EXAMPLE.parent))
-    spec = importlib.util.spec_from_file_location("fsw_ccsds_bdot", EXAMPLE)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 def test_the_bdot_flight_software_imports_no_ros():
-    code = ("import runpy, sys; runpy.run_path(sys.argv[1], run_name='fsw'); "
-            "bad = sorted(m for m in sys.modules if m.split('.')[0] in "
-            "('rclpy', 'sdf_rotation_ros', 'rosidl_runtime_py')); print(bad); "
-            "sys.exit(1 if bad else 0)")
-    r = subprocess.run([sys.executable, "-c", code, str(EXAMPLE)], capture_output=True,
-                       text=True, timeout=60, check=False)
+    r = run_without_ros(EXAMPLE)
     assert r.returncode == 0, r.stdout + r.stderr
 
 
 @pytest.fixture(scope="module")
 def fsw(tmp_path_factory):
     init_rclpy()
-    example = _example()
-    link = example.CcsdsLink(("127.0.0.1", 0), ("127.0.0.1", 0))
-    tmp = tmp_path_factory.mktemp("fsw_bdot")
-    fast = tmp / "fast.yaml"
-    params = {**FAST, "ccsds_udp": {**FAST["ccsds_udp"], "telemetry_port": link.port}}
-    fast.write_text(yaml.safe_dump({"/**": {"ros__parameters": params}}))
-    proc = start_sim(tmp, None, extra=["--params-file", str(PARAMS),
-                                       "--params-file", str(fast), "-r", f"__ns:={NS}"])
-    try:
-        harness = Harness(f"{NS}/attitude_sim", states=False)
-        m = re.search(r"telecommands on 127\.0\.0\.1:(\d+)", proc.output())
-        assert m, proc.output()
-        link.command_address = ("127.0.0.1", int(m.group(1)))
-    except BaseException:
-        proc.stop()
-        link.close()
-        raise
-    try:
+    example = load_example(EXAMPLE)
+    with fsw_node(example, tmp_path_factory.mktemp("fsw_bdot"), [PARAMS], NS,
+                  FAST) as (link, harness):
         yield example, link, harness
-    finally:
-        harness.close()
-        link.close()
-        assert proc.stop() == 0, proc.output()
-        assert "Traceback" not in proc.output()
 
 
 def test_bdot_over_ccsds_detumbles_from_10_deg_s_within_1_1_orbits_in_lockstep(fsw):
@@ -98,11 +58,7 @@ def test_bdot_over_ccsds_detumbles_from_10_deg_s_within_1_1_orbits_in_lockstep(f
     chunk = example.PERIOD_NS // harness.step_ns
     assert chunk == 10
 
-    def step() -> int:
-        harness.step(chunk)
-        return harness.time_ns
-
-    example.run_lockstep(ctl, step, round(DURATION_S))
+    example.run_lockstep(ctl, example.stepper(harness, example.PERIOD_NS), round(DURATION_S))
     rates = ctl.rates
     assert rates[-1][0] - rates[0][0] > DURATION_S - 1.0
     w0 = np.linalg.norm(rates[0][1])

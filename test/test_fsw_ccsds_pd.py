@@ -14,76 +14,37 @@ imports neither ROS nor this package."""
 
 from __future__ import annotations
 
-import importlib.util
 import math
-import re
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
-import yaml
 
-from sdf_rotation_ros.ros.harness import Harness
-
-from ros_helpers import init_rclpy, start_sim
+from fsw_helpers import MASTER, fsw_node, load_example, run_without_ros
+from ros_helpers import init_rclpy
 
 REPO = Path(__file__).resolve().parents[1]
 MICROSAT = REPO / "config" / "microsat.yaml"
 EXAMPLE = REPO / "examples" / "fsw_ccsds_pd.py"
 NS = "/fsw_ccsds_t"
-FAST = {"clock_mode": "master", "start_paused": True, "physics_rate": 200.0,
-        "publish_rate": 10.0, "imus": {"imu": {"rate": 100.0}},
-        "ccsds_udp": {"enabled": True, "listen_port": 0}}
+FAST = {**MASTER, "physics_rate": 200.0, "publish_rate": 10.0,
+        "imus": {"imu": {"rate": 100.0}}}
 DURATION_S = 120.0
 BOUND_DEG = 0.05
 SETTLE_S = 100.0  # 19 s over the settling time measured over ROS (test_closed_loop.py)
 
 
-def _example():
-    spec = importlib.util.spec_from_file_location("fsw_ccsds_pd", EXAMPLE)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 def test_the_flight_software_imports_no_ros():
-    code = ("import runpy, sys; runpy.run_path(sys.argv[1], run_name='fsw'); "
-            "bad = sorted(m for m in sys.modules if m.split('.')[0] in "
-            "('rclpy', 'sdf_rotation_ros', 'rosidl_runtime_py')); print(bad); "
-            "sys.exit(1 if bad else 0)")
-    r = subprocess.run([sys.executable, "-c", code, str(EXAMPLE)], capture_output=True,
-                       text=True, timeout=60, check=False)
+    r = run_without_ros(EXAMPLE)
     assert r.returncode == 0, r.stdout + r.stderr
 
 
 @pytest.fixture(scope="module")
 def fsw(tmp_path_factory):
     init_rclpy()
-    example = _example()
-    link = example.CcsdsLink(("127.0.0.1", 0), ("127.0.0.1", 0))
-    tmp = tmp_path_factory.mktemp("fsw_ccsds")
-    fast = tmp / "fast.yaml"  # after microsat.yaml: these win
-    params = {**FAST, "ccsds_udp": {**FAST["ccsds_udp"], "telemetry_port": link.port}}
-    fast.write_text(yaml.safe_dump({"/**": {"ros__parameters": params}}))
-    proc = start_sim(tmp, None, extra=["--params-file", str(MICROSAT),
-                                       "--params-file", str(fast), "-r", f"__ns:={NS}"])
-    try:
-        harness = Harness(f"{NS}/attitude_sim", states=False)
-        m = re.search(r"telecommands on 127\.0\.0\.1:(\d+)", proc.output())
-        assert m, proc.output()
-        link.command_address = ("127.0.0.1", int(m.group(1)))
-    except BaseException:
-        proc.stop()
-        link.close()
-        raise
-    try:
+    example = load_example(EXAMPLE)
+    with fsw_node(example, tmp_path_factory.mktemp("fsw_ccsds"), [MICROSAT], NS,
+                  FAST) as (link, harness):
         yield example, link, harness
-    finally:
-        harness.close()
-        link.close()
-        assert proc.stop() == 0, proc.output()
-        assert "Traceback" not in proc.output()
 
 
 def test_pd_over_ccsds_slews_30_deg_and_holds_in_lockstep(fsw):
@@ -93,11 +54,8 @@ def test_pd_over_ccsds_slews_30_deg_and_holds_in_lockstep(fsw):
     chunk = ctl.period_ns // harness.step_ns
     assert chunk == 20
 
-    def step() -> int:
-        harness.step(chunk)
-        return harness.time_ns
-
-    example.run_lockstep(ctl, step, round(DURATION_S * 1e9 / ctl.period_ns))
+    example.run_lockstep(ctl, example.stepper(harness, ctl.period_ns),
+                         round(DURATION_S * 1e9 / ctl.period_ns))
     errors = ctl.errors
     t0 = errors[0][0]
     assert errors[-1][0] - t0 > DURATION_S - 1.0

@@ -13,79 +13,38 @@ by test_magnetic_laws.py. The rates come from the truth packets, none is given.
 
 from __future__ import annotations
 
-import importlib.util
 import math
-import re
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
 
-from sdf_rotation_ros.ros.harness import Harness
-
-from ros_helpers import init_rclpy, start_sim
+from fsw_helpers import MASTER, fsw_node, load_example
+from ros_helpers import init_rclpy
 
 REPO = Path(__file__).resolve().parents[1]
 PARAMS = REPO / "examples" / "cubesat_3u_magnetics.yaml"
 EXAMPLE = REPO / "examples" / "fsw_ccsds_bdot.py"
 NS = "/fsw_sun_t"
-FAST = {"clock_mode": "master", "start_paused": True,
-        "ccsds_udp": {"enabled": True, "listen_port": 0}}
 DURATION_S = 1800.0
 _W = yaml.safe_load(PARAMS.read_text())["/**"]["ros__parameters"]["initial_angular_velocity"]
 INITIAL_OMEGA = [float(v) * math.radians(0.3) / float(np.linalg.norm(_W)) for v in _W]
 
 
-def _example():
-    sys.path.insert(0, str(EXAMPLE.parent))
-    spec = importlib.util.spec_from_file_location("fsw_ccsds_bdot", EXAMPLE)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 @pytest.fixture(scope="module")
 def fsw(tmp_path_factory):
     init_rclpy()
-    example = _example()
-    link = example.CcsdsLink(("127.0.0.1", 0), ("127.0.0.1", 0))
-    tmp = tmp_path_factory.mktemp("fsw_sun")
-    fast = tmp / "fast.yaml"
-    params = {**FAST, "ccsds_udp": {**FAST["ccsds_udp"], "telemetry_port": link.port},
-              "initial_angular_velocity": INITIAL_OMEGA}
-    fast.write_text(yaml.safe_dump({"/**": {"ros__parameters": params}}))
-    proc = start_sim(tmp, None, extra=["--params-file", str(PARAMS),
-                                       "--params-file", str(fast), "-r", f"__ns:={NS}"])
-    try:
-        harness = Harness(f"{NS}/attitude_sim", states=False)
-        m = re.search(r"telecommands on 127\.0\.0\.1:(\d+)", proc.output())
-        assert m, proc.output()
-        link.command_address = ("127.0.0.1", int(m.group(1)))
-    except BaseException:
-        proc.stop()
-        link.close()
-        raise
-    try:
+    example = load_example(EXAMPLE)
+    with fsw_node(example, tmp_path_factory.mktemp("fsw_sun"), [PARAMS], NS,
+                  {**MASTER, "initial_angular_velocity": INITIAL_OMEGA}) as (link, harness):
         yield example, link, harness
-    finally:
-        harness.close()
-        link.close()
-        assert proc.stop() == 0, proc.output()
-        assert "Traceback" not in proc.output()
 
 
 def test_sun_acquisition_over_ccsds_spins_up_about_plus_x_in_lockstep(fsw):
     example, link, harness = fsw
     ctl = example.BdotFsw(link, sun=True)
-    chunk = example.PERIOD_NS // harness.step_ns
-
-    def step() -> int:
-        harness.step(chunk)
-        return harness.time_ns
-
-    example.run_lockstep(ctl, step, round(DURATION_S))
+    example.run_lockstep(ctl, example.stepper(harness, example.PERIOD_NS), round(DURATION_S))
     rates = ctl.rates
     assert math.degrees(np.linalg.norm(rates[0][1])) == pytest.approx(0.3, rel=1e-3)
     assert ctl.modes[:2] == ["detumble", "detumble"] and ctl.modes[5] == "sun"

@@ -17,90 +17,42 @@ turned round (the torquers then load the wheels).
 
 from __future__ import annotations
 
-import importlib.util
 import math
-import re
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 
-from sdf_rotation_ros.ros.harness import Harness
-
-from ros_helpers import init_rclpy, start_sim
+from fsw_helpers import MASTER, fsw_node, load_example, run_without_ros
+from ros_helpers import init_rclpy
 
 REPO = Path(__file__).resolve().parents[1]
 MICROSAT = REPO / "config" / "microsat.yaml"
 PARAMS = REPO / "examples" / "microsat_unloading.yaml"
 EXAMPLE = REPO / "examples" / "fsw_ccsds_unloading.py"
 NS = "/fsw_unloading_t"
-FAST = {"clock_mode": "master", "start_paused": True,
-        "ccsds_udp": {"enabled": True, "listen_port": 0}}
 DURATION_S = 1200.0
 
 
-def _example():
-    sys.path.insert(0, str(EXAMPLE.parent))
-    spec = importlib.util.spec_from_file_location("fsw_ccsds_unloading", EXAMPLE)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 def test_the_unloading_flight_software_imports_no_ros():
-    import subprocess
-
-    code = ("import runpy, sys; runpy.run_path(sys.argv[1], run_name='fsw'); "
-            "bad = sorted(m for m in sys.modules if m.split('.')[0] in "
-            "('rclpy', 'sdf_rotation_ros', 'rosidl_runtime_py')); print(bad); "
-            "sys.exit(1 if bad else 0)")
-    r = subprocess.run([sys.executable, "-c", code, str(EXAMPLE)], capture_output=True,
-                       text=True, timeout=60, check=False)
+    r = run_without_ros(EXAMPLE)
     assert r.returncode == 0, r.stdout + r.stderr
 
 
 @pytest.fixture(scope="module")
 def fsw(tmp_path_factory):
     init_rclpy()
-    example = _example()
-    link = example.CcsdsLink(("127.0.0.1", 0), ("127.0.0.1", 0))
-    tmp = tmp_path_factory.mktemp("fsw_unloading")
-    fast = tmp / "fast.yaml"
-    params = {**FAST, "ccsds_udp": {**FAST["ccsds_udp"], "telemetry_port": link.port}}
-    fast.write_text(yaml.safe_dump({"/**": {"ros__parameters": params}}))
-    proc = start_sim(tmp, None, extra=["--params-file", str(MICROSAT), "--params-file", str(PARAMS),
-                                       "--params-file", str(fast), "-r", f"__ns:={NS}"])
-    try:
-        harness = Harness(f"{NS}/attitude_sim", states=False)
-        m = re.search(r"telecommands on 127\.0\.0\.1:(\d+)", proc.output())
-        assert m, proc.output()
-        link.command_address = ("127.0.0.1", int(m.group(1)))
-    except BaseException:
-        proc.stop()
-        link.close()
-        raise
-    try:
+    example = load_example(EXAMPLE)
+    with fsw_node(example, tmp_path_factory.mktemp("fsw_unloading"), [MICROSAT, PARAMS], NS,
+                  MASTER) as (link, harness):
         yield example, link, harness
-    finally:
-        harness.close()
-        link.close()
-        assert proc.stop() == 0, proc.output()
-        assert "Traceback" not in proc.output()
 
 
 def test_unloading_over_ccsds_holds_fine_pointing_and_unloads_in_lockstep(fsw):
     example, link, harness = fsw
     assert harness.config.physics_rate == 10.0
     ctl = example.UnloadingFsw(link)
-    chunk = 1_000_000_000 // harness.step_ns
-
-    def step() -> int:
-        harness.step(chunk)
-        return harness.time_ns
-
-    example.run_lockstep(ctl, step, round(DURATION_S))
+    example.run_lockstep(ctl, example.stepper(harness, 1_000_000_000), round(DURATION_S))
     t = np.array([e[0] for e in ctl.errors])
     err = np.array([e[1] for e in ctl.errors])
     frac = np.array(ctl.wheel_fraction)

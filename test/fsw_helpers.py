@@ -1,0 +1,79 @@
+"""The example flight software without ROS (``examples/fsw_ccsds_*.py``) against the node
+over the CCSDS/UDP bus in lockstep: load an example as a module, run it with no ROS
+importable check, and start a paused master node with the bus on, its telemetry to the
+example's link and its telecommand port read from its log, stepped by a harness.
+
+conftest.py has already put DDS on loopback and chosen this run's ROS_DOMAIN_ID.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import re
+import subprocess
+import sys
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+from sdf_rotation_ros.ros.harness import Harness
+
+from ros_helpers import start_sim, write_params
+
+REPO = Path(__file__).resolve().parents[1]
+# a paused master with the bus on, its telecommand port chosen by the node
+MASTER = {"clock_mode": "master", "start_paused": True,
+          "ccsds_udp": {"enabled": True, "listen_port": 0}}
+
+
+def load_example(path: Path) -> ModuleType:
+    """The example script ``path`` as a module (named as its file), its directory on
+    sys.path for its sibling modules."""
+    sys.path.insert(0, str(path.parent))
+    spec = importlib.util.spec_from_file_location(path.stem, path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def run_without_ros(path: Path) -> subprocess.CompletedProcess:
+    """Load ``path`` (not as __main__) in a fresh interpreter and list the ROS or package
+    modules it imported: exit status 1 and the list on stdout when there is any."""
+    code = ("import runpy, sys; runpy.run_path(sys.argv[1], run_name='fsw'); "
+            "bad = sorted(m for m in sys.modules if m.split('.')[0] in "
+            "('rclpy', 'sdf_rotation_ros', 'rosidl_runtime_py')); print(bad); "
+            "sys.exit(1 if bad else 0)")
+    return subprocess.run([sys.executable, "-c", code, str(path)], capture_output=True,
+                          text=True, timeout=60, check=False)
+
+
+@contextmanager
+def fsw_node(example: ModuleType, tmp: Path, params_files: Sequence[Path], ns: str,
+             params: dict) -> Iterator[tuple[Any, Harness]]:
+    """The node of ``params_files`` then ``params`` (on top: :data:`MASTER` and more) in
+    namespace ``ns``, its telemetry to a new ``example.CcsdsLink``: yields the link, its
+    telecommand address set, and the harness. At the end both are closed and the node
+    must stop cleanly, without a traceback."""
+    link = example.CcsdsLink(("127.0.0.1", 0), ("127.0.0.1", 0))
+    fast = write_params(tmp / "fast.yaml", {  # after the params files: these win
+        **params, "ccsds_udp": {**params["ccsds_udp"], "telemetry_port": link.port}})
+    files = [a for f in params_files for a in ("--params-file", str(f))]
+    proc = start_sim(tmp, None, extra=[*files, "--params-file", str(fast), "-r", f"__ns:={ns}"])
+    try:
+        harness = Harness(f"{ns}/attitude_sim", states=False)
+        m = re.search(r"telecommands on 127\.0\.0\.1:(\d+)", proc.output())
+        assert m, proc.output()
+        link.command_address = ("127.0.0.1", int(m.group(1)))
+    except BaseException:
+        proc.stop()
+        link.close()
+        raise
+    try:
+        yield link, harness
+    finally:
+        harness.close()
+        link.close()
+        assert proc.stop() == 0, proc.output()
+        assert "Traceback" not in proc.output()
