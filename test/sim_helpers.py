@@ -1,4 +1,5 @@
-"""The ROS-free Simulator as the core tests build it: defaults, overrides, a grid start."""
+"""The ROS-free Simulator as the core tests build it (defaults, overrides, a grid start),
+and what the offline (``propagate``) tests read back from a run."""
 
 from __future__ import annotations
 
@@ -39,3 +40,26 @@ def issue12_microsat() -> Path:
     path = Path(tempfile.mkdtemp(prefix="microsat12-")) / "microsat.yaml"
     path.write_text(yaml.safe_dump(data))
     return path
+
+
+def read_csv(path: Path) -> tuple[list[str], list[list[float]]]:
+    """A ``propagate --csv`` file: its column names and its rows as floats."""
+    lines = path.read_text().splitlines()
+    return lines[0].split(","), [[float(x) for x in ln.split(",")] for ln in lines[1:]]
+
+
+def same_quat(a, b) -> bool:
+    """Whether two quaternions are the same attitude bit for bit (q or −q)."""
+    return tuple(a) == tuple(b) or tuple(a) == tuple(-x for x in b)
+
+
+def assert_refused_before_running(capsys, sched: Path, line: int, words: list[str],
+                                  out: Path) -> None:
+    """``propagate`` refused schedule ``sched`` with one stderr line naming the file and
+    ``line`` and holding each of ``words``, and wrote no ``out`` (nor a part of it)."""
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1, err
+    assert f"{sched}:{line}:" in err[0], err[0]
+    for w in words:
+        assert w in err[0], err[0]
+    assert not out.exists() and not list(out.parent.glob(out.name + "*"))

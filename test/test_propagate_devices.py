@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from sim_helpers import issue12_microsat
+from sim_helpers import assert_refused_before_running, issue12_microsat, read_csv, same_quat
 
 from sdf_rotation_ros import offline
 from sdf_rotation_ros.bags import BagWriter, cdr, list_topics, read_messages
@@ -78,15 +78,6 @@ def drive_directly(duration_s: float = DURATION):
 def run_main(tmp_path: Path, commands: Path, *extra: str) -> int:
     return propagate.main(["--params-file", str(MICROSAT), "--commands", str(commands),
                            "--duration", str(DURATION), "--quiet", *extra])
-
-
-def read_csv(path: Path) -> tuple[list[str], list[list[float]]]:
-    lines = path.read_text().splitlines()
-    return lines[0].split(","), [[float(x) for x in ln.split(",")] for ln in lines[1:]]
-
-
-def same_quat(a, b) -> bool:
-    return tuple(a) == tuple(b) or tuple(a) == tuple(-x for x in b)
 
 
 @pytest.fixture(scope="module")
@@ -159,12 +150,7 @@ def test_a_bad_wheel_row_is_refused_before_running_naming_file_and_line(
     sched.write_text(text)
     out = tmp_path / "out.csv"
     assert run_main(tmp_path, sched, "--csv", str(out)) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1, err
-    assert f"{sched}:{line}:" in err[0], err[0]
-    for w in words:
-        assert w in err[0], err[0]
-    assert not out.exists() and not list(tmp_path.glob("out.csv*"))
+    assert_refused_before_running(capsys, sched, line, words, out)
 
 
 def test_a_wheel_row_without_wheels_is_refused(tmp_path, capsys):

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from sim_helpers import assert_refused_before_running, read_csv, same_quat
 
 from sdf_rotation_ros import offline
 from sdf_rotation_ros.bags import BagWriter, cdr
@@ -89,15 +90,6 @@ def direct(params):
 def run_main(params: Path, commands: Path, *extra: str) -> int:
     return propagate.main(["--params-file", str(params), "--commands", str(commands),
                            "--duration", str(DURATION), "--quiet", *extra])
-
-
-def read_csv(path: Path):
-    lines = path.read_text().splitlines()
-    return lines[0].split(","), [[float(x) for x in ln.split(",")] for ln in lines[1:]]
-
-
-def same_quat(a, b) -> bool:
-    return tuple(a) == tuple(b) or tuple(a) == tuple(-x for x in b)
 
 
 def test_a_schedule_with_magnetorquer_rows_ends_bit_identical_to_the_direct_simulator(
@@ -198,12 +190,7 @@ def test_a_bad_magnetorquer_row_is_refused_before_running_naming_file_and_line(
     sched.write_text(text)
     out = tmp_path / "out.csv"
     assert run_main(params, sched, "--csv", str(out)) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1, err
-    assert f"{sched}:{line}:" in err[0], err[0]
-    for w in words:
-        assert w in err[0], err[0]
-    assert not out.exists() and not list(tmp_path.glob("out.csv*"))
+    assert_refused_before_running(capsys, sched, line, words, out)
 
 
 def test_a_magnetorquer_row_without_magnetorquers_is_refused(tmp_path, capsys):
