@@ -7,7 +7,6 @@ topics; and propagate's CDR packers against what rclpy serializes for the same m
 
 from __future__ import annotations
 
-import copy
 import math
 
 import pytest
@@ -23,6 +22,8 @@ from sdf_rotation_ros.models.sun_sensor import SunSensorReading
 from sdf_rotation_ros.ros import messages
 from sdf_rotation_ros.ros.outputs import OutputSink, finite_outputs
 from sdf_rotation_ros.tools.record import node_topics
+
+from output_fakes import Buses, Node, Sim
 
 NAN, INF = math.nan, math.inf
 Z3 = (0.0, 0.0, 0.0)
@@ -45,56 +46,6 @@ def config():
     v = default_values()
     v.update(DEVICES)
     return build_config(v)
-
-
-class Pub:
-    def __init__(self, topic: str, msg_type: type, sent: list) -> None:
-        self.topic, self.msg_type, self.sent = topic, msg_type, sent
-
-    def publish(self, msg) -> None:
-        assert isinstance(msg, self.msg_type)
-        self.sent.append((self.topic, copy.deepcopy(msg)))  # the node reuses its messages
-
-
-class Logger:
-    def error(self, text: str) -> None:
-        raise AssertionError(text)
-
-
-class Node:
-    def __init__(self) -> None:
-        self.sent: list = []
-        self.types: dict[str, type] = {}
-
-    def create_publisher(self, msg_type, topic, qos, event_callbacks=None):
-        self.types[topic] = msg_type
-        return Pub(topic, msg_type, self.sent)
-
-    def get_logger(self) -> Logger:
-        return Logger()
-
-
-class Sim:
-    dropped = 0
-    fault = None
-
-    def __init__(self, readings: list) -> None:
-        self.readings = readings
-
-    def take_readings(self) -> list:
-        out, self.readings = self.readings, []
-        return out
-
-    def take_wrench_changes(self) -> list:
-        return []
-
-
-class Buses:
-    def __init__(self) -> None:
-        self.got: list = []
-
-    def emit(self, samples, readings) -> None:
-        self.got.append((list(samples), list(readings)))
 
 
 def sample(t: int, dipoles=(0.0, 0.0, 0.0)) -> Sample:

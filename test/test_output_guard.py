@@ -14,56 +14,11 @@ from sdf_rotation_ros.core.wrench import Wrench
 from sdf_rotation_ros.models.devices import ImuReading, StarTrackerReading
 from sdf_rotation_ros.ros.outputs import OutputSink, finite_outputs
 
+from output_fakes import Buses, Node, Sim
+
 NAN, INF = math.nan, math.inf
 Z3 = (0.0, 0.0, 0.0)
 COV = ((1e-10, 0.0, 0.0), (0.0, 1e-10, 0.0), (0.0, 0.0, 1e-10))
-
-
-class Pub:
-    def __init__(self, topic: str, sent: list) -> None:
-        self.topic, self.sent = topic, sent
-
-    def publish(self, msg) -> None:
-        self.sent.append((self.topic, msg))
-
-
-class Logger:
-    def error(self, text: str) -> None:
-        raise AssertionError(text)
-
-
-class Node:
-    def __init__(self) -> None:
-        self.sent: list = []
-
-    def create_publisher(self, msg_type, topic, qos, event_callbacks=None):
-        return Pub(topic, self.sent)
-
-    def get_logger(self) -> Logger:
-        return Logger()
-
-
-class Sim:
-    dropped = 0
-    fault = None
-
-    def __init__(self, readings: list) -> None:
-        self.readings = readings
-
-    def take_readings(self) -> list:
-        out, self.readings = self.readings, []
-        return out
-
-    def take_wrench_changes(self) -> list:
-        return []
-
-
-class Buses:
-    def __init__(self) -> None:
-        self.got: list = []
-
-    def emit(self, samples, readings) -> None:
-        self.got.append((list(samples), list(readings)))
 
 
 def sample(t: int, q=(1.0, 0.0, 0.0, 0.0), w=Z3, wheels=None) -> Sample:
