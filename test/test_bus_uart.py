@@ -61,8 +61,8 @@ def microsat(**overrides) -> Simulator:
 class Rig:
     """A Simulator, its ports (run_dir under the test's tmp dir) and a client per pty."""
 
-    def __init__(self, tmp: Path, **overrides) -> None:
-        self.sim = microsat(**overrides)
+    def __init__(self, tmp: Path, sim: Simulator | None = None, **overrides) -> None:
+        self.sim = microsat(**overrides) if sim is None else sim
         self.warnings: list[tuple[str, str]] = []
         self.buses = open_buses(self.sim.config, self.sim,
                                 lambda k, t: self.warnings.append((k, t)), str(tmp))

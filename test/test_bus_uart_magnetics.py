@@ -21,10 +21,10 @@ from pathlib import Path
 
 import pytest
 from bus_magnetics import TORQUERS, magnetics
+from test_bus_uart import Rig as UartRig
 from test_bus_uart import poll_until
-from uart_helpers import client, f32, frame, parse, read_all, sync_frame, wait_sync
+from uart_helpers import f32, frame, parse, read_all, sync_frame, wait_sync
 
-from sdf_rotation_ros.buses import open_buses
 from sdf_rotation_ros.config import ConfigError, build_config
 from sdf_rotation_ros.models.magnetometer import MagnetometerReading
 from sdf_rotation_ros.models.sun_sensor import SunSensorReading
@@ -41,31 +41,12 @@ def sim_of(**extra) -> Simulator:
     return sim
 
 
-class Rig:
-    """A Simulator, its UART ports under ``tmp`` and a client on each pty."""
+class Rig(UartRig):
+    """test_bus_uart's Rig (a Simulator, its UART ports under ``tmp``, a client on each
+    pty) on :func:`sim_of`'s simulator."""
 
     def __init__(self, tmp: Path, **extra) -> None:
-        self.sim = sim_of(**extra)
-        self.warnings: list[tuple[str, str]] = []
-        self.buses = open_buses(self.sim.config, self.sim,
-                                lambda k, t: self.warnings.append((k, t)), str(tmp))
-        self.ports = {p.device: p for p in self.buses.ports}
-        self.fds = {n: client(p.path) for n, p in self.ports.items()}
-        self.readings: list = []
-        self.samples: list = []
-
-    def step(self, n: int) -> None:
-        self.buses.poll(self.sim.time_ns)
-        out = self.sim.step(n)
-        readings = self.sim.take_readings()
-        self.samples += out
-        self.readings += readings
-        self.buses.emit(out, readings)
-
-    def close(self) -> None:
-        for fd in self.fds.values():
-            os.close(fd)
-        self.buses.close()
+        super().__init__(tmp, sim_of(**extra))
 
 
 @pytest.fixture
