@@ -78,12 +78,15 @@ def config(**extra):
 class Bus:
     """A simulator, its port, a telemetry receiver and a command sender, on loopback."""
 
+    make_config = staticmethod(config)  # the config of ``extra`` (a subclass gives its own)
+
     def __init__(self, **extra) -> None:
         self.rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.rx.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
         self.rx.bind((LOOPBACK, 0))
         self.rx.setblocking(False)
-        cfg = config(**{"ccsds_udp.telemetry_port": self.rx.getsockname()[1], **extra})
+        cfg = self.make_config(**{"ccsds_udp.telemetry_port": self.rx.getsockname()[1],
+                                  **extra})
         self.sim = Simulator(cfg)
         self.sim.start(cfg.start_time_ns)
         self.logs: list[tuple[str, str]] = []

@@ -21,11 +21,11 @@ from pathlib import Path
 
 import pytest
 from bus_magnetics import MAX_DIPOLE, TORQUERS, magnetics
-from test_bus_ccsds import LOOPBACK, parse, telecommand
+from test_bus_ccsds import Bus as CcsdsBus
+from test_bus_ccsds import parse, telecommand
 
 from sdf_rotation_ros import config as config_module
 from sdf_rotation_ros.buses import ccsds
-from sdf_rotation_ros.buses.ccsds_udp import CcsdsUdpPort
 from sdf_rotation_ros.config import ConfigError, build_config
 from sdf_rotation_ros.models.magnetometer import MagnetometerReading
 from sdf_rotation_ros.models.sun_sensor import SunSensorReading
@@ -44,45 +44,14 @@ def config(**extra):
                                                "ccsds_udp.listen_port": 0, **extra}))
 
 
-class Bus:
-    """The simulator, its port, a telemetry receiver and a command sender on 127.0.0.1."""
+class Bus(CcsdsBus):
+    """test_bus_ccsds's Bus (the simulator, its port, a telemetry receiver and a command
+    sender on 127.0.0.1) on this file's config; :meth:`received` parses the packets."""
 
-    def __init__(self, **extra) -> None:
-        import socket
-
-        self.rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.rx.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
-        self.rx.bind((LOOPBACK, 0))
-        self.rx.setblocking(False)
-        cfg = config(**{"ccsds_udp.telemetry_port": self.rx.getsockname()[1], **extra})
-        self.sim = Simulator(cfg)
-        self.sim.start(cfg.start_time_ns)
-        self.logs: list[tuple[str, str]] = []
-        self.port = CcsdsUdpPort(cfg.ccsds_udp, self.sim, lambda k, t: self.logs.append((k, t)))
-        self.tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-
-    def send(self, data: bytes) -> None:
-        self.tx.sendto(data, (LOOPBACK, self.port.listen_port))
-
-    def step(self, n: int) -> tuple[list, list]:
-        self.port.poll(self.sim.time_ns)
-        samples = self.sim.step(n)
-        readings = self.sim.take_readings()
-        self.port.emit(samples, readings)
-        return samples, readings
+    make_config = staticmethod(config)
 
     def received(self) -> list[dict]:
-        out = []
-        while True:
-            try:
-                out.append(parse(self.rx.recv(70000)))
-            except BlockingIOError:
-                return out
-
-    def close(self) -> None:
-        self.port.close()
-        self.rx.close()
-        self.tx.close()
+        return [parse(data) for data in super().received()]
 
 
 @pytest.fixture
