@@ -11,8 +11,10 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 import rclpy
 import yaml
@@ -193,3 +195,55 @@ def omega(twist: TwistStamped) -> tuple[float, float, float]:
 def init_rclpy() -> None:
     if not rclpy.ok():
         rclpy.init()
+
+
+class StampedMessages:
+    """For a probe node keeping ``self.msgs`` (topic → {stamp [ns]: message})."""
+
+    msgs: dict[str, dict[int, object]]
+
+    def spin_until(self, done: Callable[[], bool], timeout: float = 20.0) -> None:
+        """Spin until ``done()``; asserts it, listing the stamps kept per topic."""
+        end = time.monotonic() + timeout
+        while not done() and time.monotonic() < end:
+            rclpy.spin_once(self, timeout_sec=0.05)
+        assert done(), {t: sorted(m) for t, m in self.msgs.items()}
+
+    def clear(self) -> None:
+        for m in self.msgs.values():
+            m.clear()
+
+
+@contextmanager
+def stepped_node(tmp_path: Path, params: dict | None, extra: list[str], ns: str,
+                 make_probe: Callable[[], Node]) -> Iterator[tuple[Any, Node, SimProcess]]:
+    """The node (:func:`start_sim`) in namespace ``ns``, a probe and a harness on it:
+    yields (harness, probe, process); at the end the node must stop cleanly, without a
+    traceback."""
+    from sdf_rotation_ros.ros.harness import Harness
+
+    sim = start_sim(tmp_path, params, extra=[*extra, "-r", f"__ns:={ns}"])
+    try:
+        probe = make_probe()
+        harness = Harness(f"{ns}/attitude_sim")
+    except BaseException:
+        sim.stop()
+        raise
+    try:
+        yield harness, probe, sim
+    finally:
+        harness.close()
+        probe.destroy_node()
+        assert sim.stop() == 0, sim.output()
+        assert "Traceback" not in sim.output()
+
+
+def assert_same_runs(runs: list[dict[str, dict[int, object]]]) -> None:
+    """The two runs' messages (topic → {stamp: message}) are equal at every stamp both
+    have, and each topic of the second has all but at most two of the first's stamps."""
+    for topic in runs[0]:
+        a, b = runs[0][topic], runs[1][topic]
+        common = sorted(set(a) & set(b))
+        assert len(common) >= len(a) - 2
+        for t in common:
+            assert a[t] == b[t], (topic, t)

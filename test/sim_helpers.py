@@ -63,3 +63,13 @@ def assert_refused_before_running(capsys, sched: Path, line: int, words: list[st
     for w in words:
         assert w in err[0], err[0]
     assert not out.exists() and not list(out.parent.glob(out.name + "*"))
+
+
+def step_each(sim: Simulator, n: int) -> tuple[list, list]:
+    """``n`` steps of ``sim`` one at a time (a node's stepping must not matter): the
+    samples and the readings taken after each step."""
+    samples, readings = [], []
+    for _ in range(n):
+        samples += sim.step(1)
+        readings += sim.take_readings()
+    return samples, readings

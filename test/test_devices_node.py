@@ -9,22 +9,26 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-import rclpy
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu, JointState
-from sim_helpers import issue12_microsat
+from sim_helpers import issue12_microsat, step_each
 from tf2_msgs.msg import TFMessage
 
 from sdf_rotation_ros.config import build_config, load_params_file
 from sdf_rotation_ros.core import quaternion as quat
 from sdf_rotation_ros.models.reaction_wheels import q_BW
 from sdf_rotation_ros.ros import messages
-from sdf_rotation_ros.ros.harness import Harness
 from sdf_rotation_ros.simulator import ImuReading, Simulator
 
-from ros_helpers import DiagnosticsProbe, init_rclpy, start_sim
+from ros_helpers import (
+    DiagnosticsProbe,
+    StampedMessages,
+    assert_same_runs,
+    init_rclpy,
+    stepped_node,
+)
 
 REPO = Path(__file__).resolve().parents[1]
 MICROSAT = issue12_microsat()  # its issue-12 devices (test_magnetics_node.py: issue 22's)
@@ -42,7 +46,7 @@ def offline() -> Simulator:
     return sim
 
 
-class DeviceProbe(Node):
+class DeviceProbe(StampedMessages, Node):
     """Keeps every device message, by stamp."""
 
     def __init__(self) -> None:
@@ -64,46 +68,13 @@ class DeviceProbe(Node):
         stamp = msg.transforms[0].header.stamp if topic == "/tf" else msg.header.stamp
         self.msgs[topic][messages.stamp_to_ns(stamp)] = msg
 
-    def spin_until(self, done, timeout: float = 20.0) -> None:
-        import time
-
-        end = time.monotonic() + timeout
-        while not done() and time.monotonic() < end:
-            rclpy.spin_once(self, timeout_sec=0.05)
-        assert done(), {t: sorted(m) for t, m in self.msgs.items()}
-
-    def clear(self) -> None:
-        for m in self.msgs.values():
-            m.clear()
-
 
 @pytest.fixture(scope="module")
 def node(tmp_path_factory):
     init_rclpy()
-    tmp = tmp_path_factory.mktemp("devices")
-    sim = start_sim(tmp, MODE, extra=["--params-file", str(MICROSAT), "-r", f"__ns:={NS}"])
-    try:
-        probe = DeviceProbe()
-        harness = Harness(f"{NS}/attitude_sim")
-    except BaseException:
-        sim.stop()
-        raise
-    try:
-        yield harness, probe, sim
-    finally:
-        harness.close()
-        probe.destroy_node()
-        assert sim.stop() == 0, sim.output()
-        assert "Traceback" not in sim.output()
-
-
-def _expect(sim: Simulator, n: int) -> tuple[list, list]:
-    samples = []
-    readings = []
-    for _ in range(n):  # one step at a time: the node's stepping must not matter
-        samples += sim.step(1)
-        readings += sim.take_readings()
-    return samples, readings
+    with stepped_node(tmp_path_factory.mktemp("devices"), MODE,
+                      ["--params-file", str(MICROSAT)], NS, DeviceProbe) as node:
+        yield node
 
 
 def _check(probe: DeviceProbe, samples, readings) -> None:
@@ -170,9 +141,9 @@ def test_device_outputs_equal_the_offline_simulator_bit_for_bit(node):
     harness.reset()
     probe.clear()
     sim = offline()
-    samples, readings = _expect(sim, 0)
+    samples, readings = step_each(sim, 0)
     samples += sim.step(0)  # the start-time state the node publishes at a reset
-    s, r = _expect(sim, 300)
+    s, r = step_each(sim, 300)
     harness.step(300)
     _check(probe, samples + s, readings + r)
 
@@ -182,10 +153,10 @@ def test_a_wheel_command_and_a_reset_repeat_the_offline_run(node):
     torques = {"rw_a": 0.0015, "rw_c": -0.0025}  # rw_c is beyond max_torque: clipped
     sim = offline()
     sim.step(0)
-    _expect(sim, 50)
+    step_each(sim, 50)
     assert sim.wheel_command(sim.time_ns, "wheels/command", list(torques),
                              list(torques.values()), stamp_ns=sim.time_ns) is None
-    samples, readings = _expect(sim, 250)
+    samples, readings = step_each(sim, 250)
     last = samples[-1].wheels
     assert last.torque_Nm[0] == 0.0015 and last.torque_Nm[2] == -0.002  # after the limits
     assert last.speed_rad_s[0] > 0.0 > last.speed_rad_s[2]
@@ -198,12 +169,7 @@ def test_a_wheel_command_and_a_reset_repeat_the_offline_run(node):
         harness.step(250)
         _check(probe, samples, readings)
         runs.append({t: dict(m) for t, m in probe.msgs.items()})
-    for topic in runs[0]:  # bit for bit the same after the reset
-        a, b = runs[0][topic], runs[1][topic]
-        common = sorted(set(a) & set(b))
-        assert len(common) >= len(a) - 2
-        for t in common:
-            assert a[t] == b[t], (topic, t)
+    assert_same_runs(runs)  # bit for bit the same after the reset
 
 
 def test_device_counters_and_bad_wheel_commands_in_the_diagnostics(node):

@@ -10,15 +10,14 @@ reset (sensors reseeded); bad commands are rejected and counted and the node goe
 from __future__ import annotations
 
 import math
-import time
 
 import pytest
-import rclpy
 from geometry_msgs.msg import TwistStamped, Vector3Stamped
 from magnetics_helpers import PARAMS, S2, TORQUERS
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Illuminance, JointState, MagneticField
+from sim_helpers import step_each
 from tf2_msgs.msg import TFMessage
 
 from sdf_rotation_ros.config import build_config, default_values
@@ -26,10 +25,15 @@ from sdf_rotation_ros.models.magnetometer import MagnetometerReading
 from sdf_rotation_ros.models.reaction_wheels import q_BW
 from sdf_rotation_ros.models.sun_sensor import SunSensorReading
 from sdf_rotation_ros.ros import messages
-from sdf_rotation_ros.ros.harness import Harness
 from sdf_rotation_ros.simulator import Simulator
 
-from ros_helpers import DiagnosticsProbe, init_rclpy, start_sim
+from ros_helpers import (
+    DiagnosticsProbe,
+    StampedMessages,
+    assert_same_runs,
+    init_rclpy,
+    stepped_node,
+)
 
 NS = "/magnetics_t"
 START = 1_000_000_000
@@ -46,7 +50,7 @@ def offline() -> Simulator:
     return sim
 
 
-class Probe(Node):
+class Probe(StampedMessages, Node):
     """Keeps every message of TOPICS by stamp, and /tf_static."""
 
     def __init__(self) -> None:
@@ -63,42 +67,13 @@ class Probe(Node):
                     messages.stamp_to_ns(m.header.stamp), m), reliable)
         self.create_subscription(TFMessage, "/tf_static", self.static.append, latched)
 
-    def spin_until(self, done, timeout: float = 20.0) -> None:
-        end = time.monotonic() + timeout
-        while not done() and time.monotonic() < end:
-            rclpy.spin_once(self, timeout_sec=0.05)
-        assert done(), {t: sorted(m) for t, m in self.msgs.items()}
-
-    def clear(self) -> None:
-        for m in self.msgs.values():
-            m.clear()
-
 
 @pytest.fixture(scope="module")
 def node(tmp_path_factory):
     init_rclpy()
-    sim = start_sim(tmp_path_factory.mktemp("magnetics"), PARAMS, extra=["-r", f"__ns:={NS}"])
-    try:
-        probe = Probe()
-        harness = Harness(f"{NS}/attitude_sim")
-    except BaseException:
-        sim.stop()
-        raise
-    try:
-        yield harness, probe, sim
-    finally:
-        harness.close()
-        probe.destroy_node()
-        assert sim.stop() == 0, sim.output()
-        assert "Traceback" not in sim.output()
-
-
-def _expect(sim: Simulator, n: int) -> tuple[list, list]:
-    samples, readings = [], []
-    for _ in range(n):
-        samples += sim.step(1)
-        readings += sim.take_readings()
-    return samples, readings
+    with stepped_node(tmp_path_factory.mktemp("magnetics"), PARAMS, [], NS,
+                      Probe) as node:
+        yield node
 
 
 def _check(probe: Probe, samples: list, readings: list) -> None:
@@ -156,16 +131,16 @@ def test_tf_static_has_the_new_device_frames(node):
 def test_a_magnetorquer_command_and_a_reset_repeat_the_offline_run(node):
     harness, probe, _ = node
     sim = offline()
-    samples, readings = _expect(sim, 0)
+    samples, readings = step_each(sim, 0)
     samples += sim.step(0)  # the start-time state the node publishes at a reset
-    s, r = _expect(sim, 100)
+    s, r = step_each(sim, 100)
     samples, readings = samples + s, readings + r
     free = offline()  # the same run without the command
     free.step(0)
-    free_samples, _ = _expect(free, 300)
+    free_samples, _ = step_each(free, 300)
     assert sim.magnetorquer_command(sim.time_ns, "magnetorquers/command", list(DIPOLES),
                                     list(DIPOLES.values()), stamp_ns=sim.time_ns) is None
-    s, r = _expect(sim, 200)
+    s, r = step_each(sim, 200)
     samples, readings = samples + s, readings + r
     assert samples[0].magnetorquers.dipole_Am2 == (0.0, 0.0, 0.0)
     assert samples[-1].magnetorquers.dipole_Am2 == (3.0, 0.0, -5.0)
@@ -184,12 +159,7 @@ def test_a_magnetorquer_command_and_a_reset_repeat_the_offline_run(node):
         harness.step(200)
         _check(probe, samples, readings)
         runs.append({t: dict(m) for t, m in probe.msgs.items()})
-    for topic in runs[0]:  # bit for bit the same after the reset
-        a, b = runs[0][topic], runs[1][topic]
-        common = sorted(set(a) & set(b))
-        assert len(common) >= len(a) - 2
-        for t in common:
-            assert a[t] == b[t], (topic, t)
+    assert_same_runs(runs)  # bit for bit the same after the reset
 
 
 def test_bad_magnetorquer_commands_are_rejected_counted_and_the_node_goes_on(node):
