@@ -28,6 +28,8 @@ from std_srvs.srv import SetBool, Trigger
 assert os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE") == "LOCALHOST"
 
 ATTITUDE_SIM = Path(sys.executable).with_name("attitude_sim")
+RECORD = Path(sys.executable).with_name("record")
+PROPAGATE = Path(sys.executable).with_name("propagate")
 RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 
 
@@ -247,3 +249,45 @@ def assert_same_runs(runs: list[dict[str, dict[int, object]]]) -> None:
         assert len(common) >= len(a) - 2
         for t in common:
             assert a[t] == b[t], (topic, t)
+
+
+def record_stepped_run(tmp_path: Path, params: Path, ns: str, topics: list[str],
+                       drive: Callable[[Any], None], probe_name: str) -> Path:
+    """A stepped run of the node of ``params`` in namespace ``ns``, recorded live by
+    ``record`` to ``tmp_path/live_bag``: once record listens on every one of ``topics``
+    (relative to ``ns``) the harness resets (the start-time publications again) and
+    ``drive(harness)`` steps and commands it. Both processes must stop cleanly; returns
+    the bag."""
+    from sdf_rotation_ros.ros.harness import Harness
+
+    bag = tmp_path / "live_bag"
+    rec = SimProcess(["--output", str(bag), "--namespace", ns, "--params-file", str(params)],
+                     tmp_path / "record.log", executable=RECORD)
+    sim = SimProcess(["--ros-args", "--params-file", str(params), "-r", f"__ns:={ns}"],
+                     tmp_path / "sim.log", executable=ATTITUDE_SIM)
+    probe = Probe(probe_name, ns)
+    try:
+        harness = Harness(f"{ns}/attitude_sim")
+        full = [f"{ns}/{t}" for t in topics]
+        probe.wait_for(lambda: all(any(i.node_name == "record" for i in
+                                       probe.get_subscriptions_info_by_topic(t))
+                                   for t in full), 20.0, "record to subscribe")
+        harness.reset()  # the start-time publications again, now that record listens
+        drive(harness)
+        probe.spin_for(1.0)
+        harness.close()
+    finally:
+        probe.destroy_node()
+        assert sim.stop() == 0, sim.output()
+        assert rec.stop() == 0, rec.output()
+    return bag
+
+
+def propagate_replay(params: Path, bag: Path, topic: str, duration_s: float,
+                     out: Path) -> subprocess.CompletedProcess:
+    """``propagate`` replaying the commands on ``topic`` of ``bag`` for ``duration_s`` [s]
+    with ``params``, to the bag ``out``."""
+    return subprocess.run(
+        [str(PROPAGATE), "--params-file", str(params), "--commands", str(bag),
+         "--topics", topic, "--duration", str(duration_s), "--output", str(out), "--quiet"],
+        capture_output=True, text=True, timeout=120, check=False)

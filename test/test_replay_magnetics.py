@@ -7,21 +7,15 @@ the sample index only), under the same topics and types."""
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from pathlib import Path
 
 from magnetics_helpers import PARAMS
 
 from sdf_rotation_ros.bags import list_topics, read_messages
 from sdf_rotation_ros.bags.reader import read_joint_states
-from sdf_rotation_ros.ros.harness import Harness
 
-from ros_helpers import Probe, SimProcess, init_rclpy, write_params
+from ros_helpers import init_rclpy, propagate_replay, record_stepped_run, write_params
 
-RECORD = Path(sys.executable).with_name("record")
-PROPAGATE = Path(sys.executable).with_name("propagate")
-ATTITUDE_SIM = Path(sys.executable).with_name("attitude_sim")
 NS = "/rpm"
 SENSORS = ("mag", "css_px", "fss", "twist")
 TYPES = {"mag": "sensor_msgs/msg/MagneticField", "css_px": "sensor_msgs/msg/Illuminance",
@@ -54,45 +48,27 @@ def by_stamp(bag: Path, ns: str) -> dict[str, dict[int, tuple]]:
 def test_a_stepped_run_with_magnetorquer_commands_replays_bit_for_bit(tmp_path):
     init_rclpy()
     params = write_params(tmp_path / "params.yaml", PARAMS)  # the node's file, and propagate's
-    rec = SimProcess(["--output", str(tmp_path / "live_bag"), "--namespace", NS,
-                      "--params-file", str(params)],
-                     tmp_path / "record.log", executable=RECORD)
-    sim = SimProcess(["--ros-args", "--params-file", str(params), "-r", f"__ns:={NS}"],
-                     tmp_path / "sim.log", executable=ATTITUDE_SIM)
-    probe = Probe("replay_magnetics_probe", NS)
-    try:
-        harness = Harness(f"{NS}/attitude_sim")
-        topics = [f"{NS}/{t}" for t in (*TYPES, "magnetorquers/command")]
-        probe.wait_for(lambda: all(any(i.node_name == "record" for i in
-                                       probe.get_subscriptions_info_by_topic(t))
-                                   for t in topics), 20.0, "record to subscribe")
-        harness.reset()  # the start-time publications again, now that record listens
-        plan = [(40, {"mtq_x": 2.0}), (60, {"mtq_y": -4.0, "mtq_z": 7.0}),
-                (25, {"mtq_x": -1.0}), (75, {"mtq_y": 0.0})]
+    plan = [(40, {"mtq_x": 2.0}), (60, {"mtq_y": -4.0, "mtq_z": 7.0}),
+            (25, {"mtq_x": -1.0}), (75, {"mtq_y": 0.0})]
+
+    def drive(harness) -> None:
         for steps, dipoles in plan:
             harness.step(steps)
             harness.magnetorquer_command(dipoles)
         harness.step(100)
-        probe.spin_for(1.0)
-        harness.close()
-    finally:
-        probe.destroy_node()
-        assert sim.stop() == 0, sim.output()
-        assert rec.stop() == 0, rec.output()
+
+    bag = record_stepped_run(tmp_path, params, NS, [*TYPES, "magnetorquers/command"], drive,
+                             "replay_magnetics_probe")
     total_s = sum(s for s, _ in [*plan, (100, None)]) / PARAMS["physics_rate"]
-    live = by_stamp(tmp_path / "live_bag", NS)
+    live = by_stamp(bag, NS)
     assert len(live["mag"]) >= 10 * total_s  # 10 Hz, from the start time on
     out = tmp_path / "replay_bag"
-    res = subprocess.run(
-        [str(PROPAGATE), "--params-file", str(params), "--commands", str(tmp_path / "live_bag"),
-         "--topics", f"{NS}/magnetorquers/command", "--duration", str(total_s),
-         "--output", str(out), "--quiet"],
-        capture_output=True, text=True, timeout=120, check=False)
+    res = propagate_replay(params, bag, f"{NS}/magnetorquers/command", total_s, out)
     assert res.returncode == 0, res.stderr
     replayed_types = list_topics(out)
     for topic, msgtype in TYPES.items():  # the node's names and types
         assert replayed_types[f"/{topic}"] == msgtype
-        assert list_topics(tmp_path / "live_bag")[f"{NS}/{topic}"] == msgtype
+        assert list_topics(bag)[f"{NS}/{topic}"] == msgtype
     replay = by_stamp(out, "")
     for topic in TYPES:
         common = set(live[topic]) & set(replay[topic])
