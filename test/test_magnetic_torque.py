@@ -76,11 +76,9 @@ def _r_nb(q) -> np.ndarray:
                      [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
 
 
-def _reference(t_end: float, m_B=M_B, field=tilted_dipole_N, rtol: float = 1e-13):
-    """DOP853 on y = (q, ω, Ω_1..3, ∫ τ_N dt): Euler's equations of the gyrostat with
-    free wheels (no motor torque), ``I_B ω̇ + Σ J Ω̇ a = τ − ω × H``,
-    ``J (a·ω̇ + Ω̇) = 0``, ``τ_B = m_B × R_NBᵀ B_N(t)``, ``q̇ = ½ q ⊗ (0, ω)``; the last
-    three components integrate ``R_NB τ_B`` (= (R_NB m_B) × B_N)."""
+def _gyrostat():
+    """I_B [kg m²], the wheel axes (rows), their spin inertias J [kg m²] and the 6×6 mass
+    matrix of (ω̇, Ω̇) of the free-wheel gyrostat: ``[[I_B, (J a)ᵀ], [J a, diag J]]``."""
     inertia = np.array(I_B)
     a = np.array(AXES)
     jw = np.array(J_W)
@@ -89,6 +87,15 @@ def _reference(t_end: float, m_B=M_B, field=tilted_dipole_N, rtol: float = 1e-13
     big[:3, 3:] = (jw[:, None] * a).T
     big[3:, :3] = jw[:, None] * a
     big[3:, 3:] = np.diag(jw)
+    return inertia, a, jw, big
+
+
+def _reference(t_end: float, m_B=M_B, field=tilted_dipole_N, rtol: float = 1e-13):
+    """DOP853 on y = (q, ω, Ω_1..3, ∫ τ_N dt): Euler's equations of the gyrostat with
+    free wheels (no motor torque), ``I_B ω̇ + Σ J Ω̇ a = τ − ω × H``,
+    ``J (a·ω̇ + Ω̇) = 0``, ``τ_B = m_B × R_NBᵀ B_N(t)``, ``q̇ = ½ q ⊗ (0, ω)``; the last
+    three components integrate ``R_NB τ_B`` (= (R_NB m_B) × B_N)."""
+    inertia, a, jw, big = _gyrostat()
     m = np.array(m_B)
 
     def f(t, y):
@@ -341,14 +348,7 @@ def kepler_positions_N(t: np.ndarray) -> np.ndarray:
 def _reference_gg(t_end: float, positions, rtol: float = 1e-13):
     """DOP853 on (q, ω, Ω) with ``τ_B = 3 μ/r³ r̂_B × (I_B r̂_B)``, r from ``positions``
     at the true time; the same free-wheel gyrostat as :func:`_reference`."""
-    inertia = np.array(I_B)
-    a = np.array(AXES)
-    jw = np.array(J_W)
-    big = np.zeros((6, 6))
-    big[:3, :3] = inertia
-    big[:3, 3:] = (jw[:, None] * a).T
-    big[3:, :3] = jw[:, None] * a
-    big[3:, 3:] = np.diag(jw)
+    inertia, a, jw, big = _gyrostat()
 
     def f(t, y):
         q, w, s = y[0:4], y[4:7], y[7:10]
