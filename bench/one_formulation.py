@@ -107,29 +107,29 @@ print("RATES " + json.dumps(out))
 """
 
 
-def mag_rates(steps: int, repeats: int, extra_env: dict | None = None) -> dict[str, float]:
-    """Row 3: steps/s of the microsat gyrostat without and with a held dipole."""
-    env = {**os.environ, "PYTHONPATH": str(REPO), **(extra_env or {})}
-    res = subprocess.run([sys.executable, "-c", MAG_CHILD, str(MICROSAT), str(steps),
+def _child_rates(child: str, pythonpath: Path, steps: int, repeats: int,
+                 extra_env: dict | None) -> dict[str, float]:
+    """The RATES line of the benchmark child ``child`` run on the microsat with
+    ``pythonpath``; exits with the child's error when it has none."""
+    env = {**os.environ, "PYTHONPATH": str(pythonpath), **(extra_env or {})}
+    # cwd: not a source tree (python -c puts the working directory first on sys.path)
+    res = subprocess.run([sys.executable, "-c", child, str(MICROSAT), str(steps),
                           str(repeats)], check=False, capture_output=True, text=True,
                          env=env, timeout=3600, cwd=tempfile.gettempdir())
     for line in res.stdout.splitlines():
         if line.startswith("RATES "):
             return json.loads(line[6:])
     sys.exit(f"benchmark child failed ({res.returncode}): {res.stderr.strip()[-2000:]}")
+
+
+def mag_rates(steps: int, repeats: int, extra_env: dict | None = None) -> dict[str, float]:
+    """Row 3: steps/s of the microsat gyrostat without and with a held dipole."""
+    return _child_rates(MAG_CHILD, REPO, steps, repeats, extra_env)
 
 
 def sim_rates(pythonpath: Path, steps: int, repeats: int, extra_env: dict | None = None
               ) -> dict[str, float]:
-    env = {**os.environ, "PYTHONPATH": str(pythonpath), **(extra_env or {})}
-    # cwd: not a source tree (python -c puts the working directory first on sys.path)
-    res = subprocess.run([sys.executable, "-c", CHILD, str(MICROSAT), str(steps),
-                          str(repeats)], check=False, capture_output=True, text=True,
-                         env=env, timeout=3600, cwd=tempfile.gettempdir())
-    for line in res.stdout.splitlines():
-        if line.startswith("RATES "):
-            return json.loads(line[6:])
-    sys.exit(f"benchmark child failed ({res.returncode}): {res.stderr.strip()[-2000:]}")
+    return _child_rates(CHILD, pythonpath, steps, repeats, extra_env)
 
 
 def end_to_end(pythonpath: Path, folder: Path, schedule: Path, duration_s: int) -> float:
