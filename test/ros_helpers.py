@@ -11,8 +11,10 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 import rclpy
 import yaml
@@ -26,6 +28,8 @@ from std_srvs.srv import SetBool, Trigger
 assert os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE") == "LOCALHOST"
 
 ATTITUDE_SIM = Path(sys.executable).with_name("attitude_sim")
+RECORD = Path(sys.executable).with_name("record")
+PROPAGATE = Path(sys.executable).with_name("propagate")
 RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 
 
@@ -193,3 +197,97 @@ def omega(twist: TwistStamped) -> tuple[float, float, float]:
 def init_rclpy() -> None:
     if not rclpy.ok():
         rclpy.init()
+
+
+class StampedMessages:
+    """For a probe node keeping ``self.msgs`` (topic → {stamp [ns]: message})."""
+
+    msgs: dict[str, dict[int, object]]
+
+    def spin_until(self, done: Callable[[], bool], timeout: float = 20.0) -> None:
+        """Spin until ``done()``; asserts it, listing the stamps kept per topic."""
+        end = time.monotonic() + timeout
+        while not done() and time.monotonic() < end:
+            rclpy.spin_once(self, timeout_sec=0.05)
+        assert done(), {t: sorted(m) for t, m in self.msgs.items()}
+
+    def clear(self) -> None:
+        for m in self.msgs.values():
+            m.clear()
+
+
+@contextmanager
+def stepped_node(tmp_path: Path, params: dict | None, extra: list[str], ns: str,
+                 make_probe: Callable[[], Node]) -> Iterator[tuple[Any, Node, SimProcess]]:
+    """The node (:func:`start_sim`) in namespace ``ns``, a probe and a harness on it:
+    yields (harness, probe, process); at the end the node must stop cleanly, without a
+    traceback."""
+    from sdf_rotation_ros.ros.harness import Harness
+
+    sim = start_sim(tmp_path, params, extra=[*extra, "-r", f"__ns:={ns}"])
+    try:
+        probe = make_probe()
+        harness = Harness(f"{ns}/attitude_sim")
+    except BaseException:
+        sim.stop()
+        raise
+    try:
+        yield harness, probe, sim
+    finally:
+        harness.close()
+        probe.destroy_node()
+        assert sim.stop() == 0, sim.output()
+        assert "Traceback" not in sim.output()
+
+
+def assert_same_runs(runs: list[dict[str, dict[int, object]]]) -> None:
+    """The two runs' messages (topic → {stamp: message}) are equal at every stamp both
+    have, and each topic of the second has all but at most two of the first's stamps."""
+    for topic in runs[0]:
+        a, b = runs[0][topic], runs[1][topic]
+        common = sorted(set(a) & set(b))
+        assert len(common) >= len(a) - 2
+        for t in common:
+            assert a[t] == b[t], (topic, t)
+
+
+def record_stepped_run(tmp_path: Path, params: Path, ns: str, topics: list[str],
+                       drive: Callable[[Any], None], probe_name: str) -> Path:
+    """A stepped run of the node of ``params`` in namespace ``ns``, recorded live by
+    ``record`` to ``tmp_path/live_bag``: once record listens on every one of ``topics``
+    (relative to ``ns``) the harness resets (the start-time publications again) and
+    ``drive(harness)`` steps and commands it. Both processes must stop cleanly; returns
+    the bag."""
+    from sdf_rotation_ros.ros.harness import Harness
+
+    bag = tmp_path / "live_bag"
+    rec = SimProcess(["--output", str(bag), "--namespace", ns, "--params-file", str(params)],
+                     tmp_path / "record.log", executable=RECORD)
+    sim = SimProcess(["--ros-args", "--params-file", str(params), "-r", f"__ns:={ns}"],
+                     tmp_path / "sim.log", executable=ATTITUDE_SIM)
+    probe = Probe(probe_name, ns)
+    try:
+        harness = Harness(f"{ns}/attitude_sim")
+        full = [f"{ns}/{t}" for t in topics]
+        probe.wait_for(lambda: all(any(i.node_name == "record" for i in
+                                       probe.get_subscriptions_info_by_topic(t))
+                                   for t in full), 20.0, "record to subscribe")
+        harness.reset()  # the start-time publications again, now that record listens
+        drive(harness)
+        probe.spin_for(1.0)
+        harness.close()
+    finally:
+        probe.destroy_node()
+        assert sim.stop() == 0, sim.output()
+        assert rec.stop() == 0, rec.output()
+    return bag
+
+
+def propagate_replay(params: Path, bag: Path, topic: str, duration_s: float,
+                     out: Path) -> subprocess.CompletedProcess:
+    """``propagate`` replaying the commands on ``topic`` of ``bag`` for ``duration_s`` [s]
+    with ``params``, to the bag ``out``."""
+    return subprocess.run(
+        [str(PROPAGATE), "--params-file", str(params), "--commands", str(bag),
+         "--topics", topic, "--duration", str(duration_s), "--output", str(out), "--quiet"],
+        capture_output=True, text=True, timeout=120, check=False)
