@@ -1,7 +1,7 @@
 # attitude_sim parameters on top of config/microsat.yaml for the momentum-unloading
 # example (examples/fsw_ccsds_unloading.py): the microsat held 45 deg pitched about y_L off
 # LVLH (its gravity gradient then a constant ~2.6 uN m about pitch), the IGRF-14 field,
-# three 5 A m^2 magnetorquers on x, y, z and a magnetometer; 10 Hz physics, 1 Hz
+# three 5 A m^2 magnetorquers on x, y, z and microsat's magnetometer at 1 Hz; 10 Hz physics, 1 Hz
 # publications (the control period), IMU 10 Hz and star tracker 1 Hz.
 # Start: ros2 run sdf_rotation_ros attitude_sim --ros-args --params-file config/microsat.yaml \
 #            --params-file examples/microsat_unloading.yaml
@@ -25,9 +25,6 @@
       mtq_x: {axis: [1.0, 0.0, 0.0], max_dipole: 5.0}   # [A m^2]
       mtq_y: {axis: [0.0, 1.0, 0.0], max_dipole: 5.0}
       mtq_z: {axis: [0.0, 0.0, 1.0], max_dipole: 5.0}
-    magnetometer_names: [mag]
-    magnetometers:
-      mag:
+    magnetometers:                  # microsat's own HMC5883L, sampled once per control period
+      magnetometer:
         rate: 1.0
-        noise: 5.0e-8               # [T] 50 nT
-        seed: 8
