@@ -54,6 +54,11 @@ class Environment:
         self.field_model, self.sun_model = field_model, sun_model
         self.sun_direction_N = d / nd
         self._field = None
+        # the last times' Sun position and orbit positions (sun_N, illumination, earth_N
+        # and the sensors ask for the same instants in a row): the very same calls on the
+        # very same times, so the values are those of a fresh evaluation
+        self._memo_sun: tuple[bytes, np.ndarray] | None = None
+        self._memo_r: tuple[bytes, np.ndarray] | None = None
         # epv00 costs ~35 us per time: exact every 600 s, cubic between (error < 1e-5 m)
         self._sun = KnotInterpolator(lambda t: sun_position_N(epoch, t), SUN_KNOT_S, 86400.0)
         if field_model != "none":
@@ -74,15 +79,36 @@ class Environment:
     def _t(self, t_s) -> np.ndarray:
         return np.atleast_1d(np.asarray(t_s, float))
 
+    def _sun_position(self, t: np.ndarray) -> np.ndarray:
+        """The interpolated geocentric Sun [m] (n, 3) at ``t``, the last times' reused."""
+        key = t.tobytes()
+        m = self._memo_sun
+        if m is None or m[0] != key:
+            s = self._sun(t)
+            s.flags.writeable = False
+            self._memo_sun = m = (key, s)
+        return m[1]
+
+    def _orbit_positions(self, t: np.ndarray) -> np.ndarray:
+        """``orbit.positions_N(t)`` [m] (n, 3), the last times' reused (an orbit error
+        raises and caches nothing)."""
+        key = t.tobytes()
+        m = self._memo_r
+        if m is None or m[0] != key:
+            r = np.asarray(self.orbit.positions_N(t))
+            r.flags.writeable = False
+            self._memo_r = m = (key, r)
+        return m[1]
+
     def sun_N(self, t_s) -> np.ndarray:
         """Unit vector to the Sun (n, 3), N axes: from the spacecraft (from Earth's centre
         without an orbit); the fixed model gives ``sun_direction_N``."""
         t = self._t(t_s)
         if self.sun_model == "fixed":
             return np.tile(self.sun_direction_N, (t.size, 1))
-        s = self._sun(t)
+        s = self._sun_position(t)
         if self.orbit is not None:
-            s = s - self.orbit.positions_N(t)
+            s = s - self._orbit_positions(t)
         return s / np.linalg.norm(s, axis=1)[:, None]
 
     def illumination(self, t_s) -> np.ndarray:
@@ -94,8 +120,8 @@ class Environment:
         if self.sun_model == "fixed":
             s = np.tile(self.sun_direction_N * 149597870700.0, (t.size, 1))
         else:
-            s = self._sun(t)
-        return illumination(self.orbit.positions_N(t), s)
+            s = self._sun_position(t)
+        return illumination(self._orbit_positions(t), s)
 
     def earth_N(self, t_s) -> np.ndarray:
         """Unit vector spacecraft -> Earth's centre (n, 3), N axes (needs an orbit)."""
@@ -110,4 +136,4 @@ class Environment:
     def _positions(self, t_s) -> np.ndarray:
         if self.orbit is None:
             raise RuntimeError("the Earth direction needs an orbit")
-        return self.orbit.positions_N(self._t(t_s))
+        return self._orbit_positions(self._t(t_s))

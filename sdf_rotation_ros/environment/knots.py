@@ -14,6 +14,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+_STENCIL = np.arange(-1, 3)[None, :]  # the knots i-1 .. i+2 around t
 
 class KnotInterpolator:
     """Cubic interpolation of ``f`` (times [s] -> (n, k)) on knots every ``knot_s`` seconds."""
@@ -51,12 +52,19 @@ class KnotInterpolator:
         k = np.floor_divide(i, self.per_block)
         w = np.stack([-s * (s - 1.0) * (s - 2.0) / 6.0, (s + 1.0) * (s - 1.0) * (s - 2.0) / 2.0,
                       -(s + 1.0) * s * (s - 2.0) / 2.0, (s + 1.0) * s * (s - 1.0) / 6.0], axis=1)
+        if k.size and k[0] == k[-1] and (k.size < 3 or k.min() == k.max()):
+            # one block (the usual case: a sensor's few times): the loop below's
+            # arithmetic for its single block, without the selection
+            kb = int(k[0])
+            blk = self._block(kb)
+            idx = (i - kb * self.per_block + 1)[:, None] + _STENCIL
+            return np.einsum("nk,nkc->nc", w, blk[idx])
         out = None
         for kb in np.unique(k):
             sel = k == kb
             blk = self._block(int(kb))
             if out is None:
                 out = np.empty((t.size, blk.shape[1]))
-            idx = (i[sel] - kb * self.per_block + 1)[:, None] + np.arange(-1, 3)[None, :]
+            idx = (i[sel] - kb * self.per_block + 1)[:, None] + _STENCIL
             out[sel] = np.einsum("nk,nkc->nc", w[sel], blk[idx])
         return out if out is not None else np.empty((0, 0))
