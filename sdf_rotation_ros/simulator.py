@@ -635,25 +635,37 @@ class _FieldAhead:
     def __init__(self, b_N) -> None:
         self.b_N = b_N
         self.prop: GyrostatPropagator | None = None
-        self._k0 = 0
-        self._times = np.zeros(0)
-        self._b = np.zeros((0, 3))
+        # [midpoints, step ends]: (first step index, times, B_N rows)
+        self._grids: list[tuple[int, np.ndarray, np.ndarray]] = [
+            (0, np.zeros(0), np.zeros((0, 3))), (0, np.zeros(0), np.zeros((0, 3)))]
 
     def __call__(self, times: np.ndarray) -> np.ndarray:
         times = np.asarray(times, dtype=np.float64)
         p = self.prop
         if p is None or times.ndim != 1 or times.size == 0:
             return self.b_N(times)
-        dt = p.dt
-        k = round(float(times[0] - p.t0) / dt - 0.5)
-        i = k - self._k0
         n = times.size
-        if not (0 <= i and i + n <= self._times.size
-                and np.array_equal(self._times[i:i + n], times)):
-            ahead = max(n, FIELD_AHEAD)
-            block = p.t0 + (np.arange(k, k + ahead, dtype=np.float64) * dt + 0.5 * dt)
-            if not np.array_equal(block[:n], times):  # not the grid's midpoints
-                return self.b_N(times)
-            self._k0, self._times, self._b = k, block, np.asarray(self.b_N(block))
-            i = 0
-        return self._b[i:i + n]
+        # the steps' midpoints (the propagator's steps), then the steps' ends t0 + k dt
+        # (the propagator's ``t``: ω̇ at each IMU sample while a dipole is held)
+        for g, half in enumerate((0.5, 0.0)):
+            k = round(float(times[0] - p.t0) / p.dt - half)
+            k0, grid, b = self._grids[g]
+            i = k - k0
+            if 0 <= i and i + n <= grid.size and np.array_equal(grid[i:i + n], times):
+                return b[i:i + n]
+            block = self._grid(k, max(n, FIELD_AHEAD), half)
+            if np.array_equal(block[:n], times):
+                b = np.asarray(self.b_N(block))
+                self._grids[g] = (k, block, b)
+                return b[:n]
+        return self.b_N(times)
+
+    def _grid(self, k: int, n: int, half: float) -> np.ndarray:
+        """The times of steps ``k … k + n − 1``: midpoints (``half`` 0.5, the
+        propagator's ``t0 + (k dt + dt/2)``) or ends (0.0, its ``t0 + k dt``)."""
+        p = self.prop
+        assert p is not None
+        steps = np.arange(k, k + n, dtype=np.float64)
+        if half:
+            return p.t0 + (steps * p.dt + 0.5 * p.dt)
+        return p.t0 + steps * p.dt
