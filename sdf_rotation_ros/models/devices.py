@@ -193,6 +193,9 @@ class DeviceHub:
                  + [u.sensor.spec.name for u in self.suns])
         self._order = {n: i for i, n in enumerate(names)}
         self._next_sample = 0
+        # the last sun-sensor batch's key (times, q_NB) and truth (see _sun_truth)
+        self._sun_memo: tuple[tuple[bytes, bytes], list[list[float]], list[float]] | None \
+            = None
 
     # -- the clocked simulation's hooks ------------------------------------------------
     def update(self, t_ns: int) -> None:
@@ -423,21 +426,11 @@ class DeviceHub:
         if not u.pending:
             return
         pending, u.pending = u.pending, []
-        n = len(pending)
-        if self._no_sun:
-            sun_B, lit = np.zeros((n, 3)), np.zeros(n)
-        else:
-            t = np.array([p[1] for p in pending])
-            try:
-                sun_N, lit = self.env.sun_N(t), self.env.illumination(t)
-            except ValueError as exc:
-                self._fault(exc)
-                sun_N, lit = np.zeros((n, 3)), np.zeros(n)
-            sun_B = rotate_rows_N_to_B(np.array([p[2] for p in pending]), sun_N)
+        sun_B, lit = self._sun_truth(pending)
         sensor = u.sensor
         name, kind = sensor.spec.name, sensor.spec.type
         zero = (0.0, 0.0, 0.0)
-        for (t_ns, *_), s_B, f in zip(pending, sun_B.tolist(), lit.tolist(), strict=True):
+        for (t_ns, *_), s_B, f in zip(pending, sun_B, lit, strict=True):
             out = sensor.sample(s_B, f)
             if not self.record:
                 continue
@@ -447,6 +440,30 @@ class DeviceHub:
                 self._keep(SunSensorReading(name, t_ns, kind, 0.0, out.vector_S, True, ""))
             elif self.keep_invalid:
                 self._keep(SunSensorReading(name, t_ns, kind, 0.0, zero, False, out.reason))
+
+    def _sun_truth(self, pending: list[tuple[int, float, quat.Quat]]
+                   ) -> tuple[list[list[float]], list[float]]:
+        """The Sun in body axes (unit rows) and the illumination at the pending samples'
+        times and attitudes. The cells of a spacecraft sample at the same instants with
+        the same ``q_NB``: the last batch's result is reused when both match (the very
+        same evaluation, so the same bits), one environment call for all the cells."""
+        n = len(pending)
+        if self._no_sun:
+            return [[0.0, 0.0, 0.0]] * n, [0.0] * n
+        t = np.array([p[1] for p in pending])
+        q = np.array([p[2] for p in pending])
+        key = (t.tobytes(), q.tobytes())
+        memo = self._sun_memo
+        if memo is not None and memo[0] == key:
+            return memo[1], memo[2]
+        try:
+            sun_N, lit = self.env.sun_N(t), self.env.illumination(t)
+        except ValueError as exc:
+            self._fault(exc)
+            sun_N, lit = np.zeros((n, 3)), np.zeros(n)
+        out = (rotate_rows_N_to_B(q, sun_N).tolist(), lit.tolist())
+        self._sun_memo = (key, *out)
+        return out
 
     def _count_mag(self, m: _MagStream) -> None:
         """Fold the channel's saturation count into the stream's (before a reset)."""
