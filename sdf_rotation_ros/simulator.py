@@ -647,12 +647,15 @@ class _FieldAhead:
         n = times.size
         # the steps' midpoints (the propagator's steps), then the steps' ends t0 + k dt
         # (the propagator's ``t``: ω̇ at each IMU sample while a dipole is held)
-        for g, half in enumerate((0.5, 0.0)):
-            k = round(float(times[0] - p.t0) / p.dt - half)
+        ks = [round(float(times[0] - p.t0) / p.dt - half) for half in (0.5, 0.0)]
+        for g, k in enumerate(ks):
             k0, grid, b = self._grids[g]
             i = k - k0
             if 0 <= i and i + n <= grid.size and np.array_equal(grid[i:i + n], times):
                 return b[i:i + n]
+        for g, (k, half) in enumerate(zip(ks, (0.5, 0.0), strict=True)):
+            if self._grid(k, 1, half)[0] != times[0]:
+                continue  # (not this grid: no block built to find out)
             block = self._grid(k, max(n, FIELD_AHEAD), half)
             if np.array_equal(block[:n], times):
                 b = np.asarray(self.b_N(block))
