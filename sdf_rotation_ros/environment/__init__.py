@@ -34,7 +34,9 @@ class Environment:
 
     ``orbit`` needs ``positions_N(t)`` (models.orbit.CircularOrbit, tle.TleOrbit). The
     ``dipole``/``igrf`` field and the ``ephemeris`` Sun's illumination need an orbit; the
-    ``fixed`` Sun is the unit ``sun_direction_N`` always, with illumination 1.
+    ``fixed`` Sun is the unit ``sun_direction_N`` always, with illumination 1. The last
+    times' Sun and orbit positions are kept (``sun_N``, ``illumination`` and ``earth_N``
+    at the same instants evaluate them once).
     """
 
     def __init__(self, epoch: Epoch, orbit, field_model: str = "none",

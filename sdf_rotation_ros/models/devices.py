@@ -25,7 +25,9 @@ counted per torquer) and the net dipole ``Σ m_i a_i`` goes to the propagator
 Magnetometers and sun sensors are batched like the IMUs: a sample records its stamp, the
 integrated time ``t_s`` and ``q_NB`` (and the applied dipoles); the batch then evaluates
 the ``environment.Environment`` once for all its times (``b_N``, ``sun_N``,
-``illumination``) and rotates into body axes with each sample's own ``q_NB``. The star
+``illumination``) and rotates into body axes with each sample's own ``q_NB``; sun cells
+whose batch has the same times and ``q_NB`` as the previous cell's (a spacecraft's cells
+at one rate) reuse its truth: one evaluation per batch for all the cells. The star
 trackers take the ephemeris Sun (from the spacecraft) and the Earth's direction and
 angular radius at their sample time. A TLE orbit whose SGP4 fails during the run leaves
 those samples out and sets ``DeviceHub.env_fault`` (the clocked simulation stops).
