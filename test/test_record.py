@@ -375,13 +375,15 @@ NODE_NS = "/rdisc"
 
 
 def _renamed_microsat(path: Path) -> Path:
-    """config/microsat.yaml with its IMU named ``gyro_x`` and its tracker ``st_1``: names no
-    fixed default list has."""
+    """config/microsat.yaml with its IMU named ``gyro_x``, its tracker ``st_1`` and its
+    magnetometer ``mag_1``: names no fixed default list has."""
     doc = yaml.safe_load((REPO / "config" / "microsat.yaml").read_text())
     p = doc["/**"]["ros__parameters"]
     p["imu_names"], p["star_tracker_names"] = ["gyro_x"], ["st_1"]
     p["imus"] = {"gyro_x": p["imus"]["imu"]}
     p["star_trackers"] = {"st_1": p["star_trackers"]["star_tracker"]}
+    p["magnetometer_names"] = ["mag_1"]
+    p["magnetometers"] = {"mag_1": p["magnetometers"]["magnetometer"]}
     path.write_text(yaml.safe_dump(doc))
     return path
 
@@ -403,7 +405,12 @@ def test_default_records_every_topic_of_a_node_started_after_it(tmp_path):
         ("pose", bags.POSE_STAMPED), ("twist", bags.TWIST_STAMPED),
         ("net_wrench", bags.WRENCH_STAMPED), ("attitude_lvlh", bags.POSE_STAMPED),
         ("wheels/state", "sensor_msgs/msg/JointState"), ("gyro_x", "sensor_msgs/msg/Imu"),
-        ("st_1", "geometry_msgs/msg/PoseWithCovarianceStamped"))}
+        ("st_1", "geometry_msgs/msg/PoseWithCovarianceStamped"),
+        ("mag_1", "sensor_msgs/msg/MagneticField"),
+        ("magnetorquers/state", "sensor_msgs/msg/JointState"))}
+    cells = yaml.safe_load(params.read_text())["/**"]["ros__parameters"]["sun_sensor_names"]
+    assert len(cells) == 6  # microsat's coarse cells, one per face
+    published.update({f"{NODE_NS}/{c}": "sensor_msgs/msg/Illuminance" for c in cells})
     published.update({"/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
                       "/tf": "tf2_msgs/msg/TFMessage", "/tf_static": "tf2_msgs/msg/TFMessage"})
     expected = {**published, f"{NODE_NS}/wheels/command": "sensor_msgs/msg/JointState"}
