@@ -142,7 +142,8 @@ CPU_ONLY_FILES = frozenset({
     "test_models_magnetometer.py", "test_models_sun_sensor.py",  # issue 22
     "test_models_magnetorquers.py", "test_config_magnetics.py",
     "test_magnetic_laws.py",  # issue 22: the examples' laws in-process, no node
-    "test_plot_magnetics.py", "test_magnetics_sharing.py",  # issue 22: plot's magnetics figures from a propagate bag
+    "test_plot_magnetics.py",  # issue 22: plot's magnetics figures from a propagate bag
+    "test_magnetics_sharing.py",  # issue 22: the device layer's shared evaluations
 })
 
 
