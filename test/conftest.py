@@ -144,6 +144,7 @@ CPU_ONLY_FILES = frozenset({
     "test_magnetic_laws.py",  # issue 22: the examples' laws in-process, no node
     "test_plot_magnetics.py",  # issue 22: plot's magnetics figures from a propagate bag
     "test_magnetics_sharing.py",  # issue 22: the device layer's shared evaluations
+    "test_sim_magnetics.py",  # issue 22: the Simulator with the new devices, no node
 })
 
 

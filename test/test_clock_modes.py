@@ -287,7 +287,10 @@ def test_master_at_factor_10_and_0(tmp_path):
         try:
             probe.wait_for(lambda p=probe: len(p.clocks) > 5, 20.0, "/clock")
             c0, w0 = probe.clocks[-1], time.monotonic()
-            probe.spin_for(1.0)
+            # 3 s: /clock reaches the probe in bursts on a loaded machine, so the newest one
+            # at either end may be ~0.3 s of wall time old; over 1 s that once read 12.9 at
+            # factor 10 in CI
+            probe.spin_for(3.0)
             c1, w1 = probe.clocks[-1], time.monotonic()
             ratio = (c1 - c0) / 1e9 / (w1 - w0)
             assert ratio > lo, ratio  # loose: a loaded machine is slower, never faster
