@@ -4,11 +4,14 @@ imports go downward only, with no circles (issue 20).
 - no import circle (a strongly connected component of more than one module; a package's
   ``__init__`` counts as a module, as Python runs it);
 - ``core/`` imports only ``core/``, ``models/`` only ``core/`` and ``models/``; outside the
-  package both take only the standard library, numpy and numba;
+  package both take only the standard library, numpy and numba; ``environment/`` (issue
+  22) only ``core/``, ``models/`` and itself, and outside the package the standard
+  library, numpy and the libraries made for it (erfa, sgp4, ppigrf);
 - the command-line tools (``tools/``) are leaves: no module outside ``tools/`` but
   ``entry.py`` (the dispatcher) imports one;
-- ``core/``, ``models/``, ``simulator.py`` and ``config.py`` reach no ROS, not even through
-  what they import: neither ``ros/`` nor ``rclpy`` (nor a ROS message package).
+- ``core/``, ``models/``, ``environment/``, ``simulator.py`` and ``config.py`` reach no
+  ROS, not even through what they import: neither ``ros/`` nor ``rclpy`` (nor a ROS
+  message package).
 
 Every import counts, wherever it stands: at module level, inside a function, under
 ``if TYPE_CHECKING:``.
@@ -29,6 +32,7 @@ NAME = PACKAGE.name
 # the one compiled formulation, core/formulas.py).
 KNOWN_CIRCLES: set[frozenset[str]] = set()
 PHYSICS_OUTSIDE = {"numpy", "numba"}  # what core/ and models/ may import beyond the stdlib
+ENVIRONMENT_OUTSIDE = {"numpy", "erfa", "sgp4", "ppigrf"}  # and environment/
 ROS_PREFIXES = ("rclpy", "rcl_interfaces", "rosidl", "rosgraph_msgs", "builtin_interfaces",
                 "simulation_interfaces", "tf2")
 
@@ -180,12 +184,13 @@ def test_core_and_models_import_nothing_above_them(graph):
     stdlib = set(sys.stdlib_module_names)
     bad = []
     for m in sorted(inside):
-        if not _under(m, "core", "models"):
+        if not _under(m, "core", "models", "environment"):
             continue
-        allowed = ("core",) if _under(m, "core") else ("core", "models")
+        allowed = (("core",) if _under(m, "core") else ("core", "models") if _under(m, "models")
+                   else ("core", "models", "environment"))
+        extra = ENVIRONMENT_OUTSIDE if _under(m, "environment") else PHYSICS_OUTSIDE
         bad += [f"{m} -> {NAME}.{d}" for d in sorted(inside[m]) if not _under(d, *allowed)]
-        bad += [f"{m} -> {d}" for d in sorted(outside[m])
-                if d not in stdlib and d not in PHYSICS_OUTSIDE]
+        bad += [f"{m} -> {d}" for d in sorted(outside[m]) if d not in stdlib and d not in extra]
     assert not bad, "upward or outside imports:\n" + "\n".join(bad)
 
 
@@ -199,7 +204,8 @@ def test_only_entry_imports_the_command_line_tools(graph):
 def test_the_physics_simulator_and_config_reach_no_ros(graph):
     inside, outside = graph
     bad = []
-    for start in sorted(m for m in inside if _under(m, "core", "models", "simulator", "config")):
+    for start in sorted(m for m in inside if _under(m, "core", "models", "environment",
+                                                     "simulator", "config")):
         seen, todo, via = {start}, [start], {start: start}
         while todo:
             m = todo.pop()
