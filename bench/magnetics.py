@@ -155,34 +155,15 @@ def sim_part(files: dict[tuple[str, str], Path], steps: int, rounds: int, runs: 
 # ---- part 2: the node's CPU per simulated second --------------------------------------
 
 def run_node_cpu(params: str, seconds: float) -> int:
-    """Child role: the node's process CPU per simulated second (prints ``NODE {json}``)."""
+    """Child role: the node's process CPU per simulated second (prints ``NODE {json}``),
+    measured as bench/devices.py measures it (its child role, imported: one measurement)."""
     if (os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE") != "LOCALHOST"
             or os.environ.get("ROS_DOMAIN_ID") != os.environ.get("NODE_TIMING_DOMAIN")):
         raise SystemExit("magnetics: DDS environment not set up; refusing to start rclpy")
-    import rclpy
-    from rclpy.signals import SignalHandlerOptions
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from devices import run_node_cpu as devices_node_cpu
 
-    from sdf_rotation_ros.ros.attitude_sim import AttitudeSim
-
-    args = ["--ros-args", "--params-file", params, "-r",
-            f"__ns:=/bench_magnetics_{os.getpid()}", "-p", "clock_mode:=master",
-            "-p", "real_time_factor:=0.0", "-p", "start_paused:=true"]
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    node = AttitudeSim()
-    master = node.clock
-    spp = node.sim.steps_per_publish
-    periods = max(1, round(seconds * 1e9 / node.sim.publish_ns))
-    master.run_steps(spp * 10, final_clock=False)  # warm-up
-    c0, w0 = time.process_time(), time.perf_counter()
-    for _ in range(periods):
-        master.run_steps(spp, final_clock=False)
-    cpu, wall = time.process_time() - c0, time.perf_counter() - w0
-    simulated = periods * node.sim.publish_ns / 1e9
-    print("NODE " + json.dumps({"cpu_per_sim_s": cpu / simulated,
-                                "wall_per_sim_s": wall / simulated}), flush=True)
-    node.destroy_node()
-    rclpy.shutdown()
-    return 0
+    return devices_node_cpu(params, seconds)
 
 
 def node_cpu(params: Path, seconds: float) -> float:
