@@ -5,6 +5,7 @@ import erfa
 import numpy as np
 import pytest
 
+from sdf_rotation_ros.config import ConfigError, build_config, default_values
 from sdf_rotation_ros.environment.epoch import DEFAULT_EPOCH, parse_epoch
 
 
@@ -53,3 +54,18 @@ def test_refusals_are_one_line_with_an_example(text):
 def test_non_string_refused():
     with pytest.raises(ValueError, match="2027-03-20T12:00:00Z"):
         parse_epoch(20270101)
+
+
+@pytest.mark.parametrize("value", ["2" * 100_000, 10 ** 175, ["2027"] * 10_000])
+def test_a_huge_epoch_is_refused_in_one_short_line(value):
+    """Before: the refusal repeated the whole value (a 175-digit number made a 400-character
+    line in test_config's hypothesis run; 100 kB of text, a 100 kB line)."""
+    with pytest.raises(ValueError) as caught:
+        parse_epoch(value)
+    text = str(caught.value)
+    assert "\n" not in text and len(text) < 300, text
+    values = default_values()
+    values["epoch"] = value
+    with pytest.raises(ConfigError) as refused:
+        build_config(values)
+    assert "'epoch'" in str(refused.value) and len(str(refused.value)) < 400

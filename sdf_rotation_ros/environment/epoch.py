@@ -19,6 +19,8 @@ from dataclasses import dataclass
 import erfa
 import numpy as np
 
+from ..core.checks import clip
+
 DEFAULT_EPOCH = "2027-01-01T00:00:00Z"
 """Default epoch: 2027-01-01 00:00:00 UTC (TT - UTC = 69.184 s, no leap second announced)."""
 
@@ -67,15 +69,16 @@ class Epoch:
 
 def parse_epoch(text: str) -> Epoch:
     """Parse an ISO 8601 UTC instant; one-line ``ValueError`` showing the expected form."""
+    given = clip(repr(text))  # untrusted: a huge value makes one short line
     if not isinstance(text, str):
-        raise ValueError(f"epoch: {_EXAMPLE}, got {text!r}")
+        raise ValueError(f"epoch: {_EXAMPLE}, got {given}")
     m = _FORM.fullmatch(text.strip())
     if m is None:
-        raise ValueError(f"epoch: {_EXAMPLE}, got {text!r}")
+        raise ValueError(f"epoch: {_EXAMPLE}, got {given}")
     y, mo, d, hh, mi = (int(m.group(k)) for k in range(1, 6))
     sec = float(m.group(6))
     if not 1900 <= y <= 2100:
-        raise ValueError(f"epoch: year {y} outside 1900..2100 (leap seconds, IGRF), got {text!r}")
+        raise ValueError(f"epoch: year {y} outside 1900..2100 (leap seconds, IGRF), got {given}")
     # erfa warns "dubious year" past its leap-second table (then UTC - TAI is held at the
     # last value): accepted; any other warning (e.g. seconds past the end of the day) refused
     try:
@@ -87,7 +90,7 @@ def parse_epoch(text: str) -> Epoch:
         if bad:
             raise ValueError(str(bad[0].message))
     except (ValueError, erfa.ErfaError) as exc:
-        raise ValueError(f"epoch: not a valid UTC instant ({exc}); {_EXAMPLE}, got {text!r}") \
+        raise ValueError(f"epoch: not a valid UTC instant ({exc}); {_EXAMPLE}, got {given}") \
             from None
     iso = f"{y:04d}-{mo:02d}-{d:02d}T{hh:02d}:{mi:02d}:{m.group(6)}Z"
     # keep the day number exact in jd1 and the fraction in jd2
