@@ -127,9 +127,14 @@ class ClockMaster:
                 self.run_steps(sim.steps_per_publish, final_clock=False)
             return
         target = self._sim0 + round(self.factor * (time.monotonic() - self._wall0) * 1e9)
-        if target - sim.time_ns > sim.max_catch_up_ns:
-            self.lag_resets += 1  # too slow for the factor: give up the debt, keep the pace
-            self._sim0 = target = sim.time_ns + sim.max_catch_up_ns
+        # Behind by more than max_catch_up past the next publication (as in realtime mode,
+        # core/clocked.py): too slow for the factor: give up the debt, keep the pace. Counted
+        # from the time reached instead, a publish period longer than max_catch_up (1 Hz
+        # against 0.5 s) pinned the target short of the next publication for ever.
+        allowed_ns = sim.publish_ns + sim.max_catch_up_ns
+        if target - sim.time_ns > allowed_ns:
+            self.lag_resets += 1
+            self._sim0 = target = sim.time_ns + allowed_ns
             self._wall0 = time.monotonic()
         j_target = (target - sim.epoch_ns) // sim.publish_ns * sim.steps_per_publish
         if j_target > sim.step_index:
