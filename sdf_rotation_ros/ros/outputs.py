@@ -34,9 +34,8 @@ Last-line guard (issue 19)
 
 from __future__ import annotations
 
-import math
-from collections.abc import Callable, Iterable
-from typing import TYPE_CHECKING, Any
+from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 from rclpy.event_handler import PublisherEventCallbacks
@@ -48,6 +47,7 @@ from tf2_msgs.msg import TFMessage
 
 from ..buses import BusSet
 from ..core import quaternion as quat
+from ..output_guard import finite_outputs
 from . import messages
 from .device_publishers import MagnetorquerStatePublisher, reading_publishers, static_frames
 
@@ -83,41 +83,6 @@ def quiet_publisher(node: Node, msg_type: type, topic: str, qos: QoSProfile | in
     each is a waitable the executor polls on every wait (12 of the node's 13), ~45 µs
     per callback in all; a mismatched subscriber still logs it on its side."""
     return node.create_publisher(msg_type, topic, qos, event_callbacks=QUIET_PUBLISHER)
-
-
-_READING_FIELDS = ("rate_M", "accel_M", "q_NB", "covariance_N", "b_S", "output", "vector_S")
-_SAMPLE_FIELDS = ("q_NB", "omega_B", "q_LB")
-_WHEEL_FIELDS = ("angle_rad", "speed_rad_s", "torque_Nm")
-_TORQUER_FIELDS = ("dipole_Am2",)
-
-
-def _numbers(v: Any) -> Iterable[float]:
-    """The numbers in ``v``: a number, or nested tuples/lists of them (None: none)."""
-    if v is None:
-        return ()
-    if isinstance(v, (int, float)):
-        return (v,)
-    out: list[float] = []
-    for x in v:
-        out.extend(_numbers(x))
-    return out
-
-
-def _finite(obj: Any, fields: tuple[str, ...]) -> bool:
-    return all(math.isfinite(x) for f in fields for x in _numbers(getattr(obj, f, None)))
-
-
-def finite_outputs(samples: list[Sample], readings: list) -> tuple[list, list, int, int]:
-    """``samples`` and ``readings`` without those holding a non-finite number (state,
-    LVLH attitude, wheel state, magnetorquer dipoles; a reading's rate, specific force,
-    attitude, covariance, magnetic field, sun sensor output and vector), and how many of
-    each were dropped."""
-    keep_s = [s for s in samples
-              if _finite(s, _SAMPLE_FIELDS)
-              and _finite(getattr(s, "wheels", None) or (), _WHEEL_FIELDS)
-              and _finite(getattr(s, "magnetorquers", None) or (), _TORQUER_FIELDS)]
-    keep_r = [r for r in readings if _finite(r, _READING_FIELDS)]
-    return keep_s, keep_r, len(samples) - len(keep_s), len(readings) - len(keep_r)
 
 
 class OutputSink:
