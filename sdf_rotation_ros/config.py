@@ -1571,6 +1571,24 @@ def _params_loader() -> type:
     return ParamsLoader
 
 
+def parse_assignments(assignments: Sequence[str]) -> dict[str, Any]:
+    """``name:=value`` strings (as after ``-p``) as flat values, each value read as rcl
+    reads it (YAML; ``1e-05`` is a double); :class:`ConfigError` for one without ``:=``."""
+    import yaml
+
+    out: dict[str, Any] = {}
+    for text in assignments:
+        name, sep, value = text.partition(":=")
+        if not sep or not name:
+            raise ConfigError(f"{clip(text, 120)!r}: expected name:=value")
+        try:
+            out[name] = yaml.load(value, Loader=_params_loader())
+        except yaml.YAMLError as exc:
+            raise ConfigError(f"{shown(name)}: not valid YAML: "
+                              f"{clip(' '.join(str(exc).split()), 200)}") from None
+    return out
+
+
 def _rcl_kind(value: Any) -> str | None:
     """The rcl parameter type of a list element (None: rcl refuses it in a list)."""
     if isinstance(value, bool):
@@ -1612,6 +1630,35 @@ def load_params_file(path: str, node_name: str = NODE_NAME) -> dict[str, Any]:
     (:func:`check_like_rcl`), a name it does not declare (with the closest known name),
     and a file whose sections for a node of this name are all for another namespace.
     """
+    return load_params_files([path], node_name)
+
+
+def load_params_files(paths: Sequence[str], node_name: str = NODE_NAME) -> dict[str, Any]:
+    """Defaults overlaid with each file of ``paths`` in turn (a later file wins, as with
+    ``--params-file`` given several times), each read and checked as by
+    :func:`load_params_file`; an unknown name is reported with the file it is in."""
+    values = default_values()
+    given_in: dict[str, str] = {}  # name -> the last file that gave it
+    for path in paths:
+        given = _file_parameters(path, node_name)
+        values.update(given)
+        given_in.update(dict.fromkeys(given, path))
+    names = values.get("application_point_names")
+    known = known_names(names, values)
+    if unknown := sorted(n for n in given_in if n not in set(known)):
+        points = list(names) if isinstance(names, list) else []
+        where = sorted({given_in[n] for n in unknown})
+        raise ConfigError(unknown_parameters_message(unknown, known, points,
+                                                     f"in {', '.join(where)}"))
+    for spec in named_specs(values):
+        values.setdefault(spec.name, spec.default)  # as the node declares them
+    for name in ROS_OWN_PARAMETERS:
+        values.pop(name, None)
+    return values
+
+
+def _file_parameters(path: str, node_name: str) -> dict[str, Any]:
+    """The flat ``ros__parameters`` a parameter file gives the node (no defaults)."""
     import yaml  # only offline tools need it; the node gets parameters from rcl
 
     from .params_sections import unapplied_section
@@ -1630,23 +1677,12 @@ def load_params_file(path: str, node_name: str = NODE_NAME) -> dict[str, Any]:
     why = unapplied_section(path, f"/{node_name}", {node_name})
     if why is not None:
         raise ConfigError(why)
-    values = default_values()
     given: dict[str, Any] = {}
     for key in ("/**", node_name, f"/{node_name}"):
         section = doc.get(key)
         if isinstance(section, Mapping) and isinstance(section.get("ros__parameters"), Mapping):
             given.update(flatten(section["ros__parameters"]))
-    values.update(given)
-    names = values.get("application_point_names")
-    known = known_names(names, values)
-    if unknown := sorted(n for n in given if n not in set(known)):
-        points = list(names) if isinstance(names, list) else []
-        raise ConfigError(unknown_parameters_message(unknown, known, points, f"in {path}"))
-    for spec in named_specs(values):
-        values.setdefault(spec.name, spec.default)  # as the node declares them
-    for name in ROS_OWN_PARAMETERS:
-        values.pop(name, None)
-    return values
+    return given
 
 
 def describe(config: SimConfig) -> str:
