@@ -32,7 +32,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 import struct
 import sys
 from pathlib import Path
@@ -48,6 +47,7 @@ from fsw_ccsds_common import (
     MAG_MID,
     TRUTH_MID,
     CcsdsLink,
+    add_lockstep_arguments,
     lockstep_node,
     parse_address,
     run_free,
@@ -170,7 +170,8 @@ def plot(fsw: BdotFsw, path: str, period_s: float = 5676.978) -> None:
 
 def lockstep_main(args) -> int:
     """A paused master node with the bus on free ports, stepped 1 s at a time."""
-    with lockstep_node(["examples/cubesat_3u_magnetics.yaml"], args.sim_log) as (link, harness):
+    with lockstep_node(["examples/cubesat_3u_magnetics.yaml"], args.sim_log,
+                       in_process=args.in_process) as (link, harness):
         fsw = BdotFsw(link, sun=args.sun)
         run_lockstep(fsw, stepper(harness, PERIOD_NS), round(args.duration))
         report(fsw)
@@ -186,14 +187,12 @@ def main() -> int:
     parser.add_argument("--command", default="127.0.0.1:47000",
                         help="telecommands to (the node's ccsds_udp.listen_address:port)")
     parser.add_argument("--duration", type=float, default=6800.0, help="[s] simulation time")
-    parser.add_argument("--lockstep", action="store_true",
-                        help="start a paused master node and step it in lockstep")
     parser.add_argument("--sun", action="store_true",
                         help="after the detumble, the magnetic Sun acquisition of +X")
-    parser.add_argument("--sim-log", default=os.devnull, help="with --lockstep: node output")
+    add_lockstep_arguments(parser)
     parser.add_argument("--plot", metavar="FILE", help="write the body-rate plot (PNG) here")
     args = parser.parse_args()
-    if args.lockstep:
+    if args.lockstep or args.in_process:
         return lockstep_main(args)
 
     link = CcsdsLink(parse_address(args.listen), parse_address(args.command))

@@ -7,7 +7,10 @@ and the two ways of running against ``attitude_sim``:
 - lockstep (:func:`lockstep_node`, :func:`run_lockstep`): a paused master node, started on
   free ports and stepped by the package's test harness (the only part that imports ROS,
   loaded for that mode alone); after each step the flight software takes every telemetry
-  packet of it and answers before the next step, so the run is deterministic.
+  packet of it and answers before the next step, so the run is deterministic;
+- lockstep in this process (``in_process``): the package's Simulator and its CCSDS port
+  (``sdf_rotation_ros.buses.lockstep``, no ROS) instead of the node: the same packets,
+  the same rule for telecommands, no node and no DDS (a few times faster).
 
 numpy, ``socket``, ``struct`` only: no ROS, no import of this package outside lockstep.
 """
@@ -139,11 +142,17 @@ def stepper(harness: Any, period_ns: int) -> Callable[[], int]:
 
 
 @contextmanager
-def lockstep_node(params_files: Sequence[str], sim_log: str,
-                  params: Sequence[str] = ()) -> Iterator[tuple[CcsdsLink, Any]]:
+def lockstep_node(params_files: Sequence[str], sim_log: str, params: Sequence[str] = (),
+                  in_process: bool = False) -> Iterator[tuple[CcsdsLink, Any]]:
     """A paused master node (``params_files``, relative to the repository, then the
     ``name:=value`` ``params``) with the bus on free ports, its output to ``sim_log``:
-    yields the link to it and the harness that steps it; stops both at the end."""
+    yields the link to it and the harness that steps it; stops both at the end. With
+    ``in_process``, the Simulator and its bus in this process instead (no ROS, no node,
+    ``sim_log`` unused): yields the link and the ``BusLockstep`` that steps it."""
+    if in_process:
+        with _in_process(params_files, params) as pair:
+            yield pair
+        return
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     os.environ.setdefault("ROS_DOMAIN_ID", "42")
     import signal
@@ -176,6 +185,34 @@ def lockstep_node(params_files: Sequence[str], sim_log: str,
         node.wait(10)
         rclpy.try_shutdown()
         link.close()
+
+
+@contextmanager
+def _in_process(params_files: Sequence[str], params: Sequence[str]
+                ) -> Iterator[tuple[CcsdsLink, Any]]:
+    from sdf_rotation_ros.buses.lockstep import BusLockstep
+    from sdf_rotation_ros.config import parse_assignments
+
+    link = CcsdsLink(("127.0.0.1", 0), ("127.0.0.1", 0))
+    overrides = parse_assignments(params)
+    overrides.update({"ccsds_udp.enabled": True, "ccsds_udp.listen_address": "127.0.0.1",
+                      "ccsds_udp.listen_port": 0, "ccsds_udp.telemetry_port": link.port})
+    try:
+        with BusLockstep.from_files([str(REPO / f) for f in params_files],
+                                    overrides) as sim:
+            link.command_address = ("127.0.0.1", sim.port("ccsds_udp").listen_port)
+            yield link, sim
+    finally:
+        link.close()
+
+
+def add_lockstep_arguments(parser: Any) -> None:
+    """``--lockstep``, ``--in-process`` and ``--sim-log`` on an example's argparse parser."""
+    parser.add_argument("--lockstep", action="store_true",
+                        help="start a paused master node and step it in lockstep")
+    parser.add_argument("--in-process", action="store_true",
+                        help="lockstep without ROS: the simulator and its bus in this process")
+    parser.add_argument("--sim-log", default=os.devnull, help="with --lockstep: node output")
 
 
 def parse_address(text: str) -> tuple[str, int]:

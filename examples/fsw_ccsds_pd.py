@@ -36,7 +36,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 import struct
 import sys
 from collections import deque
@@ -52,6 +51,7 @@ from fsw_ccsds_common import (
     TRACKER_MID,
     TRUTH_MID,
     CcsdsLink,
+    add_lockstep_arguments,
     lockstep_node,
     parse_address,
     run_free,
@@ -217,7 +217,8 @@ def report(ctl: PdController) -> None:
 def lockstep_main(args) -> int:
     """Start a paused master node with the bus on free ports, step it with the harness."""
     with lockstep_node(["config/microsat.yaml"], args.sim_log,
-                       [f"publish_rate:={args.control_rate}"]) as (link, harness):
+                       [f"publish_rate:={args.control_rate}"],
+                       in_process=args.in_process) as (link, harness):
         ctl = PdController(link, control_rate_hz=args.control_rate)
         run_lockstep(ctl, stepper(harness, ctl.period_ns),
                      round(args.duration * 1e9 / ctl.period_ns))
@@ -237,13 +238,11 @@ def main() -> int:
     parser.add_argument("--byte-order", choices=("little", "big"), default="little")
     parser.add_argument("--control-rate", type=float, default=20.0, help="[Hz]")
     parser.add_argument("--duration", type=float, default=200.0, help="[s] simulation time")
-    parser.add_argument("--lockstep", action="store_true",
-                        help="start a paused master node and step it in lockstep")
-    parser.add_argument("--sim-log", default=os.devnull, help="with --lockstep: node output")
+    add_lockstep_arguments(parser)
     parser.add_argument("--plot", metavar="FILE",
                         help="write the pointing-error plot (PNG) here (directories made)")
     args = parser.parse_args()
-    if args.lockstep:
+    if args.lockstep or args.in_process:
         return lockstep_main(args)
 
     link = CcsdsLink(parse_address(args.listen), parse_address(args.command), args.header,

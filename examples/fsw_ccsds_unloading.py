@@ -15,13 +15,15 @@ Lockstep (a paused master node stepped 1 s at a time by the test harness)::
 
     .venv/bin/python examples/fsw_ccsds_unloading.py --lockstep --duration 11354
     .venv/bin/python examples/fsw_ccsds_unloading.py --lockstep --duration 11354 --no-unloading
+
+``--in-process`` instead of ``--lockstep``: the same lockstep against the package's
+Simulator and CCSDS port in this process (no ROS, no node; a few times faster).
 """
 
 from __future__ import annotations
 
 import argparse
 import math
-import os
 import struct
 import sys
 from pathlib import Path
@@ -38,6 +40,7 @@ from fsw_ccsds_common import (
     TRUTH_MID,
     WHEELS_MID,
     CcsdsLink,
+    add_lockstep_arguments,
     lockstep_node,
     run_lockstep,
     stepper,
@@ -152,7 +155,8 @@ def report(fsw: UnloadingFsw) -> None:
 
 def lockstep_main(args) -> int:
     with lockstep_node(["config/microsat.yaml", "examples/microsat_unloading.yaml"],
-                       args.sim_log) as (link, harness):
+                       args.sim_log,
+                       in_process=args.in_process) as (link, harness):
         fsw = UnloadingFsw(link, unloading=not args.no_unloading)
         run_lockstep(fsw, stepper(harness, 1_000_000_000), round(args.duration))
         report(fsw)
@@ -162,11 +166,12 @@ def lockstep_main(args) -> int:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--duration", type=float, default=11354.0, help="[s] simulation time")
-    parser.add_argument("--lockstep", action="store_true", required=True,
-                        help="start a paused master node and step it in lockstep")
     parser.add_argument("--no-unloading", action="store_true", help="wheels only")
-    parser.add_argument("--sim-log", default=os.devnull, help="node output")
-    return lockstep_main(parser.parse_args())
+    add_lockstep_arguments(parser)
+    args = parser.parse_args()
+    if not (args.lockstep or args.in_process):
+        parser.error("one of --lockstep, --in-process is required")
+    return lockstep_main(args)
 
 
 if __name__ == "__main__":

@@ -2,7 +2,8 @@
 # example (examples/fsw_ccsds_unloading.py): the microsat held 45 deg pitched about y_L off
 # LVLH (its gravity gradient then a constant ~2.6 uN m about pitch), the IGRF-14 field,
 # three 5 A m^2 magnetorquers on x, y, z and microsat's magnetometer at 1 Hz; 10 Hz physics, 1 Hz
-# publications (the control period), IMU 10 Hz and star tracker 1 Hz.
+# publications (the control period), IMU 10 Hz and star tracker 1 Hz; the six coarse sun
+# sensors, which this flight software does not read, at 1 Hz.
 # Start: ros2 run sdf_rotation_ros attitude_sim --ros-args --params-file config/microsat.yaml \
 #            --params-file examples/microsat_unloading.yaml
 /**:
@@ -28,3 +29,10 @@
     magnetometers:                  # microsat's own HMC5883L, sampled once per control period
       magnetometer:
         rate: 1.0
+    sun_sensors:
+      css_px: {rate: 1.0}
+      css_mx: {rate: 1.0}
+      css_py: {rate: 1.0}
+      css_my: {rate: 1.0}
+      css_pz: {rate: 1.0}
+      css_mz: {rate: 1.0}

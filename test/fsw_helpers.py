@@ -8,7 +8,6 @@ conftest.py has already put DDS on loopback and chosen this run's ROS_DOMAIN_ID.
 
 from __future__ import annotations
 
-import importlib.util
 import re
 import subprocess
 import sys
@@ -18,6 +17,8 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
+from examples_loader import load_example  # noqa: F401  (the tests import it from here)
+
 from sdf_rotation_ros.ros.harness import Harness
 
 from ros_helpers import start_sim, write_params
@@ -26,16 +27,6 @@ REPO = Path(__file__).resolve().parents[1]
 # a paused master with the bus on, its telecommand port chosen by the node
 MASTER = {"clock_mode": "master", "start_paused": True,
           "ccsds_udp": {"enabled": True, "listen_port": 0}}
-
-
-def load_example(path: Path) -> ModuleType:
-    """The example script ``path`` as a module (named as its file), its directory on
-    sys.path for its sibling modules."""
-    sys.path.insert(0, str(path.parent))
-    spec = importlib.util.spec_from_file_location(path.stem, path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 def run_without_ros(path: Path) -> subprocess.CompletedProcess:
