@@ -77,3 +77,53 @@ def test_bdot_over_ccsds_detumbles_from_10_deg_s_within_1_1_orbits_in_lockstep(f
     _, err, _, datagrams, *bad = ctl.housekeeping
     assert err == 0 and bad == [0] * 5
     assert ctl.commands - 2 <= datagrams <= ctl.commands
+
+
+FREE_S = 300.0  # simulation time of the free-running run
+FACTOR = 20.0  # real_time_factor: 15 s of wall time
+
+
+@pytest.fixture(scope="module")
+def free_run(tmp_path_factory):
+    """The same flight software free-running (``run_free``: it answers telemetry as it
+    comes) against a playing master node at 20x real time, started paused and played
+    once the link is up, so that no packet of the start is missed."""
+    init_rclpy()
+    example = load_example(EXAMPLE)
+    with fsw_node(example, tmp_path_factory.mktemp("fsw_bdot_free"), [PARAMS], f"{NS}_free",
+                  {**FAST, "real_time_factor": FACTOR}) as (link, harness):
+        ctl = example.BdotFsw(link)
+        harness.play()
+        example.run_free(ctl, FREE_S)
+        harness.play(False)
+    return example, ctl
+
+
+def test_bdot_free_running_damps_the_rate_as_in_lockstep(free_run):
+    """Free-running, the commands reach the node some milliseconds (at 20x: some tenths
+    of a simulated second at most) after the packet that caused them, so the run is not the
+    lockstep one; the rate must still fall at the lockstep rate to within 25 %, the
+    off-window sample be taken every second, and the node take every command."""
+    example, ctl = free_run
+    with example.lockstep_node([str(PARAMS.relative_to(REPO))], "", [
+            f"{k}:=1.0" for k in ("imus.gyro.rate", *(f"sun_sensors.{n}.rate" for n in (
+                "css_px", "css_mx", "css_py", "css_my", "css_pz", "css_mz")))],
+            in_process=True) as (link, sim):
+        lock = example.BdotFsw(link)
+        example.run_lockstep(lock, example.stepper(sim, example.PERIOD_NS), round(FREE_S))
+
+    def fall(rates):  # [deg/s] from the first truth packet to FREE_S - 1 s later
+        w = {round(t): np.linalg.norm(x) for t, x in rates}
+        t0 = round(rates[0][0])
+        return math.degrees(w[t0] - w[t0 + round(FREE_S) - 1])
+
+    free, locked = fall(ctl.rates), fall(lock.rates)
+    print(f"|omega| fell by {free:.3f} deg/s free-running, {locked:.3f} deg/s in lockstep "
+          f"over {FREE_S:.0f} s; {ctl.commands} commands, {ctl.samples_used} samples")
+    assert math.degrees(np.linalg.norm(ctl.rates[0][1])) == pytest.approx(10.0, rel=1e-2)
+    assert locked > 0.2  # the lockstep run detumbles measurably in this time
+    assert free == pytest.approx(locked, rel=0.25)
+    assert ctl.samples_used >= FREE_S - 2 and ctl.commands >= FREE_S
+    _, err, _, datagrams, *bad = ctl.housekeeping
+    assert err == 0 and bad == [0] * 5
+    assert datagrams >= ctl.commands - 3  # all taken but those in flight at the last packet
