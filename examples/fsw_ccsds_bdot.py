@@ -26,6 +26,9 @@ package's test harness, loaded for that mode alone, as ``examples/fsw_ccsds_pd.p
 
     .venv/bin/python examples/fsw_ccsds_bdot.py --lockstep --duration 6800 \\
         --plot sdf_figures/fsw_ccsds_bdot.png
+
+``--in-process`` instead of ``--lockstep``: the same lockstep against the package's
+Simulator and CCSDS port in this process (no ROS, no node; a few times faster).
 """
 
 from __future__ import annotations
