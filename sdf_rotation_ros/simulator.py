@@ -38,6 +38,13 @@ The environment and its devices (issue 22)
     :class:`Sample` carries :class:`MagnetorquersSample`. A TLE orbit (``orbit.tle``,
     ``SimConfig.tle_orbit``) drives gravity gradient (``OrbitGravityGradient``),
     LVLH and the environment; an SGP4 failure during the run is a :attr:`fault`.
+Faults (issue 23, ``faults.py``)
+    :meth:`set_fault`: a device (sensor, IMU channel, wheel, magnetorquer, application
+    point, bus link) in a fault mode from the first physics step at or after a time; one
+    fault per device, ``none`` clears it, :meth:`reset` clears them all. Sensor faults act
+    on the readings (``models/sensor_faults.py``), actuator faults on the commands and the
+    propagator; bus links and ``garbage`` are the buses' (:meth:`link_fault`,
+    :meth:`garbage`). :attr:`faults`, :meth:`take_fault_changes`.
 
 All times are integer nanoseconds of simulation time.
 """
@@ -67,9 +74,11 @@ from .core.integrators import get_integrator
 from .core.propagator import Propagator
 from .core.wrench import CENTRE_OF_MASS, ApplicationPoint, Wrench, WrenchError
 from .environment import Environment, parse_epoch
+from .faults import Fault, FaultError, FaultTimeline, check, devices
 from .models.devices import DeviceHub, ImuReading, Reading, StarTrackerReading
 from .models.magnetometer import MagnetometerReading
 from .models.orbit import EARTH_MU
+from .models.sensor_faults import SensorFaults
 from .models.sun_sensor import SunSensorReading
 
 __all__ = ["ImuReading", "MagnetometerReading", "MagnetorquersSample", "Reading",
@@ -125,10 +134,20 @@ class Simulator:
                 list(zip(config.magnetometers, config.magnetometer_steps, strict=True)),
                 list(zip(config.sun_sensors, config.sun_sensor_steps, strict=True)),
                 self.environment, config.steps_per_publish)
+        self._faults = FaultTimeline()
+        self._fault_devices = devices(config)
+        self._faults.on_change = self._fault_changed
+        seeds = {}
+        for sp in config.imus:
+            seeds[f"{sp.name}.gyro"] = seeds[f"{sp.name}.accel"] = sp.seed
+        for sp in (*config.star_trackers, *config.magnetometers, *config.sun_sensors):
+            seeds[sp.name] = sp.seed
+        self._sensor_faults = SensorFaults(self._faults, seeds,
+                                           {t.name: t.q_BS for t in config.star_trackers})
         self._clocked = ClockedSimulation(
             prop, commands, config.step_ns,
             config.steps_per_publish, epoch_ns, config.max_catch_up_ns, max_burst,
-            devices=self._devices,
+            devices=self._devices, events=self._faults,
         )
         self.counters: Counter[str] = Counter()
         self._last_stamp: dict[Hashable, int] = {}
@@ -324,8 +343,65 @@ class Simulator:
             self._clocked.restart(epoch_ns)
         if keep_state:
             self._clocked.set_state(q, w)
+        self._faults.reset(self.time_ns)
+        self._sensor_faults.reset()
         self._last_stamp.clear()
         self.counters["resets"] += 1
+
+    # -- faults -----------------------------------------------------------------------
+    def set_fault(self, device: str, mode: Any, value: Sequence[Any] = (),
+                  t_ns: int | None = None) -> Fault:
+        """Put ``device`` in ``mode`` with ``value`` (``faults.py``: devices, modes,
+        values; ``none`` clears) from the first physics step starting at or after
+        ``t_ns`` (None, or a time already passed: the next step). A bad fault is a
+        ``FaultError`` with the reason (counted, ``faults_rejected``) and changes
+        nothing. Returns the fault as validated."""
+        try:
+            fault = check(self.config, device, mode, value)
+        except FaultError:
+            self.counters["faults_rejected"] += 1
+            raise
+        c = self._clocked
+        t = c.time_ns if t_ns is None else max(int(t_ns), c.time_ns)
+        t = c.epoch_ns - (c.epoch_ns - t) // c.step_ns * c.step_ns  # up onto the grid
+        self._faults.push(t, fault)
+        self.counters["faults_set"] += 1
+        return fault
+
+    @property
+    def faults(self) -> dict[str, Fault]:
+        """The active faults at the time reached, by device."""
+        self._faults.update(self.time_ns)
+        return dict(self._faults.active)
+
+    def take_fault_changes(self) -> list[tuple[int, Fault]]:
+        """Every fault change since the last call: (time it acts from [ns], fault; mode
+        ``none`` for a cleared one), in order (a reset's clearing included)."""
+        self._faults.update(self.time_ns)
+        return self._faults.take_changes()
+
+    def link_fault(self, name: str) -> Fault | None:
+        """The active fault of bus link ``name`` (``ccsds_udp``, ``uart.<device>``) at the
+        time reached (None: none)."""
+        self._faults.update(self.time_ns)
+        return self._faults.active.get(name)
+
+    def garbage(self, device: str, stamp_ns: int) -> bool:
+        """Sensor ``device`` (an IMU by its name) sends its reading of ``stamp_ns`` with a
+        bad checksum or CRC on the buses (mode ``garbage``)."""
+        return self._sensor_faults.garbage(device, stamp_ns)
+
+    def _fault_changed(self, t_ns: int, fault: Fault) -> None:
+        """An actuator fault acts from the step at ``t_ns`` (sensors and links are
+        looked up when they produce output)."""
+        d = self._fault_devices[fault.device]
+        dev = self._devices
+        if d.kind == "wheel" and dev is not None:
+            dev.set_wheel_fault(d.index, fault.mode, fault.value)
+        elif d.kind == "magnetorquer" and dev is not None:
+            dev.set_torquer_fault(d.index, fault.mode)
+        elif d.kind == "point":
+            self._clocked.commands.set_frame_fault(fault.device, fault.mode)
 
     # -- commands ---------------------------------------------------------------------
     def resolve_frame(self, frame_id: str) -> ApplicationPoint | None:
@@ -521,8 +597,16 @@ class Simulator:
             self._devices.keep_invalid = bool(on)
 
     def take_readings(self) -> list[Reading]:
-        """Sensor readings since the last call, in time order."""
-        return self._devices.take() if self._devices is not None else []
+        """Sensor readings since the last call, in time order, as the sensor faults make
+        them (a delayed one once the time reached is its stamp + the delay)."""
+        if self._devices is None:
+            return []
+        self._faults.update(self.time_ns)
+        readings = self._devices.take()
+        if not self._faults.ever and not self._sensor_faults.holding:
+            self._sensor_faults.observe(readings)  # what a stuck fault would repeat
+            return readings
+        return self._sensor_faults.apply(readings, self.time_ns)
 
     def record_wrench_changes(self, on: bool = True) -> None:
         """Keep every change of the net wrench for :meth:`take_wrench_changes`."""
@@ -562,6 +646,8 @@ class Simulator:
             "slips": c.slips,
             "slipped_s": f"{c.slipped_ns / 1e9:.6f}",
             **self._device_counters(),
+            **dict(self._sensor_faults.counters),
+            "faults_active": len(self.faults),
             **dict(self.counters),
         }
 

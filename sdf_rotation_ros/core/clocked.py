@@ -82,6 +82,14 @@ class Devices(Protocol):
     env_fault: str | None
 
 
+class Events(Protocol):
+    """A further source of events on the grid (the fault timeline, ``faults.py``): what
+    is due at a step's start time acts from that step."""
+
+    def update(self, t_ns: int) -> None: ...
+    def next_event_ns(self) -> int: ...
+
+
 class ClockedSimulation:
     """Propagator + held commands stepped on a fixed grid of simulation time."""
 
@@ -95,6 +103,7 @@ class ClockedSimulation:
         max_catch_up_ns: int,
         max_burst: int | None = None,
         devices: Devices | None = None,
+        events: Events | None = None,
     ) -> None:
         if step_ns <= 0 or steps_per_publish < 1:
             raise ValueError("step_ns must be > 0 and steps_per_publish >= 1")
@@ -106,6 +115,7 @@ class ClockedSimulation:
         self.max_catch_up_ns = int(max_catch_up_ns)
         self.max_burst = max_burst
         self.devices = devices
+        self.events = events
         self.paused = False
         self.fault: str | None = None
         # (t_ns, net wrench) each time the net wrench changes, when record_wrench is set
@@ -193,13 +203,17 @@ class ClockedSimulation:
             self._run_device_steps_until(j_end)
             return
         j = self.next_step
-        cmds = self.commands
+        cmds, events = self.commands, self.events
         while j < j_end:
             t_ns = self.epoch_ns + j * self.step_ns
+            if events is not None:
+                events.update(t_ns)
             if cmds.update(t_ns):
                 self._net_changed(t_ns)
             # run in one burst up to the step at which the next command or timeout falls
             event = cmds.next_event_ns()
+            if events is not None:
+                event = min(event, events.next_event_ns())
             n = min(j_end, -((self.epoch_ns - event) // self.step_ns)) - j  # ceil division
             n = max(n, 1)
             if not (self.paused or self.fault):
@@ -212,15 +226,19 @@ class ClockedSimulation:
         sensors sampled at theirs (at step index j: the state after j steps, before the
         commands due at j act, so with the torques of the step that ended there)."""
         j = self.next_step
-        cmds, dev = self.commands, self.devices
+        cmds, dev, events = self.commands, self.devices, self.events
         assert dev is not None
         dev.sample_due(j, self.epoch_ns + j * self.step_ns)
         while j < j_end:
             t_ns = self.epoch_ns + j * self.step_ns
+            if events is not None:
+                events.update(t_ns)
             if cmds.update(t_ns):
                 self._net_changed(t_ns)
             dev.update(t_ns)
             event = min(cmds.next_event_ns(), dev.next_event_ns())
+            if events is not None:
+                event = min(event, events.next_event_ns())
             n = min(j_end, -((self.epoch_ns - event) // self.step_ns), dev.next_sample_step()) - j
             n = max(n, 1)
             if not (self.paused or self.fault):

@@ -37,6 +37,10 @@ class WrenchCommands:
         self.latest: dict[Hashable, Wrench] = {}
         self.net = Wrench()
         self.expired = 0  # sources that stopped contributing by timeout
+        # point faults (issue 23): frame id -> "off" (its sources count for nothing) or
+        # "stuck" (its sources' held wrenches frozen: new commands and timeouts ignored)
+        self.frame_faults: dict[str, str] = {}
+        self._dirty = False
 
     def push(self, t_ns: int, source: Hashable, wrench: Wrench) -> bool:
         """Queue ``wrench`` of ``source`` acting from ``t_ns``; False if the queue is full.
@@ -59,7 +63,8 @@ class WrenchCommands:
         return True
 
     def clear(self) -> None:
-        """Drop every held and queued command."""
+        """Drop every held and queued command (point faults stay: the fault timeline
+        clears them)."""
         self._pending.clear()
         self._last_pending.clear()
         self._active.clear()
@@ -84,22 +89,32 @@ class WrenchCommands:
         """Time of the next queued command or timeout, :data:`NEVER` if none."""
         t = self._pending[0][0] if self._pending else NEVER
         if self.timeout_ns > 0 and self._active:
-            t = min(t, min(r for r, _ in self._active.values()) + self.timeout_ns)
+            stuck = self._stuck_frames() if self.frame_faults else ()
+            held = [r for s, (r, _) in self._active.items() if not (stuck and _frame(s) in stuck)]
+            if held:
+                t = min(t, min(held) + self.timeout_ns)
         return t
 
     def update(self, t_ns: int) -> bool:
         """Apply what is due at ``t_ns``: queued commands, then timeouts; True if net changed."""
         changed = False
         pending = self._pending
+        stuck = self._stuck_frames() if self.frame_faults else ()
         while pending and pending[0][0] <= t_ns:
             entry = heapq.heappop(pending)
             t, _, source, wrench = entry
             if self._last_pending.get(source) is entry:
                 del self._last_pending[source]
+            if stuck and _frame(source) in stuck:
+                continue  # a stuck point takes no command
             self._active[source] = (t, wrench)
             changed = True
+        if self._dirty:
+            self._dirty = False
+            changed = True
         if self.timeout_ns > 0:
-            stale = [s for s, (r, _) in self._active.items() if t_ns - r >= self.timeout_ns]
+            stale = [s for s, (r, _) in self._active.items() if t_ns - r >= self.timeout_ns
+                     and not (stuck and _frame(s) in stuck)]
             for s in stale:
                 del self._active[s]
             self.expired += len(stale)
@@ -115,7 +130,28 @@ class WrenchCommands:
         return True
 
     def _combine(self) -> Wrench:
+        if self.frame_faults:
+            off = {f for f, m in self.frame_faults.items() if m == "off"}
+            return net_wrench(w for s, (_, w) in self._active.items() if _frame(s) not in off)
         return net_wrench(w for _, w in self._active.values())
+
+    def _stuck_frames(self) -> set[str]:
+        return {f for f, m in self.frame_faults.items() if m == "stuck"}
+
+    def set_frame_fault(self, frame_id: str, mode: str) -> None:
+        """A point fault on the sources commanding at ``frame_id`` (sources are
+        ``(topic, frame_id)``): ``off``, ``stuck`` or ``none``; acts at the next
+        :meth:`update` (the step it is due at)."""
+        if mode == "none":
+            self.frame_faults.pop(frame_id, None)
+        else:
+            self.frame_faults[frame_id] = mode
+        self._dirty = True
+
+
+def _frame(source: Hashable) -> object:
+    """The frame id of a ``(topic, frame_id)`` source (None for another kind)."""
+    return source[1] if isinstance(source, tuple) and len(source) == 2 else None
 
 
 class WheelCommands(WrenchCommands):

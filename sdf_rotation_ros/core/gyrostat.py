@@ -286,6 +286,12 @@ class GyrostatPropagator:
         self.refused_omega = math.nan
         self.clipped = [0] * nw
         self._friction = any(wheels.viscous) or any(wheels.coulomb)
+        # wheel faults (issue 23): the configured limits, and the seized wheels' phase
+        self._max_torque_cfg = [float(v) for v in wheels.max_torque]
+        self._coulomb_cfg = [float(v) for v in wheels.coulomb]
+        self._seized: dict[int, str] = {}  # wheel -> "stopping" or "locked"
+        self._stop_step: dict[int, float] = {}  # a stopping wheel's speed change a step
+        self._I_inv = inertia.inverse
         m = inertia.matrix
         self._I = tuple(float(v) for row in m for v in row)
         self._K = tuple(v for row in self.gyrostat._iw_inv for v in row)
@@ -431,6 +437,63 @@ class GyrostatPropagator:
         self._commit()  # the pending run had the old motor torques
         self.commanded = [float(c) for c in commanded]
         self._plan = None
+
+    def set_wheel_fault(self, i: int, mode: str, value: Sequence[float] = ()) -> None:
+        """Wheel ``i``'s fault from the next step: ``derated`` (``max_torque`` becomes
+        ``value[0]`` [N m]), ``seized`` (a bearing seizure: a friction torque of constant
+        magnitude ``J |Omega| / value[0]`` stops the wheel in ``value[0]`` s; at the step
+        it reaches or passes zero the wheel locks to the body: its remaining momentum
+        ``J Omega a`` goes into the body rate, ``omega += I⁻¹ J Omega a``, and it stays at
+        zero, each step's drift moved into the body the same way, so the total angular
+        momentum is unchanged), anything else (``none``): the configured limits. The motor
+        command side (off, stuck, no motor torque while seized) is the caller's."""
+        self._commit()
+        self._plan = None
+        self._seized.pop(i, None)
+        max_torque, coulomb = self._max_torque_cfg[i], self._coulomb_cfg[i]
+        if mode == "derated":
+            max_torque = float(value[0])
+        elif mode == "seized":
+            speed = self.speeds[i]
+            if speed == 0.0:
+                self._seized[i] = "locked"
+            else:
+                self._seized[i] = "stopping"
+                coulomb += self.wheels.J[i] * abs(speed) / float(value[0])
+                self._stop_step[i] = abs(speed) / float(value[0]) * self.dt
+        self.wheels.max_torque[i] = max_torque
+        self._max_torque[i] = max_torque
+        self.gyrostat.cc[i] = coulomb
+        self._fr[2][i] = coulomb
+        self._friction = (any(self.gyrostat.cv) or any(self.gyrostat.cc)
+                          or bool(self._seized))
+
+    def _seize(self, y: Sequence[float], nxt: list[float]) -> None:
+        """After a step (``y`` to ``nxt``): a stopping wheel that reached or passed zero
+        locks; a locked wheel's speed goes into the body rate (momentum kept)."""
+        for i, phase in self._seized.items():
+            s0, s1 = y[7 + i], nxt[7 + i]
+            if phase == "stopping":
+                # stopped: at or through zero, or within a step's deceleration of it (RK4
+                # stages straddling zero see the friction turn and stall short of it)
+                if not (s0 == 0.0 or (s0 > 0.0) != (s1 > 0.0)
+                        or abs(s1) <= self._stop_step[i]):
+                    continue
+                self._seized[i] = "locked"
+                self.gyrostat.cc[i] = self._coulomb_cfg[i]
+                self._fr[2][i] = self._coulomb_cfg[i]
+            if s1 != 0.0:
+                j, a = self.wheels.J[i], self.wheels.axes[i]
+                dh = (j * s1 * a[0], j * s1 * a[1], j * s1 * a[2])
+                for r in range(3):
+                    row = self._I_inv[r]
+                    nxt[4 + r] += row[0] * dh[0] + row[1] * dh[1] + row[2] * dh[2]
+                nxt[7 + i] = 0.0
+
+    @property
+    def seized(self) -> dict[int, str]:
+        """Seized wheels: index -> ``stopping`` or ``locked``."""
+        return dict(self._seized)
 
     @property
     def t(self) -> float:
@@ -588,6 +651,8 @@ class GyrostatPropagator:
                 self._refuse(nxt[4:7])
                 self._store(y, i)
                 return i
+            if self._seized:
+                self._seize(y, nxt)
             self.applied = u
             y = nxt
         self._store(y, n)

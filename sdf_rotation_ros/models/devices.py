@@ -64,6 +64,8 @@ class ImuReading:
     stamp_ns: int
     rate_M: quat.Vec3
     accel_M: quat.Vec3
+    gyro_valid: bool = True  # false: the channel has no output (a fault: zeros here)
+    accel_valid: bool = True
 
 
 @dataclass(frozen=True)
@@ -165,6 +167,10 @@ class DeviceHub:
         self.magnetorquer_commands = WheelCommands(len(self.torquers), command_timeout_ns)
         self.dipole_limits = DipoleLimits(self.torquers)
         self.applied_dipoles: tuple[float, ...] = (0.0,) * len(self.torquers)
+        self._clipped_dipoles: tuple[float, ...] = self.applied_dipoles
+        # actuator faults: index -> (mode, the value held by a stuck one)
+        self.wheel_faults: dict[int, tuple[str, float]] = {}
+        self.torquer_faults: dict[int, tuple[str, float]] = {}
         self.imus = [_ImuStream(s, n, mass) for s, n in imus]
         self.trackers = [_TrackerStream(s, n, sun_N) for s, n in trackers]
         self.mags = [_MagStream(s, n) for s, n in magnetometers]
@@ -202,15 +208,60 @@ class DeviceHub:
     # -- the clocked simulation's hooks ------------------------------------------------
     def update(self, t_ns: int) -> None:
         if self.wheel_names and self.wheel_commands.update(t_ns):
-            self.prop.set_motor_commands(self.wheel_commands.net)
+            self._set_motor_commands()
         if self.torquers and self.magnetorquer_commands.update(t_ns):
             self._apply_dipoles()
 
+    def _set_motor_commands(self) -> None:
+        """The held motor commands, as the wheel faults leave them, to the propagator."""
+        u = self.wheel_commands.net
+        if self.wheel_faults:
+            u = list(u)
+            for i, (mode, frozen) in self.wheel_faults.items():
+                if mode in ("off", "seized"):
+                    u[i] = 0.0
+                elif mode == "stuck":
+                    u[i] = frozen
+        self.prop.set_motor_commands(u)
+
     def _apply_dipoles(self) -> None:
         """The held dipole commands, clipped (counted), as the propagator's net dipole."""
-        applied = self.dipole_limits.apply(self.magnetorquer_commands.net)
+        self._clipped_dipoles = tuple(self.dipole_limits.apply(self.magnetorquer_commands.net))
+        self._set_dipoles()
+
+    def _set_dipoles(self) -> None:
+        """The clipped commands as the magnetorquer faults leave them: applied."""
+        applied = list(self._clipped_dipoles)
+        for i, (mode, frozen) in self.torquer_faults.items():
+            if mode == "off":
+                applied[i] = 0.0
+            elif mode == "stuck":
+                applied[i] = frozen
+            elif mode == "reversed":
+                applied[i] = -applied[i]
         self.applied_dipoles = tuple(applied)
         self.prop.set_dipole(net_dipole_B(self.torquers, applied))
+
+    # -- actuator faults (issue 23; the Simulator's fault timeline calls these) ---------
+    def set_wheel_fault(self, i: int, mode: str, value: Sequence[float] = ()) -> None:
+        """Wheel ``i`` from the next step: ``off`` (no motor torque: it coasts with its
+        friction), ``stuck`` (the motor torque applied in the last step, held; commands
+        ignored), ``seized``, ``derated`` (:meth:`GyrostatPropagator.set_wheel_fault`;
+        seized: no motor torque either), ``none``."""
+        self.wheel_faults.pop(i, None)
+        if mode != "none":
+            self.wheel_faults[i] = (mode, float(self.prop.applied[i]))
+        self.prop.set_wheel_fault(i, mode, value)
+        self._set_motor_commands()
+
+    def set_torquer_fault(self, i: int, mode: str) -> None:
+        """Magnetorquer ``i`` from the next step: ``off`` (no dipole), ``stuck`` (the
+        dipole applied now, held; commands ignored), ``reversed`` (the applied dipole's
+        sign turned), ``none``."""
+        self.torquer_faults.pop(i, None)
+        if mode != "none":
+            self.torquer_faults[i] = (mode, float(self.applied_dipoles[i]))
+        self._set_dipoles()
 
     def next_event_ns(self) -> int:
         t = self.wheel_commands.next_event_ns() if self.wheel_names else NEVER
@@ -336,7 +387,7 @@ class DeviceHub:
         if not keep_commands:
             self.wheel_commands.clear()
             if self.wheel_names:
-                self.prop.set_motor_commands(self.wheel_commands.net)
+                self._set_motor_commands()
             self.magnetorquer_commands.clear()
             if self.torquers:
                 self._apply_dipoles()
