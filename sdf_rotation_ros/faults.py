@@ -136,6 +136,20 @@ def _value_rule(kind: str, mode: str, coarse: bool) -> tuple[int, float, float] 
     return None
 
 
+def value_length(config: SimConfig, device: str, mode: str) -> int:
+    """How many numbers ``mode`` takes for ``device`` (0: none); ``FaultError`` for an
+    unknown device or mode (SET_FAULT's value[4] carries this many, the rest ignored)."""
+    table = devices(config)
+    if device not in table:
+        raise FaultError(f"unknown fault device {device!r}")
+    d = table[device]
+    if mode not in d.modes:
+        raise FaultError(f"{device}: unknown mode {mode!r} (modes: {', '.join(d.modes)})")
+    coarse = d.kind == "sun_sensor" and config.sun_sensors[d.index].type == "coarse"
+    rule = _value_rule(d.kind, mode, coarse)
+    return 0 if rule is None else rule[0]
+
+
 def mode_name(mode: Any) -> str:
     """A mode as given (a string, or YAML 1.1's boolean of an unquoted ``off``) as its
     name; :class:`FaultError` for what is not one."""
