@@ -18,15 +18,16 @@ from ..config import SimConfig, build_config, load_params_files
 from ..output_guard import finite_outputs
 from ..simulator import Sample, Simulator
 from . import open_buses
-from .private import RunDir, default_run_dir
+from .private import default_run_dir
 
 
 class BusLockstep:
     """The Simulator of ``config`` with its buses open, at the grid's first time, its
     first publication (the state at that time) already sent, as a paused master node
-    has. Use it as a context manager, or call :meth:`close`."""
+    has. Use it as a context manager, or call :meth:`close`. ``run_dir``: where the
+    UARTs' default links go (None: the default run directory, made private)."""
 
-    def __init__(self, config: SimConfig, run_dir: str | RunDir | None = None) -> None:
+    def __init__(self, config: SimConfig, run_dir: str | None = None) -> None:
         self.config = config
         self.warnings: list[tuple[str, str]] = []  # (key, text), as the node would log them
         self.dropped_non_finite = 0  # samples and readings the last-line guard held back
