@@ -17,7 +17,7 @@ from typing import Any
 from ..config import SimConfig, build_config, load_params_files
 from ..output_guard import finite_outputs
 from ..simulator import Sample, Simulator
-from . import open_buses
+from .ports import open_buses
 from .private import default_run_dir
 
 
