@@ -181,8 +181,6 @@ def check(config: SimConfig, device: Any, mode: Any, value: Sequence[Any] = ()) 
     except (TypeError, ValueError):
         raise FaultError(f"{device} {name}: value {value!r} is not a list of numbers"
                          ) from None
-    if name == "noise":
-        raise FaultError(f"{device} noise: not available yet (the other modes are; issue 23)")
     coarse = d.kind == "sun_sensor" and config.sun_sensors[d.index].type == "coarse"
     rule = _value_rule(d.kind, name, coarse)
     if rule is None:

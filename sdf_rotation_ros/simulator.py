@@ -361,6 +361,8 @@ class Simulator:
         except FaultError:
             self.counters["faults_rejected"] += 1
             raise
+        if fault.mode == "noise" and self._devices is not None:
+            self._devices.noise_scale = self._noise_scale
         c = self._clocked
         t = c.time_ns if t_ns is None else max(int(t_ns), c.time_ns)
         t = c.epoch_ns - (c.epoch_ns - t) // c.step_ns * c.step_ns  # up onto the grid
@@ -390,6 +392,12 @@ class Simulator:
         """Sensor ``device`` (an IMU by its name) sends its reading of ``stamp_ns`` with a
         bad checksum or CRC on the buses (mode ``garbage``)."""
         return self._sensor_faults.garbage(device, stamp_ns)
+
+    def _noise_scale(self, device: str, stamp_ns: int) -> float:
+        """A sensor's noise factor at a sample's stamp (a ``noise`` fault; else 1)."""
+        self._faults.update(stamp_ns)  # one due at this very stamp, before the loop gets to it
+        f = self._faults.at(device, stamp_ns)
+        return f.value[0] if f is not None and f.mode == "noise" else 1.0
 
     def _fault_changed(self, t_ns: int, fault: Fault) -> None:
         """An actuator fault acts from the step at ``t_ns`` (sensors and links are

@@ -304,3 +304,37 @@ def test_changes_are_reported_at_their_step_and_a_reset_clears_every_fault():
     ref = sim(**{"wheels.rw_b.initial_speed": 100.0})
     assert [p.wheels for p in s.step(20)] == [p.wheels for p in ref.step(20)]
     assert readings_of(s, "magnetometer", 3) == readings_of(ref, "magnetometer", 3)
+
+
+def test_noise_multiplies_every_noise_sigma_of_the_gyro_and_the_magnetometer():
+    """errors(k) = k errors(1) for the noise terms (white, Gauss–Markov bias) when the
+    fault is on from the first sample (from a later one the bias's memory mixes both):
+    the truth from the same configuration without noise, quantisation off in all runs."""
+    quiet = {"imus.imu.gyro.resolution": 0.0, "magnetometers.magnetometer.resolution": 0.0}
+    none = {**quiet, "imus.imu.gyro.angle_random_walk": 0.0, "imus.imu.gyro.bias_sigma": 0.0,
+            "magnetometers.magnetometer.noise": 0.0}
+    truth, ref, s = sim(**none), sim(**quiet), sim(**quiet)
+    s.set_fault("imu.gyro", "noise", (3.5,))
+    s.set_fault("magnetometer", "noise", (0.25,))
+    t, a, b = (readings_of(x, n, 6) for x, n in ((truth, "imu"), (ref, "imu"), (s, "imu")))
+    for rt, ra, rb in zip(t, a, b, strict=True):
+        np.testing.assert_allclose(np.subtract(rb.rate_M, rt.rate_M),
+                                   3.5 * np.subtract(ra.rate_M, rt.rate_M), rtol=1e-9,
+                                   atol=1e-18)
+        assert rb.accel_M == ra.accel_M
+    t, a, b = (readings_of(x, "magnetometer", 6) for x in (truth, ref, s))
+    for rt, ra, rb in zip(t, a, b, strict=True):
+        np.testing.assert_allclose(np.subtract(rb.b_S, rt.b_S),
+                                   0.25 * np.subtract(ra.b_S, rt.b_S), rtol=1e-7, atol=1e-20)
+    assert np.any(np.subtract(a[-1].b_S, t[-1].b_S) != 0.0)
+
+
+def test_no_fault_leaves_every_output_bit_for_bit():
+    """A run with faults set on other devices and cleared again changes nothing else."""
+    ref, s = sim(), sim()
+    s.set_fault("mtq_z", "off", t_ns=S)
+    s.set_fault("mtq_z", "none", t_ns=2 * S)
+    for x in (ref, s):
+        x.magnetorquer_command(0, "magnetorquers/command", ["mtq_x"], [0.5])
+    assert ref.step(50) == s.step(50)
+    assert ref.take_readings() == s.take_readings()

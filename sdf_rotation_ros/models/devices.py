@@ -171,6 +171,8 @@ class DeviceHub:
         # actuator faults: index -> (mode, the value held by a stuck one)
         self.wheel_faults: dict[int, tuple[str, float]] = {}
         self.torquer_faults: dict[int, tuple[str, float]] = {}
+        # a sensor's noise factor at a sample time (device name, stamp); None: 1 always
+        self.noise_scale: Callable[[str, int], float] | None = None
         self.imus = [_ImuStream(s, n, mass) for s, n in imus]
         self.trackers = [_TrackerStream(s, n, sun_N) for s, n in trackers]
         self.mags = [_MagStream(s, n) for s, n in magnetometers]
@@ -418,8 +420,9 @@ class DeviceHub:
                 self._fault(exc)
                 s.tracker.sample(q, w)  # the noise stays on the sample index
                 return
-        out = tr.sample(q, w, sun, earth)
         name = tr.spec.name
+        k = 1.0 if self.noise_scale is None else self.noise_scale(name, t_ns)
+        out = tr.sample(q, w, sun, earth, k)
         if out.q_NB is None:
             self.counters[f"{name}_invalid_{out.reason}"] += 1
             if self.record and self.keep_invalid:
@@ -441,8 +444,12 @@ class DeviceHub:
         wd = np.array([p[2] for p in s.pending])
         f = np.array([p[3] for p in s.pending])
         s.pending = []
-        rate, acc = s.imu.sample(w, wd, f)
         name = s.imu.spec.name
+        scale = None
+        if self.noise_scale is not None:
+            ns = self.noise_scale
+            scale = np.array([(ns(f"{name}.gyro", t), ns(f"{name}.accel", t)) for t in stamps])
+        rate, acc = s.imu.sample(w, wd, f, scale)
         if self.record:
             for t, r, a in zip(stamps, rate.tolist(), acc.tolist(), strict=True):
                 self._keep(ImuReading(name, t, tuple(r), tuple(a)))  # type: ignore[arg-type]
@@ -469,7 +476,10 @@ class DeviceHub:
             return
         b_B = rotate_rows_N_to_B(q, b_N)
         dipoles = np.array([p[3] for p in pending], dtype=float).reshape(len(pending), -1)
-        out = m.mag.sample(b_B, dipoles if m.mag.spec.torquers else None)
+        scale = None
+        if self.noise_scale is not None:
+            scale = np.array([self.noise_scale(m.mag.spec.name, p[0]) for p in pending])
+        out = m.mag.sample(b_B, dipoles if m.mag.spec.torquers else None, scale)
         if self.record:
             name = m.mag.spec.name
             for (t_ns, *_), b in zip(pending, out.tolist(), strict=True):
@@ -483,8 +493,9 @@ class DeviceHub:
         sensor = u.sensor
         name, kind = sensor.spec.name, sensor.spec.type
         zero = (0.0, 0.0, 0.0)
+        ns = self.noise_scale
         for (t_ns, *_), s_B, f in zip(pending, sun_B, lit, strict=True):
-            out = sensor.sample(s_B, f)
+            out = sensor.sample(s_B, f, 1.0 if ns is None else ns(name, t_ns))
             if not self.record:
                 continue
             if kind == "coarse":

@@ -96,11 +96,16 @@ class Imu:
 
     def sample(self, omega_B: Sequence[float] | np.ndarray,
                omega_dot_B: Sequence[float] | np.ndarray,
-               force_B: Sequence[float] | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+               force_B: Sequence[float] | np.ndarray,
+               noise_scale: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Measured rate [rad/s] and specific force [m/s²], mount axes, of the next sample(s):
-        one row per row of the inputs (3-vectors give one sample)."""
+        one row per row of the inputs (3-vectors give one sample). ``noise_scale``
+        (``(n, 2)``: gyro, accelerometer; a ``noise`` fault) multiplies every noise sigma
+        of a sample's channel (its draws: white noise, random walk and Gauss–Markov steps)."""
         rate, acc = self.truth_M(omega_B, omega_dot_B, force_B)
         n = len(rate)
         draws = self._rng.standard_normal((n, 2, DRAWS_PER_SAMPLE))
+        if noise_scale is not None:
+            draws = draws * noise_scale[:, :, None]
         self.samples += n
         return self.gyro.measure(rate, draws[:, 0]), self.accel.measure(acc, draws[:, 1])

@@ -138,11 +138,15 @@ class Magnetometer:
         return b
 
     def sample(self, b_B: Sequence[float] | np.ndarray,
-               dipoles: Sequence[float] | np.ndarray | None = None) -> np.ndarray:
+               dipoles: Sequence[float] | np.ndarray | None = None,
+               noise_scale: np.ndarray | None = None) -> np.ndarray:
         """Measured field [T], sensor axes, of the next sample(s): one row per row of
         ``b_B`` (a 3-vector gives one) with the torquer dipoles [A m²] of each row
-        (``(n, k)``; None: all zero)."""
+        (``(n, k)``; None: all zero). ``noise_scale`` (``(n,)``, a ``noise`` fault)
+        multiplies every noise sigma of a sample (its draws)."""
         truth = self.truth_S(b_B, dipoles)
         draws = self._rng.standard_normal((len(truth), DRAWS_PER_SAMPLE))
+        if noise_scale is not None:
+            draws = draws * noise_scale[:, None]
         self.samples += len(truth)
         return self.channel.measure(truth, draws)

@@ -104,12 +104,16 @@ class StarTracker:
 
     def sample(self, q_NB: Sequence[float], omega_B: Sequence[float],
                sun_N: Sequence[float] | None = None,
-               earth: tuple[Sequence[float], float] | None = None) -> StarTrackerSample:
+               earth: tuple[Sequence[float], float] | None = None,
+               noise_scale: float = 1.0) -> StarTrackerSample:
         """The next sample for the true ``q_NB`` and ``omega_B``; ``sun_N`` (unit,
         inertial) replaces the fixed Sun direction for this sample, ``earth`` = (unit
-        direction to the Earth's centre, inertial; its angular radius [rad])."""
+        direction to the Earth's centre, inertial; its angular radius [rad]);
+        ``noise_scale`` (a ``noise`` fault) multiplies both noise sigmas."""
         spec = self.spec
         eta = self._rng.standard_normal(3)
+        if noise_scale != 1.0:
+            eta = eta * noise_scale
         self.samples += 1
         reason = None
         w = math.sqrt(sum(c * c for c in omega_B))

@@ -119,13 +119,17 @@ class SunSensor:
         """Whether the unit direction ``s_S`` is within the field of view of +z_S."""
         return s_S[2] >= self._cos_fov
 
-    def sample(self, sun_B: Sequence[float], illumination: float) -> SunSensorSample:
+    def sample(self, sun_B: Sequence[float], illumination: float,
+               noise_scale: float = 1.0) -> SunSensorSample:
         """The next sample for the true Sun direction ``sun_B`` (body axes) and the
-        illuminated fraction in [0, 1]."""
+        illuminated fraction in [0, 1]; ``noise_scale`` (a ``noise`` fault) multiplies
+        the noise sigma."""
         spec = self.spec
         eta = self._rng.standard_normal(2)
         self.samples += 1
         e1, e2 = float(eta[0]), float(eta[1])
+        if noise_scale != 1.0:
+            e1, e2 = e1 * noise_scale, e2 * noise_scale
         s = self.sun_S(sun_B)
         lit = min(max(float(illumination), 0.0), 1.0) if s is not None else 0.0
         inside = s is not None and self.in_fov(s)
