@@ -108,6 +108,7 @@ class UnloadingFsw:
         self.housekeeping: tuple[int, ...] | None = None
         self.errors: list[tuple[float, float]] = []  # truth: (t [s], pointing error [deg])
         self.wheel_fraction: list[float] = []  # max |Omega_i| / max_speed, per second
+        self.torques: np.ndarray | None = None  # the last WHEEL_TORQUE sent [N m]
 
     def on_packet(self, mid: int, t_ns: int, payload: bytes) -> None:
         o = self.o
@@ -127,18 +128,26 @@ class UnloadingFsw:
             self.last_truth_ns = t_ns
             t = round(t_ns / 1e8) / 10.0  # cFE time is truncated to 2^-16 s
             x, y, z, w = struct.unpack(o + "4d", payload[:32])
-            q_ref = laws.qmul(q_NL(t), Q_LR)
+            q_ref, omega_ref, alpha_ref = self.reference(t)
             self.errors.append((t, math.degrees(laws.qangle(np.array([w, x, y, z]), q_ref))))
             self.wheel_fraction.append(float(np.max(np.abs(self.speeds))) / MAX_SPEED)
-            self.control(q_ref)
+            self.control(q_ref, omega_ref, alpha_ref)
 
-    def control(self, q_ref: np.ndarray) -> None:
+    def reference(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """The reference at ``t`` [s]: attitude, rate [rad/s] and angular acceleration
+        [rad/s²] (None: zero) in body axes; here 45 deg pitched off LVLH, fixed in it."""
+        return laws.qmul(q_NL(t), Q_LR), OMEGA_REF_B, None
+
+    def control(self, q_ref: np.ndarray, omega_ref: np.ndarray = OMEGA_REF_B,
+                alpha_ref: np.ndarray | None = None) -> None:
         if self.gyro:
             self.omega = np.mean(self.gyro, axis=0)
             self.gyro.clear()
         if self.q is None or self.omega is None:
             return
-        u = self.pd.motor_torques(self.q, self.omega, q_ref, OMEGA_REF_B, self.speeds)
+        u = self.pd.motor_torques(self.q, self.omega, q_ref, omega_ref, self.speeds,
+                                  None if alpha_ref is None else -INERTIA @ alpha_ref)
+        self.torques = u
         self.link.send_wheel_torque(u)
         if self.unloading and self.b is not None:
             self.link.send_dipoles(laws.unloading_dipole(

@@ -9,15 +9,13 @@ conftest.py has already put DDS on loopback and chosen this run's ROS_DOMAIN_ID.
 from __future__ import annotations
 
 import re
-import subprocess
-import sys
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-from examples_loader import load_example  # noqa: F401  (the tests import it from here)
+from examples_loader import load_example, run_without_ros  # noqa: F401  (re-exported)
 
 from sdf_rotation_ros.ros.harness import Harness
 
@@ -27,17 +25,6 @@ REPO = Path(__file__).resolve().parents[1]
 # a paused master with the bus on, its telecommand port chosen by the node
 MASTER = {"clock_mode": "master", "start_paused": True,
           "ccsds_udp": {"enabled": True, "listen_port": 0}}
-
-
-def run_without_ros(path: Path) -> subprocess.CompletedProcess:
-    """Load ``path`` (not as __main__) in a fresh interpreter and list the ROS or package
-    modules it imported: exit status 1 and the list on stdout when there is any."""
-    code = ("import runpy, sys; runpy.run_path(sys.argv[1], run_name='fsw'); "
-            "bad = sorted(m for m in sys.modules if m.split('.')[0] in "
-            "('rclpy', 'sdf_rotation_ros', 'rosidl_runtime_py')); print(bad); "
-            "sys.exit(1 if bad else 0)")
-    return subprocess.run([sys.executable, "-c", code, str(path)], capture_output=True,
-                          text=True, timeout=60, check=False)
 
 
 @contextmanager

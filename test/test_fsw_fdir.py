@@ -1,0 +1,147 @@
+"""The FDIR flight software without ROS (``examples/fsw_ccsds_fdir.py``) in in-process
+lockstep over the CCSDS/UDP bus (the package's Simulator and CCSDS port, no node): the
+microsat of the unloading example, its wheels biased in the pyramid's null space
+(±100 rad/s), rw_b seized at 120 s (stops in 5 s) and the gyro stuck at 200 s, both
+injected by the test conductor through ``Simulator.set_fault``, and a re-pointing from
+45 deg to 40 deg pitch between 230 s and 330 s.
+
+Measured (450 s): the seizure detected at 123 s (asserted within 5 s), the isolation and
+the 3-wheel allocation from the next command on, pointing back below 0.1 deg from 150 s
+(asserted from 155 s to the end; 0.35 deg peak in the transient); the gyro detected at
+207 s (its stuck value is off by the ARW sample it froze on, 2.2e-4 rad/s on x; asserted
+within 15 s), pointing at most 0.064 deg after it. A noiseless gyro stuck on the true rate
+is detected only by the re-pointing: at 239 s (asserted 230 to 245 s). Without the FDIR
+the seizure transient peaks at 0.82 deg and does not settle below 0.1 deg before the
+gyro fault, after which pointing is lost (2.3 deg). Two runs give the same datagrams.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from examples_loader import load_example, run_without_ros
+
+REPO = Path(__file__).resolve().parents[1]
+EXAMPLE = REPO / "examples" / "fsw_ccsds_fdir.py"
+F = load_example(EXAMPLE)
+DURATION_S = 450.0
+NOISELESS_GYRO = ["imus.imu.gyro.angle_random_walk:=0.0", "imus.imu.gyro.bias_sigma:=0.0"]
+
+
+def _errors(fsw):
+    return (np.array([e[0] for e in fsw.errors]), np.array([e[1] for e in fsw.errors]))
+
+
+@pytest.fixture(scope="module")
+def runs():
+    a, tap_a = F.run(DURATION_S, record=True)
+    b, tap_b = F.run(DURATION_S, record=True)
+    return a, tap_a, b, tap_b
+
+
+def test_the_fdir_flight_software_imports_no_ros():
+    r = run_without_ros(EXAMPLE)
+    assert r.returncode == 0, r.stdout + r.stderr
+
+
+def test_allocation_without_a_wheel_is_the_inverse_of_the_other_three_axes():
+    axes = F.WHEEL_AXES
+    for failed in range(4):
+        alloc = F.allocation(failed)
+        keep = [i for i in range(4) if i != failed]
+        assert np.all(alloc[failed] == 0.0)
+        np.testing.assert_allclose(axes @ alloc, np.eye(3), atol=1e-12)
+        np.testing.assert_allclose(alloc[keep] @ axes[:, keep], np.eye(3), atol=1e-12)
+    np.testing.assert_allclose(axes @ F.allocation(None), np.eye(3), atol=1e-12)
+
+
+def test_reference_rate_and_acceleration_are_the_derivatives_of_the_pitch():
+    for t in (231.0, 250.0, 280.0, 329.0):
+        h = 1e-3
+        _, r0, a0 = F.pitch(t)
+        assert r0 == pytest.approx((F.pitch(t + h)[0] - F.pitch(t - h)[0]) / (2 * h), rel=1e-5)
+        assert a0 == pytest.approx((F.pitch(t + h)[1] - F.pitch(t - h)[1]) / (2 * h),
+                                   rel=1e-4, abs=1e-12)
+    assert F.pitch(0.0)[0] == F.PITCH_FROM and F.pitch(400.0)[0] == F.PITCH_TO
+
+
+def test_the_seizure_is_detected_isolated_and_recovered(runs):
+    fsw = runs[0]
+    assert fsw.sim_warnings == [] and fsw.sim_faults == {"rw_b": "seized", "imu.gyro": "stuck"}
+    # detection: rw_b, within 5 s of the seizure; before it the residuals are far below
+    # the threshold (the prediction u dt / J is the wheel's dynamics to < 0.1 rad/s)
+    assert fsw.failed_wheel == F.SEIZED_WHEEL
+    assert F.SEIZE_T < fsw.detections["wheel"] <= F.SEIZE_T + 5.0
+    before = np.array([r for t, r in fsw.wheel_residuals if t <= F.SEIZE_T])
+    assert len(before) > 100 and np.abs(before).max() < 0.1 * F.WHEEL_THRESHOLD
+    # isolation: no torque to rw_b in any command after the detection; before it, some
+    t_det = fsw.detections["wheel"]
+    after = np.array([u for t, u in fsw.sent if t > t_det])
+    assert len(after) > 300 and np.all(after[:, F.SEIZED_WHEEL] == 0.0)
+    assert np.abs(np.array([u for t, u in fsw.sent if t <= t_det])[:, 1]).max() > 1e-5
+    # reconfiguration: the PD's allocation is the 3x3 inverse of rw_a, rw_c, rw_d's axes
+    keep = [0, 2, 3]
+    np.testing.assert_allclose(fsw.pd.A_pinv[keep], np.linalg.inv(F.WHEEL_AXES[:, keep]),
+                               atol=1e-12)
+    assert np.all(fsw.pd.A_pinv[F.SEIZED_WHEEL] == 0.0)
+    # the others carry the torque: each of the three commanded after the isolation
+    assert np.all(np.abs(after[:, keep]).max(axis=0) > 1e-5)
+    # pointing: a transient, then below 0.1 deg from 155 s to the end
+    t, err = _errors(fsw)
+    assert t[-1] >= DURATION_S - 1.0 and np.all(np.isfinite(err))
+    assert err[(t > 60) & (t < F.SEIZE_T)].max() < 0.05
+    assert err[(t > F.SEIZE_T) & (t < 150)].max() > 0.2  # the momentum dumped into the body
+    assert err[t >= 155.0].max() < 0.1
+    rec = F.recovered_from(fsw, F.SEIZE_T)
+    assert rec is not None and rec <= 155.0
+
+
+def test_the_stuck_gyro_is_detected_and_the_tracker_rate_takes_over(runs):
+    fsw = runs[0]
+    t_det = fsw.detections["gyro"]
+    assert F.STUCK_T < t_det <= F.STUCK_T + 15.0
+    sources = dict(fsw.rate_source)
+    assert all(s == "gyro" for t, s in sources.items() if t < t_det)
+    assert all(s == "tracker" for t, s in sources.items() if t >= t_det)
+    # the window mean of the residual before the fault: below half the threshold
+    g = np.array([r for t, r in fsw.gyro_residuals if 10.0 < t < F.STUCK_T])
+    w = F.GYRO_WINDOW
+    means = np.array([g[i - w + 1:i + 1].mean(axis=0) for i in range(w - 1, len(g))])
+    assert np.abs(means).max() < 0.5 * F.GYRO_THRESHOLD
+    t, err = _errors(fsw)
+    assert err[t >= F.STUCK_T].max() < 0.1
+    # the re-pointing was flown: the reference is 40 deg at the end
+    assert F.pitch(t[-1])[0] == F.PITCH_TO
+
+
+def test_a_gyro_stuck_on_the_truth_is_caught_by_the_re_pointing():
+    """A noiseless gyro stuck at 200 s reads the true rate as long as the attitude is held:
+    no detection before the re-pointing starts (230 s), then within 15 s."""
+    fsw, _ = F.run(300.0, params=NOISELESS_GYRO)
+    assert F.REPOINT_T < fsw.detections["gyro"] <= F.REPOINT_T + 15.0
+    t, err = _errors(fsw)
+    assert err[t >= 155.0].max() < 0.1
+
+
+def test_without_fdir_the_faults_break_pointing(runs):
+    fsw, _ = F.run(DURATION_S, fdir=False)
+    assert fsw.detections == {} and fsw.failed_wheel is None and not fsw.gyro_failed
+    assert all(s == "gyro" for _, s in fsw.rate_source)
+    t, err = _errors(fsw)
+    t_fdir, err_fdir = _errors(runs[0])
+    np.testing.assert_array_equal(err[t < F.SEIZE_T], err_fdir[t_fdir < F.SEIZE_T])
+    # the seizure: not below 0.1 deg in 155-200 s (the FDIR run is) ...
+    window = (t >= 155.0) & (t < F.STUCK_T)
+    assert err[window].max() > 0.1 > err_fdir[window].max()
+    # ... and the stuck gyro then loses the pointing
+    assert err[t >= F.STUCK_T].max() > 1.0
+
+
+def test_the_same_run_twice_gives_the_same_datagrams(runs):
+    a, tap_a, b, tap_b = runs
+    assert len(tap_a.datagrams) > 10 * DURATION_S
+    assert tap_a.datagrams == tap_b.datagrams
+    assert a.detections == b.detections
+    assert [u.tobytes() for _, u in a.sent] == [u.tobytes() for _, u in b.sent]
