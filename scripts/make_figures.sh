@@ -6,11 +6,11 @@
 #   --list     print the figures it makes (docs/NAME.png, one a line) and exit
 #   --out DIR  copy them into DIR instead of docs/
 #   GROUP      only these (default: all): closed_loop fsw_ccsds example microsat campaign
-#              magnetics fsw_bdot
+#              magnetics fsw_bdot fdir
 # Needs .venv (scripts/setup_env.sh runtime). The closed-loop groups (and fsw_bdot) start a paused
 # master node on this machine's loopback (ROS_DOMAIN_ID 42 unless set); 12-13 minutes
 # in all measured on a loaded 2-core machine (4-5 for each closed loop), and ~2 each for
-# magnetics and fsw_bdot.
+# magnetics and fsw_bdot; fdir (in-process, no node) ~10 s.
 set -euo pipefail
 repo=$(cd "$(dirname "$0")/.." && pwd)
 cd "$repo"
@@ -25,8 +25,9 @@ declare -A FIGURES=(
               example_campaign_pointing_error_max_rad_vs_initial_angular_velocity_0.png"
   [magnetics]="example_bdot_rates.png example_sun_acquisition.png example_unloading.png"
   [fsw_bdot]="fsw_ccsds_bdot.png"
+  [fdir]="fsw_ccsds_fdir.png"
 )
-ORDER=(closed_loop fsw_ccsds example microsat campaign magnetics fsw_bdot)
+ORDER=(closed_loop fsw_ccsds example microsat campaign magnetics fsw_bdot fdir)
 
 out=docs
 groups=()
@@ -84,6 +85,9 @@ for g in "${groups[@]}"; do
     fsw_bdot)  # docs/guide/examples_magnetics.md, over CCSDS/UDP in lockstep
       $bin/python examples/fsw_ccsds_bdot.py --lockstep --duration 6800 \
         --plot "$work/fsw_ccsds_bdot.png" ;;
+    fdir)  # docs/guide/examples_fdir.md, in-process lockstep (no ROS)
+      $bin/python examples/fsw_ccsds_fdir.py --in-process --duration 450 \
+        --plot "$work/fsw_ccsds_fdir.png" ;;
   esac
   for f in ${FIGURES[$g]}; do
     if [ ! -f "$work/$f" ]; then

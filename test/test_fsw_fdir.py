@@ -17,10 +17,13 @@ gyro fault, after which pointing is lost (2.3 deg). Two runs give the same datag
 
 from __future__ import annotations
 
+import os
+import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
+from docs_helpers import docs_command
 from examples_loader import load_example, run_without_ros
 
 REPO = Path(__file__).resolve().parents[1]
@@ -145,3 +148,20 @@ def test_the_same_run_twice_gives_the_same_datagrams(runs):
     assert tap_a.datagrams == tap_b.datagrams
     assert a.detections == b.detections
     assert [u.tobytes() for _, u in a.sent] == [u.tobytes() for _, u in b.sent]
+
+
+def test_the_page_commands_run_as_written_and_print_the_measured_figures(tmp_path):
+    """docs/guide/examples_fdir.md's block, run as a user reads it (``/tmp/`` sent to
+    ``tmp_path``), prints the detection times the page's table gives and writes the plot."""
+    commands = docs_command("cmd-fdir-in-process").replace("/tmp/", f"{tmp_path}/")
+    for part in ("config", "examples", ".venv"):
+        (tmp_path / part).symlink_to(REPO / part)
+    proc = subprocess.run(["bash", "-euo", "pipefail", "-c", commands], cwd=tmp_path,
+                          env=dict(os.environ, MPLBACKEND="Agg"), capture_output=True,
+                          text=True, timeout=300, check=False)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    on, off = proc.stdout.split("FDIR off")
+    assert "wheel fault detected at 123.0 s" in on and "gyro fault detected at 207.0 s" in on
+    assert "below 0.1 deg from 150 s to the end" in on
+    assert "not detected" in off and "not to the end" in off
+    assert (tmp_path / "fdir.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
