@@ -16,9 +16,10 @@ speeds 0x08B0, magnetorquer unloading; 10 Hz physics, 1 Hz control) with two mon
   zero.
 - **gyro**: at each control period, the mean of the period's gyro samples against the
   rate from successive star-tracker attitudes, ``ω = 2 vec(q_prev* ⊗ q) / Δt`` (body
-  axes); any axis more than 5e-4 rad/s apart (the normal difference is ~1e-4 rad/s, 1
-  sigma, about the tracker's boresight) in 3 successive periods: the gyro is failed and
-  the PD takes the tracker-difference rate instead.
+  axes); the moving mean of the difference over 10 periods more than 1e-4 rad/s on any
+  axis (before a fault it stays below 4.7e-5 rad/s: the tracker's noise about its
+  boresight) in 3 successive periods: the gyro is failed and the PD takes the
+  tracker-difference rate instead.
 
 The scenario (:func:`inject_faults`, the test conductor's, through the in-process
 Simulator): the wheels carry a momentum bias in the pyramid's null space (rw_a, rw_c at
@@ -28,6 +29,11 @@ the body; rw_b seizes at 120 s (it stops in 5 s, then stays locked); the gyro st
 reference changes after it: a planned re-pointing from 45 deg to 40 deg pitch off LVLH,
 a cosine-shaped profile from 230 s to 330 s (peak pitch rate 0.079 deg/s, with the
 reference's acceleration as feedforward).
+
+Measured (450 s, docs/guide/examples_fdir.md): the seizure detected at 123 s, pointing
+below 0.1 deg again from 150 s (0.35 deg peak); the gyro detected at 207 s (it froze on a
+sample 2.2e-4 rad/s off the truth), at most 0.064 deg after it. Without the monitors
+(``--no-fdir``) the seizure peaks at 0.82 deg and the stuck gyro loses the pointing (2.3 deg).
 
 In-process lockstep (the package's Simulator and CCSDS port in this process, no ROS)::
 

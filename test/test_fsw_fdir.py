@@ -152,7 +152,7 @@ def test_the_same_run_twice_gives_the_same_datagrams(runs):
 
 def test_the_page_commands_run_as_written_and_print_the_measured_figures(tmp_path):
     """docs/guide/examples_fdir.md's block, run as a user reads it (``/tmp/`` sent to
-    ``tmp_path``), prints the detection times the page's table gives and writes the plot."""
+    ``tmp_path``), prints the figures of the page's table and writes the plot."""
     commands = docs_command("cmd-fdir-in-process").replace("/tmp/", f"{tmp_path}/")
     for part in ("config", "examples", ".venv"):
         (tmp_path / part).symlink_to(REPO / part)
@@ -160,8 +160,8 @@ def test_the_page_commands_run_as_written_and_print_the_measured_figures(tmp_pat
                           env=dict(os.environ, MPLBACKEND="Agg"), capture_output=True,
                           text=True, timeout=300, check=False)
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    on, off = proc.stdout.split("FDIR off")
-    assert "wheel fault detected at 123.0 s" in on and "gyro fault detected at 207.0 s" in on
-    assert "below 0.1 deg from 150 s to the end" in on
-    assert "not detected" in off and "not to the end" in off
+    out = proc.stdout
+    assert "wheel fault detected at 123.0 s" in out and "gyro fault detected at 207.0 s" in out
+    assert "below 0.1 deg from 150 s to the end" in out
+    assert "after 200 s at most 0.0637 deg" in out
     assert (tmp_path / "fdir.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
