@@ -30,7 +30,7 @@ REPO = Path(__file__).resolve().parents[1]
 EXAMPLE = REPO / "examples" / "fsw_ccsds_fdir.py"
 F = load_example(EXAMPLE)
 DURATION_S = 450.0
-NOISELESS_GYRO = ["imus.imu.gyro.angle_random_walk:=0.0", "imus.imu.gyro.bias_sigma:=0.0"]
+NOISELESS_GYRO = ["imus.imu.gyro.angle_random_walk:=0.0"]  # its bias (2.35e-6 rad/s) kept
 
 
 def _errors(fsw):
