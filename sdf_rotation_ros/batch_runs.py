@@ -110,12 +110,16 @@ def held_inputs(configs: Sequence[SimConfig],
     after"), without stepping it. A command the Simulator rejects is skipped, as in a run,
     and counted in :attr:`BatchInputs.rejected`. Step ``j`` starts at
     ``start_ns + j · step_ns``."""
-    from .schedule import MagnetorquerCommand
+    from .schedule import FaultCommand, MagnetorquerCommand
     from .simulator import Simulator
 
     if len(schedules) != len(configs):
         raise ValueError(f"{len(configs)} configurations but {len(schedules)} schedules")
     for r, (_, devices) in enumerate(schedules):
+        fault = next((c for c in devices if isinstance(c, FaultCommand)), None)
+        if fault is not None:
+            raise ValueError(f"run {r}: the batch kernel does not model faults (a fault of "
+                             f"{fault.device} at t = {fault.t_ns / 1e9:.9g} s)")
         mtq = next((c for c in devices if isinstance(c, MagnetorquerCommand)), None)
         if mtq is not None:
             raise ValueError(f"run {r}: the batch kernel has no magnetorquer torque (a "

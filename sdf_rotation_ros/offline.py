@@ -21,10 +21,13 @@ from . import interrupts
 from .config import SimConfig
 from .core import quaternion as quat
 from .core.wrench import Wrench
+from .faults import FaultError, check
 from .schedule import (
     Command,
     CommandTable,
+    FaultCommand,
     MagnetorquerCommand,
+    ScheduledFault,
     ScheduledMagnetorquerCommand,
     ScheduledWheelCommand,
     ScheduleError,
@@ -73,6 +76,8 @@ class Summary:
     wheel_commands_accepted: int = 0
     magnetorquers: bool = False  # configured
     magnetorquer_commands_accepted: int = 0
+    faults_set: int = 0  # fault changes the run applied (schedule fault rows)
+    faults_active: dict[str, str] = field(default_factory=dict)  # device -> mode at the end
 
     def lines(self) -> list[str]:
         rtf = self.simulated_s / self.wall_s if self.wall_s > 0 else math.inf
@@ -94,26 +99,40 @@ class Summary:
             f"torque-free spans: {self.torque_free_s:.3f} s, max relative drift of the total "
             f"angular momentum R_NB H_B (wheels included) {self.momentum_drift:.3e}",
         ]
+        if self.faults_set:
+            active = ", ".join(f"{d} {m}" for d, m in self.faults_active.items()) or "none"
+            out.append(f"faults set: {self.faults_set}  active at the end: {active}")
         if self.fault:
             out.append(f"state envelope: {self.fault}")
         return out
 
 
+DeviceCommand = WheelCommand | MagnetorquerCommand | FaultCommand
+
+
 def check_schedule(config: SimConfig, path: str
-                   ) -> tuple[CommandTable, list[WheelCommand | MagnetorquerCommand]]:
-    """A schedule's wrench commands and its device (wheel and magnetorquer) commands, each
-    checked as the simulator will check it (frame or device names, finite, command
-    envelope, the net over sources); the first it would reject is a
-    :class:`PropagateError` naming the file and line.
+                   ) -> tuple[CommandTable, list[DeviceCommand]]:
+    """A schedule's wrench commands and its device commands (wheel, magnetorquer and the
+    fault rows, interleaved in file order), each checked as the simulator will check it
+    (frame or device names, finite, command envelope, the net over sources; a fault by
+    ``faults.check``: device, mode, value length and range); the first it would reject is
+    a :class:`PropagateError` naming the file and line.
 
     The verdict is the run's: the simulator bounds the net by each source's newest
     command, held or timed out, which depends on the order of the commands, not on time.
     """
     sim = Simulator(replace(config, command_timing="receipt"))  # stamps: the run's own
     table = CommandTable()
-    wheels: list[WheelCommand | MagnetorquerCommand] = []
+    wheels: list[DeviceCommand] = []
     try:
         for line, e in iter_schedule(path):
+            if isinstance(e, ScheduledFault):
+                try:
+                    f = check(config, e.device, e.mode, e.value)
+                except FaultError as exc:
+                    raise PropagateError(f"{path}:{line}: {exc}") from None
+                wheels.append(FaultCommand(e.t_ns, f.device, f.mode, f.value))
+                continue
             if isinstance(e, ScheduledWheelCommand):
                 rejection = sim.wheel_command(e.t_ns, e.topic, e.names, e.efforts)
             elif isinstance(e, ScheduledMagnetorquerCommand):
@@ -154,11 +173,17 @@ def _relative(value: float, start: float) -> float:
 
 def run(config: SimConfig, commands: Sequence[Command], duration_s: float, start_ns: int = 0,
         outputs: RunOutputs | None = None, progress: bool = False,
-        wheel_commands: Sequence[WheelCommand | MagnetorquerCommand] = ()) -> Summary:
+        wheel_commands: Sequence[DeviceCommand] = ()) -> Summary:
     """Propagate ``duration_s`` from ``start_ns`` applying ``commands`` and
-    ``wheel_commands`` (the device commands: wheel and magnetorquer ones, interleaved;
-    each list sorted by time; all through the Simulator with ``stamp_ns`` = their time);
-    write ``outputs``.
+    ``wheel_commands`` (the device commands: wheel and magnetorquer ones and faults,
+    interleaved; each list sorted by time; all through the Simulator with ``stamp_ns`` =
+    their time, a fault by ``set_fault(..., t_ns=its time)``); write ``outputs`` (the
+    fault changes to ``outputs.faults`` when it has one).
+
+    A fault acts from the first physics step at or after its time, before the commands
+    acting at that step (the Simulator's order: faults, then wrench commands, then device
+    commands): a wheel ``stuck`` at t holds the motor torque of the step before t, and a
+    command at t to a device ``off`` at t is ignored.
 
     The run goes in chunks that end where the next command or timeout acts, so the net
     torque is constant over each chunk and torque-free spans are known exactly.
@@ -198,7 +223,13 @@ def run(config: SimConfig, commands: Sequence[Command], duration_s: float, start
                 i += 1
             while k < len(wheel_cmds) and wheel_cmds[k].t_ns <= now_ns:
                 wc = wheel_cmds[k]
-                if isinstance(wc, MagnetorquerCommand):
+                if isinstance(wc, FaultCommand):
+                    try:
+                        sim.set_fault(wc.device, wc.mode, wc.value, t_ns=wc.t_ns)
+                    except FaultError as exc:
+                        raise PropagateError(f"the fault at t = {wc.t_ns / 1e9:.9g} s: "
+                                             f"{exc}") from None
+                elif isinstance(wc, MagnetorquerCommand):
                     sim.magnetorquer_command(wc.t_ns, wc.topic, wc.names, wc.dipoles,
                                              stamp_ns=wc.t_ns)
                 else:
@@ -226,6 +257,10 @@ def run(config: SimConfig, commands: Sequence[Command], duration_s: float, start
                 outputs.samples(samples, start_ns, sim.take_readings())
                 for t_ns, w in sim.take_wrench_changes():
                     outputs.wrench(t_ns, w)
+                on_faults = getattr(outputs, "faults", None)
+                changes = sim.take_fault_changes()
+                if on_faults is not None and changes:
+                    on_faults(changes, sim.faults)
             summary.publications += len(samples)
             if bar is not None:
                 bar.update(n)
@@ -246,6 +281,8 @@ def run(config: SimConfig, commands: Sequence[Command], duration_s: float, start
     summary.magnetorquer_commands_accepted = sim.counters["magnetorquer_commands_accepted"]
     summary.rejected = {k: v for k, v in sim.counters.items() if k.startswith("rejected_")}
     summary.fault = sim.fault
+    summary.faults_set = sim.counters["faults_set"]
+    summary.faults_active = {d: f.mode for d, f in sim.faults.items()}
     return summary
 
 

@@ -1,7 +1,8 @@
 """The command schedule of an offline run (wrenches, reaction-wheel motor torques,
-magnetorquer dipoles): what to send, when, from which file; and the commands as
+magnetorquer dipoles, faults): what to send, when, from which file; and the commands as
 :func:`.offline.run` takes them (:class:`Command`, :class:`WheelCommand`,
-:class:`MagnetorquerCommand`, the wrenches held compactly in a :class:`CommandTable`).
+:class:`MagnetorquerCommand`, :class:`FaultCommand`, the wrenches held compactly in a
+:class:`CommandTable`).
 
 ROS-free. Two formats, chosen by the file's extension:
 
@@ -12,12 +13,18 @@ YAML (``.yaml``, ``.yml``): a list of commands ::
     - {t: 3.0, frame_id: body, torque: [0, 0, 0.1], topic: wrench}
     - {t: 20.0, wheels: {rw_a: 0.05, rw_b: -0.01}}           # wheel motor torques [N m]
     - {t: 20.0, magnetorquers: {mtq_x: 0.1}}                 # magnetorquer dipoles [A m^2]
+    - {t: 120.0, fault: {device: rw_b, mode: seized, value: [5.0]}}   # a fault (issue 23)
 
 A wheel row has ``t``, ``wheels`` (a mapping wheel name → motor torque [N m], any subset
 of the wheels) and optionally ``topic`` (default ``wheels/command``); it is one
 ``wheels/command`` message (JointState ``name[]`` / ``effort[]``) and takes none of the
 wrench keys. A magnetorquer row is the same with ``magnetorquers`` (name → dipole
-[A m²]; default topic ``magnetorquers/command``); a row is one of the three kinds.
+[A m²]; default topic ``magnetorquers/command``). A fault row has ``t`` and ``fault``, a
+mapping ``{device, mode, value}`` (``value`` a list of numbers, omitted when the mode takes
+none; an unquoted ``mode: off``, which YAML 1.1 reads as false, is ``off``; ``true`` is
+refused with the quoting to write) and no other key; the device, mode and value are checked
+against the run's configuration by :func:`.offline.check_schedule` (``faults.check``). A
+row is one of the four kinds.
 
 CSV (``.csv``): a header with ``t`` and the wrench columns ``frame_id,fx,fy,fz,tx,ty,tz``
 and/or the wheel columns ``wheel,effort`` (columns in any order, an optional ``topic``
@@ -28,7 +35,10 @@ is a wrench command (its ``effort`` cell empty). Several wheels at one time are 
 rows with the same ``t``. Magnetorquer rows likewise, with the columns
 ``magnetorquer,dipole`` (its name, its dipole [A m²]); a row fills the cells of one kind
 only. ``topic`` defaults to ``wrench`` for wrench rows, ``wheels/command`` for wheel rows
-and ``magnetorquers/command`` for magnetorquer rows.
+and ``magnetorquers/command`` for magnetorquer rows. Fault rows likewise, with the columns
+``fault_device,fault_mode,fault_value`` (the value's numbers in one cell, separated by
+spaces or semicolons, or quoted with commas: ``"[0.01, 0, 0]"``; empty for none); a fault
+row fills no other cell (nor ``topic``).
 
 ``t`` is in seconds from the start of the run (converted to integer ns, rounded to the
 nearest ns, ties to even), ``force`` [N] and ``torque`` [N m] are x, y, z in the frame
@@ -69,9 +79,9 @@ from .files import InputFileError, input_problem, open_input
 from .yaml_safe import BoundedComposer
 
 __all__ = ["DEFAULT_MAGNETORQUER_TOPIC", "DEFAULT_TOPIC", "DEFAULT_WHEEL_TOPIC", "MAX_TIME_S",
-           "Command", "CommandTable", "MagnetorquerCommand", "ScheduleError",
-           "ScheduledCommand", "ScheduledMagnetorquerCommand", "ScheduledWheelCommand",
-           "WheelCommand", "iter_schedule", "load_schedule"]
+           "Command", "CommandTable", "FaultCommand", "MagnetorquerCommand", "ScheduleError",
+           "ScheduledCommand", "ScheduledFault", "ScheduledMagnetorquerCommand",
+           "ScheduledWheelCommand", "WheelCommand", "iter_schedule", "load_schedule"]
 
 # The latest t [s]: a ROS stamp holds int32 seconds, so no run reaches further.
 MAX_TIME_S = 2**31 - 1
@@ -91,7 +101,10 @@ CSV_COLUMNS = ("t", "frame_id", "fx", "fy", "fz", "tx", "ty", "tz")
 CSV_WRENCH_COLUMNS = CSV_COLUMNS[1:]
 CSV_WHEEL_COLUMNS = ("wheel", "effort")
 CSV_MAGNETORQUER_COLUMNS = ("magnetorquer", "dipole")
-YAML_KEYS = ("t", "frame_id", "force", "torque", "topic", "wheels", "magnetorquers")
+CSV_FAULT_COLUMNS = ("fault_device", "fault_mode", "fault_value")
+YAML_KEYS = ("t", "frame_id", "force", "torque", "topic", "wheels", "magnetorquers", "fault")
+FAULT_KEYS = ("device", "mode", "value")
+MAX_FAULT_VALUES = 16  # numbers of a fault's value at most (a mode takes 0 ... 3)
 _NS = Decimal(1_000_000_000)
 _ZERO3 = (0.0, 0.0, 0.0)
 
@@ -131,7 +144,18 @@ class ScheduledMagnetorquerCommand(NamedTuple):
     dipoles: tuple[float, ...]
 
 
-Scheduled = ScheduledCommand | ScheduledWheelCommand | ScheduledMagnetorquerCommand
+class ScheduledFault(NamedTuple):
+    """One fault: from ``t_ns`` [ns from the start] put ``device`` in ``mode`` with
+    ``value`` (checked against a configuration by :func:`.offline.check_schedule`)."""
+
+    t_ns: int
+    device: str
+    mode: str
+    value: tuple[float, ...]
+
+
+Scheduled = (ScheduledCommand | ScheduledWheelCommand | ScheduledMagnetorquerCommand
+             | ScheduledFault)
 # the per-device kinds: YAML key, what a value is, CSV name and value columns, topic
 _DEVICE_ROWS = {
     "wheels": ("wheel", "motor torque [N m]", "wheel", "effort", DEFAULT_WHEEL_TOPIC,
@@ -378,13 +402,59 @@ def _yaml_device(data: dict, key: str
                tuple(names), tuple(values))
 
 
+def _fault_mode(mode: Any) -> str:
+    from .faults import FaultError, mode_name
+
+    try:
+        name = mode_name(mode)
+    except FaultError as exc:
+        raise _Bad(f"fault.{exc}") from None
+    if not name:
+        raise _Bad("fault.mode must not be empty")
+    return name
+
+
+def _yaml_fault(data: dict) -> ScheduledFault:
+    if extra := [k for k in data if k not in ("t", "fault")]:
+        raise _Bad(f"a fault row (fault: …) takes no {', '.join(map(_brief, extra))} (put "
+                   "commands in rows of their own)")
+    if "t" not in data:
+        raise _Bad("missing key 't'")
+    f = data["fault"]
+    if not isinstance(f, dict):
+        raise _Bad(f"fault must be a mapping {{device, mode, value}}, got {_brief(f)}")
+    if unknown := [k for k in f if k not in FAULT_KEYS]:
+        raise _Bad(f"fault: unknown key {', '.join(map(_brief, unknown[:5]))} (known: "
+                   f"{', '.join(FAULT_KEYS)})")
+    for key in ("device", "mode"):
+        if key not in f:
+            raise _Bad(f"fault: missing key {key!r}")
+    device = _string(f["device"], "fault.device", allow_empty=False)
+    value = f.get("value", [])
+    if not isinstance(value, list):
+        raise _Bad(f"fault.value must be a list of numbers (e.g. [5.0]), got {_brief(value)}"
+                   f"{_text_hint(value)}")
+    if len(value) > MAX_FAULT_VALUES:
+        raise _Bad(f"fault.value has {len(value)} numbers (a mode takes at most 3)")
+    for v in value:
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise _Bad(f"fault.value must be a list of numbers, got {_brief(v)} in "
+                       f"{_brief(value)}{_text_hint(v)}")
+        if not math.isfinite(v):
+            raise _Bad(f"fault.value is not finite: {_brief(value)}")
+    return ScheduledFault(_yaml_time(data["t"]), device, _fault_mode(f["mode"]),
+                          tuple(float(v) for v in value))
+
+
 def _yaml_command(data: Any) -> Scheduled:
     if not isinstance(data, dict):
         raise _Bad("a command must be a mapping {t, frame_id, force, torque}, "
-                   f"{{t, wheels}} or {{t, magnetorquers}}, got {_brief(data)}")
+                   f"{{t, wheels}}, {{t, magnetorquers}} or {{t, fault}}, got {_brief(data)}")
     if unknown := [k for k in data if k not in YAML_KEYS]:
         raise _Bad(f"unknown key {', '.join(map(_brief, unknown[:5]))} "
                    f"(known: {', '.join(YAML_KEYS)})")
+    if "fault" in data:
+        return _yaml_fault(data)
     for key in _DEVICE_ROWS:
         if key in data:
             return _yaml_device(data, key)
@@ -429,6 +499,30 @@ def _csv_device_row(t: Decimal, cells: dict[str, str], key: str
                (cells[name_col].strip(),), (_csv_number(cells[value_col], value_col),))
 
 
+_VALUE_SPLIT = re.compile(r"[\s,;]+")
+
+
+def _csv_fault_row(t: Decimal, cells: dict[str, str]) -> ScheduledFault:
+    """A fault row (fault_device, fault_mode, fault_value): no other cell filled."""
+    device = cells["fault_device"].strip()
+    row = f"a fault row (fault_device {shown(device)})"
+    if filled := [c for c, v in cells.items()
+                  if c not in ("t", *CSV_FAULT_COLUMNS) and v.strip()]:
+        raise _Bad(f"{row} has cells {', '.join(filled)}: put each command in a row of its "
+                   "own")
+    mode = cells.get("fault_mode", "").strip()
+    if not mode:
+        raise _Bad(f"{row}: fault_mode is empty")
+    text = cells.get("fault_value", "").strip()
+    if text.startswith("[") and text.endswith("]"):
+        text = text[1:-1]
+    parts = [p for p in _VALUE_SPLIT.split(text) if p]
+    if len(parts) > MAX_FAULT_VALUES:
+        raise _Bad(f"fault_value has {len(parts)} numbers (a mode takes at most 3)")
+    value = tuple(_csv_number(p, "fault_value") for p in parts)
+    return ScheduledFault(_seconds_to_ns(t), device, mode, value)
+
+
 def _iter_csv(path: Path) -> Iterator[tuple[int, Scheduled]]:
     fh = io.TextIOWrapper(_open(path), encoding="utf-8", newline="")
     reader = csv.reader(fh)
@@ -442,18 +536,21 @@ def _iter_csv(path: Path) -> Iterator[tuple[int, Scheduled]]:
                 header = [c.strip() for c in row]
                 has_wheels = any(c in header for c in CSV_WHEEL_COLUMNS)
                 has_mtq = any(c in header for c in CSV_MAGNETORQUER_COLUMNS)
+                has_faults = any(c in header for c in CSV_FAULT_COLUMNS)
                 has_wrench = (any(c in header for c in CSV_WRENCH_COLUMNS)
-                              or not (has_wheels or has_mtq))
+                              or not (has_wheels or has_mtq or has_faults))
                 need = ["t", *(CSV_WRENCH_COLUMNS if has_wrench else ()),
                         *(CSV_WHEEL_COLUMNS if has_wheels else ()),
-                        *(CSV_MAGNETORQUER_COLUMNS if has_mtq else ())]
+                        *(CSV_MAGNETORQUER_COLUMNS if has_mtq else ()),
+                        *(CSV_FAULT_COLUMNS[:2] if has_faults else ())]
                 if missing := [c for c in need if c not in header]:
                     raise ScheduleError(
                         f"{path}:{line}: missing column {', '.join(missing)} (the header "
                         f"must have {','.join(CSV_COLUMNS)} and/or t,wheel,effort and/or "
-                        "t,magnetorquer,dipole, and may have topic)")
+                        "t,magnetorquer,dipole and/or t,fault_device,fault_mode[,fault_value]"
+                        ", and may have topic)")
                 known = (*CSV_COLUMNS, *CSV_WHEEL_COLUMNS, *CSV_MAGNETORQUER_COLUMNS,
-                         "topic")
+                         *CSV_FAULT_COLUMNS, "topic")
                 if unknown := [c for c in header if c not in known]:
                     raise ScheduleError(f"{path}:{line}: unknown column "
                                         f"{', '.join(map(repr, unknown))}")
@@ -468,6 +565,12 @@ def _iter_csv(path: Path) -> Iterator[tuple[int, Scheduled]]:
                     t = Decimal(cells["t"].strip())
                 except InvalidOperation:
                     raise _Bad(f"t is not a number: {shown(cells['t'])}") from None
+                if cells.get("fault_device", "").strip():
+                    yield line, _csv_fault_row(t, cells)
+                    continue
+                if fault_cells := [c for c in CSV_FAULT_COLUMNS[1:] if cells.get(c, "").strip()]:
+                    raise _Bad(f"{', '.join(fault_cells)} filled but fault_device is empty "
+                               "(a fault row names its device)")
                 if cells.get("wheel", "").strip():
                     yield line, _csv_device_row(t, cells, "wheels")
                     continue
@@ -475,7 +578,8 @@ def _iter_csv(path: Path) -> Iterator[tuple[int, Scheduled]]:
                     yield line, _csv_device_row(t, cells, "magnetorquers")
                     continue
                 if "frame_id" not in cells:
-                    which = " / ".join(c for c in ("wheel", "magnetorquer") if c in cells)
+                    which = " / ".join(c for c in ("wheel", "magnetorquer", "fault_device")
+                                       if c in cells)
                     raise _Bad(f"the {which} cell is empty (a {which} row names its "
                                f"{which if '/' not in which else 'device'})")
                 if cells.get("effort", "").strip():
@@ -509,7 +613,7 @@ def _iter_csv(path: Path) -> Iterator[tuple[int, Scheduled]]:
 
 def iter_schedule(path: str | os.PathLike[str]) -> Iterator[tuple[int, Scheduled]]:
     """``(line, command)`` of a YAML or CSV schedule, one at a time, in file order (wrench,
-    wheel and magnetorquer commands interleaved); the times are checked not to decrease as
+    wheel, magnetorquer commands and faults interleaved); the times are checked not to decrease as
     they come."""
     p = Path(path)
     why = input_problem(p)
@@ -567,6 +671,17 @@ class MagnetorquerCommand:
     topic: str
     names: tuple[str, ...]
     dipoles: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class FaultCommand:
+    """A fault for the simulator: ``device`` in ``mode`` with ``value`` from ``t_ns`` [ns]
+    (``Simulator.set_fault``; validated by :func:`.offline.check_schedule`)."""
+
+    t_ns: int
+    device: str
+    mode: str
+    value: tuple[float, ...]
 
 
 class CommandTable(Sequence[Command]):

@@ -126,7 +126,8 @@ CPU_ONLY_FILES = frozenset({
     "test_models_star_tracker.py", "test_plot.py", "test_plot_devices.py",
     "test_propagate.py", "test_propagate_devices.py", "test_propagate_inputs.py",
     "test_propagation.py", "test_properties_core.py", "test_quaternion.py",
-    "test_reindex.py", "test_scenario_cli.py", "test_schedule.py", "test_sim_config.py",
+    "test_reindex.py", "test_scenario_cli.py", "test_schedule.py", "test_schedule_faults.py",
+    "test_sim_config.py",
     "test_sim_devices.py", "test_sim_sensors.py", "test_simulator.py", "test_stamps.py",
     "test_tf2_msgs.py", "test_wrench.py",
     "test_montecarlo.py", "test_plot_campaign.py",  # issue 14

@@ -70,7 +70,7 @@ from ..core.checks import shown
 from ..core.integrators import INTEGRATORS
 from ..core.wrench import Wrench
 from ..offline import PropagateError, check_schedule, run
-from ..schedule import Command, MagnetorquerCommand, WheelCommand
+from ..schedule import Command, FaultCommand, MagnetorquerCommand, WheelCommand
 
 NET_WRENCH_TOPIC = "net_wrench"
 CSV_HEADER = "t,qw,qx,qy,qz,wx,wy,wz"
@@ -114,10 +114,13 @@ def load_commands(path: str, topics: Sequence[str] | None = None,
     cmds, wheels = check_schedule(config, path)
     what = f"{len(cmds)} scheduled commands from {path}"
     n_mtq = sum(isinstance(c, MagnetorquerCommand) for c in wheels)
-    if len(wheels) > n_mtq:
-        what += f" and {len(wheels) - n_mtq} wheel commands"
+    n_faults = sum(isinstance(c, FaultCommand) for c in wheels)
+    if len(wheels) > n_mtq + n_faults:
+        what += f" and {len(wheels) - n_mtq - n_faults} wheel commands"
     if n_mtq:
         what += f" and {n_mtq} magnetorquer commands"
+    if n_faults:
+        what += f" and {n_faults} faults"
     return cmds, wheels, what
 
 
