@@ -131,6 +131,7 @@ CPU_ONLY_FILES = frozenset({
     "test_sim_devices.py", "test_sim_sensors.py", "test_simulator.py", "test_stamps.py",
     "test_tf2_msgs.py", "test_wrench.py",
     "test_montecarlo.py", "test_plot_campaign.py",  # issue 14
+    "test_montecarlo_faults.py",  # issue 23
     "test_bus_uart.py", "test_bus_uart_private.py",  # ptys and plain Python subprocesses, no node
     "test_bus_ccsds_magnetics.py", "test_bus_uart_magnetics.py",  # issue 22, no node
     "test_docs.py",  # Sphinx; each console script's --help stops before rclpy.init

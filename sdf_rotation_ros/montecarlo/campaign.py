@@ -13,9 +13,21 @@ Keys (paths relative to the campaign file)::
       - {parameter: initial_orientation, distribution: random_rotation, max_angle: 0.1}
       - {parameter: commands.scale, distribution: uniform, low: -0.05, high: 0.05}
       - {parameter: commands.time, distribution: uniform, low: -0.01, high: 0.01}
+    faults:                         # optional (issue 23): drawn after the dispersions
+      - {device: [rw_a, rw_b, rw_c, rw_d], mode: seized, value: [5.0],
+         time: {distribution: uniform, low: 60, high: 300}}
+      - {device: imu.gyro, mode: bias, time: 100.0,
+         value: [{distribution: normal, mean: 0.0, sigma: 0.001}, 0.0, 0.0]}
     # optional: target_orientation [x, y, z, w], sample_rate [Hz], propagator
     # auto|simulator|compiled, batch_size, max_redraws, sensor_seeds random|fixed,
     # trajectories true|false
+
+A fault entry's ``device`` is a device name or a list drawn from uniformly; ``time`` [s
+from the start] and each number of ``value`` are a number, ``{distribution: uniform, low,
+high}`` or ``{distribution: normal, mean, sigma}``; ``mode`` is fixed (an unquoted
+``off`` is ``off``). Each is checked against the nominal configuration (``faults.check``
+with the ends of each range); a drawn fault the run's schedule check refuses (a normal
+tail outside the mode's range, a negative time) is drawn again, as any refused draw.
 
 A bad file is a :class:`CampaignError`: one line naming the file and the key.
 """
@@ -45,11 +57,14 @@ from ..files import input_problem
 
 KEYS = ("params_file", "commands", "duration", "runs", "seed", "dispersions",
         "target_orientation", "sample_rate", "propagator", "batch_size", "max_redraws",
-        "sensor_seeds", "trajectories")
+        "sensor_seeds", "trajectories", "faults")
 REQUIRED = ("duration", "runs", "seed")
 DISPERSION_KEYS = ("parameter", "distribution", "sigma", "low", "high", "relative",
                    "max_angle")
 DISTRIBUTIONS = ("normal", "uniform", "random_rotation")
+FAULT_KEYS = ("device", "mode", "value", "time")
+MAX_FAULTS = 64  # entries of a faults block
+MAX_TIME_S = 2**31 - 1  # as schedule.MAX_TIME_S
 PROPAGATORS = ("auto", "simulator", "compiled")
 SCALE = "commands.scale"  # one factor per run on every force, torque and wheel effort
 TIME = "commands.time"    # one offset [s] per command, kept on integer ns
@@ -85,6 +100,32 @@ class Dispersion:
 
 
 @dataclass(frozen=True)
+class Drawn:
+    """A number of a fault entry: ``fixed`` (``a``), ``uniform`` on [``a``, ``b``] or
+    ``normal`` with mean ``a`` and sigma ``b``."""
+
+    distribution: str
+    a: float
+    b: float = 0.0
+
+    @property
+    def ends(self) -> tuple[float, float]:
+        """The values a check at load tries: the range's ends (the mean for normal)."""
+        return (self.a, self.b) if self.distribution == "uniform" else (self.a, self.a)
+
+
+@dataclass(frozen=True)
+class FaultEntry:
+    """One entry of a campaign's ``faults`` block: a device drawn from ``devices``
+    (uniformly), ``mode``, ``value`` (each number :class:`Drawn`) from ``time`` [s]."""
+
+    devices: tuple[str, ...]
+    mode: str
+    value: tuple[Drawn, ...]
+    time: Drawn
+
+
+@dataclass(frozen=True)
 class Campaign:
     """A resolved campaign: the base parameter values (flat names), the nominal schedule
     (``schedule``: rows of :func:`schedule_rows`), the dispersions and the options. Holds
@@ -106,6 +147,7 @@ class Campaign:
     trajectories: bool
     n_steps: int
     resolved: dict[str, Any] = field(default_factory=dict)  # what campaign.yaml holds
+    faults: tuple[FaultEntry, ...] = ()
 
     @property
     def nominal(self) -> SimConfig:
@@ -225,12 +267,82 @@ def _dispersion(where: str, d: Any, values: Mapping[str, Any]) -> Dispersion:
     return Dispersion(name, dist, low=low, high=high, relative=relative)
 
 
+def _drawn(where: str, v: Any) -> Drawn:
+    """A number, or ``{distribution: uniform, low, high}`` / ``{distribution: normal,
+    mean, sigma}``."""
+    if not isinstance(v, Mapping):
+        return Drawn("fixed", _number(where, v))
+    dist = v.get("distribution")
+    keys = {"uniform": ("low", "high"), "normal": ("mean", "sigma")}
+    if dist not in keys:
+        raise CampaignError(f"{where}.distribution must be uniform or normal, got "
+                            f"{shown(dist)} (or give a number)")
+    if unknown := [k for k in v if k not in ("distribution", *keys[dist])]:
+        raise CampaignError(f"{where}: unknown key {shown(unknown[0])} (distribution {dist} "
+                            f"takes {', '.join(keys[dist])})")
+    for k in keys[dist]:
+        if k not in v:
+            raise CampaignError(f"{where}.{k} is required for distribution {dist!r}")
+    a = _number(f"{where}.{keys[dist][0]}", v[keys[dist][0]])
+    b = _number(f"{where}.{keys[dist][1]}", v[keys[dist][1]], lo=0.0 if dist == "normal"
+                else -math.inf)
+    if dist == "uniform" and a > b:
+        raise CampaignError(f"{where}: low must not exceed high ({a!r} > {b!r})")
+    return Drawn(dist, a, b)
+
+
+def _fault_entry(where: str, e: Any, config: SimConfig) -> FaultEntry:
+    from .. import faults
+
+    if not isinstance(e, Mapping):
+        raise CampaignError(f"{where} must be a mapping {{device, mode, value, time}}, got "
+                            f"{shown(e)}")
+    if unknown := [k for k in e if k not in FAULT_KEYS]:
+        raise CampaignError(f"{where}: unknown key {shown(unknown[0])} (known: "
+                            f"{', '.join(FAULT_KEYS)})")
+    for key in ("device", "mode", "time"):
+        if key not in e:
+            raise CampaignError(f"{where}.{key} is required")
+    dev = e["device"]
+    devices = tuple(dev) if isinstance(dev, list) else (dev,)
+    if not devices or not all(isinstance(d, str) and d for d in devices):
+        raise CampaignError(f"{where}.device must be a device name or a non-empty list of "
+                            f"names, got {shown(dev)}")
+    if len(set(devices)) != len(devices):
+        raise CampaignError(f"{where}.device: a name appears twice in {shown(dev)}")
+    try:
+        mode = faults.mode_name(e["mode"])
+    except faults.FaultError as exc:
+        raise CampaignError(f"{where}.{exc}") from None
+    raw = e.get("value", [])
+    if not isinstance(raw, list):
+        raise CampaignError(f"{where}.value must be a list (each a number or a "
+                            f"distribution), got {shown(raw)}")
+    value = tuple(_drawn(f"{where}.value[{k}]", v) for k, v in enumerate(raw))
+    time = _drawn(f"{where}.time", e["time"])
+    if min(time.ends) < 0:
+        raise CampaignError(f"{where}.time must be >= 0 s (from the run's start), got "
+                            f"{shown(e['time'])}")
+    if max(time.ends) > MAX_TIME_S:
+        raise CampaignError(f"{where}.time must be at most {MAX_TIME_S} s, got "
+                            f"{shown(e['time'])}")
+    for d in devices:
+        for end in (0, 1):
+            try:
+                faults.check(config, d, mode, [v.ends[end] for v in value])
+            except faults.FaultError as exc:
+                raise CampaignError(f"{where}: {exc}") from None
+    return FaultEntry(devices, mode, value, time)
+
+
 def schedule_rows(path: str, config: SimConfig) -> tuple[tuple, ...]:
     """The nominal schedule, checked as propagate checks it, in file order: ``("w", t_ns,
-    topic, frame_id, force, torque)``, ``("m", t_ns, topic, names, efforts)`` (wheels) and
-    ``("q", t_ns, topic, names, dipoles)`` (magnetorquers) rows."""
+    topic, frame_id, force, torque)``, ``("m", t_ns, topic, names, efforts)`` (wheels),
+    ``("q", t_ns, topic, names, dipoles)`` (magnetorquers) and ``("f", t_ns, device, mode,
+    value)`` (faults) rows."""
     from ..offline import PropagateError, check_schedule
     from ..schedule import (
+        ScheduledFault,
         ScheduledMagnetorquerCommand,
         ScheduledWheelCommand,
         ScheduleError,
@@ -244,7 +356,12 @@ def schedule_rows(path: str, config: SimConfig) -> tuple[tuple, ...]:
         raise CampaignError(f"commands: {exc}") from None
     rows = []
     for e in entries:
-        if isinstance(e, ScheduledWheelCommand):
+        if isinstance(e, ScheduledFault):
+            from ..faults import check
+
+            f = check(config, e.device, e.mode, e.value)  # checked by check_schedule
+            rows.append(("f", e.t_ns, f.device, f.mode, f.value))
+        elif isinstance(e, ScheduledWheelCommand):
             rows.append(("m", e.t_ns, e.topic, tuple(e.names), tuple(e.efforts)))
         elif isinstance(e, ScheduledMagnetorquerCommand):
             rows.append(("q", e.t_ns, e.topic, tuple(e.names), tuple(e.dipoles)))
@@ -329,6 +446,13 @@ def _resolve(path: str, doc: Any, runs_override: int | None, prop_override: str 
     names = [d.parameter for d in dispersions]
     if dup := sorted({n for n in names if names.count(n) > 1}):
         raise CampaignError(f"dispersions: {dup[0]!r} is dispersed twice")
+    fault_doc = doc.get("faults", [])
+    if not isinstance(fault_doc, list):
+        raise CampaignError(f"faults must be a list of entries, got {shown(fault_doc)}")
+    if len(fault_doc) > MAX_FAULTS:
+        raise CampaignError(f"faults: {len(fault_doc)} entries, at most {MAX_FAULTS}")
+    fault_entries = tuple(_fault_entry(f"faults[{k}]", e, nominal)
+                          for k, e in enumerate(fault_doc))
     target = doc.get("target_orientation")
     target_q = None
     if target is not None:
@@ -377,11 +501,13 @@ def _resolve(path: str, doc: Any, runs_override: int | None, prop_override: str 
         "sample_steps": sample_steps, "propagator": prop, "max_redraws": redraws,
         "sensor_seeds": seeds, "trajectories": traj,
     })
+    if fault_entries:  # (absent without: a campaign.yaml of before issue 23 still resumes)
+        resolved["faults"] = fault_doc
     return Campaign(name=Path(path).stem, values=values, schedule=rows, duration_s=duration,
                     runs=runs, seed=seed, dispersions=dispersions, target_q_NB=target_q,
                     sample_steps=sample_steps, propagator=prop, batch_size=bs,
                     max_redraws=redraws, sensor_seeds=seeds, trajectories=traj,
-                    n_steps=n_steps, resolved=resolved)
+                    n_steps=n_steps, resolved=resolved, faults=fault_entries)
 
 
 def same_campaign(a: Mapping[str, Any], b: Mapping[str, Any]) -> list[str]:

@@ -4,9 +4,14 @@ Run ``i`` draws from ``SeedSequence(seed, spawn_key=(i,))``: the ``i``-th child 
 ``SeedSequence(seed).spawn(n)`` for any ``n > i``, so a run gives the same draw wherever
 and in whatever order it runs. Within a run the draws come in a fixed order: the
 dispersions in the file's order, then the sensor seeds (unless ``sensor_seeds: fixed``),
-then the command scale and the per-command time offsets. A draw the validator refuses
-(``build_config``, or the schedule check propagate makes) is drawn again from the same
-stream, at most ``max_redraws`` times; the redraws are counted in the run's row.
+then the command scale and the per-command time offsets, then the ``faults`` entries in
+the file's order (each: its device when drawn from a list, its time, then each dispersed
+number of its value; a fixed one draws nothing, so a campaign without faults draws as
+before). The drawn faults join the run's schedule as fault rows (after the commands of the
+same time), so ``--export-run`` writes them and ``propagate`` replays them. A draw the
+validator refuses (``build_config``, or the schedule check propagate makes: a drawn fault
+out of its mode's range included) is drawn again from the same stream, at most
+``max_redraws`` times; the redraws are counted in the run's row.
 """
 
 from __future__ import annotations
@@ -30,7 +35,7 @@ from ..config import (
     build_config,
 )
 from ..core import quaternion as quat
-from .campaign import SCALE, TIME, Campaign, CampaignError, Dispersion
+from .campaign import SCALE, TIME, Campaign, CampaignError, Dispersion, Drawn
 
 SEED_RANGE = 2**31  # sensor seeds drawn in [0, 2^31)
 
@@ -156,7 +161,30 @@ def _draw_once(c: Campaign, rng: np.random.Generator
     rows = c.schedule
     if scale != 1.0 or times is not None:
         rows = _scaled(rows, scale, times)
+    if c.faults:
+        drawn = []
+        for k, e in enumerate(c.faults):
+            device = e.devices[int(rng.integers(len(e.devices)))] if len(e.devices) > 1 \
+                else e.devices[0]
+            t_ns = round(_number(e.time, rng) * 1e9)
+            value = tuple(_number(v, rng) for v in e.value)
+            drawn.append(("f", t_ns, device, e.mode, value))
+            dispersed[f"fault_{k}_device"] = device
+            dispersed[f"fault_{k}_mode"] = e.mode
+            dispersed[f"fault_{k}_time_s"] = t_ns / 1e9
+            dispersed[f"fault_{k}_value"] = repr([float(x) for x in value])
+        rows = tuple(sorted((*rows, *drawn), key=lambda row: row[1]))  # stable
     return values, rows, dispersed
+
+
+def _number(d: Drawn, rng: np.random.Generator) -> float:
+    """A fault entry's number: fixed (nothing drawn), uniform or normal (one draw, as a
+    dispersion's offset draws it)."""
+    if d.distribution == "fixed":
+        return d.a
+    if d.distribution == "uniform":
+        return float(_offsets(Dispersion("", "uniform", low=(d.a,), high=(d.b,)), rng, 1)[0])
+    return d.a + float(_offsets(Dispersion("", "normal", sigma=(d.b,)), rng, 1)[0])
 
 
 def dispersed_columns(c: Campaign) -> list[tuple[str, str, str]]:
@@ -171,6 +199,12 @@ def dispersed_columns(c: Campaign) -> list[tuple[str, str, str]]:
     out = []
     for key, value in _draw_once(c, run_rng(c.seed, 0))[2].items():
         base = key.split("[", 1)[0]
+        if isinstance(value, str):  # a fault's device, mode, value (text)
+            out.append((key, "string", ""))
+            continue
+        if key.startswith("fault_") and key.endswith("_time_s"):
+            out.append((key, "double", "s"))
+            continue
         if key in own:
             unit = own[key]
         elif key.endswith(".seed"):
@@ -187,11 +221,13 @@ def _scaled(rows: tuple[tuple, ...], scale: float, times: list[int] | None
             ) -> tuple[tuple, ...]:
     """Rows with forces, torques, wheel efforts and magnetorquer dipoles times ``scale``
     and each time moved by its offset [ns] (no earlier than 0), sorted stably by the new
-    times."""
+    times; fault rows neither scaled nor moved (their offset drawn all the same)."""
     out = []
     for k, r in enumerate(rows):
-        t = r[1] if times is None else max(0, r[1] + times[k])
-        if r[0] == "w":
+        t = r[1] if times is None or r[0] == "f" else max(0, r[1] + times[k])
+        if r[0] == "f":
+            out.append(r)
+        elif r[0] == "w":
             out.append(("w", t, r[2], r[3], tuple(x * scale for x in r[4]),
                         tuple(x * scale for x in r[5])))
         else:  # "m" wheels, "q" magnetorquers
@@ -209,7 +245,11 @@ def schedule_yaml(rows: Sequence[tuple]) -> str:
     """``rows`` as a propagate schedule (YAML): floats as repr, times exact decimals."""
     lines = ["# montecarlo: one run's commands (propagate --commands)"]
     for r in rows:
-        if r[0] == "w":
+        if r[0] == "f":
+            v = ", ".join(repr(float(x)) for x in r[4])
+            lines.append(f"- {{t: {_seconds(r[1])}, fault: {{device: {_q(r[2])}, mode: "
+                         f"{_q(r[3])}, value: [{v}]}}}}")
+        elif r[0] == "w":
             f = ", ".join(repr(float(x)) for x in r[4])
             m = ", ".join(repr(float(x)) for x in r[5])
             lines.append(f"- {{t: {_seconds(r[1])}, topic: {_q(r[2])}, frame_id: {_q(r[3])}, "

@@ -8,9 +8,11 @@ Two propagators:
   ``batch_runs``: ``batch_model``, ``held_inputs``), its runs grouped by the kernel's path.
 
 ``auto`` is ``compiled`` with numba and ``simulator`` without; a group the kernel
-refuses (``ValueError``: an euler integrator, wheel friction, ...) goes through the
-simulator. ``compiled`` uses the kernel's numpy backend without numba, and a run the
-kernel refuses is a :class:`CompiledRefused` (one line, naming it).
+refuses (``ValueError``: an euler integrator, wheel friction, a fault row in the
+schedule, ...) goes through the simulator. ``compiled`` uses the kernel's numpy backend
+without numba, and a run the kernel refuses is a :class:`CompiledRefused` (one line,
+naming it). The kernel does not model faults: a campaign with a ``faults`` block runs
+every run through the simulator under ``auto``, and is refused under ``compiled``.
 
 Both sample the state every ``campaign.sample_steps`` physics steps from step 0 (the
 publications of the simulator at that period; the kernel's ``sample_every``), and the
@@ -203,6 +205,12 @@ def _backend(c: Campaign) -> str | None:
     without numba."""
     if c.propagator == "simulator":
         return None
+    if c.faults or any(r[0] == "f" for r in c.schedule):
+        if c.propagator == "compiled":
+            where = "the campaign's faults block" if c.faults else "fault rows in commands"
+            raise CompiledRefused(f"propagator compiled: the compiled kernel does not model "
+                                  f"faults ({where}): use auto or simulator")
+        return None  # auto: the simulator, by the rule of any run the kernel refuses
     try:
         from ..core import kernel
     except ImportError:
@@ -383,6 +391,8 @@ def run_draws(c: Campaign, draws: Sequence[RunDraw]) -> list[RunResult]:
             if c.propagator == "compiled":
                 why = refusal([d.config for d in group])
                 k, text = why if why is not None else (0, str(exc))
+                if why is None and (m := re.match(r"run (\d+): ", text)):
+                    k, text = int(m.group(1)), text[m.end():]
                 raise CompiledRefused(f"run {group[k].index}: propagator compiled: {text} "
                                       "(use auto or simulator)") from None
             results = [_simulator_run(c, d) for d in group]

@@ -9,7 +9,8 @@ A crash at any instant leaves the last complete table; ``--resume`` skips its ru
 :func:`.runner.arrow_schema`, names, types and version; run indices unique and in
 ``0 … runs-1``; every double finite where the column requires it; unit quaternions).
 Anything else is refused in one line; nothing is repaired (a row that cannot be trusted
-cannot be told from one that can)."""
+cannot be told from one that can). With a ``faults`` block, each ``fault_<k>_device`` must
+be one of its entry's devices and ``fault_<k>_mode`` its mode."""
 
 from __future__ import annotations
 
@@ -121,6 +122,12 @@ def check_table(table: Any, c: Campaign) -> None:
     props = set(pc.unique(table.column("propagator")).to_pylist())
     if unknown := sorted(props - (set(PROPAGATORS) - {"auto"})):
         raise TableError(f"propagator {unknown[0][:40]!r} is neither simulator nor compiled")
+    for k, e in enumerate(c.faults):  # a fault drawn: one of its entry's devices, its mode
+        for name, allowed in ((f"fault_{k}_device", set(e.devices)),
+                              (f"fault_{k}_mode", {e.mode})):
+            if stray := sorted(set(pc.unique(table.column(name)).to_pylist()) - allowed):
+                raise TableError(f"column {name!r} holds {stray[0][:40]!r}, not one of the "
+                                 f"campaign's faults[{k}] ({', '.join(sorted(allowed))})")
     for name, hi in (("redraws", c.max_redraws), ("commands_accepted", None),
                      ("commands_rejected", None)):
         v = np.asarray(table.column(name).to_numpy())
