@@ -178,7 +178,8 @@ def run(config: SimConfig, commands: Sequence[Command], duration_s: float, start
     ``wheel_commands`` (the device commands: wheel and magnetorquer ones and faults,
     interleaved; each list sorted by time; all through the Simulator with ``stamp_ns`` =
     their time, a fault by ``set_fault(..., t_ns=its time)``); write ``outputs`` (the
-    fault changes to ``outputs.faults`` when it has one).
+    fault changes, ``[(t_ns it acts from, Fault)]``, to ``outputs.faults`` when it has
+    one).
 
     A fault acts from the first physics step at or after its time, before the commands
     acting at that step (the Simulator's order: faults, then wrench commands, then device
@@ -260,7 +261,7 @@ def run(config: SimConfig, commands: Sequence[Command], duration_s: float, start
                 on_faults = getattr(outputs, "faults", None)
                 changes = sim.take_fault_changes()
                 if on_faults is not None and changes:
-                    on_faults(changes, sim.faults)
+                    on_faults(changes)
             summary.publications += len(samples)
             if bar is not None:
                 bar.update(n)

@@ -141,7 +141,7 @@ class _Rec:
     def wrench(self, t_ns, w):
         pass
 
-    def faults(self, changes, active):
+    def faults(self, changes):
         self.faults_.append([(t, f.device, f.mode) for t, f in changes])
 
 
@@ -226,3 +226,34 @@ def test_schedule_error_is_a_schedule_error_without_config(tmp_path):
     with pytest.raises(PropagateError, match=r"c\.yaml:1: unknown fault device"):
         check_schedule(replace(config()), str(write(tmp_path, "c.yaml",
                                                     "- {t: 0, fault: {device: x, mode: off}}\n")))
+
+
+def test_the_bag_gets_the_fault_changes_on_faults(tmp_path):
+    """One DiagnosticArray per time a change acts from, the full active set each time."""
+    import yaml
+
+    from sdf_rotation_ros.bags import read_messages
+
+    params = write(tmp_path, "p.yaml", yaml.safe_dump(
+        {"attitude_sim": {"ros__parameters": load_params_files(FILES)}}))
+    sched = write(tmp_path, "s.yaml", YAML)
+    bag = tmp_path / "bag"
+    assert propagate.main(["--params-file", str(params), "--commands", str(sched),
+                           "--duration", "4.0", "--output", str(bag), "--quiet"]) == 0
+    msgs = list(read_messages(bag, ["faults"]))
+    assert [m.msgtype for m in msgs] == ["diagnostic_msgs/msg/DiagnosticArray"] * 5
+    got = []
+    for m in msgs:
+        st = m.msg.header.stamp
+        assert m.log_time_ns == st.sec * S + st.nanosec
+        got.append((m.log_time_ns, [(s.name, s.message, int(s.level),
+                                     {kv.key: kv.value for kv in s.values})
+                                    for s in m.msg.status]))
+    seized = ("rw_b", "seized", 1, {"mode": "seized", "value": "[2.0]", "since_s": "1.0"})
+    mag = ("magnetometer", "off", 1, {"mode": "off", "value": "[]", "since_s": "1.5"})
+    bias = ("imu.gyro", "bias", 1, {"mode": "bias", "value": "[0.01, 0.0, -0.02]",
+                                    "since_s": "2.0"})
+    stuck = ("rw_a", "stuck", 1, {"mode": "stuck", "value": "[]", "since_s": "2.5"})
+    assert got == [(S, [seized]), (3 * S // 2, [seized, mag]),
+                   (2 * S, [seized, mag, bias]), (5 * S // 2, [seized, mag, bias, stuck]),
+                   (3 * S, [seized, bias, stuck])]

@@ -17,6 +17,8 @@ inertial → body, and inertial → ``<body>_lvlh`` with an orbit) with every pu
 ``/tf_static`` (body → each IMU, star tracker and wheel frame, stamp 0) once at the start;
 ``<imu name>`` (Imu) and ``<star tracker name>`` (PoseWithCovarianceStamped) at their own
 rates. Every message's log time is its header stamp (``/tf_static``: the run's start).
+A schedule's fault rows (issue 23) add ``faults`` (diagnostic_msgs/DiagnosticArray,
+latched), the active faults at each change as the node publishes them.
 In the CSV, the publication rows get, after ``wz``, ``lvlh_qw,lvlh_qx,lvlh_qy,lvlh_qz``
 (q_LB, body → LVLH, sign-continuous) with an orbit (circular or TLE),
 ``<wheel>_angle,<wheel>_speed,<wheel>_torque`` [rad, rad/s, N m] per wheel in
@@ -73,6 +75,9 @@ from ..offline import PropagateError, check_schedule, run
 from ..schedule import Command, FaultCommand, MagnetorquerCommand, WheelCommand
 
 NET_WRENCH_TOPIC = "net_wrench"
+FAULTS_TOPIC = "faults"
+DIAGNOSTIC_ARRAY = "diagnostic_msgs/msg/DiagnosticArray"
+FAULTS_QOS = "reliable keep_last 1 transient_local"  # latched, as the node's
 CSV_HEADER = "t,qw,qx,qy,qz,wx,wy,wz"
 # The latest simulation time a bag can hold [s]: a ROS stamp has int32 seconds.
 MAX_STAMP_S = 2**31 - 1
@@ -288,6 +293,8 @@ class Outputs:
         self._prev_q: quat.Quat | None = None
         self._prev_lvlh: quat.Quat | None = None
         self._devices = None
+        self._faults_topic: str | None = None
+        self._active: dict[str, tuple[int, Any]] = {}  # device -> (since [ns], Fault)
         try:
             if bag:
                 from ..bags import BagWriter
@@ -362,6 +369,31 @@ class Outputs:
             self.writer.write_wrench(NET_WRENCH_TOPIC, t_ns, self.config.body_frame_id,
                                      w.force_B, w.torque_B)
 
+    def faults(self, changes: Sequence[tuple[int, Any]]) -> None:
+        """Fault changes ``(t_ns it acts from, Fault)``, in order: in the bag, on
+        ``faults`` (DiagnosticArray, latched), the full set of active faults at each time a
+        change acts from (header.stamp = that time; one WARN status per faulted device:
+        name = device, message = mode, values ``mode``, ``value`` (repr of the floats
+        list), ``since_s``), as the node publishes it."""
+        if self.writer is None:
+            return
+        if self._faults_topic is None:
+            self._faults_topic = self.writer.add_topic(FAULTS_TOPIC, DIAGNOSTIC_ARRAY,
+                                                       FAULTS_QOS)
+        for k, (t_ns, f) in enumerate(changes):
+            if f.active:
+                self._active[f.device] = (t_ns, f)
+            else:
+                self._active.pop(f.device, None)
+            if k + 1 < len(changes) and changes[k + 1][0] == t_ns:
+                continue  # one message for all the changes acting from one time
+            statuses = [(1, d, g.mode, "", (("mode", g.mode),
+                                             ("value", repr([float(x) for x in g.value])),
+                                             ("since_s", repr(since / 1e9))))
+                        for d, (since, g) in self._active.items()]
+            self.writer.write_raw(self._faults_topic, t_ns,
+                                  diagnostic_array_cdr(t_ns, "", statuses))
+
     def close(self, ok: bool) -> None:
         """Move the outputs into place (``ok``), or remove every trace of them."""
         if self.writer is not None:
@@ -384,6 +416,44 @@ class Outputs:
                     except OSError:
                         pass
             raise failure
+
+
+def diagnostic_array_cdr(stamp_ns: int, frame_id: str,
+                         statuses: Sequence[tuple[int, str, str, str,
+                                                  Sequence[tuple[str, str]]]]) -> bytes:
+    """A ``diagnostic_msgs/DiagnosticArray`` as CDR (little endian): ``statuses`` of
+    (level, name, message, hardware_id, ((key, value), ...))."""
+    import struct
+
+    out = bytearray(b"\x00\x01\x00\x00")  # encapsulation: CDR little endian
+
+    def align(n: int) -> None:
+        out.extend(b"\x00" * (-(len(out) - 4) % n))
+
+    def u32(v: int) -> None:
+        align(4)
+        out.extend(struct.pack("<I", v))
+
+    def text(v: str) -> None:
+        b = v.encode()
+        u32(len(b) + 1)
+        out.extend(b + b"\x00")
+
+    sec, nsec = divmod(stamp_ns, 1_000_000_000)
+    align(4)
+    out.extend(struct.pack("<iI", sec, nsec))
+    text(frame_id)
+    u32(len(statuses))
+    for level, name, message, hardware_id, values in statuses:
+        out.append(level)
+        text(name)
+        text(message)
+        text(hardware_id)
+        u32(len(values))
+        for key, value in values:
+            text(key)
+            text(value)
+    return bytes(out)
 
 
 class _DeviceBag:
