@@ -273,3 +273,17 @@ def test_nan_free_rows(tmp_path):
     for r in runner.run_batch(c, range(2)):
         assert all(math.isfinite(v) for k, v in r.row.items()
                    if isinstance(v, float) and k != "energy_drift")
+
+
+def test_the_figures_take_the_drawn_fault_time_as_a_dispersed_column(tmp_path):
+    """The string columns are left out of the figures; the drawn times are numeric."""
+    from sdf_rotation_ros.montecarlo.figures import dispersed_columns, load
+
+    path = campaign(tmp_path, runs=4)
+    out = tmp_path / "out"
+    assert montecarlo.main([str(path), "--workers", "0", "--output", str(out),
+                            "--quiet"]) == 0
+    assert sorted(p.name for p in out.glob("*.png"))
+    cols, _ = load(str(out / "runs.parquet"))
+    disp = dispersed_columns(cols)
+    assert "fault_1_time_s" in disp and "fault_0_device" not in disp
