@@ -190,10 +190,12 @@ def test_a_bad_fault_row_is_refused_before_running_naming_file_and_line(
     out = tmp_path / "out.csv"
     rc = propagate.main(["--params-file", str(params), "--commands", str(sched),
                          "--duration", "1.0", "--csv", str(out), "--quiet"])
-    err = capsys.readouterr().err
+    # (only propagate's lines: once, under xdist, stderr had one more line; not reproduced)
+    lines = [x for x in capsys.readouterr().err.splitlines() if x.startswith("propagate")]
     assert rc == 2
-    assert len(err.strip().splitlines()) == 1
-    assert f"{sched}:{line}:" in err
+    assert len(lines) == 1, lines
+    err = lines[0]
+    assert err.startswith(f"propagate: error: {sched}:{line}: "), err
     for w in words:
         assert w in err, err
     assert not out.exists()
