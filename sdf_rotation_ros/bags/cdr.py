@@ -334,3 +334,39 @@ def parse_joint_state(data: bytes) -> tuple[int, list[str], list[list[float]]]:
     except UnicodeDecodeError:
         raise ValueError("a name is not UTF-8") from None
     return sec * _NS + nsec, names, seqs
+
+
+def diagnostic_array_cdr(stamp_ns: int, frame_id: str,
+                         statuses: Sequence[tuple[int, str, str, str,
+                                                  Sequence[tuple[str, str]]]]) -> bytes:
+    """A ``diagnostic_msgs/DiagnosticArray`` as CDR (little endian): ``statuses`` of
+    (level, name, message, hardware_id, ((key, value), ...))."""
+    out = bytearray(b"\x00\x01\x00\x00")  # encapsulation: CDR little endian
+
+    def align(n: int) -> None:
+        out.extend(b"\x00" * (-(len(out) - 4) % n))
+
+    def u32(v: int) -> None:
+        align(4)
+        out.extend(struct.pack("<I", v))
+
+    def text(v: str) -> None:
+        b = v.encode()
+        u32(len(b) + 1)
+        out.extend(b + b"\x00")
+
+    sec, nsec = divmod(stamp_ns, 1_000_000_000)
+    align(4)
+    out.extend(struct.pack("<iI", sec, nsec))
+    text(frame_id)
+    u32(len(statuses))
+    for level, name, message, hardware_id, values in statuses:
+        out.append(level)
+        text(name)
+        text(message)
+        text(hardware_id)
+        u32(len(values))
+        for key, value in values:
+            text(key)
+            text(value)
+    return bytes(out)

@@ -377,6 +377,8 @@ class Outputs:
         list), ``since_s``), as the node publishes it."""
         if self.writer is None:
             return
+        from ..bags import cdr
+
         if self._faults_topic is None:
             self._faults_topic = self.writer.add_topic(FAULTS_TOPIC, DIAGNOSTIC_ARRAY,
                                                        FAULTS_QOS)
@@ -392,7 +394,7 @@ class Outputs:
                                              ("since_s", repr(since / 1e9))))
                         for d, (since, g) in self._active.items()]
             self.writer.write_raw(self._faults_topic, t_ns,
-                                  diagnostic_array_cdr(t_ns, "", statuses))
+                                  cdr.diagnostic_array_cdr(t_ns, "", statuses))
 
     def close(self, ok: bool) -> None:
         """Move the outputs into place (``ok``), or remove every trace of them."""
@@ -416,44 +418,6 @@ class Outputs:
                     except OSError:
                         pass
             raise failure
-
-
-def diagnostic_array_cdr(stamp_ns: int, frame_id: str,
-                         statuses: Sequence[tuple[int, str, str, str,
-                                                  Sequence[tuple[str, str]]]]) -> bytes:
-    """A ``diagnostic_msgs/DiagnosticArray`` as CDR (little endian): ``statuses`` of
-    (level, name, message, hardware_id, ((key, value), ...))."""
-    import struct
-
-    out = bytearray(b"\x00\x01\x00\x00")  # encapsulation: CDR little endian
-
-    def align(n: int) -> None:
-        out.extend(b"\x00" * (-(len(out) - 4) % n))
-
-    def u32(v: int) -> None:
-        align(4)
-        out.extend(struct.pack("<I", v))
-
-    def text(v: str) -> None:
-        b = v.encode()
-        u32(len(b) + 1)
-        out.extend(b + b"\x00")
-
-    sec, nsec = divmod(stamp_ns, 1_000_000_000)
-    align(4)
-    out.extend(struct.pack("<iI", sec, nsec))
-    text(frame_id)
-    u32(len(statuses))
-    for level, name, message, hardware_id, values in statuses:
-        out.append(level)
-        text(name)
-        text(message)
-        text(hardware_id)
-        u32(len(values))
-        for key, value in values:
-            text(key)
-            text(value)
-    return bytes(out)
 
 
 class _DeviceBag:
