@@ -323,7 +323,7 @@ def _bad_datagrams() -> dict[str, tuple[bytes, str]]:
         "length_field": (ok + b"\x00", "bad_length"),
         "checksum": (bytes(wrong_sum), "bad_checksum"),
         "telemetry_type": (telecommand(0, b"", msg_id=0x0890), "unknown_id"),
-        "unknown_id": (telecommand(0, b"", msg_id=0x1891), "unknown_id"),
+        "unknown_id": (telecommand(0, b"", msg_id=0x1892), "unknown_id"),
         "function_code": (telecommand(9, b""), "bad_function_code"),
         "reserved_bit": (telecommand(0x80, b""), "bad_function_code"),
         "payload_length": (telecommand(2, struct.pack("<3d", 0.001, 0.0, 0.0)), "bad_length"),

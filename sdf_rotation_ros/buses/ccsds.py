@@ -11,6 +11,12 @@ Primary header (6 bytes, big-endian, CCSDS 133.0-B): through ``spacepackets``
 - Telemetry secondary header: cFE time, uint32 seconds + uint16 subseconds
   [2^-16 s], big-endian; ``cfe7`` adds 4 spare bytes (16-byte header), ``cfe6`` not (12).
 
+A sensor in fault mode ``garbage`` (issue 23): its packets go out with a Packet Error
+Control field (CRC-16/CCITT-FALSE of every byte before it, big-endian, as ECSS PUS) that
+is wrong (the CRC XOR ``0xFFFF``) and counted in the length field: telemetry without a
+fault has no such field, so a flight software sees a packet 2 bytes longer than its
+message id's layout, with a bad CRC (:func:`encode_telemetry` ``garbage``).
+
 Payload byte order (``little`` or ``big``) is the caller's: these functions take and give
 payload bytes. docs/reference/icd.md ("CCSDS Space Packets over UDP") is the interface
 control document.
@@ -18,6 +24,7 @@ control document.
 
 from __future__ import annotations
 
+import binascii
 import struct
 from dataclasses import dataclass
 
@@ -31,6 +38,7 @@ MAX_PACKET_LEN = PRIMARY_LEN + 65536  # the 16-bit length field's largest packet
 
 # Message ids (cFE): the command and telemetry ids of the simulator's application
 CMD_MID = 0x1890
+FAULT_MID = 0x1891  # the test conductor's (issue 23), not the flight software's
 HK_MID = 0x0890
 TRUTH_MID = 0x0891
 IMU_MID = 0x0892  # + k for the k-th IMU (imu_names order), k < MAX_IMUS
@@ -52,6 +60,9 @@ FC_RESET_COUNTERS = 1
 FC_WHEEL_TORQUE = 2
 FC_WRENCH = 3
 FC_MAGNETORQUER_DIPOLE = 4
+# Function codes of FAULT_MID
+FC_SET_FAULT = 1
+PEC_LEN = 2  # a garbage packet's wrong Packet Error Control field
 
 ORDER = {"little": "<", "big": ">"}
 
@@ -105,19 +116,30 @@ def primary_header(packet_type: PacketType, apid: int, seq_count: int,
                              seq_flags=SequenceFlags.UNSEGMENTED).pack()
 
 
+def pec(packet: bytes | bytearray) -> int:
+    """CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF) of ``packet``: a Packet Error
+    Control field's right value."""
+    return binascii.crc_hqx(bytes(packet), 0xFFFF)
+
+
 def encode_telemetry(msg_id: int, seq_count: int, t_ns: int, payload: bytes,
-                     header: str = "cfe7") -> bytes:
+                     header: str = "cfe7", garbage: bool = False) -> bytes:
     """A telemetry packet of message id ``msg_id``: primary header with ``seq_count``
-    (mod 2^14), cFE time of ``t_ns`` [ns of simulation time], ``payload``."""
+    (mod 2^14), cFE time of ``t_ns`` [ns of simulation time], ``payload``; with
+    ``garbage`` a wrong 2-byte Packet Error Control field after the payload (the CRC of
+    the bytes before it XOR 0xFFFF, big-endian; the length field counts it)."""
     seconds, sub = cfe_time(t_ns)
     secondary = struct.pack(">IH", seconds, sub)
     if header == "cfe7":
         secondary += bytes(4)
     elif header != "cfe6":
         raise ValueError(f"unknown header layout {header!r} (cfe7 or cfe6)")
-    size = PRIMARY_LEN + len(secondary) + len(payload)
-    return (primary_header(PacketType.TM, apid_of(msg_id), seq_count % SEQ_MODULO, size)
-            + secondary + payload)
+    size = PRIMARY_LEN + len(secondary) + len(payload) + (PEC_LEN if garbage else 0)
+    packet = (primary_header(PacketType.TM, apid_of(msg_id), seq_count % SEQ_MODULO, size)
+              + secondary + payload)
+    if garbage:
+        packet += (pec(packet) ^ 0xFFFF).to_bytes(PEC_LEN, "big")
+    return packet
 
 
 def encode_command(function_code: int, payload: bytes, seq_count: int = 0,

@@ -13,6 +13,12 @@ document, docs/reference/icd.md).
   and a magnetorquers packet per publication and housekeeping at the first publication of
   each second of simulation time.
 
+Issue 23: telecommand ``0x1891`` fc 1 SET_FAULT (the test conductor's) puts a device in
+a fault mode through :meth:`Simulator.set_fault`, from the poll time; a sensor in mode
+``garbage`` sends its packets with a wrong Packet Error Control field (:mod:`.ccsds`);
+the link's own faults (device ``ccsds_udp``: drop, delay, corrupt) act on every datagram
+in and out through :mod:`.link_faults` (counted ``ccsds_udp_fault_*``).
+
 Counters and sequence counts live as long as the port (the node): a ResetSimulation
 changes neither (sequence counts run on, as a ground system expects of a stream), only
 RESET_COUNTERS zeroes the counters; housekeeping restarts its 1 Hz grid when the stamps go
@@ -29,15 +35,19 @@ from typing import Any
 
 from ..config import ConfigError, SimConfig
 from ..core.checks import clip
+from ..faults import MODES_BY_CODE, FaultError, device_order, value_length
 from ..models.magnetometer import MagnetometerReading
 from ..models.sun_sensor import SunSensorReading
 from ..simulator import ImuReading, Reading, Sample, Simulator, StarTrackerReading
 from .base import Warn
 from .ccsds import (
+    CMD_MID,
     COARSE_SUN_MID,
+    FAULT_MID,
     FC_MAGNETORQUER_DIPOLE,
     FC_NOOP,
     FC_RESET_COUNTERS,
+    FC_SET_FAULT,
     FC_WHEEL_TORQUE,
     FC_WRENCH,
     FINE_SUN_MID,
@@ -61,6 +71,7 @@ from .ccsds import (
     decode_command,
     encode_telemetry,
 )
+from .link_faults import LinkFaults
 from .specs import CcsdsUdpSpec
 
 NAME = "ccsds_udp"
@@ -129,6 +140,14 @@ class CcsdsUdpPort:
                              FC_WRENCH: self._wrench.size,
                              **{fc: a[0].size for fc, a in self._actuators.items()}}
         self._max_len = TC_HEADER_LEN + max(self._payload_len.values())
+        # SET_FAULT: uint16 device index, uint8 mode code, 5 spare, float64 value[4]
+        self._set_fault = struct.Struct(f"{o}HB5x4d")
+        self._fault_payload_len = {FC_SET_FAULT: self._set_fault.size}
+        self._fault_devices = device_order(cfg)
+        self.links = LinkFaults(sim, NAME)
+        self.garbage_sent = 0
+        self._coarse_garbage = False
+        self._out_fault = None
         # the coarse sun sensors' latest outputs (0 before a sensor's first sample), and the
         # stamp of the coarse samples not yet sent
         self._coarse_out = [0.0] * len(coarse)
@@ -163,25 +182,43 @@ class CcsdsUdpPort:
 
     # -- telecommands -----------------------------------------------------------------
     def poll(self, now_ns: int) -> None:
-        """Take up to ``MAX_DATAGRAMS_PER_POLL`` datagrams; commands act from ``now_ns``."""
+        """Take up to ``MAX_DATAGRAMS_PER_POLL`` datagrams; commands act from ``now_ns``.
+        Under a link fault each goes through :attr:`links` first (a delayed one is taken
+        at the first poll at or after its receipt + delay); delayed telemetry due is sent."""
         buf = self._buf
+        links = self.links
+        fault = links.fault()
+        self._out_fault = fault
+        self._release_telemetry()
+        self._release_commands(now_ns)
         for _ in range(MAX_DATAGRAMS_PER_POLL):
             try:
                 n, addr = self.sock.recvfrom_into(buf)
             except (BlockingIOError, InterruptedError):
-                return
+                break
             except OSError as exc:  # e.g. an ICMP error queued on the socket
                 self.warn("ccsds_udp_recv", f"ccsds_udp: receive error: {exc}")
-                return
-            self.handle(bytes(buf[:n]), now_ns, addr)
+                break
+            data = links.apply("in", bytes(buf[:n]), now_ns, fault, (bytes(buf[:n]), addr))
+            if data is not None:
+                self.handle(data, now_ns, addr)
+        self._release_commands(now_ns)
+
+    def _release_commands(self, now_ns: int) -> None:
+        """The delayed datagrams due by ``now_ns``, handled as received now."""
+        for _, (data, addr) in self.links.release("in", now_ns):
+            self.handle(data, now_ns, addr)
 
     def handle(self, data: bytes, now_ns: int, source: Any = None) -> None:
         """Check and carry out one datagram received at ``now_ns``; a bad one changes
         nothing but its counters."""
         self.counts["datagrams"] += 1
+        fault_id = len(data) >= 2 and (data[0] << 8) | data[1] == FAULT_MID
+        lengths = self._fault_payload_len if fault_id else self._payload_len
         try:
-            tc = decode_command(data, self._max_len)
-            want = self._payload_len.get(tc.function_code)
+            tc = decode_command(data, TC_HEADER_LEN + max(lengths.values()),
+                                FAULT_MID if fault_id else CMD_MID)
+            want = lengths.get(tc.function_code)
             if want is None:
                 raise PacketError("bad_function_code",
                                         f"unknown function code {tc.function_code}")
@@ -195,6 +232,9 @@ class CcsdsUdpPort:
 
     def _execute(self, tc: Telecommand, now_ns: int) -> None:
         fc = tc.function_code
+        if tc.msg_id == FAULT_MID:
+            self._execute_set_fault(tc.payload, now_ns)
+            return
         if fc == FC_NOOP:
             self.command_count += 1
             return
@@ -220,10 +260,34 @@ class CcsdsUdpPort:
         else:
             self.command_count += 1
 
-    def _reject(self, message: str) -> None:
+    def _execute_set_fault(self, payload: bytes, now_ns: int) -> None:
+        """SET_FAULT: device ``index`` of :func:`faults.device_order` in the mode of
+        ``code`` with the mode's number of the four values, from ``now_ns``; a bad index,
+        code or value is rejected (the reason logged), nothing changed."""
+        index, code, *values = self._set_fault.unpack(payload)
+        devices = self._fault_devices
+        try:
+            if index >= len(devices):
+                raise FaultError(f"device index {index}, there are {len(devices)} devices "
+                                 f"(0 to {len(devices) - 1})")
+            mode = MODES_BY_CODE.get(code)
+            if mode is None:
+                raise FaultError(f"unknown mode code {code} (0 to {max(MODES_BY_CODE)})")
+            device = devices[index]
+            try:
+                n = value_length(self.sim.config, device, mode)
+            except FaultError:
+                n = 0  # a mode the device does not have: set_fault says so (and counts it)
+            self.sim.set_fault(device, mode, values[:n], t_ns=now_ns)
+        except FaultError as exc:
+            self._reject(f"SET_FAULT refused: {exc}", "ccsds_udp_set_fault")
+            return
+        self.command_count += 1
+
+    def _reject(self, message: str, key: str = "ccsds_udp_rejected") -> None:
         self.counts["rejected"] += 1
         self.error_count += 1
-        self.warn("ccsds_udp_rejected", f"ccsds_udp: {message}")
+        self.warn(key, f"ccsds_udp: {message}")
 
     def _error(self, kind: str, why: str, data: bytes, source: Any) -> None:
         self.counts[kind] += 1
@@ -237,7 +301,9 @@ class CcsdsUdpPort:
     def emit(self, samples: Sequence[Sample], readings: Sequence[Reading]) -> None:
         """Send the packets of ``readings`` and ``samples``, in time order (at one stamp:
         sensors in the readings' order with the coarse sun sensor packet after the last of
-        them, truth, wheels, magnetorquers, housekeeping)."""
+        them, truth, wheels, magnetorquers, housekeeping); delayed packets due go first."""
+        self._out_fault = self.links.fault()
+        self._release_telemetry()
         events: list[tuple[int, int, Any]] = [(r.stamp_ns, 0, r) for r in readings]
         events += [(s.stamp_ns, 1, s) for s in samples]
         events.sort(key=lambda e: (e[0], e[1]))
@@ -250,22 +316,26 @@ class CcsdsUdpPort:
                 self._send_sample(item)
         if self._coarse_due is not None:
             self._send_coarse()
+        self._release_telemetry()
 
     def _send_reading(self, r: Reading) -> None:
         if isinstance(r, ImuReading):
             k = self.imu_index.get(r.name)
             if k is not None:
-                self._send(IMU_MID + k, r.stamp_ns, self._imu.pack(*r.rate_M, *r.accel_M))
+                self._send(IMU_MID + k, r.stamp_ns, self._imu.pack(*r.rate_M, *r.accel_M),
+                           self.sim.garbage(r.name, r.stamp_ns))
         elif isinstance(r, StarTrackerReading):
             k = self.tracker_index.get(r.name)
             if k is not None:
                 w, x, y, z = r.q_NB if r.valid else (0.0, 0.0, 0.0, 0.0)
                 self._send(TRACKER_MID + k, r.stamp_ns,
-                           self._tracker.pack(x, y, z, w, 1 if r.valid else 0))
+                           self._tracker.pack(x, y, z, w, 1 if r.valid else 0),
+                           self.sim.garbage(r.name, r.stamp_ns))
         elif isinstance(r, MagnetometerReading):
             k = self.magnetometer_index.get(r.name)
             if k is not None:
-                self._send(MAGNETOMETER_MID + k, r.stamp_ns, self._magnetometer.pack(*r.b_S))
+                self._send(MAGNETOMETER_MID + k, r.stamp_ns, self._magnetometer.pack(*r.b_S),
+                           self.sim.garbage(r.name, r.stamp_ns))
         elif isinstance(r, SunSensorReading):
             self._sun_reading(r)
 
@@ -273,7 +343,8 @@ class CcsdsUdpPort:
         k = self.fine_index.get(r.name)
         if k is not None:
             v = r.vector_S if r.valid else (0.0, 0.0, 0.0)
-            self._send(FINE_SUN_MID + k, r.stamp_ns, self._fine.pack(*v, 1 if r.valid else 0))
+            self._send(FINE_SUN_MID + k, r.stamp_ns, self._fine.pack(*v, 1 if r.valid else 0),
+                       self.sim.garbage(r.name, r.stamp_ns))
             return
         k = self.coarse_index.get(r.name)
         if k is None:
@@ -282,13 +353,18 @@ class CcsdsUdpPort:
             self._coarse_out = [0.0] * len(self._coarse_out)  # a reset: no older outputs
         self._coarse_last = r.stamp_ns
         self._coarse_out[k] = r.output
+        if self._coarse_due != r.stamp_ns:
+            self._coarse_garbage = False
         self._coarse_due = r.stamp_ns
+        # the shared packet is garbage when any coarse sensor sampling at its instant is
+        self._coarse_garbage |= self.sim.garbage(r.name, r.stamp_ns)
 
     def _send_coarse(self) -> None:
         """The coarse sun sensor packet of the instant ``_coarse_due``."""
         t = self._coarse_due
         self._coarse_due = None
-        self._send(COARSE_SUN_MID, t, self._coarse.pack(*self._coarse_out))
+        garbage, self._coarse_garbage = self._coarse_garbage, False
+        self._send(COARSE_SUN_MID, t, self._coarse.pack(*self._coarse_out), garbage)
 
     def _send_sample(self, s: Sample) -> None:
         t = s.stamp_ns
@@ -312,11 +388,24 @@ class CcsdsUdpPort:
         return self._hk.pack(self.command_count & 0xFF, self.error_count & 0xFF, 0,
                              *(c[k] & 0xFFFFFFFF for k in HK_COUNTERS))
 
-    def _send(self, msg_id: int, t_ns: int, payload: bytes) -> None:
+    def _send(self, msg_id: int, t_ns: int, payload: bytes, garbage: bool = False) -> None:
+        """One packet stamped ``t_ns`` (a lost or held one still takes its sequence
+        count); ``garbage``: with a wrong Packet Error Control field."""
         apid = apid_of(msg_id)
         count = self.seq.get(apid, 0)
         self.seq[apid] = (count + 1) % SEQ_MODULO
-        packet = encode_telemetry(msg_id, count, t_ns, payload, self.header)
+        packet = encode_telemetry(msg_id, count, t_ns, payload, self.header, garbage)
+        self.garbage_sent += garbage
+        out = self.links.apply("out", packet, t_ns, self._out_fault)
+        if out is not None:
+            self._transmit(out)
+
+    def _release_telemetry(self) -> None:
+        """The delayed packets due at the time reached."""
+        for _, packet in self.links.release("out", self.sim.time_ns):
+            self._transmit(packet)
+
+    def _transmit(self, packet: bytes) -> None:
         try:
             self.sock.sendto(packet, self.destination)
             self.sent += 1
@@ -334,6 +423,8 @@ class CcsdsUdpPort:
                                f"{NAME}_telemetry_sent": self.sent,
                                f"{NAME}_telemetry_send_errors": self.send_errors}
         out.update({f"{NAME}_{k}": v for k, v in self.counts.items()})
+        out[f"{NAME}_garbage_sent"] = self.garbage_sent
+        out.update(self.links.snapshot(NAME))
         return out
 
     def close(self) -> None:
