@@ -16,6 +16,12 @@ commands, taken at :meth:`UartPort.poll` and acting from the next step, through
 :meth:`~sdf_rotation_ros.simulator.Simulator.wheel_command` (source ``uart/wheels``); on
 ``magnetorquers`` (which sends nothing but sync echoes) dipole commands, likewise through
 ``Simulator.magnetorquer_command`` (source ``uart/magnetorquers``).
+Issue 23: a sensor in fault mode ``garbage`` sends its frames with a wrong CRC (the right
+one XOR 0xFFFF); the link's faults (device ``uart.<name>``: drop, delay, corrupt,
+:mod:`.link_faults`) act on each frame out and each command frame in (sync requests and
+their echoes, the lockstep handshake, are exempt), counted ``uart_<name>_fault_*``. A
+dropped frame out still takes its time on the line; a corrupted command frame in is
+decoded again and refused by the decoder's checks, counted as they count.
 A reader thread per port takes the client's bytes as they arrive and answers a sync
 request (type 0x7F) at once, after every frame before it has been taken: a lockstep
 client that has its answer knows that its commands act from the next step. The node
@@ -44,6 +50,7 @@ from ..core.checks import clip, shown
 from ..models.devices import ImuReading, StarTrackerReading
 from ..models.magnetometer import MagnetometerReading
 from ..models.sun_sensor import SunSensorReading
+from .link_faults import LinkFaults
 from .private import PathError, PathLock, RunDir, ensure_dir
 from .uart_frames import (
     OVERHEAD_BYTES,
@@ -57,6 +64,7 @@ from .uart_frames import (
     TYPE_WHEELS,
     FrameDecoder,
     coarse_sun_payload,
+    crc16_ccitt_false,
     decode_floats,
     encode_frame,
     fine_sun_payload,
@@ -152,11 +160,14 @@ class UartPort:
         # an actuator set's command (wheels, magnetorquers: one code path): the Simulator's
         # entry point, the devices (one float32 each, in their list's order), the source
         self._actuator: tuple[Any, tuple[str, ...], str] | None = None
+        self._command_type = -1
         if self.kind == "wheels":
+            self._command_type = TYPE_WHEEL_TORQUE
             accept[TYPE_WHEEL_TORQUE] = 4 * len(self.wheel_names)
             self._actuator = (sim.wheel_command, self.wheel_names, COMMAND_TOPIC)
         elif self.kind == "magnetorquers":
             names = tuple(m.name for m in cfg.magnetorquers)
+            self._command_type = TYPE_MAGNETORQUER_DIPOLE
             accept[TYPE_MAGNETORQUER_DIPOLE] = 4 * len(names)
             self._actuator = (sim.magnetorquer_command, names, DIPOLE_COMMAND_TOPIC)
         longest = max(accept.values(), default=0) + OVERHEAD_BYTES
@@ -180,7 +191,9 @@ class UartPort:
         self.counters = dict.fromkeys(
             ("frames_sent", "bytes_out", "overruns", "blocked", "bytes_in", "frames_in",
              "bad_crc", "partial", "bad_header", "garbage_bytes", "commands", "rejected",
-             "syncs", "io_errors"), 0)
+             "syncs", "io_errors", "garbage_sent"), 0)
+        self.links = LinkFaults(sim, f"uart.{spec.name}")
+        self._out_fault = None
         self._reported = 0  # refused input frames already warned about
         self._closed = False
         self._master = self._slave = -1
@@ -307,8 +320,16 @@ class UartPort:
         # the frames of one call go out in one write (a syscall per frame cost more than
         # the frame); the unread bytes at the pty are read once
         self._waiting = self._pty_unread()
+        self._out_fault = self.links.fault()
+        self._release_frames()
         self._emit_frames(samples, readings)
+        self._release_frames()
         self._flush()
+
+    def _release_frames(self) -> None:
+        """The delayed frames due at the time reached, on the line at their due time."""
+        for due, frame in self.links.release("out", self.sim.time_ns):
+            self._line(due, frame, None)
 
     def _emit_frames(self, samples: Sequence[Sample], readings: Sequence[Reading]) -> None:
         order = self.byte_order
@@ -340,6 +361,10 @@ class UartPort:
                     else coarse_sun_payload(count, r.output, order)))
             else:
                 continue
+            if self.sim.garbage(r.name, r.stamp_ns):  # the CRC made wrong
+                crc = crc16_ccitt_false(frame[2:-2]) ^ 0xFFFF
+                frame = frame[:-2] + crc.to_bytes(2, "big")
+                self.counters["garbage_sent"] += 1
             self._send(r.stamp_ns, frame)
 
     def _due(self, t_ns: int) -> bool:
@@ -353,12 +378,25 @@ class UartPort:
 
     def _send(self, t_ns: int, frame: bytes) -> None:
         """``frame`` on the line at ``t_ns`` if the line is free then (else an overrun),
-        to the pty unless too much waits unread there (then ``blocked``)."""
+        to the pty unless too much waits unread there (then ``blocked``); under a link
+        ``delay`` it goes on the line that much later."""
+        fault = self._out_fault
+        if fault is not None and fault.mode == "delay":
+            self.links.apply("out", frame, t_ns, fault)
+            return
+        self._line(t_ns, frame, fault)
+
+    def _line(self, t_ns: int, frame: bytes, fault: Any) -> None:
         c = self.counters
         baud = self.spec.baud
         if self._line_free > t_ns * baud:
             c["overruns"] += 1
             return
+        sent = self.links.apply("out", frame, t_ns, fault)
+        if sent is None:  # dropped: it took its time on the line all the same
+            self._line_free = t_ns * baud + len(frame) * BITS_PER_BYTE * NS_PER_S
+            return
+        frame = sent
         if not self._write(frame, self._waiting, flush=False):
             return
         self._line_free = t_ns * baud + len(frame) * BITS_PER_BYTE * NS_PER_S
@@ -462,10 +500,13 @@ class UartPort:
             return
         with self._lock:
             self._now_ns = now_ns
+            fault = self.links.fault()
+            self._waiting = self._pty_unread()
+            self._release_frames()
             self._flush()
             self._drain_locked()  # what arrived just now (the thread may not have woken)
             self._take(self.decoder.expire(now_ns))
-            commands = list(self._commands)
+            commands = self._faulted_commands(list(self._commands), now_ns, fault)
             self._commands.clear()
             self._read_budget = MAX_READ_BYTES
             if not self._may_read.is_set():
@@ -492,10 +533,41 @@ class UartPort:
                 f"{dec.partial} partial, {dec.bad_header} bad header, {dec.garbage_bytes} "
                 f"bytes outside frames); last refused: {clip(last.hex(' '), 96) or '-'}"))
 
+    def _faulted_commands(self, commands: list[bytes], now_ns: int, fault: Any) -> list[bytes]:
+        """The command payloads to carry out now: the held ones due, then the new ones
+        through the link's fault (a corrupted frame decoded again: refused and counted by
+        the decoder's checks)."""
+        links = self.links
+        out = [payload for _, payload in links.release("in", now_ns)]
+        if fault is None:
+            return out + commands
+        for payload in commands:
+            frame = encode_frame(self._command_type, payload)
+            got = links.apply("in", frame, now_ns, fault, payload)
+            if got is None:
+                continue
+            if got == frame:
+                out.append(payload)
+                continue
+            dec = FrameDecoder(self.decoder.accept, self.decoder.timeout_ns)
+            found = dec.feed(got, now_ns) + dec.expire(now_ns + dec.timeout_ns)
+            main = self.decoder
+            main.bad_crc += dec.bad_crc
+            main.partial += dec.partial
+            main.bad_header += dec.bad_header
+            main.garbage_bytes += dec.garbage_bytes
+            main.frames += len(found)
+            main.last_bad = dec.last_bad or main.last_bad
+            out += [p for t, p in found if t == self._command_type]
+        out += [payload for _, payload in links.release("in", now_ns)]  # a delay of 0
+        self._take([])  # the decoder's counts into the counters
+        return out
+
     def snapshot(self) -> dict[str, Any]:
         """Counters (``uart_<name>_<what>``) and the pty."""
         with self._lock:
             out: dict[str, Any] = {f"{self.name}_{k}": v for k, v in self.counters.items()}
+            out.update(self.links.snapshot(self.name))
         out[f"{self.name}_path"] = self.path
         out[f"{self.name}_pty"] = getattr(self, "pty", "")
         return out
