@@ -556,7 +556,6 @@ class UartPort:
             main.partial += dec.partial
             main.bad_header += dec.bad_header
             main.garbage_bytes += dec.garbage_bytes
-            main.frames += len(found)
             main.last_bad = dec.last_bad or main.last_bad
             out += [p for t, p in found if t == self._command_type]
         out += [payload for _, payload in links.release("in", now_ns)]  # a delay of 0
