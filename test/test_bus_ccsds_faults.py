@@ -396,3 +396,31 @@ def test_the_pec_helper_is_the_icd_s_crc():
     assert crc16(b"123456789") == 0x29B1 == binascii.crc_hqx(b"123456789", 0xFFFF)
     pkt = ccsds.encode_telemetry(0x08C0, 5, 3 * S, bytes(24), garbage=True)
     assert is_garbage(pkt)
+
+
+def test_the_icd_s_mode_code_table_and_index_example_are_the_fault_table_s():
+    import re
+    from pathlib import Path
+
+    from sdf_rotation_ros.config import build_config, load_params_file
+
+    icd = (Path(__file__).resolve().parents[1] / "docs" / "reference" / "icd.md").read_text()
+    rows = re.findall(r"^\| (\d+) \| `(\w+)` \| ([^|]+) \|", icd, re.M)
+    assert {m: int(c) for c, m, _ in rows} == faults.MODE_CODES
+    for _code, mode, classes in rows:
+        for name, modes in (("sensor", faults.SENSOR_MODES), ("wheel", faults.WHEEL_MODES),
+                            ("magnetorquer", faults.TORQUER_MODES),
+                            ("point", faults.POINT_MODES), ("link", faults.LINK_MODES)):
+            assert (name in classes or "every class" in classes) == (mode in modes), mode
+    values = load_params_file(str(Path(__file__).resolve().parents[1] / "config"
+                                  / "microsat.yaml"))
+    values.update({"ccsds_udp.enabled": True,
+                   "uart_devices": ["imu", "star_tracker", "wheels"]})
+    order = faults.device_order(build_config(values))
+    text = " ".join(icd.split("For `config/microsat.yaml`")[1].split("\n\n")[0].split())
+    for i, name in ((0, "imu.gyro"), (1, "imu.accel"), (2, "star_tracker"), (3, "magnetometer"),
+                    (4, "css_px"), (9, "css_mz"), (10, "rw_a"), (13, "rw_d"), (14, "mtq_x"),
+                    (16, "mtq_z"), (21, "ccsds_udp"), (22, "uart.imu"),
+                    (23, "uart.star_tracker"), (24, "uart.wheels")):
+        assert order[i] == name and f"`{name}`" in text
+    assert len(order) == 25 and order[17:21] == list(build_config(values).points)
