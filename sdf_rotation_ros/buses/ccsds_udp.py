@@ -213,7 +213,7 @@ class CcsdsUdpPort:
         """Check and carry out one datagram received at ``now_ns``; a bad one changes
         nothing but its counters."""
         self.counts["datagrams"] += 1
-        fault_id = len(data) >= 2 and (data[0] << 8) | data[1] == FAULT_MID
+        fault_id = len(data) >= 2 and ((data[0] << 8) | data[1]) == FAULT_MID
         lengths = self._fault_payload_len if fault_id else self._payload_len
         try:
             tc = decode_command(data, TC_HEADER_LEN + max(lengths.values()),
