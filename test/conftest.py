@@ -132,6 +132,7 @@ CPU_ONLY_FILES = frozenset({
     "test_montecarlo.py", "test_plot_campaign.py",  # issue 14
     "test_bus_uart.py", "test_bus_uart_private.py",  # ptys and plain Python subprocesses, no node
     "test_bus_ccsds_magnetics.py", "test_bus_uart_magnetics.py",  # issue 22, no node
+    "test_bus_ccsds_faults.py", "test_bus_uart_faults.py",  # issue 23: bus faults, no node
     "test_docs.py",  # Sphinx; each console script's --help stops before rclpy.init
     "test_config_bounds.py", "test_config_fuzz.py", "test_montecarlo_bounds.py",  # issue 19
     "test_output_guard.py", "test_yaml_safe.py", "test_import_structure.py", "test_input_files.py",
@@ -147,7 +148,6 @@ CPU_ONLY_FILES = frozenset({
     "test_sim_magnetics.py",  # issue 22: the Simulator with the new devices, no node
     "test_fsw_in_process.py", "test_bus_lockstep.py",  # issue 22: in-process lockstep
     "test_faults.py",  # issue 23: the fault table and the Simulator's faults, no node
-    "test_bus_ccsds_faults.py", "test_bus_uart_faults.py",  # issue 23: bus faults, no node
 })
 
 
