@@ -134,6 +134,7 @@ CPU_ONLY_FILES = frozenset({
     "test_montecarlo_faults.py",  # issue 23
     "test_bus_uart.py", "test_bus_uart_private.py",  # ptys and plain Python subprocesses, no node
     "test_bus_ccsds_magnetics.py", "test_bus_uart_magnetics.py",  # issue 22, no node
+    "test_bus_ccsds_faults.py", "test_bus_uart_faults.py",  # issue 23: bus faults, no node
     "test_docs.py",  # Sphinx; each console script's --help stops before rclpy.init
     "test_config_bounds.py", "test_config_fuzz.py", "test_montecarlo_bounds.py",  # issue 19
     "test_output_guard.py", "test_yaml_safe.py", "test_import_structure.py", "test_input_files.py",
