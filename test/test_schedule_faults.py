@@ -259,3 +259,49 @@ def test_the_bag_gets_the_fault_changes_on_faults(tmp_path):
     assert got == [(S, [seized]), (3 * S // 2, [seized, mag]),
                    (2 * S, [seized, mag, bias]), (5 * S // 2, [seized, mag, bias, stuck]),
                    (3 * S, [seized, bias, stuck])]
+
+
+def test_a_bag_s_recorded_fault_changes_replay_bit_for_bit(tmp_path):
+    """propagate of a run's own bag takes its ``faults`` changes back (each message against
+    the one before; the run has no commands, so the bag holds all its inputs): the same
+    states and the same magnetometer readings, the intermittent drops included; without
+    the changes the states differ (the seizure)."""
+    import yaml
+
+    from sdf_rotation_ros.bags import read_fault_changes, read_messages
+
+    values = {**load_params_files(FILES), "wheels.rw_b.initial_speed": 100.0,
+              "wheels.rw_a.initial_speed": -80.0}  # no wheel commands: the bag has none
+    params = write(tmp_path, "p.yaml", yaml.safe_dump(
+        {"attitude_sim": {"ros__parameters": values}}))
+    rows = [r for r in YAML.splitlines() if "fault" in r]
+    sched = write(tmp_path, "s.yaml", "\n".join([
+        "- {t: 0.5, fault: {device: magnetometer, mode: intermittent, value: [0.4]}}",
+        *rows,
+        "- {t: 3.2, fault: {device: magnetometer, mode: intermittent, value: [0.3]}}", ""]))
+    first, second = tmp_path / "first", tmp_path / "second"
+    args = ["--params-file", str(params), "--duration", "6.0", "--quiet"]
+    assert propagate.main([*args, "--commands", str(sched), "--output", str(first)]) == 0
+    changes = read_fault_changes(first)
+    assert [(r.stamp_ns, r.device, r.mode) for r in changes] == [
+        (S // 2, "magnetometer", "intermittent"), (S, "rw_b", "seized"),
+        (3 * S // 2, "magnetometer", "off"), (2 * S, "imu.gyro", "bias"),
+        (5 * S // 2, "rw_a", "stuck"), (3 * S, "magnetometer", "none"),
+        (round(3.2 * S), "magnetometer", "intermittent")]
+    assert changes[-1].value == (0.3,)
+    assert propagate.main([*args, "--commands", str(first), "--output", str(second)]) == 0
+
+    def run_of(bag):
+        poses = [(m.log_time_ns, m.msg.pose.orientation.w, m.msg.pose.orientation.x)
+                 for m in read_messages(bag, ["pose"])]
+        mags = [(m.log_time_ns, m.msg.magnetic_field.x)
+                for m in read_messages(bag, ["magnetometer"])]
+        return poses, mags
+
+    (p1, m1), (p2, m2) = run_of(first), run_of(second)
+    assert p1 == p2 and m1 == m2
+    assert 0 < len(m1) < 5  # 1 Hz for 6 s: off from 1.5 s to 3 s, and drops
+    assert read_fault_changes(second) == changes
+    plain = tmp_path / "plain"
+    assert propagate.main([*args, "--output", str(plain)]) == 0
+    assert run_of(plain)[0] != p1

@@ -26,10 +26,12 @@ from .errors import BagError
 from .qos import QosProfile, qos_profiles
 from .reader import (
     BagMessage,
+    FaultRecord,
     MagnetorquerRecord,
     WheelRecord,
     WrenchRecord,
     list_topics,
+    read_fault_changes,
     read_magnetorquer_commands,
     read_messages,
     read_wheel_commands,
@@ -45,6 +47,7 @@ __all__ = [
     "BagError",
     "BagMessage",
     "BagWriter",
+    "FaultRecord",
     "MagnetorquerRecord",
     "QosProfile",
     "WheelRecord",
@@ -52,6 +55,7 @@ __all__ = [
     "list_topics",
     "message_definition",
     "qos_profiles",
+    "read_fault_changes",
     "read_magnetorquer_commands",
     "read_messages",
     "read_wheel_commands",

@@ -313,3 +313,56 @@ def read_joint_states(path: str | os.PathLike[str], topics: Iterable[str]
         raise BagError(f"{p}: corrupt or unreadable bag: {_describe(exc)}") from None
     finally:
         reader.close()
+
+
+FAULTS_TOPIC = "faults"
+DIAGNOSTIC_ARRAY = "diagnostic_msgs/msg/DiagnosticArray"
+
+
+class FaultRecord(NamedTuple):
+    """One fault change read back from a bag's ``faults`` topic: ``device`` in ``mode``
+    (``none``: cleared) with ``value`` from ``stamp_ns`` (the message's header stamp, the
+    time the change acts from)."""
+
+    topic: str
+    log_time_ns: int
+    stamp_ns: int
+    device: str
+    mode: str
+    value: tuple[float, ...]
+
+
+def read_fault_changes(path: str | os.PathLike[str]) -> list[FaultRecord]:
+    """The fault changes recorded on each ``faults`` topic (``DiagnosticArray``: the full
+    set of active faults at every change, one status per device, its ``mode`` and
+    ``value`` keys; any namespace): each message against the one before, a device new or
+    changed is a change to its mode and value, one gone a clearing. Sorted by log time;
+    an empty list when the bag has no such topic."""
+    import ast
+
+    p = Path(path)
+    available = list_topics(p)
+    topics = sorted(t for t, ty in available.items()
+                    if ty == DIAGNOSTIC_ARRAY and t.rsplit("/", 1)[-1] == FAULTS_TOPIC)
+    out: list[FaultRecord] = []
+    for topic in topics:
+        before: dict[str, tuple[str, tuple[float, ...]]] = {}
+        for m in read_messages(p, [topic]):
+            try:
+                stamp = m.msg.header.stamp.sec * _NS + m.msg.header.stamp.nanosec
+                now = {}
+                for st in m.msg.status:
+                    kv = {v.key: v.value for v in st.values}
+                    value = tuple(float(x) for x in ast.literal_eval(kv.get("value", "[]")))
+                    now[st.name] = (kv.get("mode", st.message), value)
+            except (AttributeError, ValueError, SyntaxError, TypeError) as exc:
+                raise BagError(f"{p}: topic {topic}: a fault message that cannot be read "
+                               f"(log time {m.log_time_ns} ns): {_describe(exc)}") from None
+            for device, (mode, value) in now.items():
+                if before.get(device) != (mode, value):
+                    out.append(FaultRecord(topic, m.log_time_ns, stamp, device, mode, value))
+            for device in before.keys() - now.keys():
+                out.append(FaultRecord(topic, m.log_time_ns, stamp, device, "none", ()))
+            before = now
+    out.sort(key=lambda r: r.log_time_ns)
+    return out

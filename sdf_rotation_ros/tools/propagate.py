@@ -66,6 +66,7 @@ from pathlib import Path
 from typing import Any
 
 from ..bags import BagError
+from ..bags.reader import DIAGNOSTIC_ARRAY, FAULTS_TOPIC
 from ..config import ConfigError, SimConfig, build_config, load_params_file
 from ..core import quaternion as quat
 from ..core.checks import shown
@@ -75,8 +76,6 @@ from ..offline import PropagateError, check_schedule, run
 from ..schedule import Command, FaultCommand, MagnetorquerCommand, WheelCommand
 
 NET_WRENCH_TOPIC = "net_wrench"
-FAULTS_TOPIC = "faults"
-DIAGNOSTIC_ARRAY = "diagnostic_msgs/msg/DiagnosticArray"
 FAULTS_QOS = "reliable keep_last 1 transient_local"  # latched, as the node's
 CSV_HEADER = "t,qw,qx,qy,qz,wx,wy,wz"
 # The latest simulation time a bag can hold [s]: a ROS stamp has int32 seconds.
@@ -111,7 +110,10 @@ def load_commands(path: str, topics: Sequence[str] | None = None,
     sorted by time; and a line saying which."""
     p = Path(path)
     if p.is_dir() or p.suffix in (".mcap", ".db3"):
-        return _bag_commands(path, topics)
+        cmds, wheels, what = _bag_commands(path, topics)
+        if config is not None:
+            _check_bag_faults(config, path, wheels)
+        return cmds, wheels, what
     if config is None:
         from ..config import default_values
 
@@ -129,6 +131,21 @@ def load_commands(path: str, topics: Sequence[str] | None = None,
     return cmds, wheels, what
 
 
+def _check_bag_faults(config: SimConfig, path: str,
+                      commands: Sequence[WheelCommand | MagnetorquerCommand | FaultCommand]
+                      ) -> None:
+    """A bag's recorded fault changes must be faults of ``config`` (one line if not)."""
+    from ..faults import FaultError, check
+
+    for c in commands:
+        if isinstance(c, FaultCommand):
+            try:
+                check(config, c.device, c.mode, c.value)
+            except FaultError as exc:
+                raise PropagateError(f"{path}: the fault change recorded at "
+                                     f"{c.t_ns / 1e9:.9f} s: {exc}") from None
+
+
 def _bag_commands(path: str, topics: Sequence[str] | None
                   ) -> tuple[list[Command], list[WheelCommand | MagnetorquerCommand], str]:
     """A bag's WrenchStamped commands (or its recorded net_wrench) and its wheels/command
@@ -138,6 +155,7 @@ def _bag_commands(path: str, topics: Sequence[str] | None
     from ..bags import (
         BagError,
         list_topics,
+        read_fault_changes,
         read_magnetorquer_commands,
         read_wheel_commands,
         read_wrench_commands,
@@ -157,6 +175,7 @@ def _bag_commands(path: str, topics: Sequence[str] | None
             wrench_topics = [t for t in chosen if t not in joints]
         wheel_records = read_wheel_commands(path, wheel_topics)
         mtq_records = read_magnetorquer_commands(path, mtq_topics)
+        fault_records = read_fault_changes(path)
         if (wrench_topics is None and (wheel_records or mtq_records)
                 and WRENCH_STAMPED not in available.values()):
             records = []  # a bag of wheel commands only
@@ -186,6 +205,10 @@ def _bag_commands(path: str, topics: Sequence[str] | None
         WheelCommand(r.stamp_ns, r.topic, r.names, r.efforts) for r in wheel_records]
     wheels += [MagnetorquerCommand(r.stamp_ns, r.topic, r.names, r.dipoles)
                for r in mtq_records]
+    if fault_records:
+        what += (f"; {len(fault_records)} fault changes from "
+                 f"{sorted({r.topic for r in fault_records})}, from their stamps")
+        wheels += [FaultCommand(r.stamp_ns, r.device, r.mode, r.value) for r in fault_records]
     wheels.sort(key=lambda c: c.t_ns)  # stable: log order within a stamp
     return cmds, wheels, what
 
