@@ -8,6 +8,7 @@ holds them scalar first (w, x, y, z), like the core.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 import re
@@ -26,6 +27,7 @@ from .environment.epoch import DEFAULT_EPOCH, parse_epoch
 from .environment.magnetic import FIELD_MODELS
 from .environment.sun import SUN_MODELS
 from .environment.tle import TleOrbit
+from .faults import Fault, FaultError
 from .models.imu import ImuSpec
 from .models.magnetometer import MagnetometerSpec
 from .models.magnetorquers import MagnetorquerSpec
@@ -53,7 +55,7 @@ MIN_BAUD, MAX_BAUD = 1200, 4_000_000
 DISTURBANCE_TORQUES = ("gravity_gradient",)
 # Topics the node owns: a device (whose topic and frame is its name) may not take them.
 RESERVED_TOPICS = ("pose", "twist", "net_wrench", "wheels", "attitude_lvlh", "diagnostics",
-                   "clock", "tf", "tf_static", "rosout", "parameter_events")
+                   "clock", "tf", "tf_static", "rosout", "parameter_events", "faults")
 # The frame the node publishes for the LVLH frame (with an orbit): <body_frame_id> + this.
 LVLH_SUFFIX = "_lvlh"
 # A device's name is its topic (relative, one token) and its frame id.
@@ -148,6 +150,9 @@ class ParamSpec:
     # a list's element type when the default ([]) does not show it: "double" or "" (an
     # empty default then means a list of names, strings)
     list_type: str = ""
+    # declared with dynamic typing: a value of another type reaches the node's own check
+    # (a fault mode: YAML 1.1 reads an unquoted off as the boolean false)
+    dynamic_typing: bool = False
 
 
 # A 100 kg class microsatellite, about 1 m across, with products of inertia.
@@ -643,6 +648,96 @@ def named_specs(values: Mapping[str, Any]) -> list[ParamSpec]:
     return out
 
 
+FAULTS_PREFIX = "faults"
+
+
+def fault_specs(device: str) -> tuple[ParamSpec, ParamSpec]:
+    """``faults.<device>.mode`` and ``.value`` (issue 23, ``faults.py``): the fault of
+    ``device`` (a name of :func:`sdf_rotation_ros.faults.device_order`), settable at run
+    time."""
+    p = f"{FAULTS_PREFIX}.{device}"
+    return (
+        ParamSpec(f"{p}.mode", "none", f"Fault mode of {device!r}, from the first physics step "
+                  "at or after the change (at start-up: from the first step); none clears. "
+                  "Sensors and IMU channels: off, stuck, bias, intermittent, delayed, garbage; "
+                  "wheels: off, stuck, seized, derated; magnetorquers: off, stuck, reversed; "
+                  "application points: off, stuck; bus links: drop, delay, corrupt. An "
+                  "unquoted off (YAML's false) is off; true is refused.", "",
+                  "one of the device class's modes; checked with .value (faults.check)",
+                  read_only=False, dynamic_typing=True),
+        ParamSpec(f"{p}.value", [], f"The numbers of {device!r}'s fault mode: bias 3 (sensor "
+                  "axes; a coarse sun sensor 1; a star tracker a rotation vector [rad]); "
+                  "intermittent, drop, corrupt a probability; delayed, delay a time [s]; "
+                  "seized the time [s] the wheel takes to stop; derated the new max_torque "
+                  "[N m]; [] for the other modes. Set alone while the mode is none, it is kept "
+                  "for the next mode.", "",
+                  "length and range per mode; finite", read_only=False, list_type="double"),
+    )
+
+
+def fault_device_names(values: Mapping[str, Any]) -> list[str]:
+    """The fault devices of the configuration ``values`` lists, in
+    :func:`sdf_rotation_ros.faults.device_order` (computed from the name lists, so that the
+    node can declare their parameters before the configuration is built)."""
+    def names(key: str) -> list[str]:
+        v = values.get(key)
+        if not isinstance(v, (list, tuple)):
+            return []
+        return list(dict.fromkeys(n for n in v if isinstance(n, str)))
+
+    out = [f"{n}.{ch}" for n in names("imu_names") for ch in ("gyro", "accel")]
+    for key in ("star_tracker_names", "magnetometer_names", "sun_sensor_names", "wheel_names",
+                "magnetorquer_names", "application_point_names"):
+        out += names(key)
+    if values.get("ccsds_udp.enabled") is True:
+        out.append("ccsds_udp")
+    out += [f"{UART_PREFIX}.{n}" for n in names("uart_devices")]
+    return list(dict.fromkeys(out))
+
+
+def fault_param_specs(values: Mapping[str, Any]) -> list[ParamSpec]:
+    """The fault parameters the node declares for the devices ``values`` lists (after
+    :func:`named_specs`)."""
+    return [s for d in fault_device_names(values) for s in fault_specs(d)]
+
+
+def fault_numbers(device: str, value: Any) -> tuple[float, ...]:
+    """``value`` (a fault parameter's, kept while the mode is none) as finite numbers;
+    :class:`~sdf_rotation_ros.faults.FaultError` (one line) otherwise."""
+    if isinstance(value, (str, bytes)) or not hasattr(value, "__iter__"):
+        raise FaultError(f"{device}: value {shown(value)} is not a list of numbers")
+    out = []
+    for v in value:
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise FaultError(f"{device}: value {shown(list(value))} is not a list of numbers")
+        if not math.isfinite(float(v)):
+            raise FaultError(f"{device}: value {v!r} is not finite")
+        out.append(float(v))
+    return tuple(out)
+
+
+def initial_faults(config: SimConfig, values: Mapping[str, Any]) -> tuple[Fault, ...]:
+    """The faults ``values`` sets from the start (``faults.<device>.mode`` other than
+    none), validated (:func:`sdf_rotation_ros.faults.check`); a bad one is a
+    :class:`ConfigError` naming the parameter. A value given with mode none must be a list
+    of finite numbers (kept for a later mode)."""
+    from . import faults
+
+    out = []
+    for device in faults.device_order(config):
+        p = f"{FAULTS_PREFIX}.{device}"
+        mode, value = values.get(f"{p}.mode", "none"), values.get(f"{p}.value", [])
+        try:
+            numbers = fault_numbers(device, [] if value is None else value)
+            name = faults.mode_name(mode)
+            if name == "none":
+                continue  # a value kept for a later mode
+            out.append(faults.check(config, device, name, numbers))
+        except faults.FaultError as exc:
+            raise ConfigError(f"parameters '{p}.mode' / '{p}.value': {exc}") from None
+    return tuple(out)
+
+
 @dataclass(frozen=True)
 class SimConfig:
     """Validated configuration; ``q0_NB`` is scalar first (w, x, y, z)."""
@@ -697,6 +792,8 @@ class SimConfig:
     sun_sensor_steps: tuple[int, ...] = ()
     # the orbit of orbit.tle (SGP4), None without one; ``orbit`` stays the circular one
     tle_orbit: TleOrbit | None = dc_field(default=None, compare=False)
+    # faults from the first step (the node's faults.<device>.* at start-up, issue 23)
+    initial_faults: tuple[Fault, ...] = ()
 
     @property
     def has_orbit(self) -> bool:
@@ -924,7 +1021,7 @@ def build_config(values: Mapping[str, Any]) -> SimConfig:
              **{p: "an application point" for p in points}}
     devices = _devices(values, physics_rate, inertia, taken, max_w)
     devices.update(_buses(values, devices))
-    return SimConfig(
+    config = SimConfig(
         inertia=inertia,
         q0_NB=q0,
         omega0_B=(w0[0], w0[1], w0[2]),
@@ -950,6 +1047,9 @@ def build_config(values: Mapping[str, Any]) -> SimConfig:
         clock_steps=clock_steps,
         **devices,
     )
+    if any(k.startswith(FAULTS_PREFIX + ".") for k in values):
+        config = dataclasses.replace(config, initial_faults=initial_faults(config, values))
+    return config
 
 
 @functools.cache

@@ -62,9 +62,12 @@ from ..config import (
     build_config,
     default_of,
     describe,
+    fault_numbers,
+    fault_param_specs,
     named_specs,
 )
 from ..core.checks import clip, shown
+from ..faults import Fault, FaultError, check, mode_name, value_length
 from ..simulator import Simulator
 from . import messages, spinning, startup
 from .clock_modes import ModeHost, make_clock
@@ -109,6 +112,8 @@ def _descriptor(spec: ParamSpec) -> ParameterDescriptor:
         # Accept integers too (`-p physics_rate:=1000`, `inertia: [2, 0, 0, …]`): the type
         # stays documented as double and build_config checks and converts every value.
         desc.dynamic_typing = True
+    if spec.dynamic_typing:  # a fault mode: YAML's boolean of an unquoted off reaches check
+        desc.dynamic_typing = True
     if spec.range is not None:
         desc.floating_point_range = [
             FloatingPointRange(from_value=spec.range[0], to_value=spec.range[1], step=0.0)
@@ -126,6 +131,9 @@ class AttitudeSim(Node):
         cfg = self.config
         self.sim = Simulator(cfg, max_burst=STATE_DEPTH)
         self.sim.record_wrench_changes()
+        for fault in cfg.initial_faults:  # a start-up parameter file's: from the first step
+            self.sim.set_fault(fault.device, fault.mode, fault.value)
+        self._resetting_faults = False  # the parameters follow a reset (_faults_reset)
         self._rejected_parameter = 0
         self._last_log: dict[str, float] = {}
         self._diag_seen = (0, 0)  # slips and dropped publications at the last diagnostics
@@ -138,6 +146,7 @@ class AttitudeSim(Node):
         startup.log_overrides(self, self._overrides)
         startup.warn_mode_only(self, self._overrides, cfg.clock_mode, MASTER_ONLY)
         self.sink = OutputSink(self, self.sim, cfg, self._log_throttled, self.buses)
+        self.sink.on_faults_reset = self._faults_reset
         self._diag_pub = self.publisher(DiagnosticArray, "/diagnostics", 10)
         # Commands on a DDS participant of their own, so that a command flood cannot crowd
         # out service and parameter requests (spinning.make_input_node).
@@ -202,10 +211,18 @@ class AttitudeSim(Node):
             # listed twice is build_config's to refuse)
             for spec in named_specs(values):
                 values[spec.name] = self._declare(spec)
+            # faults.<device>.mode / .value of every fault device (issue 23)
+            self._fault_params: dict[str, str] = {}  # parameter -> its device
+            for spec in fault_param_specs(values):
+                values[spec.name] = self._declare(spec)
+                self._fault_params[spec.name] = spec.name[len("faults."):].rsplit(".", 1)[0]
         except (ParameterException, TypeError, ValueError) as exc:
             raise ConfigError(f"invalid parameter: {startup.one_line(exc)}") from None
         overrides = startup.check_overrides(self)
         config = build_config(values)
+        # YAML 1.1's unquoted off (false) reads back as the mode it is: "off"
+        self.set_parameters([Parameter(n, value="off") for n in self._fault_params
+                             if n.endswith(".mode") and values[n] is False])
         startup.check_wrench_topics(self, config.wrench_topics)
         self._overrides = overrides  # logged once the buses are open (a start-up error is one line)
         return config
@@ -219,8 +236,8 @@ class AttitudeSim(Node):
                 return ("parameter 'use_sim_time' is the clock mode's (clock_mode "
                         f"{self.config.clock_mode}): set it at start-up; at run time it would "
                         "stop or restart the clock under the running grid"), None
-            if p.name not in self._names:
-                continue
+            if p.name not in self._names or p.name in self._fault_params:
+                continue  # not this node's, or a fault's (_fault_changes)
             spec = SPECS.get(p.name)
             if spec is None or spec.read_only:
                 return f"parameter {shown(p.name)} is read-only: set it at start-up", None
@@ -233,7 +250,9 @@ class AttitudeSim(Node):
         if not mine:
             return None, None
         # get_parameter raises for `application_point_names: []` (uninitialised to rclpy)
-        values = {n: self.get_parameter_or(n).value for n in self._names}
+        # (the faults.* parameters are not the configuration's at run time: _fault_changes)
+        values = {n: self.get_parameter_or(n).value for n in self._names
+                  if n not in self._fault_params}
         values.update({p.name: p.value for p in mine})
         try:
             return None, build_config(values)
@@ -243,9 +262,72 @@ class AttitudeSim(Node):
             return f"cannot use {shown([p.name for p in mine])}: {type(exc).__name__}: " \
                    f"{startup.one_line(exc, 200)}", None
 
+    def _param_value(self, name: str) -> Any:
+        value = self.get_parameter(name).value
+        return list(value) if name.endswith(".value") and value is not None else value
+
+    def _fault_changes(self, params: list[Parameter]
+                       ) -> tuple[str | None, list[Fault], list[str]]:
+        """Why the ``faults.*`` changes of a request are refused (or None), the faults they
+        give, and the notes of halves that wait for the other (``waiting``).
+
+        Rules (``faults.<device>.mode`` and ``.value``): set in one atomic request, they are
+        checked together. ``ros2 param set`` and the SetParameters service set one at a time:
+        a lone mode is checked with the value in force, a lone value with the mode in force;
+        a pair of the wrong length only (a new mode whose value is still to come, a value
+        for a mode still to come, a value while the mode is none) is kept and waits, with
+        the fault in force unchanged, until the other half makes it whole. Every other bad
+        change (an unknown mode, a non-finite or out-of-range number, not numbers, YAML's
+        true) is refused. Mode none clears the fault at once."""
+        given: dict[str, dict[str, Any]] = {}
+        for p in params:
+            device = self._fault_params.get(p.name)
+            if device is None:
+                continue
+            if p.type_ == Parameter.Type.NOT_SET:
+                return f"parameter {shown(p.name)} cannot be unset", [], []
+            given.setdefault(device, {})[p.name.rsplit(".", 1)[1]] = p.value
+        out, waiting = [], []
+        for device, g in given.items():
+            p = f"faults.{device}"
+            mode = g["mode"] if "mode" in g else self._param_value(f"{p}.mode")
+            value = g["value"] if "value" in g else self._param_value(f"{p}.value")
+            try:
+                numbers = fault_numbers(device, [] if value is None else value)
+                name = mode_name(mode)
+                if name == "none":
+                    if "mode" in g:
+                        out.append(Fault(device, "none"))
+                    else:
+                        waiting.append(f"{p}.value kept for the next mode")
+                    continue
+                try:
+                    out.append(check(self.config, device, name, numbers))
+                except FaultError:
+                    n = value_length(self.config, device, name)  # unknown mode: refused
+                    if len(g) == 2 or n == len(numbers):
+                        raise
+                    other = f"{p}.value ({n} number{'s' if n != 1 else ''})" \
+                        if "mode" in g else f"{p}.mode"
+                    waiting.append(f"{p} {name} {shown(list(numbers))} waits for {other}; "
+                                   "the fault in force is unchanged")
+            except FaultError as exc:
+                return str(exc), [], []
+        return None, out, waiting
+
     def _count_bad_changes(self, params: list[Parameter]) -> list[Parameter]:
-        """Pre-set hook: sees every request, before rclpy's own checks, to count refusals."""
+        """Pre-set hook: sees every request, before rclpy's own checks, to count refusals;
+        a fault mode of YAML's false (an unquoted off) becomes "off"."""
+        params = [Parameter(p.name, value="off")
+                  if p.name in self._fault_params and p.name.endswith(".mode")
+                  and p.value is False else p for p in params]
+        if self._resetting_faults:
+            return params
         error, _ = self._change_error(params)
+        if error is None:
+            error, _, _ = self._fault_changes(params)
+            if error is not None:
+                self.sim.counters["faults_rejected"] += 1
         unknown = [p.name for p in params if not self.has_parameter(p.name)]
         if error is None and unknown:
             error = f"parameter {clip(unknown[0])} does not exist"
@@ -256,9 +338,19 @@ class AttitudeSim(Node):
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
         """Runtime changes: validated as a whole configuration, then applied."""
+        if self._resetting_faults:  # the parameters following a reset: nothing to apply
+            return SetParametersResult(successful=True)
         error, config = self._change_error(params)
+        if error is None:
+            error, faults, waiting = self._fault_changes(params)
         if error is not None:
             return SetParametersResult(successful=False, reason=error)
+        for note in waiting:
+            self.get_logger().warn(note)
+        for fault in faults:  # from the first physics step at or after now
+            self.sim.set_fault(fault.device, fault.mode, fault.value)
+        if faults:
+            self.sink.publish_faults()
         if config is None:  # none of this node's: rclpy's own (use_sim_time at start-up)
             return SetParametersResult(successful=True)
         self.sim.apply_config(config)
@@ -266,6 +358,21 @@ class AttitudeSim(Node):
         self.clock.apply_config(config)
         self.config = config
         return SetParametersResult(successful=True)
+
+    def _faults_reset(self) -> None:
+        """After a reset (which clears every fault): every ``faults.*`` parameter back to
+        none / [], so that the parameters say what is in force."""
+        stale = [n for n in self._fault_params
+                 if self._param_value(n) != ("none" if n.endswith(".mode") else [])]
+        if not stale:
+            return
+        self._resetting_faults = True
+        try:
+            self.set_parameters([Parameter(n, value="none") if n.endswith(".mode") else
+                                 Parameter(n, Parameter.Type.DOUBLE_ARRAY, [])
+                                 for n in stale])
+        finally:
+            self._resetting_faults = False
 
     # -- commands -----------------------------------------------------------------------
     def _on_wrench(self, topic: str, msg: WrenchStamped) -> None:
@@ -321,6 +428,7 @@ class AttitudeSim(Node):
         values.update(self.sink.snapshot())  # the last-line guard's drops (issue 19)
         values.update(self._namesakes.diagnostics())
         values.update(self._clock_guard.diagnostics())
+        values.update(self.sink.fault_lines())
         seen = (sim.slips, sim.dropped)
         if sim.fault:
             level, message = DiagnosticStatus.ERROR, f"stopped: {sim.fault}"
@@ -342,6 +450,7 @@ class AttitudeSim(Node):
     # -- services -----------------------------------------------------------------------
     def _on_reset(self, _req: Trigger.Request, resp: Trigger.Response) -> Trigger.Response:
         resp.message = self.clock.reset()
+        self.sink.publish_faults()  # a reset clears every fault
         resp.success = True
         self.get_logger().info(resp.message)
         return resp

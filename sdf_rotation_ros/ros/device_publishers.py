@@ -65,14 +65,18 @@ class _Publisher:
 
 
 class ImuPublisher(_Publisher):
-    """``<imu>`` (sensor_msgs/Imu): no orientation, diagonal covariances."""
+    """``<imu>`` (sensor_msgs/Imu): no orientation, diagonal covariances; a channel that is
+    off (a fault) has element 0 of its covariance -1 and zeros."""
 
     def __init__(self, make: MakePublisher, node: Node, qos: QoSProfile, spec: Any) -> None:
+        self._variances = (spec.rate_covariance()[0][0], spec.accel_covariance()[0][0])
         super().__init__(make, node, qos, Imu, spec.name, messages.make_imu(
-            spec.name, spec.rate_covariance()[0][0], spec.accel_covariance()[0][0]))
+            spec.name, *self._variances))
 
     def publish(self, r: Any) -> None:
         messages.fill_imu(self.msg, r.stamp_ns, r.rate_M, r.accel_M)
+        # a channel off (a fault): covariance element 0 = -1, "no data"
+        messages.set_imu_channels(self.msg, r.gyro_valid, r.accel_valid, *self._variances)
         self._pub.publish(self.msg)
 
 

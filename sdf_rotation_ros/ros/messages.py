@@ -11,6 +11,7 @@ import struct
 from collections.abc import Sequence
 
 from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import (
     PoseStamped,
     PoseWithCovarianceStamped,
@@ -146,6 +147,14 @@ def fill_imu(msg: Imu, t_ns: int, rate_M: Sequence[float], accel_M: Sequence[flo
     b.x, b.y, b.z = accel_M
 
 
+def set_imu_channels(msg: Imu, gyro_valid: bool, accel_valid: bool, rate_variance: float,
+                     accel_variance: float) -> None:
+    """``msg``'s covariance element 0 per channel: the variance, or -1 for a channel that is
+    off (a fault; the sensor_msgs/Imu convention for "no data", its numbers then zero)."""
+    msg.angular_velocity_covariance[0] = rate_variance if gyro_valid else -1.0
+    msg.linear_acceleration_covariance[0] = accel_variance if accel_valid else -1.0
+
+
 def make_imu(frame_id: str, rate_variance: float, accel_variance: float) -> Imu:
     """A ``sensor_msgs/Imu`` template: no orientation (``orientation_covariance[0] = -1``),
     diagonal rate [(rad/s)²] and acceleration [(m/s²)²] covariances per axis."""
@@ -270,3 +279,31 @@ def vector3(msg: Vector3Stamped) -> quat.Vec3:
     """``vector`` of a ``Vector3Stamped`` as a 3-tuple."""
     a = msg.vector
     return (a.x, a.y, a.z)
+
+
+def seconds_text(t_ns: int) -> str:
+    """``t_ns`` as seconds with 9 decimals, exactly (integer arithmetic)."""
+    sign, a = ("-" if t_ns < 0 else ""), abs(int(t_ns))
+    return f"{sign}{a // NS_PER_S}.{a % NS_PER_S:09d}"
+
+
+def fault_value_text(value: Sequence[float]) -> str:
+    """A fault's numbers as a list of Python reprs (``[5.0]``): reads back exactly."""
+    return "[" + ", ".join(repr(float(v)) for v in value) + "]"
+
+
+def make_faults(t_ns: int, active: Sequence[tuple[int, object]], hardware_id: str
+                ) -> DiagnosticArray:
+    """The ``faults`` topic's message: stamp ``t_ns`` (the time the change acts from), one
+    WARN status per active fault in ``active`` ((time it acts from [ns], ``faults.Fault``)):
+    name = the device, message = the mode, values ``mode``, ``value``, ``since_s``."""
+    msg = DiagnosticArray()
+    set_stamp(msg.header.stamp, t_ns)
+    for since_ns, fault in active:
+        msg.status.append(DiagnosticStatus(
+            level=DiagnosticStatus.WARN, name=fault.device, message=fault.mode,
+            hardware_id=hardware_id,
+            values=[KeyValue(key="mode", value=fault.mode),
+                    KeyValue(key="value", value=fault_value_text(fault.value)),
+                    KeyValue(key="since_s", value=seconds_text(since_ns))]))
+    return msg

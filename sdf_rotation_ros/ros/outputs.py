@@ -21,6 +21,12 @@ Devices (when configured)
     (tf2_msgs/TFMessage): inertial → body (and inertial → LVLH) with every publication;
     ``/tf_static``: body → each IMU, star tracker, wheel, magnetometer, sun sensor and
     magnetorquer frame, once.
+Faults (issue 23)
+    ``faults`` (diagnostic_msgs/DiagnosticArray, :data:`FAULTS_QOS`: latched): the active
+    faults, one WARN status per faulted device (:func:`.messages.make_faults`), stamped
+    with the simulation time the change acts from; republished with the whole set on every
+    change (an empty array when the last is cleared, after a reset) and once when the
+    simulation starts (:meth:`OutputSink.publish_faults`).
 Buses (when configured)
     the same samples and readings go to :class:`~sdf_rotation_ros.buses.BusSet` after the
     ROS publications.
@@ -37,6 +43,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import TYPE_CHECKING
 
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
@@ -47,6 +54,7 @@ from tf2_msgs.msg import TFMessage
 
 from ..buses import BusSet
 from ..core import quaternion as quat
+from ..faults import Fault, device_order
 from ..output_guard import finite_outputs
 from . import messages
 from .device_publishers import MagnetorquerStatePublisher, reading_publishers, static_frames
@@ -72,6 +80,11 @@ TF_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
 TF_STATIC_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                            reliability=ReliabilityPolicy.RELIABLE,
                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# faults: latched (a late joiner gets the set in force): reliable, transient local, depth 1
+FAULTS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                        reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+FAULTS_TOPIC = "faults"
 QUIET_PUBLISHER = PublisherEventCallbacks(use_default_callbacks=False)
 
 Warn = Callable[[str, str], None]  # (key, text): a warning logged at most once a second
@@ -109,11 +122,56 @@ class OutputSink:
         self._wrench = WrenchStamped()
         self._wrench.header.frame_id = config.body_frame_id
         self.devices = DeviceOutputs(node, config)
+        self._device_order = {d: i for i, d in enumerate(device_order(config))}
+        self._faults_pub = quiet_publisher(node, DiagnosticArray, FAULTS_TOPIC, FAULTS_QOS)
+        self._active_faults: dict[str, tuple[int, Fault]] = {}  # device -> (since, fault)
+        self._faults_published = False
+        self._resets_seen = sim.counters["resets"]
+        self.fault_changes = 0  # faults-topic publications
+        # called after a reset was seen (the node sets its faults.* parameters back)
+        self.on_faults_reset: Callable[[], None] | None = None
 
     def snapshot(self) -> dict[str, int]:
         """The guard's counters, for ``/diagnostics``."""
         return {"dropped_non_finite_samples": self.non_finite_samples,
                 "dropped_non_finite_readings": self.non_finite_readings}
+
+    def publish_faults(self) -> None:
+        """The fault changes since the last call on ``faults`` (one message per time a
+        change acts from, with the whole set then in force); an empty or unchanged set once
+        at the first call and after a reset; then :attr:`on_faults_reset` after a reset."""
+        changes = self.sim.take_fault_changes()
+        resets = self.sim.counters["resets"]
+        reset, self._resets_seen = resets != self._resets_seen, resets
+        for i, (t_ns, fault) in enumerate(changes):
+            if fault.active:
+                self._active_faults[fault.device] = (t_ns, fault)
+            else:
+                self._active_faults.pop(fault.device, None)
+            if i + 1 == len(changes) or changes[i + 1][0] != t_ns:
+                self._publish_fault_set(t_ns)
+        if not self._faults_published or (reset and not changes):
+            self._publish_fault_set(self.sim.time_ns)
+        if reset and self.on_faults_reset is not None:
+            self.on_faults_reset()
+
+    def _publish_fault_set(self, t_ns: int) -> None:
+        active = sorted(self._active_faults.values(), key=lambda e: self._order(e[1].device))
+        self._faults_pub.publish(messages.make_faults(
+            t_ns, active, self.node.get_fully_qualified_name()))
+        self._faults_published = True
+        self.fault_changes += 1
+
+    def _order(self, device: str) -> int:
+        order = self._device_order
+        return order.get(device, len(order))
+
+    def fault_lines(self) -> dict[str, str]:
+        """``/diagnostics`` lines: one per active fault (``fault.<device>``)."""
+        return {f"fault.{f.device}": f"{f.mode} {messages.fault_value_text(f.value)} since "
+                f"{messages.seconds_text(t)} s"
+                for t, f in sorted(self._active_faults.values(),
+                                   key=lambda e: self._order(e[1].device))}
 
     def emit(self, samples: list[Sample]) -> None:
         """Publish ``samples`` (oldest first) and the net-wrench changes up to them; a
@@ -136,6 +194,7 @@ class OutputSink:
         for t_ns, w in self.sim.take_wrench_changes():
             messages.fill_wrench(self._wrench, t_ns, w.force_B, w.torque_B)
             self._wrench_pub.publish(self._wrench)
+        self.publish_faults()
         dropped = self.sim.dropped
         if dropped != self._dropped_logged:
             self.warn("dropped", f"fell behind the clock: {dropped} publications of catch-up "

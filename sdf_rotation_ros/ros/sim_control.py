@@ -352,6 +352,7 @@ class SimulationControl:
         elif scope & R.SCOPE_STATE:  # state only: time goes on, published from the next step
             self.master.sim.reset()
         # SCOPE_SPAWNED alone: nothing is ever spawned here
+        self.master.host.sink.publish_faults()  # a reset clears every fault (faults topic)
         self._result(resp.result, Result.RESULT_OK)
         return resp
 

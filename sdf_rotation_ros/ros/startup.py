@@ -43,7 +43,7 @@ _OPERAND_FLAGS = frozenset({
     "--log-config-file", "--log-file-name",
 })
 # Topics the node publishes, or rclpy for it: a command topic must not be one of them.
-OWN_TOPICS = ("pose", "twist", "net_wrench", "/diagnostics", "/clock", "/rosout",
+OWN_TOPICS = ("pose", "twist", "net_wrench", "/diagnostics", "faults", "/clock", "/rosout",
               "/parameter_events")
 # Another node with this node's fully qualified name that says nothing of itself and was
 # in the graph this soon after start-up makes this one refuse to run (discovery takes

@@ -5,7 +5,7 @@
 
 By default it records every topic of the ``attitude_sim`` node (``--node``, resolved in
 ``--namespace``) that it finds on the ROS graph: what the node publishes (``pose``,
-``twist``, ``net_wrench``, ``/diagnostics``, ``/tf``; with devices ``attitude_lvlh``,
+``twist``, ``net_wrench``, ``/diagnostics``, ``faults``, ``/tf``; with devices ``attitude_lvlh``,
 ``wheels/state``, ``magnetorquers/state``, ``/tf_static`` and each IMU, star tracker,
 magnetometer and sun sensor under its own name; ``/clock`` in master mode) and what it
 subscribes to (its ``wrench_topics``, ``wheels/command``, ``magnetorquers/command``,
@@ -79,7 +79,7 @@ DEFAULT_NODE = "attitude_sim"
 # Topics every rclpy node has, not the simulation's: left out of what is discovered
 # (``--topics`` can still name them).
 EXCLUDED_TOPICS = frozenset({"/rosout", "/parameter_events"})
-BASE_TOPICS = ("pose", "twist", "net_wrench", "/diagnostics")
+BASE_TOPICS = ("pose", "twist", "net_wrench", "/diagnostics", "faults")
 # The message types of attitude_sim's topics, most common first. While it waits for the
 # node, record loads their Python classes and type support (up to ~0.3 s each the first
 # time, under 5 ms to subscribe afterwards), so that it subscribes as soon as the node's
