@@ -669,8 +669,9 @@ def fault_specs(device: str) -> tuple[ParamSpec, ParamSpec]:
                   "axes; a coarse sun sensor 1; a star tracker a rotation vector [rad]); "
                   "intermittent, drop, corrupt a probability; delayed, delay a time [s]; "
                   "seized the time [s] the wheel takes to stop; derated the new max_torque "
-                  "[N m]; [] for the other modes. Set alone while the mode is none, it is kept "
-                  "for the next mode.", "",
+                  "[N m]; [] for the other modes. Set one at a time, a mode or value of the "
+                  "wrong length for the other waits for it (the fault in force unchanged).",
+                  "",
                   "length and range per mode; finite", read_only=False, list_type="double"),
     )
 

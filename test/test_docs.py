@@ -107,7 +107,8 @@ def parse(path: Path) -> _Page:
 def all_specs() -> list[config.ParamSpec]:
     """Every parameter of the table and of each kind of device, named ``<name>``."""
     return [*config.PARAMETERS,
-            *(s for _list, specs_of in config.NAMED_DEVICES for s in specs_of("<name>"))]
+            *(s for _list, specs_of in config.NAMED_DEVICES for s in specs_of("<name>")),
+            *config.fault_specs("<name>")]
 
 
 # --- the build -------------------------------------------------------------------------

@@ -4,7 +4,8 @@
 table per group: the node's own, then ``orbit.*``, ``ccsds_udp.*``, ``uart.*``);
 ``{sdf-parameters}`` with ``:device: wheel`` (``point``, ``imu``, ``star_tracker``, ``uart``)
 the parameters a device listed in its names parameter gets, from the spec function of
-:data:`~sdf_rotation_ros.config.NAMED_DEVICES`, with ``<name>`` for the device's name. The
+:data:`~sdf_rotation_ros.config.NAMED_DEVICES`, with ``<name>`` for the device's name
+(``:device: fault``: ``faults.<name>.*`` of every fault device, ``config.fault_specs``). The
 pages hold no parameter text of their own, so they cannot drift from the node.
 
 Each row is a link target ``param-NAME`` (``{ref}`param-physics_rate```,
@@ -35,7 +36,10 @@ def device_kinds() -> dict[str, tuple[str, Any]]:
              "imu_names": "imu", "star_tracker_names": "star_tracker",
              "magnetometer_names": "magnetometer", "magnetorquer_names": "magnetorquer",
              "sun_sensor_names": "sun_sensor", "uart_devices": "uart"}
-    return {kinds[list_name]: (list_name, specs) for list_name, specs in config.NAMED_DEVICES}
+    out = {kinds[list_name]: (list_name, specs) for list_name, specs in config.NAMED_DEVICES}
+    # every fault device (faults.device_order): IMU channels, sensors, wheels, ..., links
+    out["fault"] = ("faults.device_order", config.fault_specs)
+    return out
 
 
 def ros_type(default: Any, list_type: str = "") -> str:
@@ -218,6 +222,12 @@ def markdown() -> str:
               "magnetorquer": "A magnetorquer", "sun_sensor": "A sun sensor",
               "uart": "A device UART"}
     for kind, (list_name, specs) in device_kinds().items():
+        if kind == "fault":
+            lines += ["## A fault device (each name of `faults.device_order`: `<imu>.gyro`, "
+                      "`<imu>.accel`, each sensor, wheel, magnetorquer, application point, "
+                      "`ccsds_udp`, `uart.<device>`)", ""]
+            lines += [*table(list(specs(PLACEHOLDER))), ""]
+            continue
         lines += [f"## {titles.get(kind, kind)} (each name in `{list_name}`)", ""]
         lines += [*table(list(specs(PLACEHOLDER))), ""]
     return "\n".join(lines)

@@ -246,7 +246,7 @@ class DeviceHub:
     def set_wheel_fault(self, i: int, mode: str, value: Sequence[float] = ()) -> None:
         """Wheel ``i`` from the next step: ``off`` (no motor torque: it coasts with its
         friction), ``stuck`` (the motor torque applied in the last step, held; commands
-        ignored), ``seized``, ``derated`` (:meth:`GyrostatPropagator.set_wheel_fault`;
+        ignored), ``seized``, ``derated`` (``GyrostatPropagator.set_wheel_fault``;
         seized: no motor torque either), ``none``."""
         self.wheel_faults.pop(i, None)
         if mode != "none":
