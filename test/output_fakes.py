@@ -34,6 +34,9 @@ class Node:
     def get_logger(self) -> Logger:
         return Logger()
 
+    def get_fully_qualified_name(self) -> str:
+        return "/attitude_sim"
+
 
 class Sim:
     dropped = 0
@@ -47,6 +50,13 @@ class Sim:
         return out
 
     def take_wrench_changes(self) -> list:
+        return []
+
+    # the fault side of the sink (issue 23): no faults, no resets
+    counters: dict = {"resets": 0}  # noqa: RUF012
+    time_ns = 0
+
+    def take_fault_changes(self) -> list:
         return []
 
 
