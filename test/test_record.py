@@ -110,13 +110,16 @@ def test_records_attitude_sim_and_a_late_publisher(tmp_path):
              f"{NS}/wrench": bags.WRENCH_STAMPED,
              "/tf": "tf2_msgs/msg/TFMessage"}  # publish_tf: true by default (issue 12)
     net_wrench = f"{NS}/net_wrench"  # once attitude_sim publishes it
+    faults = f"{NS}/faults"  # the same (latched: once the simulation starts)
     poses, twists, diagnostics = [], [], []
     with AnyReader([bag]) as reader:  # refuses the bag if a stored hash mismatches
         recorded = {c.topic: c.msgtype for c in reader.connections}
         assert recorded.items() >= types.items()
-        assert set(recorded) - set(types) <= {net_wrench}
+        assert set(recorded) - set(types) <= {net_wrench, faults}
         if net_wrench in recorded:
             types[net_wrench] = bags.WRENCH_STAMPED
+        if faults in recorded:
+            types[faults] = "diagnostic_msgs/msg/DiagnosticArray"
         assert recorded == types
         assert {c.topic: c.digest for c in reader.connections} == {
             t: rosidl_hash(ty) for t, ty in types.items()}
@@ -175,6 +178,9 @@ def test_records_attitude_sim_and_a_late_publisher(tmp_path):
         assert offered["durability"] == "transient_local"
         nets = bags.read_wrench_commands(bag, [net_wrench])
         assert nets and all(r.frame_id for r in nets)
+    if faults in types:  # latched too
+        (offered,) = topics[faults]["topic_metadata"]["offered_qos_profiles"]
+        assert offered["durability"] == "transient_local"
 
 
 def test_sigterm_and_the_default_bag_name(tmp_path):
@@ -407,7 +413,8 @@ def test_default_records_every_topic_of_a_node_started_after_it(tmp_path):
         ("wheels/state", "sensor_msgs/msg/JointState"), ("gyro_x", "sensor_msgs/msg/Imu"),
         ("st_1", "geometry_msgs/msg/PoseWithCovarianceStamped"),
         ("mag_1", "sensor_msgs/msg/MagneticField"),
-        ("magnetorquers/state", "sensor_msgs/msg/JointState"))}
+        ("magnetorquers/state", "sensor_msgs/msg/JointState"),
+        ("faults", "diagnostic_msgs/msg/DiagnosticArray"))}  # latched: its start-up set
     cells = yaml.safe_load(params.read_text())["/**"]["ros__parameters"]["sun_sensor_names"]
     assert len(cells) == 6  # microsat's coarse cells, one per face
     published.update({f"{NODE_NS}/{c}": "sensor_msgs/msg/Illuminance" for c in cells})
