@@ -8,7 +8,6 @@ holds them scalar first (w, x, y, z), like the core.
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import math
 import re
@@ -27,7 +26,6 @@ from .environment.epoch import DEFAULT_EPOCH, parse_epoch
 from .environment.magnetic import FIELD_MODELS
 from .environment.sun import SUN_MODELS
 from .environment.tle import TleOrbit
-from .faults import Fault, FaultError
 from .models.imu import ImuSpec
 from .models.magnetometer import MagnetometerSpec
 from .models.magnetorquers import MagnetorquerSpec
@@ -702,43 +700,6 @@ def fault_param_specs(values: Mapping[str, Any]) -> list[ParamSpec]:
     return [s for d in fault_device_names(values) for s in fault_specs(d)]
 
 
-def fault_numbers(device: str, value: Any) -> tuple[float, ...]:
-    """``value`` (a fault parameter's, kept while the mode is none) as finite numbers;
-    :class:`~sdf_rotation_ros.faults.FaultError` (one line) otherwise."""
-    if isinstance(value, (str, bytes)) or not hasattr(value, "__iter__"):
-        raise FaultError(f"{device}: value {shown(value)} is not a list of numbers")
-    out = []
-    for v in value:
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise FaultError(f"{device}: value {shown(list(value))} is not a list of numbers")
-        if not math.isfinite(float(v)):
-            raise FaultError(f"{device}: value {v!r} is not finite")
-        out.append(float(v))
-    return tuple(out)
-
-
-def initial_faults(config: SimConfig, values: Mapping[str, Any]) -> tuple[Fault, ...]:
-    """The faults ``values`` sets from the start (``faults.<device>.mode`` other than
-    none), validated (:func:`sdf_rotation_ros.faults.check`); a bad one is a
-    :class:`ConfigError` naming the parameter. A value given with mode none must be a list
-    of finite numbers (kept for a later mode)."""
-    from . import faults
-
-    out = []
-    for device in faults.device_order(config):
-        p = f"{FAULTS_PREFIX}.{device}"
-        mode, value = values.get(f"{p}.mode", "none"), values.get(f"{p}.value", [])
-        try:
-            numbers = fault_numbers(device, [] if value is None else value)
-            name = faults.mode_name(mode)
-            if name == "none":
-                continue  # a value kept for a later mode
-            out.append(faults.check(config, device, name, numbers))
-        except faults.FaultError as exc:
-            raise ConfigError(f"parameters '{p}.mode' / '{p}.value': {exc}") from None
-    return tuple(out)
-
-
 @dataclass(frozen=True)
 class SimConfig:
     """Validated configuration; ``q0_NB`` is scalar first (w, x, y, z)."""
@@ -793,8 +754,6 @@ class SimConfig:
     sun_sensor_steps: tuple[int, ...] = ()
     # the orbit of orbit.tle (SGP4), None without one; ``orbit`` stays the circular one
     tle_orbit: TleOrbit | None = dc_field(default=None, compare=False)
-    # faults from the first step (the node's faults.<device>.* at start-up, issue 23)
-    initial_faults: tuple[Fault, ...] = ()
 
     @property
     def has_orbit(self) -> bool:
@@ -1048,8 +1007,6 @@ def build_config(values: Mapping[str, Any]) -> SimConfig:
         clock_steps=clock_steps,
         **devices,
     )
-    if any(k.startswith(FAULTS_PREFIX + ".") for k in values):
-        config = dataclasses.replace(config, initial_faults=initial_faults(config, values))
     return config
 
 

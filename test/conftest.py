@@ -120,7 +120,8 @@ def _guarded(item: pytest.Item):
 # node tests ever run at once (their timing and their graph stay as without xdist).
 CPU_ONLY_FILES = frozenset({
     "test_batch.py", "test_bus_ccsds.py", "test_clocked.py", "test_config.py", "test_gyrostat.py",
-    "test_inertia.py", "test_magnetic_torque.py", "test_models_gravity_gradient.py",
+    "test_fault_params.py", "test_inertia.py", "test_magnetic_torque.py",
+    "test_models_gravity_gradient.py",
     "test_models_imu.py",
     "test_kernel.py",
     "test_models_star_tracker.py", "test_plot.py", "test_plot_devices.py",

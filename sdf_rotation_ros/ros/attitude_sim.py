@@ -62,11 +62,11 @@ from ..config import (
     build_config,
     default_of,
     describe,
-    fault_numbers,
     fault_param_specs,
     named_specs,
 )
 from ..core.checks import clip, shown
+from ..fault_params import fault_numbers, initial_faults
 from ..faults import Fault, FaultError, check, mode_name, value_length
 from ..simulator import Simulator
 from . import messages, spinning, startup
@@ -131,7 +131,7 @@ class AttitudeSim(Node):
         cfg = self.config
         self.sim = Simulator(cfg, max_burst=STATE_DEPTH)
         self.sim.record_wrench_changes()
-        for fault in cfg.initial_faults:  # a start-up parameter file's: from the first step
+        for fault in self._initial_faults:  # a start-up parameter file's: from the first step
             self.sim.set_fault(fault.device, fault.mode, fault.value)
         self._resetting_faults = False  # the parameters follow a reset (_faults_reset)
         self._rejected_parameter = 0
@@ -220,6 +220,7 @@ class AttitudeSim(Node):
             raise ConfigError(f"invalid parameter: {startup.one_line(exc)}") from None
         overrides = startup.check_overrides(self)
         config = build_config(values)
+        self._initial_faults = initial_faults(config, values)
         # YAML 1.1's unquoted off (false) reads back as the mode it is: "off"
         self.set_parameters([Parameter(n, value="off") for n in self._fault_params
                              if n.endswith(".mode") and values[n] is False])
