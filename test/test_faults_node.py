@@ -29,7 +29,7 @@ from sdf_rotation_ros.config import build_config, default_values
 from sdf_rotation_ros.ros import messages
 from sdf_rotation_ros.ros.outputs import FAULTS_QOS
 
-from ros_helpers import StampedMessages, init_rclpy, stepped_node
+from ros_helpers import StampedMessages, init_rclpy, start_sim, stepped_node
 from startup_helpers import Case, run_all
 
 NS = "/faults_t"
@@ -65,8 +65,9 @@ def params_text() -> str:
 class Probe(StampedMessages, Node):
     """Device topics by stamp, every ``faults`` message, parameter calls."""
 
-    def __init__(self) -> None:
-        super().__init__("faults_probe", namespace=NS)
+    def __init__(self, ns: str = NS) -> None:
+        super().__init__("faults_probe", namespace=ns)
+        self.ns = ns
         reliable = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
         self.msgs: dict[str, dict[int, object]] = {t: {} for t in TOPICS}
         for topic, msg_type in TOPICS.items():
@@ -75,10 +76,10 @@ class Probe(StampedMessages, Node):
                     messages.stamp_to_ns(m.header.stamp), m), reliable)
         self.faults: list[DiagnosticArray] = []
         self.create_subscription(DiagnosticArray, "faults", self.faults.append, LATCHED)
-        self._set = self.create_client(SetParameters, f"{NS}/attitude_sim/set_parameters")
-        self._get = self.create_client(GetParameters, f"{NS}/attitude_sim/get_parameters")
+        self._set = self.create_client(SetParameters, f"{ns}/attitude_sim/set_parameters")
+        self._get = self.create_client(GetParameters, f"{ns}/attitude_sim/get_parameters")
         self._atomic = self.create_client(SetParametersAtomically,
-                                          f"{NS}/attitude_sim/set_parameters_atomically")
+                                          f"{ns}/attitude_sim/set_parameters_atomically")
 
     def spin_for(self, seconds: float) -> None:
         end = time.monotonic() + seconds
@@ -103,7 +104,7 @@ class Probe(StampedMessages, Node):
             parameters=fault_params(changes))).result
 
     def srv_reset(self) -> Trigger.Response:
-        client = self.create_client(Trigger, f"{NS}/attitude_sim/reset")
+        client = self.create_client(Trigger, f"{self.ns}/attitude_sim/reset")
         return self._call(client, Trigger.Request())
 
     def get(self, names: list[str]) -> list:
@@ -147,13 +148,13 @@ def plain(v: ParameterValue):
             ParameterType.PARAMETER_NOT_SET: None}.get(v.type, ("type", v.type))
 
 
-def faults_of(msg: DiagnosticArray) -> dict[str, tuple[str, list[float], str]]:
+def faults_of(msg: DiagnosticArray, ns: str = NS) -> dict[str, tuple[str, list[float], str]]:
     """device -> (mode, value, since_s) of a faults message; checks the fixed fields."""
     out = {}
     for s in msg.status:
         kv = {k.key: k.value for k in s.values}
         assert s.level == s.WARN and s.message == kv["mode"]
-        assert s.hardware_id == f"{NS}/attitude_sim"
+        assert s.hardware_id == f"{ns}/attitude_sim"
         out[s.name] = (kv["mode"], ast.literal_eval(kv["value"]), kv["since_s"])
     return out
 
@@ -405,3 +406,32 @@ def test_bad_start_up_faults_are_one_line_and_exit_2(tmp_path):
         assert len(r.lines) == 1 and r.lines[0].startswith("[attitude_sim] configuration "
                                                             "error: "), (name, r.stderr)
         assert text in r.lines[0] and "faults.rw_a.mode" in r.lines[0], (name, r.lines)
+
+
+def test_realtime_a_start_up_fault_then_reset(tmp_path):
+    """realtime mode (the clock cannot stop): a start-up fault acts from the first step of
+    the wall-clock grid; ~/reset clears it and the parameters read back none."""
+    init_rclpy()
+    ns = "/faults_rt"
+    params = {"application_point_names": ["p"], "application_points.p.position": [0.0] * 3,
+              "faults.p.mode": "stuck"}
+    sim = start_sim(tmp_path, params, extra=["-r", f"__ns:={ns}"])
+    probe = Probe(ns)
+    try:
+        first = probe.wait_faults(1)
+        t0 = messages.stamp_to_ns(first.header.stamp)
+        assert t0 > 10**18  # the wall-clock grid (2027), not 0
+        assert faults_of(first, ns) == {"p": ("stuck", [], since(t0))}
+        assert probe.get(["faults.p.mode"]) == ["stuck"]
+        assert probe.set(p__mode="off")[0].successful
+        second = probe.wait_faults(2)
+        t1 = messages.stamp_to_ns(second.header.stamp)
+        assert t1 >= t0  # the time reached (t0 itself if no step ran since)
+        assert faults_of(second, ns) == {"p": ("off", [], since(t1))}
+        assert probe.srv_reset().success
+        assert probe.wait_faults(3).status == []
+        assert probe.get(["faults.p.mode", "faults.p.value"]) == ["none", []]
+    finally:
+        probe.destroy_node()
+        assert sim.stop() == 0, sim.output()
+    assert "Traceback" not in sim.output()
