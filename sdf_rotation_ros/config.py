@@ -657,7 +657,8 @@ def fault_specs(device: str) -> tuple[ParamSpec, ParamSpec]:
     return (
         ParamSpec(f"{p}.mode", "none", f"Fault mode of {device!r}, from the first physics step "
                   "at or after the change (at start-up: from the first step); none clears. "
-                  "Sensors and IMU channels: off, stuck, bias, intermittent, delayed, garbage; "
+                  "Sensors and IMU channels: off, stuck, bias, noise, intermittent, delayed, "
+                  "garbage; "
                   "wheels: off, stuck, seized, derated; magnetorquers: off, stuck, reversed; "
                   "application points: off, stuck; bus links: drop, delay, corrupt. An "
                   "unquoted off (YAML's false) is off; true is refused.", "",
@@ -665,7 +666,8 @@ def fault_specs(device: str) -> tuple[ParamSpec, ParamSpec]:
                   read_only=False, dynamic_typing=True),
         ParamSpec(f"{p}.value", [], f"The numbers of {device!r}'s fault mode: bias 3 (sensor "
                   "axes; a coarse sun sensor 1; a star tracker a rotation vector [rad]); "
-                  "intermittent, drop, corrupt a probability; delayed, delay a time [s]; "
+                  "noise the factor on every noise sigma; intermittent, drop, corrupt a "
+                  "probability; delayed, delay a time [s]; "
                   "seized the time [s] the wheel takes to stop; derated the new max_torque "
                   "[N m]; [] for the other modes. Set one at a time, a mode or value of the "
                   "wrong length for the other waits for it (the fault in force unchanged).",
@@ -1706,6 +1708,11 @@ def load_params_files(paths: Sequence[str], node_name: str = NODE_NAME) -> dict[
     if unknown := sorted(n for n in given_in if n not in set(known)):
         points = list(names) if isinstance(names, list) else []
         where = sorted({given_in[n] for n in unknown})
+        if all(n.startswith(FAULTS_PREFIX + ".") for n in unknown):
+            raise ConfigError(
+                f"{shown(unknown[0])} (in {', '.join(where)}): faults.* parameters are the "
+                "node's; the offline tools take faults from the schedule (rows {t: …, "
+                "fault: {device: …, mode: …, value: […]}}) or a campaign's faults block")
         raise ConfigError(unknown_parameters_message(unknown, known, points,
                                                      f"in {', '.join(where)}"))
     for spec in named_specs(values):

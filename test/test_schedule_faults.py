@@ -305,3 +305,15 @@ def test_a_bag_s_recorded_fault_changes_replay_bit_for_bit(tmp_path):
     plain = tmp_path / "plain"
     assert propagate.main([*args, "--output", str(plain)]) == 0
     assert run_of(plain)[0] != p1
+
+
+def test_the_offline_tools_refuse_the_node_s_fault_parameters_saying_where_faults_go(
+        tmp_path):
+    from sdf_rotation_ros.config import ConfigError
+
+    f = write(tmp_path, "f.yaml", '/**:\n  ros__parameters:\n    faults:\n'
+              '      rw_a: {mode: "off"}\n')
+    with pytest.raises(ConfigError) as exc:
+        load_params_files([*FILES, str(f)])
+    text = str(exc.value)
+    assert "'faults.rw_a.mode'" in text and "schedule" in text and "\n" not in text
