@@ -16,8 +16,10 @@ test_fsw_unloading.py).
   package's conical model).
 - Momentum unloading on ``config/microsat.yaml`` + ``examples/microsat_unloading.yaml``:
   two orbits (11 354 s) of fine pointing below 0.05 deg after the first minute with every
-  wheel below 50 % of ``max_speed`` (8.0 % measured); without the unloading the wheels pass
-  50 % (59.9 % measured).
+  wheel below 50 % of ``max_speed`` (8.0 % measured). Without the unloading the wheels
+  pass 50 % (59.9 % measured over the bus, once; asserted in-process on the same laws by
+  test_magnetic_laws.py and against the closed form through the node by
+  test_fsw_unloading.py: a second two-orbit run here would cost the suite ~25 s).
 """
 
 from __future__ import annotations
@@ -93,28 +95,23 @@ def test_sun_acquisition_in_process_acquires_and_holds_through_the_next_eclipse(
     assert ctl.commands - 2 <= datagrams <= ctl.commands
 
 
-@pytest.mark.parametrize("unloading", [True, False], ids=["unloading", "wheels_only"])
-def test_unloading_in_process_over_two_orbits(unloading):
+def test_unloading_in_process_over_two_orbits():
     example = load_example(REPO / "examples" / "fsw_ccsds_unloading.py")
     orbit = 2.0 * math.pi * math.sqrt(example.RADIUS ** 3 / example.MU)
     with example.lockstep_node(["config/microsat.yaml", "examples/microsat_unloading.yaml"],
                               "", in_process=True) as (link, sim):
         assert sim.config.physics_rate == 10.0
-        ctl = example.UnloadingFsw(link, unloading=unloading)
+        ctl = example.UnloadingFsw(link)
         example.run_lockstep(ctl, example.stepper(sim, 1_000_000_000), math.ceil(2 * orbit))
         assert sim.dropped_non_finite == 0 and sim.warnings == []
     t = np.array([e[0] for e in ctl.errors])
     err = np.array([e[1] for e in ctl.errors])
     frac = np.array(ctl.wheel_fraction)
     assert t[-1] - t[0] >= 2 * orbit - 1.0 and np.all(np.isfinite(err))
-    print(f"unloading {unloading}: after 60 s at most {err[t - t[0] > 60].max():.4f} deg; "
+    print(f"unloading: after 60 s at most {err[t - t[0] > 60].max():.4f} deg; "
           f"wheels at most {100 * frac.max():.2f} % of max_speed")
-    if unloading:
-        assert err[t - t[0] > 60].max() < 0.05
-        assert frac.max() < 0.5
-    else:
-        assert frac.max() > 0.5
+    assert err[t - t[0] > 60].max() < 0.05
+    assert frac.max() < 0.5
     _, errors, _, datagrams, *bad = ctl.housekeeping
     assert errors == 0 and bad == [0] * 5
-    per_period = 2 if unloading else 1  # a wheel command, and a dipole command with unloading
-    assert datagrams >= per_period * (ctl.commands - 2)
+    assert datagrams >= 2 * (ctl.commands - 2)  # a wheel and a dipole command each second

@@ -225,6 +225,8 @@ class SensorFaults:
     def garbage(self, device: str, stamp_ns: int) -> bool:
         """The device (a sensor, or an IMU by its name: either channel) is in ``garbage``
         mode at ``stamp_ns``: the buses send its reading with a bad checksum or CRC."""
+        if not self.timeline.ever:  # no fault since the start or the reset
+            return False
         at = self.timeline.at
         for d in (device, f"{device}.gyro", f"{device}.accel"):
             f = at(d, stamp_ns)
