@@ -151,6 +151,7 @@ CPU_ONLY_FILES = frozenset({
     "test_sim_magnetics.py",  # issue 22: the Simulator with the new devices, no node
     "test_fsw_in_process.py", "test_bus_lockstep.py",  # issue 22: in-process lockstep
     "test_faults.py",  # issue 23: the fault table and the Simulator's faults, no node
+    "test_bench_smoke_offline.py",  # the benchmarks that start no node
     "test_fsw_fdir.py",  # issue 23: the FDIR example in in-process lockstep, no node
 })
 

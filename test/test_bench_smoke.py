@@ -12,17 +12,6 @@ from reference import REPO
 BENCH_ENV = {**os.environ, "NODE_TIMING_DOMAIN": os.environ["ROS_DOMAIN_ID"]}
 
 
-def test_core_step_benchmark_runs_and_its_numpy_baseline_agrees_with_the_core():
-    res = subprocess.run(
-        [sys.executable, str(REPO / "bench" / "core_step.py"), "--quick"],
-        check=False, capture_output=True, text=True, timeout=300, env=BENCH_ENV,
-    )
-    # the script exits 1 if the numpy baseline and the core disagree beyond 1e-12
-    assert res.returncode == 0, res.stdout + res.stderr
-    assert "RESULT core rk4" in res.stdout
-    assert "check: numpy step and batch match the core" in res.stdout
-
-
 def test_flood_benchmark_runs_and_prints_its_tables():
     # bench/flood.py --quick without the bare-timer phase: ~16 s here under load (the bare
     # phase would add ~10 s; its timer is node_timing's). No time is asserted.
@@ -40,16 +29,6 @@ def test_flood_benchmark_runs_and_prints_its_tables():
     # documented behaviour, not a failure of the benchmark; an ERROR or a traceback is
     notes = [ln for ln in out.splitlines() if ln.strip().startswith("note (")]
     assert not [n for n in notes if "[ERROR]" in n or "Traceback" in n], out
-
-
-def test_propagate_benchmark_runs_and_prints_its_table():
-    res = subprocess.run(
-        [sys.executable, str(REPO / "bench" / "propagate_run.py"), "--quick"],
-        check=False, capture_output=True, text=True, timeout=300, env=BENCH_ENV,
-    )
-    assert res.returncode == 0, res.stdout + res.stderr
-    for row in ("end to end [steps/s]", "core Propagator.step", "peak RSS", "target"):
-        assert row in res.stdout, res.stdout
 
 
 def test_devices_benchmark_runs_and_prints_its_table():
@@ -80,20 +59,6 @@ def test_sim_control_benchmark_runs_all_four_parts():
         assert any(line.split()[:2] == [condition, "1"] for line in out.splitlines()), out
     assert "RESULT rtf with a pose/twist subscriber" in out and "RESULT step" in out, out
     assert "RESULT harness.step(10)" in out and "RESULT rtf as a harness subscribes" in out, out
-
-
-def test_campaign_benchmark_runs_and_its_rows_agree():
-    # a tiny campaign (4 runs x 2 s) on a LocalCluster of 2 workers and in-process: the
-    # script exits 1 if their rows differ; no speed-up is asserted
-    res = subprocess.run(
-        [sys.executable, str(REPO / "bench" / "campaign.py"), "--runs", "4", "--duration",
-         "2", "--repeats", "1"],
-        check=False, capture_output=True, text=True, timeout=300, env=BENCH_ENV,
-    )
-    assert res.returncode == 0, res.stdout + res.stderr
-    for row in ("LocalCluster, 2 workers", "--workers 0 (baseline)", "speed-up",
-                "identical bit for bit", "compiled kernel"):
-        assert row in res.stdout, res.stdout
 
 
 def test_magnetics_benchmark_runs_and_prints_every_row():

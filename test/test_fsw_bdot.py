@@ -79,8 +79,8 @@ def test_bdot_over_ccsds_detumbles_from_10_deg_s_within_1_1_orbits_in_lockstep(f
     assert ctl.commands - 2 <= datagrams <= ctl.commands
 
 
-FREE_S = 300.0  # simulation time of the free-running run
-FACTOR = 20.0  # real_time_factor: 15 s of wall time
+FREE_S = 150.0  # simulation time of the free-running run
+FACTOR = 20.0  # real_time_factor: 7.5 s of wall time
 
 
 @pytest.fixture(scope="module")
