@@ -63,13 +63,15 @@ def per_cell(sim):
 
 
 def test_the_sun_cells_share_one_environment_evaluation_per_batch_same_bits():
-    """Six cells at 10 Hz over 20 min (an eclipse entry included): one sun_N and one
-    illumination call per batch of readings (not six), and the readings of an evaluation
-    per cell, bit for bit, with readings taken every publication or every 7."""
+    """Six cells at 10 Hz over 3 min, the eclipse entry at 72 s included (the orbit starts
+    1.77 rad past its node): one sun_N and one illumination call per batch of readings (not
+    six), and the readings of an evaluation per cell, bit for bit, with readings taken
+    every publication or every 7."""
+    v = values(physics_rate=10.0, publish_rate=10.0, **{"orbit.argument_of_latitude": 1.77})
     for drain in (1, 7):
         runs, calls = [], {}
         for shared in (True, False):
-            sim = make_simulator(0, **values(physics_rate=10.0, publish_rate=10.0))
+            sim = make_simulator(0, **v)
             sim.record_invalid_readings(True)
             if shared:
                 for attr in ("sun_N", "illumination"):
@@ -77,16 +79,18 @@ def test_the_sun_cells_share_one_environment_evaluation_per_batch_same_bits():
             else:
                 per_cell(sim)
             out, batches = [], 0
-            for _ in range(12000 // drain):
+            for _ in range(1800 // drain):
                 sim.step(drain)
                 out += sim.take_readings()
                 batches += 1
             runs.append((out, sim.state(), sim.snapshot()["css_px_samples"]))
         assert runs[0] == runs[1]
-        assert len(runs[0][0]) >= 6 * 11990
+        assert len(runs[0][0]) >= 6 * 1790
         assert calls == {"sun_N": batches, "illumination": batches}
         lit = [r.output for r in runs[0][0] if r.name == "css_pz"]
         assert min(lit) == 0.0 < max(lit)  # the eclipse and the Sun both seen
+        shadow = sim.environment.illumination([r.stamp_ns * 1e-9 for r in runs[0][0]])
+        assert shadow.max() == 1.0 and shadow.min() == 0.0  # sunlight, then the umbra
 
 
 def test_omega_dot_at_the_imu_samples_reads_the_field_block_same_bits():
