@@ -35,13 +35,29 @@ def run_block(name: str, tmp_path: Path) -> tuple[str, subprocess.CompletedProce
     ``config/``, ``examples/`` and ``.venv/`` (what the page's relative paths name) and
     nothing else, so ``./sdf_figures`` is made there; ``/tmp/…`` goes into ``tmp_path``."""
     commands = docs_command(name).replace("/tmp/", f"{tmp_path}/")
-    for part in ("config", "examples", ".venv"):
+    for part in ("config", "examples", ".venv", "docs"):  # docs too: a run must not write there
         (tmp_path / part).symlink_to(ROOT / part)
     env = dict(os.environ, MPLBACKEND="Agg", ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    before, status = docs_snapshot(), docs_git_status()
     proc = subprocess.run(["bash", "-euo", "pipefail", "-c", commands], cwd=tmp_path, env=env,
                           capture_output=True, text=True, timeout=600, check=False)
     assert proc.returncode == 0, f"{name} failed:\n{commands}\n{proc.stdout}\n{proc.stderr}"
+    # before: `plot … --output docs` in an example rewrote the committed figures
+    assert docs_snapshot() == before, f"{name} wrote into docs/"
+    assert docs_git_status() == status, f"{name} changed docs/"
     return commands, proc
+
+
+def docs_snapshot() -> dict[str, tuple[int, int]]:
+    """Size and mtime of every file directly in docs/ (where the committed figures are)."""
+    return {p.name: (p.stat().st_size, p.stat().st_mtime_ns) for p in DOCS.iterdir()}
+
+
+def docs_git_status() -> str | None:
+    """``git status`` of docs/; None when the tree is no checkout (a git archive)."""
+    r = subprocess.run(["git", "status", "--porcelain", "--", "docs"], cwd=ROOT,
+                       capture_output=True, text=True, timeout=60, check=False)
+    return r.stdout if r.returncode == 0 else None
 
 
 def images_after(page: str, name: str) -> list[str]:

@@ -6,8 +6,9 @@ over").
   ``ros2 run sdf_rotation_ros attitude_sim --ros-args ARGS``, with the same arguments, and
   ``scripts/run_sim.sh`` hands the node exactly what ``ros2 run`` would (checked on a copy
   of the script with a stand-in node that prints its arguments: no set-up is run).
-- No example writes into ``docs/``: the output paths of every command point elsewhere,
-  and the two ``plot`` examples, run as written, leave ``docs/`` untouched. The figures
+- No example writes into ``docs/``: the output paths of every command point elsewhere
+  (the page blocks run as written leave ``docs/`` untouched: test_docs_commands.py
+  checks it on each block it runs, the two ``plot`` examples among them). The figures
   there are made by ``scripts/make_figures.sh``: exactly the committed ones, which are
   exactly the ones the README and the pages show.
 """
@@ -16,7 +17,6 @@ from __future__ import annotations
 
 import collections
 import itertools
-import os
 import re
 import shlex
 import shutil
@@ -32,7 +32,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import docs_helpers  # noqa: E402  (the pages' command blocks, as test_docs.py reads them)
 
 PAGES = docs_helpers.pages()
-BIN = Path(sys.executable).parent
 NODE = ["ros2", "run", "sdf_rotation_ros", "attitude_sim"]
 DEFAULT_PARAMS = "config/attitude_sim.yaml"  # what run_sim.sh adds without a --params-file
 
@@ -251,44 +250,3 @@ def test_make_figures_makes_the_committed_figures_the_readme_shows():
             shown.add(str((page.parent / img).resolve().relative_to(REPO.resolve())))
     committed = {str(p.relative_to(REPO)) for p in (REPO / "docs").glob("*.png")}
     assert set(made) == shown == committed
-
-
-def _plot_example_blocks() -> list[str]:
-    # the two that make the figures docs/guide/recording.md shows (the tour's offline
-    # run is the same command, run by test_docs_commands.py)
-    page = next(p for p in PAGES if p.relative_to(REPO).as_posix() == "docs/guide/recording.md")
-    return [docs_helpers.commands(b) for b in docs_helpers.command_blocks(page.read_text())
-            if ".venv/bin/plot " in b.text and "--commands examples/" in b.text]
-
-
-def test_the_plot_examples_as_written_leave_docs_untouched(tmp_path):
-    # before: `plot … --output docs` rewrote the committed figures
-    blocks = _plot_example_blocks()
-    assert len(blocks) == 2
-    for name in ("config", "examples", "docs"):  # the pages' relative paths, docs included
-        (tmp_path / name).symlink_to(REPO / name)
-    docs = REPO / "docs"
-
-    def snapshot() -> dict[str, tuple[int, int]]:
-        return {p.name: (p.stat().st_size, p.stat().st_mtime_ns) for p in docs.iterdir()}
-
-    def git_status() -> str | None:  # None: not a checkout (a git archive has no .git)
-        r = subprocess.run(["git", "status", "--porcelain", "--", "docs"], cwd=REPO,
-                           capture_output=True, text=True, timeout=60, check=False)
-        return r.stdout if r.returncode == 0 else None
-
-    before, status = snapshot(), git_status()
-    for block in blocks:
-        for text, commented in command_lines(block):
-            if commented:
-                continue
-            tokens = _tokens(text)
-            assert tokens[0].startswith(".venv/bin/"), text
-            tokens[0] = str(BIN / tokens[0].removeprefix(".venv/bin/"))
-            r = subprocess.run(tokens, cwd=tmp_path, capture_output=True, text=True,
-                               timeout=600, check=False, env={**os.environ, "MPLBACKEND": "Agg"})
-            assert r.returncode == 0, (text, r.stdout, r.stderr)
-    assert snapshot() == before
-    made = sorted(p.name for p in (tmp_path / "sdf_figures").glob("*.png"))
-    assert "example_attitude.png" in made and "example_microsat_wheels.png" in made, made
-    assert git_status() == status  # nothing under docs/ changed, added or removed
