@@ -29,6 +29,7 @@ from typing import Any, Protocol
 import numpy as np
 
 CMD_MID = 0x1890
+FAULT_MID, FC_SET_FAULT = 0x1891, 1  # the test conductor's telecommand (not the FSW's)
 CFE_TICK_NS = 15_259  # 2^-16 s, the cFE subsecond, rounded up [ns]
 FC_WHEEL_TORQUE, FC_MAGNETORQUER_DIPOLE = 2, 4
 HK_MID, TRUTH_MID, IMU_MID, TRACKER_MID, WHEELS_MID = 0x0890, 0x0891, 0x0892, 0x08A0, 0x08B0
@@ -49,7 +50,7 @@ class CcsdsLink:
         self.command_address = command
         self.tm_header = 16 if header == "cfe7" else 12
         self.o = "<" if byte_order == "little" else ">"
-        self.seq = 0
+        self.seq: dict[int, int] = {}  # message id -> next sequence count (per APID)
 
     def receive(self, timeout_s: float | None) -> tuple[int, int, bytes] | None:
         """One telemetry packet: (message id, time [ns], payload); None on time-out."""
@@ -67,13 +68,25 @@ class CcsdsLink:
         """A telecommand of function code ``function_code`` whose payload is one float64
         per value, checksum per cFE."""
         payload = struct.pack(f"{self.o}{len(values)}d", *(float(v) for v in values))
-        pkt = bytearray(struct.pack(">HHHBB", CMD_MID, 0xC000 | self.seq,
+        self._send_telecommand(CMD_MID, function_code, payload)
+
+    def send_set_fault(self, device_index: int, mode_code: int,
+                       values: Sequence[float] = ()) -> None:
+        """The test conductor's SET_FAULT (``0x1891`` fc 1): uint16 device index, uint8
+        mode code, 5 spare bytes, float64 value[4] (zero-padded); the ICD's numbering."""
+        padded = [float(v) for v in values] + [0.0] * (4 - len(values))
+        payload = struct.pack(f"{self.o}HB5x4d", device_index, mode_code, *padded)
+        self._send_telecommand(FAULT_MID, FC_SET_FAULT, payload)
+
+    def _send_telecommand(self, mid: int, function_code: int, payload: bytes) -> None:
+        count = self.seq.get(mid, 0)
+        self.seq[mid] = (count + 1) & 0x3FFF
+        pkt = bytearray(struct.pack(">HHHBB", mid, 0xC000 | count,
                                     8 + len(payload) - 7, function_code, 0) + payload)
         x = 0xFF
         for b in pkt:
             x ^= b
         pkt[7] = x
-        self.seq = (self.seq + 1) & 0x3FFF
         self.sock.sendto(bytes(pkt), self.command_address)
 
     def send_wheel_torque(self, torques: np.ndarray) -> None:

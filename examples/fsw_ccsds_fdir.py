@@ -21,8 +21,10 @@ speeds 0x08B0, magnetorquer unloading; 10 Hz physics, 1 Hz control) with two mon
   boresight) in 3 successive periods: the gyro is failed and the PD takes the
   tracker-difference rate instead.
 
-The scenario (:func:`inject_faults`, the test conductor's, through the in-process
-Simulator): the wheels carry a momentum bias in the pyramid's null space (rw_a, rw_c at
+The scenario (:data:`FAULTS`, sent by the test conductor :func:`conducted` as SET_FAULT
+telecommands, message id 0x1891, right after the step that reaches the fault's time, so
+the fault acts from the next physics step; the flight software's own link, as a ground
+test set would): the wheels carry a momentum bias in the pyramid's null space (rw_a, rw_c at
 +100 rad/s, rw_b, rw_d at −100: no net momentum), so that a seizure dumps momentum into
 the body; rw_b seizes at 120 s (it stops in 5 s, then stays locked); the gyro sticks at
 200 s. A stuck gyro reads the truth as long as the rate stays what it was, so the
@@ -31,26 +33,25 @@ a cosine-shaped profile from 230 s to 330 s (peak pitch rate 0.079 deg/s, with t
 reference's acceleration as feedforward).
 
 Measured (450 s, docs/guide/examples_fdir.md): the seizure detected at 123 s, pointing
-below 0.1 deg again from 150 s (0.35 deg peak); the gyro detected at 207 s (it froze on a
-sample 2.2e-4 rad/s off the truth), at most 0.064 deg after it. Without the monitors
+below 0.1 deg again from 150 s (0.35 deg peak); the gyro detected at 206 s (it froze on a
+sample 2.2e-4 rad/s off the truth), at most 0.062 deg after it. Without the monitors
 (``--no-fdir``) the seizure peaks at 0.82 deg and the stuck gyro loses the pointing (2.3 deg).
 
-In-process lockstep (the package's Simulator and CCSDS port in this process, no ROS)::
+Against a paused master node stepped in lockstep (``--lockstep``), or in-process lockstep
+(the package's Simulator and CCSDS port in this process, no ROS; the same telemetry bytes)::
 
+    .venv/bin/python examples/fsw_ccsds_fdir.py --lockstep --duration 450
     .venv/bin/python examples/fsw_ccsds_fdir.py --in-process --duration 450
     .venv/bin/python examples/fsw_ccsds_fdir.py --in-process --no-fdir
-
-Only ``--in-process``: against a node (``--lockstep``) the faults would have to go in
-through the node (the telecommand 0x1891 SET_FAULT, or runtime parameters), which this
-example does not drive yet.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -186,11 +187,32 @@ class FdirFsw(UnloadingFsw):
             self.sent.append((round(t, 1), self.torques))
 
 
-def inject_faults(sim: Any) -> None:
-    """The test conductor's faults, on the in-process ``BusLockstep``'s Simulator."""
-    sim.sim.set_fault(f"{WHEEL_NAMES[SEIZED_WHEEL]}", "seized", [SEIZE_S],
-                      t_ns=round(SEIZE_T * 1e9))
-    sim.sim.set_fault("imu.gyro", "stuck", [], t_ns=round(STUCK_T * 1e9))
+# SET_FAULT's device index (docs/reference/icd.md: faults.device_order of the microsat:
+# 0 imu.gyro, 1 imu.accel, 2 star_tracker, 3 magnetometer, 4-9 the sun cells, 10-13 rw_a to
+# rw_d) and mode codes (2 stuck, 8 seized)
+GYRO_INDEX, WHEEL_INDEX = 0, 10
+STUCK_CODE, SEIZED_CODE = 2, 8
+FAULTS = ((SEIZE_T, WHEEL_INDEX + SEIZED_WHEEL, SEIZED_CODE, (SEIZE_S,)),
+          (STUCK_T, GYRO_INDEX, STUCK_CODE, ()))
+"""The test conductor's faults: (time [s], device index, mode code, value)."""
+
+
+def conducted(link: CcsdsLink, step: Callable[[], int],
+              faults: Sequence[tuple[float, int, int, Sequence[float]]] = FAULTS
+              ) -> Callable[[], int]:
+    """``step`` with the test conductor beside it: after the step that reaches a fault's
+    time it sends the fault's SET_FAULT, which the simulator takes before the next step
+    (its fault acts from that step, the first at or after the fault's time)."""
+    pending = sorted(faults)
+
+    def step_and_inject() -> int:
+        t_ns = step()
+        while pending and round(pending[0][0] * 1e9) <= t_ns:
+            _, index, code, value = pending.pop(0)
+            link.send_set_fault(index, code, value)
+        return t_ns
+
+    return step_and_inject
 
 
 class Tap:
@@ -209,19 +231,22 @@ class Tap:
 
 
 def run(duration_s: float, fdir: bool = True, record: bool = False,
-        params: Sequence[str] = ()) -> tuple[FdirFsw, Any]:
-    """The scenario in-process for ``duration_s`` (``params``: more ``name:=value`` on
-    top): the flight software and the tap of its link's datagrams (None without
-    ``record``)."""
-    with lockstep_node(PARAMS_FILES, "", [*PARAMS, *params], in_process=True) as (link, sim):
+        params: Sequence[str] = (), in_process: bool = True,
+        sim_log: str = os.devnull) -> tuple[FdirFsw, Any]:
+    """The scenario for ``duration_s`` in-process or against a node (``params``: more
+    ``name:=value`` on top): the flight software and the tap of its link's datagrams
+    (None without ``record``). In-process, ``sim_warnings`` and ``sim_faults`` (device ->
+    mode at the end) are the Simulator's; against a node, None."""
+    with lockstep_node(PARAMS_FILES, sim_log, [*PARAMS, *params],
+                       in_process=in_process) as (link, sim):
         tap = None
         if record:
             link.sock = tap = Tap(link.sock)
-        inject_faults(sim)
         fsw = FdirFsw(link, fdir=fdir)
-        run_lockstep(fsw, stepper(sim, 1_000_000_000), round(duration_s))
-        fsw.sim_warnings = list(sim.warnings)
-        fsw.sim_faults = {d: f.mode for d, f in sim.sim.faults.items()}
+        run_lockstep(fsw, conducted(link, stepper(sim, 1_000_000_000)), round(duration_s))
+        fsw.sim_warnings = list(sim.warnings) if in_process else None
+        fsw.sim_faults = ({d: f.mode for d, f in sim.sim.faults.items()} if in_process
+                          else None)
     return fsw, tap
 
 
@@ -288,12 +313,10 @@ def main() -> int:
     parser.add_argument("--plot", metavar="FILE", help="pointing error against time (PNG)")
     add_lockstep_arguments(parser)
     args = parser.parse_args()
-    if args.lockstep:
-        parser.error("--lockstep: faults cannot be injected into a node by this example "
-                     "yet (SET_FAULT 0x1891 or runtime parameters); use --in-process")
-    if not args.in_process:
-        parser.error("--in-process is required")
-    fsw, _ = run(args.duration, fdir=not args.no_fdir)
+    if args.lockstep == args.in_process:
+        parser.error("one of --lockstep (a node) or --in-process")
+    fsw, _ = run(args.duration, fdir=not args.no_fdir, in_process=args.in_process,
+                 sim_log=args.sim_log)
     report(fsw)
     if args.plot:
         plot(fsw, args.plot)

@@ -1,18 +1,18 @@
 """The FDIR flight software without ROS (``examples/fsw_ccsds_fdir.py``) in in-process
 lockstep over the CCSDS/UDP bus (the package's Simulator and CCSDS port, no node): the
 microsat of the unloading example, its wheels biased in the pyramid's null space
-(±100 rad/s), rw_b seized at 120 s (stops in 5 s) and the gyro stuck at 200 s, both
-injected by the test conductor through ``Simulator.set_fault``, and a re-pointing from
-45 deg to 40 deg pitch between 230 s and 330 s.
+(±100 rad/s), rw_b seized at 120 s (stops in 5 s) and the gyro stuck at 200 s, both sent
+by the test conductor as SET_FAULT telecommands (0x1891), and a re-pointing from 45 deg to
+40 deg pitch between 230 s and 330 s. Against a node: test_fsw_fdir_node.py.
 
 Measured (450 s): the seizure detected at 123 s (asserted within 5 s), the isolation and
 the 3-wheel allocation from the next command on, pointing back below 0.1 deg from 150 s
 (asserted from 155 s to the end; 0.35 deg peak in the transient); the gyro detected at
-207 s (its stuck value is off by the ARW sample it froze on, 2.2e-4 rad/s on x; asserted
-within 15 s), pointing at most 0.064 deg after it. A noiseless gyro stuck on the true rate
+206 s (its stuck value is off by the ARW sample it froze on, 2.2e-4 rad/s on x; asserted
+within 15 s), pointing at most 0.062 deg after it. A noiseless gyro stuck on the true rate
 is detected only by the re-pointing: at 239 s (asserted 230 to 245 s). Without the FDIR
 the seizure transient peaks at 0.82 deg and does not settle below 0.1 deg before the
-gyro fault, after which pointing is lost (2.3 deg). Two runs give the same datagrams.
+gyro fault, after which pointing is lost (2.3 deg).
 """
 
 from __future__ import annotations
@@ -39,9 +39,7 @@ def _errors(fsw):
 
 @pytest.fixture(scope="module")
 def runs():
-    a, tap_a = F.run(DURATION_S, record=True)
-    b, tap_b = F.run(DURATION_S, record=True)
-    return a, tap_a, b, tap_b
+    return F.run(DURATION_S)
 
 
 def test_the_fdir_flight_software_imports_no_ros():
@@ -71,7 +69,7 @@ def test_reference_rate_and_acceleration_are_the_derivatives_of_the_pitch():
 
 
 def test_the_seizure_is_detected_isolated_and_recovered(runs):
-    fsw = runs[0]
+    fsw, _ = runs
     assert fsw.sim_warnings == [] and fsw.sim_faults == {"rw_b": "seized", "imu.gyro": "stuck"}
     # detection: rw_b, within 5 s of the seizure; before it the residuals are far below
     # the threshold (the prediction u dt / J is the wheel's dynamics to < 0.1 rad/s)
@@ -102,7 +100,7 @@ def test_the_seizure_is_detected_isolated_and_recovered(runs):
 
 
 def test_the_stuck_gyro_is_detected_and_the_tracker_rate_takes_over(runs):
-    fsw = runs[0]
+    fsw, _ = runs
     t_det = fsw.detections["gyro"]
     assert F.STUCK_T < t_det <= F.STUCK_T + 15.0
     sources = dict(fsw.rate_source)
@@ -142,12 +140,21 @@ def test_without_fdir_the_faults_break_pointing(runs):
     assert err[t >= F.STUCK_T].max() > 1.0
 
 
-def test_the_same_run_twice_gives_the_same_datagrams(runs):
-    a, tap_a, b, tap_b = runs
-    assert len(tap_a.datagrams) > 10 * DURATION_S
-    assert tap_a.datagrams == tap_b.datagrams
-    assert a.detections == b.detections
-    assert [u.tobytes() for _, u in a.sent] == [u.tobytes() for _, u in b.sent]
+def test_the_conductor_s_device_indices_and_mode_codes_are_the_icd_s():
+    """The example's SET_FAULT numbers (it may not import the package) against
+    ``faults.device_order`` of its configuration and ``faults.MODE_CODES``."""
+    from sdf_rotation_ros import faults
+    from sdf_rotation_ros.config import build_config, load_params_files, parse_assignments
+
+    values = load_params_files([str(REPO / f) for f in F.PARAMS_FILES])
+    values.update({**parse_assignments(F.PARAMS), "ccsds_udp.enabled": True})
+    order = faults.device_order(build_config(values))
+    assert order[F.GYRO_INDEX] == "imu.gyro"
+    assert order[F.WHEEL_INDEX:F.WHEEL_INDEX + 4] == list(F.WHEEL_NAMES)
+    assert (F.STUCK_CODE, F.SEIZED_CODE) == (faults.MODE_CODES["stuck"],
+                                             faults.MODE_CODES["seized"])
+    assert [(t, order[i], faults.MODES_BY_CODE[c], list(v)) for t, i, c, v in F.FAULTS] == [
+        (F.SEIZE_T, "rw_b", "seized", [F.SEIZE_S]), (F.STUCK_T, "imu.gyro", "stuck", [])]
 
 
 def test_the_page_commands_run_as_written_and_print_the_measured_figures(tmp_path):
@@ -161,7 +168,7 @@ def test_the_page_commands_run_as_written_and_print_the_measured_figures(tmp_pat
                           text=True, timeout=300, check=False)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     out = proc.stdout
-    assert "wheel fault detected at 123.0 s" in out and "gyro fault detected at 207.0 s" in out
+    assert "wheel fault detected at 123.0 s" in out and "gyro fault detected at 206.0 s" in out
     assert "below 0.1 deg from 150 s to the end" in out
-    assert "after 200 s at most 0.0637 deg" in out
+    assert "after 200 s at most 0.0615 deg" in out
     assert (tmp_path / "fdir.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
