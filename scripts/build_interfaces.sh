@@ -120,6 +120,9 @@ total=$(find "$build" -name build.make -exec grep -h '^[^ #]*\.o: ' {} + | cut -
 echo "  3/3 generating, compiling ($total C/C++ files, $jobs jobs) and installing" >&2
 with_progress "files compiled" "$log" "$total" '] Building C' "${in_venv[@]}" \
   make -C "$build" -j"$jobs" install || exit 1
+# their bytecode, as pip_install.sh has the wheels' written (PYTHONDONTWRITEBYTECODE=1)
+"$venv/bin/python" -m compileall -q -j "$jobs" "${packages[@]/#/$("$venv/bin/python" -c \
+  'import sysconfig; print(sysconfig.get_path("purelib"))')/}" >/dev/null
 echo "$want" > "$stamp"
 echo "${step}${packages[*]} generated in $(($(date +%s) - generation_started)) s; set-up done," \
      "$(progress_elapsed) in all" >&2

@@ -64,6 +64,9 @@ fi
 # simulation_interfaces and tf2_msgs have no wheel: generate them into .venv (cached by their
 # own stamp; the lock on fd 9 is inherited).
 SETUP_STEP=3/3 scripts/build_interfaces.sh
+# This package's own bytecode (editable: its sources are here; ~0.1 s when up to date): a
+# machine with PYTHONDONTWRITEBYTECODE=1 would compile it again in every process.
+.venv/bin/python -m compileall -q sdf_rotation_ros >/dev/null
 # Then compile the physics into its on-disk cache (core/compiled.py says so on stderr when
 # it compiles, ~15 s once; nothing after): the first node a user or a test starts loads it.
 .venv/bin/python -c 'from sdf_rotation_ros.core.compiled import steppers; steppers()'
