@@ -189,8 +189,8 @@ def lockstep_node(params_files: Sequence[str], sim_log: str, params: Sequence[st
          "-p", f"ccsds_udp.listen_port:={cmd_port}",
          "-p", f"ccsds_udp.telemetry_port:={link.port}"],
         stdout=open(sim_log, "w"), stderr=subprocess.STDOUT)
-    rclpy.init()
-    try:
+    try:  # the node is stopped whatever fails from here on
+        rclpy.init()
         with Harness("/attitude_sim", states=False) as harness:
             yield link, harness
     finally:

@@ -233,20 +233,28 @@ class Tap:
 def run(duration_s: float, fdir: bool = True, record: bool = False,
         params: Sequence[str] = (), in_process: bool = True,
         sim_log: str = os.devnull) -> tuple[FdirFsw, Any]:
-    """The scenario for ``duration_s`` in-process or against a node (``params``: more
-    ``name:=value`` on top): the flight software and the tap of its link's datagrams
+    """The scenario for ``duration_s`` in-process or against a node it starts (``params``:
+    more ``name:=value`` on top): the flight software and the tap of its link's datagrams
     (None without ``record``). In-process, ``sim_warnings`` and ``sim_faults`` (device ->
     mode at the end) are the Simulator's; against a node, None."""
     with lockstep_node(PARAMS_FILES, sim_log, [*PARAMS, *params],
                        in_process=in_process) as (link, sim):
-        tap = None
-        if record:
-            link.sock = tap = Tap(link.sock)
-        fsw = FdirFsw(link, fdir=fdir)
-        run_lockstep(fsw, conducted(link, stepper(sim, 1_000_000_000)), round(duration_s))
+        fsw, tap = run_on(link, sim, duration_s, fdir, record)
         fsw.sim_warnings = list(sim.warnings) if in_process else None
         fsw.sim_faults = ({d: f.mode for d, f in sim.sim.faults.items()} if in_process
                           else None)
+    return fsw, tap
+
+
+def run_on(link: CcsdsLink, sim: Any, duration_s: float, fdir: bool = True,
+           record: bool = False) -> tuple[FdirFsw, Any]:
+    """The scenario on ``link`` with ``sim`` stepping the simulator (a node's harness or
+    the in-process ``BusLockstep``): the flight software and the tap of the datagrams."""
+    tap = None
+    if record:
+        link.sock = tap = Tap(link.sock)
+    fsw = FdirFsw(link, fdir=fdir)
+    run_lockstep(fsw, conducted(link, stepper(sim, 1_000_000_000)), round(duration_s))
     return fsw, tap
 
 

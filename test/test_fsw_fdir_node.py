@@ -9,16 +9,23 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from examples_loader import load_example
+from fsw_helpers import MASTER, fsw_node, load_example
+from ros_helpers import init_rclpy, write_params
 
 REPO = Path(__file__).resolve().parents[1]
 F = load_example(REPO / "examples" / "fsw_ccsds_fdir.py")
+NS = "/fsw_fdir_t"
 DURATION_S = 450.0  # the whole scenario
 
 
 def test_the_node_run_gives_the_in_process_datagrams_and_detections(tmp_path):
-    node, tap_node = F.run(DURATION_S, record=True, in_process=False,
-                           sim_log=str(tmp_path / "node.log"))
+    init_rclpy()
+    biased = write_params(tmp_path / "bias.yaml", {"wheels": {
+        name: {"initial_speed": speed} for name, speed in zip(F.WHEEL_NAMES, F.BIAS_SPEEDS,
+                                                              strict=True)}})
+    files = [REPO / f for f in F.PARAMS_FILES] + [biased]
+    with fsw_node(F, tmp_path, files, NS, MASTER) as (link, harness):
+        node, tap_node = F.run_on(link, harness, DURATION_S, record=True)
     here, tap_here = F.run(DURATION_S, record=True)
     assert len(tap_node.datagrams) > 10 * DURATION_S
     assert tap_node.datagrams == tap_here.datagrams
