@@ -160,12 +160,12 @@ def _env() -> dict:
     return {**os.environ, "PYTHONPATH": str(REPO)}
 
 
-def run_propagate(params: Path, schedule: Path, duration: float, out: Path) -> dict:
-    """One ``propagate`` process writing its bag to ``out``: {cpu, wall}."""
+def run_propagate(params: Path, schedule: Path, duration: float, out: Path | None) -> dict:
+    """One ``propagate`` process writing its bag to ``out`` (None: no output): {cpu, wall}."""
     cpu, wall, _, err, rc = _child_cpu(
         [str(PROPAGATE), "--params-file", str(params), "--commands", str(schedule),
-         "--duration", repr(float(duration)), "--output", str(out), "--quiet"],
-        env=_env(), cwd=str(out.parent))
+         "--duration", repr(float(duration)), *(["--output", str(out)] if out else []),
+         "--quiet"], env=_env(), cwd=str(params.parent))
     if rc != 0:
         sys.exit(f"propagate failed ({rc}): {err.strip()[-2000:]}")
     return {"cpu": cpu, "wall": wall}
@@ -271,19 +271,20 @@ earth.isCentralBody = True
 earth.mu = s["mu"]  # ours (createEarth's is 3.986004415e14)
 grav.addBodiesTo(sc)
 
-factory = simIncludeRW.rwFactory()
-for w in s["wheels"]:
-    factory.create("custom", w["axis"], Js=float(w["Js"]), u_max=float(w["u_max"]),
-                   Omega_max=float(w["Omega_max"]) / macros.RPM,
-                   Omega=float(w["Omega0"]) / macros.RPM,
-                   RWModel=messaging.BalancedWheels)
-rws = reactionWheelStateEffector.ReactionWheelStateEffector()
-factory.addToSpacecraft("wheels", rws, sc)
-sim.AddModelToTask("dynTask", rws, 2)
-cmd = messaging.ArrayMotorTorqueMsgPayload()
-cmd.motorTorque = list(s["motor"])
-cmd_msg = messaging.ArrayMotorTorqueMsg().write(cmd)
-rws.rwMotorCmdInMsg.subscribeTo(cmd_msg)
+if s["wheels"]:
+    factory = simIncludeRW.rwFactory()
+    for w in s["wheels"]:
+        factory.create("custom", w["axis"], Js=float(w["Js"]), u_max=float(w["u_max"]),
+                       Omega_max=float(w["Omega_max"]) / macros.RPM,
+                       Omega=float(w["Omega0"]) / macros.RPM,
+                       RWModel=messaging.BalancedWheels)
+    rws = reactionWheelStateEffector.ReactionWheelStateEffector()
+    factory.addToSpacecraft("wheels", rws, sc)
+    sim.AddModelToTask("dynTask", rws, 2)
+    cmd = messaging.ArrayMotorTorqueMsgPayload()
+    cmd.motorTorque = list(s["motor"])
+    cmd_msg = messaging.ArrayMotorTorqueMsg().write(cmd)
+    rws.rwMotorCmdInMsg.subscribeTo(cmd_msg)
 
 if s["gravity_gradient"]:
     gg = GravityGradientEffector.GravityGradientEffector()
@@ -293,9 +294,10 @@ if s["gravity_gradient"]:
     sim.AddModelToTask("dynTask", gg, 3)
 
 state_log = sc.scStateOutMsg.recorder(log_ns)
-speed_log = rws.rwSpeedOutMsg.recorder(log_ns)
 sim.AddModelToTask("dynTask", state_log)
-sim.AddModelToTask("dynTask", speed_log)
+if s["wheels"]:
+    speed_log = rws.rwSpeedOutMsg.recorder(log_ns)
+    sim.AddModelToTask("dynTask", speed_log)
 sim.InitializeSimulation()
 sim.ConfigureStopTime(duration_ns)
 w0 = time.perf_counter()
@@ -313,7 +315,7 @@ out = {"exec_cpu": p1 - p0, "exec_wall": w1 - w0, "child_cpu_in": p1 - c0,
        "t": float(t[-1]) / 1e9, "sigma_BN": sigma[-1].tolist(),
        "dcm_BN": rbk.MRP2C(sigma[-1]).tolist(),
        "omega_B": np.asarray(state_log.omega_BN_B)[-1].tolist(),
-       "speeds": np.asarray(speed_log.wheelSpeeds)[-1][:n].tolist(),
+       "speeds": np.asarray(speed_log.wheelSpeeds)[-1][:n].tolist() if n else [],
        "r_N": np.asarray(state_log.r_BN_N)[-1].tolist(), "records": len(t),
        "dcm_BN_of_sigma0": rbk.MRP2C(rbk.C2MRP(np.array(s["dcm_BN0"]))).tolist(),
        "ep_of_dcm0": rbk.C2EP(np.array(s["dcm_BN0"])).tolist(), "poses": poses}
@@ -401,6 +403,61 @@ def agreement(ours: dict, bsk: dict) -> dict:
     }
 
 
+def _median(runs: list[dict], key: str) -> float:
+    return statistics.median(r[key] for r in runs)
+
+
+def basilisk_breakdown(python: str, numbers: dict, duration: float) -> None:
+    """``ExecuteSimulation`` CPU of Basilisk without parts of the scenario, one run each."""
+    cases = [("all (hub, point-mass Earth, 4 wheels, gravity gradient)", numbers),
+             ("without the gravity gradient", {**numbers, "gravity_gradient": False}),
+             ("without the gravity gradient and the wheels",
+              {**numbers, "gravity_gradient": False, "wheels": [], "motor": []})]
+    print(f"\nBasilisk's ExecuteSimulation by part, {duration:g} s, one run each")
+    print("| case | CPU [s] | µs per step |")
+    print("|---|---|---|")
+    for name, nums in cases:
+        cpu = run_basilisk(python, nums, duration)["exec_cpu"]
+        print(f"| {name} | {cpu:.2f} | {cpu / (duration * 1000) * 1e6:.1f} |")
+
+
+def profile_propagate(params: Path, schedule: Path, duration: float, folder: Path) -> None:
+    """cProfile of one propagate run of this tree, in process: self time by module."""
+    import cProfile
+    import pstats
+
+    sys.path.insert(0, str(REPO))
+    from sdf_rotation_ros.tools import propagate
+
+    pr = cProfile.Profile()
+    pr.enable()
+    try:
+        propagate.main(["--params-file", str(params), "--commands", str(schedule),
+                        "--duration", repr(float(duration)), "--output",
+                        str(folder / "profiled_bag"), "--quiet"])
+    except SystemExit:
+        pass
+    pr.disable()
+    by_module: dict[str, float] = {}
+    total = 0.0
+    for (file, _line, _fn), (_cc, _nc, tt, _ct, _callers) in pstats.Stats(pr).stats.items():
+        total += tt
+        key = file
+        if "sdf_rotation_ros" in file:
+            key = "sdf_rotation_ros/" + file.split("sdf_rotation_ros/")[-1]
+        elif "site-packages" in file:
+            key = file.split("site-packages/")[-1].split("/")[0]
+        elif file == "~":
+            key = "built-ins (struct.pack, marshal, …)"
+        by_module[key] = by_module.get(key, 0.0) + tt
+    print(f"\npropagate under cProfile ({duration:g} s simulated, self time by module, total "
+          f"{total:.2f} s under cProfile)")
+    print("| module | self time [s] | share |")
+    print("|---|---|---|")
+    for key, tt in sorted(by_module.items(), key=lambda kv: -kv[1])[:12]:
+        print(f"| {key} | {tt:.2f} | {tt / total:.0%} |")
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--bsk-python", default=BSK_PYTHON, help="an interpreter that imports "
@@ -408,6 +465,10 @@ def main() -> int:
     ap.add_argument("--duration", type=float, default=600.0, help="simulated s (default 600)")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--quick", action="store_true", help="20 s simulated, one repeat")
+    ap.add_argument("--breakdown", action="store_true", help="also Basilisk without the "
+                    "gravity gradient, and without it and the wheels (one run each)")
+    ap.add_argument("--profile", action="store_true", help="also cProfile one propagate run "
+                    "(at most 120 s simulated)")
     args = ap.parse_args()
     if args.quick:
         args.duration, args.repeats = 20.0, 1
@@ -419,7 +480,8 @@ def main() -> int:
         folder = Path(tmp)
         params, schedule = write_inputs(folder)
         numbers = scenario_numbers(params)
-        runs: dict[str, list[dict]] = {"bsk": [], "propagate": [], "sim": []}
+        runs: dict[str, list[dict]] = {k: [] for k in ("bsk", "propagate", "sim", "no_output",
+                                                       "startup")}
         last_bag = folder / "bag_last"
         # warm-up, untimed: numba's on-disk cache of this tree, the OS's file cache
         run_basilisk(args.bsk_python, numbers, 1.0)
@@ -434,19 +496,25 @@ def main() -> int:
             else:
                 bag.rename(last_bag)
             runs["sim"].append(run_simulator(params, args.duration))
+            runs["no_output"].append(run_propagate(params, schedule, args.duration, None))
+            runs["startup"].append(run_propagate(params, schedule, 0.001,
+                                                 folder / f"bag_startup_{k}"))
         final_bag = bag_final_state(last_bag)
         # for scale: how far ours is from Basilisk without the gravity gradient
         no_gg, _ = write_inputs(folder, gravity_gradient=False)
         sim_no_gg = run_simulator(no_gg, args.duration)
         sim, bsk = runs["sim"][-1], runs["bsk"][-1]
         r_ours = circular_position(params, bsk["t"])
-    med = {
-        "bsk_exec": statistics.median(r["exec_cpu"] for r in runs["bsk"]),
-        "bsk_child": statistics.median(r["cpu"] for r in runs["bsk"]),
-        "prop": statistics.median(r["cpu"] for r in runs["propagate"]),
-        "sim_phys": statistics.median(r["physics_cpu"] for r in runs["sim"]),
-        "sim_child": statistics.median(r["cpu"] for r in runs["sim"]),
-    }
+        if args.breakdown:
+            basilisk_breakdown(args.bsk_python, numbers, args.duration)
+        if args.profile:
+            profile_propagate(params, schedule, min(args.duration, 120.0), folder)
+    med = {"bsk_exec": _median(runs["bsk"], "exec_cpu"), "bsk_child": _median(runs["bsk"], "cpu"),
+           "prop": _median(runs["propagate"], "cpu"),
+           "sim_phys": _median(runs["sim"], "physics_cpu"),
+           "sim_child": _median(runs["sim"], "cpu"),
+           "no_output": _median(runs["no_output"], "cpu"),
+           "startup": _median(runs["startup"], "cpu")}
     steps = round(args.duration * 1000)
     print(f"\nScenario: microsat inertia, 4 wheels (BalancedWheels), gravity gradient, "
           f"{args.duration:g} s at dt 1 ms ({steps} steps), RK4, {TORQUE:g} N m on "
@@ -459,11 +527,20 @@ def main() -> int:
           f"{med['prop'] / med['bsk_child']:.2f}× | ≤ {TARGET_RATIO}× |")
     print(f"| physics only (Simulator.step / ExecuteSimulation) | {med['sim_phys']:.2f} | "
           f"{med['bsk_exec']:.2f} | {med['sim_phys'] / med['bsk_exec']:.2f}× | - |")
+    print(f"| start-up and shut-down (propagate of 1 ms / the child less ExecuteSimulation) "
+          f"| {med['startup']:.2f} | {med['bsk_child'] - med['bsk_exec']:.2f} | - | - |")
+    print(f"| propagate without --output | {med['no_output']:.2f} | - | - | - |")
     print(f"| the Simulator child, whole | {med['sim_child']:.2f} | - | - | - |")
+    print(f"ours, by difference: start-up {med['startup']:.2f} s, physics "
+          f"{med['sim_phys']:.2f} s, the rest of propagate without output "
+          f"{med['no_output'] - med['startup'] - med['sim_phys']:.2f} s, writing the bag "
+          f"{med['prop'] - med['no_output']:.2f} s")
     print("runs [CPU s]: " + json.dumps({
         "Basilisk child": [round(r["cpu"], 3) for r in runs["bsk"]],
         "Basilisk ExecuteSimulation": [round(r["exec_cpu"], 3) for r in runs["bsk"]],
         "propagate": [round(r["cpu"], 3) for r in runs["propagate"]],
+        "propagate, no output": [round(r["cpu"], 3) for r in runs["no_output"]],
+        "propagate, 1 ms": [round(r["cpu"], 3) for r in runs["startup"]],
         "Simulator.step": [round(r["physics_cpu"], 3) for r in runs["sim"]],
         "Simulator child": [round(r["cpu"], 3) for r in runs["sim"]]}))
     print(f"steps/s of the physics: ours {steps / med['sim_phys']:,.0f}, Basilisk "
@@ -494,9 +571,6 @@ def main() -> int:
     print(f"orbit: Basilisk's |r| at the end − R: {_norm(bsk['r_N']) - _norm(numbers['r0_N']):.3e}"
           f" m; its position against our circular orbit's: "
           f"{_diff(bsk['r_N'], r_ours):.3e} m")
-    print(f"momentum (ours, Simulator, inertial, wheels included): |H_N − H_N(0)| / |H_N(0)| "
-          f"= {_diff(sim['H_N'], sim['H0_N']) / _norm(sim['H0_N']):.2e} (gravity gradient "
-          f"on: not an invariant)")
     return 0
 
 

@@ -152,6 +152,7 @@ CPU_ONLY_FILES = frozenset({
     "test_fsw_in_process.py", "test_bus_lockstep.py",  # issue 22: in-process lockstep
     "test_faults.py",  # issue 23: the fault table and the Simulator's faults, no node
     "test_bench_smoke_offline.py",  # the benchmarks that start no node
+    "test_bench_basilisk.py",  # bench/basilisk.py's own side: propagate and a Simulator child
     "test_fsw_fdir.py",  # issue 23: the FDIR example in in-process lockstep, no node
 })
 
