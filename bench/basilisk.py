@@ -195,6 +195,8 @@ def bag_final_state(bag: Path) -> dict:
     for rec in read_joint_states(bag, ["/wheels/state"]):
         last["speeds"] = list(rec.velocity)
     last["poses"] = {ns / 1e9: q for ns, q in sorted(poses.items())}
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())
+    last["messages"] = meta["rosbag2_bagfile_information"]["message_count"]
     return last
 
 
@@ -560,6 +562,9 @@ def main() -> int:
               f"{a['speed_rad_s']:.2e} rad/s (max |Ω| {a['speed_max']:.1f}); along the run "
               f"(every {COMPARE_EVERY_S:g} s, {a['along_n']} times): max attitude "
               f"{a['along_max_rad']:.2e} rad")
+    same = all(final_bag[k] == sim[k] for k in ("q_NB", "omega_B", "speeds"))
+    print(f"propagate's bag ({final_bag['messages']} messages) ends in the Simulator's final "
+          f"state bit for bit: {same}")
     scale = agreement(sim_no_gg, bsk)
     print(f"for scale, ours without the gravity gradient against Basilisk with it: attitude "
           f"{scale['attitude_rad']:.2e} rad, |Δω| {scale['omega_rad_s']:.2e} rad/s, max "
@@ -568,6 +573,7 @@ def main() -> int:
           f"speeds {sim['speeds']}")
     print(f"final state, Basilisk: sigma_BN {bsk['sigma_BN']} (ours as σ: "
           f"{mrp_of(sim['q_NB'])}), omega_BN_B {bsk['omega_B']}, speeds {bsk['speeds']}")
+    print(f"Basilisk recorded {bsk['records']} states and wheel speeds ({1 / LOG_PERIOD_S:g} Hz)")
     print(f"orbit: Basilisk's |r| at the end − R: {_norm(bsk['r_N']) - _norm(numbers['r0_N']):.3e}"
           f" m; its position against our circular orbit's: "
           f"{_diff(bsk['r_N'], r_ours):.3e} m")

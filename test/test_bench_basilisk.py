@@ -87,11 +87,11 @@ def test_our_side_runs_and_conserves_momentum_without_gravity_gradient(tmp_path)
     assert run["cpu"] > 0.0
     last = bench.bag_final_state(tmp_path / "bag")
     assert last["t"] == 2.0
-    assert last["q_NB"] == pytest.approx(sim["q_NB"], abs=1e-15) or last["q_NB"] == \
-        pytest.approx([-c for c in sim["q_NB"]], abs=1e-15)
-    assert last["omega_B"] == pytest.approx(sim["omega_B"], abs=1e-18)
-    assert last["speeds"] == pytest.approx(sim["speeds"], abs=1e-12)
+    # the last publication is the Simulator's final state, bit for bit
+    assert (last["q_NB"], last["omega_B"], last["speeds"]) == (sim["q_NB"], sim["omega_B"],
+                                                               sim["speeds"])
     assert sorted(last["poses"]) == [0.0]
+    assert last["messages"] >= 5 * 201  # pose, twist, attitude_lvlh, wheels/state, /tf
 
 
 def test_without_basilisk_it_says_how_to_make_it_and_exits_2(tmp_path):
