@@ -4,6 +4,7 @@ measured in one run, with a cross-check of the physics.
     .venv/bin/python bench/basilisk.py                  # 600 s at 1 ms, medians of 3
     .venv/bin/python bench/basilisk.py --quick          # 20 s, one repeat (smoke test)
     .venv/bin/python bench/basilisk.py --bsk-python /tmp/bsk-venv/bin/python --repeats 5
+    .venv/bin/python bench/basilisk.py --breakdown --profile   # + where each side's time goes
 
 Basilisk is not a dependency of this package: it runs in a child process of an
 interpreter of its own (``--bsk-python``, default :data:`BSK_PYTHON`), made with::
@@ -25,7 +26,10 @@ Ours, each in a child process of its own:
   of the process (user + system, from ``wait4``), start-up and imports included;
 - physics only: ``Simulator`` of the same configuration stepped ``duration × 1000`` steps
   (``Simulator.step`` in chunks of 1000; its 100 Hz samples built and dropped):
-  ``time.process_time`` around the stepping, and the child's CPU as a whole.
+  ``time.process_time`` around the stepping, and the child's CPU as a whole;
+- where the rest goes: ``propagate`` without ``--output`` and ``propagate`` of 1 ms
+  (start-up and shut-down), the differences of the rows; ``--profile``: cProfile of one
+  ``propagate`` run (at most 120 s), in process, self time by module.
 
 Basilisk (:data:`BSK_CHILD`): ``spacecraft.Spacecraft`` (hub at the CoM, the same inertia,
 attitude and rate, ``svIntegratorRK4``, its default), ``reactionWheelStateEffector`` with
@@ -35,14 +39,18 @@ point-mass Earth (``gravityEffector``, the same μ) so the translation is integr
 the circular orbit's position and velocity at t = 0; one task at 1 ms; the state
 (``scStateOutMsg``) and the wheel speeds (``rwSpeedOutMsg``) recorded at 10 Hz.
 ``time.process_time`` around ``ExecuteSimulation`` and the child's CPU as a whole
-(``wait4``: its imports, set-up and ``InitializeSimulation`` included).
+(``wait4``: its imports, set-up and ``InitializeSimulation`` included). ``--breakdown``:
+``ExecuteSimulation`` without the gravity gradient, and without it and the wheels.
 
 Cross-check: the final attitude (the angle of ``C_BN,bsk C_BN,oursᵀ``, Basilisk's
 ``sigma_BN`` through ``RigidBodyKinematics.MRP2C``, ours ``q_NB`` scalar first body →
 inertial, so ``C_BN = R(q_NB)ᵀ``), body rate and wheel speeds after ``--duration``, and the
 attitude along the run at every 10 s (Basilisk's 10 Hz log against our bag's ``pose``).
-Repeats are interleaved (Basilisk, propagate, Simulator, again); medians printed. Nothing
-asserts a time. ``test/test_bench_basilisk.py`` runs our side briefly (no Basilisk).
+For scale, our run without the gravity gradient against Basilisk's with it. Each side
+runs once untimed first (1 s: numba's on-disk cache, the file cache); repeats are
+interleaved (Basilisk, propagate, Simulator, propagate without output, of 1 ms, again);
+medians printed. Nothing asserts a time. ``test/test_bench_basilisk.py`` runs our side
+briefly (no Basilisk).
 """
 
 from __future__ import annotations
