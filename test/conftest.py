@@ -140,6 +140,7 @@ CPU_ONLY_FILES = frozenset({
     "test_config_bounds.py", "test_config_fuzz.py", "test_montecarlo_bounds.py",  # issue 19
     "test_output_guard.py", "test_yaml_safe.py", "test_import_structure.py", "test_input_files.py",
     "test_setup_scripts.py", "test_readme_examples.py", "test_compiled.py",
+    "test_publication_runs.py",
     "test_docs_commands.py",  # the docs' command blocks: propagate, plot, scenario, export
     "test_env_epoch.py", "test_env_earth.py", "test_env_magnetic.py", "test_env_sun.py",
     "test_env_tle.py", "test_env_knots.py",  # issue 22: environment/, ROS-free

@@ -184,6 +184,8 @@ class ClockedSimulation:
         spp = self.steps_per_publish
         while self.next_publish * spp <= j_target:
             k = self.next_publish
+            if self.devices is None and self._run_publications(k, j_target, samples):
+                continue
             self._run_steps_until(k * spp)
             q, w = self.propagator.state
             if self.devices is None:
@@ -220,6 +222,44 @@ class ClockedSimulation:
                 self._burst(t_ns, n)
             j += n
         self.next_step = j
+
+    def _run_publications(self, k: int, j_target: int, samples: list[Sample]) -> bool:
+        """Without devices: publications ``k, k+1, …`` that end before the next command
+        or event and at or before ``j_target``, in one compiled call (the propagator's
+        ``step_runs``), appended to ``samples``; False (nothing done) when fewer than two
+        qualify. The same steps and bits as :meth:`_run_steps_until` publication by
+        publication: nothing acts at the publications between (no event falls there)."""
+        spp, j = self.steps_per_publish, self.next_step
+        step_runs = getattr(self.propagator, "step_runs", None)
+        if step_runs is None or self.paused or self.fault or j != (k - 1) * spp:
+            return False
+        t_ns = self.epoch_ns + j * self.step_ns
+        event = self.commands.next_event_ns()
+        if self.events is not None:
+            event = min(event, self.events.next_event_ns())
+        if event <= t_ns:
+            return False  # something acts at this step: the step-by-step path applies it
+        j_event = -((self.epoch_ns - event) // self.step_ns)  # ceil: the event's step
+        m = min(j_event, j_target) // spp - k + 1
+        if m < 2:
+            return False
+        try:
+            done, states = step_runs(m, spp)
+        except (ArithmeticError, ValueError) as exc:
+            self._stop(t_ns, f"numerical failure: {exc}")
+            return False
+        net = self.commands.net
+        for i, (q, w) in enumerate(states):
+            samples.append(Sample(self.epoch_ns + (k + i) * self.publish_ns, q, w, net))
+        taken = len(states)
+        if done < m * spp:  # refused: its run's publication holds the last good state
+            self._refused(t_ns + done * self.step_ns)
+            q, w = self.propagator.state
+            samples.append(Sample(self.epoch_ns + (k + taken) * self.publish_ns, q, w, net))
+            taken += 1
+        self.next_step = (k + taken - 1) * spp
+        self.next_publish = k + taken
+        return True
 
     def _run_device_steps_until(self, j_end: int) -> None:
         """As :meth:`_run_steps_until`, with wheel commands acting at their step and the
@@ -275,11 +315,16 @@ class ClockedSimulation:
             done = -1
             self._stop(t_ns, f"numerical failure: {exc}")
         if 0 <= done < n:
-            w = prop.refused_omega
-            what = (f"|omega_B| would reach {w:.6g} rad/s, above max_angular_velocity "
-                    f"{prop.max_angular_velocity:g} rad/s" if math.isfinite(w)
-                    else "the state would become non-finite")
-            self._stop(t_ns + done * self.step_ns, what)
+            self._refused(t_ns + done * self.step_ns)
+
+    def _refused(self, t_ns: int) -> None:
+        """The envelope refused the step from ``t_ns``: stop there, saying why."""
+        prop = self.propagator
+        w = prop.refused_omega
+        what = (f"|omega_B| would reach {w:.6g} rad/s, above max_angular_velocity "
+                f"{prop.max_angular_velocity:g} rad/s" if math.isfinite(w)
+                else "the state would become non-finite")
+        self._stop(t_ns, what)
 
     def _stop(self, t_ns: int, what: str) -> None:
         self.fault = (f"{what} at t = {t_ns / 1e9:.9f} s: integration stopped at the last good "

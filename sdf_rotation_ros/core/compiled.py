@@ -1,7 +1,8 @@
 """Which implementation of :mod:`.formulas` runs: compiled by numba, or interpreted.
 
-:func:`steppers` gives the single-body loops (``rigid_steps``, ``gyro_steps``, and the
-gyrostat's ``wheel_plan``, ``wheels_now`` and ``gyro_omega_dot`` at events): numba's
+:func:`steppers` gives the single-body loops (``rigid_steps``, ``rigid_runs``,
+``gyro_steps``, and the gyrostat's ``wheel_plan``, ``wheels_now`` and ``gyro_omega_dot`` at
+events): numba's
 compilation of :mod:`.formulas` (``cache=True``, fastmath off, so the bits follow the
 source's operation order) when numba imports, the same functions interpreted otherwise
 (5–10× slower; ``SDF_ROTATION_INTERPRETED=1`` forces it, for comparisons).
@@ -37,12 +38,15 @@ from . import formulas
 COMPILE_ESTIMATE_S = 15  # a cold compile of the loops on this project's reference machine
 ENV_INTERPRETED = "SDF_ROTATION_INTERPRETED"
 _CORE_DIR = Path(__file__).resolve().parent
-_LOOPS = ("wheel_plan", "wheels_now", "gyro_omega_dot", "rigid_steps", "gyro_steps")
+_LOOPS = ("wheel_plan", "wheels_now", "gyro_omega_dot", "rigid_steps", "rigid_runs",
+          "gyro_steps")
 # the loops' argument types (compiled eagerly, so that a start-up pays the compile or the
 # cache load, never the first step)
 _SIGNATURES = {
     "rigid_steps": "(int64, UniTuple(float64, 7), float64, float64, float64, float64, "
                    "float64, float64, float64, float64)",
+    "rigid_runs": "(int64, int64, UniTuple(float64, 7), float64, float64, float64, "
+                  "float64, float64, float64, float64, float64, float64[:, ::1])",
     "gyro_steps": "(int64, int64, float64, float64[::1], float64[::1], int64[::1], "
                   "float64[:, ::1], int64[:, ::1], float64[::1], float64[:, ::1], "
                   "float64[:, ::1])",

@@ -468,3 +468,18 @@ def rigid_steps(n, y, u1, u2, u3, k1, k2, k3, dt, limit_sq):
             return i, (qw, qx, qy, qz, wx, wy, wz), (n4, n5, n6)
         qw, qx, qy, qz, wx, wy, wz = n0, n1, n2, n3, n4, n5, n6
     return n, (qw, qx, qy, qz, wx, wy, wz), (0.0, 0.0, 0.0)
+
+
+def rigid_runs(m, every, y, u1, u2, u3, k1, k2, k3, dt, limit_sq, out):
+    """:func:`rigid_steps` over ``m`` runs of ``every`` steps, the state after run i in
+    ``out[i]`` (m × 7). Returns what :func:`rigid_steps` returns for all ``m · every``
+    steps; after a refused step the rows from its run on are left as they were."""
+    done = 0
+    for i in range(m):
+        k, y, w = rigid_steps(every, y, u1, u2, u3, k1, k2, k3, dt, limit_sq)
+        done += k
+        if k < every:
+            return done, y, w
+        for c in range(7):
+            out[i, c] = y[c]
+    return done, y, (0.0, 0.0, 0.0)

@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
+import numpy as np
+
 from . import quaternion as quat
 from .compiled import steppers
 from .dynamics import RigidBody
@@ -46,6 +48,7 @@ class Propagator:
         self.max_angular_velocity = float(max_angular_velocity)
         self.refused_omega = math.nan  # ‖omega_B‖ of the last step refused by the envelope
         self._rigid_steps = steppers().rigid_steps
+        self._rigid_runs = steppers().rigid_runs
         self.reset()
 
     def reset(self) -> None:
@@ -108,6 +111,37 @@ class Propagator:
         self.steps += n
         self._moved()
         return n
+
+    def step_runs(self, m: int, every: int) -> tuple[int, list[tuple[quat.Quat, quat.Vec3]]]:
+        """``m`` runs of ``every`` steps in one compiled call (RK4 only: with another
+        integrator, :meth:`step` run by run): the steps taken and ``(q_NB, omega_B)`` after
+        each run taken whole; the same bits as :meth:`step` run by run. A refused step ends
+        it as in :meth:`step` (the state at the last good step)."""
+        if not (self.integrator.name == "rk4" and type(self.integrator) is RK4):
+            done, states = 0, []
+            for _ in range(m):
+                k = self.step(every)
+                done += k
+                if k < every:
+                    break
+                states.append(self.state)
+            return done, states
+        u1, u2, u3 = self._u
+        k1, k2, k3 = self.body.euler_coefficients
+        rows = np.empty((m, 7))
+        as_set, y_set = self._as_set, self._y_set  # a run that left the state as given
+        limit_sq = self.max_angular_velocity * self.max_angular_velocity
+        done, y, refused = self._rigid_runs(int(m), int(every), self._y, float(u1),
+                                            float(u2), float(u3), k1, k2, k3, self.dt,
+                                            float(limit_sq), rows)
+        self._y = y
+        self.steps += done
+        if done < m * every:
+            self.refused_omega = math.hypot(refused[0], refused[1], refused[2])
+        self._moved()
+        convert = self.body.from_internal
+        return done, [as_set if as_set is not None and tuple(r) == y_set else convert(tuple(r))
+                      for r in rows[:done // every].tolist()]
 
     def _moved(self) -> None:
         # steps that left the integration state as it was (at rest) leave the given state
