@@ -262,8 +262,12 @@ def test_monitor_prints_the_published_state(node, tmp_path):
     sim, probe = node
     monitor = SimProcess([], tmp_path / "monitor.log",
                          executable=sim.proc.args[0].replace("attitude_sim", "attitude_monitor"))
-    probe.wait_for(lambda: "q_xyzw=" in monitor.output(), 20.0, "a line from attitude_monitor")
-    assert monitor.stop() == 0
+    try:
+        probe.wait_for(lambda: "q_xyzw=" in monitor.output(), 20.0,
+                       "a line from attitude_monitor")
+    finally:  # (a monitor left running would outlive the suite)
+        code = monitor.stop()
+    assert code == 0
     line = next(s for s in monitor.output().splitlines() if "q_xyzw=" in s)
     assert "omega_B=" in line and line.endswith("Hz")
 
