@@ -2,7 +2,7 @@
 one compiled call (``ClockedSimulation._run_publications``, ``Propagator.step_runs``,
 ``formulas.rigid_runs``; issue 20): every sample, bit for bit, as stepping one physics step
 at a time (which never takes that path), with commands, timeouts, resets, a refused step
-inside a run, and either integrator."""
+inside a run, either integrator, and a body at rest (its state published as given)."""
 
 from __future__ import annotations
 
@@ -52,7 +52,8 @@ def runs_taken(monkeypatch):
 
 
 @pytest.mark.parametrize("extra", [{}, {"integrator": "euler"}, {"command_timeout": 0.37},
-                                   {"command_timing": "stamp", "publish_rate": 50.0}])
+                                   {"command_timing": "stamp", "publish_rate": 50.0},
+                                   {"initial_angular_velocity": [0.0, 0.0, 0.0]}])
 def test_runs_of_publications_give_the_step_by_step_bits(extra, runs_taken):
     rng = random.Random(7)
     chunks = [rng.choice([3, 10, 250, 1000, 2500]) for _ in range(30)]
@@ -60,6 +61,9 @@ def test_runs_of_publications_give_the_step_by_step_bits(extra, runs_taken):
                     tuple(rng.uniform(-0.2, 0.2) for _ in range(3)))
                 for i in range(30) if rng.random() < 0.4}
     commands[17] = "reset"
+    at_rest = extra.get("initial_angular_velocity") == [0.0, 0.0, 0.0]
+    if at_rest:  # the first three chunks without a command: the state as given
+        commands = {i: c for i, c in commands.items() if i >= 3}
     fast = _run(extra, chunks, commands, one_by_one=False)
     assert runs_taken.count(True) >= 10
     runs_taken.clear()
@@ -67,6 +71,10 @@ def test_runs_of_publications_give_the_step_by_step_bits(extra, runs_taken):
     assert True not in runs_taken
     assert fast == slow
     assert len(fast[0]) > 1000 and fast[2] is None
+    if at_rest:
+        before = [s for s in fast[0] if s[0] <= sum(chunks[:3]) * 1_000_000]
+        assert len(before) > 2 and all(s[1:3] == ((1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+                                       for s in before)
 
 
 def test_a_step_refused_inside_a_run_stops_where_step_by_step_does(runs_taken):

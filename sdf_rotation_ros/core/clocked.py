@@ -248,9 +248,8 @@ class ClockedSimulation:
         except (ArithmeticError, ValueError) as exc:
             self._stop(t_ns, f"numerical failure: {exc}")
             return False
-        net = self.commands.net
-        for i, (q, w) in enumerate(states):
-            samples.append(Sample(self.epoch_ns + (k + i) * self.publish_ns, q, w, net))
+        net, t0, dt = self.commands.net, self.epoch_ns + k * self.publish_ns, self.publish_ns
+        samples += [Sample(t0 + i * dt, q, w, net) for i, (q, w) in enumerate(states)]
         taken = len(states)
         if done < m * spp:  # refused: its run's publication holds the last good state
             self._refused(t_ns + done * self.step_ns)

@@ -140,15 +140,16 @@ class Propagator:
             self.refused_omega = math.hypot(refused[0], refused[1], refused[2])
         self._moved()
         rows = rows[:done // every]
-        if as_set is not None:  # (at rest: a row may be the state as given)
-            return done, [as_set if tuple(r) == y_set else self.body.from_internal(tuple(r))
-                          for r in rows.tolist()]
         # from_internal's arithmetic on the columns: numpy's elementwise operations round
         # each as Python's float operations do, in the same order, so the bits are the same
         q_cols, w_cols = self.body.from_internal(tuple(rows.T))
         qs = zip(*(c.tolist() for c in q_cols), strict=True)
         ws = zip(*(c.tolist() for c in w_cols), strict=True)
-        return done, list(zip(qs, ws, strict=True))
+        states = list(zip(qs, ws, strict=True))
+        if as_set is not None:  # rows still at the state as given (at rest) are that state
+            for i in np.flatnonzero((rows == np.array(y_set)).all(axis=1)).tolist():
+                states[i] = as_set
+        return done, states
 
     def _moved(self) -> None:
         # steps that left the integration state as it was (at rest) leave the given state
