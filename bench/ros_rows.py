@@ -107,7 +107,7 @@ from sdf_rotation_ros.entry import finish, quiet_start
 quiet_start()
 from sdf_rotation_ros.ros import spinning
 from sdf_rotation_ros.ros.attitude_sim import main
-prof = cProfile.Profile()
+prof = cProfile.Profile(time.thread_time)  # CPU of this thread: not the machine's load
 delay = float(os.environ["ROS_ROWS_PROFILE_DELAY"])
 start = []
 spin_once = spinning.OrderedExecutor.spin_once
@@ -123,6 +123,33 @@ code = main()
 prof.disable()
 prof.dump_stats(os.environ["ROS_ROWS_PROFILE"])
 finish(code)
+"""
+# The example in-process, its run_lockstep loop under cProfile (thread CPU time): set-up and
+# imports left out. argv: example, profile out, then the example's arguments.
+EXAMPLE_PROFILE_CODE = """
+import cProfile, runpy, sys, time
+from pathlib import Path
+example, out = sys.argv[1], sys.argv[2]
+sys.path.insert(0, str(Path(example).parent))
+import fsw_ccsds_common
+prof = cProfile.Profile(time.thread_time)
+run_lockstep = fsw_ccsds_common.run_lockstep
+def profiled(*args, **kwargs):
+    t0 = time.perf_counter()
+    prof.enable()
+    try:
+        return run_lockstep(*args, **kwargs)
+    finally:
+        prof.disable()
+        print(f"LOOP_WALL {time.perf_counter() - t0:.6f}", file=sys.stderr, flush=True)
+fsw_ccsds_common.run_lockstep = profiled
+sys.argv = [example, *sys.argv[3:]]
+try:
+    runpy.run_path(example, run_name="__main__")
+except SystemExit as exc:
+    if exc.code:
+        raise
+prof.dump_stats(out)
 """
 # Topics every rclpy node has; not part of what the node publishes for its users
 ROS_OWN_TOPICS = ("/rosout", "/parameter_events")
@@ -318,30 +345,46 @@ def lockstep_part(args: argparse.Namespace, tmp: Path, emit: Callable[[str], Non
             emit(f"   {mode:<12} {r + 1:>2} {m['wall']:8.2f} {m['cpu']:8.2f}")
     med = {mode: {k: _med([m[k] for m in ms]) for k in ("wall", "cpu")}
            for mode, ms in runs.items()}
-    per_step_ms = 1e3 * (med["lockstep"]["wall"] - med["in-process"]["wall"]) / steps
-    per_step_cpu_ms = 1e3 * (med["lockstep"]["cpu"] - med["in-process"]["cpu"]) / steps
+    # the fixed cost (start-up, the node's discovery, shutdown): one run of one step each
+    # way, unless --quick; the per-step round trip is what remains
+    one = {mode: run_example(mode, CONTROL_PERIOD_S, tmp) for mode in runs} if not args.quick \
+        else {mode: {"wall": 0.0, "cpu": 0.0} for mode in runs}
+    n = steps - 1 if not args.quick else steps
+    per_step = {k: 1e3 * ((med["lockstep"][k] - one["lockstep"][k])
+                          - (med["in-process"][k] - one["in-process"][k])) / n
+                for k in ("wall", "cpu")}
+    per_step_ms, per_step_cpu_ms = per_step["wall"], per_step["cpu"]
+    if not args.quick:
+        emit(f"   one step only (the fixed cost: start-up, discovery, shutdown): lockstep "
+             f"{one['lockstep']['wall']:.2f} s wall / {one['lockstep']['cpu']:.2f} s CPU, "
+             f"in-process {one['in-process']['wall']:.2f} s / {one['in-process']['cpu']:.2f} s")
     emit(f"   median: lockstep {med['lockstep']['wall']:.2f} s wall / "
          f"{med['lockstep']['cpu']:.2f} s CPU, in-process {med['in-process']['wall']:.2f} s "
-         f"/ {med['in-process']['cpu']:.2f} s; (lockstep − in-process) / steps = "
-         f"{per_step_ms:.2f} ms wall, {per_step_cpu_ms:.2f} ms CPU per step (the harness "
-         "round trip through the node)")
+         f"/ {med['in-process']['cpu']:.2f} s; per step, lockstep − in-process"
+         f"{', fixed costs taken off' if not args.quick else ''}: {per_step_ms:.2f} ms wall, "
+         f"{per_step_cpu_ms:.2f} ms CPU (the harness round trip through the node)")
     # one in-process run under cProfile
     prof = tmp / "lockstep_in_process.prof"
     pd = args.profile_duration if args.quick else 4 * args.profile_duration
-    res = subprocess.run([sys.executable, "-m", "cProfile", "-o", str(prof), str(EXAMPLE),
+    t0 = time.perf_counter()
+    res = subprocess.run([sys.executable, "-c", EXAMPLE_PROFILE_CODE, str(EXAMPLE), str(prof),
                           "--in-process", "--duration", f"{pd:g}"], check=False,
                          capture_output=True, text=True, env=child_env(), cwd=tmp, timeout=600)
+    whole = time.perf_counter() - t0
     profile: list[str] = []
-    if res.returncode != 0 or not prof.exists():
+    loop = [float(ln.split()[1]) for ln in res.stderr.splitlines() if ln.startswith("LOOP_WALL")]
+    if res.returncode != 0 or not prof.exists() or not loop:
         profile.append(f"   (profile run failed, exit {res.returncode}: {res.stderr[-400:]})")
     else:
         total, share, top = profile_parts(prof, LOCKSTEP_PARTS)
-        profile.append(f"in-process example under cProfile, --duration {pd:g}: "
-                       f"{total:.2f} s of tottime, by part:")
+        profile.append(f"in-process example, --duration {pd:g} ({round(pd / CONTROL_PERIOD_S)} "
+                       f"steps): the process {whole:.2f} s wall, its stepping loop "
+                       f"(run_lockstep) {loop[0]:.2f} s wall under cProfile; the loop's "
+                       f"{total:.2f} s of CPU (thread time, cProfile's overhead in it), by part:")
         profile += part_lines(total, share)
         profile.append("   top entries by tottime:")
         profile += top
-    return {"median": med, "steps": steps, "per_step_ms": per_step_ms,
+    return {"median": med, "one": one, "steps": steps, "per_step_ms": per_step_ms,
             "per_step_cpu_ms": per_step_cpu_ms, "profile": profile, "duration": d}
 
 
@@ -383,6 +426,8 @@ def rtf_once(params: Path, args: argparse.Namespace, tmp: Path, tag: str,
             m = sc.clock_metrics(npz["clock"], (ws, we))
         m.update(sc.diag_metrics(json.loads(diag_out.read_text()), (ws, we)))
         m["cpu_pct"] = 100.0 * cpu / ((we - ws) / NS)
+        if m.get("rtf_clock"):
+            m["cpu_ms_per_sim_s"] = 1e3 * cpu / (m["rtf_clock"] * (we - ws) / NS)
         return m
     finally:
         for c in reversed(children):
@@ -404,7 +449,10 @@ def rtf_profile(args: argparse.Namespace, tmp: Path, notes: list[str]) -> list[s
                          tmp / "clock_profile.log", env)
         children.append(clock)
         clock.expect(["READY"], READY_TIMEOUT_S, alive=[node])
-        time.sleep(args.warmup + args.profile_duration)
+        time.sleep(args.warmup)
+        c0 = sc.cpu_s(node.proc.pid)
+        time.sleep(args.profile_duration)
+        process_cpu = sc.cpu_s(node.proc.pid) - c0
     finally:
         for c in reversed(children):
             stop_checked(c, notes)
@@ -413,13 +461,19 @@ def rtf_profile(args: argparse.Namespace, tmp: Path, notes: list[str]) -> list[s
         return [f"   (no profile written: {node.tail(5)})"]
     total, share, top = profile_parts(prof, NODE_PARTS)
     out.append(f"microsat node at factor 0 under cProfile, ~{args.profile_duration:g} s after "
-               f"{args.warmup:g} s of spinning, /clock reader attached: {total:.2f} s of "
-               "tottime, by part:")
+               f"{args.warmup:g} s of spinning, /clock reader attached: the executor's thread "
+               f"{total:.2f} s CPU (thread time, cProfile's overhead in it) of the process's "
+               f"{process_cpu:.2f} s (/proc; the rest: DDS's own threads, and the profile's "
+               "start lies up to 0.1 s apart), by part:")
     out += part_lines(total, share)
     out.append("   top entries by tottime:")
     out += top
-    out.append("   rclpy Publisher.publish by caller (cumulative, wall):")
+    out.append("   rclpy Publisher.publish by caller (cumulative thread CPU; the C publish() "
+               "inside the running node costs several times what it costs alone, below):")
     out += publish_callers(prof)[:8]
+    if args.quick:
+        out.append("   (per-message serialize_message / publish() costs: not with --quick)")
+        return out
     res = subprocess.run([sys.executable, str(SCRIPT), "--role", "costs", "--out", str(costs)],
                          check=False, capture_output=True, text=True, env=child_env(),
                          timeout=300)
@@ -503,7 +557,7 @@ def rtf_part(args: argparse.Namespace, tmp: Path, emit: Callable[[str], None],
     emit(f"2. master mode at factor 0, one /clock reader (best effort, depth 1), window "
          f"{args.window:g} s after {args.warmup:g} s, {args.repeats} repeat(s), alternating")
     emit(f"   {'config':<22} {'#':>2} {'rtf clock':>10} {'rtf diag':>9} {'clock rcv/s':>12} "
-         f"{'node CPU %':>11}")
+         f"{'node CPU %':>11} {'CPU ms/sim s':>13}")
     cases = {"microsat.yaml": MICROSAT, "attitude_sim.yaml": PLAIN}
     runs: dict[str, list[dict[str, float]]] = {k: [] for k in cases}
     for r in range(args.repeats):
@@ -513,13 +567,16 @@ def rtf_part(args: argparse.Namespace, tmp: Path, emit: Callable[[str], None],
             runs[name].append(m)
             emit(f"   {name:<22} {r + 1:>2} {_f(m.get('rtf_clock'), '.1f'):>10} "
                  f"{_f(m.get('rtf_diag'), '.1f'):>9} {_f(m.get('clock_rate'), '.0f'):>12} "
-                 f"{_f(m.get('cpu_pct'), '.0f'):>11}")
+                 f"{_f(m.get('cpu_pct'), '.0f'):>11} {_f(m.get('cpu_ms_per_sim_s'), '.1f'):>13}")
     med = {name: {k: _med([m[k] for m in ms if k in m])
-                  for k in ("rtf_clock", "rtf_diag", "clock_rate", "cpu_pct")}
+                  for k in ("rtf_clock", "rtf_diag", "clock_rate", "cpu_pct",
+                            "cpu_ms_per_sim_s")}
            for name, ms in runs.items()}
     for name, m in med.items():
         emit(f"   median {name:<15} rtf clock {_f(m['rtf_clock'], '.1f')}, diag "
-             f"{_f(m['rtf_diag'], '.1f')}, node CPU {_f(m['cpu_pct'], '.0f')} % of a core")
+             f"{_f(m['rtf_diag'], '.1f')}, node CPU {_f(m['cpu_pct'], '.0f')} % of a core, "
+             f"{_f(m['cpu_ms_per_sim_s'], '.1f')} ms CPU per simulated s (factor 100 needs "
+             "≤ 10 ms with a core of its own)")
     ratio = med["microsat.yaml"]["rtf_clock"] / med["attitude_sim.yaml"]["rtf_clock"]
     emit(f"   microsat / no devices (rtf clock): {ratio:.2f}")
     profile = rtf_profile(args, tmp, notes)
@@ -840,12 +897,12 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--duration", type=float, default=None,
                    help="lockstep: simulated s of the example (default 200, --quick 2)")
     p.add_argument("--window", type=float, default=None, help="rtf, cpu: window [s] "
-                   "(default 10, --quick 2)")
-    p.add_argument("--warmup", type=float, default=None, help="[s] (default 2, --quick 0.5)")
+                   "(default 10, --quick 1)")
+    p.add_argument("--warmup", type=float, default=None, help="[s] (default 2, --quick 0.3)")
     p.add_argument("--discover", type=float, default=None,
-                   help="cpu: seconds the probe counts the node's topics (default 5, --quick 2)")
+                   help="cpu: seconds the probe counts the node's topics (default 5, --quick 1)")
     p.add_argument("--profile-duration", type=float, default=None,
-                   help="s of the profiled runs: wall s of the node (default 5, --quick 2); "
+                   help="s of the profiled runs: wall s of the node (default 5, --quick 1); "
                         "the example runs 4 times that in simulated s (not with --quick)")
     p.add_argument("--keep", action="store_true", help="keep the logs directory")
     p.add_argument("--role", choices=("discover", "bare", "costs"), help=argparse.SUPPRESS)
@@ -854,10 +911,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     q = args.quick
     args.repeats = args.repeats or (1 if q else 3)
     args.duration = args.duration or (2.0 if q else 200.0)
-    args.window = args.window or (2.0 if q else 10.0)
-    args.warmup = args.warmup if args.warmup is not None else (0.5 if q else 2.0)
-    args.discover = args.discover or (2.0 if q else 5.0)
-    args.profile_duration = args.profile_duration or (2.0 if q else 5.0)
+    args.window = args.window or (1.0 if q else 10.0)
+    args.warmup = args.warmup if args.warmup is not None else (0.3 if q else 2.0)
+    args.discover = args.discover or (1.0 if q else 5.0)
+    args.profile_duration = args.profile_duration or (1.0 if q else 5.0)
     return args
 
 
