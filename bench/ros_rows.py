@@ -436,7 +436,7 @@ def rtf_once(params: Path, args: argparse.Namespace, tmp: Path, tag: str,
 
 def rtf_profile(args: argparse.Namespace, tmp: Path, notes: list[str]) -> list[str]:
     """The microsat node at factor 0 under cProfile with the /clock reader attached."""
-    prof, costs = tmp / "node_factor0.prof", tmp / "publish_costs.json"
+    prof = tmp / "node_factor0.prof"
     env = child_env(ROS_ROWS_PROFILE=str(prof), ROS_ROWS_PROFILE_DELAY=str(args.warmup),
                     SDF_ROTATION_EXECUTOR="single")
     node = nt.Child("node_profile", node_argv(
@@ -471,33 +471,20 @@ def rtf_profile(args: argparse.Namespace, tmp: Path, notes: list[str]) -> list[s
     out.append("   rclpy Publisher.publish by caller (cumulative thread CPU; the C publish() "
                "inside the running node costs several times what it costs alone, below):")
     out += publish_callers(prof)[:8]
-    if args.quick:
-        out.append("   (per-message serialize_message / publish() costs: not with --quick)")
-        return out
-    res = subprocess.run([sys.executable, str(SCRIPT), "--role", "costs", "--out", str(costs)],
-                         check=False, capture_output=True, text=True, env=child_env(),
-                         timeout=300)
-    if res.returncode == 0 and costs.exists():
-        c = json.loads(costs.read_text())
-        out.append("   each message the microsat node publishes (measured in a process of its own,"
-                   " nobody subscribed): µs per call of serialize_message (Python → CDR) and"
-                   " of publish(), calls per simulated s, publish() ms per simulated s:")
-        tot_ser = tot_pub = 0.0
-        for topic, (ser, pub, k) in c.items():
-            out.append(f"     {topic:<22} {ser:7.1f} µs {pub:7.1f} µs {k:6d}/s "
-                       f"{pub * k / 1e3:7.2f} ms")
-            tot_ser, tot_pub = tot_ser + ser * k / 1e3, tot_pub + pub * k / 1e3
-        out.append(f"     all: publish() {tot_pub:.1f} ms CPU per simulated s (of which the "
-                   f"Python → CDR serialisation ~{tot_ser:.1f} ms) → publish() alone caps "
-                   f"the factor at {1e3 / tot_pub:.0f} with a core of its own")
-    else:
-        out.append(f"   (costs child failed, exit {res.returncode}: {res.stderr[-400:]})")
     return out
 
 
-def run_costs(out: str) -> int:
-    """Child role: serialize_message vs publish() of each message the microsat node builds
-    (one paused master node in this process, one period run, its publishers wrapped)."""
+def run_costs(out: str, params: str) -> int:
+    """Child role: the factor-0 fast path per simulated second, in parts, without a profiler.
+
+    One paused master node of ``params`` in this process (a namespace of its own, nobody
+    subscribed), no executor: CPU (``time.process_time``, best of 3 simulated seconds) of
+    the Simulator alone (``sim.step`` of one publication period at a time, nothing emitted)
+    and of the node's whole fast path (``run_steps``: the Simulator, the messages, every
+    ``publish()``, ``/clock``); and per message the node publishes, ``serialize_message``
+    (Python → CDR) and ``publish()`` [µs, best of 5 × 200] and how many go out per
+    simulated second. Writes ``out`` (JSON).
+    """
     nt._check_env()
     import rclpy
     from rclpy.serialization import serialize_message
@@ -505,7 +492,7 @@ def run_costs(out: str) -> int:
 
     from sdf_rotation_ros.ros.attitude_sim import AttitudeSim
 
-    rclpy.init(args=["--ros-args", "--params-file", str(MICROSAT), "-r",
+    rclpy.init(args=["--ros-args", "--params-file", params, "-r",
                      f"__ns:=/ros_rows_costs_{os.getpid()}", "-p", "clock_mode:=master",
                      "-p", "real_time_factor:=0.0", "-p", "start_paused:=true"],
                signal_handler_options=SignalHandlerOptions.NO)
@@ -513,23 +500,39 @@ def run_costs(out: str) -> int:
     kept: dict[str, tuple[Any, Any]] = {}
     counts: dict[str, int] = {}
     ns = node.get_namespace()
-    for pub in list(node.publishers):
+    pubs = list(node.publishers)
+    for pub in pubs:
         orig = pub.publish
         name = pub.topic_name.replace(ns, "", 1).lstrip("/")  # as the node's users see it
 
-        def wrapped(msg: Any, _pub: Any = pub, _orig: Any = orig, _name: str = name) -> None:
+        def wrapped(msg: Any, _orig: Any = orig, _name: str = name) -> None:
             kept.setdefault(_name, (_orig, msg))
             counts[_name] = counts.get(_name, 0) + 1
             _orig(msg)
 
         pub.publish = wrapped  # type: ignore[method-assign]
-    spp = node.sim.steps_per_publish
-    periods = round(NS / node.sim.publish_ns)  # one simulated second
-    node.clock.run_steps(spp * periods, final_clock=False)  # warm-up: every device published
+    sim, master = node.sim, node.clock
+    spp = sim.steps_per_publish
+    periods = round(NS / sim.publish_ns)  # one simulated second
+    master.run_steps(spp * periods, final_clock=False)  # warm-up: every device published
     counts.clear()
-    node.clock.run_steps(spp * periods, final_clock=False)  # what one simulated s publishes
+    master.run_steps(spp * periods, final_clock=False)  # what one simulated s publishes
     per_s = dict(counts)
-    res: dict[str, tuple[float, float, int]] = {}
+    for pub in pubs:
+        del pub.publish  # the class's own again: no wrapper in the timings below
+
+    def per_sim_s(call: Callable[[], Any]) -> float:
+        """CPU ms of one simulated second of ``call`` (one period each), best of 3."""
+        rounds = []
+        for _ in range(3):
+            t0 = time.process_time()
+            for _ in range(periods):
+                call()
+            rounds.append(1e3 * (time.process_time() - t0))
+        return min(rounds)
+
+    fast_ms = per_sim_s(lambda: master.run_steps(spp, final_clock=False))
+    sim_ms = per_sim_s(lambda: sim.step(spp))
     n = 200
 
     def best(call: Callable[[], Any]) -> float:
@@ -542,13 +545,44 @@ def run_costs(out: str) -> int:
             rounds.append(1e6 * (time.perf_counter() - t0) / n)
         return min(rounds)
 
-    for topic, (publish, msg) in sorted(kept.items()):
-        res[topic] = (best(lambda m=msg: serialize_message(m)), best(lambda p=publish, m=msg:
-                      p(m)), per_s.get(topic, 0))
-    Path(out).write_text(json.dumps(res))
+    msgs = {topic: (best(lambda m=msg: serialize_message(m)),
+                    best(lambda p=publish, m=msg: p(m)), per_s.get(topic, 0))
+            for topic, (publish, msg) in sorted(kept.items())}
+    Path(out).write_text(json.dumps({"fast_ms": fast_ms, "sim_ms": sim_ms, "messages": msgs}))
     node.destroy_node()
     rclpy.shutdown()
     return 0
+
+
+def costs(params: Path, tmp: Path) -> dict[str, Any] | str:
+    """:func:`run_costs` in a child process: its JSON, or why it failed."""
+    out = tmp / f"costs_{params.stem}.json"
+    res = subprocess.run([sys.executable, str(SCRIPT), "--role", "costs", "--out", str(out),
+                          "--params", str(params)], check=False, capture_output=True,
+                         text=True, env=child_env(), timeout=300)
+    if res.returncode != 0 or not out.exists():
+        return f"costs child failed, exit {res.returncode}: {res.stderr[-400:]}"
+    return json.loads(out.read_text())
+
+
+def costs_lines(name: str, c: dict[str, Any], live_ms: float) -> list[str]:
+    """The fast path of one parameter file per simulated second, in parts."""
+    msgs = c["messages"]
+    pub_ms = sum(pub * k for _, pub, k in msgs.values()) / 1e3
+    ser_ms = sum(ser * k for ser, _, k in msgs.values()) / 1e3
+    n_msgs = sum(k for _, _, k in msgs.values())
+    build_ms = c["fast_ms"] - c["sim_ms"] - pub_ms
+    rest_ms = live_ms - c["fast_ms"]
+    rows = [("Simulator alone (sim.step, nothing emitted)", c["sim_ms"]),
+            (f"publish() of {n_msgs} messages (nobody subscribed)", pub_ms),
+            ("  of which serialize_message (Python → CDR)", ser_ms),
+            ("the rest: messages, /clock, device work done at emission", build_ms),
+            ("fast path in all (run_steps, in-process)", c["fast_ms"]),
+            ("the running node (rtf part, median), /clock reader attached", live_ms),
+            ("  executor, DDS threads, the reader's delivery (node − fast path)", rest_ms)]
+    out = [f"   {name}: CPU ms per simulated s (factor 100 with a core of its own needs ≤ 10):"]
+    out += [f"     {label:<66} {ms:7.2f}" for label, ms in rows]
+    return out
 
 
 def rtf_part(args: argparse.Namespace, tmp: Path, emit: Callable[[str], None],
@@ -580,6 +614,25 @@ def rtf_part(args: argparse.Namespace, tmp: Path, emit: Callable[[str], None],
     ratio = med["microsat.yaml"]["rtf_clock"] / med["attitude_sim.yaml"]["rtf_clock"]
     emit(f"   microsat / no devices (rtf clock): {ratio:.2f}")
     profile = rtf_profile(args, tmp, notes)
+    if args.quick:
+        profile.append("   (the fast path per simulated s in parts: not with --quick)")
+    else:
+        microsat_msgs = None
+        profile.append("the fast path at factor 0 per simulated second, in parts, without a "
+                       "profiler (a child process each: bench/ros_rows.py --role costs):")
+        for name, params in cases.items():
+            c = costs(params, tmp)
+            if isinstance(c, str):
+                profile.append(f"   ({name}: {c})")
+                continue
+            profile += costs_lines(name, c, med[name]["cpu_ms_per_sim_s"])
+            if params == MICROSAT:
+                microsat_msgs = c["messages"]
+        if microsat_msgs is not None:
+            profile.append("   microsat, per message: serialize_message / publish() µs per "
+                           "call (nobody subscribed), calls per simulated s:")
+            for topic, (ser, pub, k) in microsat_msgs.items():
+                profile.append(f"     {topic:<22} {ser:7.1f} / {pub:7.1f} µs {k:6d}/s")
     return {"median": med, "ratio": ratio, "profile": profile}
 
 
@@ -666,21 +719,28 @@ def run_discover(out: str, seconds: float) -> int:
     return 0
 
 
-def plan_rates(found: dict[str, dict[str, Any]]) -> tuple[float, dict[str, int]]:
-    """The bare timer's rate (the highest topic rate, whole Hz) and each topic's divisor
-    (0: published once, as a latched topic seen once is)."""
+def plan_rates(found: dict[str, dict[str, Any]], tick: float = 0.0
+               ) -> tuple[float, dict[str, tuple[int, int]]]:
+    """The bare timer's rate and, per topic, (divisor, copies): published ``copies`` times
+    every ``divisor``-th tick; divisor 0: once at the start (a latched topic seen once).
+
+    ``tick`` 0: the timer at the highest topic rate (whole Hz), every topic a divisor.
+    Else the timer at ``tick`` Hz (the node's own: its publish rate) and a faster topic
+    ``copies`` times a tick, as the node publishes its 200 Hz IMU two samples a period."""
     rates = {t: r["rate"] for t, r in found.items() if r["msg"] is not None}
-    top = max(round(max(rates.values())), 1)
-    div = {}
+    top = float(max(round(max(rates.values())), 1)) if not tick else tick
+    plan = {}
     for t, rate in rates.items():
         if found[t]["count"] <= 1 and found[t]["qos"]["durability"] == 1:  # transient local
-            div[t] = 0
+            plan[t] = (0, 1)
+        elif rate > top * 1.5:
+            plan[t] = (1, round(rate / top))
         else:
-            div[t] = max(1, round(top / max(rate, 1e-9)))
-    return float(top), div
+            plan[t] = (max(1, round(top / max(rate, 1e-9))), 1)
+    return top, plan
 
 
-def run_bare_publisher(plan_path: str) -> int:
+def run_bare_publisher(plan_path: str, tick: float) -> int:
     """Child role: publish the kept messages on the same topics, QoS and rates."""
     nt._check_env()
     from rclpy.node import Node
@@ -690,7 +750,7 @@ def run_bare_publisher(plan_path: str) -> int:
     from sdf_rotation_ros.ros import spinning
 
     found = pickle.loads(Path(plan_path).read_bytes())
-    rate, div = plan_rates(found)
+    rate, plan = plan_rates(found, tick)
 
     def stamped(msg: Any) -> list[Any]:
         """The header stamps in ``msg`` (its own, or those of its transforms)."""
@@ -707,7 +767,7 @@ def run_bare_publisher(plan_path: str) -> int:
             super().__init__("ros_rows_bare")
             self._pubs = []
             for topic, rec in found.items():
-                if topic not in div:
+                if topic not in plan:
                     continue
                 q = rec["qos"]
                 qos = QoSProfile(depth=q["depth"],
@@ -716,10 +776,11 @@ def run_bare_publisher(plan_path: str) -> int:
                 cls = get_message(rec["type"])
                 msg = deserialize_message(rec["msg"], cls)
                 pub = self.create_publisher(cls, topic, qos)
-                if div[topic] == 0:
+                div, copies = plan[topic]
+                if div == 0:
                     pub.publish(msg)
                     continue
-                self._pubs.append((div[topic], pub, msg, stamped(msg)))
+                self._pubs.append((div, copies, pub, msg, stamped(msg)))
             self._tick = 0
             self.create_timer(1.0 / rate, self._on_tick)
             print("READY", flush=True)
@@ -728,11 +789,12 @@ def run_bare_publisher(plan_path: str) -> int:
             sec, nanosec = divmod(self.get_clock().now().nanoseconds, NS)
             k = self._tick
             self._tick += 1
-            for d, pub, msg, stamps in self._pubs:
+            for d, copies, pub, msg, stamps in self._pubs:
                 if k % d == 0:
                     for s in stamps:
                         s.sec, s.nanosec = sec, nanosec
-                    pub.publish(msg)
+                    for _ in range(copies):
+                        pub.publish(msg)
 
     spinning.run(BarePublisher)
     return 0
@@ -769,26 +831,41 @@ def cpu_part(args: argparse.Namespace, tmp: Path, emit: Callable[[str], None],
         stop_checked(node, notes)
     found = pickle.loads(plan.read_bytes())
     rate, div = plan_rates(found)
-    emit(f"   what the node publishes (measured over {args.discover:g} s); the bare timer "
-         f"runs at {rate:g} Hz:")
-    emit(f"   {'topic':<28} {'type':<38} {'rel/dur/depth':>13} {'rate Hz':>8} {'divisor':>8}")
+    # the node's own tick: its publication rate, the rate of pose
+    tick = float(round(found["/pose"]["rate"])) if "/pose" in found else rate
+    _, div_tick = plan_rates(found, tick)
+    emit(f"   what the node publishes (measured over {args.discover:g} s); 'bare' ticks at "
+         f"{rate:g} Hz (the highest rate, a divisor per topic), 'bare@{tick:g}' at the "
+         f"node's {tick:g} Hz (a faster topic twice a tick, as the node does):")
+    emit(f"   {'topic':<28} {'type':<44} {'rel/dur/depth':>13} {'rate Hz':>8} "
+         f"{'bare':>5} {f'bare@{tick:g}':>9}")
+
+    def cell(p: dict[str, tuple[int, int]], t: str) -> str:
+        if t not in p:
+            return "-"
+        d, copies = p[t]
+        return "once" if d == 0 else (f"/{d}" if copies == 1 else f"×{copies}")
+
     for t, rec in sorted(found.items()):
         q = rec["qos"]
         rel = {1: "rel", 2: "be"}.get(q["reliability"], str(q["reliability"]))
         dur = {1: "tl", 2: "vol"}.get(q["durability"], str(q["durability"]))
         qos = f"{rel}/{dur}/{q['depth']}"
-        emit(f"   {t:<28} {rec['type']:<38} {qos:>13} "
-             f"{rec['rate']:8.1f} {div.get(t, '-')!s:>8}")
-    emit(f"   {'impl':<6} {'#':>2} {'CPU s per wall s':>17}")
-    runs: dict[str, list[float]] = {"node": [], "bare": []}
+        emit(f"   {t:<28} {rec['type']:<44} {qos:>13} {rec['rate']:8.1f} "
+             f"{cell(div, t):>5} {cell(div_tick, t):>9}")
+    emit(f"   {'impl':<9} {'#':>2} {'CPU s per wall s':>17}")
+    impls = ("node", "bare", f"bare@{tick:g}")
+    runs: dict[str, list[float]] = {k: [] for k in impls}
     for r in range(args.repeats):
-        for impl in (("node", "bare") if r % 2 == 0 else ("bare", "node")):
+        order = impls[r % 3:] + impls[:r % 3]  # each first once in three repeats
+        for impl in order:
+            log = tmp / f"{impl.replace('@', '_')}{r}.log"
             if impl == "node":
-                c = nt.Child(f"node_cpu{r}", node_argv(MICROSAT), tmp / f"node_cpu{r}.log",
-                             env, protocol=False)
+                c = nt.Child(f"node_cpu{r}", node_argv(MICROSAT), log, env, protocol=False)
             else:
-                c = nt.Child(f"bare{r}", [sys.executable, str(SCRIPT), "--role", "bare",
-                                          "--out", str(plan)], tmp / f"bare{r}.log", env)
+                c = nt.Child(f"{impl}_{r}", [sys.executable, str(SCRIPT), "--role", "bare",
+                                             "--out", str(plan), "--tick",
+                                             "0" if impl == "bare" else str(tick)], log, env)
             try:
                 if impl == "node":
                     wait_log(c, "attitude_sim ready")
@@ -798,14 +875,19 @@ def cpu_part(args: argparse.Namespace, tmp: Path, emit: Callable[[str], None],
             finally:
                 stop_checked(c, notes)
             runs[impl].append(x)
-            emit(f"   {impl:<6} {r + 1:>2} {x:17.4f}")
-    ratios = [n / b for n, b in zip(runs["node"], runs["bare"], strict=True)]
-    ratio = _med(ratios)
-    emit(f"   median node {_med(runs['node']):.4f}, bare {_med(runs['bare']):.4f} CPU s per "
-         f"wall s; node / bare per repeat {', '.join(f'{x:.2f}' for x in ratios)}, median "
-         f"{ratio:.2f}")
-    return {"node": _med(runs["node"]), "bare": _med(runs["bare"]), "ratio": ratio,
-            "ratios": ratios}
+            emit(f"   {impl:<9} {r + 1:>2} {x:17.4f}")
+    med = {k: _med(v) for k, v in runs.items()}
+    ratios = {k: [n / b for n, b in zip(runs["node"], runs[k], strict=True)] for k in impls[1:]}
+    # the floor: the cheaper of the two bare publishers (the same messages at the same rates)
+    floor = min(impls[1:], key=lambda k: med[k])
+    for k in impls[1:]:
+        emit(f"   node / {k}: per repeat {', '.join(f'{x:.2f}' for x in ratios[k])}, median "
+             f"{_med(ratios[k]):.2f}")
+    emit("   median CPU s per wall s: " + ", ".join(f"{k} {med[k]:.4f}" for k in impls)
+         + f"; the floor is {floor}")
+    return {"node": med["node"], "bare": med[floor], "floor": floor,
+            "ratio": _med(ratios[floor]), "all": med,
+            "ratios": {k: _med(v) for k, v in ratios.items()}}
 
 
 # ======================================================================================
@@ -840,8 +922,11 @@ def rows_table(res: dict[str, Any], args: argparse.Namespace) -> list[str]:
                    f"≥ {TARGET_RTF:g} | {verdict(ms['rtf_clock'] >= TARGET_RTF)} |")
     if "cpu" in res:
         c = res["cpu"]
+        others = "; ".join(f"{k} {c['all'][k]:.4f}, ratio {r:.2f}"
+                           for k, r in c["ratios"].items() if k != c["floor"])
         out.append(f"| node CPU in realtime, microsat: CPU s per wall s | {c['node']:.4f} "
-                   f"(node / bare {c['ratio']:.2f}) | bare publisher {c['bare']:.4f} | "
+                   f"(node / {c['floor']} {c['ratio']:.2f}) | {c['floor']} {c['bare']:.4f} "
+                   f"({others}) | "
                    f"≤ {TARGET_CPU_RATIO:g}× | {verdict(c['ratio'] <= TARGET_CPU_RATIO)} |")
     return out
 
@@ -907,6 +992,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--keep", action="store_true", help="keep the logs directory")
     p.add_argument("--role", choices=("discover", "bare", "costs"), help=argparse.SUPPRESS)
     p.add_argument("--out", default="", help=argparse.SUPPRESS)
+    p.add_argument("--params", default=str(MICROSAT), help=argparse.SUPPRESS)
+    p.add_argument("--tick", type=float, default=0.0, help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     q = args.quick
     args.repeats = args.repeats or (1 if q else 3)
@@ -923,9 +1010,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.role == "discover":
         return run_discover(args.out, args.discover)
     if args.role == "bare":
-        return run_bare_publisher(args.out)
+        return run_bare_publisher(args.out, args.tick)
     if args.role == "costs":
-        return run_costs(args.out)
+        return run_costs(args.out, args.params)
     return run_all(args, lambda line: print(line, flush=True))
 
 

@@ -34,6 +34,8 @@ def test_ros_rows_benchmark_runs_and_prints_its_three_rows():
     assert out.count("top entries by tottime:") == 2, out
     assert "flight software (examples/)" in out and "Simulator step" in out, out
     assert "rclpy publish() C call" in out, out
-    # the bare publisher was given the node's own topics, /imu the fastest (divisor 1)
-    assert any(ln.split()[:1] == ["/imu"] and ln.split()[-1] == "1" for ln in out.splitlines()), out
+    # the bare publishers were given the node's own topics: /imu the fastest (every tick of
+    # the 200 Hz one, twice a tick of the one at the node's 100 Hz)
+    assert any(ln.split()[:1] == ["/imu"] and ln.split()[-2:] == ["/1", "×2"]
+               for ln in out.splitlines()), out
     assert "note:" not in out, out  # every child stopped on SIGINT with exit code 0
