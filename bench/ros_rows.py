@@ -533,6 +533,29 @@ def run_costs(out: str, params: str) -> int:
 
     fast_ms = per_sim_s(lambda: master.run_steps(spp, final_clock=False))
     sim_ms = per_sim_s(lambda: sim.step(spp))
+    # inside emission: the sensor readings (the device layer samples its sensors when they
+    # are taken) and the output guard, timed by wrapping them for one more second
+    from sdf_rotation_ros.ros import outputs
+
+    spent = {"readings": 0.0, "guard": 0.0}
+
+    def timed(key: str, fn: Callable[..., Any]) -> Callable[..., Any]:
+        def call(*a: Any) -> Any:
+            t0 = time.process_time()
+            try:
+                return fn(*a)
+            finally:
+                spent[key] += time.process_time() - t0
+        return call
+
+    take_readings, guard = sim.take_readings, outputs.finite_outputs
+    sim.take_readings = timed("readings", take_readings)  # type: ignore[method-assign]
+    outputs.finite_outputs = timed("guard", guard)  # type: ignore[assignment]
+    for _ in range(periods):
+        master.run_steps(spp, final_clock=False)
+    sim.take_readings, outputs.finite_outputs = take_readings, guard  # type: ignore
+    readings_ms = 1e3 * spent["readings"]
+    guard_ms = 1e3 * spent["guard"]
     n = 200
 
     def best(call: Callable[[], Any]) -> float:
@@ -548,7 +571,8 @@ def run_costs(out: str, params: str) -> int:
     msgs = {topic: (best(lambda m=msg: serialize_message(m)),
                     best(lambda p=publish, m=msg: p(m)), per_s.get(topic, 0))
             for topic, (publish, msg) in sorted(kept.items())}
-    Path(out).write_text(json.dumps({"fast_ms": fast_ms, "sim_ms": sim_ms, "messages": msgs}))
+    Path(out).write_text(json.dumps({"fast_ms": fast_ms, "sim_ms": sim_ms, "messages": msgs,
+                                     "readings_ms": readings_ms, "guard_ms": guard_ms}))
     node.destroy_node()
     rclpy.shutdown()
     return 0
@@ -571,12 +595,14 @@ def costs_lines(name: str, c: dict[str, Any], live_ms: float) -> list[str]:
     pub_ms = sum(pub * k for _, pub, k in msgs.values()) / 1e3
     ser_ms = sum(ser * k for ser, _, k in msgs.values()) / 1e3
     n_msgs = sum(k for _, _, k in msgs.values())
-    build_ms = c["fast_ms"] - c["sim_ms"] - pub_ms
+    build_ms = c["fast_ms"] - c["sim_ms"] - pub_ms - c["readings_ms"] - c["guard_ms"]
     rest_ms = live_ms - c["fast_ms"]
     rows = [("Simulator alone (sim.step, nothing emitted)", c["sim_ms"]),
+            ("sensor readings, sampled when taken (sim.take_readings)", c["readings_ms"]),
+            ("output guard (finite_outputs: every value checked)", c["guard_ms"]),
             (f"publish() of {n_msgs} messages (nobody subscribed)", pub_ms),
             ("  of which serialize_message (Python → CDR)", ser_ms),
-            ("the rest: messages, /clock, device work done at emission", build_ms),
+            ("the rest: filling the messages, /clock, glue", build_ms),
             ("fast path in all (run_steps, in-process)", c["fast_ms"]),
             ("the running node (rtf part, median), /clock reader attached", live_ms),
             ("  executor, DDS threads, the reader's delivery (node − fast path)", rest_ms)]
