@@ -16,9 +16,12 @@ Parts (``--only`` one of them):
     bus in the example's process), each a subprocess, alternating, ``--repeats`` of each:
     wall time and CPU time of the process tree (``resource.getrusage(RUSAGE_CHILDREN)``
     deltas: the node is a waited-for grandchild, so it is counted). The round-trip cost per
-    step is estimated as (lockstep − in-process) / steps. One in-process run of
-    ``--profile-duration`` s is profiled (cProfile): where its time goes, by part (the
-    flight software's own Python, the Simulator, packet encoding, sockets, …).
+    step is estimated as (lockstep − in-process) / steps, with the fixed cost (start-up,
+    discovery, shutdown: one run of one step each way, not with ``--quick``) taken off.
+    One in-process run of 4 × ``--profile-duration`` simulated s (``--quick``: 1 ×) has its
+    stepping loop (``run_lockstep``) profiled (cProfile, thread CPU time): where its time
+    goes, by part (the flight software's own Python, the Simulator, packet encoding,
+    sockets, …).
     Target (issue 20): D = 200 s in ≤ 10 s wall on a quiet machine.
 ``rtf``
     ``attitude_sim --params-file config/microsat.yaml -p clock_mode:=master
@@ -28,12 +31,19 @@ Parts (``--only`` one of them):
     of ``--window`` s: RTF = Δclock / Δwall of the ``/clock`` messages received in it, and
     the node's own ``achieved_real_time_factor`` (time-weighted over the diagnostics periods
     inside the window). The same with ``config/attitude_sim.yaml`` (no devices), alternating,
-    so that the device cost shows. Then one microsat node at factor 0 run under cProfile for
-    ``--profile-duration`` s (with the /clock reader): the share of rclpy ``publish()`` (the
-    C call: conversion from Python, CDR serialisation, the DDS write), the Simulator step,
-    message building (``ros/messages.py``, ``ros/outputs.py``), the executor and the rest;
-    and, measured apart in the same child, ``serialize_message`` of each published message
-    against its ``publish()`` with nobody subscribed (the CDR part of ``publish()``).
+    so that the device cost shows. Then one microsat node at factor 0 run under cProfile
+    (thread CPU time, from ``--warmup`` s after it spins, for ``--profile-duration`` s, with
+    the /clock reader): the share of rclpy ``publish()`` (the C call: conversion from
+    Python, CDR serialisation, the DDS write), the Simulator step, message building
+    (``ros/messages.py``, ``ros/outputs.py``, ``ros/device_publishers.py``), rclpy's
+    executor and the rest. The profile slows the node several times while the executor's
+    callbacks come per wall time, so it overstates the executor; hence also, without a
+    profiler (``--role costs``, a child per parameter file, not with ``--quick``): the
+    node in-process, nobody subscribed, CPU per simulated second of its whole fast path
+    (``run_steps``) and of its parts (the Simulator's steps, the sensor readings taken at
+    emission, the output guard, ``publish()`` of every message and its
+    ``serialize_message`` alone, the rest), against the running node's CPU per simulated
+    second (the rest of it: the executor, DDS's threads, the reader's delivery).
     Target (issue 20): RTF ≥ 100 with microsat.
 ``cpu``
     the node in realtime with microsat, nobody subscribed, for ``--window`` s after
@@ -43,10 +53,13 @@ Parts (``--only`` one of them):
     QoS (``get_publishers_info_by_topic``) and rate (subscribed and counted for
     ``--discover`` s, one message of each kept) — then a plain rclpy node publishes those
     kept messages (header stamps refreshed) on the same topics with the same QoS at the same
-    rates, from one timer at the highest rate with a divisor per topic, spun as the node is
-    (``sdf_rotation_ros.ros.spinning.run``: SingleThreadedExecutor unless
-    ``SDF_ROTATION_EXECUTOR`` says otherwise). Node and bare run alternately, never
-    together; the verdict is the median of the per-repeat ratios node / bare.
+    rates, spun as the node is (``sdf_rotation_ros.ros.spinning.run``: SingleThreadedExecutor
+    unless ``SDF_ROTATION_EXECUTOR`` says otherwise), two ways: ``bare``, one timer at the
+    highest rate with a divisor per topic (as the issue has it), and ``bare@<publish
+    rate>``, the timer at the node's own tick (the rate of pose) and a faster topic
+    published twice a tick, as the node publishes its 200 Hz IMU. Node and the two bare
+    ones run in turn, never together, each first once in three repeats; the verdict is
+    the median of the per-repeat ratios node / the cheaper bare one (the floor).
     Target (issue 20): ≤ 1.3×.
 
 Printed: each part's runs, then the three rows with their targets and verdicts, then the
