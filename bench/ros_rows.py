@@ -216,7 +216,7 @@ def _med(xs: list[float]) -> float:
 
 
 # ======================================================================================
-# Profiles: cProfile's tottime by part (a C function goes to the part of its main caller)
+# Profiles: cProfile's tottime by part (what no part matches goes to its main caller's)
 # ======================================================================================
 
 
@@ -232,7 +232,8 @@ def _part_of(func: tuple[str, int, str], parts: list[tuple[str, Callable[[str, s
 def profile_parts(path: Path, parts: list[tuple[str, Callable[[str, str], bool]]],
                   top: int = 12) -> tuple[float, dict[str, float], list[str]]:
     """(total tottime, tottime per part, the top entries by tottime) of a cProfile dump.
-    A built-in (``~``) not matched by ``parts`` is charged to its heaviest caller's part."""
+    A function no part matches (a built-in, the standard library's ``contextlib``, …) is
+    charged to the part of its heaviest caller (up to three callers up)."""
     st = pstats.Stats(str(path))
     raw: dict[Any, Any] = st.stats  # type: ignore[attr-defined]
     total = sum(v[2] for v in raw.values())
@@ -244,7 +245,7 @@ def profile_parts(path: Path, parts: list[tuple[str, Callable[[str, str], bool]]
         if label is not None:
             return label
         callers = raw.get(func, (0, 0, 0, 0, {}))[4]
-        if func[0] == "~" and callers and depth < 3:
+        if callers and depth < 3:
             caller = max(callers, key=lambda c: callers[c][2])
             return part(caller, depth + 1)
         return "other"
@@ -318,7 +319,7 @@ NODE_PARTS: list[tuple[str, Callable[[str, str], bool]]] = [
 
 def part_lines(total: float, share: dict[str, float]) -> list[str]:
     return [f"   {label:<52} {t:7.3f} s {100 * t / total:5.1f} %"
-            for label, t in sorted(share.items(), key=lambda kv: -kv[1]) if t > 0]
+            for label, t in sorted(share.items(), key=lambda kv: -kv[1]) if t >= 5e-4]
 
 
 # ======================================================================================
