@@ -19,6 +19,7 @@ from __future__ import annotations
 import erfa
 import numpy as np
 
+from ..models.noise import cross_rows
 from .earth import EARTH_RADIUS_M
 from .epoch import Epoch
 
@@ -56,7 +57,7 @@ def illumination(r_N: np.ndarray, sun_N_pos: np.ndarray) -> np.ndarray:
     dr, ds = np.linalg.norm(r, axis=1), np.linalg.norm(s, axis=1)
     a = np.arcsin(np.clip(SUN_RADIUS_M / ds, 0.0, 1.0))
     b = np.arcsin(np.clip(EARTH_RADIUS_M / np.maximum(dr, EARTH_RADIUS_M), 0.0, 1.0))
-    c = np.arctan2(np.linalg.norm(np.cross(-r, s), axis=1), -np.einsum("ij,ij->i", r, s))
+    c = np.arctan2(np.linalg.norm(cross_rows(-r, s), axis=1), -np.einsum("ij,ij->i", r, s))
     out = np.ones_like(c)
     full = c <= b - a                    # Sun disc wholly behind Earth's: umbra
     annular = (c <= a - b) & ~full       # Earth disc wholly inside the Sun's

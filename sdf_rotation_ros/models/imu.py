@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..core import quaternion as quat
-from .noise import DRAWS_PER_SAMPLE, Channel, ChannelSpec, as_rows, make_rng, rows_times
+from .noise import DRAWS_PER_SAMPLE, Channel, ChannelSpec, as_rows, cross_rows, make_rng, rows_times
 
 
 @dataclass(frozen=True)
@@ -91,7 +91,7 @@ class Imu:
         """Error-free rate [rad/s] and specific force [m/s²] in mount axes, ``(n, 3)`` each."""
         w, wd, f = as_rows(omega_B), as_rows(omega_dot_B), as_rows(force_B)
         r = self._r_B
-        a_B = f * self.inv_mass + np.cross(wd, r) + np.cross(w, np.cross(w, r))
+        a_B = f * self.inv_mass + cross_rows(wd, r) + cross_rows(w, cross_rows(w, r))
         return rows_times(w, self._r_bm), rows_times(a_B, self._r_bm)
 
     def sample(self, omega_B: Sequence[float] | np.ndarray,

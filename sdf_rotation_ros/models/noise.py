@@ -147,6 +147,20 @@ def rows_times(a: np.ndarray, m: np.ndarray) -> np.ndarray:
     return out
 
 
+def cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a × b`` along the last axis (rows ``(n, 3)`` or one ``(3,)``, broadcast): the bits
+    of ``np.cross`` (each component ``a_i b_j − a_j b_i``, two products and a difference,
+    each rounded), without its axis handling, which dominates for the few rows of a batch
+    (22 against 8 µs for 2 rows)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = a1 * b2 - a2 * b1
+    out[..., 1] = a2 * b0 - a0 * b2
+    out[..., 2] = a0 * b1 - a1 * b0
+    return out
+
+
 def make_rng(seed: int) -> np.random.Generator:
     """The sensor's own stream: PCG64 from ``SeedSequence(seed)``."""
     return np.random.Generator(np.random.PCG64(np.random.SeedSequence(int(seed))))
