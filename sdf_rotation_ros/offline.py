@@ -189,7 +189,11 @@ def run(config: SimConfig, commands: Sequence[Command], duration_s: float, start
     The run goes in chunks that end where the next command or timeout acts, so the net
     torque is constant over each chunk and torque-free spans are known exactly.
     """
-    sim = Simulator(config)
+    # the Simulator's start (numba's cache load) under deferred() too: a SIGINT raised
+    # there landed in llvmlite's ctypes callback (ExecutionEngine._raw_object_cache_notify:
+    # "Exception ignored"), was lost, and the run went on for minutes (1 CI run)
+    with interrupts.deferred():
+        sim = Simulator(config)
     sim.record_wrench_changes()
     sim.record_readings(outputs is not None)
     sim.start(start_ns)
