@@ -161,6 +161,34 @@ def test_a_signal_inside_code_that_swallows_exceptions_still_stops_the_run(sig):
             signal.signal(s, handler)
 
 
+def test_a_signal_swallowed_while_the_simulator_starts_still_stops_the_run(monkeypatch):
+    """Before: a SIGINT landing while numba loaded the cached physics was raised inside
+    llvmlite's ctypes callback, which swallows it ("Exception ignored on calling ctypes
+    callback function"), and the run went on with the signals ignored (a clean-clone CI
+    run); here the Simulator's start takes the signal and swallows what it raises."""
+    config = build_config({**default_values(), "inertia": INERTIA})
+    start = offline.Simulator.__init__
+
+    def swallowing_start(self, *args, **kwargs):
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            for _ in range(1000):  # the handler runs at the next bytecode boundary
+                pass
+        except BaseException:  # what llvmlite's callback does
+            pass
+        start(self, *args, **kwargs)
+    monkeypatch.setattr(offline.Simulator, "__init__", swallowing_start)
+    old = [signal.signal(s, interrupts.interrupt) for s in interrupts.SIGNALS]
+    try:
+        with pytest.raises(interrupts.Interrupted) as caught:
+            offline.run(config, [], 3600.0)  # 3.6e6 steps if not stopped
+        assert caught.value.signum == signal.SIGINT
+    finally:
+        interrupts.reset()
+        for s, handler in zip(interrupts.SIGNALS, old, strict=True):
+            signal.signal(s, handler)
+
+
 # -- schedule rows the simulator would reject ---------------------------------------------
 @pytest.mark.parametrize(("rows", "line", "words"), [
     (["{t: 0, frame_id: body}", "{t: 1, frame_id: thruster_yow_pos, force: [1, 0, 0]}"], 2,
