@@ -68,6 +68,9 @@ from pathlib import Path
 
 import yaml
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from profiles import print_module_table, self_time_by_module
+
 REPO = Path(__file__).resolve().parent.parent
 MICROSAT = REPO / "config" / "microsat.yaml"
 PROPAGATE = Path(sys.executable).with_name("propagate")
@@ -448,24 +451,10 @@ def profile_propagate(params: Path, schedule: Path, duration: float, folder: Pat
     except SystemExit:
         pass
     pr.disable()
-    by_module: dict[str, float] = {}
-    total = 0.0
-    for (file, _line, _fn), (_cc, _nc, tt, _ct, _callers) in pstats.Stats(pr).stats.items():
-        total += tt
-        key = file
-        if "sdf_rotation_ros" in file:
-            key = "sdf_rotation_ros/" + file.split("sdf_rotation_ros/")[-1]
-        elif "site-packages" in file:
-            key = file.split("site-packages/")[-1].split("/")[0]
-        elif file == "~":
-            key = "built-ins (struct.pack, marshal, …)"
-        by_module[key] = by_module.get(key, 0.0) + tt
+    by_module, total = self_time_by_module(pstats.Stats(pr))
     print(f"\npropagate under cProfile ({duration:g} s simulated, self time by module, total "
           f"{total:.2f} s under cProfile)")
-    print("| module | self time [s] | share |")
-    print("|---|---|---|")
-    for key, tt in sorted(by_module.items(), key=lambda kv: -kv[1])[:12]:
-        print(f"| {key} | {tt:.2f} | {tt / total:.0%} |")
+    print_module_table(by_module, total, 12)
 
 
 def main() -> int:

@@ -42,6 +42,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from devices import before_tree, write_schedule
+from profiles import print_module_table, self_time_by_module
 
 REPO = Path(__file__).resolve().parent.parent
 MICROSAT = REPO / "config" / "microsat.yaml"
@@ -168,22 +169,10 @@ def profile_propagate(folder: Path, schedule: Path, duration: int) -> None:
         pass
     pr.disable()
     stats = pstats.Stats(pr)
-    by_module: dict[str, float] = {}
-    total = 0.0
-    for (file, _line, _fn), (_cc, _nc, tt, _ct, _callers) in stats.stats.items():
-        total += tt
-        key = file
-        if "sdf_rotation_ros" in file:
-            key = "sdf_rotation_ros/" + file.split("sdf_rotation_ros/")[-1]
-        elif "site-packages" in file:
-            key = file.split("site-packages/")[-1].split("/")[0]
-        by_module[key] = by_module.get(key, 0.0) + tt
+    by_module, total = self_time_by_module(stats)
     print(f"\npropagate profile ({duration} s simulated, self time by module, "
           f"total {total:.2f} s under cProfile)")
-    print("| module | self time [s] | share |")
-    print("|---|---|---|")
-    for key, tt in sorted(by_module.items(), key=lambda kv: -kv[1])[:16]:
-        print(f"| {key} | {tt:.2f} | {tt / total:.0%} |")
+    print_module_table(by_module, total, 16)
     print("\ntop functions by self time:")
     stats.sort_stats("tottime").print_stats(15)
 
