@@ -278,12 +278,14 @@ def report(fsw: FdirFsw) -> None:
     for name in ("wheel", "gyro"):
         print(f"  {name} fault detected at {det[name]:.1f} s" if name in det
               else f"  {name} fault not detected")
+    def most(mask: np.ndarray) -> str:  # (a run too short to reach the window: "-")
+        return f"{err[mask].max():.4f} deg" if mask.any() else "- (not reached)"
+
     rec = recovered_from(fsw, SEIZE_T)
-    print(f"  pointing error: before {SEIZE_T:.0f} s at most "
-          f"{err[(t > 60) & (t < SEIZE_T)].max():.4f} deg; after the seizure at most "
-          f"{err[t >= SEIZE_T].max():.4f} deg; below 0.1 deg "
+    print(f"  pointing error: before {SEIZE_T:.0f} s at most {most((t > 60) & (t < SEIZE_T))};"
+          f" after the seizure at most {most(t >= SEIZE_T)}; below 0.1 deg "
           + (f"from {rec:.0f} s to the end" if rec is not None else "not to the end")
-          + f"; after {STUCK_T:.0f} s at most {err[t >= STUCK_T].max():.4f} deg")
+          + f"; after {STUCK_T:.0f} s at most {most(t >= STUCK_T)}")
 
 
 def plot(fsw: FdirFsw, path: str) -> None:
